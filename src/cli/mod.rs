@@ -1,0 +1,70 @@
+//! Sub-commands of the `darts` tool.
+
+mod info;
+mod laplacian;
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+/// darts: half-edge meshes, cotangent Laplacians and ARAP for garment templates.
+#[derive(Parser, Debug)]
+#[command(name = "darts", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Print counts, boundary loops, components, genus, bounds and every validation problem of a mesh.
+    Info {
+        /// OBJ or OFF file.
+        mesh: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write the cotangent Laplacian (libigl convention) and optionally the mass matrix as Matrix Market.
+    Laplacian {
+        /// OBJ or OFF file.
+        mesh: PathBuf,
+        /// Output .mtx file for L.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Output .mtx file for the diagonal mass matrix.
+        #[arg(long)]
+        mass: Option<PathBuf>,
+        /// Mass matrix kind.
+        #[arg(long, value_enum, default_value = "voronoi")]
+        mass_kind: laplacian::MassArg,
+    },
+    /// Triangulate a mesh (darts' rule) and write it as OBJ, OFF or PLY.
+    Convert {
+        /// OBJ or OFF file.
+        input: PathBuf,
+        /// Output file; the format follows the extension.
+        output: PathBuf,
+        /// Write PLY as ASCII instead of binary.
+        #[arg(long)]
+        ascii: bool,
+    },
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> darts::Result<()> {
+    match cli.command {
+        Command::Info { mesh, json } => info::run(&mesh, json),
+        Command::Laplacian {
+            mesh,
+            output,
+            mass,
+            mass_kind,
+        } => laplacian::run(&mesh, &output, mass.as_deref(), mass_kind),
+        Command::Convert {
+            input,
+            output,
+            ascii,
+        } => laplacian::convert(&input, &output, ascii),
+    }
+}

@@ -1,0 +1,128 @@
+//! Mesh files: OBJ and OFF read/write, PLY write (ASCII and binary), Matrix Market for sparse
+//! matrices. Every write is atomic ([`atomic::write_atomic`]) and keeps full `f64` precision.
+//!
+//! The OBJ reader is darts' own rather than `tobj`'s: `tobj` renumbers vertices per group in order of
+//! first use and drops unreferenced ones, which would break vertex ids that other files (rigs, skin
+//! weights, handle lists) refer to. darts keeps the file's vertex order and count; the tests check
+//! it against `tobj` on the bundled files.
+
+pub mod atomic;
+pub mod mtx;
+pub mod obj;
+pub mod off;
+pub mod ply;
+
+use std::path::Path;
+
+use crate::error::FileError;
+use crate::mesh::{build, BuildOptions, Built, MeshError, Polygons, TriMesh, Vec3};
+
+/// The raw content of a mesh file: positions and polygons as written, before validation, with the
+/// line of every vertex and face for error messages.
+#[derive(Clone, Debug, Default)]
+pub struct MeshFile {
+    /// Vertex positions in file order.
+    pub positions: Vec<Vec3>,
+    /// Polygon faces in file order (0-based indices).
+    pub faces: Polygons,
+    /// Texture coordinates (OBJ `vt`), in file order.
+    pub uvs: Vec<[f64; 2]>,
+    /// Per face corner, the index into `uvs` (OBJ only; empty when the file has none).
+    pub face_uvs: Polygons,
+    /// Group name of each face (OBJ `g`/`o`; index into `groups`).
+    pub face_group: Vec<u32>,
+    /// Group names; `"default"` for faces before any `g`.
+    pub groups: Vec<String>,
+    /// 1-based line of each vertex.
+    pub vertex_line: Vec<u32>,
+    /// 1-based line of each face.
+    pub face_line: Vec<u32>,
+}
+
+impl MeshFile {
+    /// Validates and triangulates the content, mapping mesh errors to the file line they come from.
+    pub fn to_mesh(&self, path: &Path, options: BuildOptions) -> Result<Built, FileError> {
+        build(self.positions.clone(), &self.faces, options).map_err(|e| self.locate(path, e))
+    }
+
+    /// Wraps a mesh error with the file line of the face or vertex it names.
+    pub fn locate(&self, path: &Path, source: MeshError) -> FileError {
+        let line = source
+            .face()
+            .and_then(|f| self.face_line.get(f.idx()))
+            .or_else(|| {
+                source
+                    .vertex()
+                    .and_then(|v| self.vertex_line.get(v.idx()))
+            })
+            .map(|&l| l as usize);
+        FileError::Mesh {
+            path: path.to_path_buf(),
+            line,
+            source,
+        }
+    }
+}
+
+/// Mesh file formats.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// Wavefront OBJ.
+    Obj,
+    /// Object File Format.
+    Off,
+    /// Stanford PLY (write only).
+    Ply,
+}
+
+impl Format {
+    /// The format named by the extension of `path` (case-insensitive).
+    pub fn of(path: &Path) -> Result<Self, FileError> {
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase());
+        match ext.as_deref() {
+            Some("obj") => Ok(Self::Obj),
+            Some("off") => Ok(Self::Off),
+            Some("ply") => Ok(Self::Ply),
+            _ => Err(FileError::UnknownFormat {
+                path: path.to_path_buf(),
+            }),
+        }
+    }
+}
+
+/// Reads the raw content of an OBJ or OFF file.
+pub fn read_mesh_file(path: &Path) -> Result<MeshFile, FileError> {
+    let bytes = std::fs::read(path).map_err(|e| FileError::io(path, e))?;
+    match Format::of(path)? {
+        Format::Obj => obj::parse_obj(path, &bytes),
+        Format::Off => off::parse_off(path, &bytes),
+        Format::Ply => Err(FileError::parse(
+            path,
+            1,
+            "reading PLY is not supported yet; convert to OBJ or OFF",
+        )),
+    }
+}
+
+/// Reads an OBJ or OFF file and builds the validated triangle mesh.
+pub fn read_mesh(path: &Path, options: BuildOptions) -> Result<Built, FileError> {
+    read_mesh_file(path)?.to_mesh(path, options)
+}
+
+/// Reads a mesh with the default (strict) options and returns just the mesh.
+pub fn read_trimesh(path: &Path) -> Result<TriMesh, FileError> {
+    Ok(read_mesh(path, BuildOptions::default())?.mesh)
+}
+
+/// Writes a triangle mesh in the format of the extension (PLY as binary little-endian).
+pub fn write_trimesh(path: &Path, mesh: &TriMesh) -> Result<(), FileError> {
+    let tris = mesh.triangle_indices();
+    let positions = mesh.positions.as_slice();
+    match Format::of(path)? {
+        Format::Obj => obj::write_obj(path, positions, &tris),
+        Format::Off => off::write_off(path, positions, &tris),
+        Format::Ply => ply::write_ply(path, positions, &tris, ply::PlyEncoding::BinaryLittleEndian),
+    }
+}

@@ -1,0 +1,5 @@
+//! Sparse linear algebra: the one sparse matrix type of the library and its conversions.
+
+pub mod sparse;
+
+pub use sparse::SparseMatrix;

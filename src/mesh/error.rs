@@ -1,0 +1,180 @@
+//! The one error type of mesh construction and validation.
+
+use super::ids::{FaceId, VertexId};
+
+/// What is wrong with a mesh. Faces are named by their index in the *input* polygon list (before
+/// triangulation), vertices by their input index, so a message points at the offending element of
+/// the caller's data or file.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MeshError {
+    /// The mesh has no vertices or no faces.
+    #[error("empty mesh: {vertices} vertices, {faces} faces")]
+    Empty {
+        /// Number of vertices given.
+        vertices: usize,
+        /// Number of faces given.
+        faces: usize,
+    },
+    /// More elements than the 32-bit ids can address.
+    #[error("mesh too large: {count} {what} (at most {max})")]
+    TooLarge {
+        /// Which element overflowed.
+        what: &'static str,
+        /// How many were given.
+        count: usize,
+        /// The largest supported count.
+        max: usize,
+    },
+    /// A face has fewer than three corners.
+    #[error("face {face} has {corners} corners, at least 3 are needed")]
+    TooFewCorners {
+        /// The face.
+        face: FaceId,
+        /// Its number of corners.
+        corners: usize,
+    },
+    /// A face refers to a vertex that does not exist.
+    #[error("face {face} corner {corner} refers to vertex index {index}, but there are only {vertex_count} vertices")]
+    IndexOutOfRange {
+        /// The face.
+        face: FaceId,
+        /// Corner position within the face.
+        corner: usize,
+        /// The offending index (0-based).
+        index: i64,
+        /// Number of vertices.
+        vertex_count: usize,
+    },
+    /// A face uses the same vertex at two corners.
+    #[error("face {face} repeats vertex {vertex}")]
+    RepeatedVertex {
+        /// The face.
+        face: FaceId,
+        /// The vertex that appears twice.
+        vertex: VertexId,
+    },
+    /// A vertex coordinate is NaN or infinite.
+    #[error("vertex {vertex} has a non-finite coordinate {value} on axis {axis}")]
+    NonFiniteCoordinate {
+        /// The vertex.
+        vertex: VertexId,
+        /// 0 = x, 1 = y, 2 = z.
+        axis: usize,
+        /// The value found.
+        value: f64,
+    },
+    /// More than two faces share an edge.
+    #[error("non-manifold edge {a}-{b}: shared by {count} faces, e.g. {first} and {second}")]
+    NonManifoldEdge {
+        /// One end of the edge.
+        a: VertexId,
+        /// The other end.
+        b: VertexId,
+        /// Number of faces on the edge.
+        count: usize,
+        /// A face on the edge.
+        first: FaceId,
+        /// Another face on the edge.
+        second: FaceId,
+    },
+    /// Two neighbouring faces traverse their shared edge in the same direction.
+    #[error("faces {first} and {second} are inconsistently oriented: both traverse edge {a}->{b}")]
+    InconsistentOrientation {
+        /// Tail of the doubly used directed edge.
+        a: VertexId,
+        /// Head of the doubly used directed edge.
+        b: VertexId,
+        /// One face.
+        first: FaceId,
+        /// The other face.
+        second: FaceId,
+    },
+    /// The faces around a vertex form more than one fan (a bow-tie).
+    #[error("non-manifold vertex {vertex}: its faces form {fans} separate fans")]
+    NonManifoldVertex {
+        /// The vertex.
+        vertex: VertexId,
+        /// Number of separate fans of faces around it.
+        fans: usize,
+    },
+    /// A face has (numerically) zero area: twice its area is below `1e-12` times its longest edge squared.
+    #[error("face {face} has zero area (double area {double_area:e}, longest edge {longest_edge:e})")]
+    ZeroAreaFace {
+        /// The face.
+        face: FaceId,
+        /// Twice the area of the (triangulated) face.
+        double_area: f64,
+        /// Its longest edge length.
+        longest_edge: f64,
+    },
+    /// A vertex that no face uses.
+    #[error("vertex {vertex} is not used by any face")]
+    UnreferencedVertex {
+        /// The vertex.
+        vertex: VertexId,
+    },
+    /// Flat coordinate or index arrays whose length is not a multiple of the element size.
+    #[error("{what} array has length {len}, not a multiple of {stride}")]
+    RaggedArray {
+        /// Which array.
+        what: &'static str,
+        /// Its length.
+        len: usize,
+        /// The required multiple.
+        stride: usize,
+    },
+    /// Per-vertex data whose length does not match the vertex count.
+    #[error("{what} has {got} entries, the mesh has {expected} vertices")]
+    LengthMismatch {
+        /// Which data.
+        what: &'static str,
+        /// Entries given.
+        got: usize,
+        /// Entries expected.
+        expected: usize,
+    },
+}
+
+impl MeshError {
+    /// The input face this error is about, if any (used to point at a file line).
+    pub fn face(&self) -> Option<FaceId> {
+        match self {
+            MeshError::TooFewCorners { face, .. }
+            | MeshError::IndexOutOfRange { face, .. }
+            | MeshError::RepeatedVertex { face, .. }
+            | MeshError::ZeroAreaFace { face, .. } => Some(*face),
+            MeshError::NonManifoldEdge { second, .. }
+            | MeshError::InconsistentOrientation { second, .. } => Some(*second),
+            _ => None,
+        }
+    }
+
+    /// The input vertex this error is about, if it is about a vertex alone.
+    pub fn vertex(&self) -> Option<VertexId> {
+        match self {
+            MeshError::NonFiniteCoordinate { vertex, .. }
+            | MeshError::UnreferencedVertex { vertex }
+            | MeshError::NonManifoldVertex { vertex, .. } => Some(*vertex),
+            _ => None,
+        }
+    }
+
+    /// A short stable name of the variant, for JSON reports and tests.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            MeshError::Empty { .. } => "empty",
+            MeshError::TooLarge { .. } => "too_large",
+            MeshError::TooFewCorners { .. } => "too_few_corners",
+            MeshError::IndexOutOfRange { .. } => "index_out_of_range",
+            MeshError::RepeatedVertex { .. } => "repeated_vertex",
+            MeshError::NonFiniteCoordinate { .. } => "non_finite_coordinate",
+            MeshError::NonManifoldEdge { .. } => "non_manifold_edge",
+            MeshError::InconsistentOrientation { .. } => "inconsistent_orientation",
+            MeshError::NonManifoldVertex { .. } => "non_manifold_vertex",
+            MeshError::ZeroAreaFace { .. } => "zero_area_face",
+            MeshError::UnreferencedVertex { .. } => "unreferenced_vertex",
+            MeshError::RaggedArray { .. } => "ragged_array",
+            MeshError::LengthMismatch { .. } => "length_mismatch",
+        }
+    }
+}

@@ -1,0 +1,104 @@
+//! Triangle meshes: typed ids, half-edge connectivity, validated construction, geometry queries,
+//! the cotangent Laplacian and mass matrices, sub-meshes and subdivision.
+//!
+//! Conventions: faces are counter-clockwise seen from outside; ids are 0-based; positions are `f64`
+//! in the caller's units (the bundled body is in decimetres, Y up).
+
+pub mod build;
+pub mod error;
+pub mod geometry;
+pub mod halfedge;
+pub mod ids;
+pub mod laplacian;
+pub mod mass;
+pub mod polygons;
+pub mod subdivide;
+pub mod submesh;
+pub mod topology;
+
+pub use build::{build, diagnose, BuildOptions, Built, Policy};
+pub use error::MeshError;
+pub use halfedge::HalfedgeMesh;
+pub use ids::{EdgeData, EdgeId, FaceData, FaceId, HalfedgeId, VertexData, VertexId};
+pub use laplacian::cotan_laplacian;
+pub use mass::{mass_matrix, MassKind};
+pub use polygons::Polygons;
+
+/// A 3D point or vector in `f64`.
+pub type Vec3 = nalgebra::Vector3<f64>;
+
+/// A triangle mesh: connectivity and vertex positions, kept as two separate parts.
+///
+/// Built only through [`build`] (or the file readers), so it is always manifold, consistently
+/// oriented, with finite coordinates, no zero-area triangle and no unreferenced vertex.
+#[derive(Clone, Debug)]
+pub struct TriMesh {
+    /// The half-edge connectivity.
+    pub connectivity: HalfedgeMesh,
+    /// Vertex positions, one per vertex.
+    pub positions: VertexData<Vec3>,
+}
+
+impl TriMesh {
+    /// Builds a mesh from triangles given as index triples (see [`build`] for the checks).
+    pub fn from_triangles(positions: Vec<Vec3>, triangles: &[[u32; 3]]) -> Result<Self, MeshError> {
+        Ok(build(positions, &Polygons::from_triangles(triangles), BuildOptions::default())?.mesh)
+    }
+
+    /// Number of vertices.
+    pub fn n_vertices(&self) -> usize {
+        self.connectivity.n_vertices()
+    }
+    /// Number of triangles.
+    pub fn n_faces(&self) -> usize {
+        self.connectivity.n_faces()
+    }
+    /// Number of edges.
+    pub fn n_edges(&self) -> usize {
+        self.connectivity.n_edges()
+    }
+    /// The position of `v`.
+    #[inline(always)]
+    pub fn position(&self, v: VertexId) -> Vec3 {
+        self.positions[v]
+    }
+    /// The three corner positions of `f`.
+    #[inline]
+    pub fn face_points(&self, f: FaceId) -> [Vec3; 3] {
+        self.connectivity.face_vertices(f).map(|v| self.positions[v])
+    }
+    /// Triangles as `u32` index triples, in face order.
+    pub fn triangle_indices(&self) -> Vec<[u32; 3]> {
+        self.connectivity
+            .faces()
+            .map(|f| self.connectivity.face_vertices(f).map(|v| v.0))
+            .collect()
+    }
+    /// The same connectivity with new positions (e.g. a deformed pose).
+    pub fn with_positions(&self, positions: Vec<Vec3>) -> Result<Self, MeshError> {
+        if positions.len() != self.n_vertices() {
+            return Err(MeshError::LengthMismatch {
+                what: "positions",
+                got: positions.len(),
+                expected: self.n_vertices(),
+            });
+        }
+        for (i, p) in positions.iter().enumerate() {
+            if let Some(axis) = (0..3).find(|&a| !p[a].is_finite()) {
+                return Err(MeshError::NonFiniteCoordinate {
+                    vertex: VertexId::from_idx(i),
+                    axis,
+                    value: p[axis],
+                });
+            }
+        }
+        Ok(Self {
+            connectivity: self.connectivity.clone(),
+            positions: VertexData::new(positions),
+        })
+    }
+    /// Heap memory held by the mesh (connectivity and positions), in bytes.
+    pub fn heap_bytes(&self) -> usize {
+        self.connectivity.heap_bytes() + self.positions.0.capacity() * std::mem::size_of::<Vec3>()
+    }
+}
