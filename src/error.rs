@@ -13,6 +13,9 @@ pub enum Error {
     /// The mesh is invalid (see [`MeshError`]).
     #[error(transparent)]
     Mesh(#[from] MeshError),
+    /// The ARAP problem is invalid (see [`crate::arap::ArapError`]).
+    #[error(transparent)]
+    Arap(#[from] crate::arap::ArapError),
     /// A file could not be read, parsed or written (see [`FileError`]).
     #[error(transparent)]
     File(#[from] FileError),

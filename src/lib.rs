@@ -13,6 +13,7 @@
 //! - Sparse matrices are faer's CSC ([`linalg::SparseMatrix`]), convertible to `nalgebra-sparse` and
 //!   `sprs`.
 
+pub mod arap;
 pub mod error;
 pub mod io;
 pub mod linalg;

@@ -59,7 +59,10 @@ pub fn run(path: &Path, as_json: bool) -> darts::Result<()> {
             json!(m.n_edges() - (m.n_faces() - file.faces.len().min(m.n_faces()))),
         );
         obj.insert("components".into(), json!(connected_components(c).count));
-        obj.insert("euler_characteristic".into(), json!(euler_characteristic(c)));
+        obj.insert(
+            "euler_characteristic".into(),
+            json!(euler_characteristic(c)),
+        );
         obj.insert("genus".into(), json!(genus(c)));
         obj.insert("boundary_loops".into(), json!(loops));
         obj.insert(
@@ -73,7 +76,10 @@ pub fn run(path: &Path, as_json: bool) -> darts::Result<()> {
         obj.insert("dropped".into(), json!(built.dropped.len()));
     }
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).unwrap_or_default()
+        );
     } else {
         print_text(&report);
     }
@@ -106,7 +112,12 @@ fn print_text(r: &Value) {
             }
         }
         let bb = &r["bounding_box"];
-        println!("  bounding box min {} max {} (diagonal {:.6})", bb["min"], bb["max"], bb["diagonal"].as_f64().unwrap_or(0.0));
+        println!(
+            "  bounding box min {} max {} (diagonal {:.6})",
+            bb["min"],
+            bb["max"],
+            bb["diagonal"].as_f64().unwrap_or(0.0)
+        );
         let el = &r["edge_length"];
         println!(
             "  edge length min {:.6e} max {:.6e} mean {:.6e}",
@@ -115,7 +126,10 @@ fn print_text(r: &Value) {
             el["mean"].as_f64().unwrap_or(0.0)
         );
     } else {
-        println!("  {} vertices, {} faces as read; the mesh cannot be built", r["input_vertices"], r["faces"]);
+        println!(
+            "  {} vertices, {} faces as read; the mesh cannot be built",
+            r["input_vertices"], r["faces"]
+        );
     }
     let problems = r["problems"].as_array().cloned().unwrap_or_default();
     if problems.is_empty() {
@@ -123,8 +137,15 @@ fn print_text(r: &Value) {
     } else {
         println!("  {} problem(s):", problems.len());
         for p in problems {
-            let line = p["line"].as_u64().map(|l| format!("line {l}: ")).unwrap_or_default();
-            println!("    [{}] {line}{}", p["kind"].as_str().unwrap_or(""), p["message"].as_str().unwrap_or(""));
+            let line = p["line"]
+                .as_u64()
+                .map(|l| format!("line {l}: "))
+                .unwrap_or_default();
+            println!(
+                "    [{}] {line}{}",
+                p["kind"].as_str().unwrap_or(""),
+                p["message"].as_str().unwrap_or("")
+            );
         }
     }
 }

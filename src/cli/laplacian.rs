@@ -18,7 +18,13 @@ pub fn run(mesh: &Path, output: &Path, mass: Option<&Path>, kind: MassArg) -> da
     let m = io::read_trimesh(mesh)?;
     let l = cotan_laplacian(&m);
     write_matrix_market(output, &l)?;
-    println!("wrote {} ({}x{}, {} entries)", output.display(), l.nrows(), l.ncols(), l.compute_nnz());
+    println!(
+        "wrote {} ({}x{}, {} entries)",
+        output.display(),
+        l.nrows(),
+        l.ncols(),
+        l.compute_nnz()
+    );
     if let Some(path) = mass {
         let kind = match kind {
             MassArg::Voronoi => MassKind::Voronoi,
@@ -33,10 +39,20 @@ pub fn run(mesh: &Path, output: &Path, mass: Option<&Path>, kind: MassArg) -> da
 pub fn convert(input: &Path, output: &Path, ascii: bool) -> darts::Result<()> {
     let m = io::read_trimesh(input)?;
     if ascii && io::Format::of(output)? == io::Format::Ply {
-        ply::write_ply(output, m.positions.as_slice(), &m.triangle_indices(), ply::PlyEncoding::Ascii)?;
+        ply::write_ply(
+            output,
+            m.positions.as_slice(),
+            &m.triangle_indices(),
+            ply::PlyEncoding::Ascii,
+        )?;
     } else {
         io::write_trimesh(output, &m)?;
     }
-    println!("wrote {} ({} vertices, {} triangles)", output.display(), m.n_vertices(), m.n_faces());
+    println!(
+        "wrote {} ({} vertices, {} triangles)",
+        output.display(),
+        m.n_vertices(),
+        m.n_faces()
+    );
     Ok(())
 }

@@ -50,11 +50,7 @@ impl MeshFile {
         let line = source
             .face()
             .and_then(|f| self.face_line.get(f.idx()))
-            .or_else(|| {
-                source
-                    .vertex()
-                    .and_then(|v| self.vertex_line.get(v.idx()))
-            })
+            .or_else(|| source.vertex().and_then(|v| self.vertex_line.get(v.idx())))
             .map(|&l| l as usize);
         FileError::Mesh {
             path: path.to_path_buf(),
@@ -94,8 +90,9 @@ impl Format {
 
 /// Reads the raw content of an OBJ or OFF file.
 pub fn read_mesh_file(path: &Path) -> Result<MeshFile, FileError> {
+    let format = Format::of(path)?;
     let bytes = std::fs::read(path).map_err(|e| FileError::io(path, e))?;
-    match Format::of(path)? {
+    match format {
         Format::Obj => obj::parse_obj(path, &bytes),
         Format::Off => off::parse_off(path, &bytes),
         Format::Ply => Err(FileError::parse(

@@ -29,7 +29,13 @@ fn parse_f64(path: &Path, line: usize, tok: Option<&[u8]>, what: &str) -> Result
 /// Parses an OBJ index token into a 0-based index: positive indices are 1-based, negative ones count
 /// back from the `count` elements defined before this line. Range checks against the final count
 /// happen when the mesh is built; a relative index before the first element is reported here.
-fn resolve(path: &Path, line: usize, tok: &[u8], count: usize, what: &str) -> Result<i64, FileError> {
+fn resolve(
+    path: &Path,
+    line: usize,
+    tok: &[u8],
+    count: usize,
+    what: &str,
+) -> Result<i64, FileError> {
     let i: i64 = std::str::from_utf8(tok)
         .ok()
         .and_then(|s| s.parse().ok())
@@ -37,28 +43,45 @@ fn resolve(path: &Path, line: usize, tok: &[u8], count: usize, what: &str) -> Re
             FileError::parse(
                 path,
                 line,
-                format!("{what} index '{}' is not an integer", String::from_utf8_lossy(tok)),
+                format!(
+                    "{what} index '{}' is not an integer",
+                    String::from_utf8_lossy(tok)
+                ),
             )
         })?;
     match i {
-        0 => Err(FileError::parse(path, line, format!("{what} index 0 is invalid (OBJ indices start at 1)"))),
+        0 => Err(FileError::parse(
+            path,
+            line,
+            format!("{what} index 0 is invalid (OBJ indices start at 1)"),
+        )),
         i if i > 0 => Ok(i - 1),
         i => Ok(count as i64 + i),
     }
 }
 
 /// Converts a resolved index to `u32`, or reports it as out of range for face `face`.
-fn checked(path: &Path, line: usize, face: usize, corner: usize, index: i64, count: usize) -> Result<u32, FileError> {
-    u32::try_from(index).ok().filter(|&i| i != u32::MAX).ok_or_else(|| FileError::Mesh {
-        path: path.to_path_buf(),
-        line: Some(line),
-        source: MeshError::IndexOutOfRange {
-            face: FaceId::from_idx(face),
-            corner,
-            index,
-            vertex_count: count,
-        },
-    })
+fn checked(
+    path: &Path,
+    line: usize,
+    face: usize,
+    corner: usize,
+    index: i64,
+    count: usize,
+) -> Result<u32, FileError> {
+    u32::try_from(index)
+        .ok()
+        .filter(|&i| i != u32::MAX)
+        .ok_or_else(|| FileError::Mesh {
+            path: path.to_path_buf(),
+            line: Some(line),
+            source: MeshError::IndexOutOfRange {
+                face: FaceId::from_idx(face),
+                corner,
+                index,
+                vertex_count: count,
+            },
+        })
 }
 
 /// Parses OBJ text. Faces may only refer to vertices defined before them (as in the format).
@@ -71,6 +94,8 @@ pub fn parse_obj(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
     for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
         let line = i + 1;
         let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
+        // A '#' starts a comment anywhere on the line.
+        let raw = raw.split(|&b| b == b'#').next().unwrap_or_default();
         let mut toks = raw
             .split(|b| b.is_ascii_whitespace())
             .filter(|t| !t.is_empty());
@@ -99,14 +124,25 @@ pub fn parse_obj(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
                     let vi = parts.next().unwrap_or_default();
                     let index = resolve(path, line, vi, out.positions.len(), "vertex")?;
                     let (face, corner) = (out.faces.len(), corners.len());
-                    corners.push(checked(path, line, face, corner, index, out.positions.len())?);
+                    corners.push(checked(
+                        path,
+                        line,
+                        face,
+                        corner,
+                        index,
+                        out.positions.len(),
+                    )?);
                     if let Some(ti) = parts.next().filter(|t| !t.is_empty()) {
                         let index = resolve(path, line, ti, out.uvs.len(), "texture")?;
                         if index < 0 || index as usize >= out.uvs.len() {
                             return Err(FileError::parse(
                                 path,
                                 line,
-                                format!("texture index {} is out of range: {} defined before this line", index + 1, out.uvs.len()),
+                                format!(
+                                    "texture index {} is out of range: {} defined before this line",
+                                    index + 1,
+                                    out.uvs.len()
+                                ),
                             ));
                         }
                         uv_corners.push(index as u32);
@@ -138,8 +174,14 @@ pub fn parse_obj(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
                 out.face_group.push(group);
             }
             b"g" | b"o" => {
-                let name: Vec<String> = toks.map(|t| String::from_utf8_lossy(t).into_owned()).collect();
-                let name = if name.is_empty() { "default".to_string() } else { name.join(" ") };
+                let name: Vec<String> = toks
+                    .map(|t| String::from_utf8_lossy(t).into_owned())
+                    .collect();
+                let name = if name.is_empty() {
+                    "default".to_string()
+                } else {
+                    name.join(" ")
+                };
                 group = match out.groups.iter().position(|g| *g == name) {
                     Some(k) => k as u32,
                     None => {
@@ -173,7 +215,11 @@ pub fn write_obj(path: &Path, positions: &[Vec3], triangles: &[[u32; 3]]) -> Res
 }
 
 /// Writes vertices and polygons as OBJ, atomically, with round-trip precision.
-pub fn write_obj_polygons(path: &Path, positions: &[Vec3], faces: &Polygons) -> Result<(), FileError> {
+pub fn write_obj_polygons(
+    path: &Path,
+    positions: &[Vec3],
+    faces: &Polygons,
+) -> Result<(), FileError> {
     write_atomic(path, |w| {
         writeln!(w, "# written by darts {}", env!("CARGO_PKG_VERSION"))?;
         for p in positions {

@@ -24,14 +24,18 @@ pub fn parse_off(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
     let mut head_toks = header.split_whitespace();
     let magic = head_toks.next().unwrap_or("");
     if !matches!(magic, "OFF" | "COFF" | "NOFF" | "CNOFF" | "NCOFF") {
-        return Err(FileError::parse(path, hline, format!("expected an OFF header, found '{magic}'")));
+        return Err(FileError::parse(
+            path,
+            hline,
+            format!("expected an OFF header, found '{magic}'"),
+        ));
     }
     // Counts may follow the header on the same line.
     let rest: Vec<&str> = head_toks.collect();
     let (cline, counts): (usize, Vec<&str>) = if rest.is_empty() {
-        let (l, t) = lines
-            .next()
-            .ok_or_else(|| FileError::parse(path, 0, "file ends before the vertex and face counts"))?;
+        let (l, t) = lines.next().ok_or_else(|| {
+            FileError::parse(path, 0, "file ends before the vertex and face counts")
+        })?;
         (l, t.split_whitespace().collect())
     } else {
         (hline, rest)
@@ -40,24 +44,31 @@ pub fn parse_off(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
         counts
             .get(k)
             .and_then(|t| t.parse::<usize>().ok())
-            .ok_or_else(|| FileError::parse(path, cline, format!("missing or invalid {what} count")))
+            .ok_or_else(|| {
+                FileError::parse(path, cline, format!("missing or invalid {what} count"))
+            })
     };
     let nv = count(0, "vertex")?;
     let nf = count(1, "face")?;
     let mut out = MeshFile::default();
     out.groups.push("default".into());
-    out.positions.reserve(nv);
+    // The header may lie: reserve no more than the file can hold (a vertex line has >= 6 bytes).
+    out.positions.reserve(nv.min(bytes.len() / 6));
     for k in 0..nv {
         let (line, l) = lines.next().ok_or_else(|| {
             FileError::parse(path, 0, format!("file ends after {k} of {nv} vertices"))
         })?;
         let mut t = l.split_whitespace();
         let mut coord = |axis: &str| -> Result<f64, FileError> {
-            let tok = t
-                .next()
-                .ok_or_else(|| FileError::parse(path, line, format!("missing {axis} coordinate")))?;
+            let tok = t.next().ok_or_else(|| {
+                FileError::parse(path, line, format!("missing {axis} coordinate"))
+            })?;
             tok.parse::<f64>().map_err(|_| {
-                FileError::parse(path, line, format!("{axis} coordinate: '{tok}' is not a number"))
+                FileError::parse(
+                    path,
+                    line,
+                    format!("{axis} coordinate: '{tok}' is not a number"),
+                )
             })
         };
         let p = Vec3::new(coord("x")?, coord("y")?, coord("z")?);
@@ -77,10 +88,18 @@ pub fn parse_off(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
         corners.clear();
         for c in 0..n {
             let tok = t.next().ok_or_else(|| {
-                FileError::parse(path, line, format!("face announces {n} corners but has {c}"))
+                FileError::parse(
+                    path,
+                    line,
+                    format!("face announces {n} corners but has {c}"),
+                )
             })?;
             let i: u32 = tok.parse().map_err(|_| {
-                FileError::parse(path, line, format!("vertex index '{tok}' is not a non-negative integer"))
+                FileError::parse(
+                    path,
+                    line,
+                    format!("vertex index '{tok}' is not a non-negative integer"),
+                )
             })?;
             corners.push(i);
         }

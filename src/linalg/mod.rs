@@ -1,5 +1,6 @@
 //! Sparse linear algebra: the one sparse matrix type of the library and its conversions.
 
+pub mod cholesky;
 pub mod sparse;
 
 pub use sparse::SparseMatrix;

@@ -90,7 +90,12 @@ pub fn diagnose(positions: &[Vec3], faces: &Polygons) -> Vec<MeshError> {
         all: true,
         found: Vec::new(),
     };
-    run(positions.to_vec(), faces, BuildOptions::default(), &mut sink);
+    run(
+        positions.to_vec(),
+        faces,
+        BuildOptions::default(),
+        &mut sink,
+    );
     sink.found
 }
 
@@ -273,13 +278,11 @@ fn run(
     let mut positions = positions;
     let mut vertex_source = None;
     if used.iter().any(|u| !u) {
-        let unused = used
-            .iter()
-            .enumerate()
-            .filter(|(_, u)| !**u)
-            .map(|(i, _)| MeshError::UnreferencedVertex {
+        let unused = used.iter().enumerate().filter(|(_, u)| !**u).map(|(i, _)| {
+            MeshError::UnreferencedVertex {
                 vertex: VertexId::from_idx(i),
-            });
+            }
+        });
         if options.unreferenced_vertices == Policy::Drop {
             dropped.extend(unused);
             let mut new_id = vec![NONE; n];
@@ -302,7 +305,15 @@ fn run(
         }
     }
 
-    let connectivity = connect(positions.len(), &triangles, &source, sink)?;
+    let mark = sink.found.len();
+    let connectivity = connect(positions.len(), &triangles, &source, sink);
+    if let Some(src) = &vertex_source {
+        // Name the caller's vertices, not the compacted ones.
+        for e in &mut sink.found[mark..] {
+            e.map_vertices(|v| src[v]);
+        }
+    }
+    let connectivity = connectivity?;
     if !sink.clean() {
         return None;
     }
@@ -396,7 +407,11 @@ fn connect(
                 he_face.push(NONE);
                 he_face.push(NONE);
                 for &s in group {
-                    let he = if tail(s as usize) == lo as u32 { h } else { h + 1 };
+                    let he = if tail(s as usize) == lo as u32 {
+                        h
+                    } else {
+                        h + 1
+                    };
                     slot_he[s as usize] = he;
                     he_face[he as usize] = s / 3;
                 }
@@ -443,14 +458,14 @@ fn connect(
             he_next[h] = v_halfedge[b];
         }
     }
-    for v in 0..n {
-        if boundary_out[v] > 1 {
+    for (v, &count) in boundary_out.iter().enumerate() {
+        if count > 1 {
             vertex_ok = false;
             report!(
                 sink,
                 MeshError::NonManifoldVertex {
                     vertex: VertexId(v as u32),
-                    fans: boundary_out[v] as usize
+                    fans: count as usize
                 }
             );
         }
@@ -472,7 +487,13 @@ fn connect(
         out_degree[mesh.he_vertex[h] as usize] += 1;
     }
     for v in mesh.vertices() {
-        let orbit = mesh.outgoing(v).take(out_degree[v.idx()] as usize + 1).count();
+        if mesh.v_halfedge[v.idx()] == NONE {
+            continue; // unreferenced (reported already, in diagnose mode)
+        }
+        let orbit = mesh
+            .outgoing(v)
+            .take(out_degree[v.idx()] as usize + 1)
+            .count();
         if orbit != out_degree[v.idx()] as usize {
             report!(
                 sink,

@@ -98,7 +98,9 @@ pub enum MeshError {
         fans: usize,
     },
     /// A face has (numerically) zero area: twice its area is below `1e-12` times its longest edge squared.
-    #[error("face {face} has zero area (double area {double_area:e}, longest edge {longest_edge:e})")]
+    #[error(
+        "face {face} has zero area (double area {double_area:e}, longest edge {longest_edge:e})"
+    )]
     ZeroAreaFace {
         /// The face.
         face: FaceId,
@@ -156,6 +158,22 @@ impl MeshError {
             | MeshError::UnreferencedVertex { vertex }
             | MeshError::NonManifoldVertex { vertex, .. } => Some(*vertex),
             _ => None,
+        }
+    }
+
+    /// Renames every vertex id in the error with `f` (e.g. back to input ids after compaction).
+    pub fn map_vertices(&mut self, f: impl Fn(VertexId) -> VertexId) {
+        match self {
+            MeshError::RepeatedVertex { vertex, .. }
+            | MeshError::NonFiniteCoordinate { vertex, .. }
+            | MeshError::NonManifoldVertex { vertex, .. }
+            | MeshError::UnreferencedVertex { vertex } => *vertex = f(*vertex),
+            MeshError::NonManifoldEdge { a, b, .. }
+            | MeshError::InconsistentOrientation { a, b, .. } => {
+                *a = f(*a);
+                *b = f(*b);
+            }
+            _ => {}
         }
     }
 

@@ -111,7 +111,11 @@ pub fn vertex_normals(mesh: &TriMesh, weighting: NormalWeighting) -> VertexData<
                 for h in c.outgoing(v) {
                     if let Some(f) = c.face(h) {
                         // The corner of `f` at `v`: `h` leaves `v`, and face_halfedge(f) leaves corner 0.
-                        let corner = c.face_halfedges(f).iter().position(|&g| g == h).unwrap_or(0);
+                        let corner = c
+                            .face_halfedges(f)
+                            .iter()
+                            .position(|&g| g == h)
+                            .unwrap_or(0);
                         n += face_terms[f.idx()][corner];
                     }
                 }

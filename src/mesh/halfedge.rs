@@ -171,7 +171,8 @@ impl HalfedgeMesh {
 
     /// All half-edges without a face.
     pub fn boundary_halfedges(&self) -> impl Iterator<Item = HalfedgeId> + '_ {
-        self.halfedges().filter(move |&h| self.is_boundary_halfedge(h))
+        self.halfedges()
+            .filter(move |&h| self.is_boundary_halfedge(h))
     }
 
     /// Heap memory held by the connectivity, in bytes.

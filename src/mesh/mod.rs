@@ -42,7 +42,12 @@ pub struct TriMesh {
 impl TriMesh {
     /// Builds a mesh from triangles given as index triples (see [`build`] for the checks).
     pub fn from_triangles(positions: Vec<Vec3>, triangles: &[[u32; 3]]) -> Result<Self, MeshError> {
-        Ok(build(positions, &Polygons::from_triangles(triangles), BuildOptions::default())?.mesh)
+        Ok(build(
+            positions,
+            &Polygons::from_triangles(triangles),
+            BuildOptions::default(),
+        )?
+        .mesh)
     }
 
     /// Number of vertices.
@@ -65,7 +70,9 @@ impl TriMesh {
     /// The three corner positions of `f`.
     #[inline]
     pub fn face_points(&self, f: FaceId) -> [Vec3; 3] {
-        self.connectivity.face_vertices(f).map(|v| self.positions[v])
+        self.connectivity
+            .face_vertices(f)
+            .map(|v| self.positions[v])
     }
     /// Triangles as `u32` index triples, in face order.
     pub fn triangle_indices(&self) -> Vec<[u32; 3]> {

@@ -79,13 +79,13 @@ pub fn connected_components(mesh: &HalfedgeMesh) -> Components {
     let mut label = vec![u32::MAX; n];
     let mut comp = vec![0u32; n];
     let mut count = 0u32;
-    for v in 0..n {
+    for (v, slot) in comp.iter_mut().enumerate() {
         let r = find(&mut parent, v as u32) as usize;
         if label[r] == u32::MAX {
             label[r] = count;
             count += 1;
         }
-        comp[v] = label[r];
+        *slot = label[r];
     }
     Components {
         vertex_component: VertexData::new(comp),

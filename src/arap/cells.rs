@@ -1,0 +1,149 @@
+//! Rest-pose data of the ARAP cells, computed once: cotangent weights, rest edges, the per-corner
+//! right-hand-side vectors, and vertex-to-face adjacency.
+
+use nalgebra::Matrix3;
+use rayon::prelude::*;
+
+use super::ArapEnergy;
+use crate::linalg::SparseMatrix;
+use crate::mesh::laplacian::halfedge_half_cotan;
+use crate::mesh::{FaceId, TriMesh, Vec3};
+
+/// Precomputed rest-pose quantities.
+pub(crate) struct Cells {
+    pub energy: ArapEnergy,
+    /// Corners of each face.
+    pub faces: Vec<[u32; 3]>,
+    /// Half cotangent of the angle at corner k of each face (weight of the edge opposite corner k).
+    pub half_cot: Vec<[f64; 3]>,
+    /// Rest edge opposite corner k: `p[k+1] - p[k+2]`.
+    pub rest_edge: Vec<[Vec3; 3]>,
+    /// Spokes-and-rims: `d[f][m] = sum over the two edges of f at corner m of c (p_m - p_other)`.
+    pub corner_rhs: Vec<[Vec3; 3]>,
+    /// Vertex -> (face, corner) adjacency in CSR form.
+    pub vf_ptr: Vec<u32>,
+    pub vf: Vec<(u32, u8)>,
+    /// Spokes: the off-diagonal of the Laplacian (neighbour, weight w_ij) in CSR form.
+    pub nb_ptr: Vec<usize>,
+    pub nb: Vec<(u32, f64)>,
+    /// Rest Dirichlet energy `D = sum_f sum_k c_k |e_k|^2`.
+    pub rest_dirichlet: f64,
+}
+
+impl Cells {
+    pub fn new(mesh: &TriMesh, laplacian: &SparseMatrix, energy: ArapEnergy) -> Self {
+        let c = &mesh.connectivity;
+        let p = mesh.positions.as_slice();
+        let nf = c.n_faces();
+        let faces: Vec<[u32; 3]> = (0..nf)
+            .map(|f| c.face_vertices(FaceId::from_idx(f)).map(|v| v.0))
+            .collect();
+        let per_face: Vec<([f64; 3], [Vec3; 3], [Vec3; 3])> = (0..nf)
+            .into_par_iter()
+            .map(|f| {
+                let hs = c.face_halfedges(FaceId::from_idx(f));
+                let t = faces[f];
+                // Half-edge k runs corner k -> k+1, opposite corner k+2.
+                let mut cot = [0.0; 3];
+                for (k, &h) in hs.iter().enumerate() {
+                    cot[(k + 2) % 3] = halfedge_half_cotan(c, p, h);
+                }
+                let pt = |k: usize| p[t[k % 3] as usize];
+                let edge = [0, 1, 2].map(|k| pt(k + 1) - pt(k + 2));
+                let rhs = [0, 1, 2].map(|m| {
+                    cot[(m + 2) % 3] * edge[(m + 2) % 3] - cot[(m + 1) % 3] * edge[(m + 1) % 3]
+                });
+                (cot, edge, rhs)
+            })
+            .collect();
+        let half_cot: Vec<[f64; 3]> = per_face.iter().map(|x| x.0).collect();
+        let rest_edge: Vec<[Vec3; 3]> = per_face.iter().map(|x| x.1).collect();
+        let corner_rhs: Vec<[Vec3; 3]> = match energy {
+            ArapEnergy::SpokesAndRims => per_face.iter().map(|x| x.2).collect(),
+            ArapEnergy::Spokes => Vec::new(),
+        };
+        let rest_dirichlet = half_cot
+            .iter()
+            .zip(&rest_edge)
+            .map(|(c, e)| (0..3).map(|k| c[k] * e[k].norm_squared()).sum::<f64>())
+            .sum();
+
+        let n = c.n_vertices();
+        let mut vf_ptr = vec![0u32; n + 1];
+        for t in &faces {
+            for &v in t {
+                vf_ptr[v as usize + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            vf_ptr[i + 1] += vf_ptr[i];
+        }
+        let mut fill = vf_ptr.clone();
+        let mut vf = vec![(0u32, 0u8); 3 * nf];
+        for (f, t) in faces.iter().enumerate() {
+            for (k, &v) in t.iter().enumerate() {
+                vf[fill[v as usize] as usize] = (f as u32, k as u8);
+                fill[v as usize] += 1;
+            }
+        }
+
+        let (nb_ptr, nb) = match energy {
+            ArapEnergy::Spokes => {
+                let (sym, val) = laplacian.parts();
+                let (cp, ri) = (sym.col_ptr(), sym.row_idx());
+                let mut ptr = Vec::with_capacity(n + 1);
+                let mut nb = Vec::with_capacity(val.len() - n);
+                ptr.push(0);
+                for j in 0..n {
+                    for k in cp[j]..cp[j + 1] {
+                        if ri[k] != j {
+                            nb.push((ri[k] as u32, val[k]));
+                        }
+                    }
+                    ptr.push(nb.len());
+                }
+                (ptr, nb)
+            }
+            ArapEnergy::SpokesAndRims => (Vec::new(), Vec::new()),
+        };
+        Self {
+            energy,
+            faces,
+            half_cot,
+            rest_edge,
+            corner_rhs,
+            vf_ptr,
+            vf,
+            nb_ptr,
+            nb,
+            rest_dirichlet,
+        }
+    }
+
+    /// Energy multiplier relative to the Dirichlet form `x^T (-L) x`: 3 for spokes-and-rims (each
+    /// face edge counts in the three cells of its face), 2 for spokes (each edge in two cells).
+    pub fn kappa(&self) -> f64 {
+        match self.energy {
+            ArapEnergy::SpokesAndRims => 3.0,
+            ArapEnergy::Spokes => 2.0,
+        }
+    }
+
+    /// Heap bytes held.
+    pub fn heap_bytes(&self) -> usize {
+        self.faces.capacity() * 12
+            + self.half_cot.capacity() * 24
+            + self.rest_edge.capacity() * 72
+            + self.corner_rhs.capacity() * 72
+            + self.vf_ptr.capacity() * 4
+            + self.vf.capacity() * std::mem::size_of::<(u32, u8)>()
+            + self.nb_ptr.capacity() * 8
+            + self.nb.capacity() * 16
+    }
+}
+
+/// Outer product `a b^T`.
+#[inline(always)]
+pub(crate) fn outer(a: &Vec3, b: &Vec3) -> Matrix3<f64> {
+    a * b.transpose()
+}

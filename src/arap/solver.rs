@@ -1,0 +1,570 @@
+//! The ARAP problem: set-up (weights, reduced system, Cholesky factor) and local/global iterations.
+
+use std::time::{Duration, Instant};
+
+use faer::Mat;
+use nalgebra::Matrix3;
+use rayon::prelude::*;
+
+use super::anderson::Anderson;
+use super::cells::{outer, Cells};
+use super::rotation::fit_rotation;
+use super::{ArapEnergy, ArapError};
+use crate::linalg::cholesky::Cholesky;
+use crate::linalg::sparse::from_csc_parts;
+use crate::mesh::topology::connected_components;
+use crate::mesh::{cotan_laplacian, TriMesh, Vec3, VertexId};
+
+const FREE_NONE: u32 = u32::MAX;
+
+/// Options of [`Arap::solve`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolveOptions {
+    /// Maximum number of local/global iterations (libigl's `max_iter`).
+    pub max_iterations: usize,
+    /// Stop when the relative energy change `|E_k - E_{k+1}| / E_k` falls to this value or below;
+    /// `0` disables the early stop, so exactly `max_iterations` iterations run.
+    pub tolerance: f64,
+    /// Anderson acceleration window (Peng et al. 2018); `None` for plain iterations.
+    pub anderson: Option<usize>,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        Self {
+            max_iterations: 100,
+            tolerance: 1e-8,
+            anderson: None,
+        }
+    }
+}
+
+/// Wall-clock time spent in each phase of [`Arap::solve`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Covariances, rotation fits and energies.
+    pub local: Duration,
+    /// Right-hand sides and triangular solves.
+    pub global: Duration,
+    /// Anderson extrapolation.
+    pub anderson: Duration,
+}
+
+/// What a solve did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolveReport {
+    /// Local/global iterations run.
+    pub iterations: usize,
+    /// True when the relative energy change reached the tolerance.
+    pub converged: bool,
+    /// Energy of the initial guess (handles written) and after each iteration; the last entry is the
+    /// energy of the returned positions. Includes the soft-target term.
+    pub energies: Vec<f64>,
+    /// Iterations where Anderson's extrapolation raised the energy and the plain iterate was kept.
+    pub anderson_rejections: usize,
+    /// Time per phase.
+    pub times: PhaseTimes,
+}
+
+impl SolveReport {
+    /// The energy of the returned positions.
+    pub fn final_energy(&self) -> f64 {
+        self.energies.last().copied().unwrap_or(0.0)
+    }
+}
+
+/// A prefactored ARAP deformation problem.
+///
+/// **Energy** (Eq. 6 of the DARTs seed, with cotangent weights): `E(x) = min_R sum_i sum_{(j,k) in
+/// cell i} w_jk |(x_j - x_k) - R_i (p_j - p_k)|^2 + sum_s w_s |x_s - t_s|^2`. For
+/// [`ArapEnergy::Spokes`] cell `i` holds the edges at vertex `i` with `w_ij = 1/2 (cot a + cot b)`;
+/// for [`ArapEnergy::SpokesAndRims`] it holds every edge of every face around `i`, each with the half
+/// cotangent of the angle opposite it in that face (libigl's default). Handles are fixed exactly; the
+/// soft targets add the second sum.
+///
+/// **Set-up** (once): cotangent weights, the system `-L` restricted to the free vertices plus the soft
+/// diagonal (symmetric positive definite when every component has a handle or soft target), and its
+/// sparse Cholesky factor. Moving handles or soft targets never refactors.
+///
+/// **Iterations** (libigl's order): handle targets written into the guess, local step (fit `R_i` by
+/// SVD), global step (one solve with three right-hand sides).
+pub struct Arap {
+    mesh: TriMesh,
+    cells: Cells,
+    handles: Vec<VertexId>,
+    soft: Vec<(VertexId, f64)>,
+    /// Free index of each vertex, or FREE_NONE for handles.
+    free_of: Vec<u32>,
+    free: Vec<u32>,
+    /// Entries of -L between free rows and handle columns: (free row, handle index, value).
+    coupling: Vec<(u32, u32, f64)>,
+    factor: Cholesky,
+    soft_targets: Vec<Vec3>,
+    // Scratch.
+    rotations: Vec<Matrix3<f64>>,
+    face_cov: Vec<Matrix3<f64>>,
+    face_rot: Vec<Matrix3<f64>>,
+    rhs: Mat<f64>,
+    b: Vec<Vec3>,
+    setup_time: Duration,
+}
+
+impl Arap {
+    /// Sets up the problem: `handles` are fixed vertices; `soft` are `(vertex, weight)` pairs pulled
+    /// toward targets given later with [`Arap::set_soft_targets`] (initially their rest positions).
+    pub fn new(
+        mesh: &TriMesh,
+        energy: ArapEnergy,
+        handles: &[VertexId],
+        soft: &[(VertexId, f64)],
+    ) -> Result<Self, ArapError> {
+        let start = Instant::now();
+        let n = mesh.n_vertices();
+        let mut role = vec![0u8; n];
+        for (position, &vertex) in handles.iter().enumerate() {
+            if vertex.idx() >= n {
+                return Err(ArapError::VertexOutOfRange {
+                    role: "handle",
+                    position,
+                    vertex,
+                    vertex_count: n,
+                });
+            }
+            if role[vertex.idx()] != 0 {
+                return Err(ArapError::RepeatedVertex {
+                    role: "handle",
+                    vertex,
+                });
+            }
+            role[vertex.idx()] = 1;
+        }
+        for (position, &(vertex, weight)) in soft.iter().enumerate() {
+            if vertex.idx() >= n {
+                return Err(ArapError::VertexOutOfRange {
+                    role: "soft target",
+                    position,
+                    vertex,
+                    vertex_count: n,
+                });
+            }
+            match role[vertex.idx()] {
+                1 => return Err(ArapError::SoftTargetOnHandle { vertex }),
+                2 => {
+                    return Err(ArapError::RepeatedVertex {
+                        role: "soft target",
+                        vertex,
+                    })
+                }
+                _ => {}
+            }
+            if !(weight.is_finite() && weight > 0.0) {
+                return Err(ArapError::BadWeight { vertex, weight });
+            }
+            role[vertex.idx()] = 2;
+        }
+        let comps = connected_components(&mesh.connectivity);
+        let mut anchored = vec![false; comps.count];
+        let mut size = vec![0usize; comps.count];
+        let mut first = vec![VertexId(u32::MAX); comps.count];
+        for (v, &c) in comps.vertex_component.iter() {
+            let c = c as usize;
+            anchored[c] |= role[v.idx()] != 0;
+            size[c] += 1;
+            first[c] = first[c].min(v);
+        }
+        if let Some(c) = anchored.iter().position(|a| !a) {
+            return Err(ArapError::FreeComponent {
+                component: c,
+                vertex: first[c],
+                vertices: size[c],
+            });
+        }
+
+        let laplacian = cotan_laplacian(mesh);
+        let cells = Cells::new(mesh, &laplacian, energy);
+        let mut free_of = vec![FREE_NONE; n];
+        let mut handle_of = vec![FREE_NONE; n];
+        let mut free = Vec::with_capacity(n - handles.len());
+        for v in 0..n {
+            if role[v] != 1 {
+                free_of[v] = free.len() as u32;
+                free.push(v as u32);
+            }
+        }
+        for (k, h) in handles.iter().enumerate() {
+            handle_of[h.idx()] = k as u32;
+        }
+        let kappa = cells.kappa();
+        let mut soft_diag = vec![0.0; n];
+        for &(v, w) in soft {
+            soft_diag[v.idx()] = w / kappa;
+        }
+        // Lower triangle of (-L)_UU + W / kappa, and the coupling block (-L)_UB.
+        let (sym, val) = laplacian.parts();
+        let (cp, ri) = (sym.col_ptr(), sym.row_idx());
+        let nu = free.len();
+        let mut col_ptr = Vec::with_capacity(nu + 1);
+        let mut rows = Vec::new();
+        let mut vals = Vec::new();
+        let mut coupling = Vec::new();
+        col_ptr.push(0);
+        for (jf, &j) in free.iter().enumerate() {
+            let j = j as usize;
+            for k in cp[j]..cp[j + 1] {
+                let i = ri[k];
+                let q = -val[k];
+                if free_of[i] != FREE_NONE {
+                    let i_f = free_of[i] as usize;
+                    if i_f >= jf {
+                        rows.push(i_f);
+                        vals.push(if i == j { q + soft_diag[i] } else { q });
+                    }
+                } else {
+                    coupling.push((jf as u32, handle_of[i], q));
+                }
+            }
+            col_ptr.push(rows.len());
+        }
+        let lower = from_csc_parts(nu, nu, col_ptr, rows, vals);
+        let factor = Cholesky::new(&lower, 3)?;
+        drop(lower);
+        let nf = mesh.n_faces();
+        Ok(Self {
+            mesh: mesh.clone(),
+            handles: handles.to_vec(),
+            soft: soft.to_vec(),
+            soft_targets: soft.iter().map(|&(v, _)| mesh.positions[v]).collect(),
+            free_of,
+            free,
+            coupling,
+            factor,
+            rotations: vec![Matrix3::identity(); n],
+            face_cov: match energy {
+                ArapEnergy::SpokesAndRims => vec![Matrix3::zeros(); nf],
+                ArapEnergy::Spokes => Vec::new(),
+            },
+            face_rot: match energy {
+                ArapEnergy::SpokesAndRims => vec![Matrix3::zeros(); nf],
+                ArapEnergy::Spokes => Vec::new(),
+            },
+            rhs: Mat::zeros(nu, 3),
+            b: vec![Vec3::zeros(); n],
+            cells,
+            setup_time: start.elapsed(),
+        })
+    }
+
+    /// The rest mesh.
+    pub fn mesh(&self) -> &TriMesh {
+        &self.mesh
+    }
+    /// The handle vertices, in the order their targets are given.
+    pub fn handles(&self) -> &[VertexId] {
+        &self.handles
+    }
+    /// The energy kind.
+    pub fn energy_kind(&self) -> ArapEnergy {
+        self.cells.energy
+    }
+    /// Time spent in [`Arap::new`].
+    pub fn setup_time(&self) -> Duration {
+        self.setup_time
+    }
+    /// The rotations fitted by the last local step, one per vertex.
+    pub fn rotations(&self) -> &[Matrix3<f64>] {
+        &self.rotations
+    }
+    /// Heap bytes held by the solver (factor, weights, scratch), excluding the copy of the mesh.
+    pub fn heap_bytes(&self) -> usize {
+        self.factor.factor_len() * 8
+            + self.cells.heap_bytes()
+            + self.coupling.capacity() * 16
+            + (self.free_of.capacity() + self.free.capacity()) * 4
+            + (self.rotations.capacity() + self.face_cov.capacity() + self.face_rot.capacity()) * 72
+            + self.rhs.nrows() * 24
+            + self.b.capacity() * 24
+    }
+
+    /// Moves the soft targets (one per soft vertex, in the order given to [`Arap::new`]). Only
+    /// right-hand sides change: nothing is refactored.
+    pub fn set_soft_targets(&mut self, targets: &[Vec3]) -> Result<(), ArapError> {
+        check_points("soft target", targets, self.soft.len())?;
+        self.soft_targets.copy_from_slice(targets);
+        Ok(())
+    }
+
+    /// Deforms `positions` (in: the initial guess, out: the result; one per vertex) so that handle `k`
+    /// sits at `handle_targets[k]`, minimizing the energy.
+    pub fn solve(
+        &mut self,
+        handle_targets: &[Vec3],
+        positions: &mut [Vec3],
+        options: &SolveOptions,
+    ) -> Result<SolveReport, ArapError> {
+        check_points("handle target", handle_targets, self.handles.len())?;
+        check_points("initial position", positions, self.mesh.n_vertices())?;
+        if options.tolerance.is_nan() || options.tolerance < 0.0 {
+            return Err(ArapError::InvalidOption(format!(
+                "tolerance {} must be >= 0",
+                options.tolerance
+            )));
+        }
+        if options.anderson == Some(0) {
+            return Err(ArapError::InvalidOption(
+                "Anderson window must be at least 1".into(),
+            ));
+        }
+        for (k, h) in self.handles.iter().enumerate() {
+            positions[h.idx()] = handle_targets[k];
+        }
+        let mut times = PhaseTimes::default();
+        let t = Instant::now();
+        let mut energy = self.local_step(positions);
+        times.local += t.elapsed();
+        let mut energies = vec![energy];
+        let mut converged = false;
+        let mut rejections = 0;
+        let mut iterations = 0;
+        let mut anderson = options
+            .anderson
+            .map(|m| Anderson::new(m, 3 * self.free.len()));
+        let mut x = anderson.as_ref().map(|_| self.gather_free(positions));
+        let mut g = x.clone();
+        while iterations < options.max_iterations {
+            let t = Instant::now();
+            self.global_step(handle_targets, positions);
+            times.global += t.elapsed();
+            iterations += 1;
+            if let (Some(aa), Some(x), Some(g)) = (anderson.as_mut(), x.as_mut(), g.as_mut()) {
+                // positions now hold G(x); extrapolate from the history.
+                let t = Instant::now();
+                self.gather_free_into(positions, g);
+                let plain = g.clone();
+                aa.step(x, g);
+                self.scatter_free(x, positions);
+                times.anderson += t.elapsed();
+                let t = Instant::now();
+                let mut e = self.local_step(positions);
+                if e > energy {
+                    rejections += 1;
+                    aa.reset();
+                    x.copy_from_slice(&plain);
+                    self.scatter_free(x, positions);
+                    e = self.local_step(positions);
+                }
+                times.local += t.elapsed();
+                converged = relative_change_small(energy, e, options.tolerance);
+                energy = e;
+            } else {
+                let t = Instant::now();
+                let e = self.local_step(positions);
+                times.local += t.elapsed();
+                converged = relative_change_small(energy, e, options.tolerance);
+                energy = e;
+            }
+            energies.push(energy);
+            if converged {
+                break;
+            }
+        }
+        Ok(SolveReport {
+            iterations,
+            converged,
+            energies,
+            anderson_rejections: rejections,
+            times,
+        })
+    }
+
+    fn gather_free(&self, positions: &[Vec3]) -> Vec<f64> {
+        let mut out = vec![0.0; 3 * self.free.len()];
+        self.gather_free_into(positions, &mut out);
+        out
+    }
+
+    fn gather_free_into(&self, positions: &[Vec3], out: &mut [f64]) {
+        for (k, &v) in self.free.iter().enumerate() {
+            let p = positions[v as usize];
+            out[3 * k..3 * k + 3].copy_from_slice(&[p.x, p.y, p.z]);
+        }
+    }
+
+    fn scatter_free(&self, x: &[f64], positions: &mut [Vec3]) {
+        for (k, &v) in self.free.iter().enumerate() {
+            positions[v as usize] = Vec3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
+        }
+    }
+
+    /// Fits the rotations to `positions` and returns the energy `E(positions)` with them.
+    fn local_step(&mut self, positions: &[Vec3]) -> f64 {
+        let cells = &self.cells;
+        let kappa = cells.kappa();
+        let dirichlet: f64;
+        let trace: f64;
+        match cells.energy {
+            ArapEnergy::SpokesAndRims => {
+                dirichlet = self
+                    .face_cov
+                    .par_iter_mut()
+                    .enumerate()
+                    .map(|(f, cov)| {
+                        let t = cells.faces[f];
+                        let p = |k: usize| positions[t[k % 3] as usize];
+                        let mut s = Matrix3::zeros();
+                        let mut d = 0.0;
+                        for k in 0..3 {
+                            let e_new = p(k + 1) - p(k + 2);
+                            let w = cells.half_cot[f][k];
+                            s += w * outer(&cells.rest_edge[f][k], &e_new);
+                            d += w * e_new.norm_squared();
+                        }
+                        *cov = s;
+                        d
+                    })
+                    .sum();
+                let face_cov = &self.face_cov;
+                trace = self
+                    .rotations
+                    .par_iter_mut()
+                    .enumerate()
+                    .map(|(i, r)| {
+                        let mut s = Matrix3::zeros();
+                        for &(f, _) in
+                            &cells.vf[cells.vf_ptr[i] as usize..cells.vf_ptr[i + 1] as usize]
+                        {
+                            s += face_cov[f as usize];
+                        }
+                        *r = fit_rotation(&s);
+                        (*r * s).trace()
+                    })
+                    .sum();
+            }
+            ArapEnergy::Spokes => {
+                let mut d = 0.0;
+                trace = self
+                    .rotations
+                    .par_iter_mut()
+                    .enumerate()
+                    .map(|(i, r)| {
+                        let pi = positions[i];
+                        let mut s = Matrix3::zeros();
+                        let rest_i = self.mesh.positions.as_slice()[i];
+                        for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
+                            let e_new = pi - positions[j as usize];
+                            let e_rest = rest_i - self.mesh.positions.as_slice()[j as usize];
+                            s += w * outer(&e_rest, &e_new);
+                        }
+                        *r = fit_rotation(&s);
+                        (*r * s).trace()
+                    })
+                    .sum();
+                // Dirichlet energy of the deformed positions, per face.
+                d += (0..cells.faces.len())
+                    .into_par_iter()
+                    .map(|f| {
+                        let t = cells.faces[f];
+                        let p = |k: usize| positions[t[k % 3] as usize];
+                        (0..3)
+                            .map(|k| cells.half_cot[f][k] * (p(k + 1) - p(k + 2)).norm_squared())
+                            .sum::<f64>()
+                    })
+                    .sum::<f64>();
+                dirichlet = d;
+            }
+        }
+        let arap = kappa * (dirichlet + cells.rest_dirichlet) - 2.0 * trace;
+        let soft: f64 = self
+            .soft
+            .iter()
+            .zip(&self.soft_targets)
+            .map(|(&(v, w), t)| w * (positions[v.idx()] - t).norm_squared())
+            .sum();
+        arap.max(0.0) + soft
+    }
+
+    /// Solves for the free vertices with the current rotations; writes them into `positions`.
+    fn global_step(&mut self, handle_targets: &[Vec3], positions: &mut [Vec3]) {
+        let cells = &self.cells;
+        let rest = self.mesh.positions.as_slice();
+        match cells.energy {
+            ArapEnergy::SpokesAndRims => {
+                let rot = &self.rotations;
+                self.face_rot.par_iter_mut().enumerate().for_each(|(f, r)| {
+                    let t = cells.faces[f];
+                    *r = (rot[t[0] as usize] + rot[t[1] as usize] + rot[t[2] as usize]) / 3.0;
+                });
+                let face_rot = &self.face_rot;
+                self.b.par_iter_mut().enumerate().for_each(|(j, b)| {
+                    let mut acc = Vec3::zeros();
+                    for &(f, m) in &cells.vf[cells.vf_ptr[j] as usize..cells.vf_ptr[j + 1] as usize]
+                    {
+                        acc += face_rot[f as usize] * cells.corner_rhs[f as usize][m as usize];
+                    }
+                    *b = acc;
+                });
+            }
+            ArapEnergy::Spokes => {
+                let rot = &self.rotations;
+                self.b.par_iter_mut().enumerate().for_each(|(i, b)| {
+                    let mut acc = Vec3::zeros();
+                    for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
+                        let e = rest[i] - rest[j as usize];
+                        acc += (0.5 * w) * ((rot[i] + rot[j as usize]) * e);
+                    }
+                    *b = acc;
+                });
+            }
+        }
+        let kappa = cells.kappa();
+        let mut rhs = self.rhs.as_mut();
+        for (k, &v) in self.free.iter().enumerate() {
+            let b = self.b[v as usize];
+            rhs[(k, 0)] = b.x;
+            rhs[(k, 1)] = b.y;
+            rhs[(k, 2)] = b.z;
+        }
+        for (s, &(v, w)) in self.soft.iter().enumerate() {
+            let k = self.free_of[v.idx()] as usize;
+            let t = self.soft_targets[s] * (w / kappa);
+            rhs[(k, 0)] += t.x;
+            rhs[(k, 1)] += t.y;
+            rhs[(k, 2)] += t.z;
+        }
+        for &(row, h, q) in &self.coupling {
+            let t = handle_targets[h as usize];
+            rhs[(row as usize, 0)] -= q * t.x;
+            rhs[(row as usize, 1)] -= q * t.y;
+            rhs[(row as usize, 2)] -= q * t.z;
+        }
+        self.factor.solve_in_place(self.rhs.as_mut());
+        for (k, &v) in self.free.iter().enumerate() {
+            positions[v as usize] = Vec3::new(self.rhs[(k, 0)], self.rhs[(k, 1)], self.rhs[(k, 2)]);
+        }
+    }
+}
+
+fn relative_change_small(previous: f64, current: f64, tol: f64) -> bool {
+    tol > 0.0 && (previous - current).abs() <= tol * previous.abs()
+}
+
+fn check_points(what: &'static str, points: &[Vec3], expected: usize) -> Result<(), ArapError> {
+    if points.len() != expected {
+        return Err(ArapError::LengthMismatch {
+            what,
+            expected,
+            got: points.len(),
+        });
+    }
+    if let Some(index) = points
+        .iter()
+        .position(|p| !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()))
+    {
+        return Err(ArapError::NonFinite { what, index });
+    }
+    Ok(())
+}
+
+/// Convenience: a rigid copy of the rest positions as an initial guess.
+pub fn rest_positions(mesh: &TriMesh) -> Vec<Vec3> {
+    mesh.positions.as_slice().to_vec()
+}

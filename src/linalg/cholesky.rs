@@ -1,0 +1,97 @@
+//! The one place where faer's sparse Cholesky is used: symbolic analysis once, numeric values and
+//! solve scratch owned by the factor, so repeated solves allocate nothing.
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymmetricOrdering,
+};
+use faer::{Conj, MatMut, Par, Side};
+
+use super::SparseMatrix;
+
+/// Why a factorization failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CholeskyError {
+    /// The matrix is not symmetric positive definite (numerically).
+    #[error("the system matrix is not positive definite (is a component free of handles?)")]
+    NotPositiveDefinite,
+    /// The symbolic analysis failed (out of memory or index overflow).
+    #[error("symbolic Cholesky analysis failed: {0}")]
+    Symbolic(String),
+}
+
+/// A sparse `L L^T` factorization of a symmetric positive definite matrix, with its scratch.
+///
+/// Created with [`Cholesky::new`] from the lower triangle of the matrix (AMD ordering; faer picks
+/// simplicial or supernodal by the flop ratio). [`Cholesky::refactor`] reuses the symbolic analysis
+/// for new values on the same pattern; [`Cholesky::solve_in_place`] allocates nothing.
+pub struct Cholesky {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+    scratch: MemBuffer,
+    rhs_cols: usize,
+}
+
+impl Cholesky {
+    /// Analyses and factors `lower` (lower triangle of an SPD matrix, sorted CSC), preparing scratch
+    /// for solves with up to `rhs_cols` right-hand sides at once.
+    pub fn new(lower: &SparseMatrix, rhs_cols: usize) -> Result<Self, CholeskyError> {
+        let symbolic = factorize_symbolic_cholesky(
+            lower.symbolic(),
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            CholeskySymbolicParams::default(),
+        )
+        .map_err(|e| CholeskyError::Symbolic(format!("{e:?}")))?;
+        let req = symbolic
+            .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+            .or(symbolic.solve_in_place_scratch::<f64>(rhs_cols, Par::Seq));
+        let mut this = Self {
+            values: vec![0.0; symbolic.len_val()],
+            symbolic,
+            scratch: MemBuffer::new(req),
+            rhs_cols,
+        };
+        this.refactor(lower)?;
+        Ok(this)
+    }
+
+    /// Recomputes the numeric factor for new values on the same sparsity pattern.
+    pub fn refactor(&mut self, lower: &SparseMatrix) -> Result<(), CholeskyError> {
+        self.symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut self.values,
+                lower.as_ref(),
+                Side::Lower,
+                LltRegularization::default(),
+                Par::Seq,
+                MemStack::new(&mut self.scratch),
+                Default::default(),
+            )
+            .map(|_| ())
+            .map_err(|_| CholeskyError::NotPositiveDefinite)
+    }
+
+    /// Solves `A X = B` in place for the columns of `rhs` (at most the `rhs_cols` given at creation).
+    pub fn solve_in_place(&mut self, rhs: MatMut<'_, f64>) {
+        debug_assert!(rhs.ncols() <= self.rhs_cols);
+        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+            Conj::No,
+            rhs,
+            Par::Seq,
+            MemStack::new(&mut self.scratch),
+        );
+    }
+
+    /// Number of stored values of the factor.
+    pub fn factor_len(&self) -> usize {
+        self.values.len()
+    }
+
+    /// Dimension of the matrix.
+    pub fn dim(&self) -> usize {
+        self.symbolic.nrows()
+    }
+}

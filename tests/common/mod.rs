@@ -1,0 +1,75 @@
+//! Shared helpers of the integration tests: bundled data paths and the oracle's npz fixtures.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+use darts::mesh::{BuildOptions, TriMesh};
+
+/// A path inside the repository.
+pub fn repo(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+/// Reads a bundled mesh strictly.
+pub fn load(rel: &str) -> TriMesh {
+    darts::io::read_mesh(&repo(rel), BuildOptions::default())
+        .unwrap_or_else(|e| panic!("{rel}: {e}"))
+        .mesh
+}
+
+/// The directory of oracle fixtures of `kind` ("mesh", "arap"): `$DARTS_FIXTURE_DIR/<kind>` when set
+/// (CI points it at freshly computed data), else the committed `tests/fixtures/<kind>`.
+pub fn fixture_dir(kind: &str) -> PathBuf {
+    match std::env::var_os("DARTS_FIXTURE_DIR") {
+        Some(d) => PathBuf::from(d).join(kind),
+        None => repo("tests/fixtures").join(kind),
+    }
+}
+
+/// An opened npz fixture.
+pub struct Npz {
+    archive: npyz::npz::NpzArchive<std::io::BufReader<std::fs::File>>,
+    path: PathBuf,
+}
+
+impl Npz {
+    pub fn open(path: &Path) -> Self {
+        let archive = npyz::npz::NpzArchive::open(path).unwrap_or_else(|e| {
+            panic!(
+                "{}: {e} (run tests/oracle/mesh_oracle.py to create it)",
+                path.display()
+            )
+        });
+        Self {
+            archive,
+            path: path.to_path_buf(),
+        }
+    }
+
+    fn array(&mut self, name: &str) -> npyz::NpyFile<impl std::io::Read + '_> {
+        let path = self.path.display().to_string();
+        self.archive
+            .by_name(name)
+            .unwrap_or_else(|e| panic!("{path}: {name}: {e}"))
+            .unwrap_or_else(|| panic!("{path}: no array {name}"))
+    }
+
+    pub fn f64s(&mut self, name: &str) -> Vec<f64> {
+        self.array(name).into_vec::<f64>().expect("f64 array")
+    }
+
+    pub fn i64s(&mut self, name: &str) -> Vec<i64> {
+        self.array(name).into_vec::<i64>().expect("i64 array")
+    }
+
+    pub fn shape(&mut self, name: &str) -> Vec<u64> {
+        self.array(name).shape().to_vec()
+    }
+}
+
+/// True when `a` is a cyclic rotation of `b`.
+pub fn cyclic_eq<T: PartialEq>(a: &[T], b: &[T]) -> bool {
+    a.len() == b.len()
+        && (a.is_empty()
+            || (0..b.len()).any(|s| (0..a.len()).all(|i| a[i] == b[(i + s) % b.len()])))
+}
