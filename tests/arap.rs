@@ -4,7 +4,6 @@ mod common;
 
 use common::load;
 use darts::arap::{Arap, ArapEnergy, ArapError, SolveOptions};
-use darts::mesh::geometry::bounding_box;
 use darts::mesh::{TriMesh, Vec3, VertexId};
 use nalgebra::{Rotation3, Unit};
 
@@ -103,4 +102,266 @@ fn rigid_handle_motion_gives_the_rigid_motion() {
             report.final_energy()
         );
     }
+}
+
+fn cylinder_problem() -> (TriMesh, Vec<VertexId>, Vec<Vec3>) {
+    // An open cylinder: bottom ring fixed, top ring twisted by 45 degrees.
+    let (rings, around) = (24u32, 32u32);
+    let mut p = Vec::new();
+    for i in 0..=rings {
+        for j in 0..around {
+            let a = j as f64 / around as f64 * std::f64::consts::TAU;
+            p.push(Vec3::new(a.cos(), i as f64 * 0.25, a.sin()));
+        }
+    }
+    let id = |i: u32, j: u32| i * around + (j % around);
+    let mut f = Vec::new();
+    for i in 0..rings {
+        for j in 0..around {
+            f.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            f.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+        }
+    }
+    let mesh = TriMesh::from_triangles(p, &f).unwrap();
+    let twist = Rotation3::from_axis_angle(&Vec3::y_axis(), std::f64::consts::FRAC_PI_4);
+    let mut h = Vec::new();
+    let mut t = Vec::new();
+    for j in 0..around {
+        h.push(VertexId(id(0, j)));
+        t.push(mesh.positions[VertexId(id(0, j))]);
+        h.push(VertexId(id(rings, j)));
+        t.push(twist * mesh.positions[VertexId(id(rings, j))]);
+    }
+    (mesh, h, t)
+}
+
+#[test]
+fn energy_never_increases_over_plain_iterations() {
+    let (mesh, h, t) = cylinder_problem();
+    for energy in ENERGIES {
+        let mut arap = Arap::new(&mesh, energy, &h, &[]).unwrap();
+        let mut x = mesh.positions.as_slice().to_vec();
+        let opts = SolveOptions {
+            max_iterations: 60,
+            tolerance: 0.0,
+            anderson: None,
+        };
+        let report = arap.solve(&t, &mut x, &opts).unwrap();
+        assert_eq!(report.energies.len(), 61);
+        for w in report.energies.windows(2) {
+            assert!(
+                w[1] <= w[0] * (1.0 + 1e-12),
+                "{energy:?}: energy rose {} -> {}",
+                w[0],
+                w[1]
+            );
+        }
+        assert!(report.energies[60] < 0.5 * report.energies[0]);
+    }
+}
+
+#[test]
+fn anderson_reaches_the_same_energy_in_fewer_iterations() {
+    let (mesh, h, t) = cylinder_problem();
+    let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h, &[]).unwrap();
+    let mut x = mesh.positions.as_slice().to_vec();
+    let plain = arap
+        .solve(
+            &t,
+            &mut x,
+            &SolveOptions {
+                max_iterations: 100,
+                tolerance: 0.0,
+                anderson: None,
+            },
+        )
+        .unwrap();
+    let goal = plain.final_energy();
+    let mut y = mesh.positions.as_slice().to_vec();
+    let fast = arap
+        .solve(
+            &t,
+            &mut y,
+            &SolveOptions {
+                max_iterations: 100,
+                tolerance: 0.0,
+                anderson: Some(5),
+            },
+        )
+        .unwrap();
+    let reached = fast
+        .energies
+        .iter()
+        .position(|&e| e <= goal)
+        .expect("Anderson reaches the goal");
+    assert!(
+        reached < 60,
+        "Anderson needed {reached} iterations for plain's 100"
+    );
+    for w in fast.energies.windows(2) {
+        assert!(
+            w[1] <= w[0] * (1.0 + 1e-12),
+            "safeguard failed: {} -> {}",
+            w[0],
+            w[1]
+        );
+    }
+}
+
+#[test]
+fn early_stop_follows_the_tolerance() {
+    let (mesh, h, t) = cylinder_problem();
+    let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h, &[]).unwrap();
+    let mut x = mesh.positions.as_slice().to_vec();
+    let r = arap
+        .solve(
+            &t,
+            &mut x,
+            &SolveOptions {
+                max_iterations: 1000,
+                tolerance: 1e-6,
+                anderson: None,
+            },
+        )
+        .unwrap();
+    assert!(r.converged && r.iterations < 1000);
+    let e = &r.energies;
+    let n = e.len();
+    assert!((e[n - 2] - e[n - 1]).abs() <= 1e-6 * e[n - 2]);
+    assert!((e[n - 3] - e[n - 2]).abs() > 1e-6 * e[n - 3]);
+}
+
+#[test]
+fn soft_targets_pull_without_refactoring() {
+    let mesh = load("data/cgal_arap/cactus.off");
+    let fixed: Vec<VertexId> = (0..mesh.n_vertices())
+        .filter(|&i| mesh.positions.as_slice()[i].y < -0.6)
+        .map(VertexId::from_idx)
+        .collect();
+    let top = (0..mesh.n_vertices())
+        .max_by(|&a, &b| {
+            mesh.positions.as_slice()[a]
+                .y
+                .total_cmp(&mesh.positions.as_slice()[b].y)
+        })
+        .map(VertexId::from_idx)
+        .unwrap();
+    let targets: Vec<Vec3> = fixed.iter().map(|&v| mesh.positions[v]).collect();
+    let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &fixed, &[(top, 1e3)]).unwrap();
+    let opts = SolveOptions {
+        max_iterations: 50,
+        tolerance: 0.0,
+        anderson: None,
+    };
+    // Soft target at rest: nothing moves.
+    let mut x = mesh.positions.as_slice().to_vec();
+    arap.solve(&targets, &mut x, &opts).unwrap();
+    assert!((x[top.idx()] - mesh.positions[top]).norm() < 1e-10);
+    let mut last_gap = f64::INFINITY;
+    for shift in [0.05, 0.1, 0.2] {
+        let goal = mesh.positions[top] + Vec3::new(shift, 0.0, 0.0);
+        arap.set_soft_targets(&[goal]).unwrap();
+        let mut x = mesh.positions.as_slice().to_vec();
+        arap.solve(&targets, &mut x, &opts).unwrap();
+        let moved = x[top.idx()] - mesh.positions[top];
+        assert!(moved.x > 0.5 * shift, "shift {shift}: moved {moved:?}");
+        let gap = (x[top.idx()] - goal).norm();
+        assert!(gap < 0.5 * shift);
+        last_gap = last_gap.min(gap);
+    }
+    assert!(last_gap.is_finite());
+}
+
+#[test]
+fn bad_problems_give_named_errors() {
+    let mesh = load("data/cgal_arap/cactus.off");
+    let n = mesh.n_vertices();
+    let e = ArapEnergy::SpokesAndRims;
+    assert!(matches!(
+        Arap::new(&mesh, e, &[VertexId(0), VertexId(n as u32)], &[]),
+        Err(ArapError::VertexOutOfRange {
+            role: "handle",
+            position: 1,
+            ..
+        })
+    ));
+    assert!(matches!(
+        Arap::new(&mesh, e, &[VertexId(3), VertexId(3)], &[]),
+        Err(ArapError::RepeatedVertex {
+            vertex: VertexId(3),
+            ..
+        })
+    ));
+    assert!(matches!(
+        Arap::new(&mesh, e, &[], &[]),
+        Err(ArapError::FreeComponent { component: 0, .. })
+    ));
+    assert!(matches!(
+        Arap::new(&mesh, e, &[VertexId(1)], &[(VertexId(1), 1.0)]),
+        Err(ArapError::SoftTargetOnHandle { .. })
+    ));
+    assert!(matches!(
+        Arap::new(&mesh, e, &[VertexId(1)], &[(VertexId(2), f64::NAN)]),
+        Err(ArapError::BadWeight { .. })
+    ));
+    let mut arap = Arap::new(&mesh, e, &[VertexId(1), VertexId(2)], &[]).unwrap();
+    let mut x = mesh.positions.as_slice().to_vec();
+    let opts = SolveOptions::default();
+    assert!(matches!(
+        arap.solve(&[Vec3::zeros()], &mut x, &opts),
+        Err(ArapError::LengthMismatch {
+            expected: 2,
+            got: 1,
+            ..
+        })
+    ));
+    assert!(matches!(
+        arap.solve(
+            &[Vec3::zeros(), Vec3::new(f64::INFINITY, 0.0, 0.0)],
+            &mut x,
+            &opts
+        ),
+        Err(ArapError::NonFinite {
+            what: "handle target",
+            index: 1
+        })
+    ));
+    x[7].y = f64::NAN;
+    assert!(matches!(
+        arap.solve(&[Vec3::zeros(), Vec3::zeros()], &mut x, &opts),
+        Err(ArapError::NonFinite {
+            what: "initial position",
+            index: 7
+        })
+    ));
+    let mut x = mesh.positions.as_slice().to_vec();
+    let bad = SolveOptions {
+        anderson: Some(0),
+        ..opts
+    };
+    assert!(matches!(
+        arap.solve(&[Vec3::zeros(), Vec3::zeros()], &mut x, &bad),
+        Err(ArapError::InvalidOption(_))
+    ));
+    // Two components, one anchored: the other is reported.
+    let mut p = mesh.positions.as_slice().to_vec();
+    p.extend(
+        mesh.positions
+            .as_slice()
+            .iter()
+            .map(|q| q + Vec3::new(5.0, 0.0, 0.0)),
+    );
+    let mut f = mesh.triangle_indices();
+    f.extend(
+        mesh.triangle_indices()
+            .iter()
+            .map(|t| t.map(|v| v + n as u32)),
+    );
+    let two = TriMesh::from_triangles(p, &f).unwrap();
+    assert!(matches!(
+        Arap::new(&two, e, &[VertexId(0)], &[]),
+        Err(ArapError::FreeComponent { component: 1, vertex, vertices }) if vertex.idx() == n && vertices == n
+    ));
+    // A soft target anchors a component too.
+    assert!(Arap::new(&two, e, &[VertexId(0)], &[(VertexId(n as u32), 1.0)]).is_ok());
 }

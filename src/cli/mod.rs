@@ -1,5 +1,6 @@
 //! Sub-commands of the `darts` tool.
 
+mod deform;
 mod info;
 mod laplacian;
 
@@ -39,6 +40,35 @@ enum Command {
         #[arg(long, value_enum, default_value = "voronoi")]
         mass_kind: laplacian::MassArg,
     },
+    /// Deform a mesh with ARAP so handle vertices reach their targets.
+    Deform {
+        /// OBJ or OFF file.
+        mesh: PathBuf,
+        /// Handle file: lines `index x y z` (0-based), or a Botsch-Sorkine `.sel` with its `.def`.
+        #[arg(long)]
+        handles: PathBuf,
+        /// Energy.
+        #[arg(long, value_enum, default_value = "spokes-and-rims")]
+        energy: deform::EnergyArg,
+        /// Maximum iterations.
+        #[arg(long, default_value_t = 100)]
+        iters: usize,
+        /// Relative energy change to stop at; 0 runs exactly --iters iterations (libigl's max_iter).
+        #[arg(long, default_value_t = 1e-8)]
+        tol: f64,
+        /// Anderson acceleration window (e.g. 5); plain iterations when absent.
+        #[arg(long)]
+        anderson: Option<usize>,
+        /// Output mesh (OBJ, OFF or PLY), same vertex order and count as the input.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Run the bundled demo: inspect the body, write its Laplacian, deform the cactus benchmark.
+    Demo {
+        /// Output folder.
+        #[arg(short, long, default_value = "out/demo")]
+        output: PathBuf,
+    },
     /// Triangulate a mesh (darts' rule) and write it as OBJ, OFF or PLY.
     Convert {
         /// OBJ or OFF file.
@@ -61,6 +91,24 @@ pub fn run(cli: Cli) -> darts::Result<()> {
             mass,
             mass_kind,
         } => laplacian::run(&mesh, &output, mass.as_deref(), mass_kind),
+        Command::Deform {
+            mesh,
+            handles,
+            energy,
+            iters,
+            tol,
+            anderson,
+            output,
+        } => deform::run(&deform::DeformArgs {
+            mesh,
+            handles,
+            energy,
+            iters,
+            tol,
+            anderson,
+            output,
+        }),
+        Command::Demo { output } => deform::demo(&output),
         Command::Convert {
             input,
             output,
