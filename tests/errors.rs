@@ -56,11 +56,6 @@ const SPEC: &[(&str, &str)] = &[
     ("zero_area_face.obj", "zero_area_face"),
 ];
 
-/// Bad files on which `diagnose` panics today (library bug, see
-/// `diagnose_does_not_panic_on_an_unreferenced_vertex`); skipped by the diagnose checks below until
-/// the bug is fixed.
-const DIAGNOSE_PANICS: &[&str] = &[];
-
 fn bad_dir() -> PathBuf {
     repo("tests/data/bad")
 }
@@ -195,7 +190,7 @@ fn every_bad_file_fails_with_its_kind_of_error() {
 fn every_parsable_bad_file_has_exactly_one_problem() {
     let mut checked = 0;
     for (name, expected) in SPEC {
-        if *name == "two_problems.obj" || DIAGNOSE_PANICS.contains(name) {
+        if *name == "two_problems.obj" {
             continue;
         }
         let Ok(file) = read_mesh_file(&bad(name)) else {
@@ -210,11 +205,7 @@ fn every_parsable_bad_file_has_exactly_one_problem() {
         );
         checked += 1;
     }
-    assert_eq!(
-        checked,
-        15 - DIAGNOSE_PANICS.len(),
-        "number of bad files that parse"
-    );
+    assert_eq!(checked, 15, "number of bad files that parse");
 }
 
 /// No bad file makes the library panic, whatever the options or entry point.
@@ -230,9 +221,6 @@ fn no_bad_file_panics() {
         }
         let lenient = catch_unwind(|| read_mesh(&path, BuildOptions::lenient()).map(|_| ()));
         assert!(lenient.is_ok(), "{name}: lenient read_mesh panicked");
-        if DIAGNOSE_PANICS.contains(&name.as_str()) {
-            continue;
-        }
         let diagnosed = catch_unwind(AssertUnwindSafe(|| {
             read_mesh_file(&path).map(|f| diagnose(&f.positions, &f.faces).len())
         }));
