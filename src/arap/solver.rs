@@ -479,7 +479,9 @@ impl Arap {
             .zip(&self.soft_targets)
             .map(|(&(v, w), t)| w * (positions[v.idx()] - t).norm_squared())
             .sum();
-        arap.max(0.0) + soft
+        // Not clamped: with negative cotangent weights (obtuse triangles) the spokes energy can be
+        // truly negative.
+        arap + soft
     }
 
     /// Solves for the free vertices with the current rotations; writes them into `positions`.
@@ -544,7 +546,7 @@ impl Arap {
 }
 
 fn relative_change_small(previous: f64, current: f64, tol: f64) -> bool {
-    tol > 0.0 && (previous - current).abs() <= tol * previous.abs()
+    tol > 0.0 && (previous - current).abs() <= tol * previous.abs().max(current.abs())
 }
 
 fn check_points(what: &'static str, points: &[Vec3], expected: usize) -> Result<(), ArapError> {

@@ -7,6 +7,10 @@ deterministically per problem. For every problem the script writes `<out>/<name>
   b       int64 (k,)    handle vertex ids, ascending
   bc      float64 (k,3) handle targets, same order as b
   U_igl   float64 (n,3) igl.arap_solve after `iters` iterations from the rest positions
+  U_ref_prev, U_igl_prev float64 (n,3) the same after `iters - 1` iterations: one more iteration
+                        from them gives U_ref and U_igl exactly, so darts' single-iteration map can be
+                        compared where whole trajectories diverge (body_spokes amplifies any rounding
+                        difference about 14-fold per iteration from its 4th iteration on)
   U_ref   float64 (n,3) double-precision numpy/scipy local/global reference, libigl's order
   iters   int64 (1,)    iteration count
   energy  int64 (1,)    0 = spokes-and-rims, 1 = spokes
@@ -106,7 +110,7 @@ def fit_rotations(S):
     return R
 
 
-def arap_reference(V, F, b, bc, energy, iters):
+def arap_reference(V, F, b, bc, energy, iters, U0=None):
     n = len(V)
     L = sp.csc_matrix(igl.cotmatrix(V, F))
     Q = (-L).tocsc()
@@ -131,7 +135,7 @@ def arap_reference(V, F, b, bc, energy, iters):
         I, J, W = Lc.row[off], Lc.col[off], Lc.data[off]
         Erest = V[I] - V[J]
         A = sp.csr_matrix((np.ones(len(I)), (I, np.arange(len(I)))), shape=(n, len(I)))
-    U = V.copy()
+    U = (V if U0 is None else U0).copy()
     for _ in range(iters):
         U[b] = bc
         if energy == SPOKES_AND_RIMS:
@@ -153,12 +157,12 @@ def arap_reference(V, F, b, bc, energy, iters):
     return U
 
 
-def arap_igl(V, F, b, bc, energy, iters):
+def arap_igl(V, F, b, bc, energy, iters, U0=None):
     d = igl.ARAPData()
     d.energy = igl.ARAP_ENERGY_TYPE_SPOKES_AND_RIMS if energy == SPOKES_AND_RIMS else igl.ARAP_ENERGY_TYPE_SPOKES
     d.max_iter = iters
     igl.arap_precomputation(V, F, 3, b.astype(np.int32), d)
-    return igl.arap_solve(bc, d, V.copy())
+    return igl.arap_solve(bc, d, (V if U0 is None else U0).copy())
 
 
 def main():
@@ -179,12 +183,18 @@ def main():
             b, bc = handles(V, picker)
             U_ref = arap_reference(V, F, b, bc, energy, iters)
             U_igl = arap_igl(V, F, b, bc, energy, iters)
+            U_igl_prev = arap_igl(V, F, b, bc, energy, iters - 1)
+            U_ref_prev = arap_reference(V, F, b, bc, energy, iters - 1)
+            assert np.array_equal(arap_reference(V, F, b, bc, energy, 1, U_ref_prev), U_ref), name
+            assert np.array_equal(arap_igl(V, F, b, bc, energy, 1, U_igl_prev), U_igl), name
             diag = np.linalg.norm(V.max(axis=0) - V.min(axis=0))
             data = dict(
                 F=F,
                 b=b,
                 bc=bc,
                 U_igl=np.ascontiguousarray(U_igl, dtype=np.float64),
+                U_ref_prev=np.ascontiguousarray(U_ref_prev, dtype=np.float64),
+                U_igl_prev=np.ascontiguousarray(U_igl_prev, dtype=np.float64),
                 U_ref=np.ascontiguousarray(U_ref, dtype=np.float64),
                 iters=np.array([iters], dtype=np.int64),
                 energy=np.array([energy], dtype=np.int64),
@@ -194,9 +204,10 @@ def main():
             np.savez_compressed(partial, **data)
             os.replace(partial, target)
             moved = np.abs(U_ref - V).max() / diag
+            step = np.abs(arap_reference(V, F, b, bc, energy, 1, U_igl_prev) - U_igl).max() / diag
             print(f"{name}: {len(V)} vertices, {len(F)} triangles, {len(b)} handles, {iters} iterations, "
                   f"max|U_ref - U_igl|/diag {np.abs(U_ref - U_igl).max() / diag:.3e}, "
-                  f"max|U_ref - V|/diag {moved:.3e} -> {target}")
+                  f"one iteration from U_igl_prev {step:.3e}, max|U_ref - V|/diag {moved:.3e} -> {target}")
 
 
 if __name__ == "__main__":
