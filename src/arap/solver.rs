@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use super::anderson::Anderson;
 use super::cells::{outer, Cells};
-use super::rotation::fit_rotation;
+use super::rotation::fit_rotation_warm;
 use super::{ArapEnergy, ArapError};
 use crate::linalg::cholesky::Cholesky;
 use crate::linalg::sparse::from_csc_parts;
@@ -434,7 +434,7 @@ impl Arap {
                         {
                             s += face_cov[f as usize];
                         }
-                        *r = fit_rotation(&s);
+                        *r = fit_rotation_warm(&s, r);
                         (*r * s).trace()
                     })
                     .sum();
@@ -454,7 +454,7 @@ impl Arap {
                             let e_rest = rest_i - self.mesh.positions.as_slice()[j as usize];
                             s += w * outer(&e_rest, &e_new);
                         }
-                        *r = fit_rotation(&s);
+                        *r = fit_rotation_warm(&s, r);
                         (*r * s).trace()
                     })
                     .sum();

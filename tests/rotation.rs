@@ -1,0 +1,89 @@
+//! The rotation fit of one ARAP cell: the warm-started Newton kernel agrees with the SVD.
+
+use darts::arap::rotation::{fit_rotation, fit_rotation_warm};
+use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
+
+fn lcg(state: &mut u64) -> f64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    ((*state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+}
+
+fn random_rotation(state: &mut u64, max_angle: f64) -> Matrix3<f64> {
+    let axis = Unit::new_normalize(
+        Vector3::new(lcg(state), lcg(state), lcg(state)) + Vector3::new(1e-3, 0.0, 0.0),
+    );
+    *Rotation3::from_axis_angle(&axis, max_angle * lcg(state)).matrix()
+}
+
+fn is_rotation(r: &Matrix3<f64>) -> bool {
+    (r * r.transpose() - Matrix3::identity()).amax() < 1e-14
+        && (r.determinant() - 1.0).abs() < 1e-14
+}
+
+#[test]
+fn svd_fit_recovers_rotations_and_fixes_reflections() {
+    let mut st = 7;
+    for _ in 0..200 {
+        let r = random_rotation(&mut st, 3.0);
+        // S = sum e e'^T with e' = R e: S = E E^T R^T, whose best rotation is R.
+        let e = Matrix3::from_fn(|_, _| lcg(&mut st));
+        let s = e * e.transpose() * r.transpose();
+        let fit = fit_rotation(&s);
+        assert!((fit - r).amax() < 1e-9, "{fit} vs {r}");
+        // A reflected target still gives a proper rotation.
+        let flip = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
+        let fit = fit_rotation(&(s * flip));
+        assert!(is_rotation(&fit));
+    }
+    assert_eq!(fit_rotation(&Matrix3::zeros()), Matrix3::identity());
+}
+
+#[test]
+fn warm_newton_matches_the_svd() {
+    let mut st = 11;
+    let mut worst: f64 = 0.0;
+    for case in 0..5000 {
+        let s = match case % 4 {
+            // General, near-rank-2 (flat cells), reflected, and badly scaled covariances.
+            0 => Matrix3::from_fn(|_, _| lcg(&mut st)),
+            1 => {
+                let a = Vector3::new(lcg(&mut st), lcg(&mut st), lcg(&mut st));
+                let b = Vector3::new(lcg(&mut st), lcg(&mut st), lcg(&mut st));
+                a * a.transpose() + b * b.transpose() + Matrix3::from_fn(|_, _| 1e-9 * lcg(&mut st))
+            }
+            2 => {
+                Matrix3::from_fn(|_, _| lcg(&mut st))
+                    * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0))
+            }
+            _ => Matrix3::from_fn(|_, _| lcg(&mut st)) * 1e-200,
+        };
+        let exact = fit_rotation(&s);
+        // Warm starts near the answer (as in ARAP iterations) and far from it.
+        let near = random_rotation(&mut st, 0.2) * exact;
+        let far = random_rotation(&mut st, 3.1);
+        for guess in [near, far, Matrix3::identity()] {
+            let fast = fit_rotation_warm(&s, &guess);
+            assert!(is_rotation(&fast), "case {case}: not a rotation {fast}");
+            // Compare objective values (robust where the maximizer is ill-determined) and matrices.
+            let (fe, ff) = ((exact * s).trace(), (fast * s).trace());
+            assert!(ff >= fe - 1e-13 * s.amax(), "case {case}: tr {ff} < {fe}");
+            worst = worst.max((fast - exact).amax());
+        }
+    }
+    assert!(worst < 1e-6, "worst rotation difference {worst:e}");
+}
+
+#[test]
+fn warm_newton_is_exact_on_well_conditioned_cells() {
+    let mut st = 3;
+    for _ in 0..2000 {
+        let r = random_rotation(&mut st, 3.0);
+        let e = Matrix3::from_fn(|_, _| lcg(&mut st)) + Matrix3::identity() * 2.0;
+        let s = e * e.transpose() * r.transpose();
+        let guess = random_rotation(&mut st, 0.3) * r;
+        let fast = fit_rotation_warm(&s, &guess);
+        assert!((fast - fit_rotation(&s)).amax() < 1e-13);
+    }
+}
