@@ -18,5 +18,6 @@ pub mod error;
 pub mod io;
 pub mod linalg;
 pub mod mesh;
+pub mod render;
 
 pub use error::{Error, Result};

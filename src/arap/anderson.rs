@@ -32,13 +32,6 @@ impl Anderson {
         }
     }
 
-    /// Forgets the history (after a rejected step).
-    pub fn reset(&mut self) {
-        self.stored = 0;
-        self.next = 0;
-        self.started = false;
-    }
-
     /// Given the current iterate `x` and `g = G(x)`, overwrites `x` with the accelerated next iterate
     /// `g - dG gamma`, `gamma = argmin |f - dF gamma|` with `f = g - x`.
     pub fn step(&mut self, x: &mut [f64], g: &[f64]) {

@@ -46,6 +46,8 @@ pub struct PhaseTimes {
     pub local: Duration,
     /// Right-hand sides and triangular solves.
     pub global: Duration,
+    /// The triangular solves alone (part of `global`).
+    pub solve: Duration,
     /// Anderson extrapolation.
     pub anderson: Duration,
 }
@@ -332,7 +334,7 @@ impl Arap {
         let mut g = x.clone();
         while iterations < options.max_iterations {
             let t = Instant::now();
-            self.global_step(handle_targets, positions);
+            times.solve += self.global_step(handle_targets, positions);
             times.global += t.elapsed();
             iterations += 1;
             if let (Some(aa), Some(x), Some(g)) = (anderson.as_mut(), x.as_mut(), g.as_mut()) {
@@ -347,7 +349,6 @@ impl Arap {
                 let mut e = self.local_step(positions);
                 if e > energy {
                     rejections += 1;
-                    aa.reset();
                     x.copy_from_slice(&plain);
                     self.scatter_free(x, positions);
                     e = self.local_step(positions);
@@ -485,7 +486,8 @@ impl Arap {
     }
 
     /// Solves for the free vertices with the current rotations; writes them into `positions`.
-    fn global_step(&mut self, handle_targets: &[Vec3], positions: &mut [Vec3]) {
+    /// Returns the time of the triangular solves.
+    fn global_step(&mut self, handle_targets: &[Vec3], positions: &mut [Vec3]) -> Duration {
         let cells = &self.cells;
         let rest = self.mesh.positions.as_slice();
         match cells.energy {
@@ -538,10 +540,13 @@ impl Arap {
             rhs[(row as usize, 1)] -= q * t.y;
             rhs[(row as usize, 2)] -= q * t.z;
         }
+        let t = Instant::now();
         self.factor.solve_in_place(self.rhs.as_mut());
+        let solve = t.elapsed();
         for (k, &v) in self.free.iter().enumerate() {
             positions[v as usize] = Vec3::new(self.rhs[(k, 0)], self.rhs[(k, 1)], self.rhs[(k, 2)]);
         }
+        solve
     }
 }
 
