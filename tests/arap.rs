@@ -365,3 +365,26 @@ fn bad_problems_give_named_errors() {
     // A soft target anchors a component too.
     assert!(Arap::new(&two, e, &[VertexId(0)], &[(VertexId(n as u32), 1.0)]).is_ok());
 }
+
+#[test]
+fn a_new_handle_set_gives_the_same_result_as_a_fresh_problem() {
+    let (mesh, h, t) = cylinder_problem();
+    let opts = SolveOptions {
+        max_iterations: 20,
+        tolerance: 0.0,
+        anderson: None,
+    };
+    let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h[..4], &[]).unwrap();
+    arap.set_handles(&h, &[]).unwrap();
+    let mut x = mesh.positions.as_slice().to_vec();
+    let a = arap.solve(&t, &mut x, &opts).unwrap();
+    let mut fresh = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h, &[]).unwrap();
+    let mut y = mesh.positions.as_slice().to_vec();
+    let b = fresh.solve(&t, &mut y, &opts).unwrap();
+    assert_eq!(a.energies, b.energies);
+    assert_eq!(x, y);
+    assert!(matches!(
+        arap.set_handles(&[], &[]),
+        Err(ArapError::FreeComponent { .. })
+    ));
+}

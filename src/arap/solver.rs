@@ -95,100 +95,112 @@ pub struct Arap {
     cells: Cells,
     handles: Vec<VertexId>,
     soft: Vec<(VertexId, f64)>,
+    system: System,
+    soft_targets: Vec<Vec3>,
+    // Scratch.
+    rotations: Vec<Matrix3<f64>>,
+    face_cov: Vec<Matrix3<f64>>,
+    face_rot: Vec<Matrix3<f64>>,
+    b: Vec<Vec3>,
+    setup_time: Duration,
+}
+
+/// The reduced global system of one handle set.
+struct System {
     /// Free index of each vertex, or FREE_NONE for handles.
     free_of: Vec<u32>,
     free: Vec<u32>,
     /// Entries of -L between free rows and handle columns: (free row, handle index, value).
     coupling: Vec<(u32, u32, f64)>,
     factor: Cholesky,
-    soft_targets: Vec<Vec3>,
-    // Scratch.
-    rotations: Vec<Matrix3<f64>>,
-    face_cov: Vec<Matrix3<f64>>,
-    face_rot: Vec<Matrix3<f64>>,
+    /// Right-hand sides, then solutions, of the free vertices (one column per coordinate).
     rhs: Mat<f64>,
-    b: Vec<Vec3>,
-    setup_time: Duration,
 }
 
-impl Arap {
-    /// Sets up the problem: `handles` are fixed vertices; `soft` are `(vertex, weight)` pairs pulled
-    /// toward targets given later with [`Arap::set_soft_targets`] (initially their rest positions).
-    pub fn new(
-        mesh: &TriMesh,
-        energy: ArapEnergy,
-        handles: &[VertexId],
-        soft: &[(VertexId, f64)],
-    ) -> Result<Self, ArapError> {
-        let start = Instant::now();
-        let n = mesh.n_vertices();
-        let mut role = vec![0u8; n];
-        for (position, &vertex) in handles.iter().enumerate() {
-            if vertex.idx() >= n {
-                return Err(ArapError::VertexOutOfRange {
-                    role: "handle",
-                    position,
-                    vertex,
-                    vertex_count: n,
-                });
-            }
-            if role[vertex.idx()] != 0 {
-                return Err(ArapError::RepeatedVertex {
-                    role: "handle",
-                    vertex,
-                });
-            }
-            role[vertex.idx()] = 1;
-        }
-        for (position, &(vertex, weight)) in soft.iter().enumerate() {
-            if vertex.idx() >= n {
-                return Err(ArapError::VertexOutOfRange {
-                    role: "soft target",
-                    position,
-                    vertex,
-                    vertex_count: n,
-                });
-            }
-            match role[vertex.idx()] {
-                1 => return Err(ArapError::SoftTargetOnHandle { vertex }),
-                2 => {
-                    return Err(ArapError::RepeatedVertex {
-                        role: "soft target",
-                        vertex,
-                    })
-                }
-                _ => {}
-            }
-            if !(weight.is_finite() && weight > 0.0) {
-                return Err(ArapError::BadWeight { vertex, weight });
-            }
-            role[vertex.idx()] = 2;
-        }
-        let comps = connected_components(&mesh.connectivity);
-        let mut anchored = vec![false; comps.count];
-        let mut size = vec![0usize; comps.count];
-        let mut first = vec![VertexId(u32::MAX); comps.count];
-        for (v, &c) in comps.vertex_component.iter() {
-            let c = c as usize;
-            anchored[c] |= role[v.idx()] != 0;
-            size[c] += 1;
-            first[c] = first[c].min(v);
-        }
-        if let Some(c) = anchored.iter().position(|a| !a) {
-            return Err(ArapError::FreeComponent {
-                component: c,
-                vertex: first[c],
-                vertices: size[c],
+/// Checks handles and soft targets; returns each vertex's role: 0 free, 1 handle, 2 soft target.
+fn roles(
+    mesh: &TriMesh,
+    handles: &[VertexId],
+    soft: &[(VertexId, f64)],
+) -> Result<Vec<u8>, ArapError> {
+    let n = mesh.n_vertices();
+    let mut role = vec![0u8; n];
+    for (position, &vertex) in handles.iter().enumerate() {
+        if vertex.idx() >= n {
+            return Err(ArapError::VertexOutOfRange {
+                role: "handle",
+                position,
+                vertex,
+                vertex_count: n,
             });
         }
+        if role[vertex.idx()] != 0 {
+            return Err(ArapError::RepeatedVertex {
+                role: "handle",
+                vertex,
+            });
+        }
+        role[vertex.idx()] = 1;
+    }
+    for (position, &(vertex, weight)) in soft.iter().enumerate() {
+        if vertex.idx() >= n {
+            return Err(ArapError::VertexOutOfRange {
+                role: "soft target",
+                position,
+                vertex,
+                vertex_count: n,
+            });
+        }
+        match role[vertex.idx()] {
+            1 => return Err(ArapError::SoftTargetOnHandle { vertex }),
+            2 => {
+                return Err(ArapError::RepeatedVertex {
+                    role: "soft target",
+                    vertex,
+                })
+            }
+            _ => {}
+        }
+        if !(weight.is_finite() && weight > 0.0) {
+            return Err(ArapError::BadWeight { vertex, weight });
+        }
+        role[vertex.idx()] = 2;
+    }
+    let comps = connected_components(&mesh.connectivity);
+    let mut anchored = vec![false; comps.count];
+    let mut size = vec![0usize; comps.count];
+    let mut first = vec![VertexId(u32::MAX); comps.count];
+    for (v, &c) in comps.vertex_component.iter() {
+        let c = c as usize;
+        anchored[c] |= role[v.idx()] != 0;
+        size[c] += 1;
+        first[c] = first[c].min(v);
+    }
+    if let Some(c) = anchored.iter().position(|a| !a) {
+        return Err(ArapError::FreeComponent {
+            component: c,
+            vertex: first[c],
+            vertices: size[c],
+        });
+    }
+    Ok(role)
+}
 
-        let laplacian = cotan_laplacian(mesh);
-        let cells = Cells::new(mesh, &laplacian, energy);
+impl System {
+    /// Lower triangle of `(-L)_UU + W / kappa`, factored, and the coupling block `(-L)_UB`.
+    fn new(
+        laplacian: &crate::linalg::SparseMatrix,
+        role: &[u8],
+        handles: &[VertexId],
+        soft: &[(VertexId, f64)],
+        kappa: f64,
+    ) -> Result<Self, ArapError> {
+        let n = role.len();
         let mut free_of = vec![FREE_NONE; n];
         let mut handle_of = vec![FREE_NONE; n];
         let mut free = Vec::with_capacity(n - handles.len());
-        for v in 0..n {
-            if role[v] != 1 {
+        for (v, &r) in role.iter().enumerate() {
+            if r != 1 {
                 free_of[v] = free.len() as u32;
                 free.push(v as u32);
             }
@@ -196,12 +208,10 @@ impl Arap {
         for (k, h) in handles.iter().enumerate() {
             handle_of[h.idx()] = k as u32;
         }
-        let kappa = cells.kappa();
         let mut soft_diag = vec![0.0; n];
         for &(v, w) in soft {
             soft_diag[v.idx()] = w / kappa;
         }
-        // Lower triangle of (-L)_UU + W / kappa, and the coupling block (-L)_UB.
         let (sym, val) = laplacian.parts();
         let (cp, ri) = (sym.col_ptr(), sym.row_idx());
         let nu = free.len();
@@ -229,31 +239,72 @@ impl Arap {
         }
         let lower = from_csc_parts(nu, nu, col_ptr, rows, vals);
         let factor = Cholesky::new(&lower, 3)?;
-        drop(lower);
-        let nf = mesh.n_faces();
+        Ok(Self {
+            free_of,
+            free,
+            coupling,
+            factor,
+            rhs: Mat::zeros(nu, 3),
+        })
+    }
+}
+
+impl Arap {
+    /// Sets up the problem: `handles` are fixed vertices; `soft` are `(vertex, weight)` pairs pulled
+    /// toward targets given later with [`Arap::set_soft_targets`] (initially their rest positions).
+    pub fn new(
+        mesh: &TriMesh,
+        energy: ArapEnergy,
+        handles: &[VertexId],
+        soft: &[(VertexId, f64)],
+    ) -> Result<Self, ArapError> {
+        let start = Instant::now();
+        let role = roles(mesh, handles, soft)?;
+        let laplacian = cotan_laplacian(mesh);
+        let cells = Cells::new(mesh, &laplacian, energy);
+        let system = System::new(&laplacian, &role, handles, soft, cells.kappa())?;
+        drop(laplacian);
+        let (n, nf) = (mesh.n_vertices(), mesh.n_faces());
+        let per_face = |on: bool| {
+            if on {
+                vec![Matrix3::zeros(); nf]
+            } else {
+                Vec::new()
+            }
+        };
+        let sr = energy == ArapEnergy::SpokesAndRims;
         Ok(Self {
             mesh: mesh.clone(),
             handles: handles.to_vec(),
             soft: soft.to_vec(),
             soft_targets: soft.iter().map(|&(v, _)| mesh.positions[v]).collect(),
-            free_of,
-            free,
-            coupling,
-            factor,
+            system,
             rotations: vec![Matrix3::identity(); n],
-            face_cov: match energy {
-                ArapEnergy::SpokesAndRims => vec![Matrix3::zeros(); nf],
-                ArapEnergy::Spokes => Vec::new(),
-            },
-            face_rot: match energy {
-                ArapEnergy::SpokesAndRims => vec![Matrix3::zeros(); nf],
-                ArapEnergy::Spokes => Vec::new(),
-            },
-            rhs: Mat::zeros(nu, 3),
+            face_cov: per_face(sr),
+            face_rot: per_face(sr),
             b: vec![Vec3::zeros(); n],
             cells,
             setup_time: start.elapsed(),
         })
+    }
+
+    /// Replaces the handle set and soft-target set, keeping the precomputed weights, adjacency and
+    /// scratch; only the reduced system is rebuilt and factored (its sparsity changes with the set).
+    /// Soft targets restart at their rest positions.
+    pub fn set_handles(
+        &mut self,
+        handles: &[VertexId],
+        soft: &[(VertexId, f64)],
+    ) -> Result<(), ArapError> {
+        let start = Instant::now();
+        let role = roles(&self.mesh, handles, soft)?;
+        let laplacian = cotan_laplacian(&self.mesh);
+        self.system = System::new(&laplacian, &role, handles, soft, self.cells.kappa())?;
+        self.handles = handles.to_vec();
+        self.soft = soft.to_vec();
+        self.soft_targets = soft.iter().map(|&(v, _)| self.mesh.positions[v]).collect();
+        self.setup_time = start.elapsed();
+        Ok(())
     }
 
     /// The rest mesh.
@@ -278,12 +329,12 @@ impl Arap {
     }
     /// Heap bytes held by the solver (factor, weights, scratch), excluding the copy of the mesh.
     pub fn heap_bytes(&self) -> usize {
-        self.factor.factor_len() * 8
+        self.system.factor.factor_len() * 8
             + self.cells.heap_bytes()
-            + self.coupling.capacity() * 16
-            + (self.free_of.capacity() + self.free.capacity()) * 4
+            + self.system.coupling.capacity() * 16
+            + (self.system.free_of.capacity() + self.system.free.capacity()) * 4
             + (self.rotations.capacity() + self.face_cov.capacity() + self.face_rot.capacity()) * 72
-            + self.rhs.nrows() * 24
+            + self.system.rhs.nrows() * 24
             + self.b.capacity() * 24
     }
 
@@ -329,7 +380,7 @@ impl Arap {
         let mut iterations = 0;
         let mut anderson = options
             .anderson
-            .map(|m| Anderson::new(m, 3 * self.free.len()));
+            .map(|m| Anderson::new(m, 3 * self.system.free.len()));
         let mut x = anderson.as_ref().map(|_| self.gather_free(positions));
         let mut g = x.clone();
         while iterations < options.max_iterations {
@@ -378,20 +429,20 @@ impl Arap {
     }
 
     fn gather_free(&self, positions: &[Vec3]) -> Vec<f64> {
-        let mut out = vec![0.0; 3 * self.free.len()];
+        let mut out = vec![0.0; 3 * self.system.free.len()];
         self.gather_free_into(positions, &mut out);
         out
     }
 
     fn gather_free_into(&self, positions: &[Vec3], out: &mut [f64]) {
-        for (k, &v) in self.free.iter().enumerate() {
+        for (k, &v) in self.system.free.iter().enumerate() {
             let p = positions[v as usize];
             out[3 * k..3 * k + 3].copy_from_slice(&[p.x, p.y, p.z]);
         }
     }
 
     fn scatter_free(&self, x: &[f64], positions: &mut [Vec3]) {
-        for (k, &v) in self.free.iter().enumerate() {
+        for (k, &v) in self.system.free.iter().enumerate() {
             positions[v as usize] = Vec3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
         }
     }
@@ -520,31 +571,35 @@ impl Arap {
             }
         }
         let kappa = cells.kappa();
-        let mut rhs = self.rhs.as_mut();
-        for (k, &v) in self.free.iter().enumerate() {
+        let mut rhs = self.system.rhs.as_mut();
+        for (k, &v) in self.system.free.iter().enumerate() {
             let b = self.b[v as usize];
             rhs[(k, 0)] = b.x;
             rhs[(k, 1)] = b.y;
             rhs[(k, 2)] = b.z;
         }
         for (s, &(v, w)) in self.soft.iter().enumerate() {
-            let k = self.free_of[v.idx()] as usize;
+            let k = self.system.free_of[v.idx()] as usize;
             let t = self.soft_targets[s] * (w / kappa);
             rhs[(k, 0)] += t.x;
             rhs[(k, 1)] += t.y;
             rhs[(k, 2)] += t.z;
         }
-        for &(row, h, q) in &self.coupling {
+        for &(row, h, q) in &self.system.coupling {
             let t = handle_targets[h as usize];
             rhs[(row as usize, 0)] -= q * t.x;
             rhs[(row as usize, 1)] -= q * t.y;
             rhs[(row as usize, 2)] -= q * t.z;
         }
         let t = Instant::now();
-        self.factor.solve_in_place(self.rhs.as_mut());
+        self.system.factor.solve_in_place(self.system.rhs.as_mut());
         let solve = t.elapsed();
-        for (k, &v) in self.free.iter().enumerate() {
-            positions[v as usize] = Vec3::new(self.rhs[(k, 0)], self.rhs[(k, 1)], self.rhs[(k, 2)]);
+        for (k, &v) in self.system.free.iter().enumerate() {
+            positions[v as usize] = Vec3::new(
+                self.system.rhs[(k, 0)],
+                self.system.rhs[(k, 1)],
+                self.system.rhs[(k, 2)],
+            );
         }
         solve
     }
