@@ -473,6 +473,8 @@ fn connect(
     if !vertex_ok {
         return None;
     }
+    he_vertex.shrink_to_fit();
+    he_face.shrink_to_fit();
     let mesh = HalfedgeMesh {
         he_next,
         he_vertex,
