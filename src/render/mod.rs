@@ -315,9 +315,9 @@ impl ScreenBounds {
             return;
         }
         let q = [p.dot(&basis.right), p.dot(&basis.up)];
-        for k in 0..2 {
-            self.min[k] = self.min[k].min(q[k]);
-            self.max[k] = self.max[k].max(q[k]);
+        for (k, x) in q.into_iter().enumerate() {
+            self.min[k] = self.min[k].min(x);
+            self.max[k] = self.max[k].max(x);
         }
     }
 }
@@ -525,7 +525,7 @@ impl Scene {
                 let normal =
                     triangle_area_vector(&[m.positions[i], m.positions[j], m.positions[k]]);
                 let n2 = normal.norm_squared();
-                if !(n2 > 0.0) {
+                if n2.is_nan() || n2 <= 0.0 {
                     continue;
                 }
                 let mut n = normal / n2.sqrt();

@@ -29,7 +29,7 @@ fn edge(a: &ScreenPoint, b: &ScreenPoint, p: [f64; 2]) -> f64 {
 fn span(lo: f64, hi: f64, n: usize) -> Option<(usize, usize)> {
     let a = (lo - 0.5).ceil().max(0.0);
     let b = (hi - 0.5).floor().min(n as f64 - 1.0);
-    (a <= b).then(|| (a as usize, b as usize))
+    (a <= b).then_some((a as usize, b as usize))
 }
 
 impl Canvas {
@@ -48,7 +48,8 @@ impl Canvas {
     pub fn fill_triangle(&mut self, v: &[ScreenPoint; 3], rgb: &[[f32; 3]; 3]) {
         let [a, b, c] = v;
         let area = edge(a, b, [c[0], c[1]]);
-        if !(area.abs() > 1e-12) {
+        // Also rejects NaN.
+        if area.is_nan() || area.abs() <= 1e-12 {
             return;
         }
         let inv = 1.0 / area;
@@ -140,7 +141,7 @@ impl Canvas {
                     };
                     let (ex, ey) = (rx - t * d[0], ry - t * d[1]);
                     let coverage = (reach - (ex * ex + ey * ey).sqrt()).min(1.0);
-                    if !(coverage > 0.0) {
+                    if coverage.is_nan() || coverage <= 0.0 {
                         continue;
                     }
                     let k = j * self.width + i;
