@@ -41,56 +41,77 @@ pub fn fit_rotation(s: &Matrix3<f64>) -> Matrix3<f64> {
 ///
 /// Maximizes `f(R) = tr(R S)`: with `M = R S`, the gradient with respect to a left rotation
 /// `exp([w]) R` is `g = (M23 - M32, M31 - M13, M12 - M21)` and the Hessian `H = sym(M) - tr(M) I`; the
-/// step is `w = -H^{-1} g`. Stops when `|w| <= 1e-12` with `-H` positive definite, which makes the
-/// point the (unique) local and so global maximum; the result is then re-orthonormalized. When `-H`
-/// is not positive definite or ten steps do not converge, falls back to the SVD. The result agrees with
-/// [`fit_rotation`] to about `1e-15` (see `tests/rotation.rs`), at a fraction of the cost: no branches
-/// in the common path, fixed-size arithmetic only.
+/// step is `w = -H^{-1} g` (Cramer's rule), applied through the unit quaternion `(1, w/2)/|(1, w/2)|`,
+/// which matches `exp([w])` to second order and so keeps Newton's quadratic convergence. It stops once
+/// a step is below `1e-9` radians with `-H` positive definite (leading minors), which makes the point
+/// the unique local, hence global, maximum; one Newton-Schulz step then restores orthogonality to
+/// rounding. When `-H` is not positive definite or twelve steps do not converge, it falls back to the
+/// SVD. Agreement with [`fit_rotation`] is checked in `tests/rotation.rs`. Fixed-size arithmetic, no
+/// allocation, no transcendental functions.
 #[inline]
 pub fn fit_rotation_warm(s: &Matrix3<f64>, guess: &Matrix3<f64>) -> Matrix3<f64> {
     let scale = s.amax();
     if scale == 0.0 || !scale.is_finite() {
         return Matrix3::identity();
     }
-    let s = s / scale;
+    let s = s * (1.0 / scale);
     let mut r = *guess;
-    for _ in 0..10 {
+    for _ in 0..12 {
         let m = r * s;
-        let g = nalgebra::Vector3::new(
+        let (g0, g1, g2) = (
             m[(1, 2)] - m[(2, 1)],
             m[(2, 0)] - m[(0, 2)],
             m[(0, 1)] - m[(1, 0)],
         );
-        let t = m.trace();
-        // -H = tr(M) I - sym(M).
-        let mut neg_h = -(m + m.transpose()) * 0.5;
-        for i in 0..3 {
-            neg_h[(i, i)] += t;
-        }
-        let Some(chol) = neg_h.cholesky() else {
+        let t = m[(0, 0)] + m[(1, 1)] + m[(2, 2)];
+        // A = -H = tr(M) I - sym(M), symmetric.
+        let a00 = t - m[(0, 0)];
+        let a11 = t - m[(1, 1)];
+        let a22 = t - m[(2, 2)];
+        let a01 = -0.5 * (m[(0, 1)] + m[(1, 0)]);
+        let a02 = -0.5 * (m[(0, 2)] + m[(2, 0)]);
+        let a12 = -0.5 * (m[(1, 2)] + m[(2, 1)]);
+        let c00 = a11 * a22 - a12 * a12;
+        let c01 = a02 * a12 - a01 * a22;
+        let c02 = a01 * a12 - a02 * a11;
+        let det = a00 * c00 + a01 * c01 + a02 * c02;
+        let minor2 = a00 * a11 - a01 * a01;
+        if !(a00 > 0.0 && minor2 > 0.0 && det > 0.0) {
             return fit_rotation(&s);
-        };
-        let w = chol.solve(&g);
-        let theta = w.norm();
-        r = exp_so3(&w, theta) * r;
-        if theta <= 1e-12 {
-            // One Newton-Schulz step removes the rounding drift from orthogonality.
+        }
+        let c11 = a00 * a22 - a02 * a02;
+        let c12 = a01 * a02 - a00 * a12;
+        let c22 = minor2;
+        let inv = 1.0 / det;
+        let w0 = (c00 * g0 + c01 * g1 + c02 * g2) * inv;
+        let w1 = (c01 * g0 + c11 * g1 + c12 * g2) * inv;
+        let w2 = (c02 * g0 + c12 * g1 + c22 * g2) * inv;
+        let theta2 = w0 * w0 + w1 * w1 + w2 * w2;
+        r = quaternion_step(0.5 * w0, 0.5 * w1, 0.5 * w2) * r;
+        if theta2 <= 1e-18 {
             return r * 1.5 - (r * r.transpose() * r) * 0.5;
         }
     }
     fit_rotation(&s)
 }
 
-/// Rodrigues' formula `exp([w])` for a rotation vector `w` of length `theta`.
+/// The rotation of the unit quaternion `(1, x, y, z) / |(1, x, y, z)|`.
 #[inline(always)]
-fn exp_so3(w: &nalgebra::Vector3<f64>, theta: f64) -> Matrix3<f64> {
-    let k = Matrix3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0);
-    let (a, b) = if theta < 1e-4 {
-        // Series: sin(t)/t and (1 - cos t)/t^2 to O(t^4).
-        let t2 = theta * theta;
-        (1.0 - t2 / 6.0, 0.5 - t2 / 24.0)
-    } else {
-        (theta.sin() / theta, (1.0 - theta.cos()) / (theta * theta))
-    };
-    Matrix3::identity() + k * a + k * k * b
+fn quaternion_step(x: f64, y: f64, z: f64) -> Matrix3<f64> {
+    let n = 1.0 + x * x + y * y + z * z;
+    let k = 2.0 / n;
+    let (xx, yy, zz) = (x * x * k, y * y * k, z * z * k);
+    let (xy, xz, yz) = (x * y * k, x * z * k, y * z * k);
+    let (wx, wy, wz) = (x * k, y * k, z * k);
+    Matrix3::new(
+        1.0 - yy - zz,
+        xy - wz,
+        xz + wy,
+        xy + wz,
+        1.0 - xx - zz,
+        yz - wx,
+        xz - wy,
+        yz + wx,
+        1.0 - xx - yy,
+    )
 }

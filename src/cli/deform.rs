@@ -6,6 +6,7 @@ use darts::arap::{Arap, ArapEnergy, SolveOptions};
 use darts::error::FileError;
 use darts::io;
 use darts::mesh::{Vec3, VertexId};
+use darts::render::{render_panels, save_png, Framing, Scene, View};
 
 /// Energy on the command line.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -123,6 +124,8 @@ pub struct DeformArgs {
     pub tol: f64,
     pub anderson: Option<usize>,
     pub output: PathBuf,
+    /// Optional before/after picture.
+    pub png: Option<PathBuf>,
 }
 
 pub fn run(a: &DeformArgs) -> darts::Result<()> {
@@ -161,8 +164,29 @@ pub fn run(a: &DeformArgs) -> darts::Result<()> {
         report.times.anderson.as_secs_f64()
     );
     // Same vertex order and count as the input file (the reader keeps them; no vertex is dropped).
-    io::write_trimesh(&a.output, &mesh.with_positions(x)?)?;
+    let deformed = mesh.with_positions(x)?;
+    io::write_trimesh(&a.output, &deformed)?;
     println!("wrote {}", a.output.display());
+    if let Some(png) = &a.png {
+        let handle_points = |m: &darts::mesh::TriMesh| -> Vec<Vec3> {
+            handles.iter().map(|&v| m.positions[v]).collect()
+        };
+        let panel = |title: &str, m: &darts::mesh::TriMesh| {
+            let mut scene = Scene::new();
+            scene.add_mesh(m, [200, 200, 205]);
+            scene.add_points(&handle_points(m), [220, 60, 40], 4.0);
+            (title.to_string(), scene)
+        };
+        let panels = [panel("before", &mesh), panel("after", &deformed)];
+        let view = View {
+            yaw_degrees: 35.0,
+            pitch_degrees: 10.0,
+            ..View::default()
+        };
+        let img = render_panels(&panels, &view, 2, Framing::Shared);
+        save_png(png, &img)?;
+        println!("wrote {} (handles in red)", png.display());
+    }
     Ok(())
 }
 
@@ -187,6 +211,36 @@ pub fn demo(dir: &Path) -> darts::Result<()> {
         tol: 1e-6,
         anderson: Some(5),
         output: dir.join("cactus_deformed.obj"),
+        png: Some(dir.join("cactus.png")),
+    })?;
+    // The body: feet pinned, hands raised by 2 dm and brought forward by 1 dm.
+    let mesh = io::read_trimesh(&body)?;
+    let handles_path = dir.join("body_handles.txt");
+    let mut lines = String::from("# index x y z: feet fixed, hands raised (decimetres)\n");
+    for (i, p) in mesh.positions.iter() {
+        let target = if p.y < -7.6 {
+            Some(*p)
+        } else if p.x.abs() > 7.0 {
+            Some(p + Vec3::new(0.0, 2.0, 1.0))
+        } else {
+            None
+        };
+        if let Some(t) = target {
+            lines.push_str(&format!("{} {} {} {}\n", i.0, t.x, t.y, t.z));
+        }
+    }
+    darts::io::atomic::write_atomic(&handles_path, |w| {
+        std::io::Write::write_all(w, lines.as_bytes())
+    })?;
+    run(&DeformArgs {
+        mesh: body,
+        handles: handles_path,
+        energy: EnergyArg::SpokesAndRims,
+        iters: 300,
+        tol: 1e-7,
+        anderson: Some(5),
+        output: dir.join("body_deformed.obj"),
+        png: Some(dir.join("body.png")),
     })?;
     println!("demo outputs in {}", dir.display());
     Ok(())

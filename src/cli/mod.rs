@@ -62,6 +62,9 @@ enum Command {
         /// Output mesh (OBJ, OFF or PLY), same vertex order and count as the input.
         #[arg(short, long)]
         output: PathBuf,
+        /// Also write a before/after picture (PNG), handles drawn in red.
+        #[arg(long)]
+        png: Option<PathBuf>,
     },
     /// Run the bundled demo: inspect the body, write its Laplacian, deform the cactus benchmark.
     Demo {
@@ -99,6 +102,7 @@ pub fn run(cli: Cli) -> darts::Result<()> {
             tol,
             anderson,
             output,
+            png,
         } => deform::run(&deform::DeformArgs {
             mesh,
             handles,
@@ -107,6 +111,7 @@ pub fn run(cli: Cli) -> darts::Result<()> {
             tol,
             anderson,
             output,
+            png,
         }),
         Command::Demo { output } => deform::demo(&output),
         Command::Convert {
