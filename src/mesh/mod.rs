@@ -29,7 +29,7 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 
 /// A triangle mesh: connectivity and vertex positions, kept as two separate parts.
 ///
-/// Built only through [`build`] (or the file readers), so it is always manifold, consistently
+/// Built only through [`build()`] (or the file readers), so it is always manifold, consistently
 /// oriented, with finite coordinates, no zero-area triangle and no unreferenced vertex.
 #[derive(Clone, Debug)]
 pub struct TriMesh {
@@ -40,7 +40,7 @@ pub struct TriMesh {
 }
 
 impl TriMesh {
-    /// Builds a mesh from triangles given as index triples (see [`build`] for the checks).
+    /// Builds a mesh from triangles given as index triples (see [`build()`] for the checks).
     pub fn from_triangles(positions: Vec<Vec3>, triangles: &[[u32; 3]]) -> Result<Self, MeshError> {
         Ok(build(
             positions,
