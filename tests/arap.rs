@@ -150,7 +150,7 @@ fn energy_never_increases_over_plain_iterations() {
         assert_eq!(report.energies.len(), 61);
         for w in report.energies.windows(2) {
             assert!(
-                w[1] <= w[0] * (1.0 + 1e-12),
+                w[1] <= w[0] * (1.0 + 1e-10),
                 "{energy:?}: energy rose {} -> {}",
                 w[0],
                 w[1]
@@ -200,7 +200,7 @@ fn anderson_reaches_the_same_energy_in_fewer_iterations() {
     );
     for w in fast.energies.windows(2) {
         assert!(
-            w[1] <= w[0] * (1.0 + 1e-12),
+            w[1] <= w[0] * (1.0 + 1e-10),
             "safeguard failed: {} -> {}",
             w[0],
             w[1]

@@ -115,6 +115,8 @@ struct System {
     factor: Cholesky,
     /// Right-hand sides, then solutions, of the free vertices (one column per coordinate).
     rhs: Mat<f64>,
+    /// Rotation-independent part of the right-hand side, per free vertex (see `prepare_constant`).
+    constant: Vec<Vec3>,
 }
 
 /// Checks handles and soft targets; returns each vertex's role: 0 free, 1 handle, 2 soft target.
@@ -245,6 +247,7 @@ impl System {
             coupling,
             factor,
             rhs: Mat::zeros(nu, 3),
+            constant: vec![Vec3::zeros(); nu],
         })
     }
 }
@@ -278,11 +281,11 @@ impl Arap {
             handles: handles.to_vec(),
             soft: soft.to_vec(),
             soft_targets: soft.iter().map(|&(v, _)| mesh.positions[v]).collect(),
-            system,
             rotations: vec![Matrix3::identity(); n],
             face_cov: per_face(sr),
             face_rot: per_face(sr),
-            b: vec![Vec3::zeros(); n],
+            b: vec![Vec3::zeros(); system.free.len()],
+            system,
             cells,
             setup_time: start.elapsed(),
         })
@@ -300,6 +303,7 @@ impl Arap {
         let role = roles(&self.mesh, handles, soft)?;
         let laplacian = cotan_laplacian(&self.mesh);
         self.system = System::new(&laplacian, &role, handles, soft, self.cells.kappa())?;
+        self.b = vec![Vec3::zeros(); self.system.free.len()];
         self.handles = handles.to_vec();
         self.soft = soft.to_vec();
         self.soft_targets = soft.iter().map(|&(v, _)| self.mesh.positions[v]).collect();
@@ -370,6 +374,7 @@ impl Arap {
         for (k, h) in self.handles.iter().enumerate() {
             positions[h.idx()] = handle_targets[k];
         }
+        self.prepare_constant(handle_targets);
         let mut times = PhaseTimes::default();
         let t = Instant::now();
         let mut energy = self.local_step(positions);
@@ -385,7 +390,7 @@ impl Arap {
         let mut g = x.clone();
         while iterations < options.max_iterations {
             let t = Instant::now();
-            times.solve += self.global_step(handle_targets, positions);
+            times.solve += self.global_step(positions);
             times.global += t.elapsed();
             iterations += 1;
             if let (Some(aa), Some(x), Some(g)) = (anderson.as_mut(), x.as_mut(), g.as_mut()) {
@@ -455,73 +460,54 @@ impl Arap {
         let trace: f64;
         match cells.energy {
             ArapEnergy::SpokesAndRims => {
-                dirichlet = self
-                    .face_cov
-                    .par_iter_mut()
-                    .enumerate()
-                    .map(|(f, cov)| {
-                        let t = cells.faces[f];
-                        let p = |k: usize| positions[t[k % 3] as usize];
-                        let mut s = Matrix3::zeros();
-                        let mut d = 0.0;
-                        for k in 0..3 {
-                            let e_new = p(k + 1) - p(k + 2);
-                            let w = cells.half_cot[f][k];
-                            s += w * outer(&cells.rest_edge[f][k], &e_new);
-                            d += w * e_new.norm_squared();
-                        }
-                        *cov = s;
-                        d
-                    })
-                    .sum();
+                dirichlet = ordered_sum(&mut self.face_cov, |f, cov| {
+                    let t = cells.faces[f];
+                    let p = |k: usize| positions[t[k % 3] as usize];
+                    let mut s = Matrix3::zeros();
+                    let mut d = 0.0;
+                    for k in 0..3 {
+                        let e_new = p(k + 1) - p(k + 2);
+                        let w = cells.half_cot[f][k];
+                        s += w * outer(&cells.rest_edge[f][k], &e_new);
+                        d += w * e_new.norm_squared();
+                    }
+                    *cov = s;
+                    d
+                });
                 let face_cov = &self.face_cov;
-                trace = self
-                    .rotations
-                    .par_iter_mut()
-                    .enumerate()
-                    .map(|(i, r)| {
-                        let mut s = Matrix3::zeros();
-                        for &(f, _) in
-                            &cells.vf[cells.vf_ptr[i] as usize..cells.vf_ptr[i + 1] as usize]
-                        {
-                            s += face_cov[f as usize];
-                        }
-                        *r = fit_rotation_warm(&s, r);
-                        (*r * s).trace()
-                    })
-                    .sum();
+                trace = ordered_sum(&mut self.rotations, |i, r| {
+                    let mut s = Matrix3::zeros();
+                    for &(f, _) in &cells.vf[cells.vf_ptr[i] as usize..cells.vf_ptr[i + 1] as usize]
+                    {
+                        s += face_cov[f as usize];
+                    }
+                    *r = fit_rotation_warm(&s, r);
+                    (*r * s).trace()
+                });
             }
             ArapEnergy::Spokes => {
-                let mut d = 0.0;
-                trace = self
-                    .rotations
-                    .par_iter_mut()
-                    .enumerate()
-                    .map(|(i, r)| {
-                        let pi = positions[i];
-                        let mut s = Matrix3::zeros();
-                        let rest_i = self.mesh.positions.as_slice()[i];
-                        for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
-                            let e_new = pi - positions[j as usize];
-                            let e_rest = rest_i - self.mesh.positions.as_slice()[j as usize];
-                            s += w * outer(&e_rest, &e_new);
-                        }
-                        *r = fit_rotation_warm(&s, r);
-                        (*r * s).trace()
-                    })
-                    .sum();
+                let rest = self.mesh.positions.as_slice();
+                trace = ordered_sum(&mut self.rotations, |i, r| {
+                    let pi = positions[i];
+                    let mut s = Matrix3::zeros();
+                    let rest_i = rest[i];
+                    for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
+                        let e_new = pi - positions[j as usize];
+                        let e_rest = rest_i - rest[j as usize];
+                        s += w * outer(&e_rest, &e_new);
+                    }
+                    *r = fit_rotation_warm(&s, r);
+                    (*r * s).trace()
+                });
                 // Dirichlet energy of the deformed positions, per face.
-                d += (0..cells.faces.len())
-                    .into_par_iter()
-                    .map(|f| {
-                        let t = cells.faces[f];
-                        let p = |k: usize| positions[t[k % 3] as usize];
-                        (0..3)
-                            .map(|k| cells.half_cot[f][k] * (p(k + 1) - p(k + 2)).norm_squared())
-                            .sum::<f64>()
-                    })
-                    .sum::<f64>();
-                dirichlet = d;
+                let mut per_face = vec![(); cells.faces.len()];
+                dirichlet = ordered_sum(&mut per_face, |f, _| {
+                    let t = cells.faces[f];
+                    let p = |k: usize| positions[t[k % 3] as usize];
+                    (0..3)
+                        .map(|k| cells.half_cot[f][k] * (p(k + 1) - p(k + 2)).norm_squared())
+                        .sum::<f64>()
+                });
             }
         }
         let arap = kappa * (dirichlet + cells.rest_dirichlet) - 2.0 * trace;
@@ -536,11 +522,27 @@ impl Arap {
         arap + soft
     }
 
+    /// The part of the right-hand side that does not depend on the rotations, per free vertex:
+    /// `-(-L)_UB x_B + W t / kappa`. Computed once per solve (targets do not move during one).
+    fn prepare_constant(&mut self, handle_targets: &[Vec3]) {
+        let sys = &mut self.system;
+        sys.constant.iter_mut().for_each(|c| *c = Vec3::zeros());
+        let kappa = self.cells.kappa();
+        for (s, &(v, w)) in self.soft.iter().enumerate() {
+            sys.constant[sys.free_of[v.idx()] as usize] += self.soft_targets[s] * (w / kappa);
+        }
+        for &(row, h, q) in &sys.coupling {
+            sys.constant[row as usize] -= q * handle_targets[h as usize];
+        }
+    }
+
     /// Solves for the free vertices with the current rotations; writes them into `positions`.
     /// Returns the time of the triangular solves.
-    fn global_step(&mut self, handle_targets: &[Vec3], positions: &mut [Vec3]) -> Duration {
+    fn global_step(&mut self, positions: &mut [Vec3]) -> Duration {
         let cells = &self.cells;
         let rest = self.mesh.positions.as_slice();
+        let sys = &mut self.system;
+        let (free, constant) = (&sys.free, &sys.constant);
         match cells.energy {
             ArapEnergy::SpokesAndRims => {
                 let rot = &self.rotations;
@@ -549,8 +551,9 @@ impl Arap {
                     *r = (rot[t[0] as usize] + rot[t[1] as usize] + rot[t[2] as usize]) / 3.0;
                 });
                 let face_rot = &self.face_rot;
-                self.b.par_iter_mut().enumerate().for_each(|(j, b)| {
-                    let mut acc = Vec3::zeros();
+                self.b.par_iter_mut().enumerate().for_each(|(k, b)| {
+                    let j = free[k] as usize;
+                    let mut acc = constant[k];
                     for &(f, m) in &cells.vf[cells.vf_ptr[j] as usize..cells.vf_ptr[j + 1] as usize]
                     {
                         acc += face_rot[f as usize] * cells.corner_rhs[f as usize][m as usize];
@@ -560,8 +563,9 @@ impl Arap {
             }
             ArapEnergy::Spokes => {
                 let rot = &self.rotations;
-                self.b.par_iter_mut().enumerate().for_each(|(i, b)| {
-                    let mut acc = Vec3::zeros();
+                self.b.par_iter_mut().enumerate().for_each(|(k, b)| {
+                    let i = free[k] as usize;
+                    let mut acc = constant[k];
                     for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
                         let e = rest[i] - rest[j as usize];
                         acc += (0.5 * w) * ((rot[i] + rot[j as usize]) * e);
@@ -570,39 +574,42 @@ impl Arap {
                 });
             }
         }
-        let kappa = cells.kappa();
-        let mut rhs = self.system.rhs.as_mut();
-        for (k, &v) in self.system.free.iter().enumerate() {
-            let b = self.b[v as usize];
+        let mut rhs = sys.rhs.as_mut();
+        for (k, b) in self.b.iter().enumerate() {
             rhs[(k, 0)] = b.x;
             rhs[(k, 1)] = b.y;
             rhs[(k, 2)] = b.z;
         }
-        for (s, &(v, w)) in self.soft.iter().enumerate() {
-            let k = self.system.free_of[v.idx()] as usize;
-            let t = self.soft_targets[s] * (w / kappa);
-            rhs[(k, 0)] += t.x;
-            rhs[(k, 1)] += t.y;
-            rhs[(k, 2)] += t.z;
-        }
-        for &(row, h, q) in &self.system.coupling {
-            let t = handle_targets[h as usize];
-            rhs[(row as usize, 0)] -= q * t.x;
-            rhs[(row as usize, 1)] -= q * t.y;
-            rhs[(row as usize, 2)] -= q * t.z;
-        }
         let t = Instant::now();
-        self.system.factor.solve_in_place(self.system.rhs.as_mut());
+        sys.factor.solve_in_place(sys.rhs.as_mut());
         let solve = t.elapsed();
-        for (k, &v) in self.system.free.iter().enumerate() {
-            positions[v as usize] = Vec3::new(
-                self.system.rhs[(k, 0)],
-                self.system.rhs[(k, 1)],
-                self.system.rhs[(k, 2)],
-            );
+        for (k, &v) in sys.free.iter().enumerate() {
+            positions[v as usize] = Vec3::new(sys.rhs[(k, 0)], sys.rhs[(k, 1)], sys.rhs[(k, 2)]);
         }
         solve
     }
+}
+
+/// Elements per parallel task in [`ordered_sum`].
+const SUM_CHUNK: usize = 4096;
+
+/// Calls `f(i, &mut items[i])` for every element in parallel and sums the results in a fixed order
+/// (fixed chunks, partial sums added in chunk order), so results are bitwise reproducible whatever the
+/// thread scheduling.
+fn ordered_sum<T: Send>(items: &mut [T], f: impl Fn(usize, &mut T) -> f64 + Sync) -> f64 {
+    let partial: Vec<f64> = items
+        .par_chunks_mut(SUM_CHUNK)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let base = c * SUM_CHUNK;
+            chunk
+                .iter_mut()
+                .enumerate()
+                .map(|(k, x)| f(base + k, x))
+                .sum()
+        })
+        .collect();
+    partial.iter().sum()
 }
 
 fn relative_change_small(previous: f64, current: f64, tol: f64) -> bool {
