@@ -11,6 +11,16 @@ use faer::{Conj, MatMut, Par, Side};
 
 use super::SparseMatrix;
 
+/// Systems at least this large solve blocks of right-hand sides on two threads.
+const PARALLEL_SOLVE_MIN_DIM: usize = 20_000;
+
+fn symbolic_solve_req(
+    symbolic: &SymbolicCholesky<usize>,
+    rhs_cols: usize,
+) -> faer::dyn_stack::StackReq {
+    symbolic.solve_in_place_scratch::<f64>(rhs_cols, Par::Seq)
+}
+
 /// Why a factorization failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CholeskyError {
@@ -31,6 +41,8 @@ pub struct Cholesky {
     symbolic: SymbolicCholesky<usize>,
     values: Vec<f64>,
     scratch: MemBuffer,
+    /// Second scratch, for solving a second block of columns on another thread.
+    scratch2: MemBuffer,
     rhs_cols: usize,
 }
 
@@ -48,10 +60,12 @@ impl Cholesky {
         let req = symbolic
             .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
             .or(symbolic.solve_in_place_scratch::<f64>(rhs_cols, Par::Seq));
+        let req2 = symbolic_solve_req(&symbolic, rhs_cols);
         let mut this = Self {
             values: vec![0.0; symbolic.len_val()],
             symbolic,
             scratch: MemBuffer::new(req),
+            scratch2: MemBuffer::new(req2),
             rhs_cols,
         };
         this.refactor(lower)?;
@@ -75,14 +89,23 @@ impl Cholesky {
     }
 
     /// Solves `A X = B` in place for the columns of `rhs` (at most the `rhs_cols` given at creation).
+    ///
+    /// With two or more columns on a large system, the columns are split into two blocks solved on
+    /// two threads (each triangular solve is sequential and latency-bound, so two run side by side).
     pub fn solve_in_place(&mut self, rhs: MatMut<'_, f64>) {
         debug_assert!(rhs.ncols() <= self.rhs_cols);
-        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
-            Conj::No,
-            rhs,
-            Par::Seq,
-            MemStack::new(&mut self.scratch),
-        );
+        let llt = LltRef::new(&self.symbolic, &self.values);
+        let k = rhs.ncols();
+        if k >= 2 && self.dim() >= PARALLEL_SOLVE_MIN_DIM && rayon::current_num_threads() > 1 {
+            let (left, right) = rhs.split_at_col_mut(k.div_ceil(2));
+            let (s1, s2) = (&mut self.scratch, &mut self.scratch2);
+            rayon::join(
+                || llt.solve_in_place_with_conj(Conj::No, left, Par::Seq, MemStack::new(s1)),
+                || llt.solve_in_place_with_conj(Conj::No, right, Par::Seq, MemStack::new(s2)),
+            );
+        } else {
+            llt.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut self.scratch));
+        }
     }
 
     /// Number of stored values of the factor.
