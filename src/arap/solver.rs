@@ -91,10 +91,19 @@ impl SolveReport {
 /// **Iterations** (libigl's order): handle targets written into the guess, local step (fit `R_i` by
 /// SVD), global step (one solve with three right-hand sides).
 pub struct Arap {
+    /// The rest mesh renumbered for memory locality (see `locality_order`); all state below uses its
+    /// ids, and `solve` maps positions in and out.
     mesh: TriMesh,
+    /// `order[k]`: caller's id of internal vertex `k`; `rank` is the inverse.
+    order: Vec<u32>,
+    rank: Vec<u32>,
     cells: Cells,
+    /// Handles and soft targets in internal ids; `user_handles` as the caller gave them.
     handles: Vec<VertexId>,
+    user_handles: Vec<VertexId>,
     soft: Vec<(VertexId, f64)>,
+    /// Positions in internal order during a solve.
+    work: Vec<Vec3>,
     system: System,
     soft_targets: Vec<Vec3>,
     // Scratch.
@@ -119,9 +128,13 @@ struct System {
     constant: Vec<Vec3>,
 }
 
-/// Checks handles and soft targets; returns each vertex's role: 0 free, 1 handle, 2 soft target.
+/// Checks handles and soft targets (given in the caller's vertex ids) against the internal mesh,
+/// whose vertex `k` is the caller's vertex `order[k]`. Returns each internal vertex's role: 0 free,
+/// 1 handle, 2 soft target. Errors name the caller's ids, and components are numbered as
+/// [`connected_components`] numbers them on the caller's mesh (by smallest vertex id).
 fn roles(
     mesh: &TriMesh,
+    order: &[u32],
     handles: &[VertexId],
     soft: &[(VertexId, f64)],
 ) -> Result<Vec<u8>, ArapError> {
@@ -168,24 +181,86 @@ fn roles(
         }
         role[vertex.idx()] = 2;
     }
+    let internal: Vec<u8> = order.iter().map(|&o| role[o as usize]).collect();
     let comps = connected_components(&mesh.connectivity);
     let mut anchored = vec![false; comps.count];
     let mut size = vec![0usize; comps.count];
     let mut first = vec![VertexId(u32::MAX); comps.count];
     for (v, &c) in comps.vertex_component.iter() {
         let c = c as usize;
-        anchored[c] |= role[v.idx()] != 0;
+        anchored[c] |= internal[v.idx()] != 0;
         size[c] += 1;
-        first[c] = first[c].min(v);
+        first[c] = first[c].min(VertexId(order[v.idx()]));
     }
-    if let Some(c) = anchored.iter().position(|a| !a) {
+    // The caller's component numbering: by smallest caller vertex id.
+    let mut by_first: Vec<usize> = (0..comps.count).collect();
+    by_first.sort_by_key(|&c| first[c]);
+    if let Some((number, &c)) = by_first.iter().enumerate().find(|(_, &c)| !anchored[c]) {
         return Err(ArapError::FreeComponent {
-            component: c,
+            component: number,
             vertex: first[c],
             vertices: size[c],
         });
     }
-    Ok(role)
+    Ok(internal)
+}
+
+/// A vertex order with locality: breadth-first from the smallest unvisited vertex, neighbours in
+/// one-ring order (Cuthill-McKee without the degree sort). Returns `order[k]` = original id of
+/// internal vertex `k`. O(V + E).
+/// Handles and soft targets in internal ids.
+fn internal_ids(
+    rank: &[u32],
+    handles: &[VertexId],
+    soft: &[(VertexId, f64)],
+) -> (Vec<VertexId>, Vec<(VertexId, f64)>) {
+    (
+        handles.iter().map(|h| VertexId(rank[h.idx()])).collect(),
+        soft.iter()
+            .map(|&(v, w)| (VertexId(rank[v.idx()]), w))
+            .collect(),
+    )
+}
+
+fn locality_order(mesh: &TriMesh) -> Vec<u32> {
+    let c = &mesh.connectivity;
+    let n = c.n_vertices();
+    let mut seen = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    let mut head = 0;
+    for s in 0..n {
+        if seen[s] {
+            continue;
+        }
+        seen[s] = true;
+        order.push(s as u32);
+        while head < order.len() {
+            let v = VertexId(order[head]);
+            head += 1;
+            for u in c.one_ring(v) {
+                if !std::mem::replace(&mut seen[u.idx()], true) {
+                    order.push(u.0);
+                }
+            }
+        }
+    }
+    order
+}
+
+/// The mesh renumbered by `order` (vertex `k` is `mesh`'s `order[k]`), faces sorted by their smallest
+/// new vertex id (stable), each keeping its corner order and so its orientation.
+fn reordered(mesh: &TriMesh, order: &[u32], rank: &[u32]) -> Result<TriMesh, ArapError> {
+    let positions = order
+        .iter()
+        .map(|&o| mesh.positions.as_slice()[o as usize])
+        .collect();
+    let mut tris: Vec<[u32; 3]> = mesh
+        .triangle_indices()
+        .iter()
+        .map(|t| t.map(|v| rank[v as usize]))
+        .collect();
+    tris.sort_by_key(|t| t[0].min(t[1]).min(t[2]));
+    Ok(TriMesh::from_triangles(positions, &tris)?)
 }
 
 impl System {
@@ -262,11 +337,19 @@ impl Arap {
         soft: &[(VertexId, f64)],
     ) -> Result<Self, ArapError> {
         let start = Instant::now();
-        let role = roles(mesh, handles, soft)?;
-        let laplacian = cotan_laplacian(mesh);
-        let cells = Cells::new(mesh, &laplacian, energy);
-        let system = System::new(&laplacian, &role, handles, soft, cells.kappa())?;
+        let order = locality_order(mesh);
+        let mut rank = vec![0u32; order.len()];
+        for (k, &o) in order.iter().enumerate() {
+            rank[o as usize] = k as u32;
+        }
+        let internal = reordered(mesh, &order, &rank)?;
+        let role = roles(&internal, &order, handles, soft)?;
+        let (h_in, s_in) = internal_ids(&rank, handles, soft);
+        let laplacian = cotan_laplacian(&internal);
+        let cells = Cells::new(&internal, &laplacian, energy);
+        let system = System::new(&laplacian, &role, &h_in, &s_in, cells.kappa())?;
         drop(laplacian);
+        let mesh = &internal;
         let (n, nf) = (mesh.n_vertices(), mesh.n_faces());
         let per_face = |on: bool| {
             if on {
@@ -277,10 +360,14 @@ impl Arap {
         };
         let sr = energy == ArapEnergy::SpokesAndRims;
         Ok(Self {
-            mesh: mesh.clone(),
-            handles: handles.to_vec(),
-            soft: soft.to_vec(),
-            soft_targets: soft.iter().map(|&(v, _)| mesh.positions[v]).collect(),
+            soft_targets: s_in.iter().map(|&(v, _)| mesh.positions[v]).collect(),
+            user_handles: handles.to_vec(),
+            handles: h_in,
+            soft: s_in,
+            work: vec![Vec3::zeros(); n],
+            order,
+            rank,
+            mesh: internal,
             rotations: vec![Matrix3::identity(); n],
             face_cov: per_face(sr),
             face_rot: per_face(sr),
@@ -300,24 +387,26 @@ impl Arap {
         soft: &[(VertexId, f64)],
     ) -> Result<(), ArapError> {
         let start = Instant::now();
-        let role = roles(&self.mesh, handles, soft)?;
+        let role = roles(&self.mesh, &self.order, handles, soft)?;
+        let (h_in, s_in) = internal_ids(&self.rank, handles, soft);
         let laplacian = cotan_laplacian(&self.mesh);
-        self.system = System::new(&laplacian, &role, handles, soft, self.cells.kappa())?;
+        self.system = System::new(&laplacian, &role, &h_in, &s_in, self.cells.kappa())?;
         self.b = vec![Vec3::zeros(); self.system.free.len()];
-        self.handles = handles.to_vec();
-        self.soft = soft.to_vec();
+        self.user_handles = handles.to_vec();
+        self.handles = h_in;
+        self.soft = s_in;
         self.soft_targets = soft.iter().map(|&(v, _)| self.mesh.positions[v]).collect();
         self.setup_time = start.elapsed();
         Ok(())
     }
 
-    /// The rest mesh.
-    pub fn mesh(&self) -> &TriMesh {
-        &self.mesh
+    /// Number of vertices of the mesh.
+    pub fn n_vertices(&self) -> usize {
+        self.mesh.n_vertices()
     }
     /// The handle vertices, in the order their targets are given.
     pub fn handles(&self) -> &[VertexId] {
-        &self.handles
+        &self.user_handles
     }
     /// The energy kind.
     pub fn energy_kind(&self) -> ArapEnergy {
@@ -327,11 +416,13 @@ impl Arap {
     pub fn setup_time(&self) -> Duration {
         self.setup_time
     }
-    /// The rotations fitted by the last local step, one per vertex.
-    pub fn rotations(&self) -> &[Matrix3<f64>] {
-        &self.rotations
+    /// The rotation fitted to vertex `v`'s cell by the last local step (`None` when out of range).
+    pub fn rotation(&self, v: VertexId) -> Option<Matrix3<f64>> {
+        let k = *self.rank.get(v.idx())?;
+        Some(self.rotations[k as usize])
     }
-    /// Heap bytes held by the solver (factor, weights, scratch), excluding the copy of the mesh.
+    /// Heap bytes held by the solver (factor, weights, scratch), excluding its renumbered copy of the
+    /// mesh.
     pub fn heap_bytes(&self) -> usize {
         self.system.factor.factor_len() * 8
             + self.cells.heap_bytes()
@@ -340,6 +431,8 @@ impl Arap {
             + (self.rotations.capacity() + self.face_cov.capacity() + self.face_rot.capacity()) * 72
             + self.system.rhs.nrows() * 24
             + self.b.capacity() * 24
+            + self.work.capacity() * 24
+            + (self.order.capacity() + self.rank.capacity()) * 4
     }
 
     /// Moves the soft targets (one per soft vertex, in the order given to [`Arap::new`]). Only
@@ -371,6 +464,25 @@ impl Arap {
                 "Anderson window must be at least 1".into(),
             ));
         }
+        let mut work = std::mem::take(&mut self.work);
+        for (w, &o) in work.iter_mut().zip(&self.order) {
+            *w = positions[o as usize];
+        }
+        let report = self.iterate(handle_targets, &mut work, options);
+        for (w, &o) in work.iter().zip(&self.order) {
+            positions[o as usize] = *w;
+        }
+        self.work = work;
+        Ok(report)
+    }
+
+    /// The iterations, on positions in internal order.
+    fn iterate(
+        &mut self,
+        handle_targets: &[Vec3],
+        positions: &mut [Vec3],
+        options: &SolveOptions,
+    ) -> SolveReport {
         for (k, h) in self.handles.iter().enumerate() {
             positions[h.idx()] = handle_targets[k];
         }
@@ -397,7 +509,6 @@ impl Arap {
                 // positions now hold G(x); extrapolate from the history.
                 let t = Instant::now();
                 self.gather_free_into(positions, g);
-                let plain = g.clone();
                 aa.step(x, g);
                 self.scatter_free(x, positions);
                 times.anderson += t.elapsed();
@@ -405,7 +516,8 @@ impl Arap {
                 let mut e = self.local_step(positions);
                 if e > energy {
                     rejections += 1;
-                    x.copy_from_slice(&plain);
+                    // Keep the plain iterate G(x), still in `g`.
+                    x.copy_from_slice(g);
                     self.scatter_free(x, positions);
                     e = self.local_step(positions);
                 }
@@ -424,13 +536,13 @@ impl Arap {
                 break;
             }
         }
-        Ok(SolveReport {
+        SolveReport {
             iterations,
             converged,
             energies,
             anderson_rejections: rejections,
             times,
-        })
+        }
     }
 
     fn gather_free(&self, positions: &[Vec3]) -> Vec<f64> {

@@ -115,16 +115,6 @@ pub enum MeshError {
         /// The vertex.
         vertex: VertexId,
     },
-    /// Flat coordinate or index arrays whose length is not a multiple of the element size.
-    #[error("{what} array has length {len}, not a multiple of {stride}")]
-    RaggedArray {
-        /// Which array.
-        what: &'static str,
-        /// Its length.
-        len: usize,
-        /// The required multiple.
-        stride: usize,
-    },
     /// Per-vertex data whose length does not match the vertex count.
     #[error("{what} has {got} entries, the mesh has {expected} vertices")]
     LengthMismatch {
@@ -191,7 +181,6 @@ impl MeshError {
             MeshError::NonManifoldVertex { .. } => "non_manifold_vertex",
             MeshError::ZeroAreaFace { .. } => "zero_area_face",
             MeshError::UnreferencedVertex { .. } => "unreferenced_vertex",
-            MeshError::RaggedArray { .. } => "ragged_array",
             MeshError::LengthMismatch { .. } => "length_mismatch",
         }
     }
