@@ -387,4 +387,34 @@ fn a_new_handle_set_gives_the_same_result_as_a_fresh_problem() {
         arap.set_handles(&[], &[]),
         Err(ArapError::FreeComponent { .. })
     ));
+    // With soft targets too: first at their rest positions, then moved.
+    let soft = [(VertexId(200), 10.0), (VertexId(333), 5.0)];
+    arap.set_handles(&h, &soft).unwrap();
+    let mut fresh = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h, &soft).unwrap();
+    let (mut x, mut y) = (
+        mesh.positions.as_slice().to_vec(),
+        mesh.positions.as_slice().to_vec(),
+    );
+    let (a, b) = (
+        arap.solve(&t, &mut x, &opts).unwrap(),
+        fresh.solve(&t, &mut y, &opts).unwrap(),
+    );
+    assert_eq!(a.energies, b.energies);
+    assert_eq!(x, y);
+    let goals = [
+        mesh.positions[VertexId(200)] + Vec3::new(0.1, 0.0, 0.0),
+        mesh.positions[VertexId(333)],
+    ];
+    arap.set_soft_targets(&goals).unwrap();
+    fresh.set_soft_targets(&goals).unwrap();
+    let (mut x, mut y) = (
+        mesh.positions.as_slice().to_vec(),
+        mesh.positions.as_slice().to_vec(),
+    );
+    let (a, b) = (
+        arap.solve(&t, &mut x, &opts).unwrap(),
+        fresh.solve(&t, &mut y, &opts).unwrap(),
+    );
+    assert_eq!(a.energies, b.energies);
+    assert_eq!(x, y);
 }

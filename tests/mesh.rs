@@ -453,3 +453,23 @@ fn obj_reader_keeps_uvs_and_groups() {
     let bb = bounding_box(&m);
     assert_eq!((bb.min, bb.max), (Vec3::zeros(), Vec3::new(1., 1., 0.)));
 }
+
+#[test]
+fn renumbering_keeps_the_connectivity() {
+    let m = load("data/makehuman/helper_tights_apose.obj");
+    let c = &m.connectivity;
+    let (nv, nf) = (c.n_vertices() as u32, c.n_faces() as u32);
+    // Reverse the vertices, rotate the faces.
+    let vr: Vec<u32> = (0..nv).map(|v| nv - 1 - v).collect();
+    let fr: Vec<u32> = (0..nf).map(|f| (f + 7) % nf).collect();
+    let r = c.renumbered(&vr, &fr).unwrap();
+    check_invariants(&r);
+    for f in c.faces() {
+        let mapped = c.face_vertices(f).map(|v| VertexId(vr[v.idx()]));
+        assert_eq!(r.face_vertices(FaceId(fr[f.idx()])), mapped);
+    }
+    assert_eq!(boundary_loops(&r).len(), 3);
+    // Not permutations: refused.
+    assert!(c.renumbered(&vec![0; nv as usize], &fr).is_none());
+    assert!(c.renumbered(&vr, &fr[1..]).is_none());
+}

@@ -98,9 +98,9 @@ pub struct Arap {
     order: Vec<u32>,
     rank: Vec<u32>,
     cells: Cells,
-    /// Handles and soft targets in internal ids; `user_handles` as the caller gave them.
+    /// Handles as the caller gave them, and in internal ids; soft targets in internal ids.
     handles: Vec<VertexId>,
-    user_handles: Vec<VertexId>,
+    internal_handles: Vec<VertexId>,
     soft: Vec<(VertexId, f64)>,
     /// Positions in internal order during a solve.
     work: Vec<Vec3>,
@@ -247,20 +247,49 @@ fn locality_order(mesh: &TriMesh) -> Vec<u32> {
     order
 }
 
-/// The mesh renumbered by `order` (vertex `k` is `mesh`'s `order[k]`), faces sorted by their smallest
-/// new vertex id (stable), each keeping its corner order and so its orientation.
+/// The mesh renumbered by `order` (vertex `k` is `mesh`'s `order[k]`), faces ordered by their
+/// smallest new vertex id (a stable counting sort), each keeping its corner order and orientation.
 fn reordered(mesh: &TriMesh, order: &[u32], rank: &[u32]) -> Result<TriMesh, ArapError> {
+    let c = &mesh.connectivity;
+    let n = c.n_vertices();
+    let key: Vec<u32> = c
+        .faces()
+        .map(|f| {
+            c.face_vertices(f)
+                .iter()
+                .map(|v| rank[v.idx()])
+                .min()
+                .unwrap_or(0)
+        })
+        .collect();
+    let mut start = vec![0u32; n + 1];
+    for &k in &key {
+        start[k as usize + 1] += 1;
+    }
+    for i in 0..n {
+        start[i + 1] += start[i];
+    }
+    let face_rank: Vec<u32> = key
+        .iter()
+        .map(|&k| {
+            let r = start[k as usize];
+            start[k as usize] += 1;
+            r
+        })
+        .collect();
+    let connectivity = c
+        .renumbered(rank, &face_rank)
+        .ok_or(ArapError::InvalidOption(
+            "internal renumbering is not a permutation".into(),
+        ))?;
     let positions = order
         .iter()
         .map(|&o| mesh.positions.as_slice()[o as usize])
         .collect();
-    let mut tris: Vec<[u32; 3]> = mesh
-        .triangle_indices()
-        .iter()
-        .map(|t| t.map(|v| rank[v as usize]))
-        .collect();
-    tris.sort_by_key(|t| t[0].min(t[1]).min(t[2]));
-    Ok(TriMesh::from_triangles(positions, &tris)?)
+    Ok(TriMesh {
+        connectivity,
+        positions: crate::mesh::VertexData::new(positions),
+    })
 }
 
 impl System {
@@ -361,8 +390,8 @@ impl Arap {
         let sr = energy == ArapEnergy::SpokesAndRims;
         Ok(Self {
             soft_targets: s_in.iter().map(|&(v, _)| mesh.positions[v]).collect(),
-            user_handles: handles.to_vec(),
-            handles: h_in,
+            handles: handles.to_vec(),
+            internal_handles: h_in,
             soft: s_in,
             work: vec![Vec3::zeros(); n],
             order,
@@ -392,10 +421,14 @@ impl Arap {
         let laplacian = cotan_laplacian(&self.mesh);
         self.system = System::new(&laplacian, &role, &h_in, &s_in, self.cells.kappa())?;
         self.b = vec![Vec3::zeros(); self.system.free.len()];
-        self.user_handles = handles.to_vec();
-        self.handles = h_in;
+        self.handles = handles.to_vec();
+        self.internal_handles = h_in;
         self.soft = s_in;
-        self.soft_targets = soft.iter().map(|&(v, _)| self.mesh.positions[v]).collect();
+        self.soft_targets = self
+            .soft
+            .iter()
+            .map(|&(v, _)| self.mesh.positions[v])
+            .collect();
         self.setup_time = start.elapsed();
         Ok(())
     }
@@ -406,7 +439,7 @@ impl Arap {
     }
     /// The handle vertices, in the order their targets are given.
     pub fn handles(&self) -> &[VertexId] {
-        &self.user_handles
+        &self.handles
     }
     /// The energy kind.
     pub fn energy_kind(&self) -> ArapEnergy {
@@ -451,7 +484,7 @@ impl Arap {
         positions: &mut [Vec3],
         options: &SolveOptions,
     ) -> Result<SolveReport, ArapError> {
-        check_points("handle target", handle_targets, self.handles.len())?;
+        check_points("handle target", handle_targets, self.internal_handles.len())?;
         check_points("initial position", positions, self.mesh.n_vertices())?;
         if options.tolerance.is_nan() || options.tolerance < 0.0 {
             return Err(ArapError::InvalidOption(format!(
@@ -483,9 +516,14 @@ impl Arap {
         positions: &mut [Vec3],
         options: &SolveOptions,
     ) -> SolveReport {
-        for (k, h) in self.handles.iter().enumerate() {
+        for (k, h) in self.internal_handles.iter().enumerate() {
             positions[h.idx()] = handle_targets[k];
         }
+        // Rotation fits start from the identity in every solve, so a solve's result depends on its
+        // inputs alone, not on earlier solves (warm starts then act within the solve only).
+        self.rotations
+            .iter_mut()
+            .for_each(|r| *r = Matrix3::identity());
         self.prepare_constant(handle_targets);
         let mut times = PhaseTimes::default();
         let t = Instant::now();

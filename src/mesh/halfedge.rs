@@ -202,3 +202,52 @@ impl Iterator for Outgoing<'_> {
         Some(h)
     }
 }
+
+impl HalfedgeMesh {
+    /// The same connectivity with vertices and faces renumbered: old vertex `v` becomes
+    /// `vertex_rank[v]` and old face `f` becomes `face_rank[f]` (both permutations). Half-edge and
+    /// edge ids are kept; every face keeps its corner order. O(V + F + H), no validation needed.
+    ///
+    /// Returns `None` when a rank array has the wrong length or is not a permutation.
+    pub fn renumbered(&self, vertex_rank: &[u32], face_rank: &[u32]) -> Option<Self> {
+        let is_perm = |rank: &[u32], n: usize| {
+            let mut seen = vec![false; n];
+            rank.len() == n
+                && rank
+                    .iter()
+                    .all(|&r| (r as usize) < n && !std::mem::replace(&mut seen[r as usize], true))
+        };
+        if !is_perm(vertex_rank, self.n_vertices()) || !is_perm(face_rank, self.n_faces()) {
+            return None;
+        }
+        let mut v_halfedge = vec![0u32; self.n_vertices()];
+        for (v, &h) in self.v_halfedge.iter().enumerate() {
+            v_halfedge[vertex_rank[v] as usize] = h;
+        }
+        let mut f_halfedge = vec![0u32; self.n_faces()];
+        for (f, &h) in self.f_halfedge.iter().enumerate() {
+            f_halfedge[face_rank[f] as usize] = h;
+        }
+        Some(Self {
+            he_next: self.he_next.clone(),
+            he_vertex: self
+                .he_vertex
+                .iter()
+                .map(|&v| vertex_rank[v as usize])
+                .collect(),
+            he_face: self
+                .he_face
+                .iter()
+                .map(|&f| {
+                    if f == NONE {
+                        NONE
+                    } else {
+                        face_rank[f as usize]
+                    }
+                })
+                .collect(),
+            v_halfedge,
+            f_halfedge,
+        })
+    }
+}
