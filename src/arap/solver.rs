@@ -22,7 +22,8 @@ const FREE_NONE: u32 = u32::MAX;
 pub struct SolveOptions {
     /// Maximum number of local/global iterations (libigl's `max_iter`).
     pub max_iterations: usize,
-    /// Stop when the relative energy change `|E_k - E_{k+1}| / E_k` falls to this value or below;
+    /// Stop when the relative energy change `|E_k - E_{k+1}| / max(|E_k|, |E_{k+1}|)` falls to this
+    /// value or below;
     /// `0` disables the early stop, so exactly `max_iterations` iterations run.
     pub tolerance: f64,
     /// Anderson acceleration window (Peng et al. 2018); `None` for plain iterations.
