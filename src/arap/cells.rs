@@ -123,7 +123,12 @@ impl Cells {
     /// Energy multiplier relative to the Dirichlet form `x^T (-L) x`: 3 for spokes-and-rims (each
     /// face edge counts in the three cells of its face), 2 for spokes (each edge in two cells).
     pub fn kappa(&self) -> f64 {
-        match self.energy {
+        Self::kappa_of(self.energy)
+    }
+
+    /// [`Cells::kappa`] for an energy kind.
+    pub fn kappa_of(energy: ArapEnergy) -> f64 {
+        match energy {
             ArapEnergy::SpokesAndRims => 3.0,
             ArapEnergy::Spokes => 2.0,
         }

@@ -376,8 +376,13 @@ impl Arap {
         let role = roles(&internal, &order, handles, soft)?;
         let (h_in, s_in) = internal_ids(&rank, handles, soft);
         let laplacian = cotan_laplacian(&internal);
-        let cells = Cells::new(&internal, &laplacian, energy);
-        let system = System::new(&laplacian, &role, &h_in, &s_in, cells.kappa())?;
+        // The factorization runs on one core; the per-face data are built on the other meanwhile.
+        let kappa = Cells::kappa_of(energy);
+        let (system, cells) = rayon::join(
+            || System::new(&laplacian, &role, &h_in, &s_in, kappa),
+            || Cells::new(&internal, &laplacian, energy),
+        );
+        let system = system?;
         drop(laplacian);
         let mesh = &internal;
         let (n, nf) = (mesh.n_vertices(), mesh.n_faces());
