@@ -15,7 +15,7 @@
 
 mod common;
 
-use common::{fixture_dir, load, Npz};
+use common::{assert_oracle_triangles, fixture_dir, load, Npz};
 use darts::arap::{rest_positions, Arap, ArapEnergy, SolveOptions};
 use darts::mesh::geometry::bounding_box;
 use darts::mesh::{TriMesh, Vec3, VertexId};
@@ -66,13 +66,7 @@ fn points(npz: &mut Npz, name: &str, rows: usize) -> Vec<Vec3> {
 fn problem(name: &str, rel: &str) -> Problem {
     let mesh = load(rel);
     let mut npz = Npz::open(&fixture_dir("arap").join(format!("{name}.npz")));
-    let f = npz.i64s("F");
-    let ours: Vec<i64> = mesh
-        .triangle_indices()
-        .iter()
-        .flat_map(|t| t.map(i64::from))
-        .collect();
-    assert_eq!(ours, f, "{name}: triangles differ from the oracle's");
+    assert_oracle_triangles(name, &mesh, &mut npz);
     let energy = match npz.i64s("energy")[..] {
         [0] => ArapEnergy::SpokesAndRims,
         [1] => ArapEnergy::Spokes,

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{cyclic_eq, fixture_dir, load, Npz};
+use common::{assert_oracle_triangles, cyclic_eq, fixture_dir, load, Npz};
 use darts::linalg::sparse::triplets;
 use darts::mesh::geometry::{vertex_normals, NormalWeighting};
 use darts::mesh::mass::vertex_masses;
@@ -37,15 +37,7 @@ fn max_abs(v: &[f64]) -> f64 {
 
 #[test]
 fn triangulation_is_the_one_the_oracle_used() {
-    each(|name, mesh, npz| {
-        let f: Vec<i64> = npz.i64s("F");
-        let ours: Vec<i64> = mesh
-            .triangle_indices()
-            .iter()
-            .flat_map(|t| t.map(i64::from))
-            .collect();
-        assert_eq!(ours, f, "{name}: triangles differ from the oracle's");
-    });
+    each(assert_oracle_triangles);
 }
 
 #[test]

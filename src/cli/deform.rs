@@ -115,16 +115,31 @@ fn read_sel_def(
     Ok((ids, targets))
 }
 
-/// Options of one deformation run.
+/// Options of one deformation run (the `darts deform` command line).
+#[derive(clap::Args, Debug)]
 pub struct DeformArgs {
+    /// OBJ or OFF file.
     pub mesh: PathBuf,
+    /// Handle file: lines `index x y z` (0-based), or a Botsch-Sorkine `.sel` with its `.def`.
+    #[arg(long)]
     pub handles: PathBuf,
+    /// Energy.
+    #[arg(long, value_enum, default_value = "spokes-and-rims")]
     pub energy: EnergyArg,
+    /// Maximum iterations.
+    #[arg(long, default_value_t = 100)]
     pub iters: usize,
+    /// Relative energy change to stop at; 0 runs exactly --iters iterations (libigl's max_iter).
+    #[arg(long, default_value_t = 1e-8)]
     pub tol: f64,
+    /// Anderson acceleration window (e.g. 5); plain iterations when absent.
+    #[arg(long)]
     pub anderson: Option<usize>,
+    /// Output mesh (OBJ, OFF or PLY), same vertex order and count as the input.
+    #[arg(short, long)]
     pub output: PathBuf,
-    /// Optional before/after picture.
+    /// Also write a before/after picture (PNG), handles drawn in red.
+    #[arg(long)]
     pub png: Option<PathBuf>,
 }
 

@@ -41,31 +41,7 @@ enum Command {
         mass_kind: laplacian::MassArg,
     },
     /// Deform a mesh with ARAP so handle vertices reach their targets.
-    Deform {
-        /// OBJ or OFF file.
-        mesh: PathBuf,
-        /// Handle file: lines `index x y z` (0-based), or a Botsch-Sorkine `.sel` with its `.def`.
-        #[arg(long)]
-        handles: PathBuf,
-        /// Energy.
-        #[arg(long, value_enum, default_value = "spokes-and-rims")]
-        energy: deform::EnergyArg,
-        /// Maximum iterations.
-        #[arg(long, default_value_t = 100)]
-        iters: usize,
-        /// Relative energy change to stop at; 0 runs exactly --iters iterations (libigl's max_iter).
-        #[arg(long, default_value_t = 1e-8)]
-        tol: f64,
-        /// Anderson acceleration window (e.g. 5); plain iterations when absent.
-        #[arg(long)]
-        anderson: Option<usize>,
-        /// Output mesh (OBJ, OFF or PLY), same vertex order and count as the input.
-        #[arg(short, long)]
-        output: PathBuf,
-        /// Also write a before/after picture (PNG), handles drawn in red.
-        #[arg(long)]
-        png: Option<PathBuf>,
-    },
+    Deform(deform::DeformArgs),
     /// Run the bundled demo: inspect the body, write its Laplacian, deform the cactus benchmark.
     Demo {
         /// Output folder.
@@ -94,25 +70,7 @@ pub fn run(cli: Cli) -> darts::Result<()> {
             mass,
             mass_kind,
         } => laplacian::run(&mesh, &output, mass.as_deref(), mass_kind),
-        Command::Deform {
-            mesh,
-            handles,
-            energy,
-            iters,
-            tol,
-            anderson,
-            output,
-            png,
-        } => deform::run(&deform::DeformArgs {
-            mesh,
-            handles,
-            energy,
-            iters,
-            tol,
-            anderson,
-            output,
-            png,
-        }),
+        Command::Deform(args) => deform::run(&args),
         Command::Demo { output } => deform::demo(&output),
         Command::Convert {
             input,

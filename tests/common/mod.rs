@@ -73,3 +73,17 @@ pub fn cyclic_eq<T: PartialEq>(a: &[T], b: &[T]) -> bool {
         && (a.is_empty()
             || (0..b.len()).any(|s| (0..a.len()).all(|i| a[i] == b[(i + s) % b.len()])))
 }
+
+/// Asserts that `mesh`'s triangles are the fixture's `F` array (the triangles the oracle used).
+pub fn assert_oracle_triangles(name: &str, mesh: &TriMesh, npz: &mut Npz) {
+    let ours: Vec<i64> = mesh
+        .triangle_indices()
+        .iter()
+        .flat_map(|t| t.map(i64::from))
+        .collect();
+    assert_eq!(
+        ours,
+        npz.i64s("F"),
+        "{name}: triangles differ from the oracle's"
+    );
+}
