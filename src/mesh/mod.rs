@@ -14,6 +14,7 @@ pub mod mass;
 pub mod polygons;
 pub mod subdivide;
 pub mod submesh;
+pub mod surface_point;
 pub mod topology;
 
 pub use build::{build, diagnose, BuildOptions, Built, Policy};
@@ -23,6 +24,7 @@ pub use ids::{EdgeData, EdgeId, FaceData, FaceId, HalfedgeId, VertexData, Vertex
 pub use laplacian::cotan_laplacian;
 pub use mass::{mass_matrix, MassKind};
 pub use polygons::Polygons;
+pub use surface_point::SurfacePoint;
 
 /// A 3D point or vector in `f64`.
 pub type Vec3 = nalgebra::Vector3<f64>;
