@@ -16,6 +16,24 @@ pub enum Error {
     /// The ARAP problem is invalid (see [`crate::arap::ArapError`]).
     #[error(transparent)]
     Arap(#[from] crate::arap::ArapError),
+    /// A closest-point or signed-distance query failed (see [`crate::query::QueryError`]).
+    #[error(transparent)]
+    Query(#[from] crate::query::QueryError),
+    /// A camera, mask or distance field is invalid (see [`crate::camera::CameraError`]).
+    #[error(transparent)]
+    Camera(#[from] crate::camera::CameraError),
+    /// A feature line or line loss is invalid (see [`crate::lines::LinesError`]).
+    #[error(transparent)]
+    Lines(#[from] crate::lines::LinesError),
+    /// A rig, skin weights, pose, motion or animation export failed (see [`crate::anim::AnimError`]).
+    #[error(transparent)]
+    Anim(#[from] crate::anim::AnimError),
+    /// A garment template could not be built or loaded (see [`crate::template::TemplateError`]).
+    #[error(transparent)]
+    Template(#[from] crate::template::TemplateError),
+    /// A garment fit could not be set up or run (see [`crate::fit::FitError`]).
+    #[error(transparent)]
+    Fit(#[from] crate::fit::FitError),
     /// A file could not be read, parsed or written (see [`FileError`]).
     #[error(transparent)]
     File(#[from] FileError),

@@ -13,11 +13,18 @@
 //! - Sparse matrices are faer's CSC ([`linalg::SparseMatrix`]), convertible to `nalgebra-sparse` and
 //!   `sprs`.
 
+pub mod anim;
 pub mod arap;
+pub mod camera;
 pub mod error;
+pub mod fit;
 pub mod io;
 pub mod linalg;
+pub mod lines;
 pub mod mesh;
+pub mod query;
 pub mod render;
+pub mod rng;
+pub mod template;
 
 pub use error::{Error, Result};

@@ -418,3 +418,84 @@ fn a_new_handle_set_gives_the_same_result_as_a_fresh_problem() {
     assert_eq!(a.energies, b.energies);
     assert_eq!(x, y);
 }
+
+#[test]
+fn the_energy_gradient_matches_finite_differences() {
+    let (mesh, handles, _) = cylinder_problem();
+    for energy in [ArapEnergy::SpokesAndRims, ArapEnergy::Spokes] {
+        let soft = [(VertexId(100), 2.5), (VertexId(340), 0.5)];
+        let mut arap = Arap::new(&mesh, energy, &handles, &soft).unwrap();
+        arap.set_soft_targets(&[Vec3::new(0.1, 0.2, 0.3), Vec3::new(-0.2, 0.0, 0.1)])
+            .unwrap();
+        // A smooth non-rigid configuration.
+        let x: Vec<Vec3> = mesh
+            .positions
+            .as_slice()
+            .iter()
+            .map(|p| p + Vec3::new(0.1 * p.y.sin(), 0.05 * p.x * p.z, 0.02 * p.y * p.y))
+            .collect();
+        let mut g = vec![Vec3::zeros(); x.len()];
+        let e = arap.energy_gradient(&x, &mut g).unwrap();
+        assert!(e > 0.0);
+        let h = 1e-6;
+        let mut scratch = vec![Vec3::zeros(); x.len()];
+        for i in (0..x.len()).step_by(x.len() / 25) {
+            for a in 0..3 {
+                let mut xp = x.clone();
+                xp[i][a] += h;
+                let mut xm = x.clone();
+                xm[i][a] -= h;
+                let fd = (arap.energy_gradient(&xp, &mut scratch).unwrap()
+                    - arap.energy_gradient(&xm, &mut scratch).unwrap())
+                    / (2.0 * h);
+                assert!(
+                    (fd - g[i][a]).abs() <= 1e-6 * (1.0 + g[i][a].abs()),
+                    "{energy:?} vertex {i} axis {a}: {} vs {fd}",
+                    g[i][a]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn changing_soft_weights_refactors_and_matches_a_fresh_problem() {
+    let (mesh, handles, targets) = cylinder_problem();
+    let soft: Vec<(VertexId, f64)> = (0..mesh.n_vertices() as u32)
+        .step_by(11)
+        .filter(|v| !handles.contains(&VertexId(*v)))
+        .map(|v| (VertexId(v), 1.0))
+        .collect();
+    let heavier: Vec<(VertexId, f64)> = soft
+        .iter()
+        .map(|&(v, _)| (v, 3.0 + (v.0 % 5) as f64))
+        .collect();
+    let options = SolveOptions {
+        max_iterations: 20,
+        tolerance: 0.0,
+        anderson: None,
+    };
+    let mut changed = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &handles, &soft).unwrap();
+    changed
+        .set_soft_weights(&heavier.iter().map(|s| s.1).collect::<Vec<_>>())
+        .unwrap();
+    let mut fresh = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &handles, &heavier).unwrap();
+    let mut a = mesh.positions.as_slice().to_vec();
+    let mut b = a.clone();
+    changed.solve(&targets, &mut a, &options).unwrap();
+    fresh.solve(&targets, &mut b, &options).unwrap();
+    let d = a
+        .iter()
+        .zip(&b)
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max);
+    assert!(d < 1e-10, "differs by {d}");
+    assert!(matches!(
+        changed.set_soft_weights(&vec![0.0; soft.len()]),
+        Err(ArapError::InvalidOption(_))
+    ));
+    assert!(matches!(
+        changed.set_soft_weights(&[1.0]),
+        Err(ArapError::InvalidOption(_))
+    ));
+}

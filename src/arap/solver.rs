@@ -76,6 +76,21 @@ impl SolveReport {
     }
 }
 
+/// Re-chooses soft targets (and optionally soft weights) from the current positions; see
+/// [`Arap::solve_with`].
+pub type SoftUpdate<'a> = &'a mut dyn FnMut(&[Vec3], &mut [Vec3], &mut [f64]) -> f64;
+
+/// The hook and its buffers during one solve.
+struct Hook<'a> {
+    update: SoftUpdate<'a>,
+    /// Positions in the caller's order.
+    caller: Vec<Vec3>,
+    /// Soft targets handed to the update.
+    targets: Vec<Vec3>,
+    /// Soft weights handed to the update.
+    weights: Vec<f64>,
+}
+
 /// A prefactored ARAP deformation problem.
 ///
 /// **Energy** (Eq. 6 of the DARTs seed, with cotangent weights): `E(x) = min_R sum_i sum_{(j,k) in
@@ -123,6 +138,11 @@ struct System {
     /// Entries of -L between free rows and handle columns: (free row, handle index, value).
     coupling: Vec<(u32, u32, f64)>,
     factor: Cholesky,
+    /// The factored matrix (lower triangle), kept so soft weights can change by a numeric refactor.
+    lower: crate::linalg::SparseMatrix,
+    /// Per soft vertex (in soft order): index of its diagonal entry in `lower`'s values, and that
+    /// entry without the soft weight.
+    soft_diag: Vec<(usize, f64)>,
     /// Right-hand sides, then solutions, of the free vertices (one column per coordinate).
     rhs: Mat<f64>,
     /// Rotation-independent part of the right-hand side, per free vertex (see `prepare_constant`).
@@ -319,6 +339,7 @@ impl System {
         for &(v, w) in soft {
             soft_diag[v.idx()] = w / kappa;
         }
+        let mut diag_pos = vec![usize::MAX; n];
         let (sym, val) = laplacian.parts();
         let (cp, ri) = (sym.col_ptr(), sym.row_idx());
         let nu = free.len();
@@ -335,6 +356,9 @@ impl System {
                 if free_of[i] != FREE_NONE {
                     let i_f = free_of[i] as usize;
                     if i_f >= jf {
+                        if i == j {
+                            diag_pos[i] = vals.len();
+                        }
                         rows.push(i_f);
                         vals.push(if i == j { q + soft_diag[i] } else { q });
                     }
@@ -344,6 +368,13 @@ impl System {
             }
             col_ptr.push(rows.len());
         }
+        let soft_diag = soft
+            .iter()
+            .map(|&(v, _)| {
+                let k = diag_pos[v.idx()];
+                (k, vals[k] - soft_diag[v.idx()])
+            })
+            .collect();
         let lower = from_csc_parts(nu, nu, col_ptr, rows, vals);
         let factor = Cholesky::new(&lower, 3)?;
         Ok(Self {
@@ -351,6 +382,8 @@ impl System {
             free,
             coupling,
             factor,
+            lower,
+            soft_diag,
             rhs: Mat::zeros(nu, 3),
             constant: vec![Vec3::zeros(); nu],
         })
@@ -482,6 +515,46 @@ impl Arap {
         Ok(())
     }
 
+    /// Changes the soft weights (one per soft vertex, in the order given to [`Arap::new`], each
+    /// finite and > 0). Only the diagonal changes, so this is a numeric refactorization with the
+    /// symbolic analysis reused: O(nnz(L factor)), no allocation.
+    pub fn set_soft_weights(&mut self, weights: &[f64]) -> Result<(), ArapError> {
+        if weights.len() != self.soft.len() {
+            return Err(ArapError::InvalidOption(format!(
+                "{} soft weights for {} soft vertices",
+                weights.len(),
+                self.soft.len()
+            )));
+        }
+        if let Some((k, w)) = weights
+            .iter()
+            .enumerate()
+            .find(|(_, w)| !(w.is_finite() && **w > 0.0))
+        {
+            return Err(ArapError::InvalidOption(format!(
+                "soft weight {k} is {w}; weights must be finite and > 0"
+            )));
+        }
+        let kappa = self.cells.kappa();
+        let sys = &mut self.system;
+        {
+            let vals = sys.lower.val_mut();
+            for (&(pos, base), &w) in sys.soft_diag.iter().zip(weights) {
+                vals[pos] = base + w / kappa;
+            }
+        }
+        sys.factor.refactor(&sys.lower)?;
+        for (s, &w) in self.soft.iter_mut().zip(weights) {
+            s.1 = w;
+        }
+        Ok(())
+    }
+
+    /// The soft weights, in the order given to [`Arap::new`].
+    pub fn soft_weights(&self) -> Vec<f64> {
+        self.soft.iter().map(|&(_, w)| w).collect()
+    }
+
     /// Deforms `positions` (in: the initial guess, out: the result; one per vertex) so that handle `k`
     /// sits at `handle_targets[k]`, minimizing the energy.
     pub fn solve(
@@ -489,6 +562,28 @@ impl Arap {
         handle_targets: &[Vec3],
         positions: &mut [Vec3],
         options: &SolveOptions,
+    ) -> Result<SolveReport, ArapError> {
+        self.solve_with(handle_targets, positions, options, None)
+    }
+
+    /// [`Arap::solve`] with the soft targets re-chosen before every energy evaluation: `update`
+    /// receives the current positions (caller's vertex order), the soft targets and the soft
+    /// weights (in the order given to [`Arap::new`]) to overwrite, and returns an energy added to
+    /// the reported energy. Changed weights cost one numeric refactorization
+    /// ([`Arap::set_soft_weights`]); unchanged ones cost nothing.
+    ///
+    /// This is how terms that depend on the positions enter the prefactored system (closest points
+    /// on a prior, silhouettes, ...): the caller linearises them into soft targets, which only moves
+    /// right-hand sides, and returns the difference between the true value of its terms and the soft
+    /// energy `sum_s w_s |x_s - t_s|^2` at these positions, so that the reported energies (and the
+    /// Anderson safeguard, which keeps an extrapolated step only if the energy does not rise) see
+    /// the true objective. O(V) extra per evaluation, besides what `update` does.
+    pub fn solve_with(
+        &mut self,
+        handle_targets: &[Vec3],
+        positions: &mut [Vec3],
+        options: &SolveOptions,
+        update: Option<SoftUpdate<'_>>,
     ) -> Result<SolveReport, ArapError> {
         check_points("handle target", handle_targets, self.internal_handles.len())?;
         check_points("initial position", positions, self.mesh.n_vertices())?;
@@ -507,12 +602,18 @@ impl Arap {
         for (w, &o) in work.iter_mut().zip(&self.order) {
             *w = positions[o as usize];
         }
-        let report = self.iterate(handle_targets, &mut work, options);
+        let mut hook = update.map(|f| Hook {
+            update: f,
+            caller: positions.to_vec(),
+            targets: vec![Vec3::zeros(); self.soft.len()],
+            weights: vec![0.0; self.soft.len()],
+        });
+        let report = self.iterate(handle_targets, &mut work, options, hook.as_mut());
         for (w, &o) in work.iter().zip(&self.order) {
             positions[o as usize] = *w;
         }
         self.work = work;
-        Ok(report)
+        report
     }
 
     /// The iterations, on positions in internal order.
@@ -521,7 +622,8 @@ impl Arap {
         handle_targets: &[Vec3],
         positions: &mut [Vec3],
         options: &SolveOptions,
-    ) -> SolveReport {
+        mut hook: Option<&mut Hook<'_>>,
+    ) -> Result<SolveReport, ArapError> {
         for (k, h) in self.internal_handles.iter().enumerate() {
             positions[h.idx()] = handle_targets[k];
         }
@@ -533,7 +635,7 @@ impl Arap {
         self.prepare_constant(handle_targets);
         let mut times = PhaseTimes::default();
         let t = Instant::now();
-        let mut energy = self.local_step(positions);
+        let mut energy = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
         times.local += t.elapsed();
         let mut energies = vec![energy];
         let mut converged = false;
@@ -557,20 +659,20 @@ impl Arap {
                 self.scatter_free(x, positions);
                 times.anderson += t.elapsed();
                 let t = Instant::now();
-                let mut e = self.local_step(positions);
+                let mut e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
                 if e > energy {
                     rejections += 1;
                     // Keep the plain iterate G(x), still in `g`.
                     x.copy_from_slice(g);
                     self.scatter_free(x, positions);
-                    e = self.local_step(positions);
+                    e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
                 }
                 times.local += t.elapsed();
                 converged = relative_change_small(energy, e, options.tolerance);
                 energy = e;
             } else {
                 let t = Instant::now();
-                let e = self.local_step(positions);
+                let e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
                 times.local += t.elapsed();
                 converged = relative_change_small(energy, e, options.tolerance);
                 energy = e;
@@ -580,13 +682,123 @@ impl Arap {
                 break;
             }
         }
-        SolveReport {
+        Ok(SolveReport {
             iterations,
             converged,
             energies,
             anderson_rejections: rejections,
             times,
+        })
+    }
+
+    /// Lets the hook (if any) re-choose the soft targets for `positions`, then fits the rotations;
+    /// returns the energy (plus the hook's correction).
+    fn evaluate(
+        &mut self,
+        positions: &[Vec3],
+        handle_targets: &[Vec3],
+        hook: Option<&mut Hook<'_>>,
+    ) -> Result<f64, ArapError> {
+        let mut extra = 0.0;
+        if let Some(h) = hook {
+            for (p, &o) in positions.iter().zip(&self.order) {
+                h.caller[o as usize] = *p;
+            }
+            // Soft targets in the caller's order of `soft` (internal ids map back through `order`,
+            // and the soft list keeps the caller's order).
+            h.targets.copy_from_slice(&self.soft_targets);
+            for (w, s) in h.weights.iter_mut().zip(&self.soft) {
+                *w = s.1;
+            }
+            extra = (h.update)(&h.caller, &mut h.targets, &mut h.weights);
+            if h.weights.iter().zip(&self.soft).any(|(w, s)| *w != s.1) {
+                let weights = std::mem::take(&mut h.weights);
+                let result = self.set_soft_weights(&weights);
+                h.weights = weights;
+                result?;
+            }
+            check_points("soft target", &h.targets, self.soft.len())?;
+            if !extra.is_finite() {
+                return Err(ArapError::InvalidOption(format!(
+                    "the soft-target update returned a non-finite energy {extra}"
+                )));
+            }
+            self.soft_targets.copy_from_slice(&h.targets);
+            self.prepare_constant(handle_targets);
         }
+        Ok(self.local_step(positions) + extra)
+    }
+
+    /// The energy at `positions` (caller's order; handles are taken where `positions` puts them)
+    /// with the current soft targets, and its gradient with respect to every vertex position
+    /// (handle rows included; zero them to keep handles fixed). The rotations are the optimal ones
+    /// for `positions`, so by the envelope theorem the gradient is that of the energy with the
+    /// rotations held fixed, and it is exact: `2 kappa ((-L) x - b(R)) + 2 W (x - t)`. O(V + F).
+    pub fn energy_gradient(
+        &mut self,
+        positions: &[Vec3],
+        gradient: &mut [Vec3],
+    ) -> Result<f64, ArapError> {
+        check_points("position", positions, self.mesh.n_vertices())?;
+        if gradient.len() != positions.len() {
+            return Err(ArapError::InvalidOption(format!(
+                "gradient has {} entries for {} vertices",
+                gradient.len(),
+                positions.len()
+            )));
+        }
+        let mut work = std::mem::take(&mut self.work);
+        for (w, &o) in work.iter_mut().zip(&self.order) {
+            *w = positions[o as usize];
+        }
+        self.rotations
+            .iter_mut()
+            .for_each(|r| *r = Matrix3::identity());
+        let energy = self.local_step(&work);
+        let cells = &self.cells;
+        let mut g = vec![Vec3::zeros(); work.len()];
+        match cells.energy {
+            ArapEnergy::SpokesAndRims => {
+                // E = sum_f sum_k sum_{i in f} w_fk |e'_fk - R_i e_fk|^2, e'_fk = x_{k+1} - x_{k+2}:
+                // d/de' = 2 w (3 e' - (sum_i R_i) e).
+                for (f, t) in cells.faces.iter().enumerate() {
+                    let rsum = self.rotations[t[0] as usize]
+                        + self.rotations[t[1] as usize]
+                        + self.rotations[t[2] as usize];
+                    for k in 0..3 {
+                        let (a, b) = (t[(k + 1) % 3] as usize, t[(k + 2) % 3] as usize);
+                        let e_new = work[a] - work[b];
+                        let d = 2.0
+                            * cells.half_cot[f][k]
+                            * (3.0 * e_new - rsum * cells.rest_edge[f][k]);
+                        g[a] += d;
+                        g[b] -= d;
+                    }
+                }
+            }
+            ArapEnergy::Spokes => {
+                // E = sum_i sum_j w_ij |e'_ij - R_i e_ij|^2 over ordered neighbour pairs.
+                let rest = self.mesh.positions.as_slice();
+                for i in 0..work.len() {
+                    for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
+                        let j = j as usize;
+                        let d = 2.0
+                            * w
+                            * ((work[i] - work[j]) - self.rotations[i] * (rest[i] - rest[j]));
+                        g[i] += d;
+                        g[j] -= d;
+                    }
+                }
+            }
+        }
+        for (&(v, w), t) in self.soft.iter().zip(&self.soft_targets) {
+            g[v.idx()] += 2.0 * w * (work[v.idx()] - t);
+        }
+        for (k, &o) in self.order.iter().enumerate() {
+            gradient[o as usize] = g[k];
+        }
+        self.work = work;
+        Ok(energy)
     }
 
     fn gather_free(&self, positions: &[Vec3]) -> Vec<f64> {

@@ -1,8 +1,10 @@
 //! Sub-commands of the `darts` tool.
 
 mod deform;
+mod fit;
 mod info;
 mod laplacian;
+mod templates;
 
 use std::path::PathBuf;
 
@@ -42,11 +44,20 @@ enum Command {
     },
     /// Deform a mesh with ARAP so handle vertices reach their targets.
     Deform(deform::DeformArgs),
-    /// Run the bundled demo: inspect the body, write its Laplacian, deform the cactus benchmark.
+    /// Fit a garment template to target feature lines and a prior (the CRDL layer).
+    Fit(fit::FitArgs),
+    /// Synthetic benchmark: fit every template to warped ground truth and report chamfer distances.
+    EvalFit(fit::EvalArgs),
+    /// Run the bundled demo: fit three garments to the body, then the ARAP examples (cactus, body).
     Demo {
         /// Output folder.
         #[arg(short, long, default_value = "out/demo")]
         output: PathBuf,
+    },
+    /// Build, render or list the garment template library.
+    Templates {
+        #[command(subcommand)]
+        action: templates::TemplatesAction,
     },
     /// Triangulate a mesh (darts' rule) and write it as OBJ, OFF or PLY.
     Convert {
@@ -71,7 +82,20 @@ pub fn run(cli: Cli) -> darts::Result<()> {
             mass_kind,
         } => laplacian::run(&mesh, &output, mass.as_deref(), mass_kind),
         Command::Deform(args) => deform::run(&args),
-        Command::Demo { output } => deform::demo(&output),
+        Command::Fit(args) => fit::run(&args).map(|_| ()),
+        Command::EvalFit(args) => fit::eval(&args),
+        Command::Demo { output } => {
+            let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+            let overview = fit::demo(root, &output)?;
+            deform::demo(&output.join("arap"))?;
+            println!(
+                "demo: fitted garments in {} (overview {})",
+                output.display(),
+                overview.display()
+            );
+            Ok(())
+        }
+        Command::Templates { action } => templates::run(&action),
         Command::Convert {
             input,
             output,

@@ -1,0 +1,124 @@
+//! Binary silhouette masks.
+
+use std::path::Path;
+
+use super::{Camera, CameraError};
+
+/// A binary image: `true` for foreground (the silhouette). Row-major, pixel `(i, j)` (column `i`,
+/// row `j`, row 0 at the top) at index `j * width + i`; pixel centres at integer `(u, v)` (module
+/// docs). At least 1x1.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Mask {
+    width: u32,
+    height: u32,
+    pixels: Vec<bool>,
+}
+
+impl Mask {
+    /// A mask from row-major pixels. Fails when a dimension is zero or `pixels` does not hold
+    /// `width * height` entries.
+    pub fn new(width: u32, height: u32, pixels: Vec<bool>) -> Result<Self, CameraError> {
+        if width == 0 {
+            return Err(CameraError::ZeroSize { field: "width" });
+        }
+        if height == 0 {
+            return Err(CameraError::ZeroSize { field: "height" });
+        }
+        let expected = width as usize * height as usize;
+        if pixels.len() != expected {
+            return Err(CameraError::MaskData {
+                expected,
+                got: pixels.len(),
+            });
+        }
+        Ok(Self {
+            width,
+            height,
+            pixels,
+        })
+    }
+
+    /// A mask whose pixel `(i, j)` is `foreground(i, j)`. Fails when a dimension is zero.
+    pub fn from_fn(
+        width: u32,
+        height: u32,
+        mut foreground: impl FnMut(u32, u32) -> bool,
+    ) -> Result<Self, CameraError> {
+        let pixels = (0..height)
+            .flat_map(|j| (0..width).map(move |i| (i, j)))
+            .map(|(i, j)| foreground(i, j))
+            .collect();
+        Self::new(width, height, pixels)
+    }
+
+    /// Reads a PNG of any colour type and bit depth. Foreground rule, on values scaled to
+    /// `[0, 1]`:
+    /// - if the image has an alpha channel and some pixel has alpha < 0.5 (a cut-out), a pixel is
+    ///   foreground when its **alpha > 0.5**, whatever its colour;
+    /// - otherwise (no alpha, or alpha everywhere >= 0.5) it is foreground when its **luminance
+    ///   exceeds 0.5**, with the Rec. 709 weights `0.2126 R + 0.7152 G + 0.0722 B` applied to the
+    ///   stored (gamma-encoded) values, as the `image` crate computes luma: white on black.
+    pub fn from_png(path: &Path) -> Result<Self, CameraError> {
+        let png_error = |message: String| CameraError::Png {
+            path: path.to_path_buf(),
+            message,
+        };
+        let bytes = std::fs::read(path).map_err(|source| CameraError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let image = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png)
+            .map_err(|e| png_error(e.to_string()))?;
+        let has_alpha = image.color().has_alpha();
+        let luma_alpha = image.to_luma_alpha32f();
+        let cut_out = has_alpha && luma_alpha.pixels().any(|p| p.0[1] < 0.5);
+        let pixels = luma_alpha
+            .pixels()
+            .map(|p| if cut_out { p.0[1] > 0.5 } else { p.0[0] > 0.5 })
+            .collect();
+        Self::new(luma_alpha.width(), luma_alpha.height(), pixels)
+    }
+
+    /// [`Self::from_png`], then [`Self::check_camera`].
+    pub fn from_png_for_camera(path: &Path, camera: &Camera) -> Result<Self, CameraError> {
+        let mask = Self::from_png(path)?;
+        mask.check_camera(camera)?;
+        Ok(mask)
+    }
+
+    /// Fails with [`CameraError::MaskSize`] unless the mask has the camera's image size.
+    pub fn check_camera(&self, camera: &Camera) -> Result<(), CameraError> {
+        if (self.width, self.height) == (camera.width(), camera.height()) {
+            Ok(())
+        } else {
+            Err(CameraError::MaskSize {
+                mask_width: self.width,
+                mask_height: self.height,
+                camera_width: camera.width(),
+                camera_height: camera.height(),
+            })
+        }
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+    /// Height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+    /// Whether pixel `(i, j)` is foreground; `None` outside the image.
+    pub fn get(&self, i: u32, j: u32) -> Option<bool> {
+        (i < self.width && j < self.height)
+            .then(|| self.pixels[j as usize * self.width as usize + i as usize])
+    }
+    /// The pixels, row-major.
+    pub fn as_slice(&self) -> &[bool] {
+        &self.pixels
+    }
+    /// Number of foreground pixels.
+    pub fn count_foreground(&self) -> usize {
+        self.pixels.iter().filter(|&&p| p).count()
+    }
+}

@@ -1,0 +1,101 @@
+//! `darts templates`: build, render and list the garment template library.
+
+use std::path::{Path, PathBuf};
+
+use clap::Subcommand;
+use darts::template::{build_library, picture::render_library, spec::Spec, Category, Template};
+
+/// What to do with the library.
+#[derive(Subcommand, Debug)]
+pub enum TemplatesAction {
+    /// Generate the 13 body lines and the nine templates from the spec (byte-identical on rerun).
+    Build {
+        /// The declarative spec.
+        #[arg(long, default_value = "data/templates/spec.json")]
+        spec: PathBuf,
+        /// Output folder.
+        #[arg(short, long, default_value = "data/templates")]
+        output: PathBuf,
+    },
+    /// Render all templates with their feature lines (black) and seams (red) into one PNG.
+    Render {
+        /// The library folder.
+        #[arg(long, default_value = "data/templates")]
+        dir: PathBuf,
+        /// The body drawn underneath.
+        #[arg(long, default_value = "data/makehuman/body_apose.obj")]
+        body: PathBuf,
+        /// Output PNG.
+        #[arg(short, long, default_value = "docs/templates.png")]
+        output: PathBuf,
+    },
+    /// Print each template's vertex count and its lines' lengths.
+    List {
+        /// The library folder.
+        #[arg(long, default_value = "data/templates")]
+        dir: PathBuf,
+    },
+}
+
+/// Runs one action.
+pub fn run(action: &TemplatesAction) -> darts::Result<()> {
+    match action {
+        TemplatesAction::Build { spec, output } => {
+            let spec = Spec::from_file(spec)?;
+            let library = build_library(&spec)?;
+            library.save(output)?;
+            for t in &library.templates {
+                print_template(t);
+            }
+            println!(
+                "wrote {} templates to {}",
+                library.templates.len(),
+                output.display()
+            );
+            Ok(())
+        }
+        TemplatesAction::Render { dir, body, output } => {
+            let templates = load_all(dir)?;
+            let body = darts::io::read_trimesh(body)?;
+            let img = render_library(&templates, Some(&body), 3, 360);
+            if let Some(parent) = output.parent() {
+                std::fs::create_dir_all(parent)
+                    .map_err(|e| darts::error::FileError::io(parent, e))?;
+            }
+            darts::render::save_png(output, &img)?;
+            println!("wrote {}", output.display());
+            Ok(())
+        }
+        TemplatesAction::List { dir } => {
+            for t in load_all(dir)? {
+                print_template(&t);
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Loads all nine templates from `dir`.
+pub fn load_all(dir: &Path) -> darts::Result<Vec<Template>> {
+    Ok(Category::ALL
+        .iter()
+        .map(|&c| Template::load(dir, c))
+        .collect::<Result<Vec<_>, _>>()?)
+}
+
+fn print_template(t: &Template) {
+    let lines: Vec<String> = t
+        .lines
+        .iter()
+        .map(|l| format!("{} {} pts {:.3} dm", l.name, l.n_points(), l.arc_length()))
+        .collect();
+    println!(
+        "{:<20} {:>5} vertices {:>5} triangles  {} seams {} springs  lines: {}",
+        t.category.name(),
+        t.mesh.n_vertices(),
+        t.mesh.n_faces(),
+        t.seams.len(),
+        t.springs.len(),
+        lines.join(", ")
+    );
+}

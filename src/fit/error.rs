@@ -1,0 +1,56 @@
+//! Errors of garment fitting.
+
+/// Why a fit could not be set up or run.
+#[derive(Debug, thiserror::Error)]
+pub enum FitError {
+    /// A target line names no feature line of the template.
+    #[error("target line {name:?} is not a feature line of the {category} template (its lines: {known})")]
+    UnknownLine {
+        /// The target's name.
+        name: String,
+        /// The template's category.
+        category: String,
+        /// The template's line names, comma-separated.
+        known: String,
+    },
+    /// Two target lines share a name.
+    #[error("target line {0:?} is given twice")]
+    DuplicateLine(String),
+    /// No target line was given.
+    #[error("no target lines: a fit needs at least one feature line to drive it")]
+    NoTargets,
+    /// A silhouette mask was given without its camera (or the reverse).
+    #[error("a silhouette needs both a mask and a camera ({0})")]
+    MaskWithoutCamera(&'static str),
+    /// A weight or option is out of range.
+    #[error("option {name} = {value} is invalid: {why}")]
+    BadOption {
+        /// The option.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// The allowed range.
+        why: &'static str,
+    },
+    /// An energy term became non-finite (a diverging solve).
+    #[error("the fit diverged: {0}")]
+    Diverged(String),
+    /// A target line is malformed (too few points, non-finite, ...).
+    #[error(transparent)]
+    Lines(#[from] crate::lines::LinesError),
+    /// The ARAP layer refused the problem.
+    #[error(transparent)]
+    Arap(#[from] crate::arap::ArapError),
+    /// The prior could not be queried.
+    #[error(transparent)]
+    Query(#[from] crate::query::QueryError),
+    /// The camera or mask is invalid.
+    #[error(transparent)]
+    Camera(#[from] crate::camera::CameraError),
+    /// The template is invalid.
+    #[error(transparent)]
+    Template(#[from] crate::template::TemplateError),
+    /// A file could not be read or written.
+    #[error(transparent)]
+    File(#[from] crate::error::FileError),
+}

@@ -1,0 +1,565 @@
+//! The CRDL fit: a template deformed by ARAP so its feature lines follow target lines, drawn to a
+//! prior and kept outside it, optionally matched to a silhouette. Two solvers minimise the same
+//! energy (see [`super::terms`]): prefactored local/global with Anderson acceleration (default) and
+//! L-BFGS on the energy and its exact gradient (the differentiable path).
+
+use std::collections::HashSet;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use super::lbfgs::{minimize, LbfgsOptions};
+use super::terms::{CollisionTerm, PriorTerm, SilhouetteTerm, TermValues, Terms};
+use super::FitError;
+use crate::arap::{Arap, ArapEnergy, SolveOptions};
+use crate::lines::{line_targets, FeatureLine};
+use crate::mesh::mass::{vertex_masses, MassKind};
+use crate::mesh::{Vec3, VertexId};
+use crate::query::SurfaceQuery;
+use crate::template::Template;
+
+/// How feature-line vertices follow their targets.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub enum HandleMode {
+    /// Fixed exactly at the targets (ARAP handles).
+    Hard,
+    /// Pulled by `w_h |x_h - t_h|^2` with this `w_h`.
+    Soft(f64),
+}
+
+/// Which solver.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub enum Solver {
+    /// Prefactored local/global; soft terms enter as targets on a constant diagonal. Optional
+    /// Anderson window.
+    LocalGlobal {
+        /// Anderson window (None: plain iterations).
+        anderson: Option<usize>,
+    },
+    /// L-BFGS on the energy and its exact gradient.
+    Lbfgs {
+        /// History length.
+        memory: usize,
+    },
+}
+
+/// Weights and stopping rules of a fit. Distances are in the template's units (decimetres for the
+/// bundled library).
+#[derive(Clone, Debug, Serialize)]
+pub struct FitOptions {
+    /// The ARAP energy.
+    #[serde(skip)]
+    pub energy: ArapEnergy,
+    /// How line vertices follow their targets.
+    pub handles: HandleMode,
+    /// `w_fit`.
+    pub fit_weight: f64,
+    /// `w_pen`.
+    pub penetration_weight: f64,
+    /// `δ`: how far outside the prior the garment should sit.
+    pub clearance: f64,
+    /// `r_fit`: vertices within this distance of the body prior are drawn to the clearance.
+    pub fit_radius: f64,
+    /// `r_fit` for a scan prior (which the garment should reach everywhere, so it is larger).
+    pub scan_radius: f64,
+    /// `w_sil`.
+    pub silhouette_weight: f64,
+    /// The solver.
+    pub solver: Solver,
+    /// Iteration cap.
+    pub max_iterations: usize,
+    /// Stop when the energy changes by less than this, relatively.
+    pub tolerance: f64,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            energy: ArapEnergy::SpokesAndRims,
+            handles: HandleMode::Hard,
+            fit_weight: 0.5,
+            penetration_weight: 20.0,
+            clearance: 0.05,
+            fit_radius: 0.1,
+            scan_radius: 1.0,
+            silhouette_weight: 1e-3,
+            solver: Solver::LocalGlobal { anderson: Some(5) },
+            max_iterations: 120,
+            tolerance: 1e-6,
+        }
+    }
+}
+
+impl FitOptions {
+    fn check(&self) -> Result<(), FitError> {
+        let nonneg = |name, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(FitError::BadOption {
+                    name,
+                    value: v,
+                    why: "must be finite and >= 0",
+                })
+            }
+        };
+        nonneg("fit_weight", self.fit_weight)?;
+        nonneg("penetration_weight", self.penetration_weight)?;
+        nonneg("clearance", self.clearance)?;
+        nonneg("fit_radius", self.fit_radius)?;
+        nonneg("scan_radius", self.scan_radius)?;
+        nonneg("silhouette_weight", self.silhouette_weight)?;
+        nonneg("tolerance", self.tolerance)?;
+        if let HandleMode::Soft(w) = self.handles {
+            if !(w.is_finite() && w > 0.0) {
+                return Err(FitError::BadOption {
+                    name: "handle_weight",
+                    value: w,
+                    why: "must be finite and > 0",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The inputs of a fit besides the template and the options.
+pub struct FitInputs<'a> {
+    /// Target lines by name (any point count; each matched to the template line of that name).
+    pub targets: &'a [FeatureLine],
+    /// The body prior (closed), if any: the garment is drawn to sit at the clearance where it is
+    /// near it, and kept outside it.
+    pub prior: Option<&'a SurfaceQuery>,
+    /// A registered scan (any surface, may be open), if any: the garment is drawn onto it (unsigned
+    /// distance, no clearance) instead of onto the body; the body (if given) still keeps it out.
+    pub scan: Option<&'a SurfaceQuery>,
+    /// The silhouette, if any.
+    pub silhouette: Option<SilhouetteTerm>,
+    /// Called after every energy evaluation with the evaluation count and the energy (e.g. to tick
+    /// a progress bar).
+    pub progress: Option<&'a (dyn Fn(usize, f64) + Sync)>,
+}
+
+/// What a fit did.
+#[derive(Clone, Debug, Serialize)]
+pub struct FitReport {
+    /// Total energy after each iteration (index 0: the start).
+    pub energies: Vec<f64>,
+    /// Iterations run.
+    pub iterations: usize,
+    /// Whether the stopping rule was met before the cap.
+    pub converged: bool,
+    /// The energy terms at the result (ARAP and each added term).
+    pub arap_energy: f64,
+    /// The added terms at the result.
+    pub terms: TermValues,
+    /// Mean and max distance of line vertices from their targets.
+    pub line_error_mean: f64,
+    /// Max line-vertex error.
+    pub line_error_max: f64,
+    /// Per-line mean error, by name.
+    pub line_errors: Vec<(String, f64)>,
+    /// Vertices closer to the prior than the clearance / inside it, at the result (with a prior).
+    pub vertices_inside_prior: usize,
+    /// Deepest penetration below the clearance (0 when none), at the result.
+    pub max_penetration: f64,
+    /// Set-up time (correspondence, factorization), seconds.
+    pub setup_seconds: f64,
+    /// Iteration time, seconds.
+    pub solve_seconds: f64,
+}
+
+/// The fitted template and its report.
+pub struct Fit {
+    /// The deformed template (same connectivity, lines, seams, springs, body map).
+    pub template: Template,
+    /// The report.
+    pub report: FitReport,
+}
+
+/// Fits `template` to the inputs, starting from the template as it is.
+pub fn fit(
+    template: &Template,
+    inputs: FitInputs<'_>,
+    options: &FitOptions,
+) -> Result<Fit, FitError> {
+    options.check()?;
+    let start = Instant::now();
+    let mesh = &template.mesh;
+    let n = mesh.n_vertices();
+    let handles = line_handles(template, inputs.targets)?;
+    let masses = vertex_masses(mesh, MassKind::Voronoi);
+    let mean = masses.as_slice().iter().sum::<f64>() / n as f64;
+    let area: Vec<f64> = masses.as_slice().iter().map(|a| a / mean).collect();
+    let hard = options.handles == HandleMode::Hard;
+    let mut terms = Terms {
+        handles: if hard { Vec::new() } else { handles.clone() },
+        handle_weight: match options.handles {
+            HandleMode::Soft(w) => w,
+            HandleMode::Hard => 0.0,
+        },
+        area,
+        prior: match (inputs.scan, inputs.prior) {
+            (Some(query), _) => Some(PriorTerm {
+                query,
+                signed: false,
+                weight: options.fit_weight,
+                clearance: 0.0,
+                radius: options.scan_radius,
+            }),
+            (None, Some(query)) => Some(PriorTerm {
+                query,
+                signed: true,
+                weight: options.fit_weight,
+                clearance: options.clearance,
+                radius: options.fit_radius,
+            }),
+            (None, None) => None,
+        },
+        collision: inputs.prior.map(|query| CollisionTerm {
+            query,
+            weight: options.penetration_weight,
+            clearance: options.clearance,
+        }),
+        silhouette: inputs.silhouette,
+        prior_cache: Default::default(),
+        collision_cache: Default::default(),
+    };
+    if let Some(s) = &mut terms.silhouette {
+        s.weight = options.silhouette_weight;
+    }
+    let hard_ids: Vec<VertexId> = if hard {
+        handles.iter().map(|&(v, _)| VertexId(v as u32)).collect()
+    } else {
+        Vec::new()
+    };
+    let hard_targets: Vec<Vec3> = if hard {
+        handles.iter().map(|&(_, t)| t).collect()
+    } else {
+        Vec::new()
+    };
+    // Start from the template moved by the rigid motion that best takes its line vertices to their
+    // targets (Kabsch): rigid target motions are then solved exactly, and every fit starts aligned.
+    let rigid = best_rigid_motion(
+        &handles
+            .iter()
+            .map(|&(v, _)| mesh.positions.as_slice()[v])
+            .collect::<Vec<_>>(),
+        &handles.iter().map(|&(_, t)| t).collect::<Vec<_>>(),
+    );
+    let mut x: Vec<Vec3> = mesh
+        .positions
+        .as_slice()
+        .iter()
+        .map(|p| rigid.0 * p + rigid.1)
+        .collect();
+    for (&v, &t) in hard_ids.iter().zip(&hard_targets) {
+        x[v.idx()] = t;
+    }
+    let (energies, iterations, converged, setup, solve_time) = match options.solver {
+        Solver::LocalGlobal { anderson } => local_global(
+            template,
+            &terms,
+            &hard_ids,
+            &hard_targets,
+            &mut x,
+            options,
+            anderson,
+            inputs.progress,
+        )?,
+        Solver::Lbfgs { memory } => {
+            let t = Instant::now();
+            let mut arap = Arap::new(mesh, options.energy, &anchor(&hard_ids), &[])?;
+            let setup = t.elapsed();
+            let fixed: HashSet<usize> = hard_ids.iter().map(|v| v.idx()).collect();
+            let mut grad_terms = vec![Vec3::zeros(); n];
+            let mut count = 0usize;
+            let t = Instant::now();
+            let result = minimize(
+                &mut x,
+                |x: &[Vec3], g: &mut [Vec3]| -> Result<f64, FitError> {
+                    let e = arap.energy_gradient(x, g)?;
+                    let v = terms.evaluate(x, &mut grad_terms)?;
+                    for (i, gi) in g.iter_mut().enumerate() {
+                        *gi = if fixed.contains(&i) {
+                            Vec3::zeros()
+                        } else {
+                            *gi + grad_terms[i]
+                        };
+                    }
+                    count += 1;
+                    if let Some(p) = inputs.progress {
+                        p(count, e + v.total());
+                    }
+                    Ok(e + v.total())
+                },
+                &LbfgsOptions {
+                    memory,
+                    max_iterations: options.max_iterations,
+                    tolerance: options.tolerance,
+                },
+            )?;
+            (
+                result.energies,
+                result.iterations,
+                result.converged,
+                setup,
+                t.elapsed(),
+            )
+        }
+    };
+    let _ = start;
+    // Final report (the energy does not depend on which vertices are handles).
+    let mut arap = Arap::new(mesh, options.energy, &anchor(&hard_ids), &[])?;
+    let mut scratch = vec![Vec3::zeros(); n];
+    let arap_energy = arap.energy_gradient(&x, &mut scratch)?;
+    let term_values = terms.evaluate(&x, &mut scratch)?;
+    let (vertices_inside_prior, max_penetration) = match inputs.prior {
+        Some(q) => {
+            let s = q.signed_distances(&x)?;
+            let below: Vec<f64> = s
+                .iter()
+                .map(|s| options.clearance - s.signed_distance)
+                .filter(|&d| d > 1e-9)
+                .collect();
+            (
+                s.iter().filter(|s| s.signed_distance < 0.0).count(),
+                below.iter().copied().fold(0.0, f64::max),
+            )
+        }
+        None => (0, 0.0),
+    };
+    let mut line_errors = Vec::new();
+    let mut all = Vec::new();
+    let mut offset = 0;
+    for target in inputs.targets {
+        let n = template.line(&target.name).map_or(0, |l| l.n_points());
+        let errs: Vec<f64> = handles[offset..offset + n]
+            .iter()
+            .map(|&(v, t)| (x[v] - t).norm())
+            .collect();
+        offset += n;
+        line_errors.push((
+            target.name.clone(),
+            errs.iter().sum::<f64>() / n.max(1) as f64,
+        ));
+        all.extend(errs);
+    }
+    let fitted = template.with_positions(x)?;
+    Ok(Fit {
+        template: fitted,
+        report: FitReport {
+            energies,
+            iterations,
+            converged,
+            arap_energy,
+            terms: term_values,
+            line_error_mean: all.iter().sum::<f64>() / all.len().max(1) as f64,
+            line_error_max: all.iter().copied().fold(0.0, f64::max),
+            line_errors,
+            vertices_inside_prior,
+            max_penetration,
+            setup_seconds: setup.as_secs_f64(),
+            solve_seconds: solve_time.as_secs_f64(),
+        },
+    })
+}
+
+/// Per-vertex targets of the template's line vertices, from the best cyclic correspondence of
+/// each template line to the target line of the same name.
+///
+/// Correspondence by proximity needs the lines roughly aligned, so it alternates with a rigid
+/// alignment (an ICP on the lines): correspond, fit the rigid motion taking all template line
+/// points to their targets, correspond again with the template lines so moved; until the targets
+/// stop moving (1e-12 of the lines' extent) or 30 rounds.
+pub fn line_handles(
+    template: &Template,
+    targets: &[FeatureLine],
+) -> Result<Vec<(usize, Vec3)>, FitError> {
+    if targets.is_empty() {
+        return Err(FitError::NoTargets);
+    }
+    let mut seen = HashSet::new();
+    let mut pairs = Vec::new();
+    for target in targets {
+        target.validate()?;
+        if !seen.insert(target.name.as_str()) {
+            return Err(FitError::DuplicateLine(target.name.clone()));
+        }
+        let line = template
+            .line(&target.name)
+            .ok_or_else(|| FitError::UnknownLine {
+                name: target.name.clone(),
+                category: template.category.name().to_string(),
+                known: template.line_names().join(", "),
+            })?;
+        if line.vertices.is_none() {
+            return Err(FitError::Template(crate::template::TemplateError::Invalid(
+                format!("template line {:?} has no vertex ids", line.name),
+            )));
+        }
+        pairs.push((line, target));
+    }
+    let mut motion = (nalgebra::Matrix3::identity(), Vec3::zeros());
+    let mut out: Vec<(usize, Vec3)> = Vec::new();
+    let extent = pairs
+        .iter()
+        .flat_map(|(_, t)| t.points.iter())
+        .map(|p| p.norm())
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    for _round in 0..30 {
+        let previous = std::mem::take(&mut out);
+        for (line, target) in &pairs {
+            let moved = FeatureLine {
+                points: line
+                    .points
+                    .iter()
+                    .map(|p| motion.0 * p + motion.1)
+                    .collect(),
+                ..(*line).clone()
+            };
+            let t = line_targets(&moved, target)?;
+            let ids = line.vertices.as_ref().expect("checked above");
+            out.extend(ids.iter().map(|v| v.idx()).zip(t));
+        }
+        let rest: Vec<Vec3> = out
+            .iter()
+            .map(|&(v, _)| template.mesh.positions.as_slice()[v])
+            .collect();
+        let goal: Vec<Vec3> = out.iter().map(|&(_, t)| t).collect();
+        motion = best_rigid_motion(&rest, &goal);
+        let change = previous
+            .iter()
+            .zip(&out)
+            .map(|(a, b)| (a.1 - b.1).norm())
+            .fold(
+                if previous.is_empty() {
+                    f64::INFINITY
+                } else {
+                    0.0
+                },
+                f64::max,
+            );
+        if change <= 1e-12 * extent {
+            break;
+        }
+    }
+    Ok(out)
+}
+
+type Outcome = (Vec<f64>, usize, bool, Duration, Duration);
+
+/// The handle set for an ARAP instance used only to evaluate energies and gradients (those do not
+/// depend on the handle set, but a set-up needs every component anchored): the hard handles, or
+/// vertex 0 when there are none.
+fn anchor(hard: &[VertexId]) -> Vec<VertexId> {
+    if hard.is_empty() {
+        vec![VertexId(0)]
+    } else {
+        hard.to_vec()
+    }
+}
+
+/// The rotation and translation minimising `sum_k |R a_k + t - b_k|^2` (Kabsch, with the reflection
+/// fixed so `det R = 1`). Identity for fewer than three points.
+pub fn best_rigid_motion(a: &[Vec3], b: &[Vec3]) -> (nalgebra::Matrix3<f64>, Vec3) {
+    let n = a.len().min(b.len());
+    if n < 3 {
+        return (nalgebra::Matrix3::identity(), Vec3::zeros());
+    }
+    let ca = a[..n].iter().sum::<Vec3>() / n as f64;
+    let cb = b[..n].iter().sum::<Vec3>() / n as f64;
+    let mut h = nalgebra::Matrix3::zeros();
+    for (p, q) in a[..n].iter().zip(&b[..n]) {
+        h += (q - cb) * (p - ca).transpose();
+    }
+    let r = crate::arap::rotation::fit_rotation(&h.transpose());
+    (r, cb - r * ca)
+}
+
+/// The soft weight of a vertex no term is acting on (relative to cotangent weights of order 1):
+/// small enough not to hold it back, large enough to keep the system well conditioned.
+const WEIGHT_FLOOR: f64 = 1e-6;
+
+/// Local/global: every non-handle vertex is a soft vertex with a constant weight `W_i`; before each
+/// energy evaluation its target is set to `x_i - G_i / (2 W_i)` with `G` the gradient of the added
+/// terms, so the global step minimises a quadratic model of them that matches their gradient.
+#[allow(clippy::too_many_arguments)] // the pieces of one solve, all needed, all distinct
+fn local_global(
+    template: &Template,
+    terms: &Terms<'_>,
+    hard_ids: &[VertexId],
+    hard_targets: &[Vec3],
+    x: &mut [Vec3],
+    options: &FitOptions,
+    anderson: Option<usize>,
+    progress: Option<&(dyn Fn(usize, f64) + Sync)>,
+) -> Result<Outcome, FitError> {
+    let n = x.len();
+    let t = Instant::now();
+    let is_hard: HashSet<usize> = hard_ids.iter().map(|v| v.idx()).collect();
+    // Every vertex a term can reach is a soft vertex; its weight is the largest weight of the terms
+    // that have acted on it so far (a numeric refactorization when that grows), over a tiny floor
+    // that keeps the system structure fixed.
+    let reachable =
+        terms.prior.is_some() || terms.collision.is_some() || terms.silhouette.is_some();
+    let soft_handles: HashSet<usize> = terms.handles.iter().map(|&(v, _)| v).collect();
+    let soft: Vec<(VertexId, f64)> = (0..n)
+        .filter(|i| !is_hard.contains(i) && (reachable || soft_handles.contains(i)))
+        .map(|i| (VertexId(i as u32), WEIGHT_FLOOR))
+        .collect();
+    let mut arap = Arap::new(&template.mesh, options.energy, hard_ids, &soft)?;
+    let setup = t.elapsed();
+    let mut grad = vec![Vec3::zeros(); n];
+    let mut curvature = vec![0.0; n];
+    let mut failure: Option<FitError> = None;
+    let mut count = 0usize;
+    let mut update = |pos: &[Vec3], targets: &mut [Vec3], weights: &mut [f64]| -> f64 {
+        match terms.evaluate_with_curvature(pos, &mut grad, Some(&mut curvature)) {
+            Ok(values) => {
+                let mut model = 0.0;
+                for (k, &(v, _)) in soft.iter().enumerate() {
+                    // Weights only grow: a vertex that touched a term keeps its weight, so contact
+                    // does not chatter (on, off, on) and the factorization settles.
+                    let w = weights[k].max(WEIGHT_FLOOR + curvature[v.idx()]);
+                    let g = grad[v.idx()];
+                    weights[k] = w;
+                    targets[k] = pos[v.idx()] - g / (2.0 * w);
+                    model += g.norm_squared() / (4.0 * w);
+                }
+                count += 1;
+                if let Some(p) = progress {
+                    p(count, values.total());
+                }
+                values.total() - model
+            }
+            Err(e) => {
+                failure.get_or_insert(e);
+                f64::NAN
+            }
+        }
+    };
+    let t = Instant::now();
+    let result = arap.solve_with(
+        hard_targets,
+        x,
+        &SolveOptions {
+            max_iterations: options.max_iterations,
+            tolerance: options.tolerance,
+            anderson,
+        },
+        Some(&mut update),
+    );
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let report = result?;
+    Ok((
+        report.energies,
+        report.iterations,
+        report.converged,
+        setup,
+        t.elapsed(),
+    ))
+}

@@ -1,0 +1,370 @@
+//! The energy terms added to ARAP in a fit, each with its exact gradient:
+//! soft handles, fitting to the prior, one-sided penetration, and the silhouette.
+//!
+//! With `s(x)` the signed distance from `x` to the prior (negative inside) and `δ` the clearance:
+//! - **handles**: `w_h sum_h |x_h - t_h|^2` (only when handles are soft);
+//! - **fit** (`L_fit`): `w_fit sum_i a_i (s(x_i) - δ)^2` over vertices with `|s(x_i)| < r_fit`
+//!   (garment parts near the prior are drawn to sit at the clearance; parts further away, like a
+//!   flared hem, hang free). For a scan prior (an open surface, [`PriorTerm::signed`] false) `s` is
+//!   the unsigned distance, so with `δ = 0` this is the plain squared distance to the scan;
+//! - **penetration**: `w_pen sum_i a_i min(0, s_b(x_i) - δ_b)^2` over all vertices (one-sided),
+//!   `s_b` the signed distance to the collision body (closed), `δ_b` its clearance;
+//! - **silhouette** (`L_sil`): `w_sil [ mean_i max(0, D(π(x_i)))^2 + mean_p min_i |p - π(x_i)|^2 ]`
+//!   in pixels², with `D` the mask's signed distance field (positive outside, bilinearly sampled)
+//!   and `p` the mask's contour pixels: the projected garment must not leave the mask and must
+//!   reach all of its outline.
+//!
+//! `a_i` is vertex `i`'s Voronoi area over the mean vertex area (so weights do not depend on the
+//! resolution). `∇s` is the prior's outward unit normal at the closest point.
+
+use crate::camera::{Camera, DistanceField, Mask};
+use crate::mesh::{FaceId, Vec3};
+use std::cell::RefCell;
+
+use crate::query::{Signed, SurfaceQuery};
+
+use super::FitError;
+
+/// The prior surface and how strongly the garment is drawn to it.
+pub struct PriorTerm<'a> {
+    /// Queries on the prior.
+    pub query: &'a SurfaceQuery,
+    /// Whether distances are signed (a closed body) or unsigned (an open scan).
+    pub signed: bool,
+    /// `w_fit`.
+    pub weight: f64,
+    /// `δ`, in prior units.
+    pub clearance: f64,
+    /// `r_fit`, in prior units.
+    pub radius: f64,
+}
+
+/// The closed body the garment must stay outside of.
+pub struct CollisionTerm<'a> {
+    /// Queries on the body (closed and consistently oriented, so the sign is reliable).
+    pub query: &'a SurfaceQuery,
+    /// `w_pen`.
+    pub weight: f64,
+    /// `δ_b`, in body units.
+    pub clearance: f64,
+}
+
+/// A silhouette: mask, camera and weight.
+pub struct SilhouetteTerm {
+    /// The camera the mask was seen with.
+    pub camera: Camera,
+    /// Signed distance to the mask outline in pixels (positive outside).
+    pub field: DistanceField,
+    /// Pixel centres `(u, v)` of the mask's outline (foreground pixels with a background
+    /// 4-neighbour), in the camera module's convention (pixel `(i, j)` centred at `(i, j)`).
+    pub contour: Vec<(f64, f64)>,
+    /// `w_sil`.
+    pub weight: f64,
+}
+
+impl SilhouetteTerm {
+    /// The silhouette of a `--mask` / `--camera` pair of files: both or neither (a mask without
+    /// its camera, or the reverse, is an error).
+    pub fn from_files(
+        mask: Option<&std::path::Path>,
+        camera: Option<&std::path::Path>,
+        weight: f64,
+    ) -> Result<Option<Self>, FitError> {
+        match (mask, camera) {
+            (Some(m), Some(c)) => {
+                let camera = Camera::from_json_file(c)?;
+                let mask = Mask::from_png_for_camera(m, &camera)?;
+                Ok(Some(Self::new(&mask, camera, weight)?))
+            }
+            (Some(_), None) => Err(FitError::MaskWithoutCamera(
+                "a mask was given without its camera",
+            )),
+            (None, Some(_)) => Err(FitError::MaskWithoutCamera(
+                "a camera was given without a mask",
+            )),
+            (None, None) => Ok(None),
+        }
+    }
+
+    /// Prepares the distance field and outline of `mask` (which must match `camera`'s size).
+    /// O(pixels).
+    pub fn new(mask: &Mask, camera: Camera, weight: f64) -> Result<Self, FitError> {
+        mask.check_camera(&camera)?;
+        let field = mask.signed_distance()?;
+        let (w, h) = (mask.width(), mask.height());
+        let mut contour = Vec::new();
+        for j in 0..h {
+            for i in 0..w {
+                if mask.get(i, j) != Some(true) {
+                    continue;
+                }
+                let edge = [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)]
+                    .iter()
+                    .any(|&(di, dj)| {
+                        let (a, b) = (i as i64 + di, j as i64 + dj);
+                        a < 0
+                            || b < 0
+                            || a >= w as i64
+                            || b >= h as i64
+                            || mask.get(a as u32, b as u32) == Some(false)
+                    });
+                if edge {
+                    contour.push((i as f64, j as f64));
+                }
+            }
+        }
+        if contour.is_empty() {
+            return Err(FitError::BadOption {
+                name: "mask",
+                value: 0.0,
+                why: "the mask has no foreground pixel",
+            });
+        }
+        Ok(Self {
+            camera,
+            field,
+            contour,
+            weight,
+        })
+    }
+}
+
+impl SilhouetteTerm {
+    /// A per-vertex weight for the quadratic model of the silhouette term: the weight times the
+    /// squared pixels-per-unit scale at the garment's mean depth, over the vertex count (each
+    /// vertex's share of the mean).
+    pub fn curvature_bound(&self, x: &[Vec3]) -> f64 {
+        let k = self.camera.intrinsics();
+        let f = k.fx.max(k.fy);
+        let n = x.len().max(1) as f64;
+        let depth = x.iter().map(|p| self.camera.to_camera(*p).z).sum::<f64>() / n;
+        self.weight * (f / depth.max(1e-9)).powi(2) / n
+    }
+}
+
+/// All terms besides ARAP, evaluated together.
+pub struct Terms<'a> {
+    /// Soft handles: `(vertex, target)` with weight `handle_weight`.
+    pub handles: Vec<(usize, Vec3)>,
+    /// `w_h` (unused when `handles` is empty).
+    pub handle_weight: f64,
+    /// Per-vertex area factors `a_i`.
+    pub area: Vec<f64>,
+    /// The prior, if any.
+    pub prior: Option<PriorTerm<'a>>,
+    /// The collision body, if any.
+    pub collision: Option<CollisionTerm<'a>>,
+    /// The silhouette, if any.
+    pub silhouette: Option<SilhouetteTerm>,
+    /// Per vertex, where, at what (signed) distance and with which closest face the prior was
+    /// last queried.
+    pub prior_cache: DistanceCache,
+    /// The same for the collision body.
+    pub collision_cache: DistanceCache,
+}
+
+/// Per vertex, where, at what (signed) distance and with which closest face a surface was last
+/// queried.
+pub type DistanceCache = RefCell<Vec<Option<(Vec3, f64, FaceId)>>>;
+
+/// A vertex's projection into the image and its Jacobian.
+type Projected = Option<((f64, f64), [[f64; 3]; 2])>;
+
+/// Distances from `x` to `query` (signed or not), skipping the vertices for which
+/// `skip(last distance, distance moved since)` holds (they get `None`); the others are queried in
+/// one parallel batch and recorded in `cache`.
+fn cached_distances(
+    cache: &DistanceCache,
+    query: &SurfaceQuery,
+    signed: bool,
+    x: &[Vec3],
+    skip: impl Fn(f64, f64) -> bool,
+) -> Result<Vec<Option<Signed>>, FitError> {
+    let mut cache = cache.borrow_mut();
+    cache.resize(x.len(), None);
+    let need: Vec<usize> = (0..x.len())
+        .filter(|&i| cache[i].is_none_or(|(p, s, _)| !skip(s, (x[i] - p).norm())))
+        .collect();
+    let points: Vec<Vec3> = need.iter().map(|&i| x[i]).collect();
+    // The last closest face bounds the search (same answer, faster).
+    let hints: Vec<Option<FaceId>> = need.iter().map(|&i| cache[i].map(|c| c.2)).collect();
+    let found: Vec<Signed> = if signed {
+        query.signed_distances_hinted(&points, &hints)?
+    } else {
+        query
+            .closest_points_hinted(&points, &hints)?
+            .into_iter()
+            .zip(&points)
+            .map(|(c, p)| Signed {
+                signed_distance: c.distance,
+                normal: (p - c.position)
+                    .try_normalize(1e-300)
+                    .unwrap_or_else(Vec3::zeros),
+                closest: c,
+            })
+            .collect()
+    };
+    let mut out = vec![None; x.len()];
+    for (&i, s) in need.iter().zip(found) {
+        cache[i] = Some((x[i], s.signed_distance, s.closest.point.face));
+        out[i] = Some(s);
+    }
+    Ok(out)
+}
+
+/// Values of each term at one configuration.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct TermValues {
+    /// Soft-handle term.
+    pub handles: f64,
+    /// `w_fit L_fit`.
+    pub fit: f64,
+    /// Penetration term.
+    pub penetration: f64,
+    /// `w_sil L_sil`.
+    pub silhouette: f64,
+}
+
+impl TermValues {
+    /// The sum.
+    pub fn total(&self) -> f64 {
+        self.handles + self.fit + self.penetration + self.silhouette
+    }
+}
+
+impl Terms<'_> {
+    /// The terms' values at `x` and their gradient (written into `grad`, one per vertex; vertices
+    /// no term touches get zero). O(V log F) for the prior, O(V + V x contour) for the silhouette.
+    pub fn evaluate(&self, x: &[Vec3], grad: &mut [Vec3]) -> Result<TermValues, FitError> {
+        self.evaluate_with_curvature(x, grad, None)
+    }
+
+    /// [`Terms::evaluate`], also writing into `curvature` (when given) each vertex's weight of
+    /// the terms active at it: the terms are `sum_i c_i (r_i(x_i))^2` with unit-gradient residuals,
+    /// so `c_i` is half their curvature along the gradient, the weight a quadratic model needs.
+    pub fn evaluate_with_curvature(
+        &self,
+        x: &[Vec3],
+        grad: &mut [Vec3],
+        mut curvature: Option<&mut [f64]>,
+    ) -> Result<TermValues, FitError> {
+        grad.iter_mut().for_each(|g| *g = Vec3::zeros());
+        if let Some(c) = curvature.as_deref_mut() {
+            c.iter_mut().for_each(|c| *c = 0.0);
+        }
+        let mut curve = |i: usize, w: f64| {
+            if let Some(c) = curvature.as_deref_mut() {
+                c[i] += w;
+            }
+        };
+        let mut values = TermValues::default();
+        for &(v, t) in &self.handles {
+            let d = x[v] - t;
+            values.handles += self.handle_weight * d.norm_squared();
+            grad[v] += 2.0 * self.handle_weight * d;
+            curve(v, self.handle_weight);
+        }
+        let shared = match (&self.prior, &self.collision) {
+            (Some(p), Some(c)) => p.signed && std::ptr::eq(p.query, c.query),
+            _ => false,
+        };
+        if let Some(prior) = &self.prior {
+            let collision = self.collision.as_ref().filter(|_| shared);
+            // A vertex whose last exact distance, less how far it moved since (distances are
+            // 1-Lipschitz), is beyond every term's reach cannot be active: it is not queried.
+            let skip = |s_ref: f64, moved: f64| {
+                let far_for_fit = s_ref.abs() - moved >= prior.radius;
+                let far_for_collision = collision.is_none_or(|c| s_ref - moved >= c.clearance);
+                far_for_fit && far_for_collision
+            };
+            let found = cached_distances(&self.prior_cache, prior.query, prior.signed, x, skip)?;
+            for (i, s) in found.iter().enumerate() {
+                let Some(s) = s else { continue };
+                if s.signed_distance.abs() < prior.radius {
+                    let r = s.signed_distance - prior.clearance;
+                    values.fit += prior.weight * self.area[i] * r * r;
+                    grad[i] += (2.0 * prior.weight * self.area[i] * r) * s.normal;
+                    curve(i, prior.weight * self.area[i]);
+                }
+                if let Some(body) = collision {
+                    let r = s.signed_distance - body.clearance;
+                    if r < 0.0 {
+                        values.penetration += body.weight * self.area[i] * r * r;
+                        grad[i] += (2.0 * body.weight * self.area[i] * r) * s.normal;
+                        curve(i, body.weight * self.area[i]);
+                    }
+                }
+            }
+        }
+        if let Some(body) = self.collision.as_ref().filter(|_| !shared) {
+            let skip = |s_ref: f64, moved: f64| s_ref - moved >= body.clearance;
+            let found = cached_distances(&self.collision_cache, body.query, true, x, skip)?;
+            for (i, s) in found.iter().enumerate() {
+                let Some(s) = s else { continue };
+                let r = s.signed_distance - body.clearance;
+                if r < 0.0 {
+                    values.penetration += body.weight * self.area[i] * r * r;
+                    grad[i] += (2.0 * body.weight * self.area[i] * r) * s.normal;
+                    curve(i, body.weight * self.area[i]);
+                }
+            }
+        }
+        if let Some(sil) = &self.silhouette {
+            values.silhouette = silhouette(sil, x, grad)?;
+            let c = sil.curvature_bound(x);
+            for i in 0..x.len() {
+                curve(i, c);
+            }
+        }
+        let total = values.total();
+        if !total.is_finite() {
+            return Err(FitError::Diverged(format!(
+                "non-finite fitting terms {values:?}"
+            )));
+        }
+        Ok(values)
+    }
+}
+
+/// Adds the silhouette gradient to `grad` and returns its value.
+fn silhouette(sil: &SilhouetteTerm, x: &[Vec3], grad: &mut [Vec3]) -> Result<f64, FitError> {
+    let n = x.len() as f64;
+    let mut projected: Vec<Projected> = Vec::with_capacity(x.len());
+    let mut leave = 0.0;
+    for (i, p) in x.iter().enumerate() {
+        let pj = sil.camera.project_with_jacobian(*p);
+        if let Some(((u, v), jac)) = pj {
+            let (d, du, dv) = sil.field.bilinear(u, v)?;
+            if d > 0.0 {
+                leave += d * d / n;
+                let (gu, gv) = (2.0 * d * du / n, 2.0 * d * dv / n);
+                for a in 0..3 {
+                    grad[i][a] += sil.weight * (gu * jac[0][a] + gv * jac[1][a]);
+                }
+            }
+        }
+        projected.push(pj);
+    }
+    let m = sil.contour.len() as f64;
+    let mut cover = 0.0;
+    for &(cu, cv) in &sil.contour {
+        let mut best: Option<(f64, usize)> = None;
+        for (i, pj) in projected.iter().enumerate() {
+            if let Some(((u, v), _)) = pj {
+                let d2 = (u - cu).powi(2) + (v - cv).powi(2);
+                if best.is_none_or(|(b, _)| d2 < b) {
+                    best = Some((d2, i));
+                }
+            }
+        }
+        if let Some((d2, i)) = best {
+            cover += d2 / m;
+            let ((u, v), jac) = projected[i].expect("the nearest vertex was projected");
+            let (gu, gv) = (2.0 * (u - cu) / m, 2.0 * (v - cv) / m);
+            for a in 0..3 {
+                grad[i][a] += sil.weight * (gu * jac[0][a] + gv * jac[1][a]);
+            }
+        }
+    }
+    Ok(sil.weight * (leave + cover))
+}

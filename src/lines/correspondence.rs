@@ -1,0 +1,228 @@
+//! Point correspondences between lines: the best cyclic shift and direction of two loops, and the
+//! per-point targets of a template line on a target line of any point count.
+
+use super::error::{check_points, LinesError};
+use super::polyline::FeatureLine;
+use crate::mesh::Vec3;
+
+/// The best cyclic correspondence of two loops with the same point count `m`.
+///
+/// Point `k` of the first loop `a` corresponds to point `sigma(k)` of the second loop `b`, with
+/// `sigma(k) = (k + shift) mod m` when not `reversed` and `sigma(k) = (shift - k) mod m` when
+/// `reversed`. `cost = sum_k ||a[k] - b[sigma(k)]||²` (squared caller's units).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CyclicMatch {
+    /// The cyclic shift, in `0..m`.
+    pub shift: usize,
+    /// Whether `b` runs the other way round.
+    pub reversed: bool,
+    /// The summed squared distance of the matched pairs.
+    pub cost: f64,
+}
+
+impl CyclicMatch {
+    /// The index of `b` matched to index `k` of `a`, for loops of `m > 0` points.
+    fn sigma(&self, k: usize, m: usize) -> usize {
+        let s = self.shift % m;
+        let k = k % m;
+        if self.reversed {
+            (s + m - k) % m
+        } else {
+            (k + s) % m
+        }
+    }
+
+    /// `b` reordered so that element `k` corresponds to `a[k]`: `out[k] = b[sigma(k)]`, with `m =
+    /// b.len()` (an empty `b` gives an empty result). O(m).
+    pub fn apply<T: Clone>(&self, b: &[T]) -> Vec<T> {
+        let m = b.len();
+        (0..m).map(|k| b[self.sigma(k, m)].clone()).collect()
+    }
+}
+
+/// The shift and direction minimising `sum_k ||a[k] - b[sigma(k)]||²` over all `2m` cyclic
+/// correspondences of two loops of equal point count `m >= 3` (see [`CyclicMatch`]).
+///
+/// Ties go to the forward direction, then to the smaller shift. Errors: [`LinesError::LengthMismatch`]
+/// for different counts, [`LinesError::TooFewPoints`] and [`LinesError::NonFinite`] (roles
+/// `"first loop"`, `"second loop"`). Brute force, O(m²) time, O(1) extra memory.
+pub fn best_cyclic_match(a: &[Vec3], b: &[Vec3]) -> Result<CyclicMatch, LinesError> {
+    check_points("first loop", a, 3)?;
+    check_points("second loop", b, 3)?;
+    if a.len() != b.len() {
+        return Err(LinesError::LengthMismatch {
+            name: "second loop".into(),
+            what: "points",
+            got: b.len(),
+            expected: a.len(),
+        });
+    }
+    let m = a.len();
+    let mut best = CyclicMatch {
+        shift: 0,
+        reversed: false,
+        cost: f64::INFINITY,
+    };
+    for reversed in [false, true] {
+        for shift in 0..m {
+            let candidate = CyclicMatch {
+                shift,
+                reversed,
+                cost: 0.0,
+            };
+            let cost: f64 = (0..m)
+                .map(|k| (a[k] - b[candidate.sigma(k, m)]).norm_squared())
+                .sum();
+            if cost < best.cost {
+                best = CyclicMatch { cost, ..candidate };
+            }
+        }
+    }
+    Ok(best)
+}
+
+/// One target point per point of `template`, taken from `target` (any point count).
+///
+/// Both lines are parametrised by normalised arc length (`s_k` for template point `k`, starting at
+/// its point 0). Template point `k` is sent to the target point at parameter `s_k + phi` (or
+/// `phi - s_k` when the target runs the other way), so the template's own spacing is kept. For
+/// loops, the direction and the continuous offset `phi` minimise `sum_k ||a_k - target(.)||²`: a
+/// grid of `4 m` offsets per direction, refined by golden-section search around the best (kept only
+/// if it lowers the cost, so identical lines map exactly onto themselves). Open lines keep their
+/// ends (`phi = 0`) and take the better direction. Both lines must be open or both closed
+/// ([`LinesError::ClosureMismatch`]); a target of zero length is [`LinesError::Degenerate`].
+/// O(m² log n) for loops of `m` template and `n` target points.
+pub fn line_targets(template: &FeatureLine, target: &FeatureLine) -> Result<Vec<Vec3>, LinesError> {
+    template.validate()?;
+    target.validate()?;
+    if template.closed != target.closed {
+        return Err(LinesError::ClosureMismatch {
+            template: template.name.clone(),
+            target: target.name.clone(),
+            template_closed: template.closed,
+        });
+    }
+    let curve = ArcCurve::new(target)?;
+    let a = &template.points;
+    let s = ArcCurve::new(template)?.params();
+    let place = |reversed: bool, phi: f64| -> Vec<Vec3> {
+        s.iter()
+            .map(|&sk| curve.at(if reversed { phi - sk } else { phi + sk }))
+            .collect()
+    };
+    let cost = |reversed: bool, phi: f64| -> f64 {
+        s.iter()
+            .zip(a)
+            .map(|(&sk, ak)| {
+                (ak - curve.at(if reversed { phi - sk } else { phi + sk })).norm_squared()
+            })
+            .sum()
+    };
+    if !template.closed {
+        // Open: ends stay ends; forward maps s to s, reversed maps s to 1 - s.
+        let (f, b) = (cost(false, 0.0), cost(true, 1.0));
+        return Ok(if b < f {
+            place(true, 1.0)
+        } else {
+            place(false, 0.0)
+        });
+    }
+    let m = a.len();
+    let grid = 4 * m;
+    let mut best = (f64::INFINITY, false, 0.0);
+    for reversed in [false, true] {
+        for j in 0..grid {
+            let phi = j as f64 / grid as f64;
+            let c = cost(reversed, phi);
+            if c < best.0 {
+                best = (c, reversed, phi);
+            }
+        }
+    }
+    let (c0, reversed, phi0) = best;
+    // Golden-section refinement within one grid step either side.
+    let h = 1.0 / grid as f64;
+    let (mut lo, mut hi) = (phi0 - h, phi0 + h);
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+    let (mut f1, mut f2) = (cost(reversed, x1), cost(reversed, x2));
+    for _ in 0..60 {
+        if f1 < f2 {
+            hi = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = hi - g * (hi - lo);
+            f1 = cost(reversed, x1);
+        } else {
+            lo = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = lo + g * (hi - lo);
+            f2 = cost(reversed, x2);
+        }
+    }
+    let (phi, c) = if f1 < f2 { (x1, f1) } else { (x2, f2) };
+    Ok(if c < c0 {
+        place(reversed, phi)
+    } else {
+        place(reversed, phi0)
+    })
+}
+
+/// A polyline parametrised by normalised arc length `u` in `[0, 1]` (taken modulo 1 for loops).
+struct ArcCurve<'a> {
+    points: &'a [Vec3],
+    closed: bool,
+    /// Cumulative arc length at each point, normalised so the whole curve has length 1.
+    cumulative: Vec<f64>,
+}
+
+impl<'a> ArcCurve<'a> {
+    fn new(line: &'a FeatureLine) -> Result<Self, LinesError> {
+        let n = line.points.len();
+        let segments = if line.closed { n } else { n - 1 };
+        let mut cumulative = Vec::with_capacity(segments + 1);
+        cumulative.push(0.0);
+        let mut total = 0.0;
+        for k in 0..segments {
+            total += (line.points[(k + 1) % n] - line.points[k]).norm();
+            cumulative.push(total);
+        }
+        if total.is_nan() || total <= 0.0 {
+            return Err(LinesError::Degenerate {
+                name: line.name.clone(),
+                reason: "the line has zero length".into(),
+            });
+        }
+        cumulative.iter_mut().for_each(|c| *c /= total);
+        Ok(Self {
+            points: &line.points,
+            closed: line.closed,
+            cumulative,
+        })
+    }
+
+    /// The normalised arc-length parameter of each point.
+    fn params(&self) -> Vec<f64> {
+        self.cumulative[..self.points.len()].to_vec()
+    }
+
+    /// The point at parameter `u`. O(log n).
+    fn at(&self, u: f64) -> Vec3 {
+        let u = if self.closed {
+            u.rem_euclid(1.0)
+        } else {
+            u.clamp(0.0, 1.0)
+        };
+        let n = self.points.len();
+        let k = self
+            .cumulative
+            .partition_point(|&c| c <= u)
+            .clamp(1, self.cumulative.len() - 1)
+            - 1;
+        let (c0, c1) = (self.cumulative[k], self.cumulative[k + 1]);
+        let t = if c1 > c0 { (u - c0) / (c1 - c0) } else { 0.0 };
+        let (p, q) = (self.points[k], self.points[(k + 1) % n]);
+        p + (q - p) * t
+    }
+}

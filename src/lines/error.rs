@@ -1,0 +1,123 @@
+//! Errors of feature lines and their losses.
+
+/// What is wrong with a feature line, a point set or a request on them.
+///
+/// `name` is the line's name, or for the loss functions that take bare point slices the role of the
+/// slice (e.g. `"chamfer set a"`, `"circularity points"`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LinesError {
+    /// Fewer points than the operation needs (2 for an open line, 3 for a loop, or the `n` asked of
+    /// a resampling).
+    #[error("{name}: {got} points, at least {min} needed")]
+    TooFewPoints {
+        /// The line or role.
+        name: String,
+        /// Points given (or asked for).
+        got: usize,
+        /// The minimum.
+        min: usize,
+    },
+    /// A point with a NaN or infinite coordinate.
+    #[error("{name}: point {point} has non-finite coordinate {value} on axis {axis}")]
+    NonFinite {
+        /// The line or role.
+        name: String,
+        /// 0-based index of the point.
+        point: usize,
+        /// 0 = x, 1 = y, 2 = z.
+        axis: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// Two lists that must have the same length do not.
+    #[error("{name}: {what} has {got} entries, expected {expected}")]
+    LengthMismatch {
+        /// The line or role.
+        name: String,
+        /// Which list ("vertex ids", "second loop", ...).
+        what: &'static str,
+        /// Entries given.
+        got: usize,
+        /// Entries expected.
+        expected: usize,
+    },
+    /// A point set with no point, where at least one is needed (chamfer distance).
+    #[error("{name}: the point set is empty")]
+    EmptySet {
+        /// The role of the set.
+        name: String,
+    },
+    /// The geometry is degenerate for the operation: zero arc length, all points coinciding, no
+    /// well-defined best-fit plane, or a point on the loop's axis through the centroid.
+    #[error("{name}: degenerate geometry: {reason}")]
+    Degenerate {
+        /// The line or role.
+        name: String,
+        /// What is degenerate.
+        reason: String,
+    },
+    /// A template and a target that are not both open or both closed.
+    #[error("template {template} is {}, target {target} is {}", closed_word(*.template_closed), closed_word(!*.template_closed))]
+    ClosureMismatch {
+        /// The template line's name.
+        template: String,
+        /// The target line's name.
+        target: String,
+        /// Whether the template is a loop (the target is then open).
+        template_closed: bool,
+    },
+    /// An operation defined for loops only (the circularity loss) was given an open line.
+    #[error("{name}: an open line, but a closed loop is needed")]
+    NotClosed {
+        /// The line's name.
+        name: String,
+    },
+    /// The k-d tree could not be built (more points than its `u32` item ids can index).
+    #[error("{name}: nearest-neighbour index: {message}")]
+    NeighbourIndex {
+        /// The role of the set.
+        name: String,
+        /// What kiddo reported.
+        message: String,
+    },
+}
+
+fn closed_word(closed: bool) -> &'static str {
+    if closed {
+        "closed"
+    } else {
+        "open"
+    }
+}
+
+/// Checks that `points` has at least `min` points, all with finite coordinates.
+///
+/// Reports [`LinesError::TooFewPoints`] (or [`LinesError::EmptySet`] when `min == 1` and the slice is
+/// empty) and [`LinesError::NonFinite`] naming `name`. O(n).
+pub(crate) fn check_points(
+    name: &str,
+    points: &[crate::mesh::Vec3],
+    min: usize,
+) -> Result<(), LinesError> {
+    if points.is_empty() && min == 1 {
+        return Err(LinesError::EmptySet { name: name.into() });
+    }
+    if points.len() < min {
+        return Err(LinesError::TooFewPoints {
+            name: name.into(),
+            got: points.len(),
+            min,
+        });
+    }
+    for (point, p) in points.iter().enumerate() {
+        if let Some(axis) = (0..3).find(|&a| !p[a].is_finite()) {
+            return Err(LinesError::NonFinite {
+                name: name.into(),
+                point,
+                axis,
+                value: p[axis],
+            });
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,25 @@
+//! Errors of surface queries.
+
+/// What is wrong with a surface query.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum QueryError {
+    /// A query point has a NaN or infinite coordinate.
+    #[error("query point {index} is not finite: {point:?}")]
+    NonFinitePoint {
+        /// Position of the point in the list given (0 for single-point queries).
+        index: usize,
+        /// The point's coordinates.
+        point: [f64; 3],
+    },
+    /// A hinted query got a different number of hints than points.
+    #[error("{hints} hints for {points} query points")]
+    HintCount {
+        /// Hints given.
+        hints: usize,
+        /// Points given.
+        points: usize,
+    },
+    /// The mesh has no triangle, so there is no surface to query.
+    #[error("the mesh has no triangle")]
+    EmptyMesh,
+}

@@ -1,0 +1,132 @@
+//! Closest points, signed distances and winding numbers on a triangle mesh: the "prior" surface a
+//! garment is fitted to.
+//!
+//! [`SurfaceQuery`] copies what it needs from a [`TriMesh`] once (O(F log F)), then answers
+//! - [`SurfaceQuery::closest_point`]: the nearest surface point as a [`SurfacePoint`] (face id in the
+//!   mesh's [`FaceId`] numbering and barycentric weights in
+//!   [`crate::mesh::HalfedgeMesh::face_vertices`] order), its position and distance. The bounding
+//!   volume hierarchy is `parry3d-f64`'s (a maintained crate: binary AABB tree, best-first
+//!   traversal, O(log F) expected per query); parry uses glam vectors, converted at this boundary.
+//! - [`SurfaceQuery::signed_distance`]: distance with a sign, negative inside, and its gradient.
+//!   The sign is Baerentzen-Aanaes (2005): the sign of `(p - c) . n` with `n` the angle-weighted
+//!   pseudonormal of the feature (vertex, edge or face) that holds the closest point `c`.
+//! - [`SurfaceQuery::winding_number`]: the generalized winding number (Jacobson et al. 2013), an
+//!   exact O(F) sum of solid angles, for meshes with holes ([`SignMethod::WindingNumber`]).
+//!
+//! ## When the sign is reliable
+//! The pseudonormal sign is exact (up to rounding) for a **closed, consistently oriented** mesh
+//! (counter-clockwise seen from outside, as every darts [`TriMesh`] is oriented) without
+//! self-intersections: every query point gets the sign of the side of the surface it lies on. On an
+//! **open** mesh it tells which side of the *nearest sheet* the point is on (front = along the face
+//! normals = positive); far from a hole that is usually what "outside" means, but near a hole the
+//! sign flips across the hole's "lid" at no particular place. The winding number degrades more
+//! gracefully on open meshes: it is 1 deep inside, 0 far outside and varies smoothly across holes,
+//! so `w > 1/2` is a sensible inside test there, at O(F) per query.
+//!
+//! Positions and distances are in the mesh's units (the bundled body: decimetres).
+
+mod closest;
+mod error;
+mod signed;
+mod winding;
+
+pub use closest::Closest;
+pub use error::QueryError;
+pub use signed::{SignMethod, Signed};
+
+use parry3d_f64::shape::TriMesh as ParryTriMesh;
+
+use crate::mesh::{geometry, FaceId, SurfacePoint, TriMesh, Vec3};
+
+/// A closest-point and signed-distance oracle for one triangle mesh (one pose).
+///
+/// Built once by [`SurfaceQuery::new`]; it owns copies of the positions and triangles, so the mesh
+/// can be dropped or changed afterwards (build a new query for a new pose). `Sync`: queries may run
+/// from many threads; the batch methods use rayon.
+pub struct SurfaceQuery {
+    /// parry's mesh with its AABB tree; triangle `i` is face `i` of the source mesh, with the same
+    /// corner order.
+    bvh: ParryTriMesh,
+    /// Corner positions per face, in face order (for the winding number).
+    triangles: Vec<[Vec3; 3]>,
+    /// Corner vertex indices per face, in face order.
+    corners: Vec<[u32; 3]>,
+    /// Angle-weighted pseudonormals of faces, edges and vertices.
+    pseudonormals: signed::Pseudonormals,
+    /// Below this distance a point counts as on the surface and its gradient is the feature's
+    /// pseudonormal: 1e-12 times the bounding-box diagonal.
+    on_surface: f64,
+}
+
+impl SurfaceQuery {
+    /// Builds the query structure for `mesh`: copies positions and triangles, builds parry's AABB
+    /// tree and the pseudonormals. O(F log F) time, O(V + F) memory.
+    ///
+    /// Fails with [`QueryError::EmptyMesh`] when the mesh has no face.
+    pub fn new(mesh: &TriMesh) -> Result<Self, QueryError> {
+        if mesh.n_faces() == 0 {
+            return Err(QueryError::EmptyMesh);
+        }
+        let vertices = mesh
+            .positions
+            .as_slice()
+            .iter()
+            .map(|p| to_parry(*p))
+            .collect();
+        let corners = mesh.triangle_indices();
+        // With no flags, parry's only failure is an empty index list, excluded above.
+        let bvh =
+            ParryTriMesh::new(vertices, corners.clone()).map_err(|_| QueryError::EmptyMesh)?;
+        let triangles = mesh
+            .connectivity
+            .faces()
+            .map(|f| mesh.face_points(f))
+            .collect();
+        Ok(Self {
+            bvh,
+            triangles,
+            corners,
+            pseudonormals: signed::Pseudonormals::new(mesh),
+            on_surface: 1e-12 * geometry::bounding_box(mesh).diagonal(),
+        })
+    }
+
+    /// Number of triangles.
+    pub fn n_faces(&self) -> usize {
+        self.triangles.len()
+    }
+}
+
+/// Fails with [`QueryError::NonFinitePoint`] unless all coordinates of `p` are finite.
+fn check_finite(p: Vec3, index: usize) -> Result<(), QueryError> {
+    if p.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(QueryError::NonFinitePoint {
+            index,
+            point: [p.x, p.y, p.z],
+        })
+    }
+}
+
+#[inline(always)]
+fn to_parry(p: Vec3) -> parry3d_f64::math::Vector {
+    parry3d_f64::math::Vector::new(p.x, p.y, p.z)
+}
+
+#[inline(always)]
+fn from_parry(p: parry3d_f64::math::Vector) -> Vec3 {
+    Vec3::new(p.x, p.y, p.z)
+}
+
+/// A surface point on face `face` with barycentric weights `bary` (made exactly non-negative and
+/// summing to 1).
+fn surface_point(face: u32, bary: [f64; 3]) -> SurfacePoint {
+    let clamped = bary.map(|b| b.clamp(0.0, 1.0));
+    let sum: f64 = clamped.iter().sum();
+    SurfacePoint {
+        face: FaceId(face),
+        // A projection lies in its triangle, so at least one weight is >= 1/3 and the sum is > 0.
+        bary: clamped.map(|b| b / sum),
+    }
+}

@@ -1,0 +1,185 @@
+//! Signed distance: the closest point plus a sign from angle-weighted pseudonormals
+//! (Baerentzen-Aanaes 2005) or from the winding number.
+
+use parry3d_f64::shape::TrianglePointLocation;
+use rayon::prelude::*;
+
+use super::closest::check_all_finite;
+use super::{check_finite, Closest, QueryError, SurfaceQuery};
+use crate::mesh::geometry::{triangle_angles, triangle_area_vector};
+use crate::mesh::{FaceId, TriMesh, Vec3};
+
+/// How [`SurfaceQuery::signed_distance_with`] decides inside from outside.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SignMethod {
+    /// The sign of `(p - c) . n`, `n` the angle-weighted pseudonormal of the closest feature.
+    /// Exact for closed, consistently oriented meshes; O(log F). The default.
+    #[default]
+    Pseudonormal,
+    /// Inside when the generalized winding number exceeds 1/2. Degrades gracefully on open meshes
+    /// (holes, missing caps); O(F) per query.
+    WindingNumber,
+}
+
+/// A signed distance with its closest point and gradient.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Signed {
+    /// The closest surface point.
+    pub closest: Closest,
+    /// `closest.distance`, negative inside, in mesh units.
+    pub signed_distance: f64,
+    /// Unit gradient `d(signed_distance)/dp`: the outward direction in which the signed distance
+    /// grows, `±(p - c) / |p - c|`. For points on the surface (distance below 1e-12 of the
+    /// bounding-box diagonal) it is the closest feature's outward pseudonormal. The gradient is
+    /// discontinuous on the medial axis (points with two closest points).
+    pub normal: Vec3,
+}
+
+/// Unit angle-weighted pseudonormals (Baerentzen-Aanaes 2005) of every face, edge and vertex.
+pub(super) struct Pseudonormals {
+    /// Unit normal of each face.
+    face: Vec<Vec3>,
+    /// Per face, the pseudonormals of its edges in parry's order: corners (0,1), (1,2), (0,2).
+    /// An interior edge's is the normalized sum of its two faces' normals; a boundary edge's is
+    /// its one face's normal.
+    edge: Vec<[Vec3; 3]>,
+    /// Per vertex, the normalized sum of its faces' normals weighted by the corner angle.
+    vertex: Vec<Vec3>,
+}
+
+impl Pseudonormals {
+    /// Computes all pseudonormals. O(V + F).
+    pub(super) fn new(mesh: &TriMesh) -> Self {
+        let c = &mesh.connectivity;
+        // A darts TriMesh has no zero-area face, so every face normal is well defined.
+        let face: Vec<Vec3> = c
+            .faces()
+            .map(|f| triangle_area_vector(&mesh.face_points(f)).normalize())
+            .collect();
+        let edge = c
+            .faces()
+            .map(|f| {
+                let n = face[f.idx()];
+                let v = c.face_vertices(f);
+                let halfedges = c.face_halfedges(f);
+                [(0, 1), (1, 2), (0, 2)].map(|(i, j)| {
+                    let h = halfedges
+                        .into_iter()
+                        .find(|&h| {
+                            let ends = (c.tail(h), c.head(h));
+                            ends == (v[i], v[j]) || ends == (v[j], v[i])
+                        })
+                        .expect("the three half-edges of a face run along its three corner pairs");
+                    let across = c.face(h.twin()).map_or(n, |g| face[g.idx()]);
+                    // Two faces folded flat onto each other have opposite normals; keep this one's.
+                    (n + across).try_normalize(1e-12).unwrap_or(n)
+                })
+            })
+            .collect();
+        let mut sum = vec![Vec3::zeros(); mesh.n_vertices()];
+        let mut any = vec![Vec3::zeros(); mesh.n_vertices()];
+        for f in c.faces() {
+            let angles = triangle_angles(&mesh.face_points(f));
+            for (k, v) in c.face_vertices(f).into_iter().enumerate() {
+                sum[v.idx()] += face[f.idx()] * angles[k];
+                any[v.idx()] = face[f.idx()];
+            }
+        }
+        // Every vertex of a TriMesh has a face; a cancelling sum (a pinched cone) falls back to
+        // one of its face normals.
+        let vertex = sum
+            .iter()
+            .zip(&any)
+            .map(|(s, a)| s.try_normalize(1e-12).unwrap_or(*a))
+            .collect();
+        Self { face, edge, vertex }
+    }
+}
+
+impl SurfaceQuery {
+    /// The signed distance from `p` to the surface, negative inside, with the pseudonormal sign
+    /// ([`SignMethod::Pseudonormal`]; see the module docs for when it is reliable). O(log F).
+    ///
+    /// Fails with [`QueryError::NonFinitePoint`] (index 0) when `p` is not finite.
+    pub fn signed_distance(&self, p: Vec3) -> Result<Signed, QueryError> {
+        self.signed_distance_with(p, SignMethod::Pseudonormal)
+    }
+
+    /// [`Self::signed_distance`] with a chosen [`SignMethod`].
+    pub fn signed_distance_with(&self, p: Vec3, method: SignMethod) -> Result<Signed, QueryError> {
+        check_finite(p, 0)?;
+        self.signed_unchecked(p, method, None)
+    }
+
+    /// [`Self::signed_distance`] for many points, in parallel (rayon), in input order.
+    ///
+    /// Fails with [`QueryError::NonFinitePoint`] naming the first bad point's index.
+    pub fn signed_distances(&self, ps: &[Vec3]) -> Result<Vec<Signed>, QueryError> {
+        self.signed_distances_with(ps, SignMethod::Pseudonormal)
+    }
+
+    /// [`Self::signed_distances`] with a chosen [`SignMethod`].
+    pub fn signed_distances_with(
+        &self,
+        ps: &[Vec3],
+        method: SignMethod,
+    ) -> Result<Vec<Signed>, QueryError> {
+        check_all_finite(ps)?;
+        ps.par_iter()
+            .map(|&p| self.signed_unchecked(p, method, None))
+            .collect()
+    }
+
+    /// [`Self::signed_distances`] with a hinted nearby face per point (see
+    /// [`Self::closest_points_hinted`]: same answers, faster when the hints are good).
+    pub fn signed_distances_hinted(
+        &self,
+        ps: &[Vec3],
+        hints: &[Option<FaceId>],
+    ) -> Result<Vec<Signed>, QueryError> {
+        check_all_finite(ps)?;
+        super::closest::check_hints(ps, hints)?;
+        ps.par_iter()
+            .zip(hints)
+            .map(|(&p, h)| self.signed_unchecked(p, SignMethod::Pseudonormal, *h))
+            .collect()
+    }
+
+    /// The outward pseudonormal of the feature of triangle `triangle` at `location`.
+    fn feature_pseudonormal(&self, triangle: u32, location: TrianglePointLocation) -> Vec3 {
+        let t = triangle as usize;
+        let n = &self.pseudonormals;
+        match location {
+            TrianglePointLocation::OnVertex(i) => n.vertex[self.corners[t][i as usize] as usize],
+            TrianglePointLocation::OnEdge(i, _) => n.edge[t][i as usize],
+            TrianglePointLocation::OnFace(..) | TrianglePointLocation::OnSolid => n.face[t],
+        }
+    }
+
+    /// The signed distance of a finite point.
+    fn signed_unchecked(
+        &self,
+        p: Vec3,
+        method: SignMethod,
+        hint: Option<FaceId>,
+    ) -> Result<Signed, QueryError> {
+        let (closest, triangle, location) = self.closest_located(p, hint);
+        let pseudonormal = self.feature_pseudonormal(triangle, location);
+        let offset = p - closest.position;
+        let inside = match method {
+            SignMethod::Pseudonormal => offset.dot(&pseudonormal) < 0.0,
+            SignMethod::WindingNumber => self.winding_number(p)? > 0.5,
+        };
+        let sign = if inside { -1.0 } else { 1.0 };
+        let normal = if closest.distance > self.on_surface {
+            offset * (sign / closest.distance)
+        } else {
+            pseudonormal
+        };
+        Ok(Signed {
+            closest,
+            signed_distance: sign * closest.distance,
+            normal,
+        })
+    }
+}

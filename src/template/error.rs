@@ -1,0 +1,68 @@
+//! Errors of template construction and loading.
+
+use crate::error::FileError;
+use crate::mesh::MeshError;
+
+/// Why a template could not be built, loaded or used.
+#[derive(Debug, thiserror::Error)]
+pub enum TemplateError {
+    /// The category name is not one of the nine.
+    #[error("unknown garment category {name:?} (known: {known})")]
+    UnknownCategory {
+        /// The name given.
+        name: String,
+        /// The known names, comma-separated.
+        known: String,
+    },
+    /// A face of a surface that must be a quad mesh has another corner count.
+    #[error("{what}: face {face} has {corners} corners; templates are cut from quad meshes")]
+    NotQuads {
+        /// Which surface.
+        what: String,
+        /// The face index.
+        face: usize,
+        /// Its corner count.
+        corners: usize,
+    },
+    /// The spec names a joint, line, part or template that it does not define.
+    #[error("spec: {kind} {name:?} is not defined")]
+    Undefined {
+        /// What kind of thing (joint, line, part, ...).
+        kind: &'static str,
+        /// Its name.
+        name: String,
+    },
+    /// No closed edge loop of the surface runs around the line's axis near its point.
+    #[error("line {line:?}: no closed edge loop around the axis near the landmark ({detail})")]
+    NoLoop {
+        /// The line name.
+        line: String,
+        /// What was tried.
+        detail: String,
+    },
+    /// The cut region is not bounded by exactly the requested lines.
+    #[error("template {template}: {detail}")]
+    BadRegion {
+        /// The category.
+        template: String,
+        /// What is wrong.
+        detail: String,
+    },
+    /// A stored template is inconsistent (lines not on the boundary, ids out of range, ...).
+    #[error("{path}: {detail}")]
+    Inconsistent {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        detail: String,
+    },
+    /// Any other invalid input, described.
+    #[error("{0}")]
+    Invalid(String),
+    /// The template mesh failed validation.
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+    /// A file could not be read or written.
+    #[error(transparent)]
+    File(#[from] FileError),
+}

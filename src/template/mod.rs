@@ -1,0 +1,109 @@
+//! The garment template library: the nine animation-ready templates of the DARTs seed (Fig. 4),
+//! cut from the body along its 13 feature lines, with seams, spring constraints and a map back to
+//! the body surface.
+//!
+//! - [`spec`]: the declarative spec (`data/templates/spec.json`) the library is generated from.
+//! - [`landmarks`]: joints from part labels and the body frame.
+//! - [`cut`]: snapping a line's plane to the closest closed edge loop.
+//! - [`quads`]: quad-mesh connectivity (edge loops, regions, subdivision).
+//! - [`builder`]: generating the 13 body lines and the nine templates ([`build_library`]).
+//! - [`garment`]: the [`Template`] type and its files.
+//! - [`seams`]: seam paths and spring constraints.
+//! - [`picture`]: the library picture.
+//!
+//! # Conventions
+//! Templates are in the pose and units of the body they are cut from (the bundled A-pose body, in
+//! decimetres, Y up): the rig's rest pose, which is also the prior used for fitting. Body-derived
+//! vertices are offset outward by the spec's `offset` along the body's angle-weighted normals.
+
+pub mod builder;
+pub mod cut;
+pub mod error;
+pub mod garment;
+pub mod landmarks;
+pub mod picture;
+pub mod quads;
+pub mod seams;
+pub mod spec;
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+pub use builder::{build_library, load_body_lines, BodyLine, BodyLines, Library};
+pub use error::TemplateError;
+pub use garment::{Seam, Spring, SpringKind, Template};
+
+/// The nine garment categories of the DARTs seed (Fig. 4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Category {
+    /// (a) Long-sleeve dress: neck, two wrist cuffs, hem.
+    LongSleeveDress,
+    /// (b) Short-sleeve dress: neck, two short-sleeve hems, hem.
+    ShortSleeveDress,
+    /// (c) No-sleeve dress: neck, two armholes, hem.
+    NoSleeveDress,
+    /// (d) Long-sleeve upper: neck, two wrist cuffs, waist.
+    LongSleeveUpper,
+    /// (e) Short-sleeve upper: neck, two short-sleeve hems, waist.
+    ShortSleeveUpper,
+    /// (f) No-sleeve upper: neck, two armholes, waist.
+    NoSleeveUpper,
+    /// (g) Long pants: waist, two ankles.
+    LongPants,
+    /// (h) Short pants: waist, two thigh hems.
+    ShortPants,
+    /// (i) Skirt: waist, hem.
+    Skirt,
+}
+
+impl Category {
+    /// All nine, in the seed's order.
+    pub const ALL: [Category; 9] = [
+        Category::LongSleeveDress,
+        Category::ShortSleeveDress,
+        Category::NoSleeveDress,
+        Category::LongSleeveUpper,
+        Category::ShortSleeveUpper,
+        Category::NoSleeveUpper,
+        Category::LongPants,
+        Category::ShortPants,
+        Category::Skirt,
+    ];
+
+    /// The file and command-line name (kebab case, e.g. `long-sleeve-dress`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Category::LongSleeveDress => "long-sleeve-dress",
+            Category::ShortSleeveDress => "short-sleeve-dress",
+            Category::NoSleeveDress => "no-sleeve-dress",
+            Category::LongSleeveUpper => "long-sleeve-upper",
+            Category::ShortSleeveUpper => "short-sleeve-upper",
+            Category::NoSleeveUpper => "no-sleeve-upper",
+            Category::LongPants => "long-pants",
+            Category::ShortPants => "short-pants",
+            Category::Skirt => "skirt",
+        }
+    }
+}
+
+impl fmt::Display for Category {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Category {
+    type Err = TemplateError;
+    fn from_str(s: &str) -> Result<Self, TemplateError> {
+        Category::ALL
+            .into_iter()
+            .find(|c| c.name() == s)
+            .ok_or_else(|| TemplateError::UnknownCategory {
+                name: s.to_string(),
+                known: Category::ALL.map(Category::name).join(", "),
+            })
+    }
+}

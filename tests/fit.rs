@@ -1,0 +1,463 @@
+//! Garment fitting (the CRDL layer): identities, the penetration term, gradients, both solvers, and
+//! every error path.
+
+mod common;
+
+use common::{load, repo};
+use darts::camera::{Camera, Mask};
+use darts::fit::terms::{CollisionTerm, PriorTerm, Terms};
+use darts::fit::{fit, FitError, FitInputs, FitOptions, HandleMode, SilhouetteTerm, Solver};
+use darts::lines::FeatureLine;
+use darts::mesh::{Vec3, VertexId};
+use darts::query::SurfaceQuery;
+use darts::template::{Category, Template};
+use nalgebra::{Rotation3, Unit};
+
+fn template(c: Category) -> Template {
+    Template::load(&repo("data/templates"), c).unwrap()
+}
+
+fn inputs<'a>(targets: &'a [FeatureLine], prior: Option<&'a SurfaceQuery>) -> FitInputs<'a> {
+    FitInputs {
+        targets,
+        prior,
+        scan: None,
+        silhouette: None,
+        progress: None,
+    }
+}
+
+fn max_distance(a: &[Vec3], b: &[Vec3]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn targets_at_the_template_lines_leave_the_template_unchanged() {
+    let t = template(Category::ShortPants);
+    let targets: Vec<FeatureLine> = t.lines.clone();
+    for solver in [
+        Solver::LocalGlobal { anderson: Some(5) },
+        Solver::Lbfgs { memory: 8 },
+    ] {
+        let options = FitOptions {
+            solver,
+            ..FitOptions::default()
+        };
+        let result = fit(&t, inputs(&targets, None), &options).unwrap();
+        let d = max_distance(
+            result.template.mesh.positions.as_slice(),
+            t.mesh.positions.as_slice(),
+        );
+        assert!(d < 1e-9, "{solver:?}: moved by {d}");
+        assert!(result.report.energies.last().unwrap().abs() < 1e-9);
+    }
+}
+
+#[test]
+fn rigidly_moved_targets_move_the_template_rigidly() {
+    let t = template(Category::ShortSleeveUpper);
+    let rot = Rotation3::from_axis_angle(&Unit::new_normalize(Vec3::new(0.3, 1.0, -0.2)), 0.6);
+    let shift = Vec3::new(0.4, -0.7, 1.1);
+    let motion = |p: &Vec3| rot * p + shift;
+    let targets: Vec<FeatureLine> = t
+        .lines
+        .iter()
+        .map(|l| FeatureLine {
+            points: l.points.iter().map(motion).collect(),
+            vertices: None,
+            ..l.clone()
+        })
+        .collect();
+    let options = FitOptions {
+        max_iterations: 400,
+        tolerance: 0.0,
+        ..FitOptions::default()
+    };
+    let result = fit(&t, inputs(&targets, None), &options).unwrap();
+    let want: Vec<Vec3> = t.mesh.positions.as_slice().iter().map(motion).collect();
+    let d = max_distance(result.template.mesh.positions.as_slice(), &want);
+    assert!(d < 1e-6, "off the rigid motion by {d}");
+    assert!(result.report.line_error_max < 1e-12);
+}
+
+#[test]
+fn the_penetration_term_keeps_the_garment_outside_the_body() {
+    let body = load("data/makehuman/body_apose.obj");
+    let query = SurfaceQuery::new(&body).unwrap();
+    let t = template(Category::LongSleeveUpper);
+    // Cuffs and waist pulled in tight (70% of their size): ARAP alone would push the sleeves and
+    // the torso into the body.
+    let targets: Vec<FeatureLine> = t
+        .lines
+        .iter()
+        .map(|l| {
+            let c = l.centroid();
+            FeatureLine {
+                points: l.points.iter().map(|p| c + (p - c) * 0.7).collect(),
+                vertices: None,
+                ..l.clone()
+            }
+        })
+        .collect();
+    let run = |penetration_weight: f64| {
+        let options = FitOptions {
+            penetration_weight,
+            fit_weight: 0.0,
+            ..FitOptions::default()
+        };
+        fit(&t, inputs(&targets, Some(&query)), &options)
+            .unwrap()
+            .report
+    };
+    let free = run(0.0);
+    let kept = run(FitOptions::default().penetration_weight);
+    assert!(
+        free.vertices_inside_prior > 50,
+        "the test must provoke penetration: {}",
+        free.vertices_inside_prior
+    );
+    // The line vertices are held at their (inside) targets, so only they and their neighbourhood
+    // may stay in.
+    let lines: usize = t.lines.iter().map(|l| l.n_points()).sum();
+    assert!(
+        kept.vertices_inside_prior <= 2 * lines,
+        "{} vertices inside with the term ({} without)",
+        kept.vertices_inside_prior,
+        free.vertices_inside_prior
+    );
+    assert!(kept.vertices_inside_prior * 4 < free.vertices_inside_prior);
+}
+
+#[test]
+fn the_added_terms_have_their_exact_gradient() {
+    let body = load("data/makehuman/body_apose.obj");
+    let query = SurfaceQuery::new(&body).unwrap();
+    let t = template(Category::ShortPants);
+    // Move the garment about so some vertices penetrate, some hug, some are far.
+    let x: Vec<Vec3> = t
+        .mesh
+        .positions
+        .as_slice()
+        .iter()
+        .enumerate()
+        .map(|(i, p)| p + Vec3::new(0.0, 0.0, 0.08 * ((i as f64) * 0.37).sin()))
+        .collect();
+    let camera = Camera::look_at(
+        Vec3::new(0.0, 0.0, 40.0),
+        Vec3::new(0.0, -1.0, 0.0),
+        Vec3::y(),
+        900.0,
+        900.0,
+        200,
+        200,
+    )
+    .unwrap();
+    let mask = Mask::from_fn(200, 200, |i, j| {
+        (i as f64 - 100.0).abs() < 30.0 && (j as f64 - 100.0).abs() < 45.0
+    })
+    .unwrap();
+    let terms = Terms {
+        handles: vec![
+            (3, Vec3::new(1.0, 0.0, 0.0)),
+            (10, Vec3::new(0.0, 1.0, 0.0)),
+        ],
+        handle_weight: 2.0,
+        area: (0..x.len()).map(|i| 1.0 + 0.1 * (i % 3) as f64).collect(),
+        prior: Some(PriorTerm {
+            query: &query,
+            signed: true,
+            weight: 0.7,
+            clearance: 0.05,
+            radius: 0.2,
+        }),
+        collision: Some(CollisionTerm {
+            query: &query,
+            weight: 5.0,
+            clearance: 0.05,
+        }),
+        silhouette: Some(SilhouetteTerm::new(&mask, camera, 1e-3).unwrap()),
+        prior_cache: Default::default(),
+        collision_cache: Default::default(),
+    };
+    let mut g = vec![Vec3::zeros(); x.len()];
+    let v = terms.evaluate(&x, &mut g).unwrap();
+    assert!(
+        v.fit > 0.0 && v.penetration > 0.0 && v.silhouette > 0.0 && v.handles > 0.0,
+        "{v:?}"
+    );
+    let h = 1e-7;
+    let mut scratch = vec![Vec3::zeros(); x.len()];
+    let mut checked = 0;
+    for i in (0..x.len()).step_by(7) {
+        for a in 0..3 {
+            let mut xp = x.clone();
+            xp[i][a] += h;
+            let mut xm = x.clone();
+            xm[i][a] -= h;
+            let e0 = terms.evaluate(&x, &mut scratch).unwrap().total();
+            let ep = terms.evaluate(&xp, &mut scratch).unwrap().total();
+            let em = terms.evaluate(&xm, &mut scratch).unwrap().total();
+            let fd = (ep - em) / (2.0 * h);
+            // Terms switch on and off at thresholds, nearest contour vertices change, and the
+            // distance has kinks on the prior's medial axis (e.g. between the legs): skip the few
+            // coordinates where the one-sided differences disagree (not differentiable there).
+            let (forward, backward) = ((ep - e0) / h, (e0 - em) / h);
+            if (forward - backward).abs() > 1e-3 * (1.0 + g[i][a].abs()) {
+                continue;
+            }
+            assert!(
+                (fd - g[i][a]).abs() <= 1e-5 * (1.0 + g[i][a].abs()),
+                "vertex {i} axis {a}: analytic {} vs finite difference {fd}",
+                g[i][a]
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 100, "only {checked} coordinates checked");
+}
+
+#[test]
+fn both_solvers_reach_the_same_fit() {
+    let body = load("data/makehuman/body_apose.obj");
+    let query = SurfaceQuery::new(&body).unwrap();
+    let t = template(Category::ShortPants);
+    let targets: Vec<FeatureLine> = t
+        .lines
+        .iter()
+        .map(|l| FeatureLine {
+            points: l
+                .points
+                .iter()
+                .map(|p| p + Vec3::new(0.0, -0.3, 0.05))
+                .collect(),
+            vertices: None,
+            ..l.clone()
+        })
+        .collect();
+    let lg = fit(
+        &t,
+        inputs(&targets, Some(&query)),
+        &FitOptions {
+            max_iterations: 400,
+            tolerance: 1e-9,
+            ..FitOptions::default()
+        },
+    )
+    .unwrap();
+    let lb = fit(
+        &t,
+        inputs(&targets, Some(&query)),
+        &FitOptions {
+            solver: Solver::Lbfgs { memory: 10 },
+            max_iterations: 2000,
+            tolerance: 1e-11,
+            ..FitOptions::default()
+        },
+    )
+    .unwrap();
+    let (e1, e2) = (
+        *lg.report.energies.last().unwrap(),
+        *lb.report.energies.last().unwrap(),
+    );
+    let start = lg.report.energies[0];
+    assert!(
+        e1 < 0.5 * start && e2 < 0.5 * start,
+        "start {start}, local/global {e1}, L-BFGS {e2}"
+    );
+    assert!(
+        (e1 - e2).abs() < 0.02 * e1.max(e2),
+        "local/global {e1} vs L-BFGS {e2}"
+    );
+    // L-BFGS energies never increase (Armijo).
+    assert!(lb.report.energies.windows(2).all(|w| w[1] <= w[0]));
+}
+
+#[test]
+fn soft_handles_approach_hard_handles_as_their_weight_grows() {
+    let t = template(Category::Skirt);
+    let targets: Vec<FeatureLine> = t
+        .lines
+        .iter()
+        .map(|l| {
+            let c = l.centroid();
+            FeatureLine {
+                points: l
+                    .points
+                    .iter()
+                    .map(|p| c + (p - c) * 1.2 - Vec3::new(0.0, 0.5, 0.0))
+                    .collect(),
+                vertices: None,
+                ..l.clone()
+            }
+        })
+        .collect();
+    let err = |w: f64| {
+        let options = FitOptions {
+            handles: HandleMode::Soft(w),
+            ..FitOptions::default()
+        };
+        fit(&t, inputs(&targets, None), &options)
+            .unwrap()
+            .report
+            .line_error_mean
+    };
+    let (e1, e2) = (err(1.0), err(1000.0));
+    assert!(e2 < 0.25 * e1, "line errors {e1} (w=1), {e2} (w=1000)");
+}
+
+// ---- errors ----
+
+#[test]
+fn a_target_naming_no_template_line_is_refused() {
+    let t = template(Category::Skirt);
+    let mut line = t.lines[0].clone();
+    line.name = "cuff_L".into();
+    let e = fit(&t, inputs(&[line], None), &FitOptions::default())
+        .err()
+        .unwrap();
+    assert!(matches!(e, FitError::UnknownLine { .. }), "{e}");
+    assert!(
+        e.to_string().contains("waist") && e.to_string().contains("hem"),
+        "{e}"
+    );
+}
+
+#[test]
+fn no_targets_duplicates_and_short_lines_are_refused() {
+    let t = template(Category::Skirt);
+    let e = fit(&t, inputs(&[], None), &FitOptions::default())
+        .err()
+        .unwrap();
+    assert!(matches!(e, FitError::NoTargets), "{e}");
+    let w = t.lines[0].clone();
+    let e = fit(
+        &t,
+        inputs(&[w.clone(), w.clone()], None),
+        &FitOptions::default(),
+    )
+    .err()
+    .unwrap();
+    assert!(matches!(e, FitError::DuplicateLine(_)), "{e}");
+    let short = FeatureLine {
+        points: w.points[..2].to_vec(),
+        vertices: None,
+        ..w.clone()
+    };
+    let e = fit(&t, inputs(&[short], None), &FitOptions::default())
+        .err()
+        .unwrap();
+    assert!(
+        matches!(
+            e,
+            FitError::Lines(darts::lines::LinesError::TooFewPoints { .. })
+        ),
+        "{e}"
+    );
+}
+
+#[test]
+fn non_finite_targets_and_options_are_refused() {
+    let t = template(Category::Skirt);
+    let mut bad = t.lines[0].clone();
+    bad.vertices = None;
+    bad.points[4].y = f64::NAN;
+    let e = fit(&t, inputs(&[bad], None), &FitOptions::default())
+        .err()
+        .unwrap();
+    assert!(
+        matches!(
+            e,
+            FitError::Lines(darts::lines::LinesError::NonFinite { .. })
+        ),
+        "{e}"
+    );
+    for options in [
+        FitOptions {
+            fit_weight: f64::NAN,
+            ..FitOptions::default()
+        },
+        FitOptions {
+            clearance: -1.0,
+            ..FitOptions::default()
+        },
+        FitOptions {
+            handles: HandleMode::Soft(0.0),
+            ..FitOptions::default()
+        },
+    ] {
+        let e = fit(&t, inputs(&t.lines, None), &options).err().unwrap();
+        assert!(matches!(e, FitError::BadOption { .. }), "{e}");
+    }
+}
+
+#[test]
+fn a_mask_without_its_camera_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("mask.png");
+    image::GrayImage::from_pixel(8, 8, image::Luma([255]))
+        .save(&png)
+        .unwrap();
+    let e = SilhouetteTerm::from_files(Some(&png), None, 1.0)
+        .err()
+        .unwrap();
+    assert!(matches!(e, FitError::MaskWithoutCamera(_)), "{e}");
+    let e = SilhouetteTerm::from_files(None, Some(&png), 1.0)
+        .err()
+        .unwrap();
+    assert!(matches!(e, FitError::MaskWithoutCamera(_)), "{e}");
+    assert!(SilhouetteTerm::from_files(None, None, 1.0)
+        .unwrap()
+        .is_none());
+}
+
+#[test]
+fn target_line_files_round_trip_and_bad_files_name_the_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let t = template(Category::LongPants);
+    let p = dir.path().join("lines.json");
+    darts::fit::files::write_target_lines(&p, &t.lines).unwrap();
+    let back = darts::fit::files::read_target_lines(&p).unwrap();
+    assert_eq!(back, t.lines);
+    std::fs::write(
+        &p,
+        r#"{"lines": [{"name": "waist", "points": [[0,0,0],[1,0,0]], "closed": true}]}"#,
+    )
+    .unwrap();
+    let e = darts::fit::files::read_target_lines(&p).err().unwrap();
+    assert!(e.to_string().contains("waist"), "{e}");
+    std::fs::write(&p, "{\"lines\": [\n{\"name\": 3}]}").unwrap();
+    let e = darts::fit::files::read_target_lines(&p).err().unwrap();
+    assert!(e.to_string().contains(":2"), "names the line: {e}");
+}
+
+#[test]
+fn unknown_categories_are_refused_by_name() {
+    let e = "poncho".parse::<Category>().unwrap_err();
+    assert!(e.to_string().contains("poncho") && e.to_string().contains("skirt"));
+}
+
+#[test]
+fn a_fitted_template_saves_and_loads_as_its_category() {
+    let t = template(Category::ShortPants);
+    let targets: Vec<FeatureLine> = t
+        .lines
+        .iter()
+        .map(|l| FeatureLine {
+            vertices: None,
+            ..l.clone()
+        })
+        .collect();
+    let fitted = fit(&t, inputs(&targets, None), &FitOptions::default()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    fitted.template.save(dir.path()).unwrap();
+    let back = Template::load(dir.path(), Category::ShortPants).unwrap();
+    assert_eq!(back.mesh.n_vertices(), t.mesh.n_vertices());
+    assert_eq!(back.body_map, t.body_map);
+    assert_eq!(
+        back.mesh.position(VertexId(5)),
+        fitted.template.mesh.position(VertexId(5))
+    );
+}
