@@ -473,3 +473,50 @@ fn renumbering_keeps_the_connectivity() {
     assert!(c.renumbered(&vec![0; nv as usize], &fr).is_none());
     assert!(c.renumbered(&vr, &fr[1..]).is_none());
 }
+
+#[test]
+fn ply_files_read_back_exactly_in_both_encodings() {
+    let body = load("data/makehuman/body_apose.obj");
+    let dir = tempfile::tempdir().unwrap();
+    for (name, enc) in [
+        ("b.ply", ply::PlyEncoding::BinaryLittleEndian),
+        ("a.ply", ply::PlyEncoding::Ascii),
+    ] {
+        let p = dir.path().join(name);
+        ply::write_ply(&p, body.positions.as_slice(), &body.triangle_indices(), enc).unwrap();
+        let back = io::read_trimesh(&p).unwrap();
+        assert_eq!(
+            back.positions.as_slice(),
+            body.positions.as_slice(),
+            "{name}"
+        );
+        assert_eq!(back.triangle_indices(), body.triangle_indices(), "{name}");
+    }
+}
+
+#[test]
+fn ply_with_other_types_and_elements_and_bad_ply_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("q.ply");
+    // float coordinates, an extra vertex property, a quad, an extra element.
+    std::fs::write(
+        &p,
+        "ply\nformat ascii 1.0\ncomment a quad\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nelement face 1\nproperty list uchar uint vertex_indices\nelement edge 1\nproperty int vertex1\nproperty int vertex2\nend_header\n0 0 0 1\n1 0 0 1\n1 1 0 1\n0 1 0 1\n4 0 1 2 3\n0 1\n",
+    )
+    .unwrap();
+    let m = io::read_trimesh(&p).unwrap();
+    assert_eq!((m.n_vertices(), m.n_faces()), (4, 2));
+    let cases = [
+        ("nothing\n", "first line"),
+        ("ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n0\n", "lacks x, y or z"),
+        ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n", ":13: face f0 corner 2 refers to vertex index 7"),
+        ("ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 zero 0\n", ":8: invalid number"),
+        ("ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty double x\nproperty double y\nproperty double z\nend_header\n\0\0", "ends before"),
+        ("ply\nformat ascii 1.0\nelement vertex 1\nproperty quaternion x\nend_header\n", "unknown type"),
+    ];
+    for (text, want) in cases {
+        std::fs::write(&p, text).unwrap();
+        let e = io::read_trimesh(&p).unwrap_err().to_string();
+        assert!(e.contains(want), "{want:?} not in {e:?}");
+    }
+}

@@ -67,7 +67,7 @@ pub enum Format {
     Obj,
     /// Object File Format.
     Off,
-    /// Stanford PLY (write only).
+    /// Stanford PLY.
     Ply,
 }
 
@@ -88,22 +88,18 @@ impl Format {
     }
 }
 
-/// Reads the raw content of an OBJ or OFF file.
+/// Reads the raw content of an OBJ, OFF or PLY file.
 pub fn read_mesh_file(path: &Path) -> Result<MeshFile, FileError> {
     let format = Format::of(path)?;
     let bytes = std::fs::read(path).map_err(|e| FileError::io(path, e))?;
     match format {
         Format::Obj => obj::parse_obj(path, &bytes),
         Format::Off => off::parse_off(path, &bytes),
-        Format::Ply => Err(FileError::parse(
-            path,
-            1,
-            "reading PLY is not supported yet; convert to OBJ or OFF",
-        )),
+        Format::Ply => ply::parse_ply(path, &bytes),
     }
 }
 
-/// Reads an OBJ or OFF file and builds the validated triangle mesh.
+/// Reads an OBJ, OFF or PLY file and builds the validated triangle mesh.
 pub fn read_mesh(path: &Path, options: BuildOptions) -> Result<Built, FileError> {
     read_mesh_file(path)?.to_mesh(path, options)
 }
