@@ -499,3 +499,66 @@ fn changing_soft_weights_refactors_and_matches_a_fresh_problem() {
         Err(ArapError::InvalidOption(_))
     ));
 }
+
+#[test]
+fn with_a_scale_range_a_uniformly_scaled_target_costs_nothing() {
+    let (mesh, handles, _) = cylinder_problem();
+    let scaled = |p: &Vec3| p * 1.3 + Vec3::new(0.2, 0.0, -0.1);
+    let targets: Vec<Vec3> = handles
+        .iter()
+        .map(|&h| scaled(&mesh.positions[h]))
+        .collect();
+    let options = SolveOptions {
+        max_iterations: 300,
+        tolerance: 0.0,
+        anderson: Some(5),
+    };
+    let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &handles, &[]).unwrap();
+    let mut rigid = mesh.positions.as_slice().to_vec();
+    let rigid_energy = arap
+        .solve(&targets, &mut rigid, &options)
+        .unwrap()
+        .final_energy();
+    arap.set_scale_range(Some((0.5, 2.0))).unwrap();
+    let mut similar = mesh.positions.as_slice().to_vec();
+    let report = arap.solve(&targets, &mut similar, &options).unwrap();
+    let want: Vec<Vec3> = mesh.positions.as_slice().iter().map(scaled).collect();
+    let d = similar
+        .iter()
+        .zip(&want)
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max);
+    assert!(d < 1e-6, "off the scaled mesh by {d}");
+    assert!(
+        report.final_energy() < 1e-9 * rigid_energy,
+        "{} vs rigid {rigid_energy}",
+        report.final_energy()
+    );
+    // The gradient stays exact with scales.
+    let x: Vec<Vec3> = want
+        .iter()
+        .map(|p| p + Vec3::new(0.05 * p.y.sin(), 0.0, 0.03 * p.x))
+        .collect();
+    let mut g = vec![Vec3::zeros(); x.len()];
+    arap.energy_gradient(&x, &mut g).unwrap();
+    let mut scratch = g.clone();
+    let h = 1e-6;
+    for i in (0..x.len()).step_by(53) {
+        let mut xp = x.clone();
+        xp[i].x += h;
+        let mut xm = x.clone();
+        xm[i].x -= h;
+        let fd = (arap.energy_gradient(&xp, &mut scratch).unwrap()
+            - arap.energy_gradient(&xm, &mut scratch).unwrap())
+            / (2.0 * h);
+        assert!(
+            (fd - g[i].x).abs() <= 1e-6 * (1.0 + g[i].x.abs()),
+            "vertex {i}: {} vs {fd}",
+            g[i].x
+        );
+    }
+    assert!(matches!(
+        arap.set_scale_range(Some((1.2, 2.0))),
+        Err(ArapError::InvalidOption(_))
+    ));
+}

@@ -127,6 +127,12 @@ pub struct Arap {
     face_cov: Vec<Matrix3<f64>>,
     face_rot: Vec<Matrix3<f64>>,
     b: Vec<Vec3>,
+    /// As-similar-as-possible: the allowed range of per-cell scales (None: rigid, scale 1).
+    scale_range: Option<(f64, f64)>,
+    /// Per-cell scales (all 1 unless `scale_range` is set).
+    scales: Vec<f64>,
+    /// Per-cell rest Dirichlet energy `D_i` (filled when `scale_range` is first set).
+    rest_cell: Vec<f64>,
     setup_time: Duration,
 }
 
@@ -437,6 +443,9 @@ impl Arap {
             rank,
             mesh: internal,
             rotations: vec![Matrix3::identity(); n],
+            scale_range: None,
+            scales: vec![1.0; n],
+            rest_cell: Vec::new(),
             face_cov: per_face(sr),
             face_rot: per_face(sr),
             b: vec![Vec3::zeros(); system.free.len()],
@@ -550,6 +559,25 @@ impl Arap {
         Ok(())
     }
 
+    /// Lets every cell scale uniformly within `[lo, hi]` besides rotating (as-similar-as-possible,
+    /// `E = sum_i sum_(j,k) w_jk |(x_j - x_k) - s_i R_i (p_j - p_k)|^2`), e.g. so a garment can stretch
+    /// a little; `None` restores the rigid energy. Needs `0 < lo <= 1 <= hi`, finite. Nothing is
+    /// refactored: only the local step and the right-hand side change. O(V + F) the first time.
+    pub fn set_scale_range(&mut self, range: Option<(f64, f64)>) -> Result<(), ArapError> {
+        if let Some((lo, hi)) = range {
+            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= 1.0 && hi >= 1.0) {
+                return Err(ArapError::InvalidOption(format!(
+                    "scale range [{lo}, {hi}] must satisfy 0 < lo <= 1 <= hi"
+                )));
+            }
+            if self.rest_cell.is_empty() {
+                self.rest_cell = rest_cell_energies(&self.cells, self.mesh.positions.as_slice());
+            }
+        }
+        self.scale_range = range;
+        Ok(())
+    }
+
     /// The soft weights, in the order given to [`Arap::new`].
     pub fn soft_weights(&self) -> Vec<f64> {
         self.soft.iter().map(|&(_, w)| w).collect()
@@ -632,6 +660,7 @@ impl Arap {
         self.rotations
             .iter_mut()
             .for_each(|r| *r = Matrix3::identity());
+        self.scales.iter_mut().for_each(|s| *s = 1.0);
         self.prepare_constant(handle_targets);
         let mut times = PhaseTimes::default();
         let t = Instant::now();
@@ -754,6 +783,7 @@ impl Arap {
         self.rotations
             .iter_mut()
             .for_each(|r| *r = Matrix3::identity());
+        self.scales.iter_mut().for_each(|s| *s = 1.0);
         let energy = self.local_step(&work);
         let cells = &self.cells;
         let mut g = vec![Vec3::zeros(); work.len()];
@@ -762,9 +792,10 @@ impl Arap {
                 // E = sum_f sum_k sum_{i in f} w_fk |e'_fk - R_i e_fk|^2, e'_fk = x_{k+1} - x_{k+2}:
                 // d/de' = 2 w (3 e' - (sum_i R_i) e).
                 for (f, t) in cells.faces.iter().enumerate() {
-                    let rsum = self.rotations[t[0] as usize]
-                        + self.rotations[t[1] as usize]
-                        + self.rotations[t[2] as usize];
+                    let (r, sc) = (&self.rotations, &self.scales);
+                    let rsum = r[t[0] as usize] * sc[t[0] as usize]
+                        + r[t[1] as usize] * sc[t[1] as usize]
+                        + r[t[2] as usize] * sc[t[2] as usize];
                     for k in 0..3 {
                         let (a, b) = (t[(k + 1) % 3] as usize, t[(k + 2) % 3] as usize);
                         let e_new = work[a] - work[b];
@@ -784,7 +815,8 @@ impl Arap {
                         let j = j as usize;
                         let d = 2.0
                             * w
-                            * ((work[i] - work[j]) - self.rotations[i] * (rest[i] - rest[j]));
+                            * ((work[i] - work[j])
+                                - self.rotations[i] * self.scales[i] * (rest[i] - rest[j]));
                         g[i] += d;
                         g[j] -= d;
                     }
@@ -844,11 +876,7 @@ impl Arap {
                 });
                 let face_cov = &self.face_cov;
                 trace = ordered_sum(&mut self.rotations, |i, r| {
-                    let mut s = Matrix3::zeros();
-                    for &(f, _) in &cells.vf[cells.vf_ptr[i] as usize..cells.vf_ptr[i + 1] as usize]
-                    {
-                        s += face_cov[f as usize];
-                    }
+                    let s = rims_covariance(cells, face_cov, i);
                     *r = fit_rotation_warm(&s, r);
                     (*r * s).trace()
                 });
@@ -856,14 +884,7 @@ impl Arap {
             ArapEnergy::Spokes => {
                 let rest = self.mesh.positions.as_slice();
                 trace = ordered_sum(&mut self.rotations, |i, r| {
-                    let pi = positions[i];
-                    let mut s = Matrix3::zeros();
-                    let rest_i = rest[i];
-                    for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
-                        let e_new = pi - positions[j as usize];
-                        let e_rest = rest_i - rest[j as usize];
-                        s += w * outer(&e_rest, &e_new);
-                    }
+                    let s = spokes_covariance(cells, rest, positions, i);
                     *r = fit_rotation_warm(&s, r);
                     (*r * s).trace()
                 });
@@ -878,7 +899,10 @@ impl Arap {
                 });
             }
         }
-        let arap = kappa * (dirichlet + cells.rest_dirichlet) - 2.0 * trace;
+        let mut arap = kappa * (dirichlet + cells.rest_dirichlet) - 2.0 * trace;
+        if let Some(range) = self.scale_range {
+            arap += self.fit_scales(positions, range);
+        }
         let soft: f64 = self
             .soft
             .iter()
@@ -888,6 +912,26 @@ impl Arap {
         // Not clamped: with negative cotangent weights (obtuse triangles) the spokes energy can be
         // truly negative.
         arap + soft
+    }
+
+    /// As-similar-as-possible: each cell's optimal uniform scale for its fitted rotation,
+    /// `s_i = tr(R_i S_i) / D_i` clamped to `range` (`D_i` the cell's rest Dirichlet energy), and
+    /// the change of energy from scale 1: `sum_i (s_i^2 - 1) D_i - 2 (s_i - 1) tr(R_i S_i)`.
+    fn fit_scales(&mut self, positions: &[Vec3], range: (f64, f64)) -> f64 {
+        let cells = &self.cells;
+        let rest = self.mesh.positions.as_slice();
+        let (face_cov, rotations, rest_cell) = (&self.face_cov, &self.rotations, &self.rest_cell);
+        ordered_sum(&mut self.scales, |i, scale| {
+            let s = match cells.energy {
+                ArapEnergy::SpokesAndRims => rims_covariance(cells, face_cov, i),
+                ArapEnergy::Spokes => spokes_covariance(cells, rest, positions, i),
+            };
+            let tr = (rotations[i] * s).trace();
+            let d = rest_cell[i];
+            let best = if d > 0.0 { tr / d } else { 1.0 };
+            *scale = best.clamp(range.0, range.1);
+            (*scale * *scale - 1.0) * d - 2.0 * (*scale - 1.0) * tr
+        })
     }
 
     /// The part of the right-hand side that does not depend on the rotations, per free vertex:
@@ -913,10 +957,10 @@ impl Arap {
         let (free, constant) = (&sys.free, &sys.constant);
         match cells.energy {
             ArapEnergy::SpokesAndRims => {
-                let rot = &self.rotations;
+                let (rot, sc) = (&self.rotations, &self.scales);
                 self.face_rot.par_iter_mut().enumerate().for_each(|(f, r)| {
-                    let t = cells.faces[f];
-                    *r = (rot[t[0] as usize] + rot[t[1] as usize] + rot[t[2] as usize]) / 3.0;
+                    let t = cells.faces[f].map(|v| v as usize);
+                    *r = (rot[t[0]] * sc[t[0]] + rot[t[1]] * sc[t[1]] + rot[t[2]] * sc[t[2]]) / 3.0;
                 });
                 let face_rot = &self.face_rot;
                 self.b.par_iter_mut().enumerate().for_each(|(k, b)| {
@@ -930,13 +974,14 @@ impl Arap {
                 });
             }
             ArapEnergy::Spokes => {
-                let rot = &self.rotations;
+                let (rot, sc) = (&self.rotations, &self.scales);
                 self.b.par_iter_mut().enumerate().for_each(|(k, b)| {
                     let i = free[k] as usize;
                     let mut acc = constant[k];
                     for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
-                        let e = rest[i] - rest[j as usize];
-                        acc += (0.5 * w) * ((rot[i] + rot[j as usize]) * e);
+                        let j = j as usize;
+                        let e = rest[i] - rest[j];
+                        acc += (0.5 * w) * ((rot[i] * sc[i] + rot[j] * sc[j]) * e);
                     }
                     *b = acc;
                 });
@@ -956,6 +1001,51 @@ impl Arap {
         }
         solve
     }
+}
+
+/// Spokes-and-rims covariance of cell `i`: the sum of its faces' covariances.
+fn rims_covariance(cells: &Cells, face_cov: &[Matrix3<f64>], i: usize) -> Matrix3<f64> {
+    let mut s = Matrix3::zeros();
+    for &(f, _) in &cells.vf[cells.vf_ptr[i] as usize..cells.vf_ptr[i + 1] as usize] {
+        s += face_cov[f as usize];
+    }
+    s
+}
+
+/// Spokes covariance of cell `i`: `sum_j w_ij (p_i - p_j)(x_i - x_j)^T`.
+fn spokes_covariance(cells: &Cells, rest: &[Vec3], positions: &[Vec3], i: usize) -> Matrix3<f64> {
+    let (pi, rest_i) = (positions[i], rest[i]);
+    let mut s = Matrix3::zeros();
+    for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
+        s += w * outer(&(rest_i - rest[j as usize]), &(pi - positions[j as usize]));
+    }
+    s
+}
+
+/// Rest Dirichlet energy of each cell: `sum` over the cell's weighted edges of `w |e|^2`.
+fn rest_cell_energies(cells: &Cells, rest: &[Vec3]) -> Vec<f64> {
+    let n = rest.len();
+    let mut d = vec![0.0; n];
+    match cells.energy {
+        ArapEnergy::SpokesAndRims => {
+            for (f, t) in cells.faces.iter().enumerate() {
+                let e: f64 = (0..3)
+                    .map(|k| cells.half_cot[f][k] * cells.rest_edge[f][k].norm_squared())
+                    .sum();
+                for &v in t {
+                    d[v as usize] += e;
+                }
+            }
+        }
+        ArapEnergy::Spokes => {
+            for (i, di) in d.iter_mut().enumerate() {
+                for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
+                    *di += w * (rest[i] - rest[j as usize]).norm_squared();
+                }
+            }
+        }
+    }
+    d
 }
 
 /// Elements per parallel task in [`ordered_sum`].

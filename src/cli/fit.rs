@@ -64,9 +64,15 @@ pub struct FitArgs {
     /// Soft line handles with this weight (default: hard handles).
     #[arg(long)]
     pub handle_weight: Option<f64>,
-    /// Weight of the fit to the prior.
+    /// Weight of the fit to the body prior.
     #[arg(long, default_value_t = FitOptions::default().fit_weight)]
     pub fit_weight: f64,
+    /// Weight of the fit to a scan (--scan).
+    #[arg(long, default_value_t = FitOptions::default().scan_weight)]
+    pub scan_weight: f64,
+    /// Plain ARAP: no per-cell stretch.
+    #[arg(long)]
+    pub rigid: bool,
     /// Weight of the penetration term.
     #[arg(long, default_value_t = FitOptions::default().penetration_weight)]
     pub penetration_weight: f64,
@@ -91,6 +97,12 @@ impl FitArgs {
                 .handle_weight
                 .map_or(HandleMode::Hard, HandleMode::Soft),
             fit_weight: self.fit_weight,
+            scan_weight: self.scan_weight,
+            stretch: if self.rigid {
+                None
+            } else {
+                FitOptions::default().stretch
+            },
             penetration_weight: self.penetration_weight,
             clearance: self.clearance,
             fit_radius: self.fit_radius,
@@ -132,6 +144,8 @@ impl FitArgs {
             anderson: 5,
             handle_weight: None,
             fit_weight: d.fit_weight,
+            scan_weight: d.scan_weight,
+            rigid: false,
             penetration_weight: d.penetration_weight,
             clearance: d.clearance,
             fit_radius: d.fit_radius,
@@ -362,9 +376,12 @@ pub struct EvalArgs {
     /// Surface samples per mesh for the chamfer distance.
     #[arg(long, default_value_t = 20000)]
     pub samples: usize,
-    /// Weight of the fit to the prior (or scan).
+    /// Weight of the fit to the body prior.
     #[arg(long, default_value_t = FitOptions::default().fit_weight)]
     pub fit_weight: f64,
+    /// Weight of the fit to a scan prior.
+    #[arg(long, default_value_t = FitOptions::default().scan_weight)]
+    pub scan_weight: f64,
     /// Reach of the fit term.
     #[arg(long, default_value_t = FitOptions::default().fit_radius)]
     pub fit_radius: f64,
@@ -380,6 +397,9 @@ pub struct EvalArgs {
     /// Use the L-BFGS solver instead of local/global.
     #[arg(long)]
     pub lbfgs: bool,
+    /// Fit with plain ARAP (no per-cell stretch).
+    #[arg(long)]
+    pub rigid: bool,
     /// Random seed of the warps, line upsampling and samples.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -442,9 +462,15 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
     let query = SurfaceQuery::new(&body)?;
     let options = FitOptions {
         fit_weight: args.fit_weight,
+        scan_weight: args.scan_weight,
         max_iterations: args.iters,
         tolerance: args.tol,
         fit_radius: args.fit_radius,
+        stretch: if args.rigid {
+            None
+        } else {
+            FitOptions::default().stretch
+        },
         solver: if args.lbfgs {
             Solver::Lbfgs { memory: 10 }
         } else {

@@ -52,8 +52,13 @@ pub struct FitOptions {
     pub energy: ArapEnergy,
     /// How line vertices follow their targets.
     pub handles: HandleMode,
-    /// `w_fit`.
+    /// Per-cell uniform stretch allowed besides rotation (as-similar-as-possible), as `[lo, hi]`;
+    /// `None` is plain ARAP. Garments stretch, so fits allow some by default.
+    pub stretch: Option<(f64, f64)>,
+    /// `w_fit` with a body prior (a gentle pull: the body does not say how loose a garment is).
     pub fit_weight: f64,
+    /// `w_fit` with a scan prior (the scan is the garment's surface, so it pulls harder).
+    pub scan_weight: f64,
     /// `w_pen`.
     pub penetration_weight: f64,
     /// `δ`: how far outside the prior the garment should sit.
@@ -77,7 +82,9 @@ impl Default for FitOptions {
         Self {
             energy: ArapEnergy::SpokesAndRims,
             handles: HandleMode::Hard,
-            fit_weight: 0.5,
+            stretch: Some((0.7, 1.5)),
+            fit_weight: 0.05,
+            scan_weight: 0.5,
             penetration_weight: 20.0,
             clearance: 0.05,
             fit_radius: 0.1,
@@ -104,6 +111,7 @@ impl FitOptions {
             }
         };
         nonneg("fit_weight", self.fit_weight)?;
+        nonneg("scan_weight", self.scan_weight)?;
         nonneg("penetration_weight", self.penetration_weight)?;
         nonneg("clearance", self.clearance)?;
         nonneg("fit_radius", self.fit_radius)?;
@@ -203,7 +211,7 @@ pub fn fit(
             (Some(query), _) => Some(PriorTerm {
                 query,
                 signed: false,
-                weight: options.fit_weight,
+                weight: options.scan_weight,
                 clearance: 0.0,
                 radius: options.scan_radius,
             }),
@@ -270,6 +278,7 @@ pub fn fit(
         Solver::Lbfgs { memory } => {
             let t = Instant::now();
             let mut arap = Arap::new(mesh, options.energy, &anchor(&hard_ids), &[])?;
+            arap.set_scale_range(options.stretch)?;
             let setup = t.elapsed();
             let fixed: HashSet<usize> = hard_ids.iter().map(|v| v.idx()).collect();
             let mut grad_terms = vec![Vec3::zeros(); n];
@@ -311,6 +320,7 @@ pub fn fit(
     let _ = start;
     // Final report (the energy does not depend on which vertices are handles).
     let mut arap = Arap::new(mesh, options.energy, &anchor(&hard_ids), &[])?;
+    arap.set_scale_range(options.stretch)?;
     let mut scratch = vec![Vec3::zeros(); n];
     let arap_energy = arap.energy_gradient(&x, &mut scratch)?;
     let term_values = terms.evaluate(&x, &mut scratch)?;
@@ -510,6 +520,7 @@ fn local_global(
         .map(|i| (VertexId(i as u32), WEIGHT_FLOOR))
         .collect();
     let mut arap = Arap::new(&template.mesh, options.energy, hard_ids, &soft)?;
+    arap.set_scale_range(options.stretch)?;
     let setup = t.elapsed();
     let mut grad = vec![Vec3::zeros(); n];
     let mut curvature = vec![0.0; n];
