@@ -400,6 +400,10 @@ pub struct EvalArgs {
     /// Fit with plain ARAP (no per-cell stretch).
     #[arg(long)]
     pub rigid: bool,
+    /// Ground truth from the flare and lengthening warps only (no random RBF field), which the lines
+    /// determine.
+    #[arg(long)]
+    pub no_rbf: bool,
     /// Random seed of the warps, line upsampling and samples.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -488,11 +492,11 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
         bar.set_message(category.name());
         let t = Template::load(&args.library, category)?;
         let seed = args.seed.wrapping_mul(31).wrapping_add(k as u64);
-        let mut gt_pos = warp(
-            t.mesh.positions.as_slice(),
-            Vec3::y(),
-            &ground_truth_warps(category, seed),
-        );
+        let mut warps = ground_truth_warps(category, seed);
+        if args.no_rbf {
+            warps.retain(|w| !matches!(w, Warp::Rbf { .. }));
+        }
+        let mut gt_pos = warp(t.mesh.positions.as_slice(), Vec3::y(), &warps);
         push_outside(&mut gt_pos, &query, options.clearance)?;
         let gt = t.with_positions(gt_pos)?;
         // Targets: the ground truth's lines, upsampled as the seed augments them (another count).
