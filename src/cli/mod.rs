@@ -1,5 +1,6 @@
 //! Sub-commands of the `darts` tool.
 
+mod animate;
 mod deform;
 mod fit;
 mod info;
@@ -54,6 +55,9 @@ enum Command {
         #[arg(short, long, default_value = "out/demo")]
         output: PathBuf,
     },
+    /// Animate a garment with a BVH clip: skinned OBJ frames, a glTF, a simulation set-up, and an
+    /// optional per-frame ARAP pass that pushes the garment out of the body.
+    Animate(animate::AnimateArgs),
     /// Build, render or list the garment template library.
     Templates {
         #[command(subcommand)]
@@ -95,6 +99,7 @@ pub fn run(cli: Cli) -> darts::Result<()> {
             );
             Ok(())
         }
+        Command::Animate(args) => animate::run(&args).map(|_| ()),
         Command::Templates { action } => templates::run(&action),
         Command::Convert {
             input,

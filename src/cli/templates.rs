@@ -1,8 +1,10 @@
 //! `darts templates`: build, render and list the garment template library.
 
 use std::path::{Path, PathBuf};
+use std::str::FromStr;
 
 use clap::Subcommand;
+use darts::template::collar::{add_collar, CollarOptions};
 use darts::template::{build_library, picture::render_library, spec::Spec, Category, Template};
 
 /// What to do with the library.
@@ -27,6 +29,27 @@ pub enum TemplatesAction {
         body: PathBuf,
         /// Output PNG.
         #[arg(short, long, default_value = "docs/templates.png")]
+        output: PathBuf,
+    },
+    /// Grow a collar strip from a template's neck line (the old neck becomes the seam `collar`).
+    AddCollar {
+        /// The template folder (a library, or a folder written by `darts fit`).
+        #[arg(long, default_value = "data/templates")]
+        dir: PathBuf,
+        /// Garment category (one with a neck line, e.g. long-sleeve-upper).
+        #[arg(long)]
+        category: String,
+        /// Rise of the collar along +Y, template units (dm).
+        #[arg(long, default_value_t = CollarOptions::default().height)]
+        height: f64,
+        /// Rows of quads.
+        #[arg(long, default_value_t = CollarOptions::default().rows)]
+        rows: usize,
+        /// Outward lean per unit of rise (0: straight up).
+        #[arg(long, default_value_t = CollarOptions::default().flare)]
+        flare: f64,
+        /// Output folder (gets `<category>.obj` and `<category>.json`).
+        #[arg(short, long)]
         output: PathBuf,
     },
     /// Print each template's vertex count and its lines' lengths.
@@ -64,6 +87,33 @@ pub fn run(action: &TemplatesAction) -> darts::Result<()> {
             }
             darts::render::save_png(output, &img)?;
             println!("wrote {}", output.display());
+            Ok(())
+        }
+        TemplatesAction::AddCollar {
+            dir,
+            category,
+            height,
+            rows,
+            flare,
+            output,
+        } => {
+            let template = Template::load(dir, Category::from_str(category)?)?;
+            let options = CollarOptions {
+                height: *height,
+                rows: *rows,
+                flare: *flare,
+            };
+            let collared = add_collar(&template, &options)?;
+            collared.save(output)?;
+            print_template(&collared);
+            println!(
+                "added a {} dm collar ({} rows, {} new vertices) to {}; wrote {}",
+                height,
+                rows,
+                collared.mesh.n_vertices() - template.mesh.n_vertices(),
+                template.category,
+                output.display()
+            );
             Ok(())
         }
         TemplatesAction::List { dir } => {

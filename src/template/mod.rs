@@ -17,6 +17,7 @@
 //! vertices are offset outward by the spec's `offset` along the body's angle-weighted normals.
 
 pub mod builder;
+pub mod collar;
 pub mod cut;
 pub mod error;
 pub mod garment;

@@ -1,0 +1,216 @@
+//! `darts animate` and `darts templates add-collar`, at the library level: the collar on the
+//! long-sleeve upper, rest-pose skinning of a garment, transferred weights, the glTF of a short
+//! clip and frame-range errors.
+
+// The command's logic is a module of the binary; compile it here to call it as a library.
+#[path = "../src/cli/animate.rs"]
+mod animate;
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use animate::{animate, motion_for, parse_frames, pose_frame, AnimateArgs, Dressed};
+use darts::anim::{Bvh, Motion, Pose};
+use darts::template::collar::{add_collar, CollarOptions};
+use darts::template::{Category, Template, TemplateError};
+
+fn data(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("data").join(p)
+}
+
+fn template(category: Category) -> Template {
+    Template::load(&data("templates"), category).expect("bundled template")
+}
+
+/// The long-sleeve upper on the body with the cmu_mb rig, loaded once.
+fn dressed() -> &'static Dressed {
+    static D: OnceLock<Dressed> = OnceLock::new();
+    D.get_or_init(|| {
+        Dressed::load(
+            &data("makehuman/body_apose.obj"),
+            &data("makehuman/rig.cmu_mb.json"),
+            &data("makehuman/weights.cmu_mb.json"),
+            template(Category::LongSleeveUpper),
+        )
+        .expect("bundled body, rig and weights")
+    })
+}
+
+fn mean_y(t: &Template, line: &str) -> f64 {
+    let l = t.line(line).expect("line");
+    l.points.iter().map(|p| p.y).sum::<f64>() / l.points.len() as f64
+}
+
+#[test]
+fn collar_on_the_long_sleeve_upper_validates_and_raises_the_neck() {
+    let t = template(Category::LongSleeveUpper);
+    let options = CollarOptions::default();
+    let c = add_collar(&t, &options).expect("collar");
+    c.validate().expect("valid template");
+    assert_eq!(c.seams.len(), t.seams.len() + 1);
+    let seam = c.seams.last().expect("a seam");
+    assert_eq!(seam.name, "collar");
+    assert!(seam.closed);
+    assert_eq!(
+        Some(&seam.vertices),
+        t.line("neck").and_then(|l| l.vertices.as_ref())
+    );
+    assert_eq!(c.line_names(), t.line_names());
+    let rise = mean_y(&c, "neck") - mean_y(&t, "neck");
+    assert!(
+        (rise - options.height).abs() < 1e-9,
+        "neck rose by {rise} dm"
+    );
+    let n_neck = seam.vertices.len();
+    assert_eq!(
+        c.mesh.n_vertices(),
+        t.mesh.n_vertices() + options.rows * n_neck
+    );
+    assert_eq!(c.body_map.len(), c.mesh.n_vertices());
+    assert!(c.springs.len() > t.springs.len());
+    // Round trip through the files.
+    let dir = tempfile::tempdir().unwrap();
+    c.save(dir.path()).unwrap();
+    let back = Template::load(dir.path(), Category::LongSleeveUpper).unwrap();
+    assert_eq!(back.mesh.n_vertices(), c.mesh.n_vertices());
+    assert_eq!(back.seams, c.seams);
+}
+
+#[test]
+fn collar_needs_a_neck_line() {
+    let err = add_collar(&template(Category::Skirt), &CollarOptions::default()).unwrap_err();
+    assert!(matches!(err, TemplateError::Invalid(_)), "{err:?}");
+    let msg = err.to_string();
+    assert!(msg.contains("neck") && msg.contains("skirt"), "{msg}");
+    let bad = CollarOptions {
+        height: -1.0,
+        ..CollarOptions::default()
+    };
+    assert!(add_collar(&template(Category::LongSleeveUpper), &bad).is_err());
+}
+
+#[test]
+fn transferred_garment_weights_sum_to_one() {
+    let d = dressed();
+    let w = &d.garment_weights;
+    assert_eq!(w.n_vertices(), d.garment.mesh.n_vertices());
+    for v in 0..w.n_vertices() {
+        let sum: f64 = w.influences(v).map(|(_, x)| x).sum();
+        assert!((sum - 1.0).abs() < 1e-12, "vertex {v}: {sum}");
+        assert!(w.influences(v).all(|(_, x)| x > 0.0));
+    }
+}
+
+#[test]
+fn rest_pose_animation_leaves_every_garment_vertex_in_place() {
+    let d = dressed();
+    let frame = pose_frame(d, &Pose::rest(d.rig.len()), None).unwrap();
+    let err = frame
+        .garment
+        .iter()
+        .zip(d.garment.mesh.positions.as_slice())
+        .map(|(p, q)| (p - q).amax())
+        .fold(0.0, f64::max);
+    assert!(err < 1e-9, "garment moved by {err} dm");
+    let body_err = frame
+        .body
+        .positions
+        .as_slice()
+        .iter()
+        .zip(d.body.positions.as_slice())
+        .map(|(p, q)| (p - q).amax())
+        .fold(0.0, f64::max);
+    assert!(body_err < 1e-9, "body moved by {body_err} dm");
+
+    // The whole pipeline on a two-frame rest motion writes unmoved garment frames.
+    let motion = Motion {
+        frame_time: 0.5,
+        poses: vec![Pose::rest(d.rig.len()); 2],
+    };
+    let out = tempfile::tempdir().unwrap();
+    let result = animate(d, &motion, None, out.path()).unwrap();
+    assert_eq!(result.frames.len(), 2);
+    let written = darts::io::read_trimesh(&out.path().join("frames/garment_0001.obj")).unwrap();
+    let err = written
+        .positions
+        .as_slice()
+        .iter()
+        .zip(d.garment.mesh.positions.as_slice())
+        .map(|(p, q)| (p - q).amax())
+        .fold(0.0, f64::max);
+    assert!(err < 1e-9, "written garment moved by {err} dm");
+}
+
+#[test]
+fn five_frame_animation_writes_a_loadable_glb_and_the_reports() {
+    let out = tempfile::tempdir().unwrap();
+    let args = AnimateArgs {
+        garment: data("templates"),
+        category: "long-sleeve-upper".into(),
+        motion: data("motion/01_01.bvh"),
+        frames: Some(parse_frames("100..105").unwrap()),
+        fps: None,
+        correct: true,
+        correct_iters: 10,
+        body: data("makehuman/body_apose.obj"),
+        rig: data("makehuman/rig.cmu_mb.json"),
+        weights: data("makehuman/weights.cmu_mb.json"),
+        output: out.path().to_path_buf(),
+    };
+    let result = animate::run(&args).unwrap();
+    assert_eq!(result.frames.len(), 5);
+    for r in &result.frames {
+        let after = r.after.expect("corrected");
+        assert!(after.max.is_finite() && r.before.max.is_finite());
+    }
+
+    let (doc, _, _) = gltf::import(out.path().join("garment.glb")).expect("valid glb");
+    let skin = doc.skins().next().expect("a skin");
+    assert_eq!(skin.joints().count(), dressed().rig.len());
+    let anim = doc.animations().next().expect("an animation");
+    for channel in anim.channels() {
+        let input = channel.sampler().input();
+        assert_eq!(input.count(), 5);
+    }
+
+    for name in [
+        "penetration.json",
+        "simulation.json",
+        "frames.png",
+        "body_rest.obj",
+        "garment_rest.obj",
+        "frames/body_0004.obj",
+        "frames/garment_0004.obj",
+    ] {
+        assert!(out.path().join(name).is_file(), "{name} missing");
+    }
+    let sim: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("simulation.json")).unwrap())
+            .unwrap();
+    assert_eq!(sim["pinned"]["line"], "waist");
+    assert_eq!(sim["collision_body"]["rest"], "body_rest.obj");
+    assert_eq!(sim["seams"].as_array().unwrap().len(), 6);
+    assert!(sim["springs"][0]["rest_length"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn bad_frame_ranges_give_clear_errors() {
+    for bad in [
+        "5..2", "3..3", "0-10", "a..b", "..10", "1..", " 1..2", "-1..2", "1..2..3",
+    ] {
+        let err = parse_frames(bad).unwrap_err();
+        assert!(
+            err.contains(bad.trim()) || err.contains("empty"),
+            "{bad}: {err}"
+        );
+    }
+    assert_eq!(parse_frames("0..240").unwrap(), 0..240);
+
+    let clip = Bvh::from_file(&data("motion/01_01.bvh")).unwrap();
+    let path = data("motion/01_01.bvh");
+    let n = clip.n_frames();
+    let err = motion_for(&clip, &path, &dressed().rig, Some(0..n + 1), None).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains(&format!("{n} frames")), "{msg}");
+    assert!(motion_for(&clip, &path, &dressed().rig, Some(n - 2..n), None).is_ok());
+}
