@@ -488,6 +488,11 @@ pub fn best_rigid_motion(a: &[Vec3], b: &[Vec3]) -> (nalgebra::Matrix3<f64>, Vec
     (r, cb - r * ca)
 }
 
+/// The smallest power of two `>= x` (for finite `x > 0`).
+fn power_of_two_above(x: f64) -> f64 {
+    2f64.powi(x.log2().ceil() as i32)
+}
+
 /// The soft weight of a vertex no term is acting on (relative to cotangent weights of order 1):
 /// small enough not to hold it back, large enough to keep the system well conditioned.
 const WEIGHT_FLOOR: f64 = 1e-6;
@@ -533,7 +538,9 @@ fn local_global(
                 for (k, &(v, _)) in soft.iter().enumerate() {
                     // Weights only grow: a vertex that touched a term keeps its weight, so contact
                     // does not chatter (on, off, on) and the factorization settles.
-                    let w = weights[k].max(WEIGHT_FLOOR + curvature[v.idx()]);
+                    // Rounded up to a power of two (still a majorizer), so the factorization is
+                    // refreshed only when a weight at least doubles.
+                    let w = weights[k].max(power_of_two_above(WEIGHT_FLOOR + curvature[v.idx()]));
                     let g = grad[v.idx()];
                     weights[k] = w;
                     targets[k] = pos[v.idx()] - g / (2.0 * w);
