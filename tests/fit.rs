@@ -461,3 +461,121 @@ fn a_fitted_template_saves_and_loads_as_its_category() {
         fitted.template.mesh.position(VertexId(5))
     );
 }
+
+/// A mask of `mesh` seen by `camera`: pixels whose centre falls in a projected triangle.
+fn silhouette_mask(mesh: &darts::mesh::TriMesh, camera: &Camera) -> Mask {
+    let (w, h) = (camera.width(), camera.height());
+    let mut on = vec![false; (w * h) as usize];
+    for f in mesh.connectivity.faces() {
+        let Some(p) = mesh
+            .face_points(f)
+            .iter()
+            .map(|p| camera.project(*p))
+            .collect::<Option<Vec<_>>>()
+        else {
+            continue;
+        };
+        let (lo_u, hi_u) = (
+            p.iter().map(|q| q.0).fold(f64::INFINITY, f64::min),
+            p.iter().map(|q| q.0).fold(f64::NEG_INFINITY, f64::max),
+        );
+        let (lo_v, hi_v) = (
+            p.iter().map(|q| q.1).fold(f64::INFINITY, f64::min),
+            p.iter().map(|q| q.1).fold(f64::NEG_INFINITY, f64::max),
+        );
+        let edge = |a: (f64, f64), b: (f64, f64), c: (f64, f64)| {
+            (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0)
+        };
+        for j in lo_v.ceil().max(0.0) as u32..=(hi_v.floor().min(h as f64 - 1.0)).max(0.0) as u32 {
+            for i in
+                lo_u.ceil().max(0.0) as u32..=(hi_u.floor().min(w as f64 - 1.0)).max(0.0) as u32
+            {
+                let c = (i as f64, j as f64);
+                let (d0, d1, d2) = (
+                    edge(p[0], p[1], c),
+                    edge(p[1], p[2], c),
+                    edge(p[2], p[0], c),
+                );
+                if (d0 >= 0.0 && d1 >= 0.0 && d2 >= 0.0) || (d0 <= 0.0 && d1 <= 0.0 && d2 <= 0.0) {
+                    on[(j * w + i) as usize] = true;
+                }
+            }
+        }
+    }
+    Mask::new(w, h, on).unwrap()
+}
+
+#[test]
+fn a_silhouette_pulls_the_outline_toward_the_mask() {
+    let body = load("data/makehuman/body_apose.obj");
+    let query = SurfaceQuery::new(&body).unwrap();
+    let t = template(Category::Skirt);
+    // Ground truth: the skirt flared; its lines are the targets, its front silhouette the mask.
+    let gt_pos = darts::fit::synthetic::warp(
+        t.mesh.positions.as_slice(),
+        Vec3::y(),
+        &[darts::fit::synthetic::Warp::Flare { amount: 0.4 }],
+    );
+    let gt = t.with_positions(gt_pos).unwrap();
+    let camera = Camera::look_at(
+        Vec3::new(0.0, -2.0, 60.0),
+        Vec3::new(0.0, -2.0, 0.0),
+        Vec3::y(),
+        1200.0,
+        1200.0,
+        160,
+        200,
+    )
+    .unwrap();
+    let mask = silhouette_mask(&gt.mesh, &camera);
+    assert!(mask.count_foreground() > 2000);
+    let targets: Vec<FeatureLine> = gt
+        .lines
+        .iter()
+        .map(|l| FeatureLine {
+            vertices: None,
+            ..l.clone()
+        })
+        .collect();
+    let run = |with_mask: bool| {
+        let silhouette =
+            with_mask.then(|| SilhouetteTerm::new(&mask, camera.clone(), 1.0).unwrap());
+        let options = FitOptions {
+            silhouette_weight: 1.0,
+            ..FitOptions::default()
+        };
+        let fitted = fit(
+            &t,
+            FitInputs {
+                targets: &targets,
+                prior: Some(&query),
+                scan: None,
+                silhouette,
+                progress: None,
+            },
+            &options,
+        )
+        .unwrap();
+        // Score both fits with the same silhouette term.
+        let score = Terms {
+            handles: Vec::new(),
+            handle_weight: 0.0,
+            area: vec![1.0; t.mesh.n_vertices()],
+            prior: None,
+            collision: None,
+            silhouette: Some(SilhouetteTerm::new(&mask, camera.clone(), 1.0).unwrap()),
+            prior_cache: Default::default(),
+            collision_cache: Default::default(),
+        };
+        let mut g = vec![Vec3::zeros(); t.mesh.n_vertices()];
+        score
+            .evaluate(fitted.template.mesh.positions.as_slice(), &mut g)
+            .unwrap()
+            .silhouette
+    };
+    let (without, with) = (run(false), run(true));
+    assert!(
+        with < 0.8 * without,
+        "silhouette misfit {with} with the term, {without} without"
+    );
+}

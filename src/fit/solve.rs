@@ -89,7 +89,7 @@ impl Default for FitOptions {
             clearance: 0.05,
             fit_radius: 0.1,
             scan_radius: 1.0,
-            silhouette_weight: 1e-3,
+            silhouette_weight: 1.0,
             solver: Solver::LocalGlobal { anderson: Some(5) },
             max_iterations: 120,
             tolerance: 1e-6,
@@ -235,6 +235,7 @@ pub fn fit(
     };
     if let Some(s) = &mut terms.silhouette {
         s.weight = options.silhouette_weight;
+        s.set_scale(mesh.positions.as_slice());
     }
     let hard_ids: Vec<VertexId> = if hard {
         handles.iter().map(|&(v, _)| VertexId(v as u32)).collect()

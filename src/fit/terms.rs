@@ -9,10 +9,11 @@
 //!   the unsigned distance, so with `δ = 0` this is the plain squared distance to the scan;
 //! - **penetration**: `w_pen sum_i a_i min(0, s_b(x_i) - δ_b)^2` over all vertices (one-sided),
 //!   `s_b` the signed distance to the collision body (closed), `δ_b` its clearance;
-//! - **silhouette** (`L_sil`): `w_sil [ mean_i max(0, D(π(x_i)))^2 + mean_p min_i |p - π(x_i)|^2 ]`
-//!   in pixels², with `D` the mask's signed distance field (positive outside, bilinearly sampled)
-//!   and `p` the mask's contour pixels: the projected garment must not leave the mask and must
-//!   reach all of its outline.
+//! - **silhouette** (`L_sil`): `w_sil σ² [ sum_i max(0, D(π(x_i)))^2 + (V/P) sum_p min_i |p - π(x_i)|^2 ]`
+//!   with `D` the mask's signed distance field in pixels (positive outside, bilinearly sampled),
+//!   `p` the mask's `P` contour pixels, `V` the vertex count and `σ` the world units per pixel at
+//!   the garment's depth (fixed at the start of a fit): the projected garment must not leave the
+//!   mask and must reach all of its outline, in squared world units per vertex like the others.
 //!
 //! `a_i` is vertex `i`'s Voronoi area over the mean vertex area (so weights do not depend on the
 //! resolution). `∇s` is the prior's outward unit normal at the closest point.
@@ -60,6 +61,9 @@ pub struct SilhouetteTerm {
     pub contour: Vec<(f64, f64)>,
     /// `w_sil`.
     pub weight: f64,
+    /// World units per pixel at the garment's depth (`depth / f`), fixed for a fit so the term is
+    /// in squared world units like the others; 1 (pixels) until [`SilhouetteTerm::set_scale`].
+    pub units_per_pixel: f64,
 }
 
 impl SilhouetteTerm {
@@ -125,20 +129,37 @@ impl SilhouetteTerm {
             field,
             contour,
             weight,
+            units_per_pixel: 1.0,
         })
     }
 }
 
 impl SilhouetteTerm {
-    /// A per-vertex weight for the quadratic model of the silhouette term: the weight times the
-    /// squared pixels-per-unit scale at the garment's mean depth, over the vertex count (each
-    /// vertex's share of the mean).
+    /// Sets [`SilhouetteTerm::units_per_pixel`] from the mean depth of `points` in front of the
+    /// camera (points behind it are ignored; none in front leaves the scale unchanged).
+    pub fn set_scale(&mut self, points: &[Vec3]) {
+        let depths: Vec<f64> = points
+            .iter()
+            .map(|p| self.camera.to_camera(*p).z)
+            .filter(|z| *z > 0.0)
+            .collect();
+        if !depths.is_empty() {
+            let k = self.camera.intrinsics();
+            let depth = depths.iter().sum::<f64>() / depths.len() as f64;
+            self.units_per_pixel = depth / k.fx.max(k.fy);
+        }
+    }
+
+    /// A per-vertex weight for the quadratic model of the silhouette term: its residuals are
+    /// pixels times `units_per_pixel`, which move about `1 / units_per_pixel` pixels per unit at
+    /// the garment's depth, so the curvature per vertex is about the weight (the cover term adds
+    /// its share at the vertices it picks).
     pub fn curvature_bound(&self, x: &[Vec3]) -> f64 {
         let k = self.camera.intrinsics();
         let f = k.fx.max(k.fy);
         let n = x.len().max(1) as f64;
         let depth = x.iter().map(|p| self.camera.to_camera(*p).z).sum::<f64>() / n;
-        self.weight * (f / depth.max(1e-9)).powi(2) / n
+        self.weight * (self.units_per_pixel * f / depth.max(1e-9)).powi(2)
     }
 }
 
@@ -328,7 +349,9 @@ impl Terms<'_> {
 
 /// Adds the silhouette gradient to `grad` and returns its value.
 fn silhouette(sil: &SilhouetteTerm, x: &[Vec3], grad: &mut [Vec3]) -> Result<f64, FitError> {
-    let n = x.len() as f64;
+    // Both sums are on the per-vertex scale (the cover sum is weighted by vertices per contour
+    // pixel) and in world units squared (pixels times `units_per_pixel`).
+    let k = sil.weight * sil.units_per_pixel * sil.units_per_pixel;
     let mut projected: Vec<Projected> = Vec::with_capacity(x.len());
     let mut leave = 0.0;
     for (i, p) in x.iter().enumerate() {
@@ -336,16 +359,16 @@ fn silhouette(sil: &SilhouetteTerm, x: &[Vec3], grad: &mut [Vec3]) -> Result<f64
         if let Some(((u, v), jac)) = pj {
             let (d, du, dv) = sil.field.bilinear(u, v)?;
             if d > 0.0 {
-                leave += d * d / n;
-                let (gu, gv) = (2.0 * d * du / n, 2.0 * d * dv / n);
+                leave += d * d;
+                let (gu, gv) = (2.0 * d * du, 2.0 * d * dv);
                 for a in 0..3 {
-                    grad[i][a] += sil.weight * (gu * jac[0][a] + gv * jac[1][a]);
+                    grad[i][a] += k * (gu * jac[0][a] + gv * jac[1][a]);
                 }
             }
         }
         projected.push(pj);
     }
-    let m = sil.contour.len() as f64;
+    let m = sil.contour.len() as f64 / x.len().max(1) as f64;
     let mut cover = 0.0;
     for &(cu, cv) in &sil.contour {
         let mut best: Option<(f64, usize)> = None;
@@ -362,9 +385,9 @@ fn silhouette(sil: &SilhouetteTerm, x: &[Vec3], grad: &mut [Vec3]) -> Result<f64
             let ((u, v), jac) = projected[i].expect("the nearest vertex was projected");
             let (gu, gv) = (2.0 * (u - cu) / m, 2.0 * (v - cv) / m);
             for a in 0..3 {
-                grad[i][a] += sil.weight * (gu * jac[0][a] + gv * jac[1][a]);
+                grad[i][a] += k * (gu * jac[0][a] + gv * jac[1][a]);
             }
         }
     }
-    Ok(sil.weight * (leave + cover))
+    Ok(k * (leave + cover))
 }
