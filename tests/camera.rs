@@ -6,24 +6,7 @@ use darts::camera::{Camera, CameraError, CameraFile, Intrinsics, Mask};
 use darts::mesh::Vec3;
 use nalgebra::Matrix3;
 
-/// SplitMix64: deterministic test randomness without a dependency.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.f64()
-    }
-}
+use darts::rng::SplitMix64;
 
 fn intrinsics() -> Intrinsics {
     Intrinsics {
@@ -179,7 +162,7 @@ fn look_at_frame_and_degenerate_cases() {
 #[test]
 fn projection_jacobian_matches_finite_differences() {
     let camera = demo_camera();
-    let mut rng = Rng(11);
+    let mut rng = SplitMix64::new(11);
     let h = 1e-6;
     for _ in 0..200 {
         let p = Vec3::new(
@@ -335,7 +318,7 @@ fn brute_force_distance(mask: &Mask, class: bool) -> Vec<f64> {
 
 #[test]
 fn edt_equals_brute_force_on_random_masks() {
-    let mut rng = Rng(12);
+    let mut rng = SplitMix64::new(12);
     for (w, h, density) in [
         (1, 1, 0.5),
         (1, 9, 0.3),
@@ -345,7 +328,7 @@ fn edt_equals_brute_force_on_random_masks() {
         (17, 29, 0.9),
     ] {
         for _ in 0..4 {
-            let mask = Mask::from_fn(w, h, |_, _| rng.f64() < density).unwrap();
+            let mask = Mask::from_fn(w, h, |_, _| rng.unit() < density).unwrap();
             let n_fg = mask.count_foreground();
             let n = (w * h) as usize;
             let outside = mask.outside_distance();
@@ -415,7 +398,7 @@ fn bilinear_sampling_and_gradient() {
         assert_eq!(value, sdf.get(i, j).unwrap());
     }
     // Gradient against finite differences, away from cell boundaries.
-    let mut rng = Rng(13);
+    let mut rng = SplitMix64::new(13);
     let h = 1e-6;
     for _ in 0..500 {
         let (ci, cj) = ((rng.next_u64() % 22) as f64, (rng.next_u64() % 16) as f64);

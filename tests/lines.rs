@@ -14,16 +14,14 @@ use darts::mesh::{Vec3, VertexId};
 // Helpers
 // ---------------------------------------------------------------------------------------------
 
-/// A small deterministic generator for test data (SplitMix64), uniform in [-1, 1).
-struct Rng(u64);
+/// Deterministic test data from the crate's generator, uniform in [-1, 1).
+struct Rng(darts::rng::SplitMix64);
 impl Rng {
+    fn new(seed: u64) -> Self {
+        Self(darts::rng::SplitMix64::new(seed))
+    }
     fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        self.0.range(-1.0, 1.0)
     }
     fn vec(&mut self) -> Vec3 {
         Vec3::new(self.next(), self.next(), self.next())
@@ -245,7 +243,7 @@ fn resample_keeps_the_curve_within_the_corner_cut() {
         assert!(h <= 0.5 * spacing, "m = {m}");
     }
     // A noisy open line: the general half-spacing bound.
-    let mut rng = Rng(7);
+    let mut rng = Rng::new(7);
     let noisy = line(rng.points(30, 1.0), false);
     for m in [10, 30, 90] {
         let resampled = noisy.resample(m).unwrap();
@@ -261,7 +259,7 @@ fn resample_keeps_the_curve_within_the_corner_cut() {
 
 #[test]
 fn upsample_inserts_points_on_every_segment_and_keeps_the_curve() {
-    let mut rng = Rng(11);
+    let mut rng = Rng::new(11);
     for closed in [true, false] {
         let l = line(rng.points(9, 2.0), closed);
         let up = l.upsample(5);
@@ -333,7 +331,7 @@ fn hausdorff_is_between_curves_not_vertex_sets() {
 
 #[test]
 fn hausdorff_matches_dense_sampling_of_both_curves() {
-    let mut rng = Rng(3);
+    let mut rng = Rng::new(3);
     for trial in 0..5 {
         let a = line(rng.points(12, 1.0), trial % 2 == 0);
         let b = line(rng.points(9, 1.0), trial % 3 == 0);
@@ -374,7 +372,7 @@ fn hausdorff_matches_dense_sampling_of_both_curves() {
 
 #[test]
 fn best_cyclic_match_recovers_a_known_shift_and_reversal_of_a_noisy_loop() {
-    let mut rng = Rng(5);
+    let mut rng = Rng::new(5);
     let n = 40;
     let a: Vec<Vec3> = on_circle(&uniform_angles(n), |_| 1.0, Vec3::zeros())
         .into_iter()
@@ -508,7 +506,7 @@ fn chamfer_values_follow_the_documented_conventions() {
 
 #[test]
 fn chamfer_is_zero_for_identical_sets_and_symmetric() {
-    let mut rng = Rng(17);
+    let mut rng = Rng::new(17);
     let a = rng.points(50, 1.0);
     let b = rng.points(31, 1.0);
     for (d, r) in CONVENTIONS {
@@ -528,7 +526,7 @@ fn chamfer_is_zero_for_identical_sets_and_symmetric() {
 
 #[test]
 fn chamfer_kdtree_agrees_with_brute_force() {
-    let mut rng = Rng(23);
+    let mut rng = Rng::new(23);
     for (na, nb) in [(1, 1), (1, 40), (200, 150), (1000, 37)] {
         let a = rng.points(na, 3.0);
         let b = rng.points(nb, 3.0);
@@ -546,7 +544,7 @@ fn chamfer_kdtree_agrees_with_brute_force() {
 
 #[test]
 fn chamfer_gradients_match_central_finite_differences() {
-    let mut rng = Rng(29);
+    let mut rng = Rng::new(29);
     let a = rng.points(25, 1.0);
     let b = rng.points(18, 1.0);
     for (d, r) in CONVENTIONS {
@@ -584,7 +582,7 @@ fn edge_loss_is_the_mean_or_sum_of_squared_segment_lengths() {
 
 #[test]
 fn edge_loss_gradient_matches_central_finite_differences() {
-    let mut rng = Rng(31);
+    let mut rng = Rng::new(31);
     let pts = rng.points(15, 1.0);
     for closed in [true, false] {
         for r in [Reduction::Mean, Reduction::Sum] {
@@ -658,7 +656,7 @@ fn circularity_penalises_bunched_spacing_and_double_winding() {
 
 #[test]
 fn circularity_gradient_matches_central_finite_differences_on_a_noisy_loop() {
-    let mut rng = Rng(37);
+    let mut rng = Rng::new(37);
     let center = Vec3::new(-0.4, 0.9, 0.2);
     for n in [5, 20] {
         let phis: Vec<f64> = uniform_angles(n)

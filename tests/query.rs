@@ -9,31 +9,15 @@ use darts::mesh::geometry::{bounding_box, vertex_normals, NormalWeighting};
 use darts::mesh::{TriMesh, Vec3, VertexId};
 use darts::query::{QueryError, SignMethod, SurfaceQuery};
 
-/// SplitMix64: deterministic test randomness without a dependency.
-struct Rng(u64);
+use darts::rng::SplitMix64;
 
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.f64()
-    }
-    fn in_box(&mut self, min: Vec3, max: Vec3) -> Vec3 {
-        Vec3::new(
-            self.range(min.x, max.x),
-            self.range(min.y, max.y),
-            self.range(min.z, max.z),
-        )
-    }
+/// A point uniform in the box `[min, max]`.
+fn in_box(rng: &mut SplitMix64, min: Vec3, max: Vec3) -> Vec3 {
+    Vec3::new(
+        rng.range(min.x, max.x),
+        rng.range(min.y, max.y),
+        rng.range(min.z, max.z),
+    )
 }
 
 fn body() -> TriMesh {
@@ -164,17 +148,17 @@ fn brute_force_distance(mesh: &TriMesh, p: Vec3) -> f64 {
 }
 
 /// Random points in the bounding box grown by `grow` of its diagonal on every side.
-fn points_around(mesh: &TriMesh, n: usize, grow: f64, rng: &mut Rng) -> Vec<Vec3> {
+fn points_around(mesh: &TriMesh, n: usize, grow: f64, rng: &mut SplitMix64) -> Vec<Vec3> {
     let bb = bounding_box(mesh);
     let pad = Vec3::repeat(grow * bb.diagonal());
     (0..n)
-        .map(|_| rng.in_box(bb.min - pad, bb.max + pad))
+        .map(|_| in_box(rng, bb.min - pad, bb.max + pad))
         .collect()
 }
 
 fn check_closest_against_brute_force(mesh: &TriMesh, n: usize, seed: u64) {
     let q = SurfaceQuery::new(mesh).unwrap();
-    let mut rng = Rng(seed);
+    let mut rng = SplitMix64::new(seed);
     let ps = points_around(mesh, n, 0.2, &mut rng);
     let scale = bounding_box(mesh).diagonal();
     let found = q.closest_points(&ps).unwrap();
@@ -237,9 +221,9 @@ fn box_sdf(p: Vec3) -> f64 {
 fn cube_signed_distance_is_exact() {
     let mesh = cube();
     let q = SurfaceQuery::new(&mesh).unwrap();
-    let mut rng = Rng(4);
+    let mut rng = SplitMix64::new(4);
     let ps: Vec<Vec3> = (0..5000)
-        .map(|_| rng.in_box(Vec3::repeat(-2.0), Vec3::repeat(2.0)))
+        .map(|_| in_box(&mut rng, Vec3::repeat(-2.0), Vec3::repeat(2.0)))
         .collect();
     for (p, s) in ps.iter().zip(q.signed_distances(&ps).unwrap()) {
         assert!(
@@ -268,9 +252,9 @@ fn cube_signed_distance_is_exact() {
 fn sphere_sign_and_value() {
     let mesh = sphere(24, 48);
     let q = SurfaceQuery::new(&mesh).unwrap();
-    let mut rng = Rng(5);
+    let mut rng = SplitMix64::new(5);
     let ps: Vec<Vec3> = (0..5000)
-        .map(|_| rng.in_box(Vec3::repeat(-2.0), Vec3::repeat(2.0)))
+        .map(|_| in_box(&mut rng, Vec3::repeat(-2.0), Vec3::repeat(2.0)))
         .collect();
     // The chord error of this polygonization is below 1 - cos(pi / 24) < 0.01.
     for (p, s) in ps.iter().zip(q.signed_distances(&ps).unwrap()) {
@@ -290,7 +274,7 @@ fn body_sign_along_vertex_normals() {
     let mesh = body();
     let q = SurfaceQuery::new(&mesh).unwrap();
     let normals = vertex_normals(&mesh, NormalWeighting::Angle);
-    let mut rng = Rng(6);
+    let mut rng = SplitMix64::new(6);
     let step = 0.05; // decimetres
     let (mut checked, mut tried) = (0, 0);
     for _ in 0..1000 {
@@ -336,7 +320,7 @@ fn body_sign_along_vertex_normals() {
 fn gradient_matches_finite_differences() {
     let mesh = body();
     let q = SurfaceQuery::new(&mesh).unwrap();
-    let mut rng = Rng(7);
+    let mut rng = SplitMix64::new(7);
     let ps = points_around(&mesh, 400, 0.05, &mut rng);
     let h = 1e-6;
     let sd = |p: Vec3| q.signed_distance(p).unwrap().signed_distance;
@@ -397,7 +381,7 @@ fn throughput_on_body() {
     let t = Instant::now();
     let q = SurfaceQuery::new(&mesh).unwrap();
     let build = t.elapsed();
-    let mut rng = Rng(8);
+    let mut rng = SplitMix64::new(8);
     let ps = points_around(&mesh, 100_000, 0.05, &mut rng);
     let t = Instant::now();
     let closest = q.closest_points(&ps).unwrap();
