@@ -52,31 +52,45 @@ fn max_vertex_error(a: &TriMesh, b: &TriMesh) -> f64 {
         .fold(0.0, f64::max)
 }
 
-fn tpose_error() -> f64 {
-    let (rig, w) = rig_and_weights("default");
-    let pose = Pose::from_json_file(&data("makehuman/t-pose.json"), &rig).unwrap();
-    let posed = pose_mesh(body(), &rig, &w, &pose, SkinningMethod::Linear).unwrap();
+/// The default rig with every joint where the generator put it (joint cubes and helper vertices of
+/// the base mesh, `data/makehuman/rig_joints.json`).
+fn base_rig(name: &str) -> Rig {
+    let joints =
+        darts::anim::rig::RigJoints::from_json_file(&data("makehuman/rig_joints.json")).unwrap();
+    Rig::from_json_file(
+        &data(&format!("makehuman/rig.{name}.json")),
+        JointSource::Base {
+            body: body().positions.as_slice(),
+            joints: &joints,
+        },
+    )
+    .unwrap()
+}
+
+fn tpose_error(rig: &Rig) -> f64 {
+    let (_, w) = rig_and_weights("default");
+    let pose = Pose::from_json_file(&data("makehuman/t-pose.json"), rig).unwrap();
+    let posed = pose_mesh(body(), rig, &w, &pose, SkinningMethod::Linear).unwrap();
     let tpose = darts::io::read_trimesh(&data("makehuman/body_tpose.obj")).unwrap();
     max_vertex_error(&posed, &tpose)
 }
 
-/// The measured figure with the joints available in the repository: `CUBE` joints can only be
-/// placed at `default_position`, which belongs to MPFB's default human, not to this body (its
-/// `VERTEX` joints are 1-2 cm off the body's vertices), so the pivots differ from the generator's.
+/// With `CUBE` joints at `default_position` (MPFB's default human, not this body) the pivots differ
+/// from the generator's: a T-pose within 0.2 dm only.
 #[test]
-fn a_pose_with_t_pose_json_is_close_to_body_tpose() {
-    let err = tpose_error();
-    println!("T-pose max vertex error: {err:.6} dm");
+fn with_default_joint_positions_the_t_pose_is_only_close() {
+    let (rig, _) = rig_and_weights("default");
+    let err = tpose_error(&rig);
+    println!("T-pose max vertex error, default positions: {err:.6} dm");
     assert!(err < 0.2, "max vertex error {err} dm");
 }
 
-/// The acceptance check (4-decimal file: 5e-5 dm plus margin). Fails until the joint-cube centres
-/// of the full base mesh are available (see the test above).
+/// The acceptance check: with the base mesh's joints, posing the A-pose body with `t-pose.json`
+/// reproduces `body_tpose.obj` to its printed precision (4 decimals: 5e-5 dm, plus margin).
 #[test]
-#[ignore = "needs the base mesh's joint cubes: CUBE joints at default_position give 0.19 dm"]
 fn a_pose_with_t_pose_json_reproduces_body_tpose() {
-    let err = tpose_error();
-    println!("T-pose max vertex error: {err:.6} dm");
+    let err = tpose_error(&base_rig("default"));
+    println!("T-pose max vertex error, base-mesh joints: {err:.6} dm");
     assert!(err < 6e-5, "max vertex error {err} dm");
 }
 

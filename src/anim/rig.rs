@@ -118,6 +118,34 @@ pub enum JointSource<'a> {
     /// vertices exist; `CUBE` joints, and joints naming vertices beyond the slice (helper
     /// geometry of the full base mesh), at `default_position`.
     Mesh(&'a [Vec3]),
+    /// Every joint where the rig's generator put it: `VERTEX` and `MEAN` joints on `body`
+    /// (decimetres, body frame) or, for helper vertices beyond it, on `joints.vertices`; `CUBE`
+    /// joints at the centres of the base mesh's joint cubes (`joints.cubes`). Missing data is an
+    /// error. With the bundled `rig_joints.json` this reproduces `body_tpose.obj`.
+    Base {
+        /// The body's positions (the first vertices of the base mesh).
+        body: &'a [Vec3],
+        /// Joint-cube centres and helper vertices of the base mesh.
+        joints: &'a RigJoints,
+    },
+}
+
+/// What the rigs need from the full MakeHuman base mesh besides the body (see
+/// `scripts/extract_rig_joints.py`): joint-cube centres and helper-vertex positions, in the body's
+/// frame (decimetres, Y up).
+#[derive(Clone, Debug, Deserialize)]
+pub struct RigJoints {
+    /// Joint cube name (e.g. `joint-pelvis`) to its centre.
+    pub cubes: HashMap<String, [f64; 3]>,
+    /// Base-mesh vertex id (as a string) to its position, for ids beyond the body.
+    pub vertices: HashMap<String, [f64; 3]>,
+}
+
+impl RigJoints {
+    /// Reads `rig_joints.json`.
+    pub fn from_json_file(path: &Path) -> Result<Self, AnimError> {
+        read_json(path)
+    }
 }
 
 /// A skeleton: bones ordered so that every parent precedes its children.
@@ -136,6 +164,8 @@ struct RawJoint {
     vertex_index: Option<usize>,
     #[serde(default)]
     vertex_indices: Option<Vec<usize>>,
+    #[serde(default)]
+    cube_name: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -193,6 +223,39 @@ fn place_joint(
             })
         }
     };
+    if let JointSource::Base { body, joints } = source {
+        let missing = |what: String| AnimError::BadRig(format!("bone {bone} {end}: {what}"));
+        let p = if joint.strategy == "CUBE" {
+            let name = joint
+                .cube_name
+                .as_deref()
+                .ok_or_else(|| missing("a CUBE joint without cube_name".into()))?;
+            let c = joints
+                .cubes
+                .get(name)
+                .ok_or_else(|| missing(format!("no joint cube {name:?}")))?;
+            Vec3::new(c[0], c[1], c[2])
+        } else {
+            let mut sum = Vec3::zeros();
+            for &i in ids {
+                sum += match body.get(i) {
+                    Some(p) => *p,
+                    None => {
+                        let c = joints
+                            .vertices
+                            .get(&i.to_string())
+                            .ok_or_else(|| missing(format!("no position for base vertex {i}")))?;
+                        Vec3::new(c[0], c[1], c[2])
+                    }
+                };
+            }
+            if ids.is_empty() {
+                return Err(missing("a joint naming no vertex".into()));
+            }
+            sum / ids.len() as f64
+        };
+        return Ok(body_to_blender(p));
+    }
     match source {
         JointSource::Mesh(positions)
             if !ids.is_empty() && ids.iter().all(|&i| i < positions.len()) =>

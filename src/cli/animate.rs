@@ -169,11 +169,25 @@ pub struct Dressed {
 }
 
 impl Dressed {
-    /// Loads the body, the rig (joints at their default positions, [`JointSource`]), the body's
-    /// weights, and transfers them to `garment` ([`transfer_weights`], default options).
+    /// Loads the body, the rig, the body's weights, and transfers them to `garment`
+    /// ([`transfer_weights`], default options). The rig's joints are placed where its generator put
+    /// them ([`JointSource::Base`]) when `rig_joints.json` sits beside the rig file (as in
+    /// `data/makehuman/`), else at their default positions ([`JointSource::DefaultPositions`]).
     pub fn load(body: &Path, rig: &Path, weights: &Path, garment: Template) -> darts::Result<Self> {
         let body = darts::io::read_trimesh(body)?;
-        let rig = Rig::from_json_file(rig, JointSource::DefaultPositions)?;
+        let joints_path = rig.with_file_name("rig_joints.json");
+        let joints = joints_path
+            .exists()
+            .then(|| darts::anim::rig::RigJoints::from_json_file(&joints_path))
+            .transpose()?;
+        let source = match &joints {
+            Some(joints) => JointSource::Base {
+                body: body.positions.as_slice(),
+                joints,
+            },
+            None => JointSource::DefaultPositions,
+        };
+        let rig = Rig::from_json_file(rig, source)?;
         let (body_weights, _) = SkinWeights::from_json_file(weights, &rig, body.n_vertices())?;
         let garment_weights = transfer_weights(
             &body,
