@@ -110,9 +110,8 @@ pub enum JointSource<'a> {
     ///
     /// `default_position` is in Blender's frame (metres, Z up) like the rest of the file, but it
     /// belongs to a slightly different body shape: `VERTEX` joints sit up to 2.3 cm off the bundled
-    /// body's vertices. The best available choice for the bundled body: posing it with
-    /// `t-pose.json` lands within 0.19 dm of `body_tpose.obj` (the generator evidently used the
-    /// joint cubes of the full base mesh).
+    /// body's vertices: posing the bundled body with `t-pose.json` lands within 0.19 dm of
+    /// `body_tpose.obj`. Prefer [`JointSource::Base`] when the base mesh's joints are available.
     DefaultPositions,
     /// `VERTEX` and `MEAN` joints on these body positions (body frame, decimetres) when all their
     /// vertices exist; `CUBE` joints, and joints naming vertices beyond the slice (helper
