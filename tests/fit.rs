@@ -27,6 +27,22 @@ fn inputs<'a>(targets: &'a [FeatureLine], prior: Option<&'a SurfaceQuery>) -> Fi
     }
 }
 
+/// Target lines: each of `t`'s lines with its points moved by `f(point, line centroid)`, without
+/// vertex ids.
+fn moved_lines(t: &Template, f: impl Fn(&Vec3, Vec3) -> Vec3) -> Vec<FeatureLine> {
+    t.lines
+        .iter()
+        .map(|l| {
+            let c = l.centroid();
+            FeatureLine {
+                points: l.points.iter().map(|p| f(p, c)).collect(),
+                vertices: None,
+                ..l.clone()
+            }
+        })
+        .collect()
+}
+
 fn max_distance(a: &[Vec3], b: &[Vec3]) -> f64 {
     a.iter()
         .zip(b)
@@ -62,15 +78,7 @@ fn rigidly_moved_targets_move_the_template_rigidly() {
     let rot = Rotation3::from_axis_angle(&Unit::new_normalize(Vec3::new(0.3, 1.0, -0.2)), 0.6);
     let shift = Vec3::new(0.4, -0.7, 1.1);
     let motion = |p: &Vec3| rot * p + shift;
-    let targets: Vec<FeatureLine> = t
-        .lines
-        .iter()
-        .map(|l| FeatureLine {
-            points: l.points.iter().map(motion).collect(),
-            vertices: None,
-            ..l.clone()
-        })
-        .collect();
+    let targets = moved_lines(&t, |p, _| motion(p));
     let options = FitOptions {
         max_iterations: 400,
         tolerance: 0.0,
@@ -90,18 +98,7 @@ fn the_penetration_term_keeps_the_garment_outside_the_body() {
     let t = template(Category::LongSleeveUpper);
     // Cuffs and waist pulled in tight (70% of their size): ARAP alone would push the sleeves and
     // the torso into the body.
-    let targets: Vec<FeatureLine> = t
-        .lines
-        .iter()
-        .map(|l| {
-            let c = l.centroid();
-            FeatureLine {
-                points: l.points.iter().map(|p| c + (p - c) * 0.7).collect(),
-                vertices: None,
-                ..l.clone()
-            }
-        })
-        .collect();
+    let targets = moved_lines(&t, |p, c| c + (p - c) * 0.7);
     let run = |penetration_weight: f64| {
         let options = FitOptions {
             penetration_weight,
@@ -224,19 +221,7 @@ fn both_solvers_reach_the_same_fit() {
     let body = load("data/makehuman/body_apose.obj");
     let query = SurfaceQuery::new(&body).unwrap();
     let t = template(Category::ShortPants);
-    let targets: Vec<FeatureLine> = t
-        .lines
-        .iter()
-        .map(|l| FeatureLine {
-            points: l
-                .points
-                .iter()
-                .map(|p| p + Vec3::new(0.0, -0.3, 0.05))
-                .collect(),
-            vertices: None,
-            ..l.clone()
-        })
-        .collect();
+    let targets = moved_lines(&t, |p, _| p + Vec3::new(0.0, -0.3, 0.05));
     let lg = fit(
         &t,
         inputs(&targets, Some(&query)),
@@ -278,22 +263,7 @@ fn both_solvers_reach_the_same_fit() {
 #[test]
 fn soft_handles_approach_hard_handles_as_their_weight_grows() {
     let t = template(Category::Skirt);
-    let targets: Vec<FeatureLine> = t
-        .lines
-        .iter()
-        .map(|l| {
-            let c = l.centroid();
-            FeatureLine {
-                points: l
-                    .points
-                    .iter()
-                    .map(|p| c + (p - c) * 1.2 - Vec3::new(0.0, 0.5, 0.0))
-                    .collect(),
-                vertices: None,
-                ..l.clone()
-            }
-        })
-        .collect();
+    let targets = moved_lines(&t, |p, c| c + (p - c) * 1.2 - Vec3::new(0.0, 0.5, 0.0));
     let err = |w: f64| {
         let options = FitOptions {
             handles: HandleMode::Soft(w),
@@ -442,14 +412,7 @@ fn unknown_categories_are_refused_by_name() {
 #[test]
 fn a_fitted_template_saves_and_loads_as_its_category() {
     let t = template(Category::ShortPants);
-    let targets: Vec<FeatureLine> = t
-        .lines
-        .iter()
-        .map(|l| FeatureLine {
-            vertices: None,
-            ..l.clone()
-        })
-        .collect();
+    let targets = moved_lines(&t, |p, _| *p);
     let fitted = fit(&t, inputs(&targets, None), &FitOptions::default()).unwrap();
     let dir = tempfile::tempdir().unwrap();
     fitted.template.save(dir.path()).unwrap();
@@ -529,14 +492,7 @@ fn a_silhouette_pulls_the_outline_toward_the_mask() {
     .unwrap();
     let mask = silhouette_mask(&gt.mesh, &camera);
     assert!(mask.count_foreground() > 2000);
-    let targets: Vec<FeatureLine> = gt
-        .lines
-        .iter()
-        .map(|l| FeatureLine {
-            vertices: None,
-            ..l.clone()
-        })
-        .collect();
+    let targets = moved_lines(&gt, |p, _| *p);
     let run = |with_mask: bool| {
         let silhouette =
             with_mask.then(|| SilhouetteTerm::new(&mask, camera.clone(), 1.0).unwrap());

@@ -192,7 +192,6 @@ pub fn fit(
     options: &FitOptions,
 ) -> Result<Fit, FitError> {
     options.check()?;
-    let start = Instant::now();
     let mesh = &template.mesh;
     let n = mesh.n_vertices();
     let handles = line_handles(template, inputs.targets)?;
@@ -265,6 +264,12 @@ pub fn fit(
     for (&v, &t) in hard_ids.iter().zip(&hard_targets) {
         x[v.idx()] = t;
     }
+    // ARAP energies and gradients for L-BFGS and the report (they do not depend on which vertices
+    // are handles, but a set-up needs every component anchored); set up once.
+    let t = Instant::now();
+    let mut evaluator = Arap::new(mesh, options.energy, &anchor(&hard_ids), &[])?;
+    evaluator.set_scale_range(options.stretch)?;
+    let evaluator_setup = t.elapsed();
     let (energies, iterations, converged, setup, solve_time) = match options.solver {
         Solver::LocalGlobal { anderson } => local_global(
             template,
@@ -277,10 +282,8 @@ pub fn fit(
             inputs.progress,
         )?,
         Solver::Lbfgs { memory } => {
-            let t = Instant::now();
-            let mut arap = Arap::new(mesh, options.energy, &anchor(&hard_ids), &[])?;
-            arap.set_scale_range(options.stretch)?;
-            let setup = t.elapsed();
+            let arap = &mut evaluator;
+            let setup = evaluator_setup;
             let fixed: HashSet<usize> = hard_ids.iter().map(|v| v.idx()).collect();
             let mut grad_terms = vec![Vec3::zeros(); n];
             let mut count = 0usize;
@@ -318,12 +321,9 @@ pub fn fit(
             )
         }
     };
-    let _ = start;
-    // Final report (the energy does not depend on which vertices are handles).
-    let mut arap = Arap::new(mesh, options.energy, &anchor(&hard_ids), &[])?;
-    arap.set_scale_range(options.stretch)?;
+    // Final report.
     let mut scratch = vec![Vec3::zeros(); n];
-    let arap_energy = arap.energy_gradient(&x, &mut scratch)?;
+    let arap_energy = evaluator.energy_gradient(&x, &mut scratch)?;
     let term_values = terms.evaluate(&x, &mut scratch)?;
     let (vertices_inside_prior, max_penetration) = match inputs.prior {
         Some(q) => {

@@ -148,10 +148,27 @@ impl Vertices {
             next
         })
     }
-    fn add_sorted(&mut self, mut vs: Vec<Source>) {
-        vs.sort_unstable();
-        for v in vs {
+    /// Adds the vertices of `region` (quads of `quads`) in source order, then its quads to
+    /// `faces` in template ids.
+    fn add_region(
+        &mut self,
+        quads: &QuadMesh,
+        region: &[u32],
+        source: fn(u32) -> Source,
+        faces: &mut Vec<Vec<u32>>,
+    ) {
+        let mut used: Vec<Source> = region
+            .iter()
+            .flat_map(|&q| quads.quads[q as usize])
+            .map(source)
+            .collect();
+        used.sort_unstable();
+        for v in used {
             self.id(v);
+        }
+        for &q in region {
+            let quad = quads.quads[q as usize];
+            faces.push(quad.iter().map(|&v| self.id(source(v))).collect());
         }
     }
 }
@@ -216,18 +233,10 @@ fn build_template(
             )));
         }
         body_boundary.extend(boundary);
-        let mut used: Vec<Source> = region
-            .iter()
-            .flat_map(|&q| inputs.body_quads.quads[q as usize])
-            .map(Source::Body)
-            .collect();
-        used.dedup();
-        verts.add_sorted(used);
-        for &q in &region {
-            let quad = inputs.body_quads.quads[q as usize];
-            faces.push(quad.iter().map(|&v| verts.id(Source::Body(v))).collect());
-        }
+        verts.add_region(&inputs.body_quads, &region, Source::Body, &mut faces);
     }
+    // The skirt's bridge (waist loop, proxy top loop), joined once all vertices are known.
+    let mut bridge_loops: Option<(Vec<u32>, Vec<u32>)> = None;
 
     if let Some(skirt) = &ts.skirt {
         let waist = loop_of(&skirt.waist, Surface::Body)?.clone();
@@ -274,17 +283,7 @@ fn build_template(
         for &v in &waist {
             verts.id(Source::Body(v));
         }
-        let mut used: Vec<Source> = region
-            .iter()
-            .flat_map(|&q| inputs.proxy.quads[q as usize])
-            .map(Source::Proxy)
-            .collect();
-        used.dedup();
-        verts.add_sorted(used);
-        for &q in &region {
-            let quad = inputs.proxy.quads[q as usize];
-            faces.push(quad.iter().map(|&v| verts.id(Source::Proxy(v))).collect());
-        }
+        verts.add_region(&inputs.proxy, &region, Source::Proxy, &mut faces);
         // Bridge: the proxy top loop runs against its boundary direction; the waist runs the same
         // way around the body (and then along the body part's boundary, if there is one).
         let b: Vec<u32> = top
@@ -315,13 +314,13 @@ fn build_template(
             ));
         }
         let a: Vec<u32> = a_body.iter().map(|&v| verts.id(Source::Body(v))).collect();
-        let positions = positions_of(inputs, &verts.sources, offset);
-        for t in bridge(&a, &b, &positions) {
-            faces.push(t.to_vec());
-        }
+        bridge_loops = Some((a, b));
     }
 
     let positions = positions_of(inputs, &verts.sources, offset);
+    if let Some((a, b)) = &bridge_loops {
+        faces.extend(bridge(a, b, &positions).iter().map(|t| t.to_vec()));
+    }
     let mut polygons = Polygons::with_capacity(faces.len(), 4 * faces.len());
     for f in &faces {
         polygons.push(f);
