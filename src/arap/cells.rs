@@ -6,7 +6,6 @@ use rayon::prelude::*;
 
 use super::ArapEnergy;
 use crate::linalg::SparseMatrix;
-use crate::mesh::laplacian::halfedge_half_cotan;
 use crate::mesh::{FaceId, TriMesh, Vec3};
 
 /// Precomputed rest-pose quantities.
@@ -35,33 +34,41 @@ impl Cells {
         let c = &mesh.connectivity;
         let p = mesh.positions.as_slice();
         let nf = c.n_faces();
-        let faces: Vec<[u32; 3]> = (0..nf)
-            .map(|f| c.face_vertices(FaceId::from_idx(f)).map(|v| v.0))
-            .collect();
-        let per_face: Vec<([f64; 3], [Vec3; 3], [Vec3; 3])> = (0..nf)
-            .into_par_iter()
-            .map(|f| {
-                let hs = c.face_halfedges(FaceId::from_idx(f));
-                let t = faces[f];
-                // Half-edge k runs corner k -> k+1, opposite corner k+2.
-                let mut cot = [0.0; 3];
-                for (k, &h) in hs.iter().enumerate() {
-                    cot[(k + 2) % 3] = halfedge_half_cotan(c, p, h);
-                }
-                let pt = |k: usize| p[t[k % 3] as usize];
-                let edge = [0, 1, 2].map(|k| pt(k + 1) - pt(k + 2));
-                let rhs = [0, 1, 2].map(|m| {
-                    cot[(m + 2) % 3] * edge[(m + 2) % 3] - cot[(m + 1) % 3] * edge[(m + 1) % 3]
-                });
-                (cot, edge, rhs)
-            })
-            .collect();
-        let half_cot: Vec<[f64; 3]> = per_face.iter().map(|x| x.0).collect();
-        let rest_edge: Vec<[Vec3; 3]> = per_face.iter().map(|x| x.1).collect();
-        let corner_rhs: Vec<[Vec3; 3]> = match energy {
-            ArapEnergy::SpokesAndRims => per_face.iter().map(|x| x.2).collect(),
-            ArapEnergy::Spokes => Vec::new(),
+        let mut faces = vec![[0u32; 3]; nf];
+        faces
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(f, t)| *t = c.face_vertices(FaceId::from_idx(f)).map(|v| v.0));
+        let sr = energy == ArapEnergy::SpokesAndRims;
+        let mut half_cot = vec![[0.0; 3]; nf];
+        let mut rest_edge = vec![[Vec3::zeros(); 3]; nf];
+        let mut corner_rhs = vec![[Vec3::zeros(); 3]; if sr { nf } else { 0 }];
+        let fill = |((t, cot), edge): ((&[u32; 3], &mut [f64; 3]), &mut [Vec3; 3])| {
+            let pt = |k: usize| p[t[k % 3] as usize];
+            // Half-edge k runs corner k -> k+1, opposite corner k+2 (the arithmetic of
+            // `halfedge_half_cotan`, so these weights equal the Laplacian's bit for bit).
+            for k in 0..3 {
+                let (a, b, o) = (pt(k), pt(k + 1), pt(k + 2));
+                let (u, v) = (a - o, b - o);
+                cot[(k + 2) % 3] = 0.5 * u.dot(&v) / u.cross(&v).norm();
+            }
+            *edge = [0, 1, 2].map(|k| pt(k + 1) - pt(k + 2));
         };
+        faces
+            .par_iter()
+            .zip(half_cot.par_iter_mut())
+            .zip(rest_edge.par_iter_mut())
+            .for_each(fill);
+        if sr {
+            corner_rhs
+                .par_iter_mut()
+                .zip(half_cot.par_iter().zip(rest_edge.par_iter()))
+                .for_each(|(rhs, (cot, edge))| {
+                    *rhs = [0, 1, 2].map(|m| {
+                        cot[(m + 2) % 3] * edge[(m + 2) % 3] - cot[(m + 1) % 3] * edge[(m + 1) % 3]
+                    });
+                });
+        }
         let rest_dirichlet = half_cot
             .iter()
             .zip(&rest_edge)

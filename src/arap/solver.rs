@@ -2,6 +2,7 @@
 
 use std::time::{Duration, Instant};
 
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use faer::Mat;
 use nalgebra::Matrix3;
 use rayon::prelude::*;
@@ -10,8 +11,7 @@ use super::anderson::Anderson;
 use super::cells::{outer, Cells};
 use super::rotation::fit_rotation_warm;
 use super::{ArapEnergy, ArapError};
-use crate::linalg::cholesky::Cholesky;
-use crate::linalg::sparse::from_csc_parts;
+use crate::linalg::cholesky::{Cholesky, CholeskyAnalysis};
 use crate::mesh::topology::connected_components;
 use crate::mesh::{cotan_laplacian, TriMesh, Vec3, VertexId};
 
@@ -319,81 +319,187 @@ fn reordered(mesh: &TriMesh, order: &[u32], rank: &[u32]) -> Result<TriMesh, Ara
     })
 }
 
-impl System {
-    /// Lower triangle of `(-L)_UU + W / kappa`, factored, and the coupling block `(-L)_UB`.
-    fn new(
-        laplacian: &crate::linalg::SparseMatrix,
-        role: &[u8],
-        handles: &[VertexId],
-        soft: &[(VertexId, f64)],
-        kappa: f64,
-    ) -> Result<Self, ArapError> {
+/// Free numbering of a handle set and the sparsity pattern of its reduced system: the lower
+/// triangle of the free-free block of the Laplacian (mesh adjacency plus the diagonal, rows sorted).
+struct ReducedPattern {
+    free_of: Vec<u32>,
+    free: Vec<u32>,
+    pattern: SymbolicSparseColMat<usize>,
+}
+
+impl ReducedPattern {
+    /// O(V + E) from the connectivity alone; `role` as [`roles`] returns it (1 = handle).
+    fn new(mesh: &TriMesh, role: &[u8]) -> Self {
+        let c = &mesh.connectivity;
         let n = role.len();
         let mut free_of = vec![FREE_NONE; n];
-        let mut handle_of = vec![FREE_NONE; n];
-        let mut free = Vec::with_capacity(n - handles.len());
+        let mut free = Vec::with_capacity(n);
         for (v, &r) in role.iter().enumerate() {
             if r != 1 {
                 free_of[v] = free.len() as u32;
                 free.push(v as u32);
             }
         }
-        for (k, h) in handles.iter().enumerate() {
-            handle_of[h.idx()] = k as u32;
-        }
-        let mut soft_diag = vec![0.0; n];
-        for &(v, w) in soft {
-            soft_diag[v.idx()] = w / kappa;
-        }
-        let mut diag_pos = vec![usize::MAX; n];
-        let (sym, val) = laplacian.parts();
-        let (cp, ri) = (sym.col_ptr(), sym.row_idx());
         let nu = free.len();
         let mut col_ptr = Vec::with_capacity(nu + 1);
-        let mut rows = Vec::new();
-        let mut vals = Vec::new();
-        let mut coupling = Vec::new();
+        let mut rows = Vec::with_capacity(nu * 4);
         col_ptr.push(0);
         for (jf, &j) in free.iter().enumerate() {
-            let j = j as usize;
-            for k in cp[j]..cp[j + 1] {
-                let i = ri[k];
-                let q = -val[k];
-                if free_of[i] != FREE_NONE {
-                    let i_f = free_of[i] as usize;
-                    if i_f >= jf {
-                        if i == j {
-                            diag_pos[i] = vals.len();
-                        }
-                        rows.push(i_f);
-                        vals.push(if i == j { q + soft_diag[i] } else { q });
-                    }
-                } else {
-                    coupling.push((jf as u32, handle_of[i], q));
+            let start = rows.len();
+            rows.push(jf);
+            for u in c.one_ring(VertexId(j)) {
+                let uf = free_of[u.idx()];
+                if uf != FREE_NONE && uf as usize > jf {
+                    rows.push(uf as usize);
                 }
             }
+            rows[start..].sort_unstable();
             col_ptr.push(rows.len());
         }
-        let soft_diag = soft
-            .iter()
-            .map(|&(v, _)| {
-                let k = diag_pos[v.idx()];
-                (k, vals[k] - soft_diag[v.idx()])
-            })
-            .collect();
-        let lower = from_csc_parts(nu, nu, col_ptr, rows, vals);
-        let factor = Cholesky::new(&lower, 3)?;
-        Ok(Self {
+        let pattern = SymbolicSparseColMat::new_checked(nu, nu, col_ptr, None, rows);
+        Self {
+            free_of,
+            free,
+            pattern,
+        }
+    }
+}
+
+/// A reduced system analysed and assembled, not yet factored numerically.
+struct PendingSystem {
+    free_of: Vec<u32>,
+    free: Vec<u32>,
+    coupling: Vec<(u32, u32, f64)>,
+    analysis: CholeskyAnalysis,
+    lower: crate::linalg::SparseMatrix,
+    soft_diag: Vec<(usize, f64)>,
+}
+
+impl PendingSystem {
+    /// Lower triangle of `(-L)_UU + W / kappa` and the coupling block `(-L)_UB`, analysed.
+    ///
+    /// The pattern is analysed (AMD, the costly part of the set-up) on one thread while the other
+    /// assembles the cotangent Laplacian, the values and the coupling, then runs `beside` on the
+    /// Laplacian (the caller's own set-up).
+    fn new<T: Send>(
+        mesh: &TriMesh,
+        role: &[u8],
+        handles: &[VertexId],
+        soft: &[(VertexId, f64)],
+        kappa: f64,
+        beside: impl FnOnce(&crate::linalg::SparseMatrix) -> T + Send,
+    ) -> Result<(Self, T), ArapError> {
+        let ReducedPattern {
+            free_of,
+            free,
+            pattern,
+        } = ReducedPattern::new(mesh, role);
+        let (analysis, assembled) = rayon::join(
+            || CholeskyAnalysis::new(pattern.as_ref(), 3),
+            || {
+                let laplacian = cotan_laplacian(mesh);
+                let values = assemble(&laplacian, &pattern, &free_of, handles, soft, kappa);
+                (values, beside(&laplacian))
+            },
+        );
+        let ((vals, coupling, soft_diag), extra) = assembled;
+        let pending = Self {
             free_of,
             free,
             coupling,
-            factor,
-            lower,
+            analysis: analysis?,
+            lower: SparseColMat::new(pattern, vals?),
             soft_diag,
+        };
+        Ok((pending, extra))
+    }
+
+    /// The numeric factorization: O(flops of the factor), one thread.
+    fn factor(self) -> Result<System, ArapError> {
+        let factor = self.analysis.factor(&self.lower)?;
+        let nu = self.free.len();
+        Ok(System {
+            free_of: self.free_of,
+            free: self.free,
+            coupling: self.coupling,
+            factor,
+            lower: self.lower,
+            soft_diag: self.soft_diag,
             rhs: Mat::zeros(nu, 3),
             constant: vec![Vec3::zeros(); nu],
         })
     }
+}
+
+/// Values of the reduced system on `pattern` (`(-L)_UU` plus the soft weights over `kappa` on the
+/// diagonal), the coupling entries `(free row, handle index, value)` of `(-L)_UB`, and per soft
+/// vertex the position of its diagonal value with that value without the weight.
+#[allow(clippy::type_complexity)]
+fn assemble(
+    laplacian: &crate::linalg::SparseMatrix,
+    pattern: &SymbolicSparseColMat<usize>,
+    free_of: &[u32],
+    handles: &[VertexId],
+    soft: &[(VertexId, f64)],
+    kappa: f64,
+) -> (
+    Result<Vec<f64>, ArapError>,
+    Vec<(u32, u32, f64)>,
+    Vec<(usize, f64)>,
+) {
+    let n = free_of.len();
+    let mut handle_of = vec![FREE_NONE; n];
+    for (k, h) in handles.iter().enumerate() {
+        handle_of[h.idx()] = k as u32;
+    }
+    let mut soft_diag = vec![0.0; n];
+    for &(v, w) in soft {
+        soft_diag[v.idx()] = w / kappa;
+    }
+    let mut diag_pos = vec![usize::MAX; n];
+    let (sym, val) = laplacian.parts();
+    let (cp, ri) = (sym.col_ptr(), sym.row_idx());
+    let (pp, pr) = (pattern.col_ptr(), pattern.row_idx());
+    let mut vals = Vec::with_capacity(pr.len());
+    let mut coupling = Vec::new();
+    let mut consistent = true;
+    for j in 0..n {
+        let jf = free_of[j];
+        if jf == FREE_NONE {
+            continue;
+        }
+        let jf = jf as usize;
+        for k in cp[j]..cp[j + 1] {
+            let i = ri[k];
+            let q = -val[k];
+            let i_f = free_of[i];
+            if i_f == FREE_NONE {
+                coupling.push((jf as u32, handle_of[i], q));
+            } else if i_f as usize >= jf {
+                consistent &= pr.get(vals.len()) == Some(&(i_f as usize));
+                if i == j {
+                    diag_pos[i] = vals.len();
+                }
+                vals.push(if i == j { q + soft_diag[i] } else { q });
+            }
+        }
+        consistent &= vals.len() == pp[jf + 1];
+    }
+    let soft_diag = soft
+        .iter()
+        .map(|&(v, _)| {
+            let k = diag_pos[v.idx()];
+            (k, vals.get(k).map_or(0.0, |x| x - soft_diag[v.idx()]))
+        })
+        .collect();
+    let vals = if consistent && vals.len() == pr.len() {
+        Ok(vals)
+    } else {
+        Err(ArapError::InvalidOption(
+            "internal: the Laplacian's pattern differs from the mesh adjacency".into(),
+        ))
+    };
+    (vals, coupling, soft_diag)
 }
 
 impl Arap {
@@ -414,40 +520,41 @@ impl Arap {
         let internal = reordered(mesh, &order, &rank)?;
         let role = roles(&internal, &order, handles, soft)?;
         let (h_in, s_in) = internal_ids(&rank, handles, soft);
-        let laplacian = cotan_laplacian(&internal);
-        // The factorization runs on one core; the per-face data are built on the other meanwhile.
         let kappa = Cells::kappa_of(energy);
-        let (system, cells) = rayon::join(
-            || System::new(&laplacian, &role, &h_in, &s_in, kappa),
-            || Cells::new(&internal, &laplacian, energy),
-        );
-        let system = system?;
-        drop(laplacian);
-        let mesh = &internal;
-        let (n, nf) = (mesh.n_vertices(), mesh.n_faces());
-        let per_face = |on: bool| {
-            if on {
+        let sr = energy == ArapEnergy::SpokesAndRims;
+        let (nv, nf) = (internal.n_vertices(), internal.n_faces());
+        // The per-face data are computed beside the analysis, the scratch of the iterations is
+        // allocated beside the numeric factorization.
+        let (pending, cells) = PendingSystem::new(&internal, &role, &h_in, &s_in, kappa, |lap| {
+            Cells::new(&internal, lap, energy)
+        })?;
+        let per_face = || {
+            if sr {
                 vec![Matrix3::zeros(); nf]
             } else {
                 Vec::new()
             }
         };
-        let sr = energy == ArapEnergy::SpokesAndRims;
+        let (system, (face_cov, face_rot, rotations)) = rayon::join(
+            || pending.factor(),
+            || (per_face(), per_face(), vec![Matrix3::identity(); nv]),
+        );
+        let system = system?;
         Ok(Self {
-            soft_targets: s_in.iter().map(|&(v, _)| mesh.positions[v]).collect(),
+            soft_targets: s_in.iter().map(|&(v, _)| internal.positions[v]).collect(),
             handles: handles.to_vec(),
             internal_handles: h_in,
             soft: s_in,
-            work: vec![Vec3::zeros(); n],
+            work: vec![Vec3::zeros(); nv],
             order,
             rank,
             mesh: internal,
-            rotations: vec![Matrix3::identity(); n],
+            rotations,
             scale_range: None,
-            scales: vec![1.0; n],
+            scales: vec![1.0; nv],
             rest_cell: Vec::new(),
-            face_cov: per_face(sr),
-            face_rot: per_face(sr),
+            face_cov,
+            face_rot,
             b: vec![Vec3::zeros(); system.free.len()],
             system,
             cells,
@@ -466,8 +573,10 @@ impl Arap {
         let start = Instant::now();
         let role = roles(&self.mesh, &self.order, handles, soft)?;
         let (h_in, s_in) = internal_ids(&self.rank, handles, soft);
-        let laplacian = cotan_laplacian(&self.mesh);
-        self.system = System::new(&laplacian, &role, &h_in, &s_in, self.cells.kappa())?;
+        let kappa = self.cells.kappa();
+        self.system = PendingSystem::new(&self.mesh, &role, &h_in, &s_in, kappa, |_| ())?
+            .0
+            .factor()?;
         self.b = vec![Vec3::zeros(); self.system.free.len()];
         self.handles = handles.to_vec();
         self.internal_handles = h_in;
@@ -987,18 +1096,36 @@ impl Arap {
                 });
             }
         }
-        let mut rhs = sys.rhs.as_mut();
-        for (k, b) in self.b.iter().enumerate() {
-            rhs[(k, 0)] = b.x;
-            rhs[(k, 1)] = b.y;
-            rhs[(k, 2)] = b.z;
+        {
+            let (c0, c12) = sys.rhs.as_mut().split_at_col_mut(1);
+            let (c1, c2) = c12.split_at_col_mut(1);
+            fn col(c: faer::MatMut<'_, f64>) -> &mut [f64] {
+                c.col_mut(0)
+                    .try_as_col_major_mut()
+                    .expect("columns of an owned Mat are contiguous")
+                    .as_slice_mut()
+            }
+            let (x, y, z) = (col(c0), col(c1), col(c2));
+            (x, y, z, &self.b)
+                .into_par_iter()
+                .for_each(|(x, y, z, b)| (*x, *y, *z) = (b.x, b.y, b.z));
         }
         let t = Instant::now();
         sys.factor.solve_in_place(sys.rhs.as_mut());
         let solve = t.elapsed();
-        for (k, &v) in sys.free.iter().enumerate() {
-            positions[v as usize] = Vec3::new(sys.rhs[(k, 0)], sys.rhs[(k, 1)], sys.rhs[(k, 2)]);
-        }
+        let (x, y, z) = (
+            sys.rhs.col_as_slice(0),
+            sys.rhs.col_as_slice(1),
+            sys.rhs.col_as_slice(2),
+        );
+        let free_of = &sys.free_of;
+        positions.par_iter_mut().enumerate().for_each(|(v, p)| {
+            let k = free_of[v];
+            if k != FREE_NONE {
+                let k = k as usize;
+                *p = Vec3::new(x[k], y[k], z[k]);
+            }
+        });
         solve
     }
 }

@@ -7,6 +7,7 @@ use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
     SymmetricOrdering,
 };
+use faer::sparse::SymbolicSparseColMatRef;
 use faer::{Conj, MatMut, Par, Side};
 
 use super::SparseMatrix;
@@ -30,12 +31,15 @@ pub enum CholeskyError {
     /// The symbolic analysis failed (out of memory or index overflow).
     #[error("symbolic Cholesky analysis failed: {0}")]
     Symbolic(String),
+    /// The matrix given to a numeric factorization does not have the analysed size.
+    #[error("the matrix does not have the analysed sparsity pattern")]
+    Pattern,
 }
 
 /// A sparse `L L^T` factorization of a symmetric positive definite matrix, with its scratch.
 ///
-/// Created with [`Cholesky::new`] from the lower triangle of the matrix (AMD ordering; faer picks
-/// simplicial or supernodal by the flop ratio). [`Cholesky::refactor`] reuses the symbolic analysis
+/// Created with [`Cholesky::new`] from the lower triangle of the matrix, or in two steps with
+/// [`CholeskyAnalysis`] (AMD ordering; faer picks simplicial or supernodal by the flop ratio). [`Cholesky::refactor`] reuses the symbolic analysis
 /// for new values on the same pattern; [`Cholesky::solve_in_place`] allocates nothing.
 pub struct Cholesky {
     symbolic: SymbolicCholesky<usize>,
@@ -46,30 +50,58 @@ pub struct Cholesky {
     rhs_cols: usize,
 }
 
-impl Cholesky {
-    /// Analyses and factors `lower` (lower triangle of an SPD matrix, sorted CSC), preparing scratch
-    /// for solves with up to `rhs_cols` right-hand sides at once.
-    pub fn new(lower: &SparseMatrix, rhs_cols: usize) -> Result<Self, CholeskyError> {
+/// The symbolic analysis of a sparsity pattern (AMD ordering, elimination tree, supernodes), ready
+/// to be factored numerically by [`CholeskyAnalysis::factor`]: the split lets the analysis, which
+/// needs only the pattern, run while the values are still being computed.
+pub struct CholeskyAnalysis {
+    symbolic: SymbolicCholesky<usize>,
+    rhs_cols: usize,
+}
+
+impl CholeskyAnalysis {
+    /// Analyses the pattern of the lower triangle of an SPD matrix (sorted CSC), for solves with up
+    /// to `rhs_cols` right-hand sides at once.
+    pub fn new(
+        lower: SymbolicSparseColMatRef<'_, usize>,
+        rhs_cols: usize,
+    ) -> Result<Self, CholeskyError> {
         let symbolic = factorize_symbolic_cholesky(
-            lower.symbolic(),
+            lower,
             Side::Lower,
             SymmetricOrdering::Amd,
             CholeskySymbolicParams::default(),
         )
         .map_err(|e| CholeskyError::Symbolic(format!("{e:?}")))?;
+        Ok(Self { symbolic, rhs_cols })
+    }
+
+    /// Factors `lower`, which must have the analysed pattern (else [`CholeskyError::Pattern`]).
+    pub fn factor(self, lower: &SparseMatrix) -> Result<Cholesky, CholeskyError> {
+        let symbolic = self.symbolic;
+        if lower.nrows() != symbolic.nrows() || lower.ncols() != symbolic.ncols() {
+            return Err(CholeskyError::Pattern);
+        }
         let req = symbolic
             .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
-            .or(symbolic.solve_in_place_scratch::<f64>(rhs_cols, Par::Seq));
-        let req2 = symbolic_solve_req(&symbolic, rhs_cols);
-        let mut this = Self {
+            .or(symbolic.solve_in_place_scratch::<f64>(self.rhs_cols, Par::Seq));
+        let req2 = symbolic_solve_req(&symbolic, self.rhs_cols);
+        let mut this = Cholesky {
             values: vec![0.0; symbolic.len_val()],
             symbolic,
             scratch: MemBuffer::new(req),
             scratch2: MemBuffer::new(req2),
-            rhs_cols,
+            rhs_cols: self.rhs_cols,
         };
         this.refactor(lower)?;
         Ok(this)
+    }
+}
+
+impl Cholesky {
+    /// Analyses and factors `lower` (lower triangle of an SPD matrix, sorted CSC), preparing scratch
+    /// for solves with up to `rhs_cols` right-hand sides at once.
+    pub fn new(lower: &SparseMatrix, rhs_cols: usize) -> Result<Self, CholeskyError> {
+        CholeskyAnalysis::new(lower.symbolic(), rhs_cols)?.factor(lower)
     }
 
     /// Recomputes the numeric factor for new values on the same sparsity pattern.
