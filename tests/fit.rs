@@ -176,6 +176,7 @@ fn the_added_terms_have_their_exact_gradient() {
             clearance: 0.05,
         }),
         silhouette: Some(SilhouetteTerm::new(&mask, camera, 1e-3).unwrap()),
+        requery: 0.0,
         prior_cache: Default::default(),
         collision_cache: Default::default(),
     };
@@ -520,6 +521,7 @@ fn a_silhouette_pulls_the_outline_toward_the_mask() {
             prior: None,
             collision: None,
             silhouette: Some(SilhouetteTerm::new(&mask, camera.clone(), 1.0).unwrap()),
+            requery: 0.0,
             prior_cache: Default::default(),
             collision_cache: Default::default(),
         };
@@ -533,5 +535,86 @@ fn a_silhouette_pulls_the_outline_toward_the_mask() {
     assert!(
         with < 0.8 * without,
         "silhouette misfit {with} with the term, {without} without"
+    );
+}
+
+#[test]
+fn reusing_distances_to_first_order_gives_the_fit_of_exact_queries() {
+    // A flared skirt fitted to the body: with every distance queried exactly, and with vertices
+    // that moved less than 1 mm reusing their last query (the default).
+    let body = load("data/makehuman/body_apose.obj");
+    let query = SurfaceQuery::new(&body).unwrap();
+    let t = template(Category::Skirt);
+    let targets = moved_lines(&t, |p, c| {
+        let r = p - c;
+        c + Vec3::new(r.x * 1.15, r.y - 0.3 * (c.y < 0.0) as u8 as f64, r.z * 1.15)
+    });
+    let run = |requery: f64| {
+        let options = FitOptions {
+            requery,
+            ..FitOptions::default()
+        };
+        fit(&t, inputs(&targets, Some(&query)), &options).unwrap()
+    };
+    let exact = run(0.0);
+    let reused = run(FitOptions::default().requery);
+    let d = max_distance(
+        exact.template.mesh.positions.as_slice(),
+        reused.template.mesh.positions.as_slice(),
+    );
+    assert!(d < 0.02, "fits differ by {d} dm");
+    // The report is exact either way: its terms equal a fresh exact evaluation.
+    let fresh = Terms {
+        handles: Vec::new(),
+        handle_weight: 0.0,
+        area: {
+            let m = darts::mesh::mass::vertex_masses(&t.mesh, darts::mesh::mass::MassKind::Voronoi);
+            let mean = m.as_slice().iter().sum::<f64>() / m.as_slice().len() as f64;
+            m.as_slice().iter().map(|a| a / mean).collect()
+        },
+        prior: Some(PriorTerm {
+            query: &query,
+            signed: true,
+            weight: FitOptions::default().fit_weight,
+            clearance: FitOptions::default().clearance,
+            radius: FitOptions::default().fit_radius,
+        }),
+        collision: Some(CollisionTerm {
+            query: &query,
+            weight: FitOptions::default().penetration_weight,
+            clearance: FitOptions::default().clearance,
+        }),
+        silhouette: None,
+        requery: 0.0,
+        prior_cache: Default::default(),
+        collision_cache: Default::default(),
+    };
+    let mut g = vec![Vec3::zeros(); t.mesh.n_vertices()];
+    let v = fresh
+        .evaluate(reused.template.mesh.positions.as_slice(), &mut g)
+        .unwrap();
+    let r = reused.report.terms;
+    assert!((v.fit - r.fit).abs() <= 1e-12 * v.fit.abs().max(1e-300));
+    assert!((v.penetration - r.penetration).abs() <= 1e-12 * v.penetration.abs().max(1e-300));
+}
+
+#[test]
+fn a_negative_requery_distance_is_refused() {
+    let t = template(Category::Skirt);
+    let targets = moved_lines(&t, |p, _| *p);
+    let options = FitOptions {
+        requery: -1.0,
+        ..FitOptions::default()
+    };
+    let err = fit(&t, inputs(&targets, None), &options).err().unwrap();
+    assert!(
+        matches!(
+            err,
+            FitError::BadOption {
+                name: "requery",
+                ..
+            }
+        ),
+        "{err}"
     );
 }

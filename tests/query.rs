@@ -407,3 +407,56 @@ fn throughput_on_body() {
         serial_time.as_secs_f64() * 1e6 / 10_000.0,
     );
 }
+
+#[test]
+fn rays_hit_the_first_surface_at_the_right_distance_or_miss() {
+    let q = SurfaceQuery::new(&cube()).unwrap();
+    // From x = -5 toward +x: the face x = -1 at t = 4 (then x = +1, which is behind it).
+    let hit = q
+        .cast_ray(Vec3::new(-5.0, 0.3, -0.2), Vec3::x(), 100.0)
+        .unwrap()
+        .expect("the ray crosses the cube");
+    assert!((hit.t - 4.0).abs() < 1e-12, "t = {}", hit.t);
+    assert!((hit.point - Vec3::new(-1.0, 0.3, -0.2)).norm() < 1e-12);
+    let face = hit.face.expect("a face is hit");
+    let normal = (cube().face_points(face)[1] - cube().face_points(face)[0])
+        .cross(&(cube().face_points(face)[2] - cube().face_points(face)[0]));
+    assert!(normal.x < 0.0 && normal.y.abs() < 1e-12 && normal.z.abs() < 1e-12);
+    // A non-unit direction scales t; from inside, the first face out is hit.
+    let half = q
+        .cast_ray(Vec3::new(-5.0, 0.3, -0.2), 2.0 * Vec3::x(), 100.0)
+        .unwrap()
+        .unwrap();
+    assert!((half.t - 2.0).abs() < 1e-12);
+    let inside = q
+        .cast_ray(Vec3::zeros(), Vec3::y(), 100.0)
+        .unwrap()
+        .unwrap();
+    assert!((inside.t - 1.0).abs() < 1e-12);
+    // Misses: past the cube, too short, pointing away.
+    assert!(q
+        .cast_ray(Vec3::new(-5.0, 2.0, 0.0), Vec3::x(), 100.0)
+        .unwrap()
+        .is_none());
+    assert!(q
+        .cast_ray(Vec3::new(-5.0, 0.0, 0.0), Vec3::x(), 3.9)
+        .unwrap()
+        .is_none());
+    assert!(q
+        .cast_ray(Vec3::new(-5.0, 0.0, 0.0), -Vec3::x(), 100.0)
+        .unwrap()
+        .is_none());
+    // Bad rays.
+    assert_eq!(
+        q.cast_ray(Vec3::zeros(), Vec3::zeros(), 1.0),
+        Err(QueryError::ZeroDirection)
+    );
+    assert!(matches!(
+        q.cast_ray(Vec3::new(f64::NAN, 0.0, 0.0), Vec3::x(), 1.0),
+        Err(QueryError::NonFinitePoint { index: 0, .. })
+    ));
+    assert!(matches!(
+        q.cast_ray(Vec3::zeros(), Vec3::new(0.0, f64::INFINITY, 0.0), 1.0),
+        Err(QueryError::NonFinitePoint { index: 1, .. })
+    ));
+}

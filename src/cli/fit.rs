@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use darts::error::FileError;
 use darts::fit::files::{read_target_lines, write_report, write_target_lines};
+use darts::fit::scanner::{range_scan, ScanOptions};
 use darts::fit::synthetic::{push_outside, surface_chamfer, warp, Warp};
 use darts::fit::{fit, Fit, FitInputs, FitOptions, HandleMode, SilhouetteTerm, Solver};
 use darts::lines::FeatureLine;
@@ -404,7 +405,16 @@ pub struct EvalArgs {
     /// determine.
     #[arg(long)]
     pub no_rbf: bool,
-    /// Random seed of the warps, line upsampling and samples.
+    /// Views of the simulated range scan (around the vertical axis).
+    #[arg(long, default_value_t = ScanOptions::default().views)]
+    pub scan_views: usize,
+    /// Sample spacing of the simulated scan, in prior units (decimetres).
+    #[arg(long, default_value_t = ScanOptions::default().pitch)]
+    pub scan_pitch: f64,
+    /// Depth noise (standard deviation) of the simulated scan, in prior units.
+    #[arg(long, default_value_t = ScanOptions::default().noise)]
+    pub scan_noise: f64,
+    /// Random seed of the warps, line upsampling, scan noise and samples.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Output folder (table and pictures).
@@ -421,8 +431,10 @@ struct EvalRow {
     start_chamfer_mm: f64,
     /// Fitted with the body prior only.
     body: ModeRow,
-    /// Fitted with the ground-truth surface as a registered scan (the body keeps it out).
+    /// Fitted to a simulated range scan of the dressed body (the body keeps it out).
     scan: ModeRow,
+    /// Vertices of that scan.
+    scan_vertices: usize,
     /// Worst Hausdorff distance of a fitted line to its ground-truth line (body mode).
     line_hausdorff_mm: f64,
 }
@@ -433,7 +445,11 @@ struct ModeRow {
     chamfer_mm: f64,
     max_mm: f64,
     iterations: usize,
+    /// Wall time of the whole fit call.
     milliseconds: f64,
+    /// Of which set-up (correspondence, factorization) and iterations, from the fit's report.
+    setup_ms: f64,
+    solve_ms: f64,
 }
 
 /// The warps applied to make a ground-truth garment of a category.
@@ -510,7 +526,18 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
                 u
             })
             .collect();
-        let gt_query = SurfaceQuery::new(&gt.mesh)?;
+        // The scan: range images of the dressed body (ground truth and body), not the truth.
+        let scan = range_scan(
+            &[&gt.mesh, &body],
+            &ScanOptions {
+                views: args.scan_views,
+                pitch: args.scan_pitch,
+                noise: args.scan_noise,
+                seed,
+                ..ScanOptions::default()
+            },
+        )?;
+        let scan_query = SurfaceQuery::new(&scan)?;
         let run_mode = |scan: Option<&SurfaceQuery>| -> darts::Result<(Fit, f64)> {
             let start = Instant::now();
             let result = fit(
@@ -527,7 +554,7 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
             Ok((result, 1000.0 * start.elapsed().as_secs_f64()))
         };
         let (result, ms) = run_mode(None)?;
-        let (scan_result, scan_ms) = run_mode(Some(&gt_query))?;
+        let (scan_result, scan_ms) = run_mode(Some(&scan_query))?;
         let (chamfer, max) = surface_chamfer(&result.template.mesh, &gt.mesh, args.samples, seed)?;
         let (scan_chamfer, scan_max) =
             surface_chamfer(&scan_result.template.mesh, &gt.mesh, args.samples, seed)?;
@@ -548,13 +575,18 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
                 max_mm: 100.0 * max,
                 iterations: result.report.iterations,
                 milliseconds: ms,
+                setup_ms: 1000.0 * result.report.setup_seconds,
+                solve_ms: 1000.0 * result.report.solve_seconds,
             },
             scan: ModeRow {
                 chamfer_mm: 100.0 * scan_chamfer,
                 max_mm: 100.0 * scan_max,
                 iterations: scan_result.report.iterations,
                 milliseconds: scan_ms,
+                setup_ms: 1000.0 * scan_result.report.setup_seconds,
+                solve_ms: 1000.0 * scan_result.report.solve_seconds,
             },
+            scan_vertices: scan.n_vertices(),
             line_hausdorff_mm: 100.0 * line_h,
         });
         let mut scene = Scene::new();
@@ -565,7 +597,13 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    println!("mean surface chamfer to the ground truth (mm); body: body prior only; scan: the ground truth as a registered scan");
+    println!(
+        "mean surface chamfer to the ground truth (mm); body: body prior only; scan: a simulated \
+         range scan of the dressed body ({} views, pitch {} mm, noise {} mm)",
+        args.scan_views,
+        100.0 * args.scan_pitch,
+        100.0 * args.scan_noise
+    );
     println!(
         "{:<20} {:>6} {:>9} | {:>8} {:>8} {:>5} {:>7} | {:>8} {:>8} {:>5} {:>7} | {:>8}",
         "category",

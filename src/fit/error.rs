@@ -44,6 +44,9 @@ pub enum FitError {
     /// The prior could not be queried.
     #[error(transparent)]
     Query(#[from] crate::query::QueryError),
+    /// A mesh made during the fit (e.g. a scan) failed to build.
+    #[error(transparent)]
+    Mesh(#[from] crate::mesh::MeshError),
     /// The camera or mask is invalid.
     #[error(transparent)]
     Camera(#[from] crate::camera::CameraError),

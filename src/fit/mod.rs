@@ -11,6 +11,7 @@
 pub mod error;
 pub mod files;
 pub mod lbfgs;
+pub mod scanner;
 pub mod solve;
 pub mod synthetic;
 pub mod terms;

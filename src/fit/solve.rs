@@ -75,6 +75,12 @@ pub struct FitOptions {
     pub max_iterations: usize,
     /// Stop when the energy changes by less than this, relatively.
     pub tolerance: f64,
+    /// A vertex that moved less than this (prior units) since its last exact distance query
+    /// reuses it to first order instead of querying again: the tangent plane of the body, the
+    /// fixed closest point of a scan (an upper bound of the distance, as in ICP). The model's
+    /// error is about `moved^2 / (2 R)` for surface curvature radius `R`. 0: always query.
+    /// The fit's final report is always exact.
+    pub requery: f64,
 }
 
 impl Default for FitOptions {
@@ -93,6 +99,7 @@ impl Default for FitOptions {
             solver: Solver::LocalGlobal { anderson: Some(5) },
             max_iterations: 120,
             tolerance: 1e-6,
+            requery: 0.01,
         }
     }
 }
@@ -118,6 +125,7 @@ impl FitOptions {
         nonneg("scan_radius", self.scan_radius)?;
         nonneg("silhouette_weight", self.silhouette_weight)?;
         nonneg("tolerance", self.tolerance)?;
+        nonneg("requery", self.requery)?;
         if let HandleMode::Soft(w) = self.handles {
             if !(w.is_finite() && w > 0.0) {
                 return Err(FitError::BadOption {
@@ -229,6 +237,7 @@ pub fn fit(
             clearance: options.clearance,
         }),
         silhouette: inputs.silhouette,
+        requery: options.requery,
         prior_cache: Default::default(),
         collision_cache: Default::default(),
     };
@@ -324,6 +333,7 @@ pub fn fit(
     // Final report.
     let mut scratch = vec![Vec3::zeros(); n];
     let arap_energy = evaluator.energy_gradient(&x, &mut scratch)?;
+    terms.requery = 0.0; // the report is exact
     let term_values = terms.evaluate(&x, &mut scratch)?;
     let (vertices_inside_prior, max_penetration) = match inputs.prior {
         Some(q) => {

@@ -177,38 +177,69 @@ pub struct Terms<'a> {
     pub collision: Option<CollisionTerm<'a>>,
     /// The silhouette, if any.
     pub silhouette: Option<SilhouetteTerm>,
-    /// Per vertex, where, at what (signed) distance and with which closest face the prior was
-    /// last queried.
+    /// Vertices that moved less than this since their last exact query reuse it to first order
+    /// ([`super::FitOptions::requery`]); 0 queries every time.
+    pub requery: f64,
+    /// Per vertex, where the prior was last queried exactly, and the answer.
     pub prior_cache: DistanceCache,
     /// The same for the collision body.
     pub collision_cache: DistanceCache,
 }
 
-/// Per vertex, where, at what (signed) distance and with which closest face a surface was last
-/// queried.
-pub type DistanceCache = RefCell<Vec<Option<(Vec3, f64, FaceId)>>>;
+/// Per vertex, where a surface was last queried exactly, and the answer.
+pub type DistanceCache = RefCell<Vec<Option<(Vec3, Signed)>>>;
 
 /// A vertex's projection into the image and its Jacobian.
 type Projected = Option<((f64, f64), [[f64; 3]; 2])>;
 
 /// Distances from `x` to `query` (signed or not), skipping the vertices for which
-/// `skip(last distance, distance moved since)` holds (they get `None`); the others are queried in
-/// one parallel batch and recorded in `cache`.
+/// `skip(last distance, distance moved since)` holds (they get `None`). Vertices that moved at most
+/// `reuse` since their last exact query get its first-order model: the same closest point for an
+/// unsigned distance (an upper bound), the tangent plane `s + n . (x - p)` for a signed one. The
+/// others are queried in one parallel batch, hinted by their last closest face, and recorded in
+/// `cache`.
 fn cached_distances(
     cache: &DistanceCache,
     query: &SurfaceQuery,
     signed: bool,
     x: &[Vec3],
+    reuse: f64,
     skip: impl Fn(f64, f64) -> bool,
 ) -> Result<Vec<Option<Signed>>, FitError> {
     let mut cache = cache.borrow_mut();
     cache.resize(x.len(), None);
-    let need: Vec<usize> = (0..x.len())
-        .filter(|&i| cache[i].is_none_or(|(p, s, _)| !skip(s, (x[i] - p).norm())))
-        .collect();
+    let mut out = vec![None; x.len()];
+    let mut need = Vec::new();
+    for (i, c) in cache.iter().enumerate() {
+        let Some((p, s)) = c else {
+            need.push(i);
+            continue;
+        };
+        let moved = (x[i] - p).norm();
+        if skip(s.signed_distance, moved) {
+            continue;
+        }
+        if moved > reuse {
+            need.push(i);
+        } else if signed {
+            let mut m = *s;
+            m.signed_distance += s.normal.dot(&(x[i] - p));
+            out[i] = Some(m);
+        } else {
+            let d = x[i] - s.closest.position;
+            let mut m = *s;
+            m.signed_distance = d.norm();
+            m.closest.distance = m.signed_distance;
+            m.normal = d.try_normalize(1e-300).unwrap_or(s.normal);
+            out[i] = Some(m);
+        }
+    }
     let points: Vec<Vec3> = need.iter().map(|&i| x[i]).collect();
     // The last closest face bounds the search (same answer, faster).
-    let hints: Vec<Option<FaceId>> = need.iter().map(|&i| cache[i].map(|c| c.2)).collect();
+    let hints: Vec<Option<FaceId>> = need
+        .iter()
+        .map(|&i| cache[i].map(|c| c.1.closest.point.face))
+        .collect();
     let found: Vec<Signed> = if signed {
         query.signed_distances_hinted(&points, &hints)?
     } else {
@@ -225,9 +256,8 @@ fn cached_distances(
             })
             .collect()
     };
-    let mut out = vec![None; x.len()];
     for (&i, s) in need.iter().zip(found) {
-        cache[i] = Some((x[i], s.signed_distance, s.closest.point.face));
+        cache[i] = Some((x[i], s));
         out[i] = Some(s);
     }
     Ok(out)
@@ -298,7 +328,14 @@ impl Terms<'_> {
                 let far_for_collision = collision.is_none_or(|c| s_ref - moved >= c.clearance);
                 far_for_fit && far_for_collision
             };
-            let found = cached_distances(&self.prior_cache, prior.query, prior.signed, x, skip)?;
+            let found = cached_distances(
+                &self.prior_cache,
+                prior.query,
+                prior.signed,
+                x,
+                self.requery,
+                skip,
+            )?;
             for (i, s) in found.iter().enumerate() {
                 let Some(s) = s else { continue };
                 if s.signed_distance.abs() < prior.radius {
@@ -319,7 +356,14 @@ impl Terms<'_> {
         }
         if let Some(body) = self.collision.as_ref().filter(|_| !shared) {
             let skip = |s_ref: f64, moved: f64| s_ref - moved >= body.clearance;
-            let found = cached_distances(&self.collision_cache, body.query, true, x, skip)?;
+            let found = cached_distances(
+                &self.collision_cache,
+                body.query,
+                true,
+                x,
+                self.requery,
+                skip,
+            )?;
             for (i, s) in found.iter().enumerate() {
                 let Some(s) = s else { continue };
                 let r = s.signed_distance - body.clearance;

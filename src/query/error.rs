@@ -11,6 +11,9 @@ pub enum QueryError {
         /// The point's coordinates.
         point: [f64; 3],
     },
+    /// A ray was given a zero direction.
+    #[error("a ray direction must not be zero")]
+    ZeroDirection,
     /// A hinted query got a different number of hints than points.
     #[error("{hints} hints for {points} query points")]
     HintCount {

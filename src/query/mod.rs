@@ -27,11 +27,13 @@
 
 mod closest;
 mod error;
+mod ray;
 mod signed;
 mod winding;
 
 pub use closest::Closest;
 pub use error::QueryError;
+pub use ray::RayHit;
 pub use signed::{SignMethod, Signed};
 
 use parry3d_f64::shape::TriMesh as ParryTriMesh;
