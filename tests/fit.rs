@@ -169,6 +169,7 @@ fn the_added_terms_have_their_exact_gradient() {
             weight: 0.7,
             clearance: 0.05,
             radius: 0.2,
+            normal_check: None,
         }),
         collision: Some(CollisionTerm {
             query: &query,
@@ -578,6 +579,7 @@ fn reusing_distances_to_first_order_gives_the_fit_of_exact_queries() {
             weight: FitOptions::default().fit_weight,
             clearance: FitOptions::default().clearance,
             radius: FitOptions::default().fit_radius,
+            normal_check: None,
         }),
         collision: Some(CollisionTerm {
             query: &query,

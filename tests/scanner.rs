@@ -18,7 +18,7 @@ fn noiseless_samples_lie_on_the_surface_and_six_views_cover_the_body() {
         pitch: 0.08,
         ..ScanOptions::default()
     };
-    let scan = range_scan(&[&body], &options).unwrap();
+    let scan = range_scan(&[&body], &[], &options).unwrap();
     let d = query.closest_points(scan.positions.as_slice()).unwrap();
     let worst = d.iter().map(|c| c.distance).fold(0.0, f64::max);
     assert!(worst < 1e-9, "a noiseless sample is {worst} off the body");
@@ -35,6 +35,7 @@ fn noiseless_samples_lie_on_the_surface_and_six_views_cover_the_body() {
     // One view sees less than six.
     let one = range_scan(
         &[&body],
+        &[],
         &ScanOptions {
             views: 1,
             ..options.clone()
@@ -53,7 +54,7 @@ fn the_depth_noise_has_the_asked_spread_and_the_seed_repeats_it() {
         pitch: 0.08,
         ..ScanOptions::default()
     };
-    let scan = range_scan(&[&body], &options).unwrap();
+    let scan = range_scan(&[&body], &[], &options).unwrap();
     let d = query.closest_points(scan.positions.as_slice()).unwrap();
     // Noise is along the ray; the distance to the surface is at most its size, and on surfaces
     // facing the scanner about it: the RMS distance is below sigma but of its order.
@@ -62,10 +63,11 @@ fn the_depth_noise_has_the_asked_spread_and_the_seed_repeats_it() {
         rms < 1.05 * options.noise && rms > 0.4 * options.noise,
         "rms {rms}"
     );
-    let again = range_scan(&[&body], &options).unwrap();
+    let again = range_scan(&[&body], &[], &options).unwrap();
     assert_eq!(again.positions.as_slice(), scan.positions.as_slice());
     let other = range_scan(
         &[&body],
+        &[],
         &ScanOptions {
             seed: 2,
             ..options.clone()
@@ -78,7 +80,7 @@ fn the_depth_noise_has_the_asked_spread_and_the_seed_repeats_it() {
 #[test]
 fn bad_scan_options_and_empty_scenes_are_refused() {
     let body = common::load("data/makehuman/body_apose.obj");
-    let bad = |o: ScanOptions| range_scan(&[&body], &o).expect_err("must be refused");
+    let bad = |o: ScanOptions| range_scan(&[&body], &[], &o).expect_err("must be refused");
     let base = ScanOptions::default();
     for (o, name) in [
         (
@@ -130,11 +132,70 @@ fn bad_scan_options_and_empty_scenes_are_refused() {
             },
             "up",
         ),
+        (
+            ScanOptions {
+                elevations: Vec::new(),
+                ..base.clone()
+            },
+            "elevations",
+        ),
+        (
+            ScanOptions {
+                elevations: vec![0.0, 90.0],
+                ..base.clone()
+            },
+            "elevations",
+        ),
     ] {
         match bad(o) {
             FitError::BadOption { name: n, .. } => assert_eq!(n, name),
             e => panic!("{name}: {e}"),
         }
     }
-    assert!(range_scan(&[], &base).is_err());
+    assert!(range_scan(&[], &[&body], &base).is_err());
+}
+
+#[test]
+fn occluders_hide_what_is_behind_them_and_give_no_samples() {
+    // A segmented scan: the long-sleeve top is kept, the body only blocks rays.
+    let body = common::load("data/makehuman/body_apose.obj");
+    let top = darts::template::Template::load(
+        &common::repo("data/templates"),
+        darts::template::Category::LongSleeveUpper,
+    )
+    .unwrap()
+    .mesh;
+    let options = ScanOptions {
+        noise: 0.0,
+        pitch: 0.06,
+        ..ScanOptions::default()
+    };
+    let scan = range_scan(&[&top], &[&body], &options).unwrap();
+    let on_top = SurfaceQuery::new(&top).unwrap();
+    let worst = on_top
+        .closest_points(scan.positions.as_slice())
+        .unwrap()
+        .iter()
+        .map(|c| c.distance)
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-9, "a sample is {worst} off the visible mesh");
+    // Without the body in the way, more of the top is seen (its inside, through the openings,
+    // and the parts the arms hide).
+    let alone = range_scan(&[&top], &[], &options).unwrap();
+    assert!(alone.n_vertices() > scan.n_vertices());
+    // Faces of the scan face the scanner: outward, like the top's own normals.
+    let normals = darts::mesh::geometry::face_normals(&scan);
+    let mut outward = 0;
+    for (f, n) in normals.iter() {
+        let centre = scan.face_points(f).iter().sum::<Vec3>() / 3.0;
+        let c = on_top.signed_distances(&[centre + 0.01 * n]).unwrap()[0];
+        if c.signed_distance > 0.0 {
+            outward += 1;
+        }
+    }
+    assert!(
+        outward * 100 > 95 * scan.n_faces(),
+        "{outward} of {}",
+        scan.n_faces()
+    );
 }

@@ -408,6 +408,9 @@ pub struct EvalArgs {
     /// Views of the simulated range scan (around the vertical axis).
     #[arg(long, default_value_t = ScanOptions::default().views)]
     pub scan_views: usize,
+    /// Elevations (degrees) of the rings of views of the simulated scan, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    pub scan_elevations: Vec<f64>,
     /// Sample spacing of the simulated scan, in prior units (decimetres).
     #[arg(long, default_value_t = ScanOptions::default().pitch)]
     pub scan_pitch: f64,
@@ -417,6 +420,9 @@ pub struct EvalArgs {
     /// Random seed of the warps, line upsampling, scan noise and samples.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Also write each category's ground truth, scan and both fits as OBJ into the output folder.
+    #[arg(long)]
+    pub save_meshes: bool,
     /// Output folder (table and pictures).
     #[arg(short, long, default_value = "out/eval-fit")]
     pub output: PathBuf,
@@ -526,11 +532,13 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
                 u
             })
             .collect();
-        // The scan: range images of the dressed body (ground truth and body), not the truth.
+        // The scan: range images of the ground truth on the body, skin removed (segmented).
         let scan = range_scan(
-            &[&gt.mesh, &body],
+            &[&gt.mesh],
+            &[&body],
             &ScanOptions {
                 views: args.scan_views,
+                elevations: args.scan_elevations.clone(),
                 pitch: args.scan_pitch,
                 noise: args.scan_noise,
                 seed,
@@ -589,11 +597,25 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
             scan_vertices: scan.n_vertices(),
             line_hausdorff_mm: 100.0 * line_h,
         });
-        let mut scene = Scene::new();
-        scene.add_mesh(&body, [225, 222, 218]);
-        scene.add_mesh(&gt.mesh, [230, 150, 80]);
-        scene.add_mesh(&result.template.mesh, [90, 140, 210]);
-        panels.push((category.name().to_string(), scene));
+        if args.save_meshes {
+            let name = category.name();
+            for (what, mesh) in [
+                ("truth", &gt.mesh),
+                ("scan", &scan),
+                ("body_fit", &result.template.mesh),
+                ("scan_fit", &scan_result.template.mesh),
+            ] {
+                let path = args.output.join(format!("{name}_{what}.obj"));
+                darts::io::write_trimesh(&path, mesh)?;
+            }
+        }
+        for (mode, fitted) in [("body", &result), ("scan", &scan_result)] {
+            let mut scene = Scene::new();
+            scene.add_mesh(&body, [225, 222, 218]);
+            scene.add_mesh(&gt.mesh, [230, 150, 80]);
+            scene.add_mesh(&fitted.template.mesh, [90, 140, 210]);
+            panels.push((format!("{}/{mode}", category.name()), scene));
+        }
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -642,8 +664,8 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
         &png,
         &render_panels(
             &panels,
-            &View::front().with_size(300, 600),
-            3,
+            &View::front().with_size(300, 560),
+            6,
             Framing::Shared,
         ),
     )?;

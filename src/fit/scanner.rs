@@ -15,8 +15,11 @@ use super::FitError;
 /// How the scene is scanned.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ScanOptions {
-    /// Range images, at equal angles around `up` (at least 1).
+    /// Range images per ring, at equal angles around `up` (at least 1).
     pub views: usize,
+    /// Elevations of the rings, in degrees above the horizontal (each in (-90, 90); at least one):
+    /// cameras above and below see the surfaces that face up and down.
+    pub elevations: Vec<f64>,
     /// Sample spacing on the image plane, in scene units (> 0).
     pub pitch: f64,
     /// Standard deviation of the depth noise along the ray, in scene units (>= 0).
@@ -30,11 +33,12 @@ pub struct ScanOptions {
 }
 
 impl Default for ScanOptions {
-    /// Six views, 0.05 units pitch, 0.01 noise, 0.2 jump, `y` up (for scenes in decimetres:
-    /// 5 mm samples with 1 mm noise, like a structured-light body scanner).
+    /// Six level views, 0.05 units pitch, 0.01 noise, 0.2 jump, `y` up (for scenes in
+    /// decimetres: 5 mm samples with 1 mm noise, like a structured-light body scanner).
     fn default() -> Self {
         Self {
             views: 6,
+            elevations: vec![0.0],
             pitch: 0.05,
             noise: 0.01,
             max_jump: 0.2,
@@ -48,15 +52,27 @@ fn bad(name: &'static str, value: f64, why: &'static str) -> FitError {
     FitError::BadOption { name, value, why }
 }
 
-/// Scans the union of `scene` and returns the scan: one grid patch per view, every patch its own
-/// set of vertices (overlapping views are not merged, as raw scans are not). The image of a view
-/// covers the scene's bounding box; rays run from outside it toward its centre.
+/// Scans `visible` among `occluders` and returns the scan: one grid patch per view, every patch
+/// its own set of vertices (overlapping views are not merged, as raw scans are not). Rays that
+/// first hit an occluder give no sample: a segmented scan, e.g. of the garment with the skin
+/// removed (the body still hides what is behind it). The image of a view covers the bounding box
+/// of everything; rays run from outside it toward its centre.
 ///
-/// O(views x samples x log F). Fails on bad options, an empty scene, or a scan that hits nothing.
-pub fn range_scan(scene: &[&TriMesh], options: &ScanOptions) -> Result<TriMesh, FitError> {
+/// O(views x samples x log F). Fails on bad options, nothing visible, or a scan that hits nothing.
+pub fn range_scan(
+    visible: &[&TriMesh],
+    occluders: &[&TriMesh],
+    options: &ScanOptions,
+) -> Result<TriMesh, FitError> {
     let o = options;
     if o.views == 0 {
         return Err(bad("views", 0.0, "at least one view is needed"));
+    }
+    if o.elevations.is_empty() {
+        return Err(bad("elevations", 0.0, "at least one ring is needed"));
+    }
+    if let Some(&e) = o.elevations.iter().find(|e| e.is_nan() || e.abs() >= 90.0) {
+        return Err(bad("elevations", e, "each must be in (-90, 90) degrees"));
     }
     for (name, v, ok) in [
         ("pitch", o.pitch, o.pitch > 0.0),
@@ -72,7 +88,12 @@ pub fn range_scan(scene: &[&TriMesh], options: &ScanOptions) -> Result<TriMesh, 
         o.up.norm(),
         "must be a finite, non-zero vector",
     ))?;
-    let union = union_mesh(scene)?;
+    let visible_faces: usize = visible.iter().map(|m| m.n_faces()).sum();
+    if visible_faces == 0 {
+        return Err(FitError::Query(crate::query::QueryError::EmptyMesh));
+    }
+    let scene: Vec<&TriMesh> = visible.iter().chain(occluders).copied().collect();
+    let union = union_mesh(&scene)?;
     let query = SurfaceQuery::new(&union)?;
     let bbox = geometry::bounding_box(&union);
     let centre = bbox.center();
@@ -95,11 +116,16 @@ pub fn range_scan(scene: &[&TriMesh], options: &ScanOptions) -> Result<TriMesh, 
     }
     let mut positions = Vec::new();
     let mut triangles: Vec<[u32; 3]> = Vec::new();
-    for view in 0..o.views {
+    let images = (0..o.elevations.len()).flat_map(|ring| (0..o.views).map(move |v| (ring, v)));
+    for (ring, view) in images {
         let angle = std::f64::consts::TAU * view as f64 / o.views as f64;
-        let dir = -(h0 * angle.cos() + h1 * angle.sin());
-        let right = up.cross(&dir);
-        let corner = centre - dir * (2.0 * radius) - right * radius - up * radius;
+        let elevation = o.elevations[ring].to_radians();
+        // From a camera above (elevation > 0) the rays point down.
+        let dir = -(h0 * angle.cos() + h1 * angle.sin()) * elevation.cos() - up * elevation.sin();
+        let right = up.cross(&dir).normalize();
+        let image_up = dir.cross(&right);
+        let corner = centre - dir * (2.0 * radius) - right * radius - image_up * radius;
+        let view = ring * o.views + view;
         // Row r, column c: the first hit (point, depth) of the ray through that sample.
         let rows: Vec<Vec<Option<(Vec3, f64)>>> = (0..cells)
             .into_par_iter()
@@ -112,6 +138,10 @@ pub fn range_scan(scene: &[&TriMesh], options: &ScanOptions) -> Result<TriMesh, 
                         let origin =
                             corner + right * (c as f64 * o.pitch) + up * (r as f64 * o.pitch);
                         let hit = query.cast_ray(origin, dir, 4.0 * radius).ok().flatten()?;
+                        // Faces keep their order in the union: visible meshes come first.
+                        if hit.face.is_none_or(|f| f.idx() >= visible_faces) {
+                            return None;
+                        }
                         let t = hit.t + o.noise * rng.gaussian();
                         Some((origin + dir * t, t))
                     })
@@ -135,7 +165,7 @@ pub fn range_scan(scene: &[&TriMesh], options: &ScanOptions) -> Result<TriMesh, 
     Ok(built.mesh)
 }
 
-/// The meshes of `scene` as one mesh (disjoint components).
+/// The meshes of `scene` as one mesh (disjoint components), faces in order: mesh after mesh.
 fn union_mesh(scene: &[&TriMesh]) -> Result<TriMesh, FitError> {
     let mut positions = Vec::new();
     let mut triangles = Vec::new();
@@ -148,15 +178,9 @@ fn union_mesh(scene: &[&TriMesh]) -> Result<TriMesh, FitError> {
                 .map(|t| t.map(|v| v + base)),
         );
     }
-    if triangles.is_empty() {
-        return Err(FitError::Query(crate::query::QueryError::EmptyMesh));
-    }
-    let built = build(
-        positions,
-        &Polygons::from_triangles(&triangles),
-        BuildOptions::lenient(),
-    )?;
-    Ok(built.mesh)
+    // Valid meshes side by side make a valid mesh: the strict build drops nothing, so face k of
+    // the union is the k-th triangle given.
+    Ok(TriMesh::from_triangles(positions, &triangles)?)
 }
 
 /// Triangulates one range image: each grid square whose four samples exist and whose depths
@@ -238,8 +262,10 @@ fn grid_patch(
             let b = corner(r, c + 1, positions);
             let d = corner(r + 1, c + 1, positions);
             let e = corner(r + 1, c, positions);
-            triangles.push([a, b, d]);
-            triangles.push([a, d, e]);
+            // Rows run along `image_up`, columns along `right`, with `image_up x right = -dir`:
+            // counter-clockwise seen from the scanner, so normals face it (outward).
+            triangles.push([a, e, d]);
+            triangles.push([a, d, b]);
         }
     }
 }

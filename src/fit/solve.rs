@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use super::lbfgs::{minimize, LbfgsOptions};
-use super::terms::{CollisionTerm, PriorTerm, SilhouetteTerm, TermValues, Terms};
+use super::terms::{CollisionTerm, NormalCheck, PriorTerm, SilhouetteTerm, TermValues, Terms};
 use super::FitError;
 use crate::arap::{Arap, ArapEnergy, SolveOptions};
 use crate::lines::{line_targets, FeatureLine};
@@ -67,6 +67,10 @@ pub struct FitOptions {
     pub fit_radius: f64,
     /// `r_fit` for a scan prior (which the garment should reach everywhere, so it is larger).
     pub scan_radius: f64,
+    /// A vertex is drawn to a scan only where the scan's normal and the garment's are within
+    /// `acos` of this (0.5: 60 degrees); -1 turns the check off. Scans must be oriented toward
+    /// their scanner (outward), as [`crate::fit::scanner::range_scan`] makes them.
+    pub scan_normal_cosine: f64,
     /// `w_sil`.
     pub silhouette_weight: f64,
     /// The solver.
@@ -95,6 +99,7 @@ impl Default for FitOptions {
             clearance: 0.05,
             fit_radius: 0.1,
             scan_radius: 1.0,
+            scan_normal_cosine: 0.5,
             silhouette_weight: 1.0,
             solver: Solver::LocalGlobal { anderson: Some(5) },
             max_iterations: 120,
@@ -126,6 +131,13 @@ impl FitOptions {
         nonneg("silhouette_weight", self.silhouette_weight)?;
         nonneg("tolerance", self.tolerance)?;
         nonneg("requery", self.requery)?;
+        if !(self.scan_normal_cosine.is_finite() && self.scan_normal_cosine.abs() <= 1.0) {
+            return Err(FitError::BadOption {
+                name: "scan_normal_cosine",
+                value: self.scan_normal_cosine,
+                why: "must be in [-1, 1]",
+            });
+        }
         if let HandleMode::Soft(w) = self.handles {
             if !(w.is_finite() && w > 0.0) {
                 return Err(FitError::BadOption {
@@ -221,6 +233,10 @@ pub fn fit(
                 weight: options.scan_weight,
                 clearance: 0.0,
                 radius: options.scan_radius,
+                normal_check: (options.scan_normal_cosine > -1.0).then(|| NormalCheck {
+                    triangles: mesh.triangle_indices(),
+                    min_cosine: options.scan_normal_cosine,
+                }),
             }),
             (None, Some(query)) => Some(PriorTerm {
                 query,
@@ -228,6 +244,7 @@ pub fn fit(
                 weight: options.fit_weight,
                 clearance: options.clearance,
                 radius: options.fit_radius,
+                normal_check: None,
             }),
             (None, None) => None,
         },

@@ -38,6 +38,37 @@ pub struct PriorTerm<'a> {
     pub clearance: f64,
     /// `r_fit`, in prior units.
     pub radius: f64,
+    /// If set, a vertex is drawn to the prior only where the prior's face normal there and the
+    /// garment's vertex normal agree (ICP's normal compatibility: a scan sees surfaces from
+    /// outside, so a sleeve's underside must not take the torso under it).
+    pub normal_check: Option<NormalCheck>,
+}
+
+/// The normal-compatibility test of a [`PriorTerm`].
+#[derive(Clone, Debug)]
+pub struct NormalCheck {
+    /// The garment's triangles (counter-clockwise seen from outside), for its vertex normals.
+    pub triangles: Vec<[u32; 3]>,
+    /// Smallest cosine between the two normals for a vertex to be drawn (e.g. 0.5: 60 degrees).
+    pub min_cosine: f64,
+}
+
+impl NormalCheck {
+    /// Area-weighted unit vertex normals of the garment at `x` (zero for isolated vertices).
+    fn normals(&self, x: &[Vec3]) -> Vec<Vec3> {
+        let mut n = vec![Vec3::zeros(); x.len()];
+        for t in &self.triangles {
+            let [a, b, c] = t.map(|v| x[v as usize]);
+            let f = (b - a).cross(&(c - a));
+            for &v in t {
+                n[v as usize] += f;
+            }
+        }
+        for v in &mut n {
+            *v = v.try_normalize(1e-300).unwrap_or_else(Vec3::zeros);
+        }
+        n
+    }
 }
 
 /// The closed body the garment must stay outside of.
@@ -336,9 +367,19 @@ impl Terms<'_> {
                 self.requery,
                 skip,
             )?;
+            let normals = prior
+                .normal_check
+                .as_ref()
+                .map(|c| (c.normals(x), c.min_cosine));
             for (i, s) in found.iter().enumerate() {
                 let Some(s) = s else { continue };
-                if s.signed_distance.abs() < prior.radius {
+                let compatible = normals.as_ref().is_none_or(|(n, min_cosine)| {
+                    prior
+                        .query
+                        .face_normal(s.closest.point.face)
+                        .is_some_and(|m| m.dot(&n[i]) >= *min_cosine)
+                });
+                if compatible && s.signed_distance.abs() < prior.radius {
                     let r = s.signed_distance - prior.clearance;
                     values.fit += prior.weight * self.area[i] * r * r;
                     grad[i] += (2.0 * prior.weight * self.area[i] * r) * s.normal;

@@ -97,6 +97,13 @@ impl SurfaceQuery {
     pub fn n_faces(&self) -> usize {
         self.triangles.len()
     }
+
+    /// Unit normal of face `f` (right-handed in its corner order), `None` if out of range or
+    /// degenerate.
+    pub fn face_normal(&self, f: FaceId) -> Option<Vec3> {
+        let [a, b, c] = *self.triangles.get(f.idx())?;
+        (b - a).cross(&(c - a)).try_normalize(1e-300)
+    }
 }
 
 /// Fails with [`QueryError::NonFinitePoint`] unless all coordinates of `p` are finite.
