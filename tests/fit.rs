@@ -620,3 +620,68 @@ fn a_negative_requery_distance_is_refused() {
         "{err}"
     );
 }
+
+#[test]
+fn scan_surfaces_facing_away_from_the_garment_do_not_attract_it() {
+    // A scan of the skirt 1 cm further out: with its faces toward the scanner it pulls the skirt
+    // out; turned inside out (normals facing away from the garment's), the normal check ignores
+    // it and the fit is the fit without a scan.
+    let t = template(Category::Skirt);
+    let normals = darts::mesh::geometry::vertex_normals(&t.mesh, Default::default());
+    let out: Vec<Vec3> = t
+        .mesh
+        .positions
+        .as_slice()
+        .iter()
+        .zip(normals.as_slice())
+        .map(|(p, n)| p + 0.1 * n)
+        .collect();
+    let tris = t.mesh.triangle_indices();
+    let scan = darts::mesh::TriMesh::from_triangles(out.clone(), &tris).unwrap();
+    let flipped: Vec<[u32; 3]> = tris.iter().map(|&[a, b, c]| [a, c, b]).collect();
+    let inside_out = darts::mesh::TriMesh::from_triangles(out, &flipped).unwrap();
+    let targets = moved_lines(&t, |p, _| *p);
+    let run = |scan: Option<&SurfaceQuery>, cosine: f64| {
+        let options = FitOptions {
+            scan_normal_cosine: cosine,
+            ..FitOptions::default()
+        };
+        let inputs = FitInputs {
+            scan,
+            ..inputs(&targets, None)
+        };
+        fit(&t, inputs, &options)
+            .unwrap()
+            .template
+            .mesh
+            .positions
+            .as_slice()
+            .to_vec()
+    };
+    let (q, q_flipped) = (
+        SurfaceQuery::new(&scan).unwrap(),
+        SurfaceQuery::new(&inside_out).unwrap(),
+    );
+    let none = run(None, 0.5);
+    let pulled = run(Some(&q), 0.5);
+    let ignored = run(Some(&q_flipped), 0.5);
+    let unchecked = run(Some(&q_flipped), -1.0);
+    assert!(max_distance(&none, &pulled) > 0.03, "the scan must pull");
+    assert!(max_distance(&none, &ignored) < 1e-9);
+    assert!(
+        max_distance(&none, &unchecked) > 0.03,
+        "without the check it pulls"
+    );
+    let bad = FitOptions {
+        scan_normal_cosine: 1.5,
+        ..FitOptions::default()
+    };
+    let err = fit(&t, inputs(&targets, None), &bad).err().unwrap();
+    assert!(matches!(
+        err,
+        FitError::BadOption {
+            name: "scan_normal_cosine",
+            ..
+        }
+    ));
+}
