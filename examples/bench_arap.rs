@@ -48,7 +48,6 @@ use darts::linalg::cholesky::Cholesky;
 use darts::linalg::sparse::from_csc_parts;
 use darts::mesh::subdivide::upsample;
 use darts::mesh::{cotan_laplacian, TriMesh, Vec3, VertexId};
-use faer::Mat;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
@@ -578,11 +577,20 @@ fn setup_breakdown(mesh: &TriMesh, handles: &[VertexId]) -> Result<SetupBreakdow
     chol.refactor(&lower)?;
     let cholesky_numeric_s = t0.elapsed().as_secs_f64();
 
-    let mut rhs = Mat::<f64>::from_fn(nu, 3, |i, j| ((i * 3 + j) % 7) as f64 - 3.0);
+    // The point solve the global step uses (one thread, three coordinates together).
+    let mut rhs: Vec<Vec3> = (0..nu)
+        .map(|i| {
+            Vec3::new(
+                i as f64 % 7.0 - 3.0,
+                i as f64 % 5.0 - 2.0,
+                i as f64 % 3.0 - 1.0,
+            )
+        })
+        .collect();
     let mut solves = Vec::new();
     for _ in 0..5 {
         let t0 = Instant::now();
-        chol.solve_in_place(rhs.as_mut());
+        chol.solve_points(&mut rhs);
         solves.push(t0.elapsed().as_secs_f64());
     }
     Ok(SetupBreakdown {

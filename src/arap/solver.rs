@@ -3,7 +3,6 @@
 use std::time::{Duration, Instant};
 
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
-use faer::Mat;
 use nalgebra::Matrix3;
 use rayon::prelude::*;
 
@@ -149,8 +148,6 @@ struct System {
     /// Per soft vertex (in soft order): index of its diagonal entry in `lower`'s values, and that
     /// entry without the soft weight.
     soft_diag: Vec<(usize, f64)>,
-    /// Right-hand sides, then solutions, of the free vertices (one column per coordinate).
-    rhs: Mat<f64>,
     /// Rotation-independent part of the right-hand side, per free vertex (see `prepare_constant`).
     constant: Vec<Vec3>,
 }
@@ -425,7 +422,6 @@ impl PendingSystem {
             factor,
             lower: self.lower,
             soft_diag: self.soft_diag,
-            rhs: Mat::zeros(nu, 3),
             constant: vec![Vec3::zeros(); nu],
         })
     }
@@ -619,7 +615,7 @@ impl Arap {
             + self.system.coupling.capacity() * 16
             + (self.system.free_of.capacity() + self.system.free.capacity()) * 4
             + (self.rotations.capacity() + self.face_cov.capacity() + self.face_rot.capacity()) * 72
-            + self.system.rhs.nrows() * 24
+            + self.system.factor.point_solve_bytes()
             + self.b.capacity() * 24
             + self.work.capacity() * 24
             + (self.order.capacity() + self.rank.capacity()) * 4
@@ -1096,34 +1092,14 @@ impl Arap {
                 });
             }
         }
-        {
-            let (c0, c12) = sys.rhs.as_mut().split_at_col_mut(1);
-            let (c1, c2) = c12.split_at_col_mut(1);
-            fn col(c: faer::MatMut<'_, f64>) -> &mut [f64] {
-                c.col_mut(0)
-                    .try_as_col_major_mut()
-                    .expect("columns of an owned Mat are contiguous")
-                    .as_slice_mut()
-            }
-            let (x, y, z) = (col(c0), col(c1), col(c2));
-            (x, y, z, &self.b)
-                .into_par_iter()
-                .for_each(|(x, y, z, b)| (*x, *y, *z) = (b.x, b.y, b.z));
-        }
         let t = Instant::now();
-        sys.factor.solve_in_place(sys.rhs.as_mut());
+        sys.factor.solve_points(&mut self.b);
         let solve = t.elapsed();
-        let (x, y, z) = (
-            sys.rhs.col_as_slice(0),
-            sys.rhs.col_as_slice(1),
-            sys.rhs.col_as_slice(2),
-        );
-        let free_of = &sys.free_of;
+        let (free_of, b) = (&sys.free_of, &self.b);
         positions.par_iter_mut().enumerate().for_each(|(v, p)| {
             let k = free_of[v];
             if k != FREE_NONE {
-                let k = k as usize;
-                *p = Vec3::new(x[k], y[k], z[k]);
+                *p = b[k as usize];
             }
         });
         solve

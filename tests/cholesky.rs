@@ -1,0 +1,109 @@
+//! The sparse Cholesky wrapper: both solve paths agree with each other and with the matrix, on a
+//! small system and on one large enough for faer's supernodal factorization.
+
+mod common;
+
+use darts::linalg::cholesky::Cholesky;
+use darts::linalg::sparse::{from_csc_parts, mul_vec, SparseMatrix};
+use darts::mesh::subdivide::upsample;
+use darts::mesh::{cotan_laplacian, TriMesh, Vec3};
+use darts::rng::SplitMix64;
+use faer::Mat;
+
+/// `-L + c I` of the mesh (symmetric positive definite for c > 0): full and lower triangle.
+fn system(mesh: &TriMesh, c: f64) -> (SparseMatrix, SparseMatrix) {
+    let l = cotan_laplacian(mesh);
+    let n = l.nrows();
+    let (sym, val) = l.parts();
+    let (cp, ri) = (sym.col_ptr(), sym.row_idx());
+    let (mut fp, mut fr, mut fv) = (vec![0], Vec::new(), Vec::new());
+    let (mut lp, mut lr, mut lv) = (vec![0], Vec::new(), Vec::new());
+    for j in 0..n {
+        for k in cp[j]..cp[j + 1] {
+            let v = -val[k] + if ri[k] == j { c } else { 0.0 };
+            fr.push(ri[k]);
+            fv.push(v);
+            if ri[k] >= j {
+                lr.push(ri[k]);
+                lv.push(v);
+            }
+        }
+        fp.push(fr.len());
+        lp.push(lr.len());
+    }
+    (
+        from_csc_parts(n, n, fp, fr, fv),
+        from_csc_parts(n, n, lp, lr, lv),
+    )
+}
+
+fn check(mesh: &TriMesh, supernodal: bool) {
+    let (full, lower) = system(mesh, 0.1);
+    let n = full.nrows();
+    let mut chol = Cholesky::new(&lower, 3).unwrap();
+    assert_eq!(
+        chol.is_supernodal(),
+        supernodal,
+        "the test must cover this path"
+    );
+    let mut rng = SplitMix64::new(3);
+    let b: Vec<Vec3> = (0..n)
+        .map(|_| Vec3::new(rng.gaussian(), rng.gaussian(), rng.gaussian()))
+        .collect();
+    let mut x = b.clone();
+    chol.solve_points(&mut x);
+    let mut m = Mat::from_fn(n, 3, |i, j| b[i][j]);
+    chol.solve_in_place(m.as_mut());
+    let scale = x.iter().map(|p| p.amax()).fold(0.0, f64::max);
+    for (i, p) in x.iter().enumerate() {
+        for j in 0..3 {
+            assert!(
+                (p[j] - m[(i, j)]).abs() <= 1e-12 * scale,
+                "row {i} col {j}: {} vs {}",
+                p[j],
+                m[(i, j)]
+            );
+        }
+    }
+    for j in 0..3 {
+        let xj: Vec<f64> = x.iter().map(|p| p[j]).collect();
+        let ax = mul_vec(&full, &xj);
+        let res = ax
+            .iter()
+            .zip(&b)
+            .map(|(a, b)| (a - b[j]).abs())
+            .fold(0.0, f64::max);
+        assert!(res < 1e-10, "residual {res} in column {j}");
+    }
+}
+
+#[test]
+fn point_solves_match_faer_and_the_matrix_on_a_small_system() {
+    // A latitude-longitude sphere with few rings: faer factors it simplicially.
+    let mut p = vec![Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.0, 0.0, -1.0)];
+    let (rings, per) = (3u32, 6u32);
+    for i in 1..=rings {
+        let t = std::f64::consts::PI * i as f64 / (rings + 1) as f64;
+        for k in 0..per {
+            let f = std::f64::consts::TAU * k as f64 / per as f64;
+            p.push(Vec3::new(t.sin() * f.cos(), t.sin() * f.sin(), t.cos()));
+        }
+    }
+    let at = |i: u32, k: u32| 2 + (i - 1) * per + k % per;
+    let mut tris = Vec::new();
+    for k in 0..per {
+        tris.push([0, at(1, k), at(1, k + 1)]);
+        tris.push([1, at(rings, k + 1), at(rings, k)]);
+        for i in 1..rings {
+            tris.push([at(i, k), at(i + 1, k), at(i + 1, k + 1)]);
+            tris.push([at(i, k), at(i + 1, k + 1), at(i, k + 1)]);
+        }
+    }
+    check(&TriMesh::from_triangles(p, &tris).unwrap(), false);
+}
+
+#[test]
+fn point_solves_match_faer_and_the_matrix_on_a_supernodal_system() {
+    let body = common::load("data/makehuman/body_apose.obj");
+    check(&upsample(&body, 2).unwrap(), true);
+}
