@@ -52,9 +52,22 @@ fn check(mesh: &TriMesh, supernodal: bool) {
         .collect();
     let mut x = b.clone();
     chol.solve_points(&mut x);
+    // On one thread (no split of the supernodal tree) the same numbers, to rounding.
+    let mut x1 = b.clone();
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| chol.solve_points(&mut x1));
     let mut m = Mat::from_fn(n, 3, |i, j| b[i][j]);
     chol.solve_in_place(m.as_mut());
     let scale = x.iter().map(|p| p.amax()).fold(0.0, f64::max);
+    let split_gap = x
+        .iter()
+        .zip(&x1)
+        .map(|(a, b)| (a - b).amax())
+        .fold(0.0, f64::max);
+    assert!(split_gap <= 1e-12 * scale, "one thread vs two: {split_gap}");
     for (i, p) in x.iter().enumerate() {
         for j in 0..3 {
             assert!(

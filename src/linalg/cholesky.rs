@@ -10,184 +10,9 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::SymbolicSparseColMatRef;
 use faer::{Conj, MatMut, Par, Side};
 
+use super::point_solve::PointSolver;
 use super::SparseMatrix;
 use crate::mesh::Vec3;
-
-/// How [`Cholesky::solve_points`] walks the factor `L` of `P A P^T` (`(P b)[i] = b[fwd[i]]`).
-struct Columns {
-    fwd: Vec<u32>,
-    /// Supernodal factors: the supernodes, read in place from faer's values.
-    supernodes: Vec<Supernode>,
-    /// The supernodes' off-diagonal row indices (faer's, as `u32`).
-    pattern: Vec<u32>,
-    /// Simplicial factors: compressed columns with the diagonal first (empty when supernodal).
-    ptr: Vec<usize>,
-    row: Vec<u32>,
-    val: Vec<f64>,
-    /// Scratch: the permuted right-hand side, and one supernode's pattern rows.
-    work: Vec<Vec3>,
-    gathered: Vec<Vec3>,
-}
-
-/// One supernode: columns `start..start + ncols`, a column-major `(ncols + rows) x ncols` block of
-/// values at `val` (diagonal block on top), its off-diagonal rows at `pattern[pat..pat + rows]`.
-#[derive(Clone, Copy)]
-struct Supernode {
-    start: usize,
-    ncols: usize,
-    rows: usize,
-    pat: usize,
-    val: usize,
-}
-
-impl Columns {
-    /// The layout of the factor `symbolic` describes (values zero for a simplicial one).
-    fn pattern(symbolic: &SymbolicCholesky<usize>) -> Self {
-        let n = symbolic.nrows();
-        let fwd = match symbolic.perm() {
-            Some(p) => p.arrays().0.iter().map(|&f| f as u32).collect(),
-            None => (0..n as u32).collect(),
-        };
-        let mut this = Self {
-            fwd,
-            supernodes: Vec::new(),
-            pattern: Vec::new(),
-            ptr: Vec::new(),
-            row: Vec::new(),
-            val: Vec::new(),
-            work: vec![Vec3::zeros(); n],
-            gathered: Vec::new(),
-        };
-        match symbolic.raw() {
-            SymbolicCholeskyRaw::Supernodal(sn) => {
-                let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
-                let (rp, vp) = (sn.col_ptr_for_row_idx(), sn.col_ptr_for_val());
-                let mut widest = 0;
-                for s in 0..sn.n_supernodes() {
-                    let ncols = end[s] - begin[s];
-                    let rows = (vp[s + 1] - vp[s]) / ncols - ncols;
-                    let pat = this.pattern.len();
-                    this.pattern
-                        .extend(sn.row_idx()[rp[s]..][..rows].iter().map(|&i| i as u32));
-                    this.supernodes.push(Supernode {
-                        start: begin[s],
-                        ncols,
-                        rows,
-                        pat,
-                        val: vp[s],
-                    });
-                    widest = widest.max(rows);
-                }
-                this.gathered = vec![Vec3::zeros(); widest];
-            }
-            SymbolicCholeskyRaw::Simplicial(sp) => {
-                let (cp, ri) = (sp.col_ptr(), sp.row_idx());
-                this.ptr.push(0);
-                for j in 0..n {
-                    // Diagonal first, then the rows below it.
-                    this.row.push(j as u32);
-                    this.row.extend(
-                        ri[cp[j]..cp[j + 1]]
-                            .iter()
-                            .filter(|&&i| i != j)
-                            .map(|&i| i as u32),
-                    );
-                    this.ptr.push(this.row.len());
-                }
-                this.val = vec![0.0; this.row.len()];
-            }
-        }
-        this
-    }
-
-    /// Copies a simplicial factor's `values` (faer's layout) into the columns; nothing to do for a
-    /// supernodal one, which is read in place.
-    fn fill(&mut self, symbolic: &SymbolicCholesky<usize>, values: &[f64]) {
-        if let SymbolicCholeskyRaw::Simplicial(sp) = symbolic.raw() {
-            let (cp, ri) = (sp.col_ptr(), sp.row_idx());
-            let mut k = 0;
-            for j in 0..sp.nrows() {
-                let range = cp[j]..cp[j + 1];
-                let diag = range.clone().find(|&q| ri[q] == j);
-                self.val[k] = diag.map_or(0.0, |q| values[q]);
-                k += 1;
-                for q in range.filter(|&q| ri[q] != j) {
-                    self.val[k] = values[q];
-                    k += 1;
-                }
-            }
-        }
-    }
-
-    /// `y <- L^-T L^-1 y` for a supernodal factor with values `lv`.
-    fn supernodal_solve(&mut self, lv: &[f64]) {
-        let y = &mut self.work;
-        let g = &mut self.gathered;
-        for s in &self.supernodes {
-            let nr = s.ncols + s.rows;
-            let block = &lv[s.val..s.val + nr * s.ncols];
-            let pat = &self.pattern[s.pat..s.pat + s.rows];
-            let g = &mut g[..s.rows];
-            g.iter_mut().for_each(|v| *v = Vec3::zeros());
-            for c in 0..s.ncols {
-                let col = &block[c * nr..(c + 1) * nr];
-                let yc = y[s.start + c] / col[c];
-                y[s.start + c] = yc;
-                for r in c + 1..s.ncols {
-                    y[s.start + r] -= yc * col[r];
-                }
-                for (gv, &l) in g.iter_mut().zip(&col[s.ncols..]) {
-                    *gv += yc * l;
-                }
-            }
-            for (&i, gv) in pat.iter().zip(g.iter()) {
-                y[i as usize] -= gv;
-            }
-        }
-        for s in self.supernodes.iter().rev() {
-            let nr = s.ncols + s.rows;
-            let block = &lv[s.val..s.val + nr * s.ncols];
-            let pat = &self.pattern[s.pat..s.pat + s.rows];
-            let g = &mut g[..s.rows];
-            for (gv, &i) in g.iter_mut().zip(pat) {
-                *gv = y[i as usize];
-            }
-            for c in (0..s.ncols).rev() {
-                let col = &block[c * nr..(c + 1) * nr];
-                let mut acc = y[s.start + c];
-                for r in c + 1..s.ncols {
-                    acc -= y[s.start + r] * col[r];
-                }
-                for (gv, &l) in g.iter().zip(&col[s.ncols..]) {
-                    acc -= gv * l;
-                }
-                y[s.start + c] = acc / col[c];
-            }
-        }
-    }
-
-    /// `y <- L^-T L^-1 y` for a simplicial factor.
-    fn simplicial_solve(&mut self) {
-        let y = &mut self.work;
-        let n = y.len();
-        for j in 0..n {
-            let (a, e) = (self.ptr[j], self.ptr[j + 1]);
-            let yj = y[j] / self.val[a];
-            y[j] = yj;
-            for (&r, &v) in self.row[a + 1..e].iter().zip(&self.val[a + 1..e]) {
-                y[r as usize] -= yj * v;
-            }
-        }
-        for j in (0..n).rev() {
-            let (a, e) = (self.ptr[j], self.ptr[j + 1]);
-            let mut acc = y[j];
-            for (&r, &v) in self.row[a + 1..e].iter().zip(&self.val[a + 1..e]) {
-                acc -= y[r as usize] * v;
-            }
-            y[j] = acc / self.val[a];
-        }
-    }
-}
 
 /// Systems at least this large solve blocks of right-hand sides on two threads.
 const PARALLEL_SOLVE_MIN_DIM: usize = 20_000;
@@ -222,7 +47,7 @@ pub struct Cholesky {
     symbolic: SymbolicCholesky<usize>,
     values: Vec<f64>,
     /// The factor's layout for [`Cholesky::solve_points`].
-    columns: Columns,
+    points: PointSolver,
     scratch: MemBuffer,
     /// Second scratch, for solving a second block of columns on another thread.
     scratch2: MemBuffer,
@@ -264,10 +89,10 @@ impl CholeskyAnalysis {
             .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
             .or(symbolic.solve_in_place_scratch::<f64>(self.rhs_cols, Par::Seq));
         let req2 = symbolic_solve_req(&symbolic, self.rhs_cols);
-        let columns = Columns::pattern(&symbolic);
+        let points = PointSolver::new(&symbolic);
         let mut this = Cholesky {
             values: vec![0.0; symbolic.len_val()],
-            columns,
+            points,
             symbolic,
             scratch: MemBuffer::new(req),
             scratch2: MemBuffer::new(req2),
@@ -298,28 +123,15 @@ impl Cholesky {
                 Default::default(),
             )
             .map_err(|_| CholeskyError::NotPositiveDefinite)?;
-        self.columns.fill(&self.symbolic, &self.values);
+        self.points.fill(&self.symbolic, &self.values);
         Ok(())
     }
 
-    /// Solves `A X = B` in place for a right-hand side of 3D points (row `i` of `B` is `b[i]`), on
-    /// one thread, the three coordinates together: each supernode's block is read once per sweep
-    /// and its off-diagonal rows are gathered or scattered once (a simplicial factor is walked
-    /// column by column). No allocation.
+    /// Solves `A X = B` in place for a right-hand side of 3D points (row `i` of `B` is `b[i]`),
+    /// the three coordinates together (see [`super::point_solve`]): each supernode's block is read
+    /// once per sweep, and a large supernodal factor is split over two threads. No allocation.
     pub fn solve_points(&mut self, b: &mut [Vec3]) {
-        let c = &mut self.columns;
-        debug_assert_eq!(b.len(), c.work.len());
-        for (y, &f) in c.work.iter_mut().zip(&c.fwd) {
-            *y = b[f as usize];
-        }
-        if c.supernodes.is_empty() {
-            c.simplicial_solve();
-        } else {
-            c.supernodal_solve(&self.values);
-        }
-        for (y, &f) in c.work.iter().zip(&c.fwd) {
-            b[f as usize] = *y;
-        }
+        self.points.solve(&self.values, b);
     }
 
     /// Solves `A X = B` in place for the columns of `rhs` (at most the `rhs_cols` given at creation).
@@ -344,12 +156,13 @@ impl Cholesky {
 
     /// Heap bytes of what [`Cholesky::solve_points`] keeps besides faer's factor.
     pub fn point_solve_bytes(&self) -> usize {
-        let c = &self.columns;
-        c.ptr.capacity() * 8
-            + (c.row.capacity() + c.pattern.capacity() + c.fwd.capacity()) * 4
-            + c.val.capacity() * 8
-            + c.supernodes.capacity() * std::mem::size_of::<Supernode>()
-            + (c.work.capacity() + c.gathered.capacity()) * 24
+        self.points.heap_bytes()
+    }
+
+    /// Whether [`Cholesky::solve_points`] splits the factor over two threads (large supernodal
+    /// factors whose elimination tree balances; used when rayon has two threads or more).
+    pub fn point_solve_is_split(&self) -> bool {
+        self.points.is_split()
     }
 
     /// Whether faer chose the supernodal factorization (else simplicial).

@@ -1,6 +1,7 @@
 //! Sparse linear algebra: the one sparse matrix type of the library and its conversions.
 
 pub mod cholesky;
+mod point_solve;
 pub mod sparse;
 
 pub use sparse::SparseMatrix;
