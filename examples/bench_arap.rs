@@ -450,6 +450,8 @@ struct RunSummary {
     wall_s: f64,
     local_s: f64,
     global_s: f64,
+    /// Of which the triangular solves.
+    solve_s: f64,
     anderson_s: f64,
     anderson_rejections: usize,
     energies: Vec<f64>,
@@ -462,6 +464,7 @@ impl RunSummary {
             wall_s,
             local_s: report.times.local.as_secs_f64(),
             global_s: report.times.global.as_secs_f64(),
+            solve_s: report.times.solve.as_secs_f64(),
             anderson_s: report.times.anderson.as_secs_f64(),
             anderson_rejections: report.anderson_rejections,
             energies: report.energies.clone(),
@@ -1124,10 +1127,12 @@ fn main() -> Result<(), Box<dyn Error>> {
         let Some(d) = &o.darts else { continue };
         let s = &d.setup;
         let k = d.plain.iterations.max(1) as f64;
-        let other = d.precompute_s - s.laplacian_s - s.reduced_system_s - s.cholesky_s;
+        let sequential = s.laplacian_s + s.reduced_system_s + s.cholesky_s;
         println!(
-            "  {}: set-up {:.3} s ~ Laplacian {:.3} + reduced system {:.3} + Cholesky {:.3} \
-             (symbolic ~{:.3}, numeric {:.3}; nnz(L) {}) + rest (cells, components, mesh copy) ~{:.3}",
+            "  {}: set-up {:.3} s; its parts timed one after the other: Laplacian {:.3} + reduced \
+             system {:.3} + Cholesky {:.3} (symbolic ~{:.3}, numeric {:.3}; nnz(L) {}) = {:.3} s \
+             (Arap::new runs the symbolic analysis beside the Laplacian, the values and the \
+             per-face data, so its total can be below this sum)",
             d.problem,
             d.precompute_s,
             s.laplacian_s,
@@ -1136,14 +1141,16 @@ fn main() -> Result<(), Box<dyn Error>> {
             (s.cholesky_s - s.cholesky_numeric_s).max(0.0),
             s.cholesky_numeric_s,
             thousands(s.factor_nnz),
-            other
+            sequential
         );
         println!(
-            "    plain iteration {:.1} ms = local {:.1} ms + global {:.1} ms (triangular solve of 3 rhs \
-             alone {:.1} ms) + untimed {:.1} ms; {} local steps for {} iterations",
+            "    plain iteration {:.1} ms = local {:.1} ms + global {:.1} ms (of which the point \
+             solve {:.1} ms; alone, on the bench's own factor of the system, {:.1} ms) + untimed \
+             {:.1} ms; {} local steps for {} iterations",
             d.per_iteration_s * 1e3,
             d.plain.local_s / k * 1e3,
             d.plain.global_s / k * 1e3,
+            d.plain.solve_s / k * 1e3,
             s.solve_3rhs_s * 1e3,
             (d.plain.wall_s - d.plain.local_s - d.plain.global_s) / k * 1e3,
             d.plain.iterations + 1,
