@@ -10,7 +10,7 @@ use super::anderson::Anderson;
 use super::cells::{outer, Cells};
 use super::rotation::fit_rotation_warm;
 use super::{ArapEnergy, ArapError};
-use crate::linalg::cholesky::{Cholesky, CholeskyAnalysis};
+use crate::linalg::cholesky::{Cholesky, CholeskyAnalysis, CholeskyError};
 use crate::mesh::topology::connected_components;
 use crate::mesh::{cotan_laplacian, TriMesh, Vec3, VertexId};
 
@@ -491,9 +491,9 @@ fn assemble(
     let vals = if consistent && vals.len() == pr.len() {
         Ok(vals)
     } else {
-        Err(ArapError::InvalidOption(
-            "internal: the Laplacian's pattern differs from the mesh adjacency".into(),
-        ))
+        // The Laplacian's pattern is the mesh adjacency plus the diagonal, so this cannot happen
+        // on a validated mesh; should it, the factorization is refused rather than run wrong.
+        Err(ArapError::Factorization(CholeskyError::Pattern))
     };
     (vals, coupling, soft_diag)
 }

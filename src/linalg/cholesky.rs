@@ -128,8 +128,10 @@ impl Cholesky {
     }
 
     /// Solves `A X = B` in place for a right-hand side of 3D points (row `i` of `B` is `b[i]`),
-    /// the three coordinates together (see [`super::point_solve`]): each supernode's block is read
-    /// once per sweep, and a large supernodal factor is split over two threads. No allocation.
+    /// the three coordinates together: each supernode's block is read once per sweep, its
+    /// off-diagonal rows gathered or scattered once; a large supernodal factor is split over two
+    /// threads along its elimination tree (a postordered subtree beside the rest, then the path to
+    /// the root alone), so no two threads write the same row. No allocation.
     pub fn solve_points(&mut self, b: &mut [Vec3]) {
         self.points.solve(&self.values, b);
     }

@@ -228,7 +228,7 @@ impl PointSolver {
     /// The two-thread supernodal solve (see the module docs).
     fn split_solve(&mut self, lv: &[f64]) {
         let Some(sp) = &self.split else { return };
-        let (a0, a1) = sp.cols;
+        let a1 = sp.cols.1;
         let n = self.work.len();
         let pattern = &self.pattern;
         let sns = &self.supernodes;
@@ -238,20 +238,7 @@ impl PointSolver {
             buffer[r - a1] = Vec3::zeros();
         }
         {
-            let (left, rest) = self.work.split_at_mut(a0);
-            let (mid, right) = rest.split_at_mut(a1 - a0);
-            let mut first = Rows {
-                lo: mid,
-                lo_start: a0,
-                hi: buffer,
-                hi_start: a1,
-            };
-            let mut second = Rows {
-                lo: left,
-                lo_start: 0,
-                hi: right,
-                hi_start: a1,
-            };
+            let (mut first, mut second) = halves(&mut self.work, buffer, sp.cols);
             rayon::join(
                 || {
                     for s in &sns[sp.first.clone()] {
@@ -286,20 +273,7 @@ impl PointSolver {
         for &r in &sp.spine_rows {
             buffer[r - a1] = y[r];
         }
-        let (left, rest) = y.split_at_mut(a0);
-        let (mid, right) = rest.split_at_mut(a1 - a0);
-        let mut first = Rows {
-            lo: mid,
-            lo_start: a0,
-            hi: buffer,
-            hi_start: a1,
-        };
-        let mut second = Rows {
-            lo: left,
-            lo_start: 0,
-            hi: right,
-            hi_start: a1,
-        };
+        let (mut first, mut second) = halves(y, buffer, sp.cols);
         rayon::join(
             || {
                 for s in sns[sp.first.clone()].iter().rev() {
@@ -335,6 +309,32 @@ impl PointSolver {
             y[j] = acc / self.val[a];
         }
     }
+}
+
+/// The rows each half of a split may touch: the first half its columns `cols.0..cols.1` and the
+/// spine rows through `buffer` (row `r` at `r - cols.1`), the second half every other row of `y`.
+fn halves<'a>(
+    y: &'a mut [Vec3],
+    buffer: &'a mut [Vec3],
+    cols: (usize, usize),
+) -> (Rows<'a>, Rows<'a>) {
+    let (a0, a1) = cols;
+    let (left, rest) = y.split_at_mut(a0);
+    let (mid, right) = rest.split_at_mut(a1 - a0);
+    (
+        Rows {
+            lo: mid,
+            lo_start: a0,
+            hi: buffer,
+            hi_start: a1,
+        },
+        Rows {
+            lo: left,
+            lo_start: 0,
+            hi: right,
+            hi_start: a1,
+        },
+    )
 }
 
 /// Forward step of one supernode: solve its diagonal block, then subtract its contribution from
