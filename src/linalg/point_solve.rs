@@ -386,8 +386,9 @@ fn backward(s: &Supernode, lv: &[f64], pattern: &[u32], y: &mut Rows<'_>, g: &mu
     }
 }
 
-/// Chooses the split of the supernodal tree: the supernode whose subtree holds closest to half the
-/// work, if the tree is in postorder there and the halves balance (neither over 65% of the work).
+/// Chooses the split of the supernodal tree: the supernode whose subtree, run beside the rest of
+/// the tree with the spine after both, finishes first (work counted as values of the factor), if
+/// the tree is in postorder there and that takes at most 80% of the sequential work.
 fn split(sns: &[Supernode], pattern: &[u32], n: usize) -> Option<Split> {
     let m = sns.len();
     let mut of_col = vec![0usize; n];
@@ -421,8 +422,17 @@ fn split(sns: &[Supernode], pattern: &[u32], n: usize) -> Option<Split> {
             size[p] += size[k];
         }
     }
-    let v = (0..m).min_by_key(|&k| sub[k].abs_diff(total / 2))?;
-    if v + 1 - first[v] != size[v] {
+    // Work on the path above each supernode (parents come later, so fill from the top).
+    let mut above = vec![0usize; m];
+    for k in (0..m).rev() {
+        if let Some(p) = parent[k] {
+            above[k] = above[p] + work[p];
+        }
+    }
+    // The subtree whose split finishes first: both halves side by side, then the spine alone.
+    let cost = |k: usize| sub[k].max(total - sub[k] - above[k]) + above[k];
+    let v = (0..m).min_by_key(|&k| cost(k))?;
+    if v + 1 - first[v] != size[v] || cost(v) * 100 > 80 * total {
         return None;
     }
     let mut spine = Vec::new();
@@ -430,11 +440,6 @@ fn split(sns: &[Supernode], pattern: &[u32], n: usize) -> Option<Split> {
     while let Some(q) = p {
         spine.push(q);
         p = parent[q];
-    }
-    let spine_work: usize = spine.iter().map(|&q| work[q]).sum();
-    let rest = total - sub[v] - spine_work;
-    if sub[v].max(rest) * 100 > 65 * total {
-        return None;
     }
     let on_spine = {
         let mut f = vec![false; m];
