@@ -3,7 +3,7 @@
 
 mod common;
 
-use darts::linalg::cholesky::Cholesky;
+use darts::linalg::cholesky::{Cholesky, CholeskyAnalysis, CholeskyError};
 use darts::linalg::sparse::{from_csc_parts, mul_vec, SparseMatrix};
 use darts::mesh::subdivide::upsample;
 use darts::mesh::{cotan_laplacian, TriMesh, Vec3};
@@ -119,4 +119,71 @@ fn point_solves_match_faer_and_the_matrix_on_a_small_system() {
 fn point_solves_match_faer_and_the_matrix_on_a_supernodal_system() {
     let body = common::load("data/makehuman/body_apose.obj");
     check(&upsample(&body, 2).unwrap(), true);
+}
+
+#[test]
+fn a_ranked_analysis_gives_the_factor_of_the_ranked_numbering() {
+    // A renumbered copy of a system, analysed with the ranks of the original numbering, has the
+    // original's factor size (AMD's ties are broken as in the original) and solves the copy.
+    let mesh = upsample(&common::load("data/makehuman/body_apose.obj"), 1).unwrap();
+    let (_, lower) = system(&mesh, 0.1);
+    let n = lower.nrows();
+    let mut rng = SplitMix64::new(11);
+    let mut sigma: Vec<usize> = (0..n).collect(); // copy's unknown k is the original's sigma[k]
+    for i in (1..n).rev() {
+        sigma.swap(i, rng.below(i as u64 + 1) as usize);
+    }
+    let mut of = vec![0; n];
+    for (k, &s) in sigma.iter().enumerate() {
+        of[s] = k;
+    }
+    let (sym, val) = lower.parts();
+    let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+    for j in 0..n {
+        for k in sym.col_ptr()[j]..sym.col_ptr()[j + 1] {
+            let (a, b) = (of[sym.row_idx()[k]], of[j]);
+            cols[a.min(b)].push((a.max(b), val[k]));
+        }
+    }
+    let (mut cp, mut ri, mut vs) = (vec![0], Vec::new(), Vec::new());
+    for c in &mut cols {
+        c.sort_by_key(|e| e.0);
+        ri.extend(c.iter().map(|e| e.0));
+        vs.extend(c.iter().map(|e| e.1));
+        cp.push(ri.len());
+    }
+    let copy = from_csc_parts(n, n, cp, ri, vs);
+    let original = Cholesky::new(&lower, 3).unwrap();
+    let ranked = CholeskyAnalysis::new_ranked(copy.symbolic(), &sigma, 3)
+        .unwrap()
+        .factor(&copy)
+        .unwrap();
+    assert_eq!(ranked.factor_len(), original.factor_len());
+    let mut x: Vec<Vec3> = (0..n).map(|i| Vec3::new(1.0, i as f64, -2.0)).collect();
+    let b = x.clone();
+    let mut ranked = ranked;
+    ranked.solve_points(&mut x);
+    for j in 0..3 {
+        let xj: Vec<f64> = x.iter().map(|p| p[j]).collect();
+        // `copy` holds the lower triangle: A x = L x + L^T x - diag x.
+        let lo = mul_vec(&copy, &xj);
+        let up = mul_vec(&copy.transpose().to_col_major().unwrap(), &xj);
+        let scale = b.iter().map(|p| p.amax()).fold(0.0, f64::max);
+        for i in 0..n {
+            let d = copy.get(i, i).copied().unwrap_or(0.0);
+            let ax = lo[i] + up[i] - d * xj[i];
+            assert!(
+                (ax - b[i][j]).abs() <= 1e-12 * scale,
+                "row {i}: {ax} vs {}",
+                b[i][j]
+            );
+        }
+    }
+    // A rank list that is not a permutation is refused.
+    let mut bad = sigma.clone();
+    bad[0] = bad[1];
+    assert!(matches!(
+        CholeskyAnalysis::new_ranked(copy.symbolic(), &bad, 3),
+        Err(CholeskyError::Pattern)
+    ));
 }

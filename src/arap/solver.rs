@@ -380,6 +380,7 @@ impl PendingSystem {
     /// Laplacian (the caller's own set-up).
     fn new<T: Send>(
         mesh: &TriMesh,
+        caller_rank: &[u32],
         role: &[u8],
         handles: &[VertexId],
         soft: &[(VertexId, f64)],
@@ -392,7 +393,19 @@ impl PendingSystem {
             pattern,
         } = ReducedPattern::new(mesh, role);
         let (analysis, assembled) = rayon::join(
-            || CholeskyAnalysis::new(pattern.as_ref(), 3),
+            || {
+                // AMD in the caller's numbering of the free vertices, not the internal one.
+                let mut rank = vec![0usize; free.len()];
+                let mut next = 0;
+                for &v in caller_rank {
+                    let f = free_of[v as usize];
+                    if f != FREE_NONE {
+                        rank[f as usize] = next;
+                        next += 1;
+                    }
+                }
+                CholeskyAnalysis::new_ranked(pattern.as_ref(), &rank, 3)
+            },
             || {
                 let laplacian = cotan_laplacian(mesh);
                 let values = assemble(&laplacian, &pattern, &free_of, handles, soft, kappa);
@@ -521,9 +534,10 @@ impl Arap {
         let (nv, nf) = (internal.n_vertices(), internal.n_faces());
         // The per-face data are computed beside the analysis, the scratch of the iterations is
         // allocated beside the numeric factorization.
-        let (pending, cells) = PendingSystem::new(&internal, &role, &h_in, &s_in, kappa, |lap| {
-            Cells::new(&internal, lap, energy)
-        })?;
+        let (pending, cells) =
+            PendingSystem::new(&internal, &rank, &role, &h_in, &s_in, kappa, |lap| {
+                Cells::new(&internal, lap, energy)
+            })?;
         let per_face = || {
             if sr {
                 vec![Matrix3::zeros(); nf]
@@ -570,9 +584,10 @@ impl Arap {
         let role = roles(&self.mesh, &self.order, handles, soft)?;
         let (h_in, s_in) = internal_ids(&self.rank, handles, soft);
         let kappa = self.cells.kappa();
-        self.system = PendingSystem::new(&self.mesh, &role, &h_in, &s_in, kappa, |_| ())?
-            .0
-            .factor()?;
+        self.system =
+            PendingSystem::new(&self.mesh, &self.rank, &role, &h_in, &s_in, kappa, |_| ())?
+                .0
+                .factor()?;
         self.b = vec![Vec3::zeros(); self.system.free.len()];
         self.handles = handles.to_vec();
         self.internal_handles = h_in;
