@@ -6,6 +6,7 @@ use rayon::prelude::*;
 
 use super::ArapEnergy;
 use crate::linalg::SparseMatrix;
+use crate::mesh::laplacian::half_cotan_at;
 use crate::mesh::{FaceId, TriMesh, Vec3};
 
 /// Precomputed rest-pose quantities.
@@ -45,12 +46,10 @@ impl Cells {
         let mut corner_rhs = vec![[Vec3::zeros(); 3]; if sr { nf } else { 0 }];
         let fill = |((t, cot), edge): ((&[u32; 3], &mut [f64; 3]), &mut [Vec3; 3])| {
             let pt = |k: usize| p[t[k % 3] as usize];
-            // Half-edge k runs corner k -> k+1, opposite corner k+2 (the arithmetic of
-            // `halfedge_half_cotan`, so these weights equal the Laplacian's bit for bit).
+            // Half-edge k runs corner k -> k+1, opposite corner k+2: the Laplacian's formula on the
+            // same corners, so these weights equal its weights bit for bit.
             for k in 0..3 {
-                let (a, b, o) = (pt(k), pt(k + 1), pt(k + 2));
-                let (u, v) = (a - o, b - o);
-                cot[(k + 2) % 3] = 0.5 * u.dot(&v) / u.cross(&v).norm();
+                cot[(k + 2) % 3] = half_cotan_at(pt(k), pt(k + 1), pt(k + 2));
             }
             *edge = [0, 1, 2].map(|k| pt(k + 1) - pt(k + 2));
         };

@@ -22,6 +22,7 @@ use crate::camera::{Camera, DistanceField, Mask};
 use crate::mesh::{FaceId, Vec3};
 use std::cell::RefCell;
 
+use crate::mesh::geometry::triangle_area_vector;
 use crate::query::{Signed, SurfaceQuery};
 
 use super::FitError;
@@ -58,8 +59,7 @@ impl NormalCheck {
     fn normals(&self, x: &[Vec3]) -> Vec<Vec3> {
         let mut n = vec![Vec3::zeros(); x.len()];
         for t in &self.triangles {
-            let [a, b, c] = t.map(|v| x[v as usize]);
-            let f = (b - a).cross(&(c - a));
+            let f = triangle_area_vector(&t.map(|v| x[v as usize]));
             for &v in t {
                 n[v as usize] += f;
             }

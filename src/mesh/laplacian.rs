@@ -19,9 +19,17 @@ pub fn halfedge_half_cotan(c: &HalfedgeMesh, positions: &[Vec3], h: HalfedgeId) 
     if c.is_boundary_halfedge(h) {
         return 0.0;
     }
-    let a = positions[c.tail(h).idx()];
-    let b = positions[c.head(h).idx()];
-    let o = positions[c.head(c.next(h)).idx()];
+    half_cotan_at(
+        positions[c.tail(h).idx()],
+        positions[c.head(h).idx()],
+        positions[c.head(c.next(h)).idx()],
+    )
+}
+
+/// Half the cotangent of the angle at corner `o` of the triangle `(a, b, o)`: `u . v / (2 |u x v|)`
+/// with `u = a - o`, `v = b - o` (the one formula of every cotangent weight in the library).
+#[inline(always)]
+pub fn half_cotan_at(a: Vec3, b: Vec3, o: Vec3) -> f64 {
     let u = a - o;
     let v = b - o;
     0.5 * u.dot(&v) / u.cross(&v).norm()
