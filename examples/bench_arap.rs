@@ -22,9 +22,10 @@
 //!    plain solve of `--iterations` iterations with tolerance 0 (per iteration = wall / iterations,
 //!    local/global split from `SolveReport::times`), the darts energy of libigl's result (a solve with
 //!    `max_iterations: 0` on a copy of `U_igl`: energy with optimal rotations), an Anderson run (window
-//!    `--anderson-window`, tolerance 0, up to `--iterations` iterations) and the wall time at which its
-//!    energy first reaches libigl's (measured by re-running Anderson for exactly that many
-//!    iterations), then an untimed-in-the-table breakdown of the set-up (Laplacian, reduced system,
+//!    `--anderson-window`) and an L-BFGS run (memory `--lbfgs-memory`), each with tolerance 0 and up to
+//!    `--iterations` iterations, and the wall time at which each one's energy first reaches libigl's
+//!    (measured by re-running it for exactly that many iterations), then an untimed-in-the-table
+//!    breakdown of the set-up (Laplacian, reduced system,
 //!    Cholesky symbolic/numeric, one solve with 3 right-hand sides).
 //!
 //! Peak memory of each side is the "Maximum resident set size" that `/usr/bin/time -v` reports for
@@ -42,7 +43,7 @@ use std::process::Command;
 use std::time::Instant;
 
 use clap::Parser;
-use darts::arap::{Arap, ArapEnergy, SolveOptions, SolveReport};
+use darts::arap::{Acceleration, Arap, ArapEnergy, SolveOptions, SolveReport};
 use darts::io::{read_trimesh, write_trimesh};
 use darts::linalg::cholesky::Cholesky;
 use darts::linalg::sparse::from_csc_parts;
@@ -70,9 +71,12 @@ struct Args {
     /// Iterations of the plain runs on both sides (and the cap of the Anderson run).
     #[arg(long)]
     iterations: Option<usize>,
-    /// Anderson window of the accelerated darts run.
+    /// Anderson window of the Anderson-accelerated darts run.
     #[arg(long, default_value_t = 5)]
     anderson_window: usize,
+    /// L-BFGS memory of the L-BFGS darts run.
+    #[arg(long, default_value_t = 3)]
+    lbfgs_memory: usize,
     /// Base body mesh (relative paths are taken from the crate root).
     #[arg(long, default_value = "data/makehuman/body_tpose.obj")]
     input: PathBuf,
@@ -452,8 +456,8 @@ struct RunSummary {
     global_s: f64,
     /// Of which the triangular solves.
     solve_s: f64,
-    anderson_s: f64,
-    anderson_rejections: usize,
+    acceleration_s: f64,
+    rejections: usize,
     energies: Vec<f64>,
 }
 
@@ -465,14 +469,76 @@ impl RunSummary {
             local_s: report.times.local.as_secs_f64(),
             global_s: report.times.global.as_secs_f64(),
             solve_s: report.times.solve.as_secs_f64(),
-            anderson_s: report.times.anderson.as_secs_f64(),
-            anderson_rejections: report.anderson_rejections,
+            acceleration_s: report.times.acceleration.as_secs_f64(),
+            rejections: report.rejections,
             energies: report.energies.clone(),
         }
     }
     fn final_energy(&self) -> f64 {
         self.energies.last().copied().unwrap_or(f64::NAN)
     }
+}
+
+/// An accelerated darts solve and how soon it reaches libigl's energy.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct AcceleratedRun {
+    run: RunSummary,
+    first_iteration_at_libigl: Option<usize>,
+    /// Wall time of a solve of exactly that many iterations.
+    time_to_libigl_s: Option<f64>,
+    /// Its final energy (checked against the target).
+    rerun_energy: Option<f64>,
+}
+
+/// Solves with `acceleration` for up to `iterations` iterations (tolerance 0), finds the first
+/// iteration at or below `target`, and times a solve of exactly that many iterations (the report
+/// has no per-iteration clock).
+fn accelerated_run(
+    arap: &mut Arap,
+    targets: &[Vec3],
+    rest: &[Vec3],
+    acceleration: Acceleration,
+    iterations: usize,
+    target: Option<f64>,
+    notes: &mut Vec<String>,
+) -> Result<AcceleratedRun, Box<dyn Error>> {
+    let opts = SolveOptions {
+        max_iterations: iterations,
+        tolerance: 0.0,
+        acceleration,
+    };
+    let mut x = rest.to_vec();
+    let t0 = Instant::now();
+    let report = arap.solve(targets, &mut x, &opts)?;
+    let run = RunSummary::new(&report, t0.elapsed().as_secs_f64());
+    let first = target.and_then(|e| run.energies.iter().position(|&v| v <= e));
+    let (mut time, mut rerun_energy) = (None, None);
+    if let (Some(k), Some(target)) = (first, target) {
+        let mut x = rest.to_vec();
+        let t0 = Instant::now();
+        let r = arap.solve(
+            targets,
+            &mut x,
+            &SolveOptions {
+                max_iterations: k,
+                ..opts
+            },
+        )?;
+        time = Some(t0.elapsed().as_secs_f64());
+        rerun_energy = Some(r.final_energy());
+        if r.final_energy() > target {
+            notes.push(format!(
+                "{acceleration:?} re-run of {k} iterations ended at {:.17e} > target {target:.17e}",
+                r.final_energy()
+            ));
+        }
+    }
+    Ok(AcceleratedRun {
+        run,
+        first_iteration_at_libigl: first,
+        time_to_libigl_s: time,
+        rerun_energy,
+    })
 }
 
 /// Where the set-up time goes, measured separately after the solves.
@@ -508,12 +574,9 @@ struct DartsRun {
     libigl_handle_error: Option<f64>,
     plain_first_iteration_at_libigl: Option<usize>,
     anderson_window: usize,
-    anderson: RunSummary,
-    anderson_first_iteration_at_libigl: Option<usize>,
-    /// Wall time of an Anderson solve of exactly that many iterations.
-    anderson_time_to_libigl_s: Option<f64>,
-    /// Its final energy (checked against the target).
-    anderson_rerun_energy: Option<f64>,
+    anderson: AcceleratedRun,
+    lbfgs_memory: usize,
+    lbfgs: AcceleratedRun,
     notes: Vec<String>,
     setup: SetupBreakdown,
 }
@@ -632,7 +695,7 @@ fn run_single(args: &Args, name: &str) -> Result<(), Box<dyn Error>> {
     let plain_opts = SolveOptions {
         max_iterations: iterations,
         tolerance: 0.0,
-        anderson: None,
+        acceleration: Acceleration::None,
     };
     let mut x = rest.clone();
     let t0 = Instant::now();
@@ -657,7 +720,7 @@ fn run_single(args: &Args, name: &str) -> Result<(), Box<dyn Error>> {
                 &SolveOptions {
                     max_iterations: 0,
                     tolerance: 0.0,
-                    anderson: None,
+                    acceleration: Acceleration::None,
                 },
             )?;
             (Some(r.energies[0]), Some(err))
@@ -675,43 +738,36 @@ fn run_single(args: &Args, name: &str) -> Result<(), Box<dyn Error>> {
     let reach =
         |energies: &[f64]| energy_libigl.and_then(|e| energies.iter().position(|&v| v <= e));
 
-    let aa_opts = SolveOptions {
-        max_iterations: iterations,
-        tolerance: 0.0,
-        anderson: Some(args.anderson_window),
-    };
-    let mut x = rest.clone();
-    let t0 = Instant::now();
-    let report = arap.solve(&targets, &mut x, &aa_opts)?;
-    let anderson = RunSummary::new(&report, t0.elapsed().as_secs_f64());
+    let anderson = accelerated_run(
+        &mut arap,
+        &targets,
+        &rest,
+        Acceleration::Anderson {
+            window: args.anderson_window,
+        },
+        iterations,
+        energy_libigl,
+        &mut notes,
+    )?;
     eprintln!(
         "  darts {name}: {} Anderson iterations {:.3} s",
-        anderson.iterations, anderson.wall_s
+        anderson.run.iterations, anderson.run.wall_s
     );
-    let aa_first = reach(&anderson.energies);
-    let (mut aa_time, mut aa_rerun_energy) = (None, None);
-    if let (Some(k), Some(target)) = (aa_first, energy_libigl) {
-        // The report has no per-iteration clock: time a run of exactly k iterations.
-        let mut x = rest.clone();
-        let t0 = Instant::now();
-        let r = arap.solve(
-            &targets,
-            &mut x,
-            &SolveOptions {
-                max_iterations: k,
-                ..aa_opts
-            },
-        )?;
-        let wall = t0.elapsed().as_secs_f64();
-        aa_time = Some(wall);
-        aa_rerun_energy = Some(r.final_energy());
-        if r.final_energy() > target {
-            notes.push(format!(
-                "Anderson re-run of {k} iterations ended at {:.17e} > target {target:.17e}",
-                r.final_energy()
-            ));
-        }
-    }
+    let lbfgs = accelerated_run(
+        &mut arap,
+        &targets,
+        &rest,
+        Acceleration::Lbfgs {
+            memory: args.lbfgs_memory,
+        },
+        iterations,
+        energy_libigl,
+        &mut notes,
+    )?;
+    eprintln!(
+        "  darts {name}: {} L-BFGS iterations {:.3} s",
+        lbfgs.run.iterations, lbfgs.run.wall_s
+    );
     let vertices = mesh.n_vertices();
     let faces = mesh.n_faces();
     let setup_time_s = arap.setup_time().as_secs_f64();
@@ -735,10 +791,9 @@ fn run_single(args: &Args, name: &str) -> Result<(), Box<dyn Error>> {
         energy_libigl,
         libigl_handle_error,
         anderson_window: args.anderson_window,
-        anderson_first_iteration_at_libigl: aa_first,
         anderson,
-        anderson_time_to_libigl_s: aa_time,
-        anderson_rerun_energy: aa_rerun_energy,
+        lbfgs_memory: args.lbfgs_memory,
+        lbfgs,
         notes,
         setup,
     };
@@ -903,8 +958,8 @@ fn main() -> Result<(), Box<dyn Error>> {
         return run_single(&args, &name);
     }
     let iterations = args.iterations();
-    if args.anderson_window == 0 {
-        return Err("--anderson-window must be at least 1".into());
+    if args.anderson_window == 0 || args.lbfgs_memory == 0 {
+        return Err("--anderson-window and --lbfgs-memory must be at least 1".into());
     }
     let mut names: Vec<String> = Vec::new();
     for p in &args.problems {
@@ -979,6 +1034,8 @@ fn main() -> Result<(), Box<dyn Error>> {
             iterations.to_string(),
             "--anderson-window".into(),
             args.anderson_window.to_string(),
+            "--lbfgs-memory".into(),
+            args.lbfgs_memory.to_string(),
             "--out-dir".into(),
             out_dir.display().to_string(),
         ];
@@ -1020,20 +1077,21 @@ fn main() -> Result<(), Box<dyn Error>> {
     println!();
     println!(
         "ARAP benchmark (spokes-and-rims): {iterations} iterations from the rest pose; darts on {threads} \
-         rayon threads; Anderson window {}; ratio = libigl / darts (> 1: darts faster / smaller)",
-        args.anderson_window
+         rayon threads; Anderson window {}, L-BFGS memory {}; ratio = libigl / darts (> 1: darts \
+         faster / smaller)",
+        args.anderson_window, args.lbfgs_memory
     );
     println!(
         "time to E100: wall time until the energy first reaches libigl's energy after {iterations} \
-         iterations (darts: Anderson; libigl: its {iterations} iterations)"
+         iterations (darts: Anderson (AA) and L-BFGS (QN) runs; libigl: its {iterations} iterations)"
     );
     println!();
     println!(
-        "{:<9} {:>9} | {:^24} | {:^28} | {:^25} | {:^17}",
-        "", "", "precompute (s)", "per iteration (ms)", "time to E100 (s)", "peak RSS (MB)"
+        "{:<9} {:>9} | {:^24} | {:^28} | {:^45} | {:^17}",
+        "", "", "precompute (s)", "per iteration (ms, plain)", "time to E100 (s)", "peak RSS (MB)"
     );
     println!(
-        "{:<9} {:>9} | {:>7} {:>7} {:>8} | {:>8} {:>8} {:>10} | {:>7} {:>7} {:>9} | {:>8} {:>8}",
+        "{:<9} {:>9} | {:>7} {:>7} {:>8} | {:>8} {:>8} {:>10} | {:>7} {:>7} {:>7} {:>10} {:>10} | {:>8} {:>8}",
         "problem",
         "vertices",
         "darts",
@@ -1042,9 +1100,11 @@ fn main() -> Result<(), Box<dyn Error>> {
         "darts",
         "libigl",
         "ratio",
-        "darts",
+        "AA",
+        "QN",
         "libigl",
-        "ratio",
+        "ratio AA",
+        "ratio QN",
         "darts",
         "libigl"
     );
@@ -1058,12 +1118,13 @@ fn main() -> Result<(), Box<dyn Error>> {
             l.map(|l| l.per_iteration_s * 1e3),
         );
         let tt = (
-            d.and_then(|d| d.anderson_time_to_libigl_s),
+            d.and_then(|d| d.anderson.time_to_libigl_s),
+            d.and_then(|d| d.lbfgs.time_to_libigl_s),
             l.map(|l| l.solve_s),
         );
         let rss = (mb(o.darts_rss), mb(o.libigl_rss));
         println!(
-            "{:<9} {:>9} | {:>7} {:>7} {:>8} | {:>8} {:>8} {:>10} | {:>7} {:>7} {:>9} | {:>8} {:>8}",
+            "{:<9} {:>9} | {:>7} {:>7} {:>8} | {:>8} {:>8} {:>10} | {:>7} {:>7} {:>7} {:>10} {:>10} | {:>8} {:>8}",
             o.info.name,
             thousands(o.info.vertices),
             fmt_opt(pre.0, 3),
@@ -1074,7 +1135,9 @@ fn main() -> Result<(), Box<dyn Error>> {
             fmt_ratio(ratio(it.1, it.0)),
             fmt_opt(tt.0, 3),
             fmt_opt(tt.1, 3),
-            fmt_ratio(ratio(tt.1, tt.0)),
+            fmt_opt(tt.2, 3),
+            fmt_ratio(ratio(tt.2, tt.0)),
+            fmt_ratio(ratio(tt.2, tt.1)),
             fmt_opt(rss.0, 0),
             fmt_opt(rss.1, 0),
         );
@@ -1083,9 +1146,10 @@ fn main() -> Result<(), Box<dyn Error>> {
             "handles": o.info.handles,
             "precompute_s": {"darts": pre.0, "libigl": pre.1, "ratio": ratio(pre.1, pre.0)},
             "per_iteration_ms": {"darts": it.0, "libigl": it.1, "ratio": ratio(it.1, it.0)},
-            "time_to_libigl_energy_s": {"darts_anderson": tt.0, "libigl": tt.1,
-                "ratio": ratio(tt.1, tt.0),
-                "darts_anderson_iterations": d.and_then(|d| d.anderson_first_iteration_at_libigl)},
+            "time_to_libigl_energy_s": {"darts_anderson": tt.0, "darts_lbfgs": tt.1, "libigl": tt.2,
+                "ratio_anderson": ratio(tt.2, tt.0), "ratio_lbfgs": ratio(tt.2, tt.1),
+                "darts_anderson_iterations": d.and_then(|d| d.anderson.first_iteration_at_libigl),
+                "darts_lbfgs_iterations": d.and_then(|d| d.lbfgs.first_iteration_at_libigl)},
             "peak_rss_mb": {"darts": rss.0, "libigl": rss.1, "ratio": ratio(rss.1, rss.0)},
         }));
     }
@@ -1100,7 +1164,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         println!(
             "  {}: rest {:.6e}; libigl@{iterations} {}; darts plain@{} {:.6e} (rel. to libigl {}), \
              reaches libigl's at iteration {}; Anderson@{} {:.6e} ({}), reaches it at iteration {} \
-             ({} rejections)",
+             ({} rejections); L-BFGS@{} {:.6e} ({}), reaches it at iteration {} ({} rejections)",
             d.problem,
             e0,
             d.energy_libigl.map_or("n/a".into(), |e| format!("{e:.6e}")),
@@ -1109,12 +1173,20 @@ fn main() -> Result<(), Box<dyn Error>> {
             rel(d.plain.final_energy()).map_or("n/a".into(), |r| format!("{r:+.2e}")),
             d.plain_first_iteration_at_libigl
                 .map_or("never".into(), |k| k.to_string()),
-            d.anderson.iterations,
-            d.anderson.final_energy(),
-            rel(d.anderson.final_energy()).map_or("n/a".into(), |r| format!("{r:+.2e}")),
-            d.anderson_first_iteration_at_libigl
+            d.anderson.run.iterations,
+            d.anderson.run.final_energy(),
+            rel(d.anderson.run.final_energy()).map_or("n/a".into(), |r| format!("{r:+.2e}")),
+            d.anderson
+                .first_iteration_at_libigl
                 .map_or("never".into(), |k| k.to_string()),
-            d.anderson.anderson_rejections,
+            d.anderson.run.rejections,
+            d.lbfgs.run.iterations,
+            d.lbfgs.run.final_energy(),
+            rel(d.lbfgs.run.final_energy()).map_or("n/a".into(), |r| format!("{r:+.2e}")),
+            d.lbfgs
+                .first_iteration_at_libigl
+                .map_or("never".into(), |k| k.to_string()),
+            d.lbfgs.run.rejections,
         );
         if let Some(err) = d.libigl_handle_error {
             if err > 1e-9 {
@@ -1156,14 +1228,20 @@ fn main() -> Result<(), Box<dyn Error>> {
             d.plain.iterations + 1,
             d.plain.iterations
         );
-        let ka = d.anderson.iterations.max(1) as f64;
+        for (what, a) in [("Anderson", &d.anderson.run), ("L-BFGS", &d.lbfgs.run)] {
+            let ka = a.iterations.max(1) as f64;
+            println!(
+                "    {what} iteration {:.1} ms = local {:.1} + global {:.1} (of which solves {:.1}) \
+                 + acceleration {:.1} ms",
+                a.wall_s / ka * 1e3,
+                a.local_s / ka * 1e3,
+                a.global_s / ka * 1e3,
+                a.solve_s / ka * 1e3,
+                a.acceleration_s / ka * 1e3,
+            );
+        }
         println!(
-            "    Anderson iteration {:.1} ms = local {:.1} + global {:.1} + extrapolation {:.1} ms; \
-             darts heap {:.0} MB, read {:.2} s",
-            d.anderson.wall_s / ka * 1e3,
-            d.anderson.local_s / ka * 1e3,
-            d.anderson.global_s / ka * 1e3,
-            d.anderson.anderson_s / ka * 1e3,
+            "    darts heap {:.0} MB, read {:.2} s",
             d.heap_bytes as f64 / (1024.0 * 1024.0),
             d.read_s
         );
@@ -1197,12 +1275,13 @@ fn main() -> Result<(), Box<dyn Error>> {
         "iterations": iterations,
         "quick": args.quick,
         "anderson_window": args.anderson_window,
+        "lbfgs_memory": args.lbfgs_memory,
         "rayon_threads": threads,
         "ratio": "libigl / darts (> 1: darts faster or smaller)",
         "per_iteration": "darts: wall of the plain solve / iterations (includes the initial energy \
             evaluation); libigl: arap_solve wall / iterations",
-        "time_to_libigl_energy": "darts: wall of an Anderson solve of exactly the first iteration count \
-            whose energy is <= darts' energy of U_igl; libigl: arap_solve wall",
+        "time_to_libigl_energy": "darts: wall of an Anderson (L-BFGS) solve of exactly the first \
+            iteration count whose energy is <= darts' energy of U_igl; libigl: arap_solve wall",
         "peak_rss": "Maximum resident set size from /usr/bin/time -v, one process per side and problem",
         "rows": rows,
         "problems": outcomes.iter().map(|o| json!({

@@ -1,13 +1,19 @@
-//! ARAP: identities (rest pose, rigid motions), monotone energy, Anderson, soft targets, errors.
+//! ARAP: identities (rest pose, rigid motions), monotone energy, Anderson, L-BFGS, soft targets,
+//! errors.
 
 mod common;
 
 use common::load;
-use darts::arap::{Arap, ArapEnergy, ArapError, SolveOptions};
+use darts::arap::{Acceleration, Arap, ArapEnergy, ArapError, SolveOptions};
 use darts::mesh::{TriMesh, Vec3, VertexId};
 use nalgebra::{Rotation3, Unit};
 
 const ENERGIES: [ArapEnergy; 2] = [ArapEnergy::SpokesAndRims, ArapEnergy::Spokes];
+const ACCELERATIONS: [Acceleration; 3] = [
+    Acceleration::None,
+    Acceleration::Anderson { window: 5 },
+    Acceleration::Lbfgs { memory: 5 },
+];
 
 /// Handles: every 50th vertex plus the lowest one.
 fn handles(mesh: &TriMesh) -> Vec<VertexId> {
@@ -38,31 +44,36 @@ fn rest_pose_stays_put_with_zero_energy() {
         let h = handles(&mesh);
         let mut arap = Arap::new(&mesh, energy, &h, &[]).unwrap();
         let targets: Vec<Vec3> = h.iter().map(|&v| mesh.positions[v]).collect();
-        let mut x = mesh.positions.as_slice().to_vec();
-        let opts = SolveOptions {
-            max_iterations: 5,
-            tolerance: 0.0,
-            anderson: None,
-        };
-        let report = arap.solve(&targets, &mut x, &opts).unwrap();
-        assert_eq!(report.iterations, 5);
-        let worst = x
-            .iter()
-            .zip(mesh.positions.as_slice())
-            .map(|(a, b)| (a - b).norm())
-            .fold(0.0, f64::max);
-        assert!(worst <= 1e-12, "{energy:?}: moved by {worst:e}");
-        let scale: f64 = mesh
-            .positions
-            .as_slice()
-            .iter()
-            .map(|p| p.norm_squared())
-            .sum();
-        assert!(
-            report.final_energy() <= 1e-12 * scale,
-            "{energy:?}: energy {}",
-            report.final_energy()
-        );
+        for acceleration in ACCELERATIONS {
+            let mut x = mesh.positions.as_slice().to_vec();
+            let opts = SolveOptions {
+                max_iterations: 5,
+                tolerance: 0.0,
+                acceleration,
+            };
+            let report = arap.solve(&targets, &mut x, &opts).unwrap();
+            assert_eq!(report.iterations, 5);
+            let worst = x
+                .iter()
+                .zip(mesh.positions.as_slice())
+                .map(|(a, b)| (a - b).norm())
+                .fold(0.0, f64::max);
+            assert!(
+                worst <= 1e-12,
+                "{energy:?}, {acceleration:?}: moved by {worst:e}"
+            );
+            let scale: f64 = mesh
+                .positions
+                .as_slice()
+                .iter()
+                .map(|p| p.norm_squared())
+                .sum();
+            assert!(
+                report.final_energy() <= 1e-12 * scale,
+                "{energy:?}, {acceleration:?}: energy {}",
+                report.final_energy()
+            );
+        }
     }
 }
 
@@ -70,14 +81,17 @@ fn rest_pose_stays_put_with_zero_energy() {
 fn rigid_handle_motion_gives_the_rigid_motion() {
     let mesh = load("data/cgal_arap/cactus.off");
     let h = handles(&mesh);
-    for energy in ENERGIES {
+    for (energy, acceleration) in ENERGIES
+        .into_iter()
+        .flat_map(|e| ACCELERATIONS[1..].iter().map(move |&a| (e, a)))
+    {
         let mut arap = Arap::new(&mesh, energy, &h, &[]).unwrap();
         let targets: Vec<Vec3> = h.iter().map(|&v| rigid(mesh.positions[v])).collect();
         let mut x = mesh.positions.as_slice().to_vec();
         let opts = SolveOptions {
             max_iterations: 2000,
             tolerance: 0.0,
-            anderson: Some(5),
+            acceleration,
         };
         let report = arap.solve(&targets, &mut x, &opts).unwrap();
         let worst = x
@@ -87,7 +101,7 @@ fn rigid_handle_motion_gives_the_rigid_motion() {
             .fold(0.0, f64::max);
         assert!(
             worst <= 1e-10,
-            "{energy:?}: off the rigid motion by {worst:e} after {} its",
+            "{energy:?}, {acceleration:?}: off the rigid motion by {worst:e} after {} its",
             report.iterations
         );
         let scale: f64 = mesh
@@ -105,8 +119,12 @@ fn rigid_handle_motion_gives_the_rigid_motion() {
 }
 
 fn cylinder_problem() -> (TriMesh, Vec<VertexId>, Vec<Vec3>) {
-    // An open cylinder: bottom ring fixed, top ring twisted by 45 degrees.
-    let (rings, around) = (24u32, 32u32);
+    twisted_cylinder(24, 32)
+}
+
+/// An open cylinder of radius 1 with `rings + 1` rings 0.25 apart: bottom ring fixed, top ring
+/// twisted by 45 degrees.
+fn twisted_cylinder(rings: u32, around: u32) -> (TriMesh, Vec<VertexId>, Vec<Vec3>) {
     let mut p = Vec::new();
     for i in 0..=rings {
         for j in 0..around {
@@ -144,7 +162,7 @@ fn energy_never_increases_over_plain_iterations() {
         let opts = SolveOptions {
             max_iterations: 60,
             tolerance: 0.0,
-            anderson: None,
+            acceleration: Acceleration::None,
         };
         let report = arap.solve(&t, &mut x, &opts).unwrap();
         assert_eq!(report.energies.len(), 61);
@@ -172,7 +190,7 @@ fn anderson_reaches_the_same_energy_in_fewer_iterations() {
             &SolveOptions {
                 max_iterations: 100,
                 tolerance: 0.0,
-                anderson: None,
+                acceleration: Acceleration::None,
             },
         )
         .unwrap();
@@ -185,7 +203,7 @@ fn anderson_reaches_the_same_energy_in_fewer_iterations() {
             &SolveOptions {
                 max_iterations: 100,
                 tolerance: 0.0,
-                anderson: Some(5),
+                acceleration: Acceleration::Anderson { window: 5 },
             },
         )
         .unwrap();
@@ -208,6 +226,62 @@ fn anderson_reaches_the_same_energy_in_fewer_iterations() {
     }
 }
 
+/// The first iteration whose energy is at most `goal`.
+fn first_at(energies: &[f64], goal: f64) -> Option<usize> {
+    energies.iter().position(|&e| e <= goal)
+}
+
+/// On a long twisted cylinder the twist relaxes through a soft mode that plain iterations (and
+/// Anderson's) crawl through; L-BFGS, preconditioned by the same factor, does not.
+#[test]
+fn lbfgs_reaches_plain_energy_sooner_and_never_rises() {
+    for (rings, around) in [(24, 32), (120, 16)] {
+        let (mesh, h, t) = twisted_cylinder(rings, around);
+        for energy in ENERGIES {
+            let mut arap = Arap::new(&mesh, energy, &h, &[]).unwrap();
+            let run = |arap: &mut Arap, acceleration| {
+                let mut x = mesh.positions.as_slice().to_vec();
+                let opts = SolveOptions {
+                    max_iterations: 100,
+                    tolerance: 0.0,
+                    acceleration,
+                };
+                arap.solve(&t, &mut x, &opts).unwrap()
+            };
+            let plain = run(&mut arap, Acceleration::None);
+            let goal = plain.final_energy();
+            let anderson = run(&mut arap, Acceleration::Anderson { window: 5 }); // for the log
+            let lbfgs = run(&mut arap, Acceleration::Lbfgs { memory: 5 });
+            for w in lbfgs.energies.windows(2) {
+                // No rise beyond the evaluation's round-off once converged (the energy is a
+                // difference of terms of the size of the initial energy).
+                assert!(
+                    w[1] <= w[0] + 1e-10 * lbfgs.energies[0],
+                    "{energy:?}: L-BFGS energy rose {} -> {}",
+                    w[0],
+                    w[1]
+                );
+            }
+            let reached = first_at(&lbfgs.energies, goal);
+            eprintln!(
+                "{rings}x{around} {energy:?}: plain E100 {goal:.6e}; Anderson reaches it at {:?}, \
+                 L-BFGS at {reached:?} ({} rejections) and ends at {:.6e}",
+                first_at(&anderson.energies, goal),
+                lbfgs.rejections,
+                lbfgs.final_energy()
+            );
+            assert!(
+                reached.is_some_and(|k| k <= 30),
+                "{rings}x{around} {energy:?}: L-BFGS reaches plain's 100-iteration energy at {reached:?}"
+            );
+            if rings > 100 {
+                // The soft mode: plain iterations are far from the minimum after 100.
+                assert!(lbfgs.final_energy() < 0.8 * goal);
+            }
+        }
+    }
+}
+
 #[test]
 fn early_stop_follows_the_tolerance() {
     let (mesh, h, t) = cylinder_problem();
@@ -220,7 +294,7 @@ fn early_stop_follows_the_tolerance() {
             &SolveOptions {
                 max_iterations: 1000,
                 tolerance: 1e-6,
-                anderson: None,
+                acceleration: Acceleration::None,
             },
         )
         .unwrap();
@@ -251,7 +325,7 @@ fn soft_targets_pull_without_refactoring() {
     let opts = SolveOptions {
         max_iterations: 50,
         tolerance: 0.0,
-        anderson: None,
+        acceleration: Acceleration::None,
     };
     // Soft target at rest: nothing moves.
     let mut x = mesh.positions.as_slice().to_vec();
@@ -335,14 +409,19 @@ fn bad_problems_give_named_errors() {
         })
     ));
     let mut x = mesh.positions.as_slice().to_vec();
-    let bad = SolveOptions {
-        anderson: Some(0),
-        ..opts
-    };
-    assert!(matches!(
-        arap.solve(&[Vec3::zeros(), Vec3::zeros()], &mut x, &bad),
-        Err(ArapError::InvalidOption(_))
-    ));
+    for acceleration in [
+        Acceleration::Anderson { window: 0 },
+        Acceleration::Lbfgs { memory: 0 },
+    ] {
+        let bad = SolveOptions {
+            acceleration,
+            ..opts
+        };
+        assert!(matches!(
+            arap.solve(&[Vec3::zeros(), Vec3::zeros()], &mut x, &bad),
+            Err(ArapError::InvalidOption(_))
+        ));
+    }
     // Two components, one anchored: the other is reported.
     let mut p = mesh.positions.as_slice().to_vec();
     p.extend(
@@ -372,7 +451,7 @@ fn a_new_handle_set_gives_the_same_result_as_a_fresh_problem() {
     let opts = SolveOptions {
         max_iterations: 20,
         tolerance: 0.0,
-        anderson: None,
+        acceleration: Acceleration::None,
     };
     let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h[..4], &[]).unwrap();
     arap.set_handles(&h, &[]).unwrap();
@@ -473,7 +552,7 @@ fn changing_soft_weights_refactors_and_matches_a_fresh_problem() {
     let options = SolveOptions {
         max_iterations: 20,
         tolerance: 0.0,
-        anderson: None,
+        acceleration: Acceleration::None,
     };
     let mut changed = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &handles, &soft).unwrap();
     changed
@@ -511,7 +590,7 @@ fn with_a_scale_range_a_uniformly_scaled_target_costs_nothing() {
     let options = SolveOptions {
         max_iterations: 300,
         tolerance: 0.0,
-        anderson: Some(5),
+        acceleration: Acceleration::Anderson { window: 5 },
     };
     let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &handles, &[]).unwrap();
     let mut rigid = mesh.positions.as_slice().to_vec();
@@ -561,4 +640,99 @@ fn with_a_scale_range_a_uniformly_scaled_target_costs_nothing() {
         arap.set_scale_range(Some((1.2, 2.0))),
         Err(ArapError::InvalidOption(_))
     ));
+}
+
+/// Run to convergence, L-BFGS lands where plain local/global iterations land: it accelerates the
+/// same iteration, it does not change the minimiser.
+#[test]
+fn lbfgs_converges_to_the_plain_iterations_minimiser() {
+    let (mesh, h, t) = cylinder_problem();
+    for energy in ENERGIES {
+        let mut arap = Arap::new(&mesh, energy, &h, &[]).unwrap();
+        let run = |arap: &mut Arap, acceleration, iterations| {
+            let mut x = mesh.positions.as_slice().to_vec();
+            let opts = SolveOptions {
+                max_iterations: iterations,
+                tolerance: 1e-14,
+                acceleration,
+            };
+            let r = arap.solve(&t, &mut x, &opts).unwrap();
+            (x, r)
+        };
+        let (plain, rp) = run(&mut arap, Acceleration::None, 20_000);
+        let (fast, rf) = run(&mut arap, Acceleration::Lbfgs { memory: 5 }, 20_000);
+        let worst = plain
+            .iter()
+            .zip(&fast)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        // Bounding-box diagonal of the cylinder: sqrt(2^2 + 2^2 + 6^2) ~ 6.6.
+        assert!(
+            worst <= 1e-6,
+            "{energy:?}: {worst:e} apart (plain {} its, L-BFGS {} its)",
+            rp.iterations,
+            rf.iterations
+        );
+        assert!(
+            rf.iterations < rp.iterations / 2,
+            "{} vs {}",
+            rf.iterations,
+            rp.iterations
+        );
+    }
+}
+
+/// A soft-target update (closest points on a plane, weights doubled after a few evaluations, which
+/// refactors): L-BFGS drops its pairs when the matrix changes and ends where Anderson ends.
+#[test]
+fn lbfgs_follows_soft_updates_and_weight_changes() {
+    let (mesh, h, t) = cylinder_problem();
+    // The middle ring (ring 12 of 24, 32 around) is pulled onto the plane z = 0.3.
+    let soft: Vec<(VertexId, f64)> = (12 * 32..13 * 32).map(|v| (VertexId(v), 1.0)).collect();
+    let mut results = Vec::new();
+    for acceleration in [
+        Acceleration::Anderson { window: 5 },
+        Acceleration::Lbfgs { memory: 5 },
+    ] {
+        let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h, &soft).unwrap();
+        let mut calls = 0;
+        let mut update = |x: &[Vec3], targets: &mut [Vec3], weights: &mut [f64]| {
+            calls += 1;
+            for ((v, _), (t, w)) in soft.iter().zip(targets.iter_mut().zip(weights.iter_mut())) {
+                let p = x[v.idx()];
+                *t = Vec3::new(p.x, p.y, 0.3);
+                if calls > 4 {
+                    *w = 2.0;
+                }
+            }
+            0.0
+        };
+        let mut x = mesh.positions.as_slice().to_vec();
+        let opts = SolveOptions {
+            max_iterations: 5000,
+            tolerance: 1e-13,
+            acceleration,
+        };
+        let r = arap
+            .solve_with(&t, &mut x, &opts, Some(&mut update))
+            .unwrap();
+        assert!(r.converged, "{acceleration:?}: {} iterations", r.iterations);
+        // Once the weights stop changing the objective is fixed and must not rise.
+        for w in r.energies[6..].windows(2) {
+            assert!(
+                w[1] <= w[0] + 1e-10 * r.energies[0],
+                "{acceleration:?}: {} -> {}",
+                w[0],
+                w[1]
+            );
+        }
+        assert!(arap.soft_weights().iter().all(|&w| w == 2.0));
+        results.push(x);
+    }
+    let worst = results[0]
+        .iter()
+        .zip(&results[1])
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(worst <= 1e-5, "Anderson and L-BFGS end {worst:e} apart");
 }

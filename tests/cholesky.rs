@@ -1,10 +1,11 @@
 //! The sparse Cholesky wrapper: both solve paths agree with each other and with the matrix, on a
-//! small system and on one large enough for faer's supernodal factorization.
+//! small system and on one large enough for faer's supernodal factorization; symmetric products
+//! from the lower triangle.
 
 mod common;
 
 use darts::linalg::cholesky::{Cholesky, CholeskyAnalysis, CholeskyError};
-use darts::linalg::sparse::{from_csc_parts, mul_vec, SparseMatrix};
+use darts::linalg::sparse::{from_csc_parts, mul_vec, symmetric_lower_mul_points, SparseMatrix};
 use darts::mesh::subdivide::upsample;
 use darts::mesh::{cotan_laplacian, TriMesh, Vec3};
 use darts::rng::SplitMix64;
@@ -186,4 +187,42 @@ fn a_ranked_analysis_gives_the_factor_of_the_ranked_numbering() {
         CholeskyAnalysis::new_ranked(copy.symbolic(), &bad, 3),
         Err(CholeskyError::Pattern)
     ));
+}
+
+/// The symmetric product from the lower triangle equals the product with the full matrix, on one
+/// thread and split over two (the body subdivided once has more rows than the split threshold),
+/// with the spill buffer reused from a larger call.
+#[test]
+fn symmetric_products_from_the_lower_triangle_match_the_full_matrix() {
+    let big = upsample(&common::load("data/makehuman/body_apose.obj"), 1).unwrap();
+    let small = common::load("data/makehuman/body_apose.obj");
+    let mut spill = Vec::new();
+    for mesh in [&big, &small] {
+        let (full, lower) = system(mesh, 0.1);
+        let n = full.nrows();
+        let mut rng = SplitMix64::new(11);
+        let x: Vec<Vec3> = (0..n)
+            .map(|_| Vec3::new(rng.gaussian(), rng.gaussian(), rng.gaussian()))
+            .collect();
+        let mut want = vec![Vec3::zeros(); n];
+        for c in 0..3 {
+            let xc: Vec<f64> = x.iter().map(|p| p[c]).collect();
+            for (w, v) in want.iter_mut().zip(mul_vec(&full, &xc)) {
+                w[c] = v;
+            }
+        }
+        let scale = want.iter().map(|v| v.amax()).fold(0.0, f64::max);
+        let mut got = vec![Vec3::new(f64::NAN, 0.0, 0.0); n];
+        symmetric_lower_mul_points(&lower, &x, &mut got, &mut spill);
+        let mut serial = vec![Vec3::zeros(); n];
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| symmetric_lower_mul_points(&lower, &x, &mut serial, &mut Vec::new()));
+        for ((g, s), w) in got.iter().zip(&serial).zip(&want) {
+            assert!((g - w).amax() <= 1e-12 * scale, "{n}: {g:?} vs {w:?}");
+            assert!((s - w).amax() <= 1e-12 * scale, "{n}: {s:?} vs {w:?}");
+        }
+    }
 }

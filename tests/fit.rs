@@ -4,6 +4,7 @@
 mod common;
 
 use common::{load, repo};
+use darts::arap::Acceleration;
 use darts::camera::{Camera, Mask};
 use darts::fit::terms::{CollisionTerm, PriorTerm, Terms};
 use darts::fit::{fit, FitError, FitInputs, FitOptions, HandleMode, SilhouetteTerm, Solver};
@@ -55,7 +56,9 @@ fn targets_at_the_template_lines_leave_the_template_unchanged() {
     let t = template(Category::ShortPants);
     let targets: Vec<FeatureLine> = t.lines.clone();
     for solver in [
-        Solver::LocalGlobal { anderson: Some(5) },
+        Solver::LocalGlobal {
+            acceleration: Acceleration::Anderson { window: 5 },
+        },
         Solver::Lbfgs { memory: 8 },
     ] {
         let options = FitOptions {

@@ -16,7 +16,7 @@
 mod common;
 
 use common::{assert_oracle_triangles, fixture_dir, load, Npz};
-use darts::arap::{rest_positions, Arap, ArapEnergy, SolveOptions};
+use darts::arap::{rest_positions, Acceleration, Arap, ArapEnergy, SolveOptions};
 use darts::mesh::geometry::bounding_box;
 use darts::mesh::{TriMesh, Vec3, VertexId};
 
@@ -104,7 +104,7 @@ fn plain(iters: usize) -> SolveOptions {
     SolveOptions {
         max_iterations: iters,
         tolerance: 0.0,
-        anderson: None,
+        acceleration: Acceleration::None,
     }
 }
 
@@ -180,7 +180,7 @@ fn anderson_reaches_plain_energy_sooner() {
     let plain_report = arap.solve(&p.targets, &mut x, &plain(200)).unwrap();
     let mut x = rest_positions(&p.mesh);
     let options = SolveOptions {
-        anderson: Some(5),
+        acceleration: Acceleration::Anderson { window: 5 },
         ..plain(200)
     };
     let aa_report = arap.solve(&p.targets, &mut x, &options).unwrap();
@@ -193,7 +193,7 @@ fn anderson_reaches_plain_energy_sooner() {
          {:.12e}, reaches the plain final energy at iteration {reached:?}, {} rejections",
         plain_report.energies[0],
         aa_report.final_energy(),
-        aa_report.anderson_rejections
+        aa_report.rejections
     );
     let k = reached.expect("Anderson never reaches the plain run's final energy");
     assert!(k < 200, "Anderson needs {k} iterations");

@@ -15,11 +15,12 @@
 mod anderson;
 mod cells;
 pub mod error;
+mod quasi_newton;
 pub mod rotation;
 pub mod solver;
 
 pub use error::ArapError;
-pub use solver::{rest_positions, Arap, PhaseTimes, SolveOptions, SolveReport};
+pub use solver::{rest_positions, Acceleration, Arap, PhaseTimes, SolveOptions, SolveReport};
 
 /// Which edges make up the cell of each vertex.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]

@@ -8,13 +8,53 @@ use rayon::prelude::*;
 
 use super::anderson::Anderson;
 use super::cells::{outer, Cells};
+use super::quasi_newton::{axpy, combine, dot, Lbfgs};
 use super::rotation::fit_rotation_warm;
 use super::{ArapEnergy, ArapError};
 use crate::linalg::cholesky::{Cholesky, CholeskyAnalysis, CholeskyError};
+use crate::linalg::sparse::symmetric_lower_mul_points;
 use crate::mesh::topology::connected_components;
 use crate::mesh::{cotan_laplacian, TriMesh, Vec3, VertexId};
 
 const FREE_NONE: u32 = u32::MAX;
+
+/// L-BFGS: Armijo's sufficient-decrease constant.
+const LBFGS_ARMIJO: f64 = 1e-4;
+/// L-BFGS: a clipped step whose decrease is at least this fraction of the linear prediction
+/// doubles the trust radius (a quadratic model's exact minimiser gives 1/2).
+const LBFGS_GROW: f64 = 0.35;
+/// L-BFGS: bound on the initial inverse-Hessian scale `s^T A s / s^T y` (the energy is softer
+/// than `A` along slow modes, never stiffer by much; larger bounds overshoot stiff directions).
+const LBFGS_MAX_GAMMA: f64 = 4.0;
+/// L-BFGS: energy changes below this times [`Arap`]'s `energy_scale` are taken as round-off.
+const LBFGS_NOISE: f64 = 1e-13;
+/// L-BFGS: iterations between exact products `A x` (in between, updated by linearity).
+const LBFGS_EXACT_PRODUCT: usize = 10;
+
+/// How the local/global iterations are accelerated.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub enum Acceleration {
+    /// Plain local/global iterations, as libigl's `arap_solve`.
+    #[default]
+    None,
+    /// Anderson acceleration (Peng et al. 2018) with a window of the last `window` iterates; an
+    /// extrapolation that raises the energy is replaced by the plain iterate.
+    Anderson {
+        /// History length `m >= 1` (5 is Peng et al.'s choice).
+        window: usize,
+    },
+    /// L-BFGS on the energy with the prefactored global matrix as initial inverse Hessian (Liu,
+    /// Bouaziz & Kavan 2017), in a trust region measured in that matrix's norm; a step that does
+    /// not decrease the energy enough is shortened once, then replaced by the plain iterate. Each
+    /// iteration costs one local step, one solve and `O(memory V)`, like a plain iteration plus a
+    /// sparse product; it is the fastest choice where a soft mode (a long twist, a large bend) makes
+    /// plain and Anderson iterations crawl.
+    Lbfgs {
+        /// Curvature pairs kept, `>= 1`: 3 to 8 need about as many iterations here, and each pair
+        /// costs four passes over the free positions per iteration, so 3 is a good choice.
+        memory: usize,
+    },
+}
 
 /// Options of [`Arap::solve`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -25,8 +65,8 @@ pub struct SolveOptions {
     /// value or below;
     /// `0` disables the early stop, so exactly `max_iterations` iterations run.
     pub tolerance: f64,
-    /// Anderson acceleration window (Peng et al. 2018); `None` for plain iterations.
-    pub anderson: Option<usize>,
+    /// Plain, Anderson-accelerated or L-BFGS iterations.
+    pub acceleration: Acceleration,
 }
 
 impl Default for SolveOptions {
@@ -34,7 +74,7 @@ impl Default for SolveOptions {
         Self {
             max_iterations: 100,
             tolerance: 1e-8,
-            anderson: None,
+            acceleration: Acceleration::None,
         }
     }
 }
@@ -48,8 +88,9 @@ pub struct PhaseTimes {
     pub global: Duration,
     /// The triangular solves alone (part of `global`).
     pub solve: Duration,
-    /// Anderson extrapolation.
-    pub anderson: Duration,
+    /// Acceleration bookkeeping: Anderson's extrapolation, L-BFGS's vector updates and its
+    /// trust-region product (its solve is counted in `solve` and `global`).
+    pub acceleration: Duration,
 }
 
 /// What a solve did.
@@ -62,8 +103,10 @@ pub struct SolveReport {
     /// Energy of the initial guess (handles written) and after each iteration; the last entry is the
     /// energy of the returned positions. Includes the soft-target term.
     pub energies: Vec<f64>,
-    /// Iterations where Anderson's extrapolation raised the energy and the plain iterate was kept.
-    pub anderson_rejections: usize,
+    /// Iterations where the accelerated step was not kept and the plain iterate was taken instead
+    /// (Anderson: the extrapolation raised the energy; L-BFGS: no sufficient decrease even after
+    /// shortening the step).
+    pub rejections: usize,
     /// Time per phase.
     pub times: PhaseTimes,
 }
@@ -72,6 +115,14 @@ impl SolveReport {
     /// The energy of the returned positions.
     pub fn final_energy(&self) -> f64 {
         self.energies.last().copied().unwrap_or(0.0)
+    }
+
+    /// Counts an iteration that ended at energy `e`; returns whether the stopping rule is met.
+    fn record(&mut self, e: f64, tolerance: f64) -> bool {
+        self.converged = relative_change_small(self.final_energy(), e, tolerance);
+        self.iterations += 1;
+        self.energies.push(e);
+        self.converged
     }
 }
 
@@ -132,6 +183,9 @@ pub struct Arap {
     scales: Vec<f64>,
     /// Per-cell rest Dirichlet energy `D_i` (filled when `scale_range` is first set).
     rest_cell: Vec<f64>,
+    /// Size of the terms the last energy was summed from (`kappa (D(x) + D(p))`): the energy is
+    /// a difference of such terms, so its round-off is a small multiple of `1e-16` times this.
+    energy_scale: f64,
     setup_time: Duration,
 }
 
@@ -150,6 +204,8 @@ struct System {
     soft_diag: Vec<(usize, f64)>,
     /// Rotation-independent part of the right-hand side, per free vertex (see `prepare_constant`).
     constant: Vec<Vec3>,
+    /// Numeric refactorizations so far (the matrix changes with the soft weights).
+    generation: u64,
 }
 
 /// Checks handles and soft targets (given in the caller's vertex ids) against the internal mesh,
@@ -436,6 +492,7 @@ impl PendingSystem {
             lower: self.lower,
             soft_diag: self.soft_diag,
             constant: vec![Vec3::zeros(); nu],
+            generation: 0,
         })
     }
 }
@@ -563,6 +620,7 @@ impl Arap {
             scale_range: None,
             scales: vec![1.0; nv],
             rest_cell: Vec::new(),
+            energy_scale: 0.0,
             face_cov,
             face_rot,
             b: vec![Vec3::zeros(); system.free.len()],
@@ -673,6 +731,7 @@ impl Arap {
             }
         }
         sys.factor.refactor(&sys.lower)?;
+        sys.generation += 1;
         for (s, &w) in self.soft.iter_mut().zip(weights) {
             s.1 = w;
         }
@@ -741,10 +800,18 @@ impl Arap {
                 options.tolerance
             )));
         }
-        if options.anderson == Some(0) {
-            return Err(ArapError::InvalidOption(
-                "Anderson window must be at least 1".into(),
-            ));
+        match options.acceleration {
+            Acceleration::Anderson { window: 0 } => {
+                return Err(ArapError::InvalidOption(
+                    "Anderson window must be at least 1".into(),
+                ))
+            }
+            Acceleration::Lbfgs { memory: 0 } => {
+                return Err(ArapError::InvalidOption(
+                    "L-BFGS memory must be at least 1".into(),
+                ))
+            }
+            _ => {}
         }
         let mut work = std::mem::take(&mut self.work);
         for (w, &o) in work.iter_mut().zip(&self.order) {
@@ -784,60 +851,228 @@ impl Arap {
         self.prepare_constant(handle_targets);
         let mut times = PhaseTimes::default();
         let t = Instant::now();
-        let mut energy = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
+        let energy = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
         times.local += t.elapsed();
-        let mut energies = vec![energy];
-        let mut converged = false;
-        let mut rejections = 0;
-        let mut iterations = 0;
-        let mut anderson = options
-            .anderson
-            .map(|m| Anderson::new(m, 3 * self.system.free.len()));
+        let mut report = SolveReport {
+            iterations: 0,
+            converged: false,
+            energies: vec![energy],
+            rejections: 0,
+            times,
+        };
+        match options.acceleration {
+            Acceleration::None => {
+                self.fixed_point(None, handle_targets, positions, options, hook, &mut report)?
+            }
+            Acceleration::Anderson { window } => self.fixed_point(
+                Some(window),
+                handle_targets,
+                positions,
+                options,
+                hook,
+                &mut report,
+            )?,
+            Acceleration::Lbfgs { memory } => self.lbfgs(
+                memory,
+                handle_targets,
+                positions,
+                options,
+                hook,
+                &mut report,
+            )?,
+        }
+        Ok(report)
+    }
+
+    /// Plain local/global iterations, or Anderson-accelerated ones with `window`, from positions
+    /// whose rotations and energy (`report.energies[0]`) were just evaluated.
+    fn fixed_point(
+        &mut self,
+        window: Option<usize>,
+        handle_targets: &[Vec3],
+        positions: &mut [Vec3],
+        options: &SolveOptions,
+        mut hook: Option<&mut Hook<'_>>,
+        report: &mut SolveReport,
+    ) -> Result<(), ArapError> {
+        let mut anderson = window.map(|m| Anderson::new(m, 3 * self.system.free.len()));
         let mut x = anderson.as_ref().map(|_| self.gather_free(positions));
         let mut g = x.clone();
-        while iterations < options.max_iterations {
+        while report.iterations < options.max_iterations {
             let t = Instant::now();
-            times.solve += self.global_step(positions);
-            times.global += t.elapsed();
-            iterations += 1;
+            report.times.solve += self.global_step(positions);
+            report.times.global += t.elapsed();
+            let t = Instant::now();
+            let mut e;
             if let (Some(aa), Some(x), Some(g)) = (anderson.as_mut(), x.as_mut(), g.as_mut()) {
                 // positions now hold G(x); extrapolate from the history.
-                let t = Instant::now();
+                let ta = Instant::now();
                 self.gather_free_into(positions, g);
                 aa.step(x, g);
                 self.scatter_free(x, positions);
-                times.anderson += t.elapsed();
-                let t = Instant::now();
-                let mut e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
-                if e > energy {
-                    rejections += 1;
+                report.times.acceleration += ta.elapsed();
+                e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
+                if e > report.final_energy() {
+                    report.rejections += 1;
                     // Keep the plain iterate G(x), still in `g`.
                     x.copy_from_slice(g);
                     self.scatter_free(x, positions);
                     e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
                 }
-                times.local += t.elapsed();
-                converged = relative_change_small(energy, e, options.tolerance);
-                energy = e;
             } else {
-                let t = Instant::now();
-                let e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
-                times.local += t.elapsed();
-                converged = relative_change_small(energy, e, options.tolerance);
-                energy = e;
+                e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
             }
-            energies.push(energy);
-            if converged {
+            report.times.local += t.elapsed();
+            if report.record(e, options.tolerance) {
                 break;
             }
         }
-        Ok(SolveReport {
-            iterations,
-            converged,
-            energies,
-            anderson_rejections: rejections,
-            times,
-        })
+        Ok(())
+    }
+
+    /// L-BFGS iterations (see [`super::quasi_newton`]) keeping `memory` pairs, from positions whose
+    /// rotations and energy (`report.energies[0]`) were just evaluated.
+    ///
+    /// Each iteration: the scaled gradient `g = A x - b(R(x))` (one right-hand side and one sparse
+    /// product), the direction `p = H g` (two-loop recursion around one solve with `A`, the initial
+    /// inverse Hessian `gamma A^{-1}` scaled by the last pair's curvature relative to `A`), the
+    /// trial `x - alpha p` with `alpha = min(1, radius / |p|_A)`, accepted on Armijo's condition.
+    /// A rejected trial shrinks the radius to a quarter of its step and is retried once; a second
+    /// rejection takes the plain local/global step, which never raises the energy. The radius
+    /// starts unbounded and doubles after a clipped step that decreased the energy well. Soft
+    /// weights changed by the hook change `A`: the pairs are then dropped.
+    fn lbfgs(
+        &mut self,
+        memory: usize,
+        handle_targets: &[Vec3],
+        positions: &mut [Vec3],
+        options: &SolveOptions,
+        mut hook: Option<&mut Hook<'_>>,
+        report: &mut SolveReport,
+    ) -> Result<(), ArapError> {
+        let nu = self.system.free.len();
+        let two_kappa = 2.0 * self.cells.kappa();
+        let mut qn = Lbfgs::new(memory, nu);
+        let zeros = || vec![Vec3::zeros(); nu];
+        let (mut x, mut g, mut x_old, mut g_old) = (zeros(), zeros(), zeros(), zeros());
+        let (mut p, mut ap) = (zeros(), zeros());
+        let mut spill = Vec::new();
+        for (xk, &v) in x.iter_mut().zip(&self.system.free) {
+            *xk = positions[v as usize];
+        }
+        let mut radius = f64::INFINITY;
+        // Initial inverse-Hessian scale, and s^T A s of the last step.
+        let (mut gamma, mut s_a_s) = (1.0, 0.0);
+        let mut generation = self.system.generation;
+        // A x, kept up to date by linearity (A x_new = A x_old - alpha A p) and recomputed from
+        // the matrix every LBFGS_EXACT_PRODUCT iterations and whenever the matrix changes.
+        let mut ax = zeros();
+        let mut exact_at = 0;
+        while report.iterations < options.max_iterations {
+            let energy = report.final_energy();
+            let t = Instant::now();
+            self.assemble_rhs();
+            let changed = generation != self.system.generation;
+            if changed || report.iterations >= exact_at {
+                symmetric_lower_mul_points(&self.system.lower, &x, &mut ax, &mut spill);
+                exact_at = report.iterations + LBFGS_EXACT_PRODUCT;
+            }
+            combine(&ax, -1.0, &self.b, &mut g);
+            report.times.global += t.elapsed();
+            let t = Instant::now();
+            if changed {
+                generation = self.system.generation;
+                qn.clear();
+                gamma = 1.0;
+            } else if report.iterations > 0 {
+                if let Some(s_y) = qn.push(&x, &x_old, &g, &g_old) {
+                    gamma = (s_a_s / s_y).clamp(1.0, LBFGS_MAX_GAMMA);
+                }
+            }
+            p.copy_from_slice(&g);
+            let factor = &mut self.system.factor;
+            let mut solve = Duration::ZERO;
+            let g_h_g = qn.apply(&mut p, &g, gamma, |q| {
+                let ts = Instant::now();
+                factor.solve_points(q);
+                solve = ts.elapsed();
+            });
+            let slope = -two_kappa * g_h_g;
+            symmetric_lower_mul_points(&self.system.lower, &p, &mut ap, &mut spill);
+            let p_norm = dot(&p, &ap).max(0.0).sqrt();
+            std::mem::swap(&mut x, &mut x_old);
+            std::mem::swap(&mut g, &mut g_old);
+            let elapsed = t.elapsed();
+            report.times.solve += solve;
+            report.times.global += solve;
+            report.times.acceleration += elapsed - solve;
+            let mut alpha = if p_norm > radius {
+                radius / p_norm
+            } else {
+                1.0
+            };
+            let mut tries = 0;
+            let e = loop {
+                combine(&x_old, -alpha, &p, &mut x);
+                self.scatter_free_points(&x, positions);
+                let t = Instant::now();
+                let e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
+                report.times.local += t.elapsed();
+                // Below this, energy differences are round-off: a step that changes the energy by
+                // less cannot be judged by it, and is kept unless it clearly raises the energy.
+                let noise = LBFGS_NOISE * self.energy_scale;
+                let at_noise_floor = -alpha * slope <= noise && e <= energy + noise;
+                if slope < 0.0 && (e <= energy + LBFGS_ARMIJO * alpha * slope || at_noise_floor) {
+                    if at_noise_floor {
+                        // Converged as far as the energy can tell: the region has nothing left
+                        // to guard, and a radius shrunk by round-off would stall the iterations.
+                        radius = f64::INFINITY;
+                    } else if alpha < 1.0 && e - energy <= LBFGS_GROW * alpha * slope {
+                        radius *= 2.0;
+                    }
+                    s_a_s = alpha * alpha * p_norm * p_norm;
+                    axpy(-alpha, &ap, &mut ax);
+                    break e;
+                }
+                radius = 0.25 * alpha * p_norm;
+                tries += 1;
+                if tries < 2 && slope < 0.0 && p_norm > 0.0 {
+                    alpha = radius / p_norm;
+                    continue;
+                }
+                // The plain step from x_old: x_old - A^{-1} g_old.
+                report.rejections += 1;
+                let t = Instant::now();
+                p.copy_from_slice(&g_old);
+                self.system.factor.solve_points(&mut p);
+                report.times.solve += t.elapsed();
+                combine(&x_old, -1.0, &p, &mut x);
+                s_a_s = dot(&g_old, &p);
+                // Never trust less than a plain step (nor nothing, after a zero step).
+                radius = radius.max(s_a_s.max(0.0).sqrt());
+                if radius.is_nan() || radius <= 0.0 {
+                    radius = f64::INFINITY;
+                }
+                // x = A^{-1} b(R(x_old)), and `self.b` still holds that b.
+                ax.copy_from_slice(&self.b);
+                self.scatter_free_points(&x, positions);
+                report.times.global += t.elapsed();
+                let t = Instant::now();
+                let e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
+                report.times.local += t.elapsed();
+                break e;
+            };
+            if report.record(e, options.tolerance) {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    fn scatter_free_points(&self, x: &[Vec3], positions: &mut [Vec3]) {
+        for (xk, &v) in x.iter().zip(&self.system.free) {
+            positions[v as usize] = *xk;
+        }
     }
 
     /// Lets the hook (if any) re-choose the soft targets for `positions`, then fits the rotations;
@@ -1019,6 +1254,7 @@ impl Arap {
                 });
             }
         }
+        self.energy_scale = kappa * (dirichlet.abs() + cells.rest_dirichlet.abs());
         let mut arap = kappa * (dirichlet + cells.rest_dirichlet) - 2.0 * trace;
         if let Some(range) = self.scale_range {
             arap += self.fit_scales(positions, range);
@@ -1071,9 +1307,27 @@ impl Arap {
     /// Solves for the free vertices with the current rotations; writes them into `positions`.
     /// Returns the time of the triangular solves.
     fn global_step(&mut self, positions: &mut [Vec3]) -> Duration {
+        self.assemble_rhs();
+        let sys = &mut self.system;
+        let t = Instant::now();
+        sys.factor.solve_points(&mut self.b);
+        let solve = t.elapsed();
+        let (free_of, b) = (&sys.free_of, &self.b);
+        positions.par_iter_mut().enumerate().for_each(|(v, p)| {
+            let k = free_of[v];
+            if k != FREE_NONE {
+                *p = b[k as usize];
+            }
+        });
+        solve
+    }
+
+    /// The global step's right-hand side `b(R)` for the current rotations, into `self.b` (one
+    /// point per free vertex). O(F), parallel over free vertices.
+    fn assemble_rhs(&mut self) {
         let cells = &self.cells;
         let rest = self.mesh.positions.as_slice();
-        let sys = &mut self.system;
+        let sys = &self.system;
         let (free, constant) = (&sys.free, &sys.constant);
         match cells.energy {
             ArapEnergy::SpokesAndRims => {
@@ -1107,17 +1361,6 @@ impl Arap {
                 });
             }
         }
-        let t = Instant::now();
-        sys.factor.solve_points(&mut self.b);
-        let solve = t.elapsed();
-        let (free_of, b) = (&sys.free_of, &self.b);
-        positions.par_iter_mut().enumerate().for_each(|(v, p)| {
-            let k = free_of[v];
-            if k != FREE_NONE {
-                *p = b[k as usize];
-            }
-        });
-        solve
     }
 }
 

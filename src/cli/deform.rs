@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use darts::arap::{Arap, ArapEnergy, SolveOptions};
+use darts::arap::{Acceleration, Arap, ArapEnergy, SolveOptions};
 use darts::error::FileError;
 use darts::io;
 use darts::mesh::{Vec3, VertexId};
@@ -132,9 +132,12 @@ pub struct DeformArgs {
     /// Relative energy change to stop at; 0 runs exactly --iters iterations (libigl's max_iter).
     #[arg(long, default_value_t = 1e-8)]
     pub tol: f64,
-    /// Anderson acceleration window (e.g. 5); plain iterations when absent.
-    #[arg(long)]
+    /// Anderson acceleration window (e.g. 5); plain iterations when neither this nor --lbfgs.
+    #[arg(long, conflicts_with = "lbfgs")]
     pub anderson: Option<usize>,
+    /// L-BFGS acceleration keeping this many pairs (e.g. 3): the fastest on slow modes (twists).
+    #[arg(long)]
+    pub lbfgs: Option<usize>,
     /// Output mesh (OBJ, OFF or PLY), same vertex order and count as the input.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -163,20 +166,24 @@ pub fn run(a: &DeformArgs) -> darts::Result<()> {
     let opts = SolveOptions {
         max_iterations: a.iters,
         tolerance: a.tol,
-        anderson: a.anderson,
+        acceleration: match (a.anderson, a.lbfgs) {
+            (Some(window), _) => Acceleration::Anderson { window },
+            (None, Some(memory)) => Acceleration::Lbfgs { memory },
+            (None, None) => Acceleration::None,
+        },
     };
     let report = arap.solve(&targets, &mut x, &opts)?;
     for (k, e) in report.energies.iter().enumerate() {
         println!("  iteration {k:4}  energy {e:.12e}");
     }
     println!(
-        "{} iterations, converged: {}, Anderson rejections: {}; local {:.3} s, global {:.3} s, anderson {:.3} s",
+        "{} iterations, converged: {}, rejected accelerated steps: {}; local {:.3} s, global {:.3} s, acceleration {:.3} s",
         report.iterations,
         report.converged,
-        report.anderson_rejections,
+        report.rejections,
         report.times.local.as_secs_f64(),
         report.times.global.as_secs_f64(),
-        report.times.anderson.as_secs_f64()
+        report.times.acceleration.as_secs_f64()
     );
     // Same vertex order and count as the input file (the reader keeps them; no vertex is dropped).
     let deformed = mesh.with_positions(x)?;
@@ -225,6 +232,7 @@ pub fn demo(dir: &Path) -> darts::Result<()> {
         iters: 200,
         tol: 1e-6,
         anderson: Some(5),
+        lbfgs: None,
         output: dir.join("cactus_deformed.obj"),
         png: Some(dir.join("cactus.png")),
     })?;
@@ -253,7 +261,8 @@ pub fn demo(dir: &Path) -> darts::Result<()> {
         energy: EnergyArg::SpokesAndRims,
         iters: 300,
         tol: 1e-7,
-        anderson: Some(5),
+        anderson: None,
+        lbfgs: Some(3),
         output: dir.join("body_deformed.obj"),
         png: Some(dir.join("body.png")),
     })?;

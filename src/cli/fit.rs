@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::time::Instant;
 
+use darts::arap::Acceleration;
 use darts::error::FileError;
 use darts::fit::files::{read_target_lines, write_report, write_target_lines};
 use darts::fit::scanner::{range_scan, ScanOptions};
@@ -110,7 +111,7 @@ impl FitArgs {
             silhouette_weight: self.silhouette_weight,
             solver: match self.solver {
                 SolverArg::LocalGlobal => Solver::LocalGlobal {
-                    anderson: (self.anderson > 0).then_some(self.anderson),
+                    acceleration: anderson_or_plain(self.anderson),
                 },
                 SolverArg::Lbfgs => Solver::Lbfgs {
                     memory: self.anderson.max(1),
@@ -501,7 +502,7 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
             Solver::Lbfgs { memory: 10 }
         } else {
             Solver::LocalGlobal {
-                anderson: (args.anderson > 0).then_some(args.anderson),
+                acceleration: anderson_or_plain(args.anderson),
             }
         },
         ..FitOptions::default()
@@ -675,4 +676,13 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
         png.display()
     );
     Ok(())
+}
+
+/// `--anderson W`: a window of `W`, or plain iterations for 0.
+fn anderson_or_plain(window: usize) -> Acceleration {
+    if window > 0 {
+        Acceleration::Anderson { window }
+    } else {
+        Acceleration::None
+    }
 }

@@ -11,7 +11,7 @@ use serde::Serialize;
 use super::lbfgs::{minimize, LbfgsOptions};
 use super::terms::{CollisionTerm, NormalCheck, PriorTerm, SilhouetteTerm, TermValues, Terms};
 use super::FitError;
-use crate::arap::{Arap, ArapEnergy, SolveOptions};
+use crate::arap::{Acceleration, Arap, ArapEnergy, SolveOptions};
 use crate::lines::{line_targets, FeatureLine};
 use crate::mesh::mass::{vertex_masses, MassKind};
 use crate::mesh::{Vec3, VertexId};
@@ -30,11 +30,11 @@ pub enum HandleMode {
 /// Which solver.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub enum Solver {
-    /// Prefactored local/global; soft terms enter as targets on a constant diagonal. Optional
-    /// Anderson window.
+    /// Prefactored local/global; soft terms enter as targets on a constant diagonal, iterated as
+    /// [`Acceleration`] says.
     LocalGlobal {
-        /// Anderson window (None: plain iterations).
-        anderson: Option<usize>,
+        /// Plain, Anderson or L-BFGS iterations.
+        acceleration: Acceleration,
     },
     /// L-BFGS on the energy and its exact gradient.
     Lbfgs {
@@ -101,7 +101,9 @@ impl Default for FitOptions {
             scan_radius: 1.0,
             scan_normal_cosine: 0.5,
             silhouette_weight: 1.0,
-            solver: Solver::LocalGlobal { anderson: Some(5) },
+            solver: Solver::LocalGlobal {
+                acceleration: Acceleration::Anderson { window: 5 },
+            },
             max_iterations: 120,
             tolerance: 1e-6,
             requery: 0.01,
@@ -297,14 +299,14 @@ pub fn fit(
     evaluator.set_scale_range(options.stretch)?;
     let evaluator_setup = t.elapsed();
     let (energies, iterations, converged, setup, solve_time) = match options.solver {
-        Solver::LocalGlobal { anderson } => local_global(
+        Solver::LocalGlobal { acceleration } => local_global(
             template,
             &terms,
             &hard_ids,
             &hard_targets,
             &mut x,
             options,
-            anderson,
+            acceleration,
             inputs.progress,
         )?,
         Solver::Lbfgs { memory } => {
@@ -536,7 +538,7 @@ fn local_global(
     hard_targets: &[Vec3],
     x: &mut [Vec3],
     options: &FitOptions,
-    anderson: Option<usize>,
+    acceleration: Acceleration,
     progress: Option<&(dyn Fn(usize, f64) + Sync)>,
 ) -> Result<Outcome, FitError> {
     let n = x.len();
@@ -593,7 +595,7 @@ fn local_global(
         &SolveOptions {
             max_iterations: options.max_iterations,
             tolerance: options.tolerance,
-            anderson,
+            acceleration,
         },
         Some(&mut update),
     );

@@ -3,6 +3,8 @@
 
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 
+use crate::mesh::Vec3;
+
 /// Compressed sparse column matrix of `f64` with `usize` indices, sorted row indices in every column.
 pub type SparseMatrix = SparseColMat<usize, f64>;
 
@@ -68,3 +70,68 @@ pub fn mul_vec(m: &SparseMatrix, x: &[f64]) -> Vec<f64> {
     }
     y
 }
+
+/// `y = A x` for a symmetric `A` given by its lower triangle (CSC, diagonal included), applied to
+/// points (three right-hand sides at once). O(nnz). Large matrices are split into two column
+/// ranges of equal work run side by side: the second writes only its own rows, the first writes
+/// its rows and collects what it adds to the second's rows in `spill` (resized as needed, so a
+/// caller that keeps it allocates once), added at the end.
+pub fn symmetric_lower_mul_points(
+    lower: &SparseMatrix,
+    x: &[Vec3],
+    y: &mut [Vec3],
+    spill: &mut Vec<Vec3>,
+) {
+    let (sym, val) = lower.parts();
+    let (cp, ri) = (sym.col_ptr(), sym.row_idx());
+    let n = sym.ncols();
+    // Columns `cols` of the triangle; rows at or beyond `offset` go to `out[i - offset]`, rows
+    // before it to `low[i]`.
+    let columns =
+        |cols: std::ops::Range<usize>, low: &mut [Vec3], out: &mut [Vec3], offset: usize| {
+            for j in cols {
+                let xj = x[j];
+                let mut acc = Vec3::zeros();
+                for k in cp[j]..cp[j + 1] {
+                    let i = ri[k];
+                    let a = val[k];
+                    if i == j {
+                        acc += a * xj;
+                    } else {
+                        acc += a * x[i];
+                        if i >= offset {
+                            out[i - offset] += a * xj;
+                        } else {
+                            low[i] += a * xj;
+                        }
+                    }
+                }
+                if j >= offset {
+                    out[j - offset] += acc;
+                } else {
+                    low[j] += acc;
+                }
+            }
+        };
+    y.iter_mut().for_each(|v| *v = Vec3::zeros());
+    if n < PARALLEL_MUL_MIN_DIM || rayon::current_num_threads() < 2 {
+        columns(0..n, &mut [], y, 0);
+        return;
+    }
+    // Split where half the entries are on each side.
+    let half = cp[n] / 2;
+    let h = cp.partition_point(|&c| c < half).clamp(1, n - 1);
+    spill.clear();
+    spill.resize(n - h, Vec3::zeros());
+    let (y_low, y_high) = y.split_at_mut(h);
+    rayon::join(
+        || columns(0..h, y_low, spill, h),
+        || columns(h..n, &mut [], y_high, h),
+    );
+    for (a, b) in y_high.iter_mut().zip(spill.iter()) {
+        *a += b;
+    }
+}
+
+/// Below this dimension [`symmetric_lower_mul_points`] runs on one thread.
+const PARALLEL_MUL_MIN_DIM: usize = 1 << 15;
