@@ -23,6 +23,15 @@ fn handles(mesh: &TriMesh) -> Vec<VertexId> {
         .collect()
 }
 
+/// `sum |p|^2` over the rest positions: what an energy "about zero" is measured against.
+fn energy_scale(mesh: &TriMesh) -> f64 {
+    mesh.positions
+        .as_slice()
+        .iter()
+        .map(|p| p.norm_squared())
+        .sum()
+}
+
 fn rigid(p: Vec3) -> Vec3 {
     let r = Rotation3::from_axis_angle(&Unit::new_normalize(Vec3::new(1.0, 2.0, 3.0)), 0.7);
     r * p + Vec3::new(0.3, -1.2, 2.5)
@@ -62,14 +71,8 @@ fn rest_pose_stays_put_with_zero_energy() {
                 worst <= 1e-12,
                 "{energy:?}, {acceleration:?}: moved by {worst:e}"
             );
-            let scale: f64 = mesh
-                .positions
-                .as_slice()
-                .iter()
-                .map(|p| p.norm_squared())
-                .sum();
             assert!(
-                report.final_energy() <= 1e-12 * scale,
+                report.final_energy() <= 1e-12 * energy_scale(&mesh),
                 "{energy:?}, {acceleration:?}: energy {}",
                 report.final_energy()
             );
@@ -104,14 +107,8 @@ fn rigid_handle_motion_gives_the_rigid_motion() {
             "{energy:?}, {acceleration:?}: off the rigid motion by {worst:e} after {} its",
             report.iterations
         );
-        let scale: f64 = mesh
-            .positions
-            .as_slice()
-            .iter()
-            .map(|p| p.norm_squared())
-            .sum();
         assert!(
-            report.final_energy() <= 1e-12 * scale,
+            report.final_energy() <= 1e-12 * energy_scale(&mesh),
             "{energy:?}: {}",
             report.final_energy()
         );
