@@ -861,17 +861,6 @@ impl Arap {
             times,
         };
         match options.acceleration {
-            Acceleration::None => {
-                self.fixed_point(None, handle_targets, positions, options, hook, &mut report)?
-            }
-            Acceleration::Anderson { window } => self.fixed_point(
-                Some(window),
-                handle_targets,
-                positions,
-                options,
-                hook,
-                &mut report,
-            )?,
             Acceleration::Lbfgs { memory } => self.lbfgs(
                 memory,
                 handle_targets,
@@ -880,6 +869,20 @@ impl Arap {
                 hook,
                 &mut report,
             )?,
+            other => {
+                let window = match other {
+                    Acceleration::Anderson { window } => Some(window),
+                    _ => None,
+                };
+                self.fixed_point(
+                    window,
+                    handle_targets,
+                    positions,
+                    options,
+                    hook,
+                    &mut report,
+                )?
+            }
         }
         Ok(report)
     }
