@@ -138,10 +138,28 @@ impl CholeskyAnalysis {
             of_rank[r] = k;
         }
         let fwd: Vec<usize> = fwd.iter().map(|&r| of_rank[r]).collect();
+        Self::with_order(lower, &fwd, rhs_cols)
+    }
+
+    /// [`CholeskyAnalysis::new`] with a given elimination order: `fwd[p]` is the unknown
+    /// eliminated at position `p` (a permutation, else [`CholeskyError::Pattern`]).
+    pub fn with_order(
+        lower: SymbolicSparseColMatRef<'_, usize>,
+        fwd: &[usize],
+        rhs_cols: usize,
+    ) -> Result<Self, CholeskyError> {
+        let n = lower.nrows();
+        let mut inv = vec![usize::MAX; n];
+        if fwd.len() != n {
+            return Err(CholeskyError::Pattern);
+        }
         for (p, &k) in fwd.iter().enumerate() {
+            if k >= n || inv[k] != usize::MAX {
+                return Err(CholeskyError::Pattern);
+            }
             inv[k] = p;
         }
-        let perm = PermRef::new_checked(&fwd, &inv, n);
+        let perm = PermRef::new_checked(fwd, &inv, n);
         let symbolic = factorize_symbolic_cholesky(
             lower,
             Side::Lower,

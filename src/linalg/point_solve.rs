@@ -337,50 +337,159 @@ fn halves<'a>(
     )
 }
 
+/// Columns of a supernode's off-diagonal block processed together: each pass over the rows reads
+/// and writes a row's point once for this many columns.
+const BLOCK: usize = 4;
+
+/// `sum_c y[c] * l[c][r]` over the columns of a block.
+#[inline(always)]
+fn combine<const B: usize>(ys: &[Vec3; B], ls: &[&[f64]; B], r: usize) -> Vec3 {
+    let mut acc = ys[0] * ls[0][r];
+    for c in 1..B {
+        acc += ys[c] * ls[c][r];
+    }
+    acc
+}
+
+/// The off-diagonal parts of columns `c0..c0 + B` of a supernode's block.
+#[inline(always)]
+fn off_columns<const B: usize>(block: &[f64], nr: usize, ncols: usize, c0: usize) -> [&[f64]; B] {
+    std::array::from_fn(|c| &block[(c0 + c) * nr + ncols..(c0 + c + 1) * nr])
+}
+
 /// Forward step of one supernode: solve its diagonal block, then subtract its contribution from
-/// its off-diagonal rows (gathered into `g` first, scattered once).
+/// its off-diagonal rows, [`BLOCK`] columns per pass over them (a narrow supernode scatters
+/// directly, a wide one accumulates in `g` and scatters once).
 #[inline]
 fn forward(s: &Supernode, lv: &[f64], pattern: &[u32], y: &mut Rows<'_>, g: &mut [Vec3]) {
-    let nr = s.ncols + s.rows;
-    let block = &lv[s.val..s.val + nr * s.ncols];
-    let g = &mut g[..s.rows];
-    g.iter_mut().for_each(|v| *v = Vec3::zeros());
-    let own = y.own(s.start, s.ncols);
-    for c in 0..s.ncols {
-        let col = &block[c * nr..(c + 1) * nr];
+    let (k, m) = (s.ncols, s.rows);
+    let nr = k + m;
+    let block = &lv[s.val..s.val + nr * k];
+    let pat = &pattern[s.pat..s.pat + m];
+    let own = y.own(s.start, k);
+    for c in 0..k {
+        let col = &block[c * nr..c * nr + k];
         let yc = own[c] / col[c];
         own[c] = yc;
-        for r in c + 1..s.ncols {
+        for r in c + 1..k {
             own[r] -= yc * col[r];
         }
-        for (gv, &l) in g.iter_mut().zip(&col[s.ncols..]) {
-            *gv += yc * l;
-        }
     }
-    for (&i, gv) in pattern[s.pat..s.pat + s.rows].iter().zip(g.iter()) {
-        *y.at(i as usize) -= gv;
+    if m == 0 {
+        return;
+    }
+    macro_rules! narrow {
+        ($b:literal) => {{
+            let ys: [Vec3; $b] = std::array::from_fn(|c| own[c]);
+            let ls = off_columns::<$b>(block, nr, k, 0);
+            for (r, &i) in pat.iter().enumerate() {
+                *y.at(i as usize) -= combine(&ys, &ls, r);
+            }
+        }};
+    }
+    match k {
+        1 => narrow!(1),
+        2 => narrow!(2),
+        3 => narrow!(3),
+        4 => narrow!(4),
+        _ => {
+            let g = &mut g[..m];
+            let full = k / BLOCK * BLOCK;
+            {
+                let ys: [Vec3; BLOCK] = std::array::from_fn(|c| own[c]);
+                let ls = off_columns::<BLOCK>(block, nr, k, 0);
+                for (r, gv) in g.iter_mut().enumerate() {
+                    *gv = combine(&ys, &ls, r);
+                }
+            }
+            for c0 in (BLOCK..full).step_by(BLOCK) {
+                let ys: [Vec3; BLOCK] = std::array::from_fn(|c| own[c0 + c]);
+                let ls = off_columns::<BLOCK>(block, nr, k, c0);
+                for (r, gv) in g.iter_mut().enumerate() {
+                    *gv += combine(&ys, &ls, r);
+                }
+            }
+            for c in full..k {
+                let (yc, l) = (own[c], &block[c * nr + k..(c + 1) * nr]);
+                for (gv, &v) in g.iter_mut().zip(l) {
+                    *gv += yc * v;
+                }
+            }
+            for (&i, gv) in pat.iter().zip(g.iter()) {
+                *y.at(i as usize) -= gv;
+            }
+        }
     }
 }
 
-/// Backward step of one supernode: gather its off-diagonal rows, then solve its diagonal block
-/// transposed.
+/// Backward step of one supernode: the off-diagonal rows' contributions to its columns
+/// (`L_off^T y_off`, [`BLOCK`] columns per pass over the rows; a wide supernode gathers the rows
+/// into `g` first), then its diagonal block solved transposed.
 #[inline]
 fn backward(s: &Supernode, lv: &[f64], pattern: &[u32], y: &mut Rows<'_>, g: &mut [Vec3]) {
-    let nr = s.ncols + s.rows;
-    let block = &lv[s.val..s.val + nr * s.ncols];
-    let g = &mut g[..s.rows];
-    for (gv, &i) in g.iter_mut().zip(&pattern[s.pat..s.pat + s.rows]) {
-        *gv = *y.at(i as usize);
+    let (k, m) = (s.ncols, s.rows);
+    let nr = k + m;
+    let block = &lv[s.val..s.val + nr * k];
+    let pat = &pattern[s.pat..s.pat + m];
+    // acc[c] -= sum_r y_off[r] * L[k + r, c], accumulated into the own rows.
+    macro_rules! narrow {
+        ($b:literal) => {{
+            let ls = off_columns::<$b>(block, nr, k, 0);
+            let mut acc = [Vec3::zeros(); $b];
+            for (r, &i) in pat.iter().enumerate() {
+                let gv = *y.at(i as usize);
+                for c in 0..$b {
+                    acc[c] += gv * ls[c][r];
+                }
+            }
+            let own = y.own(s.start, k);
+            for c in 0..$b {
+                own[c] -= acc[c];
+            }
+        }};
     }
-    let own = y.own(s.start, s.ncols);
-    for c in (0..s.ncols).rev() {
-        let col = &block[c * nr..(c + 1) * nr];
-        let mut acc = own[c];
-        for r in c + 1..s.ncols {
-            acc -= own[r] * col[r];
+    if m > 0 {
+        match k {
+            1 => narrow!(1),
+            2 => narrow!(2),
+            3 => narrow!(3),
+            4 => narrow!(4),
+            _ => {
+                let g = &mut g[..m];
+                for (gv, &i) in g.iter_mut().zip(pat) {
+                    *gv = *y.at(i as usize);
+                }
+                let own = y.own(s.start, k);
+                let full = k / BLOCK * BLOCK;
+                for c0 in (0..full).step_by(BLOCK) {
+                    let ls = off_columns::<BLOCK>(block, nr, k, c0);
+                    let mut acc = [Vec3::zeros(); BLOCK];
+                    for (r, gv) in g.iter().enumerate() {
+                        for c in 0..BLOCK {
+                            acc[c] += gv * ls[c][r];
+                        }
+                    }
+                    for c in 0..BLOCK {
+                        own[c0 + c] -= acc[c];
+                    }
+                }
+                for c in full..k {
+                    let l = &block[c * nr + k..(c + 1) * nr];
+                    let mut acc = Vec3::zeros();
+                    for (gv, &v) in g.iter().zip(l) {
+                        acc += gv * v;
+                    }
+                    own[c] -= acc;
+                }
+            }
         }
-        for (gv, &l) in g.iter().zip(&col[s.ncols..]) {
-            acc -= gv * l;
+    }
+    let own = y.own(s.start, k);
+    for c in (0..k).rev() {
+        let col = &block[c * nr..c * nr + k];
+        let mut acc = own[c];
+        for r in c + 1..k {
+            acc -= own[r] * col[r];
         }
         own[c] = acc / col[c];
     }
