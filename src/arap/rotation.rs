@@ -2,6 +2,9 @@
 
 use nalgebra::Matrix3;
 
+/// [`fit_rotation_warm`] stops after a Newton step shorter than this (radians).
+const NEWTON_STOP: f64 = 1e-7;
+
 /// The rotation `R` maximizing `tr(R S)` for a covariance `S = sum_j w_j e_j e'_j^T` (rest edge times
 /// deformed edge), so that `R e_j ~ e'_j`.
 ///
@@ -43,9 +46,10 @@ pub fn fit_rotation(s: &Matrix3<f64>) -> Matrix3<f64> {
 /// `exp([w]) R` is `g = (M23 - M32, M31 - M13, M12 - M21)` and the Hessian `H = sym(M) - tr(M) I`; the
 /// step is `w = -H^{-1} g` (Cramer's rule), applied through the unit quaternion `(1, w/2)/|(1, w/2)|`,
 /// which matches `exp([w])` to second order and so keeps Newton's quadratic convergence. It stops once
-/// a step is below `1e-9` radians with `-H` positive definite (leading minors), which makes the point
-/// the unique local, hence global, maximum; one Newton-Schulz step then restores orthogonality to
-/// rounding. When `-H` is not positive definite or twelve steps do not converge, it falls back to the
+/// a step is below `1e-7` radians with `-H` positive definite (leading minors), which makes the point
+/// the unique local, hence global, maximum: by the quadratic convergence the rotation left is of the
+/// order of that step squared (`1e-14`), and the objective's shortfall of its fourth power. One
+/// Newton-Schulz step then restores orthogonality to rounding. When `-H` is not positive definite or twelve steps do not converge, it falls back to the
 /// SVD. Agreement with [`fit_rotation`] is checked in `tests/rotation.rs`. Fixed-size arithmetic, no
 /// allocation, no transcendental functions.
 #[inline]
@@ -88,7 +92,7 @@ pub fn fit_rotation_warm(s: &Matrix3<f64>, guess: &Matrix3<f64>) -> Matrix3<f64>
         let w2 = (c02 * g0 + c12 * g1 + c22 * g2) * inv;
         let theta2 = w0 * w0 + w1 * w1 + w2 * w2;
         r = quaternion_step(0.5 * w0, 0.5 * w1, 0.5 * w2) * r;
-        if theta2 <= 1e-18 {
+        if theta2 <= NEWTON_STOP * NEWTON_STOP {
             return r * 1.5 - (r * r.transpose() * r) * 0.5;
         }
     }

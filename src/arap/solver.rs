@@ -7,7 +7,7 @@ use nalgebra::Matrix3;
 use rayon::prelude::*;
 
 use super::anderson::Anderson;
-use super::cells::{outer, Cells};
+use super::cells::Cells;
 use super::quasi_newton::{axpy, combine, dot, Lbfgs};
 use super::rotation::fit_rotation_warm;
 use super::{ArapEnergy, ArapError};
@@ -174,15 +174,11 @@ pub struct Arap {
     soft_targets: Vec<Vec3>,
     // Scratch.
     rotations: Vec<Matrix3<f64>>,
-    face_cov: Vec<Matrix3<f64>>,
-    face_rot: Vec<Matrix3<f64>>,
     b: Vec<Vec3>,
     /// As-similar-as-possible: the allowed range of per-cell scales (None: rigid, scale 1).
     scale_range: Option<(f64, f64)>,
     /// Per-cell scales (all 1 unless `scale_range` is set).
     scales: Vec<f64>,
-    /// Per-cell rest Dirichlet energy `D_i` (filled when `scale_range` is first set).
-    rest_cell: Vec<f64>,
     /// Size of the terms the last energy was summed from (`kappa (D(x) + D(p))`): the energy is
     /// a difference of such terms, so its round-off is a small multiple of `1e-16` times this.
     energy_scale: f64,
@@ -587,25 +583,15 @@ impl Arap {
         let role = roles(&internal, &order, handles, soft)?;
         let (h_in, s_in) = internal_ids(&rank, handles, soft);
         let kappa = Cells::kappa_of(energy);
-        let sr = energy == ArapEnergy::SpokesAndRims;
-        let (nv, nf) = (internal.n_vertices(), internal.n_faces());
-        // The per-face data are computed beside the analysis, the scratch of the iterations is
-        // allocated beside the numeric factorization.
+        let nv = internal.n_vertices();
+        // The cells' rest data are computed beside the analysis, the scratch of the iterations
+        // is allocated beside the numeric factorization.
         let (pending, cells) =
             PendingSystem::new(&internal, &rank, &role, &h_in, &s_in, kappa, |lap| {
                 Cells::new(&internal, lap, energy)
             })?;
-        let per_face = || {
-            if sr {
-                vec![Matrix3::zeros(); nf]
-            } else {
-                Vec::new()
-            }
-        };
-        let (system, (face_cov, face_rot, rotations)) = rayon::join(
-            || pending.factor(),
-            || (per_face(), per_face(), vec![Matrix3::identity(); nv]),
-        );
+        let (system, rotations) =
+            rayon::join(|| pending.factor(), || vec![Matrix3::identity(); nv]);
         let system = system?;
         Ok(Self {
             soft_targets: s_in.iter().map(|&(v, _)| internal.positions[v]).collect(),
@@ -619,10 +605,7 @@ impl Arap {
             rotations,
             scale_range: None,
             scales: vec![1.0; nv],
-            rest_cell: Vec::new(),
             energy_scale: 0.0,
-            face_cov,
-            face_rot,
             b: vec![Vec3::zeros(); system.free.len()],
             system,
             cells,
@@ -687,7 +670,7 @@ impl Arap {
             + self.cells.heap_bytes()
             + self.system.coupling.capacity() * 16
             + (self.system.free_of.capacity() + self.system.free.capacity()) * 4
-            + (self.rotations.capacity() + self.face_cov.capacity() + self.face_rot.capacity()) * 72
+            + self.rotations.capacity() * 72
             + self.system.factor.point_solve_bytes()
             + self.b.capacity() * 24
             + self.work.capacity() * 24
@@ -741,16 +724,13 @@ impl Arap {
     /// Lets every cell scale uniformly within `[lo, hi]` besides rotating (as-similar-as-possible,
     /// `E = sum_i sum_(j,k) w_jk |(x_j - x_k) - s_i R_i (p_j - p_k)|^2`), e.g. so a garment can stretch
     /// a little; `None` restores the rigid energy. Needs `0 < lo <= 1 <= hi`, finite. Nothing is
-    /// refactored: only the local step and the right-hand side change. O(V + F) the first time.
+    /// refactored: only the local step and the right-hand side change. O(1).
     pub fn set_scale_range(&mut self, range: Option<(f64, f64)>) -> Result<(), ArapError> {
         if let Some((lo, hi)) = range {
             if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= 1.0 && hi >= 1.0) {
                 return Err(ArapError::InvalidOption(format!(
                     "scale range [{lo}, {hi}] must satisfy 0 < lo <= 1 <= hi"
                 )));
-            }
-            if self.rest_cell.is_empty() {
-                self.rest_cell = rest_cell_energies(&self.cells, self.mesh.positions.as_slice());
             }
         }
         self.scale_range = range;
@@ -1143,44 +1123,14 @@ impl Arap {
             .for_each(|r| *r = Matrix3::identity());
         self.scales.iter_mut().for_each(|s| *s = 1.0);
         let energy = self.local_step(&work);
-        let cells = &self.cells;
+        // 2 kappa ((-L) x - b(R)), every vertex (handles included).
+        let (cells, rotations, scales) = (&self.cells, &self.rotations, &self.scales);
+        let two_kappa = 2.0 * cells.kappa();
         let mut g = vec![Vec3::zeros(); work.len()];
-        match cells.energy {
-            ArapEnergy::SpokesAndRims => {
-                // E = sum_f sum_k sum_{i in f} w_fk |e'_fk - R_i e_fk|^2, e'_fk = x_{k+1} - x_{k+2}:
-                // d/de' = 2 w (3 e' - (sum_i R_i) e).
-                for (f, t) in cells.faces.iter().enumerate() {
-                    let (r, sc) = (&self.rotations, &self.scales);
-                    let rsum = r[t[0] as usize] * sc[t[0] as usize]
-                        + r[t[1] as usize] * sc[t[1] as usize]
-                        + r[t[2] as usize] * sc[t[2] as usize];
-                    for k in 0..3 {
-                        let (a, b) = (t[(k + 1) % 3] as usize, t[(k + 2) % 3] as usize);
-                        let e_new = work[a] - work[b];
-                        let d = 2.0
-                            * cells.half_cot[f][k]
-                            * (3.0 * e_new - rsum * cells.rest_edge[f][k]);
-                        g[a] += d;
-                        g[b] -= d;
-                    }
-                }
-            }
-            ArapEnergy::Spokes => {
-                // E = sum_i sum_j w_ij |e'_ij - R_i e_ij|^2 over ordered neighbour pairs.
-                let rest = self.mesh.positions.as_slice();
-                for i in 0..work.len() {
-                    for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
-                        let j = j as usize;
-                        let d = 2.0
-                            * w
-                            * ((work[i] - work[j])
-                                - self.rotations[i] * self.scales[i] * (rest[i] - rest[j]));
-                        g[i] += d;
-                        g[j] -= d;
-                    }
-                }
-            }
-        }
+        g.par_iter_mut().enumerate().for_each(|(i, g)| {
+            *g = two_kappa
+                * (cells.dirichlet_gradient(&work, i) - cells.rotated_rhs(rotations, scales, i));
+        });
         for (&(v, w), t) in self.soft.iter().zip(&self.soft_targets) {
             g[v.idx()] += 2.0 * w * (work[v.idx()] - t);
         }
@@ -1214,49 +1164,11 @@ impl Arap {
     fn local_step(&mut self, positions: &[Vec3]) -> f64 {
         let cells = &self.cells;
         let kappa = cells.kappa();
-        let dirichlet: f64;
-        let trace: f64;
-        match cells.energy {
-            ArapEnergy::SpokesAndRims => {
-                dirichlet = ordered_sum(&mut self.face_cov, |f, cov| {
-                    let t = cells.faces[f];
-                    let p = |k: usize| positions[t[k % 3] as usize];
-                    let mut s = Matrix3::zeros();
-                    let mut d = 0.0;
-                    for k in 0..3 {
-                        let e_new = p(k + 1) - p(k + 2);
-                        let w = cells.half_cot[f][k];
-                        s += w * outer(&cells.rest_edge[f][k], &e_new);
-                        d += w * e_new.norm_squared();
-                    }
-                    *cov = s;
-                    d
-                });
-                let face_cov = &self.face_cov;
-                trace = ordered_sum(&mut self.rotations, |i, r| {
-                    let s = rims_covariance(cells, face_cov, i);
-                    *r = fit_rotation_warm(&s, r);
-                    (*r * s).trace()
-                });
-            }
-            ArapEnergy::Spokes => {
-                let rest = self.mesh.positions.as_slice();
-                trace = ordered_sum(&mut self.rotations, |i, r| {
-                    let s = spokes_covariance(cells, rest, positions, i);
-                    *r = fit_rotation_warm(&s, r);
-                    (*r * s).trace()
-                });
-                // Dirichlet energy of the deformed positions, per face.
-                let mut per_face = vec![(); cells.faces.len()];
-                dirichlet = ordered_sum(&mut per_face, |f, _| {
-                    let t = cells.faces[f];
-                    let p = |k: usize| positions[t[k % 3] as usize];
-                    (0..3)
-                        .map(|k| cells.half_cot[f][k] * (p(k + 1) - p(k + 2)).norm_squared())
-                        .sum::<f64>()
-                });
-            }
-        }
+        let [dirichlet, trace] = ordered_sum(&mut self.rotations, |i, r| {
+            let (s, d) = cells.covariance(positions, i);
+            *r = fit_rotation_warm(&s, r);
+            [d, (*r * s).trace()]
+        });
         self.energy_scale = kappa * (dirichlet.abs() + cells.rest_dirichlet.abs());
         let mut arap = kappa * (dirichlet + cells.rest_dirichlet) - 2.0 * trace;
         if let Some(range) = self.scale_range {
@@ -1277,20 +1189,16 @@ impl Arap {
     /// `s_i = tr(R_i S_i) / D_i` clamped to `range` (`D_i` the cell's rest Dirichlet energy), and
     /// the change of energy from scale 1: `sum_i (s_i^2 - 1) D_i - 2 (s_i - 1) tr(R_i S_i)`.
     fn fit_scales(&mut self, positions: &[Vec3], range: (f64, f64)) -> f64 {
-        let cells = &self.cells;
-        let rest = self.mesh.positions.as_slice();
-        let (face_cov, rotations, rest_cell) = (&self.face_cov, &self.rotations, &self.rest_cell);
-        ordered_sum(&mut self.scales, |i, scale| {
-            let s = match cells.energy {
-                ArapEnergy::SpokesAndRims => rims_covariance(cells, face_cov, i),
-                ArapEnergy::Spokes => spokes_covariance(cells, rest, positions, i),
-            };
+        let (cells, rotations) = (&self.cells, &self.rotations);
+        let [change] = ordered_sum(&mut self.scales, |i, scale| {
+            let (s, _) = cells.covariance(positions, i);
             let tr = (rotations[i] * s).trace();
-            let d = rest_cell[i];
+            let d = cells.rest_cell[i];
             let best = if d > 0.0 { tr / d } else { 1.0 };
             *scale = best.clamp(range.0, range.1);
-            (*scale * *scale - 1.0) * d - 2.0 * (*scale - 1.0) * tr
-        })
+            [(*scale * *scale - 1.0) * d - 2.0 * (*scale - 1.0) * tr]
+        });
+        change
     }
 
     /// The part of the right-hand side that does not depend on the rotations, per free vertex:
@@ -1328,88 +1236,12 @@ impl Arap {
     /// The global step's right-hand side `b(R)` for the current rotations, into `self.b` (one
     /// point per free vertex). O(F), parallel over free vertices.
     fn assemble_rhs(&mut self) {
-        let cells = &self.cells;
-        let rest = self.mesh.positions.as_slice();
-        let sys = &self.system;
-        let (free, constant) = (&sys.free, &sys.constant);
-        match cells.energy {
-            ArapEnergy::SpokesAndRims => {
-                let (rot, sc) = (&self.rotations, &self.scales);
-                self.face_rot.par_iter_mut().enumerate().for_each(|(f, r)| {
-                    let t = cells.faces[f].map(|v| v as usize);
-                    *r = (rot[t[0]] * sc[t[0]] + rot[t[1]] * sc[t[1]] + rot[t[2]] * sc[t[2]]) / 3.0;
-                });
-                let face_rot = &self.face_rot;
-                self.b.par_iter_mut().enumerate().for_each(|(k, b)| {
-                    let j = free[k] as usize;
-                    let mut acc = constant[k];
-                    for &(f, m) in &cells.vf[cells.vf_ptr[j] as usize..cells.vf_ptr[j + 1] as usize]
-                    {
-                        acc += face_rot[f as usize] * cells.corner_rhs[f as usize][m as usize];
-                    }
-                    *b = acc;
-                });
-            }
-            ArapEnergy::Spokes => {
-                let (rot, sc) = (&self.rotations, &self.scales);
-                self.b.par_iter_mut().enumerate().for_each(|(k, b)| {
-                    let i = free[k] as usize;
-                    let mut acc = constant[k];
-                    for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
-                        let j = j as usize;
-                        let e = rest[i] - rest[j];
-                        acc += (0.5 * w) * ((rot[i] * sc[i] + rot[j] * sc[j]) * e);
-                    }
-                    *b = acc;
-                });
-            }
-        }
+        let (cells, rotations, scales) = (&self.cells, &self.rotations, &self.scales);
+        let (free, constant) = (&self.system.free, &self.system.constant);
+        self.b.par_iter_mut().enumerate().for_each(|(k, b)| {
+            *b = constant[k] + cells.rotated_rhs(rotations, scales, free[k] as usize);
+        });
     }
-}
-
-/// Spokes-and-rims covariance of cell `i`: the sum of its faces' covariances.
-fn rims_covariance(cells: &Cells, face_cov: &[Matrix3<f64>], i: usize) -> Matrix3<f64> {
-    let mut s = Matrix3::zeros();
-    for &(f, _) in &cells.vf[cells.vf_ptr[i] as usize..cells.vf_ptr[i + 1] as usize] {
-        s += face_cov[f as usize];
-    }
-    s
-}
-
-/// Spokes covariance of cell `i`: `sum_j w_ij (p_i - p_j)(x_i - x_j)^T`.
-fn spokes_covariance(cells: &Cells, rest: &[Vec3], positions: &[Vec3], i: usize) -> Matrix3<f64> {
-    let (pi, rest_i) = (positions[i], rest[i]);
-    let mut s = Matrix3::zeros();
-    for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
-        s += w * outer(&(rest_i - rest[j as usize]), &(pi - positions[j as usize]));
-    }
-    s
-}
-
-/// Rest Dirichlet energy of each cell: `sum` over the cell's weighted edges of `w |e|^2`.
-fn rest_cell_energies(cells: &Cells, rest: &[Vec3]) -> Vec<f64> {
-    let n = rest.len();
-    let mut d = vec![0.0; n];
-    match cells.energy {
-        ArapEnergy::SpokesAndRims => {
-            for (f, t) in cells.faces.iter().enumerate() {
-                let e: f64 = (0..3)
-                    .map(|k| cells.half_cot[f][k] * cells.rest_edge[f][k].norm_squared())
-                    .sum();
-                for &v in t {
-                    d[v as usize] += e;
-                }
-            }
-        }
-        ArapEnergy::Spokes => {
-            for (i, di) in d.iter_mut().enumerate() {
-                for &(j, w) in &cells.nb[cells.nb_ptr[i]..cells.nb_ptr[i + 1]] {
-                    *di += w * (rest[i] - rest[j as usize]).norm_squared();
-                }
-            }
-        }
-    }
-    d
 }
 
 /// Elements per parallel task in [`ordered_sum`].
@@ -1418,8 +1250,15 @@ const SUM_CHUNK: usize = 4096;
 /// Calls `f(i, &mut items[i])` for every element in parallel and sums the results in a fixed order
 /// (fixed chunks, partial sums added in chunk order), so results are bitwise reproducible whatever the
 /// thread scheduling.
-fn ordered_sum<T: Send>(items: &mut [T], f: impl Fn(usize, &mut T) -> f64 + Sync) -> f64 {
-    let partial: Vec<f64> = items
+fn ordered_sum<T: Send, const K: usize>(
+    items: &mut [T],
+    f: impl Fn(usize, &mut T) -> [f64; K] + Sync,
+) -> [f64; K] {
+    let add = |mut a: [f64; K], b: [f64; K]| {
+        a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
+        a
+    };
+    let partial: Vec<[f64; K]> = items
         .par_chunks_mut(SUM_CHUNK)
         .enumerate()
         .map(|(c, chunk)| {
@@ -1428,10 +1267,10 @@ fn ordered_sum<T: Send>(items: &mut [T], f: impl Fn(usize, &mut T) -> f64 + Sync
                 .iter_mut()
                 .enumerate()
                 .map(|(k, x)| f(base + k, x))
-                .sum()
+                .fold([0.0; K], add)
         })
         .collect();
-    partial.iter().sum()
+    partial.into_iter().fold([0.0; K], add)
 }
 
 fn relative_change_small(previous: f64, current: f64, tol: f64) -> bool {
