@@ -1204,7 +1204,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             "  {}: set-up {:.3} s; its parts timed one after the other: Laplacian {:.3} + reduced \
              system {:.3} + Cholesky {:.3} (symbolic ~{:.3}, numeric {:.3}; nnz(L) {}) = {:.3} s \
              (Arap::new runs the symbolic analysis beside the Laplacian, the values and the \
-             per-face data, so its total can be below this sum)",
+             cells' rest data, so its total can be below this sum)",
             d.problem,
             d.precompute_s,
             s.laplacian_s,

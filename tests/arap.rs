@@ -150,6 +150,72 @@ fn twisted_cylinder(rings: u32, around: u32) -> (TriMesh, Vec<VertexId>, Vec<Vec
     (mesh, h, t)
 }
 
+/// The energy reported is Eq. 6 summed cell by cell with the rotations the solver holds, checked
+/// against a direct evaluation on an irregular mesh after a few iterations of a non-rigid pull:
+/// spokes-and-rims from each face's half cotangents (a face counts in the cells of its three
+/// corners), spokes from the Laplacian's weights (each ordered neighbour pair once).
+#[test]
+fn the_reported_energy_is_the_sum_over_cells() {
+    let mesh = load("data/cgal_arap/cactus.off");
+    let h = handles(&mesh);
+    let rest = mesh.positions.as_slice().to_vec();
+    let t: Vec<Vec3> = h
+        .iter()
+        .map(|v| {
+            let p = rest[v.idx()];
+            p + Vec3::new(0.2 * p.y.sin(), 0.1 * p.x, 0.05 * p.z * p.z)
+        })
+        .collect();
+    let laplacian = darts::mesh::cotan_laplacian(&mesh);
+    for energy in ENERGIES {
+        let mut arap = Arap::new(&mesh, energy, &h, &[]).unwrap();
+        let mut x = rest.clone();
+        let opts = SolveOptions {
+            max_iterations: 5,
+            tolerance: 0.0,
+            acceleration: Acceleration::None,
+        };
+        let report = arap.solve(&t, &mut x, &opts).unwrap();
+        let r = |v: usize| arap.rotation(VertexId::from_idx(v)).unwrap();
+        let (mut direct, mut scale) = (0.0, 0.0);
+        match energy {
+            ArapEnergy::SpokesAndRims => {
+                for f in mesh.connectivity.faces() {
+                    let c = mesh.connectivity.face_vertices(f).map(|v| v.idx());
+                    for k in 0..3 {
+                        let (o, a, b) = (c[k], c[(k + 1) % 3], c[(k + 2) % 3]);
+                        let (u, v) = (rest[a] - rest[o], rest[b] - rest[o]);
+                        let half_cot = 0.5 * u.dot(&v) / u.cross(&v).norm();
+                        let (e, e_new) = (rest[b] - rest[a], x[b] - x[a]);
+                        for &i in &c {
+                            direct += half_cot * (e_new - r(i) * e).norm_squared();
+                            scale += half_cot.abs() * (e_new.norm_squared() + e.norm_squared());
+                        }
+                    }
+                }
+            }
+            ArapEnergy::Spokes => {
+                for (j, i, w) in darts::linalg::sparse::triplets(&laplacian) {
+                    if i != j {
+                        let (e, e_new) = (rest[i] - rest[j], x[i] - x[j]);
+                        direct += w * (e_new - r(i) * e).norm_squared();
+                        scale += w.abs() * (e_new.norm_squared() + e.norm_squared());
+                    }
+                }
+            }
+        }
+        let reported = report.final_energy();
+        assert!(
+            direct > 1e-3 * scale,
+            "{energy:?}: the pull deforms the mesh"
+        );
+        assert!(
+            (reported - direct).abs() <= 1e-11 * scale,
+            "{energy:?}: reported {reported} vs direct {direct}"
+        );
+    }
+}
+
 #[test]
 fn energy_never_increases_over_plain_iterations() {
     let (mesh, h, t) = cylinder_problem();
