@@ -428,17 +428,15 @@ impl PendingSystem {
     /// Lower triangle of `(-L)_UU + W / kappa` and the coupling block `(-L)_UB`, analysed.
     ///
     /// The pattern is analysed (AMD, the costly part of the set-up) on one thread while the other
-    /// assembles the cotangent Laplacian, the values and the coupling, then runs `beside` on the
-    /// Laplacian (the caller's own set-up).
-    fn new<T: Send>(
+    /// assembles the cotangent Laplacian, the values and the coupling. Returns the Laplacian too.
+    fn new(
         mesh: &TriMesh,
         caller_rank: &[u32],
         role: &[u8],
         handles: &[VertexId],
         soft: &[(VertexId, f64)],
         kappa: f64,
-        beside: impl FnOnce(&crate::linalg::SparseMatrix) -> T + Send,
-    ) -> Result<(Self, T), ArapError> {
+    ) -> Result<(Self, crate::linalg::SparseMatrix), ArapError> {
         let ReducedPattern {
             free_of,
             free,
@@ -461,10 +459,10 @@ impl PendingSystem {
             || {
                 let laplacian = cotan_laplacian(mesh);
                 let values = assemble(&laplacian, &pattern, &free_of, handles, soft, kappa);
-                (values, beside(&laplacian))
+                (values, laplacian)
             },
         );
-        let ((vals, coupling, soft_diag), extra) = assembled;
+        let ((vals, coupling, soft_diag), laplacian) = assembled;
         let pending = Self {
             free_of,
             free,
@@ -473,7 +471,7 @@ impl PendingSystem {
             lower: SparseColMat::new(pattern, vals?),
             soft_diag,
         };
-        Ok((pending, extra))
+        Ok((pending, laplacian))
     }
 
     /// The numeric factorization: O(flops of the factor), one thread.
@@ -584,14 +582,17 @@ impl Arap {
         let (h_in, s_in) = internal_ids(&rank, handles, soft);
         let kappa = Cells::kappa_of(energy);
         let nv = internal.n_vertices();
-        // The cells' rest data are computed beside the analysis, the scratch of the iterations
-        // is allocated beside the numeric factorization.
-        let (pending, cells) =
-            PendingSystem::new(&internal, &rank, &role, &h_in, &s_in, kappa, |lap| {
-                Cells::new(&internal, lap, energy)
-            })?;
-        let (system, rotations) =
-            rayon::join(|| pending.factor(), || vec![Matrix3::identity(); nv]);
+        // The cells' rest data and the scratch of the iterations are computed beside the numeric
+        // factorization (the analysis runs beside the Laplacian's assembly).
+        let (pending, laplacian) =
+            PendingSystem::new(&internal, &rank, &role, &h_in, &s_in, kappa)?;
+        let (system, (cells, rotations)) = rayon::join(
+            || pending.factor(),
+            || {
+                let cells = Cells::new(&internal, &laplacian, energy);
+                (cells, vec![Matrix3::identity(); nv])
+            },
+        );
         let system = system?;
         Ok(Self {
             soft_targets: s_in.iter().map(|&(v, _)| internal.positions[v]).collect(),
@@ -625,10 +626,9 @@ impl Arap {
         let role = roles(&self.mesh, &self.order, handles, soft)?;
         let (h_in, s_in) = internal_ids(&self.rank, handles, soft);
         let kappa = self.cells.kappa();
-        self.system =
-            PendingSystem::new(&self.mesh, &self.rank, &role, &h_in, &s_in, kappa, |_| ())?
-                .0
-                .factor()?;
+        self.system = PendingSystem::new(&self.mesh, &self.rank, &role, &h_in, &s_in, kappa)?
+            .0
+            .factor()?;
         self.b = vec![Vec3::zeros(); self.system.free.len()];
         self.handles = handles.to_vec();
         self.internal_handles = h_in;
