@@ -3,15 +3,18 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use super::quasi_newton::{axpy, combine, dot};
+use crate::mesh::Vec3;
+
 /// History of the last `m` differences of iterates and residuals, preallocated.
 pub(crate) struct Anderson {
     m: usize,
     /// Columns: differences of G values and of residuals, in a ring of `m` slots.
-    dg: Vec<Vec<f64>>,
-    df: Vec<Vec<f64>>,
-    prev_g: Vec<f64>,
-    prev_f: Vec<f64>,
-    f: Vec<f64>,
+    dg: Vec<Vec<Vec3>>,
+    df: Vec<Vec<Vec3>>,
+    prev_g: Vec<Vec3>,
+    prev_f: Vec<Vec3>,
+    f: Vec<Vec3>,
     stored: usize,
     next: usize,
     started: bool,
@@ -21,11 +24,11 @@ impl Anderson {
     pub fn new(m: usize, dim: usize) -> Self {
         Self {
             m,
-            dg: vec![vec![0.0; dim]; m],
-            df: vec![vec![0.0; dim]; m],
-            prev_g: vec![0.0; dim],
-            prev_f: vec![0.0; dim],
-            f: vec![0.0; dim],
+            dg: vec![vec![Vec3::zeros(); dim]; m],
+            df: vec![vec![Vec3::zeros(); dim]; m],
+            prev_g: vec![Vec3::zeros(); dim],
+            prev_f: vec![Vec3::zeros(); dim],
+            f: vec![Vec3::zeros(); dim],
             stored: 0,
             next: 0,
             started: false,
@@ -34,21 +37,12 @@ impl Anderson {
 
     /// Given the current iterate `x` and `g = G(x)`, overwrites `x` with the accelerated next iterate
     /// `g - dG gamma`, `gamma = argmin |f - dF gamma|` with `f = g - x`.
-    pub fn step(&mut self, x: &mut [f64], g: &[f64]) {
-        for ((f, &gi), &xi) in self.f.iter_mut().zip(g).zip(x.iter()) {
-            *f = gi - xi;
-        }
+    pub fn step(&mut self, x: &mut [Vec3], g: &[Vec3]) {
+        combine(g, -1.0, x, &mut self.f);
         if self.started {
             let slot = self.next;
-            for (d, (gi, pg)) in self.dg[slot].iter_mut().zip(g.iter().zip(&self.prev_g)) {
-                *d = gi - pg;
-            }
-            for (d, (fi, pf)) in self.df[slot]
-                .iter_mut()
-                .zip(self.f.iter().zip(&self.prev_f))
-            {
-                *d = fi - pf;
-            }
+            combine(g, -1.0, &self.prev_g, &mut self.dg[slot]);
+            combine(&self.f, -1.0, &self.prev_f, &mut self.df[slot]);
             self.next = (self.next + 1) % self.m;
             self.stored = (self.stored + 1).min(self.m);
         }
@@ -61,7 +55,6 @@ impl Anderson {
             return;
         }
         // Normal equations (dF^T dF + lambda I) gamma = dF^T f, lambda tiny for conditioning.
-        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
         let mut a = DMatrix::<f64>::zeros(k, k);
         let mut r = DVector::<f64>::zeros(k);
         for i in 0..k {
@@ -85,11 +78,8 @@ impl Anderson {
         if gamma.iter().any(|v| !v.is_finite()) {
             return;
         }
-        for j in 0..k {
-            let gj = gamma[j];
-            for (xi, d) in x.iter_mut().zip(&self.dg[j]) {
-                *xi -= gj * d;
-            }
+        for (j, d) in self.dg[..k].iter().enumerate() {
+            axpy(-gamma[j], d, x);
         }
     }
 }

@@ -207,16 +207,8 @@ impl Cells {
                     }
                 }
             });
-        let rest_dirichlet = match &faces {
-            Some(ft) => ft.dirichlet.iter().sum(),
-            None => (0..n)
-                .map(|i| {
-                    (ptr[i]..ptr[i + 1])
-                        .map(|e| cov[e].w * (p[nb[e] as usize] - p[i]).norm_squared())
-                        .sum::<f64>()
-                })
-                .sum(),
-        };
+        // Each face (spokes-and-rims) or edge (spokes) counts in kappa cells.
+        let rest_dirichlet = rest_cell.iter().sum::<f64>() / Self::kappa_of(energy);
         Self {
             energy,
             ptr,

@@ -49,8 +49,8 @@ pub fn fit_rotation(s: &Matrix3<f64>) -> Matrix3<f64> {
 /// a step is below `1e-7` radians with `-H` positive definite (leading minors), which makes the point
 /// the unique local, hence global, maximum: by the quadratic convergence the rotation left is of the
 /// order of that step squared (`1e-14`), and the objective's shortfall of its fourth power. One
-/// Newton-Schulz step then restores orthogonality to rounding. When `-H` is not positive definite or twelve steps do not converge, it falls back to the
-/// SVD. Agreement with [`fit_rotation`] is checked in `tests/rotation.rs`. Fixed-size arithmetic, no
+/// Newton-Schulz step then restores orthogonality to rounding. When `-H` is not positive definite
+/// or twelve steps do not converge, it falls back to the SVD. Agreement with [`fit_rotation`] is checked in `tests/rotation.rs`. Fixed-size arithmetic, no
 /// allocation, no transcendental functions.
 #[inline]
 pub fn fit_rotation_warm(s: &Matrix3<f64>, guess: &Matrix3<f64>) -> Matrix3<f64> {

@@ -878,8 +878,13 @@ impl Arap {
         mut hook: Option<&mut Hook<'_>>,
         report: &mut SolveReport,
     ) -> Result<(), ArapError> {
-        let mut anderson = window.map(|m| Anderson::new(m, 3 * self.system.free.len()));
-        let mut x = anderson.as_ref().map(|_| self.gather_free(positions));
+        let nu = self.system.free.len();
+        let mut anderson = window.map(|m| Anderson::new(m, nu));
+        let mut x = anderson.as_ref().map(|_| {
+            let mut x = vec![Vec3::zeros(); nu];
+            self.gather_free(positions, &mut x);
+            x
+        });
         let mut g = x.clone();
         while report.iterations < options.max_iterations {
             let t = Instant::now();
@@ -890,7 +895,7 @@ impl Arap {
             if let (Some(aa), Some(x), Some(g)) = (anderson.as_mut(), x.as_mut(), g.as_mut()) {
                 // positions now hold G(x); extrapolate from the history.
                 let ta = Instant::now();
-                self.gather_free_into(positions, g);
+                self.gather_free(positions, g);
                 aa.step(x, g);
                 self.scatter_free(x, positions);
                 report.times.acceleration += ta.elapsed();
@@ -940,9 +945,7 @@ impl Arap {
         let (mut x, mut g, mut x_old, mut g_old) = (zeros(), zeros(), zeros(), zeros());
         let (mut p, mut ap) = (zeros(), zeros());
         let mut spill = Vec::new();
-        for (xk, &v) in x.iter_mut().zip(&self.system.free) {
-            *xk = positions[v as usize];
-        }
+        self.gather_free(positions, &mut x);
         let mut radius = f64::INFINITY;
         // Initial inverse-Hessian scale, and s^T A s of the last step.
         let (mut gamma, mut s_a_s) = (1.0, 0.0);
@@ -997,7 +1000,7 @@ impl Arap {
             let mut tries = 0;
             let e = loop {
                 combine(&x_old, -alpha, &p, &mut x);
-                self.scatter_free_points(&x, positions);
+                self.scatter_free(&x, positions);
                 let t = Instant::now();
                 let e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
                 report.times.local += t.elapsed();
@@ -1038,7 +1041,7 @@ impl Arap {
                 }
                 // x = A^{-1} b(R(x_old)), and `self.b` still holds that b.
                 ax.copy_from_slice(&self.b);
-                self.scatter_free_points(&x, positions);
+                self.scatter_free(&x, positions);
                 report.times.global += t.elapsed();
                 let t = Instant::now();
                 let e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
@@ -1050,12 +1053,6 @@ impl Arap {
             }
         }
         Ok(())
-    }
-
-    fn scatter_free_points(&self, x: &[Vec3], positions: &mut [Vec3]) {
-        for (xk, &v) in x.iter().zip(&self.system.free) {
-            positions[v as usize] = *xk;
-        }
     }
 
     /// Lets the hook (if any) re-choose the soft targets for `positions`, then fits the rotations;
@@ -1141,22 +1138,17 @@ impl Arap {
         Ok(energy)
     }
 
-    fn gather_free(&self, positions: &[Vec3]) -> Vec<f64> {
-        let mut out = vec![0.0; 3 * self.system.free.len()];
-        self.gather_free_into(positions, &mut out);
-        out
-    }
-
-    fn gather_free_into(&self, positions: &[Vec3], out: &mut [f64]) {
-        for (k, &v) in self.system.free.iter().enumerate() {
-            let p = positions[v as usize];
-            out[3 * k..3 * k + 3].copy_from_slice(&[p.x, p.y, p.z]);
+    /// The free vertices' positions, in free order, into `x`.
+    fn gather_free(&self, positions: &[Vec3], x: &mut [Vec3]) {
+        for (xk, &v) in x.iter_mut().zip(&self.system.free) {
+            *xk = positions[v as usize];
         }
     }
 
-    fn scatter_free(&self, x: &[f64], positions: &mut [Vec3]) {
-        for (k, &v) in self.system.free.iter().enumerate() {
-            positions[v as usize] = Vec3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
+    /// Writes the free vertices' positions `x` (free order) into `positions`.
+    fn scatter_free(&self, x: &[Vec3], positions: &mut [Vec3]) {
+        for (xk, &v) in x.iter().zip(&self.system.free) {
+            positions[v as usize] = *xk;
         }
     }
 

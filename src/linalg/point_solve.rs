@@ -394,15 +394,9 @@ fn forward(s: &Supernode, lv: &[f64], pattern: &[u32], y: &mut Rows<'_>, g: &mut
         4 => narrow!(4),
         _ => {
             let g = &mut g[..m];
+            g.fill(Vec3::zeros());
             let full = k / BLOCK * BLOCK;
-            {
-                let ys: [Vec3; BLOCK] = std::array::from_fn(|c| own[c]);
-                let ls = off_columns::<BLOCK>(block, nr, k, 0);
-                for (r, gv) in g.iter_mut().enumerate() {
-                    *gv = combine(&ys, &ls, r);
-                }
-            }
-            for c0 in (BLOCK..full).step_by(BLOCK) {
+            for c0 in (0..full).step_by(BLOCK) {
                 let ys: [Vec3; BLOCK] = std::array::from_fn(|c| own[c0 + c]);
                 let ls = off_columns::<BLOCK>(block, nr, k, c0);
                 for (r, gv) in g.iter_mut().enumerate() {
