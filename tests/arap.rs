@@ -6,6 +6,7 @@ mod common;
 use common::load;
 use darts::arap::{Acceleration, Arap, ArapEnergy, ArapError, SolveOptions};
 use darts::mesh::{TriMesh, Vec3, VertexId};
+use darts::rng::SplitMix64;
 use nalgebra::{Rotation3, Unit};
 
 const ENERGIES: [ArapEnergy; 2] = [ArapEnergy::SpokesAndRims, ArapEnergy::Spokes];
@@ -122,11 +123,24 @@ fn cylinder_problem() -> (TriMesh, Vec<VertexId>, Vec<Vec3>) {
 /// An open cylinder of radius 1 with `rings + 1` rings 0.25 apart: bottom ring fixed, top ring
 /// twisted by 45 degrees.
 fn twisted_cylinder(rings: u32, around: u32) -> (TriMesh, Vec<VertexId>, Vec<Vec3>) {
+    jittered_twisted_cylinder(rings, around, 0.25, 0.0)
+}
+
+/// As [`twisted_cylinder`] with rings `spacing` apart and every vertex moved on the surface by up
+/// to `jitter` times the ring and angular spacings (deterministic).
+fn jittered_twisted_cylinder(
+    rings: u32,
+    around: u32,
+    spacing: f64,
+    jitter: f64,
+) -> (TriMesh, Vec<VertexId>, Vec<Vec3>) {
+    let mut rng = SplitMix64::new(7);
     let mut p = Vec::new();
     for i in 0..=rings {
         for j in 0..around {
-            let a = j as f64 / around as f64 * std::f64::consts::TAU;
-            p.push(Vec3::new(a.cos(), i as f64 * 0.25, a.sin()));
+            let a = (j as f64 + rng.range(-jitter, jitter)) / around as f64 * std::f64::consts::TAU;
+            let y = (i as f64 + rng.range(-jitter, jitter)) * spacing;
+            p.push(Vec3::new(a.cos(), y, a.sin()));
         }
     }
     let id = |i: u32, j: u32| i * around + (j % around);
@@ -289,13 +303,52 @@ fn anderson_reaches_the_same_energy_in_fewer_iterations() {
     }
 }
 
+/// A 45-degree twist of a long, finely meshed cylinder first collapses into the top of the
+/// cylinder, then relaxes down its length along soft modes, on an energy plateau that plain
+/// iterations leave slowly. Anderson's history sees the plateau as slow or growing modes; its step
+/// must neither jump back towards the stationary point it is leaving nor overshoot along the soft
+/// modes, or the energy safeguard rejects it and Anderson creeps at the plain rate.
+#[test]
+fn anderson_leaves_the_plateau_of_a_long_twist() {
+    let (mesh, h, t) = jittered_twisted_cylinder(100, 250, 4.0 / 100.0, 0.2);
+    let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h, &[]).unwrap();
+    let mut run = |acceleration| {
+        let mut x = mesh.positions.as_slice().to_vec();
+        let opts = SolveOptions {
+            max_iterations: 100,
+            tolerance: 0.0,
+            acceleration,
+        };
+        arap.solve(&t, &mut x, &opts).unwrap()
+    };
+    let plain = run(Acceleration::None);
+    let goal = plain.final_energy();
+    // The plateau: after a fast start, plain iterations lose less than 2% of the energy between
+    // iterations 15 and 40, and more than 30% by iteration 100.
+    let e = &plain.energies;
+    assert!(
+        e[40] > 0.98 * e[15] && goal < 0.7 * e[15],
+        "no plateau: {e:?}"
+    );
+    let fast = run(Acceleration::Anderson { window: 5 });
+    let reached = first_at(&fast.energies, goal);
+    assert!(
+        reached.is_some_and(|k| k <= 40),
+        "Anderson reaches plain's 100-iteration energy {goal:.6e} at {reached:?} ({} rejections)",
+        fast.rejections
+    );
+    for w in fast.energies.windows(2) {
+        assert!(w[1] <= w[0], "Anderson's energy rose {} -> {}", w[0], w[1]);
+    }
+}
+
 /// The first iteration whose energy is at most `goal`.
 fn first_at(energies: &[f64], goal: f64) -> Option<usize> {
     energies.iter().position(|&e| e <= goal)
 }
 
-/// On a long twisted cylinder the twist relaxes through a soft mode that plain iterations (and
-/// Anderson's) crawl through; L-BFGS, preconditioned by the same factor, does not.
+/// On a long twisted cylinder the twist relaxes through a soft mode that plain iterations crawl
+/// through; L-BFGS, preconditioned by the same factor, does not.
 #[test]
 fn lbfgs_reaches_plain_energy_sooner_and_never_rises() {
     for (rings, around) in [(24, 32), (120, 16)] {

@@ -17,6 +17,8 @@ use crate::mesh::topology::connected_components;
 use crate::mesh::{cotan_laplacian, TriMesh, Vec3, VertexId};
 
 const FREE_NONE: u32 = u32::MAX;
+/// Points per parallel task in the gathers and scatters of free vertices.
+const POINT_TASK: usize = 4096;
 
 /// L-BFGS: Armijo's sufficient-decrease constant.
 const LBFGS_ARMIJO: f64 = 1e-4;
@@ -38,7 +40,11 @@ pub enum Acceleration {
     #[default]
     None,
     /// Anderson acceleration (Peng et al. 2018) with a window of the last `window` iterates; an
-    /// extrapolation that raises the energy is replaced by the plain iterate.
+    /// extrapolation that raises the energy is replaced by the plain iterate. The extrapolation is
+    /// a Galerkin projection in the global matrix's norm that turns round modes of negative
+    /// curvature (saddle-free) and stays within a trust region; see the `anderson` module. Each
+    /// iteration costs a plain one plus a sparse product and `O(window V)`; a rejection costs one
+    /// more local step.
     Anderson {
         /// History length `m >= 1` (5 is Peng et al.'s choice).
         window: usize,
@@ -47,8 +53,8 @@ pub enum Acceleration {
     /// Bouaziz & Kavan 2017), in a trust region measured in that matrix's norm; a step that does
     /// not decrease the energy enough is shortened once, then replaced by the plain iterate. Each
     /// iteration costs one local step, one solve and `O(memory V)`, like a plain iteration plus a
-    /// sparse product; it is the fastest choice where a soft mode (a long twist, a large bend) makes
-    /// plain and Anderson iterations crawl.
+    /// sparse product. Where a soft mode (a long twist, a large bend) makes plain iterations crawl it
+    /// needs about as many iterations as Anderson, and fewer on short, wide twists.
     Lbfgs {
         /// Curvature pairs kept, `>= 1`: 3 to 8 need about as many iterations here, and each pair
         /// costs four passes over the free positions per iteration, so 3 is a good choice.
@@ -886,6 +892,8 @@ impl Arap {
             x
         });
         let mut g = x.clone();
+        let mut spill = Vec::new();
+        let mut generation = self.system.generation;
         while report.iterations < options.max_iterations {
             let t = Instant::now();
             report.times.solve += self.global_step(positions);
@@ -896,11 +904,21 @@ impl Arap {
                 // positions now hold G(x); extrapolate from the history.
                 let ta = Instant::now();
                 self.gather_free(positions, g);
-                aa.step(x, g);
+                if generation != self.system.generation {
+                    // Soft weights changed by the hook: the history used the old matrix.
+                    generation = self.system.generation;
+                    aa.clear();
+                }
+                let lower = &self.system.lower;
+                aa.step(x, g, |v, av| {
+                    symmetric_lower_mul_points(lower, v, av, &mut spill);
+                });
                 self.scatter_free(x, positions);
                 report.times.acceleration += ta.elapsed();
                 e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
-                if e > report.final_energy() {
+                let accepted = e <= report.final_energy();
+                aa.outcome(accepted);
+                if !accepted {
                     report.rejections += 1;
                     // Keep the plain iterate G(x), still in `g`.
                     x.copy_from_slice(g);
@@ -1140,16 +1158,24 @@ impl Arap {
 
     /// The free vertices' positions, in free order, into `x`.
     fn gather_free(&self, positions: &[Vec3], x: &mut [Vec3]) {
-        for (xk, &v) in x.iter_mut().zip(&self.system.free) {
-            *xk = positions[v as usize];
-        }
+        x.par_iter_mut()
+            .zip(self.system.free.par_iter())
+            .with_min_len(POINT_TASK)
+            .for_each(|(xk, &v)| *xk = positions[v as usize]);
     }
 
     /// Writes the free vertices' positions `x` (free order) into `positions`.
     fn scatter_free(&self, x: &[Vec3], positions: &mut [Vec3]) {
-        for (xk, &v) in x.iter().zip(&self.system.free) {
-            positions[v as usize] = *xk;
-        }
+        let free_of = &self.system.free_of;
+        positions
+            .par_iter_mut()
+            .zip(free_of.par_iter())
+            .with_min_len(POINT_TASK)
+            .for_each(|(p, &k)| {
+                if k != FREE_NONE {
+                    *p = x[k as usize];
+                }
+            });
     }
 
     /// Fits the rotations to `positions` and returns the energy `E(positions)` with them.
