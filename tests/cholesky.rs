@@ -4,7 +4,7 @@
 
 mod common;
 
-use darts::linalg::cholesky::{Cholesky, CholeskyAnalysis, CholeskyError};
+use darts::linalg::cholesky::{amd_order, Cholesky, CholeskyAnalysis, CholeskyError};
 use darts::linalg::sparse::{from_csc_parts, mul_vec, symmetric_lower_mul_points, SparseMatrix};
 use darts::mesh::subdivide::upsample;
 use darts::mesh::{cotan_laplacian, TriMesh, Vec3};
@@ -123,9 +123,9 @@ fn point_solves_match_faer_and_the_matrix_on_a_supernodal_system() {
 }
 
 #[test]
-fn a_ranked_analysis_gives_the_factor_of_the_ranked_numbering() {
-    // A renumbered copy of a system, analysed with the ranks of the original numbering, has the
-    // original's factor size (AMD's ties are broken as in the original) and solves the copy.
+fn an_order_carried_to_a_renumbered_copy_gives_the_same_factor() {
+    // The AMD order of a system, carried over to a renumbered copy, gives the copy the original's
+    // factor size (AMD's ties are broken as in the original) and solves the copy.
     let mesh = upsample(&common::load("data/makehuman/body_apose.obj"), 1).unwrap();
     let (_, lower) = system(&mesh, 0.1);
     let n = lower.nrows();
@@ -155,7 +155,12 @@ fn a_ranked_analysis_gives_the_factor_of_the_ranked_numbering() {
     }
     let copy = from_csc_parts(n, n, cp, ri, vs);
     let original = Cholesky::new(&lower, 3).unwrap();
-    let ranked = CholeskyAnalysis::new_ranked(copy.symbolic(), &sigma, 3)
+    let fwd: Vec<usize> = amd_order(lower.symbolic())
+        .unwrap()
+        .into_iter()
+        .map(|u| of[u])
+        .collect();
+    let ranked = CholeskyAnalysis::with_order(copy.symbolic(), &fwd, 3)
         .unwrap()
         .factor(&copy)
         .unwrap();
@@ -180,11 +185,11 @@ fn a_ranked_analysis_gives_the_factor_of_the_ranked_numbering() {
             );
         }
     }
-    // A rank list that is not a permutation is refused.
-    let mut bad = sigma.clone();
+    // An order that is not a permutation is refused.
+    let mut bad = fwd.clone();
     bad[0] = bad[1];
     assert!(matches!(
-        CholeskyAnalysis::new_ranked(copy.symbolic(), &bad, 3),
+        CholeskyAnalysis::with_order(copy.symbolic(), &bad, 3),
         Err(CholeskyError::Pattern)
     ));
 }

@@ -11,10 +11,10 @@ use super::cells::Cells;
 use super::quasi_newton::{axpy, combine, dot, Lbfgs};
 use super::rotation::fit_rotation_warm;
 use super::{ArapEnergy, ArapError};
-use crate::linalg::cholesky::{Cholesky, CholeskyAnalysis, CholeskyError};
+use crate::linalg::cholesky::{amd_order, Cholesky, CholeskyAnalysis, CholeskyError};
 use crate::linalg::sparse::symmetric_lower_mul_points;
 use crate::mesh::topology::connected_components;
-use crate::mesh::{cotan_laplacian, TriMesh, Vec3, VertexId};
+use crate::mesh::{cotan_laplacian, HalfedgeMesh, TriMesh, Vec3, VertexId};
 
 const FREE_NONE: u32 = u32::MAX;
 /// Points per parallel task in the gathers and scatters of free vertices.
@@ -210,17 +210,9 @@ struct System {
     generation: u64,
 }
 
-/// Checks handles and soft targets (given in the caller's vertex ids) against the internal mesh,
-/// whose vertex `k` is the caller's vertex `order[k]`. Returns each internal vertex's role: 0 free,
-/// 1 handle, 2 soft target. Errors name the caller's ids, and components are numbered as
-/// [`connected_components`] numbers them on the caller's mesh (by smallest vertex id).
-fn roles(
-    mesh: &TriMesh,
-    order: &[u32],
-    handles: &[VertexId],
-    soft: &[(VertexId, f64)],
-) -> Result<Vec<u8>, ArapError> {
-    let n = mesh.n_vertices();
+/// Checks handles and soft targets (the caller's vertex ids) on a mesh of `n` vertices. Returns
+/// each vertex's role in the caller's numbering: 0 free, 1 handle, 2 soft target.
+fn roles(n: usize, handles: &[VertexId], soft: &[(VertexId, f64)]) -> Result<Vec<u8>, ArapError> {
     let mut role = vec![0u8; n];
     for (position, &vertex) in handles.iter().enumerate() {
         if vertex.idx() >= n {
@@ -263,28 +255,64 @@ fn roles(
         }
         role[vertex.idx()] = 2;
     }
-    let internal: Vec<u8> = order.iter().map(|&o| role[o as usize]).collect();
-    let comps = connected_components(&mesh.connectivity);
+    Ok(role)
+}
+
+/// How a mesh's vertex ids relate to the caller's: `order[k]` is the caller's id of vertex `k` and
+/// `rank` the inverse (`None`: the mesh is the caller's).
+type Numbering<'a> = Option<(&'a [u32], &'a [u32])>;
+
+/// The caller's id of `mesh` vertex `v`, and `mesh`'s vertex of caller id `c`.
+fn caller_of(numbering: Numbering<'_>, v: usize) -> usize {
+    numbering.map_or(v, |(order, _)| order[v] as usize)
+}
+fn vertex_of(numbering: Numbering<'_>, c: usize) -> VertexId {
+    VertexId(numbering.map_or(c as u32, |(_, rank)| rank[c]))
+}
+
+/// Every connected component must hold a handle or a soft target (`role` in the caller's ids),
+/// else the system is singular: [`ArapError::FreeComponent`], with components numbered as
+/// [`connected_components`] numbers them on the caller's mesh (by smallest vertex id).
+fn check_anchored(
+    connectivity: &HalfedgeMesh,
+    numbering: Numbering<'_>,
+    role: &[u8],
+) -> Result<(), ArapError> {
+    let comps = connected_components(connectivity);
     let mut anchored = vec![false; comps.count];
     let mut size = vec![0usize; comps.count];
-    let mut first = vec![VertexId(u32::MAX); comps.count];
+    let mut first = vec![usize::MAX; comps.count];
     for (v, &c) in comps.vertex_component.iter() {
-        let c = c as usize;
-        anchored[c] |= internal[v.idx()] != 0;
+        let (c, caller) = (c as usize, caller_of(numbering, v.idx()));
+        anchored[c] |= role[caller] != 0;
         size[c] += 1;
-        first[c] = first[c].min(VertexId(order[v.idx()]));
+        first[c] = first[c].min(caller);
     }
-    // The caller's component numbering: by smallest caller vertex id.
     let mut by_first: Vec<usize> = (0..comps.count).collect();
     by_first.sort_by_key(|&c| first[c]);
-    if let Some((number, &c)) = by_first.iter().enumerate().find(|(_, &c)| !anchored[c]) {
-        return Err(ArapError::FreeComponent {
+    match by_first.iter().enumerate().find(|(_, &c)| !anchored[c]) {
+        Some((number, &c)) => Err(ArapError::FreeComponent {
             component: number,
-            vertex: first[c],
+            vertex: VertexId::from_idx(first[c]),
             vertices: size[c],
-        });
+        }),
+        None => Ok(()),
     }
-    Ok(internal)
+}
+
+/// The AMD elimination order of the free vertices (`role` in the caller's ids, 1 = handle),
+/// computed on the reduced system's pattern numbered as the caller numbers the vertices: AMD breaks
+/// ties by position, so two numberings of one mesh can give factors of quite different size, and
+/// this keeps the fill of the caller's. Returns caller ids in elimination order. O(V + E) plus AMD;
+/// it needs only the connectivity, so it runs beside the renumbering and the assembly.
+fn caller_elimination_order(
+    connectivity: &HalfedgeMesh,
+    numbering: Numbering<'_>,
+    role: &[u8],
+) -> Result<Vec<u32>, ArapError> {
+    let reduced = ReducedPattern::new(connectivity, numbering, role);
+    let fwd = amd_order(reduced.pattern.as_ref())?;
+    Ok(fwd.into_iter().map(|k| reduced.free[k]).collect())
 }
 
 /// A vertex order with locality: breadth-first from the smallest unvisited vertex, neighbours in
@@ -376,6 +404,8 @@ fn reordered(mesh: &TriMesh, order: &[u32], rank: &[u32]) -> Result<TriMesh, Ara
 
 /// Free numbering of a handle set and the sparsity pattern of its reduced system: the lower
 /// triangle of the free-free block of the Laplacian (mesh adjacency plus the diagonal, rows sorted).
+/// The unknowns are the free vertices in the order of the ids of `numbering` (see [`Numbering`]),
+/// and `role` (1 = handle) and `free` use those ids.
 struct ReducedPattern {
     free_of: Vec<u32>,
     free: Vec<u32>,
@@ -383,27 +413,26 @@ struct ReducedPattern {
 }
 
 impl ReducedPattern {
-    /// O(V + E) from the connectivity alone; `role` as [`roles`] returns it (1 = handle).
-    fn new(mesh: &TriMesh, role: &[u8]) -> Self {
-        let c = &mesh.connectivity;
+    /// O(V + E) from the connectivity alone.
+    fn new(connectivity: &HalfedgeMesh, numbering: Numbering<'_>, role: &[u8]) -> Self {
         let n = role.len();
         let mut free_of = vec![FREE_NONE; n];
         let mut free = Vec::with_capacity(n);
-        for (v, &r) in role.iter().enumerate() {
+        for (c, &r) in role.iter().enumerate() {
             if r != 1 {
-                free_of[v] = free.len() as u32;
-                free.push(v as u32);
+                free_of[c] = free.len() as u32;
+                free.push(c as u32);
             }
         }
         let nu = free.len();
         let mut col_ptr = Vec::with_capacity(nu + 1);
         let mut rows = Vec::with_capacity(nu * 4);
         col_ptr.push(0);
-        for (jf, &j) in free.iter().enumerate() {
+        for (jf, &c) in free.iter().enumerate() {
             let start = rows.len();
             rows.push(jf);
-            for u in c.one_ring(VertexId(j)) {
-                let uf = free_of[u.idx()];
+            for u in connectivity.one_ring(vertex_of(numbering, c as usize)) {
+                let uf = free_of[caller_of(numbering, u.idx())];
                 if uf != FREE_NONE && uf as usize > jf {
                     rows.push(uf as usize);
                 }
@@ -420,24 +449,20 @@ impl ReducedPattern {
     }
 }
 
-/// A reduced system analysed and assembled, not yet factored numerically.
-struct PendingSystem {
+/// A reduced system assembled on the internal mesh, not yet analysed.
+struct AssembledSystem {
     free_of: Vec<u32>,
     free: Vec<u32>,
     coupling: Vec<(u32, u32, f64)>,
-    analysis: CholeskyAnalysis,
     lower: crate::linalg::SparseMatrix,
     soft_diag: Vec<(usize, f64)>,
 }
 
-impl PendingSystem {
-    /// Lower triangle of `(-L)_UU + W / kappa` and the coupling block `(-L)_UB`, analysed.
-    ///
-    /// The pattern is analysed (AMD, the costly part of the set-up) on one thread while the other
-    /// assembles the cotangent Laplacian, the values and the coupling. Returns the Laplacian too.
+impl AssembledSystem {
+    /// Lower triangle of `(-L)_UU + W / kappa` and the coupling block `(-L)_UB` (`role`, handles
+    /// and soft targets in `mesh`'s ids). Returns the cotangent Laplacian too. O(V + F).
     fn new(
         mesh: &TriMesh,
-        caller_rank: &[u32],
         role: &[u8],
         handles: &[VertexId],
         soft: &[(VertexId, f64)],
@@ -447,50 +472,54 @@ impl PendingSystem {
             free_of,
             free,
             pattern,
-        } = ReducedPattern::new(mesh, role);
-        let (analysis, assembled) = rayon::join(
-            || {
-                // AMD in the caller's numbering of the free vertices, not the internal one.
-                let mut rank = vec![0usize; free.len()];
-                let mut next = 0;
-                for &v in caller_rank {
-                    let f = free_of[v as usize];
-                    if f != FREE_NONE {
-                        rank[f as usize] = next;
-                        next += 1;
-                    }
-                }
-                CholeskyAnalysis::new_ranked(pattern.as_ref(), &rank, 3)
-            },
-            || {
-                let laplacian = cotan_laplacian(mesh);
-                let values = assemble(&laplacian, &pattern, &free_of, handles, soft, kappa);
-                (values, laplacian)
-            },
-        );
-        let ((vals, coupling, soft_diag), laplacian) = assembled;
-        let pending = Self {
+        } = ReducedPattern::new(&mesh.connectivity, None, role);
+        let laplacian = cotan_laplacian(mesh);
+        let (vals, coupling, soft_diag) =
+            assemble(&laplacian, &pattern, &free_of, handles, soft, kappa);
+        let system = Self {
             free_of,
             free,
             coupling,
-            analysis: analysis?,
             lower: SparseColMat::new(pattern, vals?),
             soft_diag,
         };
-        Ok((pending, laplacian))
+        Ok((system, laplacian))
     }
 
+    /// The symbolic analysis for `elimination` (the caller's ids of the free vertices in
+    /// elimination order, from [`caller_elimination_order`]; `rank` maps them to `mesh`'s ids).
+    fn analysed(self, elimination: &[u32], rank: &[u32]) -> Result<PendingSystem, ArapError> {
+        let fwd: Vec<usize> = elimination
+            .iter()
+            .map(|&c| self.free_of[rank[c as usize] as usize] as usize)
+            .collect();
+        let analysis = CholeskyAnalysis::with_order(self.lower.symbolic(), &fwd, 3)?;
+        Ok(PendingSystem {
+            assembled: self,
+            analysis,
+        })
+    }
+}
+
+/// A reduced system assembled and analysed, not yet factored numerically.
+struct PendingSystem {
+    assembled: AssembledSystem,
+    analysis: CholeskyAnalysis,
+}
+
+impl PendingSystem {
     /// The numeric factorization: O(flops of the factor), one thread.
     fn factor(self) -> Result<System, ArapError> {
-        let factor = self.analysis.factor(&self.lower)?;
-        let nu = self.free.len();
+        let a = self.assembled;
+        let factor = self.analysis.factor(&a.lower)?;
+        let nu = a.free.len();
         Ok(System {
-            free_of: self.free_of,
-            free: self.free,
-            coupling: self.coupling,
+            free_of: a.free_of,
+            free: a.free,
+            coupling: a.coupling,
             factor,
-            lower: self.lower,
-            soft_diag: self.soft_diag,
+            lower: a.lower,
+            soft_diag: a.soft_diag,
             constant: vec![Vec3::zeros(); nu],
             generation: 0,
         })
@@ -578,20 +607,32 @@ impl Arap {
         soft: &[(VertexId, f64)],
     ) -> Result<Self, ArapError> {
         let start = Instant::now();
-        let order = locality_order(mesh);
-        let mut rank = vec![0u32; order.len()];
-        for (k, &o) in order.iter().enumerate() {
-            rank[o as usize] = k as u32;
-        }
-        let internal = reordered(mesh, &order, &rank)?;
-        let role = roles(&internal, &order, handles, soft)?;
-        let (h_in, s_in) = internal_ids(&rank, handles, soft);
+        let caller_role = roles(mesh.n_vertices(), handles, soft)?;
         let kappa = Cells::kappa_of(energy);
+        // AMD (the costly part of the analysis) needs only the connectivity: it runs on one thread
+        // while the other renumbers the mesh and assembles the Laplacian and the reduced system.
+        let (elimination, prepared) = rayon::join(
+            || caller_elimination_order(&mesh.connectivity, None, &caller_role),
+            || -> Result<_, ArapError> {
+                check_anchored(&mesh.connectivity, None, &caller_role)?;
+                let order = locality_order(mesh);
+                let mut rank = vec![0u32; order.len()];
+                for (k, &o) in order.iter().enumerate() {
+                    rank[o as usize] = k as u32;
+                }
+                let internal = reordered(mesh, &order, &rank)?;
+                let role: Vec<u8> = order.iter().map(|&o| caller_role[o as usize]).collect();
+                let (h_in, s_in) = internal_ids(&rank, handles, soft);
+                let (assembled, laplacian) =
+                    AssembledSystem::new(&internal, &role, &h_in, &s_in, kappa)?;
+                Ok((order, rank, internal, h_in, s_in, assembled, laplacian))
+            },
+        );
+        let (order, rank, internal, h_in, s_in, assembled, laplacian) = prepared?;
+        let pending = assembled.analysed(&elimination?, &rank)?;
         let nv = internal.n_vertices();
         // The cells' rest data and the scratch of the iterations are computed beside the numeric
-        // factorization (the analysis runs beside the Laplacian's assembly).
-        let (pending, laplacian) =
-            PendingSystem::new(&internal, &rank, &role, &h_in, &s_in, kappa)?;
+        // factorization.
         let (system, (cells, rotations)) = rayon::join(
             || pending.factor(),
             || {
@@ -629,12 +670,20 @@ impl Arap {
         soft: &[(VertexId, f64)],
     ) -> Result<(), ArapError> {
         let start = Instant::now();
-        let role = roles(&self.mesh, &self.order, handles, soft)?;
-        let (h_in, s_in) = internal_ids(&self.rank, handles, soft);
+        let caller_role = roles(self.mesh.n_vertices(), handles, soft)?;
         let kappa = self.cells.kappa();
-        self.system = PendingSystem::new(&self.mesh, &self.rank, &role, &h_in, &s_in, kappa)?
-            .0
-            .factor()?;
+        let (mesh, order, rank) = (&self.mesh, &self.order, &self.rank);
+        let numbering = Some((order.as_slice(), rank.as_slice()));
+        let (h_in, s_in) = internal_ids(rank, handles, soft);
+        let (elimination, assembled) = rayon::join(
+            || caller_elimination_order(&mesh.connectivity, numbering, &caller_role),
+            || {
+                check_anchored(&mesh.connectivity, numbering, &caller_role)?;
+                let role: Vec<u8> = order.iter().map(|&o| caller_role[o as usize]).collect();
+                AssembledSystem::new(mesh, &role, &h_in, &s_in, kappa)
+            },
+        );
+        self.system = assembled?.0.analysed(&elimination?, rank)?.factor()?;
         self.b = vec![Vec3::zeros(); self.system.free.len()];
         self.handles = handles.to_vec();
         self.internal_handles = h_in;

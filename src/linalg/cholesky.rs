@@ -56,6 +56,30 @@ pub struct Cholesky {
     rhs_cols: usize,
 }
 
+/// The approximate minimum degree elimination order (Amestoy, Davis & Duff) of a symmetric
+/// pattern given by its lower triangle (CSC, rows sorted within each column, no duplicates):
+/// `fwd[p]` is the unknown eliminated at position `p`. AMD breaks ties by position, so the
+/// numbering of the unknowns influences the fill. O(nnz) memory; roughly O(nnz) time on meshes.
+pub fn amd_order(lower: SymbolicSparseColMatRef<'_, usize>) -> Result<Vec<usize>, CholeskyError> {
+    let n = lower.nrows();
+    if lower.ncols() != n {
+        return Err(CholeskyError::Pattern);
+    }
+    let nnz = lower.compute_nnz();
+    let mut fwd = vec![0usize; n];
+    let mut inv = vec![0usize; n];
+    let mut buf = MemBuffer::new(amd::order_scratch::<usize>(n, nnz));
+    amd::order(
+        &mut fwd,
+        &mut inv,
+        lower,
+        amd::Control::default(),
+        MemStack::new(&mut buf),
+    )
+    .map_err(|e| CholeskyError::Symbolic(format!("{e:?}")))?;
+    Ok(fwd)
+}
+
 /// The symbolic analysis of a sparsity pattern (AMD ordering, elimination tree, supernodes), ready
 /// to be factored numerically by [`CholeskyAnalysis::factor`]: the split lets the analysis, which
 /// needs only the pattern, run while the values are still being computed.
@@ -79,66 +103,6 @@ impl CholeskyAnalysis {
         )
         .map_err(|e| CholeskyError::Symbolic(format!("{e:?}")))?;
         Ok(Self { symbolic, rhs_cols })
-    }
-
-    /// [`CholeskyAnalysis::new`] with the AMD ordering computed as if the unknowns were numbered
-    /// by `rank` (unknown `k` of `lower` is unknown `rank[k]` there, a permutation): the
-    /// ordering, hence the fill of the factor, is that of the matrix in that numbering. AMD
-    /// breaks ties by position, so a caller's numbering and a renumbering of it can give factors
-    /// of quite different size; this keeps the caller's.
-    pub fn new_ranked(
-        lower: SymbolicSparseColMatRef<'_, usize>,
-        rank: &[usize],
-        rhs_cols: usize,
-    ) -> Result<Self, CholeskyError> {
-        let n = lower.nrows();
-        let mut seen = vec![false; n];
-        if rank.len() != n
-            || !rank
-                .iter()
-                .all(|&r| r < n && !std::mem::replace(&mut seen[r], true))
-        {
-            return Err(CholeskyError::Pattern);
-        }
-        // The pattern in the ranked numbering (lower triangle, unsorted).
-        let (cp, ri) = (lower.col_ptr(), lower.row_idx());
-        let mut count = vec![0usize; n + 1];
-        for j in 0..n {
-            for &i in &ri[cp[j]..cp[j + 1]] {
-                count[rank[i].min(rank[j]) + 1] += 1;
-            }
-        }
-        for c in 0..n {
-            count[c + 1] += count[c];
-        }
-        let mut fill = count.clone();
-        let mut rows = vec![0usize; count[n]];
-        for j in 0..n {
-            for &i in &ri[cp[j]..cp[j + 1]] {
-                let (r, c) = (rank[i].max(rank[j]), rank[i].min(rank[j]));
-                rows[fill[c]] = r;
-                fill[c] += 1;
-            }
-        }
-        let ranked = SymbolicSparseColMatRef::new_unsorted_checked(n, n, &count, None, &rows);
-        let mut fwd = vec![0usize; n];
-        let mut inv = vec![0usize; n];
-        let mut buf = MemBuffer::new(amd::order_maybe_unsorted_scratch::<usize>(n, rows.len()));
-        amd::order_maybe_unsorted(
-            &mut fwd,
-            &mut inv,
-            ranked,
-            amd::Control::default(),
-            MemStack::new(&mut buf),
-        )
-        .map_err(|e| CholeskyError::Symbolic(format!("{e:?}")))?;
-        // Back to `lower`'s numbering: position p holds ranked unknown fwd[p] = rank[k].
-        let mut of_rank = vec![0usize; n];
-        for (k, &r) in rank.iter().enumerate() {
-            of_rank[r] = k;
-        }
-        let fwd: Vec<usize> = fwd.iter().map(|&r| of_rank[r]).collect();
-        Self::with_order(lower, &fwd, rhs_cols)
     }
 
     /// [`CholeskyAnalysis::new`] with a given elimination order: `fwd[p]` is the unknown
