@@ -15,10 +15,12 @@
 //! handle ids int64, `P_bc.npy` targets f64 k x 3), then for every problem, one after the other:
 //!
 //! 1. libigl: `bench/libigl_arap.py` with `$DARTS_ORACLE_PYTHON` (default
-//!    `tests/oracle/.venv/bin/python`) under `/usr/bin/time -v`: `igl.arap_precomputation` (timed),
+//!    `tests/oracle/.venv/bin/python`) under `/usr/bin/time -v`: `igl.arap_precomputation` (timed,
+//!    median of `--precompute-repeats` runs, default 3),
 //!    `igl.arap_solve` with `max_iter = --iterations` (timed; per iteration = total / iterations),
 //!    result written to `P_U_igl.npy`;
-//! 2. darts: this example re-run as `--single P` under `/usr/bin/time -v`: `Arap::new` (timed), a
+//! 2. darts: this example re-run as `--single P` under `/usr/bin/time -v`: `Arap::new` (timed, median
+//!    of `--precompute-repeats` runs, one problem alive at a time), a
 //!    plain solve of `--iterations` iterations with tolerance 0 (per iteration = wall / iterations,
 //!    local/global split from `SolveReport::times`), the darts energy of libigl's result (a solve with
 //!    `max_iterations: 0` on a copy of `U_igl`: energy with optimal rotations), an Anderson run (window
@@ -86,6 +88,10 @@ struct Args {
     /// Skip libigl (no energy target, no ratios).
     #[arg(long)]
     no_libigl: bool,
+    /// Set-ups per side (`Arap::new`, `igl.arap_precomputation`), one after the other on the same
+    /// problem; the precompute time is their median.
+    #[arg(long, default_value_t = 3)]
+    precompute_repeats: usize,
     /// Internal: measure darts on one problem whose files already exist, print JSON on stdout.
     #[arg(long, hide = true)]
     single: Option<String>,
@@ -564,6 +570,7 @@ struct DartsRun {
     rayon_threads: usize,
     read_s: f64,
     precompute_s: f64,
+    precompute_all_s: Vec<f64>,
     setup_time_s: f64,
     heap_bytes: usize,
     plain: RunSummary,
@@ -687,10 +694,17 @@ fn run_single(args: &Args, name: &str) -> Result<(), Box<dyn Error>> {
     let rest = mesh.positions.as_slice().to_vec();
     let mut notes = Vec::new();
 
-    let t0 = Instant::now();
-    let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &handles, &[])?;
-    let precompute_s = t0.elapsed().as_secs_f64();
-    eprintln!("  darts {name}: Arap::new {precompute_s:.3} s");
+    let mut precompute_all = Vec::new();
+    let mut arap = None;
+    for _ in 0..args.precompute_repeats.max(1) {
+        drop(arap.take()); // one problem alive at a time: the peak RSS stays that of one
+        let t0 = Instant::now();
+        arap = Some(Arap::new(&mesh, ArapEnergy::SpokesAndRims, &handles, &[])?);
+        precompute_all.push(t0.elapsed().as_secs_f64());
+    }
+    let mut arap = arap.ok_or("no set-up ran")?;
+    let precompute_s = median(&mut precompute_all.clone());
+    eprintln!("  darts {name}: Arap::new {precompute_s:.3} s (median of {precompute_all:.3?})");
 
     let plain_opts = SolveOptions {
         max_iterations: iterations,
@@ -783,6 +797,7 @@ fn run_single(args: &Args, name: &str) -> Result<(), Box<dyn Error>> {
         rayon_threads: rayon::current_num_threads(),
         read_s,
         precompute_s,
+        precompute_all_s: precompute_all,
         setup_time_s,
         heap_bytes,
         per_iteration_s: plain.wall_s / plain.iterations.max(1) as f64,
@@ -814,6 +829,8 @@ struct LibiglRun {
     iterations: usize,
     read_s: f64,
     precompute_s: f64,
+    #[serde(default)]
+    precompute_all_s: Vec<f64>,
     solve_s: f64,
     per_iteration_s: f64,
     handle_max_error: f64,
@@ -1009,14 +1026,21 @@ fn main() -> Result<(), Box<dyn Error>> {
                 iterations.to_string(),
                 "--out".into(),
                 files.u_igl.display().to_string(),
+                "--precompute-repeats".into(),
+                args.precompute_repeats.to_string(),
             ];
             match run_measured(&py, &py_args, &format!("libigl {name}"))
                 .and_then(|m| Ok((last_json_line::<LibiglRun>(&m.stdout, "libigl")?, m)))
             {
                 Ok((run, m)) => {
                     eprintln!(
-                        "  libigl {name}: precompute {:.3} s, {} iterations {:.3} s (process {:.1} s)",
-                        run.precompute_s, run.iterations, run.solve_s, m.wall_s
+                        "  libigl {name}: precompute {:.3} s (median of {:.3?}), {} iterations {:.3} s \
+                         (process {:.1} s)",
+                        run.precompute_s,
+                        run.precompute_all_s,
+                        run.iterations,
+                        run.solve_s,
+                        m.wall_s
                     );
                     libigl = Some(run);
                     libigl_rss = m.peak_rss_bytes;
@@ -1036,6 +1060,8 @@ fn main() -> Result<(), Box<dyn Error>> {
             args.anderson_window.to_string(),
             "--lbfgs-memory".into(),
             args.lbfgs_memory.to_string(),
+            "--precompute-repeats".into(),
+            args.precompute_repeats.to_string(),
             "--out-dir".into(),
             out_dir.display().to_string(),
         ];
