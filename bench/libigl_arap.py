@@ -3,8 +3,7 @@
 
 For one problem written by the Rust example (an OFF mesh from darts' writer, handle ids and targets as
 .npy), runs libigl's spokes-and-rims ARAP from the rest positions:
-  - precompute_s: igl.arap_precomputation(V, F, 3, b, data), wall clock (time.perf_counter), the
-                  median of --precompute-repeats runs (each on a fresh ARAPData);
+  - precompute_s: igl.arap_precomputation(V, F, 3, b, data), wall clock (time.perf_counter);
   - solve_s:      igl.arap_solve(bc, data, V) with data.max_iter = --iterations, wall clock;
                   per_iteration_s = solve_s / iterations (libigl reports nothing per iteration);
 writes the result U_igl (float64, C order, n x 3) to --out, and prints one JSON object on stdout.
@@ -12,7 +11,7 @@ The OFF is parsed with numpy's text reader at full double precision, without bui
 lists, so the process' peak resident set stays close to what libigl itself needs.
 
 Usage: libigl_arap.py --mesh P.off --b P_b.npy --bc P_bc.npy --iterations 100 --out P_U_igl.npy
-       [--precompute-repeats 3]
+       libigl_arap.py --mesh P.off --b P_b.npy --bc P_bc.npy --precompute-only
 """
 
 import argparse
@@ -50,14 +49,14 @@ def main():
     ap.add_argument("--b", required=True, help="handle vertex ids, int64 .npy (k,)")
     ap.add_argument("--bc", required=True, help="handle targets, float64 .npy (k,3), same order as --b")
     ap.add_argument("--iterations", type=int, default=100, help="arap_solve max_iter")
-    ap.add_argument("--out", required=True, help="where to write U_igl (.npy)")
-    ap.add_argument("--precompute-repeats", type=int, default=1,
-                    help="run arap_precomputation this many times; precompute_s is the median")
+    ap.add_argument("--out", help="where to write U_igl (.npy); required unless --precompute-only")
+    ap.add_argument("--precompute-only", action="store_true",
+                    help="only read the problem and time arap_precomputation (one JSON line)")
     args = ap.parse_args()
     if args.iterations < 1:
         ap.error("--iterations must be at least 1")
-    if args.precompute_repeats < 1:
-        ap.error("--precompute-repeats must be at least 1")
+    if args.out is None and not args.precompute_only:
+        ap.error("--out is required unless --precompute-only")
 
     t0 = time.perf_counter()
     V, F = read_off(args.mesh)
@@ -67,17 +66,16 @@ def main():
     if bc.shape != (len(b), 3):
         raise ValueError(f"bc has shape {bc.shape}, expected ({len(b)}, 3)")
 
-    precompute_all = []
-    data = None
-    for _ in range(args.precompute_repeats):
-        data = None  # free the previous precomputation first: the peak RSS stays that of one
-        data = igl.ARAPData()
-        data.energy = igl.ARAP_ENERGY_TYPE_SPOKES_AND_RIMS
-        data.max_iter = args.iterations
-        t0 = time.perf_counter()
-        igl.arap_precomputation(V, F, 3, b, data)
-        precompute_all.append(time.perf_counter() - t0)
-    precompute_s = float(np.median(precompute_all))
+    data = igl.ARAPData()
+    data.energy = igl.ARAP_ENERGY_TYPE_SPOKES_AND_RIMS
+    data.max_iter = args.iterations
+    t0 = time.perf_counter()
+    igl.arap_precomputation(V, F, 3, b, data)
+    precompute_s = time.perf_counter() - t0
+    if args.precompute_only:
+        json.dump({"tool": "libigl", "precompute_s": precompute_s}, sys.stdout)
+        sys.stdout.write("\n")
+        return
 
     U0 = V.copy()
     t0 = time.perf_counter()
@@ -99,7 +97,6 @@ def main():
         "iterations": args.iterations,
         "read_s": read_s,
         "precompute_s": precompute_s,
-        "precompute_all_s": precompute_all,
         "solve_s": solve_s,
         "per_iteration_s": solve_s / args.iterations,
         "handle_max_error": float(np.abs(U[b] - bc).max()) if len(b) else 0.0,

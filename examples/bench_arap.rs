@@ -15,12 +15,12 @@
 //! handle ids int64, `P_bc.npy` targets f64 k x 3), then for every problem, one after the other:
 //!
 //! 1. libigl: `bench/libigl_arap.py` with `$DARTS_ORACLE_PYTHON` (default
-//!    `tests/oracle/.venv/bin/python`) under `/usr/bin/time -v`: `igl.arap_precomputation` (timed,
-//!    median of `--precompute-repeats` runs, default 3),
+//!    `tests/oracle/.venv/bin/python`) under `/usr/bin/time -v`: `igl.arap_precomputation` (timed;
+//!    the median with `--precompute-repeats` - 1 more set-up-only processes, default 3 in all),
 //!    `igl.arap_solve` with `max_iter = --iterations` (timed; per iteration = total / iterations),
 //!    result written to `P_U_igl.npy`;
-//! 2. darts: this example re-run as `--single P` under `/usr/bin/time -v`: `Arap::new` (timed, median
-//!    of `--precompute-repeats` runs, one problem alive at a time), a
+//! 2. darts: this example re-run as `--single P` under `/usr/bin/time -v`: `Arap::new` (timed; the
+//!    median with as many more set-up-only processes), a
 //!    plain solve of `--iterations` iterations with tolerance 0 (per iteration = wall / iterations,
 //!    local/global split from `SolveReport::times`), the darts energy of libigl's result (a solve with
 //!    `max_iterations: 0` on a copy of `U_igl`: energy with optimal rotations), an Anderson run (window
@@ -88,10 +88,14 @@ struct Args {
     /// Skip libigl (no energy target, no ratios).
     #[arg(long)]
     no_libigl: bool,
-    /// Set-ups per side (`Arap::new`, `igl.arap_precomputation`), one after the other on the same
-    /// problem; the precompute time is their median.
+    /// Set-ups per side (`Arap::new`, `igl.arap_precomputation`), each in its own process (the
+    /// main run, then set-up-only runs, so the peak RSS is that of one); the precompute time is
+    /// their median.
     #[arg(long, default_value_t = 3)]
     precompute_repeats: usize,
+    /// Internal, with `--single`: only read the problem and time `Arap::new`.
+    #[arg(long, hide = true)]
+    setup_only: bool,
     /// Internal: measure darts on one problem whose files already exist, print JSON on stdout.
     #[arg(long, hide = true)]
     single: Option<String>,
@@ -569,6 +573,7 @@ struct DartsRun {
     handles: usize,
     rayon_threads: usize,
     read_s: f64,
+    /// The median of `precompute_all_s` (this run's set-up, then the parent's extra set-ups).
     precompute_s: f64,
     precompute_all_s: Vec<f64>,
     setup_time_s: f64,
@@ -694,17 +699,14 @@ fn run_single(args: &Args, name: &str) -> Result<(), Box<dyn Error>> {
     let rest = mesh.positions.as_slice().to_vec();
     let mut notes = Vec::new();
 
-    let mut precompute_all = Vec::new();
-    let mut arap = None;
-    for _ in 0..args.precompute_repeats.max(1) {
-        drop(arap.take()); // one problem alive at a time: the peak RSS stays that of one
-        let t0 = Instant::now();
-        arap = Some(Arap::new(&mesh, ArapEnergy::SpokesAndRims, &handles, &[])?);
-        precompute_all.push(t0.elapsed().as_secs_f64());
+    let t0 = Instant::now();
+    let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &handles, &[])?;
+    let precompute_s = t0.elapsed().as_secs_f64();
+    eprintln!("  darts {name}: Arap::new {precompute_s:.3} s");
+    if args.setup_only {
+        println!("{}", json!({ "precompute_s": precompute_s }));
+        return Ok(());
     }
-    let mut arap = arap.ok_or("no set-up ran")?;
-    let precompute_s = median(&mut precompute_all.clone());
-    eprintln!("  darts {name}: Arap::new {precompute_s:.3} s (median of {precompute_all:.3?})");
 
     let plain_opts = SolveOptions {
         max_iterations: iterations,
@@ -797,7 +799,7 @@ fn run_single(args: &Args, name: &str) -> Result<(), Box<dyn Error>> {
         rayon_threads: rayon::current_num_threads(),
         read_s,
         precompute_s,
-        precompute_all_s: precompute_all,
+        precompute_all_s: vec![precompute_s],
         setup_time_s,
         heap_bytes,
         per_iteration_s: plain.wall_s / plain.iterations.max(1) as f64,
@@ -835,6 +837,35 @@ struct LibiglRun {
     per_iteration_s: f64,
     handle_max_error: f64,
     moved_max: f64,
+}
+
+/// What a set-up-only run prints (either side).
+#[derive(Deserialize)]
+struct SetupOnly {
+    precompute_s: f64,
+}
+
+/// Runs `program args` (a set-up-only run) until `times` holds `--precompute-repeats` set-up
+/// times; a failed run is noted and ends the repeats.
+fn extra_setups(
+    program: &Path,
+    args: &[String],
+    opts: &Args,
+    times: &mut Vec<f64>,
+    notes: &mut Vec<String>,
+    what: &str,
+) {
+    while times.len() < opts.precompute_repeats {
+        match run_measured(program, args, &format!("{what} set-up"))
+            .and_then(|m| last_json_line::<SetupOnly>(&m.stdout, what))
+        {
+            Ok(r) => times.push(r.precompute_s),
+            Err(e) => {
+                notes.push(e);
+                return;
+            }
+        }
+    }
 }
 
 /// A finished subprocess: its stdout, peak RSS (bytes) and wall time.
@@ -1026,13 +1057,23 @@ fn main() -> Result<(), Box<dyn Error>> {
                 iterations.to_string(),
                 "--out".into(),
                 files.u_igl.display().to_string(),
-                "--precompute-repeats".into(),
-                args.precompute_repeats.to_string(),
             ];
             match run_measured(&py, &py_args, &format!("libigl {name}"))
                 .and_then(|m| Ok((last_json_line::<LibiglRun>(&m.stdout, "libigl")?, m)))
             {
-                Ok((run, m)) => {
+                Ok((mut run, m)) => {
+                    let mut only = py_args[..7].to_vec();
+                    only.push("--precompute-only".into());
+                    run.precompute_all_s = vec![run.precompute_s];
+                    extra_setups(
+                        &py,
+                        &only,
+                        &args,
+                        &mut run.precompute_all_s,
+                        &mut notes,
+                        "libigl",
+                    );
+                    run.precompute_s = median(&mut run.precompute_all_s.clone());
                     eprintln!(
                         "  libigl {name}: precompute {:.3} s (median of {:.3?}), {} iterations {:.3} s \
                          (process {:.1} s)",
@@ -1060,8 +1101,6 @@ fn main() -> Result<(), Box<dyn Error>> {
             args.anderson_window.to_string(),
             "--lbfgs-memory".into(),
             args.lbfgs_memory.to_string(),
-            "--precompute-repeats".into(),
-            args.precompute_repeats.to_string(),
             "--out-dir".into(),
             out_dir.display().to_string(),
         ];
@@ -1072,8 +1111,22 @@ fn main() -> Result<(), Box<dyn Error>> {
         match run_measured(&exe, &d_args, &format!("darts {name}"))
             .and_then(|m| Ok((last_json_line::<DartsRun>(&m.stdout, "darts")?, m)))
         {
-            Ok((run, m)) => {
-                eprintln!("  darts {name}: process {:.1} s", m.wall_s);
+            Ok((mut run, m)) => {
+                let mut only = d_args.clone();
+                only.push("--setup-only".into());
+                extra_setups(
+                    &exe,
+                    &only,
+                    &args,
+                    &mut run.precompute_all_s,
+                    &mut notes,
+                    "darts",
+                );
+                run.precompute_s = median(&mut run.precompute_all_s.clone());
+                eprintln!(
+                    "  darts {name}: process {:.1} s; precompute {:.3} s (median of {:.3?})",
+                    m.wall_s, run.precompute_s, run.precompute_all_s
+                );
                 notes.extend(run.notes.iter().map(|n| format!("{name}: {n}")));
                 darts = Some(run);
                 darts_rss = m.peak_rss_bytes;
