@@ -259,31 +259,8 @@ fn energy_never_increases_over_plain_iterations() {
 fn anderson_reaches_the_same_energy_in_fewer_iterations() {
     let (mesh, h, t) = cylinder_problem();
     let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h, &[]).unwrap();
-    let mut x = mesh.positions.as_slice().to_vec();
-    let plain = arap
-        .solve(
-            &t,
-            &mut x,
-            &SolveOptions {
-                max_iterations: 100,
-                tolerance: 0.0,
-                acceleration: Acceleration::None,
-            },
-        )
-        .unwrap();
-    let goal = plain.final_energy();
-    let mut y = mesh.positions.as_slice().to_vec();
-    let fast = arap
-        .solve(
-            &t,
-            &mut y,
-            &SolveOptions {
-                max_iterations: 100,
-                tolerance: 0.0,
-                acceleration: Acceleration::Anderson { window: 5 },
-            },
-        )
-        .unwrap();
+    let goal = hundred_from_rest(&mut arap, &mesh, &t, Acceleration::None).final_energy();
+    let fast = hundred_from_rest(&mut arap, &mesh, &t, Acceleration::Anderson { window: 5 });
     let reached = fast
         .energies
         .iter()
@@ -312,15 +289,7 @@ fn anderson_reaches_the_same_energy_in_fewer_iterations() {
 fn anderson_leaves_the_plateau_of_a_long_twist() {
     let (mesh, h, t) = jittered_twisted_cylinder(100, 250, 4.0 / 100.0, 0.2);
     let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h, &[]).unwrap();
-    let mut run = |acceleration| {
-        let mut x = mesh.positions.as_slice().to_vec();
-        let opts = SolveOptions {
-            max_iterations: 100,
-            tolerance: 0.0,
-            acceleration,
-        };
-        arap.solve(&t, &mut x, &opts).unwrap()
-    };
+    let mut run = |acceleration| hundred_from_rest(&mut arap, &mesh, &t, acceleration);
     let plain = run(Acceleration::None);
     let goal = plain.final_energy();
     // The plateau: after a fast start, plain iterations lose less than 2% of the energy between
@@ -342,6 +311,22 @@ fn anderson_leaves_the_plateau_of_a_long_twist() {
     }
 }
 
+/// Exactly 100 iterations from the rest pose towards the handle targets `t`.
+fn hundred_from_rest(
+    arap: &mut Arap,
+    mesh: &TriMesh,
+    t: &[Vec3],
+    acceleration: Acceleration,
+) -> darts::arap::SolveReport {
+    let mut x = mesh.positions.as_slice().to_vec();
+    let opts = SolveOptions {
+        max_iterations: 100,
+        tolerance: 0.0,
+        acceleration,
+    };
+    arap.solve(t, &mut x, &opts).unwrap()
+}
+
 /// The first iteration whose energy is at most `goal`.
 fn first_at(energies: &[f64], goal: f64) -> Option<usize> {
     energies.iter().position(|&e| e <= goal)
@@ -355,15 +340,8 @@ fn lbfgs_reaches_plain_energy_sooner_and_never_rises() {
         let (mesh, h, t) = twisted_cylinder(rings, around);
         for energy in ENERGIES {
             let mut arap = Arap::new(&mesh, energy, &h, &[]).unwrap();
-            let run = |arap: &mut Arap, acceleration| {
-                let mut x = mesh.positions.as_slice().to_vec();
-                let opts = SolveOptions {
-                    max_iterations: 100,
-                    tolerance: 0.0,
-                    acceleration,
-                };
-                arap.solve(&t, &mut x, &opts).unwrap()
-            };
+            let run =
+                |arap: &mut Arap, acceleration| hundred_from_rest(arap, &mesh, &t, acceleration);
             let plain = run(&mut arap, Acceleration::None);
             let goal = plain.final_energy();
             let anderson = run(&mut arap, Acceleration::Anderson { window: 5 }); // for the log
