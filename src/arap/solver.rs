@@ -42,9 +42,9 @@ pub enum Acceleration {
     /// Anderson acceleration (Peng et al. 2018) with a window of the last `window` iterates; an
     /// extrapolation that raises the energy is replaced by the plain iterate. The extrapolation is
     /// a Galerkin projection in the global matrix's norm that turns round modes of negative
-    /// curvature (saddle-free) and stays within a trust region (described in `src/arap/anderson.rs`). Each
-    /// iteration costs a plain one plus a sparse product and `O(window V)`; a rejection costs one
-    /// more local step.
+    /// curvature (saddle-free) and stays within a trust region (`src/arap/anderson.rs` describes
+    /// it). Each iteration costs a plain one plus a sparse product and `O(window V)`; a rejection
+    /// costs one more local step.
     Anderson {
         /// History length `m >= 1` (5 is Peng et al.'s choice).
         window: usize,
