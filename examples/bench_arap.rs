@@ -690,7 +690,7 @@ fn run_single(args: &Args, name: &str) -> Result<(), Box<dyn Error>> {
     let mesh = read_trimesh(&files.off)?;
     let handles = read_npy_ids(&files.b)?;
     let targets = read_npy_points(&files.bc)?;
-    let u_igl = if files.u_igl.exists() {
+    let u_igl = if files.u_igl.exists() && !args.setup_only {
         Some(read_npy_points(&files.u_igl)?)
     } else {
         None

@@ -172,6 +172,11 @@ impl Anderson {
         }
         if !accepted {
             self.radius = SHRINK * self.last_norm;
+            if self.radius.is_nan() || self.radius <= 0.0 {
+                // A step of zero length was rejected (round-off): a zero radius would switch the
+                // extrapolation off for good.
+                self.radius = f64::INFINITY;
+            }
         } else if self.clipped {
             self.radius *= GROW;
         }
@@ -267,9 +272,6 @@ impl Anderson {
                 .sqrt()
         };
         let mut lambda = 0.0;
-        if self.radius.is_nan() || self.radius <= 0.0 {
-            return None;
-        }
         self.clipped = norm(0.0) > self.radius;
         if self.clipped {
             // norm(lambda) decreases in lambda: bracket the radius, then bisect.

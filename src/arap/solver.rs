@@ -947,7 +947,7 @@ impl Arap {
             let t = Instant::now();
             report.times.solve += self.global_step(positions);
             report.times.global += t.elapsed();
-            let t = Instant::now();
+            let mut t = Instant::now();
             let mut e;
             if let (Some(aa), Some(x), Some(g)) = (anderson.as_mut(), x.as_mut(), g.as_mut()) {
                 // positions now hold G(x); extrapolate from the history.
@@ -964,6 +964,8 @@ impl Arap {
                 });
                 self.scatter_free(x, positions);
                 report.times.acceleration += ta.elapsed();
+                // The local steps below are timed apart from the bookkeeping above.
+                t = Instant::now();
                 e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
                 let accepted = e <= report.final_energy();
                 aa.outcome(accepted);
