@@ -9,7 +9,9 @@ use darts::linalg::sparse::{from_csc_parts, mul_vec, symmetric_lower_mul_points,
 use darts::mesh::subdivide::upsample;
 use darts::mesh::{cotan_laplacian, TriMesh, Vec3};
 use darts::rng::SplitMix64;
-use faer::Mat;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymmetricOrdering};
+use faer::{Conj, Mat, Par, Side};
 
 /// `-L + c I` of the mesh (symmetric positive definite for c > 0): full and lower triangle.
 fn system(mesh: &TriMesh, c: f64) -> (SparseMatrix, SparseMatrix) {
@@ -91,9 +93,8 @@ fn check(mesh: &TriMesh, supernodal: bool) {
     }
 }
 
-#[test]
-fn point_solves_match_faer_and_the_matrix_on_a_small_system() {
-    // A latitude-longitude sphere with few rings: faer factors it simplicially.
+/// A latitude-longitude sphere with few rings: faer factors it simplicially.
+fn small_sphere() -> TriMesh {
     let mut p = vec![Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.0, 0.0, -1.0)];
     let (rings, per) = (3u32, 6u32);
     for i in 1..=rings {
@@ -113,13 +114,122 @@ fn point_solves_match_faer_and_the_matrix_on_a_small_system() {
             tris.push([at(i, k), at(i + 1, k + 1), at(i, k + 1)]);
         }
     }
-    check(&TriMesh::from_triangles(p, &tris).unwrap(), false);
+    TriMesh::from_triangles(p, &tris).unwrap()
+}
+
+#[test]
+fn point_solves_match_faer_and_the_matrix_on_a_small_system() {
+    check(&small_sphere(), false);
 }
 
 #[test]
 fn point_solves_match_faer_and_the_matrix_on_a_supernodal_system() {
     let body = common::load("data/makehuman/body_apose.obj");
     check(&upsample(&body, 2).unwrap(), true);
+}
+
+/// darts' supernodal numeric factorization (two threads, and one) against faer's on the same
+/// symbolic analysis: the solves agree to 1e-12 of the solution's size.
+#[test]
+fn the_supernodal_factorization_matches_faers() {
+    let mesh = upsample(&common::load("data/makehuman/body_apose.obj"), 2).unwrap();
+    let (_, lower) = system(&mesh, 0.1);
+    let n = lower.nrows();
+    let mut ours = Cholesky::new(&lower, 3).unwrap();
+    assert!(ours.is_supernodal() && ours.factorization_is_split());
+
+    let symbolic = factorize_symbolic_cholesky(
+        lower.symbolic(),
+        Side::Lower,
+        SymmetricOrdering::Amd,
+        Default::default(),
+    )
+    .unwrap();
+    let mut values = vec![0.0; symbolic.len_val()];
+    assert_eq!(values.len(), ours.factor_len());
+    let req = symbolic
+        .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+        .or(symbolic.solve_in_place_scratch::<f64>(3, Par::Seq));
+    let mut buf = MemBuffer::new(req);
+    let llt = symbolic
+        .factorize_numeric_llt(
+            &mut values,
+            lower.as_ref(),
+            Side::Lower,
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut buf),
+            Default::default(),
+        )
+        .unwrap();
+    let mut rng = SplitMix64::new(5);
+    let b: Vec<Vec3> = (0..n)
+        .map(|_| Vec3::new(rng.gaussian(), rng.gaussian(), rng.gaussian()))
+        .collect();
+    let mut reference = Mat::from_fn(n, 3, |i, j| b[i][j]);
+    llt.solve_in_place_with_conj(
+        Conj::No,
+        reference.as_mut(),
+        Par::Seq,
+        MemStack::new(&mut buf),
+    );
+    let scale = (0..n)
+        .flat_map(|i| (0..3).map(move |j| (i, j)))
+        .map(|(i, j)| reference[(i, j)].abs())
+        .fold(0.0, f64::max);
+    let gap = |x: &[Vec3]| {
+        (0..n)
+            .flat_map(|i| (0..3).map(move |j| (i, j)))
+            .map(|(i, j)| (x[i][j] - reference[(i, j)]).abs())
+            .fold(0.0, f64::max)
+    };
+    let mut x = b.clone();
+    ours.solve_points(&mut x);
+    assert!(
+        gap(&x) <= 1e-12 * scale,
+        "two threads: {} of {scale}",
+        gap(&x)
+    );
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| ours.refactor(&lower))
+        .unwrap();
+    let mut x1 = b.clone();
+    ours.solve_points(&mut x1);
+    assert!(
+        gap(&x1) <= 1e-12 * scale,
+        "one thread: {} of {scale}",
+        gap(&x1)
+    );
+}
+
+/// An indefinite matrix is refused on both factorization paths, and a supernodal factor refuses
+/// values of another pattern.
+#[test]
+fn indefinite_matrices_and_foreign_patterns_are_refused() {
+    let coarse = common::load("data/makehuman/body_apose.obj");
+    let body = upsample(&coarse, 2).unwrap();
+    for (mesh, supernodal) in [(small_sphere(), false), (body.clone(), true)] {
+        // -L is only semidefinite; shifted down it has negative eigenvalues.
+        let (_, lower) = system(&mesh, -1e-3);
+        let (_, good) = system(&mesh, 0.1);
+        assert_eq!(Cholesky::new(&good, 3).unwrap().is_supernodal(), supernodal);
+        assert!(matches!(
+            Cholesky::new(&lower, 3),
+            Err(CholeskyError::NotPositiveDefinite)
+        ));
+        let mut chol = Cholesky::new(&good, 3).unwrap();
+        assert!(matches!(
+            chol.refactor(&lower),
+            Err(CholeskyError::NotPositiveDefinite)
+        ));
+    }
+    let (_, lower) = system(&body, 0.1);
+    let mut chol = Cholesky::new(&lower, 3).unwrap();
+    let (_, other) = system(&upsample(&coarse, 1).unwrap(), 0.1);
+    assert!(matches!(chol.refactor(&other), Err(CholeskyError::Pattern)));
 }
 
 #[test]

@@ -303,8 +303,7 @@ fn check_anchored(
 /// The AMD elimination order of the free vertices (`role` in the caller's ids, 1 = handle),
 /// computed on the reduced system's pattern numbered as the caller numbers the vertices: AMD breaks
 /// ties by position, so two numberings of one mesh can give factors of quite different size, and
-/// this keeps the fill of the caller's. Returns caller ids in elimination order. O(V + E) plus AMD;
-/// it needs only the connectivity, so it runs beside the renumbering and the assembly.
+/// this keeps the fill of the caller's. Returns caller ids in elimination order. O(V + E) plus AMD.
 fn caller_elimination_order(
     connectivity: &HalfedgeMesh,
     numbering: Numbering<'_>,
@@ -313,6 +312,42 @@ fn caller_elimination_order(
     let reduced = ReducedPattern::new(connectivity, numbering, role);
     let fwd = amd_order(reduced.pattern.as_ref())?;
     Ok(fwd.into_iter().map(|k| reduced.free[k]).collect())
+}
+
+/// The symbolic analysis of a reduced system, with the pattern it analysed.
+struct ReducedAnalysis {
+    pattern: SymbolicSparseColMat<usize>,
+    analysis: CholeskyAnalysis,
+}
+
+/// The symbolic analysis of the reduced system numbered internally, for the elimination order of
+/// [`caller_elimination_order`]. `caller` and `internal` give the ids of `connectivity`'s vertices
+/// in the caller's and the internal numbering; `caller_role` is in the caller's. It needs only the
+/// connectivity, so it runs beside the renumbering of the mesh, the assembly of the system and
+/// the cells' rest data. O(V + E) plus AMD and the symbolic factorization.
+fn reduced_analysis(
+    connectivity: &HalfedgeMesh,
+    caller: Numbering<'_>,
+    internal: Numbering<'_>,
+    caller_role: &[u8],
+) -> Result<ReducedAnalysis, ArapError> {
+    let elimination = caller_elimination_order(connectivity, caller, caller_role)?;
+    let n = caller_role.len();
+    let caller_of_internal = |k: usize| caller_of(caller, vertex_of(internal, k).idx());
+    let role: Vec<u8> = (0..n).map(|k| caller_role[caller_of_internal(k)]).collect();
+    let reduced = ReducedPattern::new(connectivity, internal, &role);
+    let fwd: Vec<usize> = elimination
+        .iter()
+        .map(|&c| {
+            let k = caller_of(internal, vertex_of(caller, c as usize).idx());
+            reduced.free_of[k] as usize
+        })
+        .collect();
+    let analysis = CholeskyAnalysis::with_order(reduced.pattern.as_ref(), &fwd, 3)?;
+    Ok(ReducedAnalysis {
+        pattern: reduced.pattern,
+        analysis,
+    })
 }
 
 /// A vertex order with locality: breadth-first from the smallest unvisited vertex, neighbours in
@@ -486,17 +521,17 @@ impl AssembledSystem {
         Ok((system, laplacian))
     }
 
-    /// The symbolic analysis for `elimination` (the caller's ids of the free vertices in
-    /// elimination order, from [`caller_elimination_order`]; `rank` maps them to `mesh`'s ids).
-    fn analysed(self, elimination: &[u32], rank: &[u32]) -> Result<PendingSystem, ArapError> {
-        let fwd: Vec<usize> = elimination
-            .iter()
-            .map(|&c| self.free_of[rank[c as usize] as usize] as usize)
-            .collect();
-        let analysis = CholeskyAnalysis::with_order(self.lower.symbolic(), &fwd, 3)?;
+    /// Pairs the system with its symbolic analysis, which must be of its pattern (else
+    /// [`CholeskyError::Pattern`]: both are built from one connectivity, so this is a check of
+    /// an invariant, O(nnz)).
+    fn analysed(self, reduced: ReducedAnalysis) -> Result<PendingSystem, ArapError> {
+        let (a, b) = (self.lower.symbolic(), reduced.pattern.as_ref());
+        if a.nrows() != b.nrows() || a.col_ptr() != b.col_ptr() || a.row_idx() != b.row_idx() {
+            return Err(ArapError::Factorization(CholeskyError::Pattern));
+        }
         Ok(PendingSystem {
             assembled: self,
-            analysis,
+            analysis: reduced.analysis,
         })
     }
 }
@@ -609,38 +644,32 @@ impl Arap {
         let start = Instant::now();
         let caller_role = roles(mesh.n_vertices(), handles, soft)?;
         let kappa = Cells::kappa_of(energy);
-        // AMD (the costly part of the analysis) needs only the connectivity: it runs on one thread
-        // while the other renumbers the mesh and assembles the Laplacian and the reduced system.
-        let (elimination, prepared) = rayon::join(
-            || caller_elimination_order(&mesh.connectivity, None, &caller_role),
+        let order = locality_order(mesh);
+        let mut rank = vec![0u32; order.len()];
+        for (k, &o) in order.iter().enumerate() {
+            rank[o as usize] = k as u32;
+        }
+        // The ordering and the symbolic analysis need only the connectivity: they run on one
+        // thread while the other renumbers the mesh, assembles the Laplacian and the reduced
+        // system, and computes the cells' rest data.
+        let internal_numbering = Some((rank.as_slice(), order.as_slice()));
+        let (analysis, prepared) = rayon::join(
+            || reduced_analysis(&mesh.connectivity, None, internal_numbering, &caller_role),
             || -> Result<_, ArapError> {
                 check_anchored(&mesh.connectivity, None, &caller_role)?;
-                let order = locality_order(mesh);
-                let mut rank = vec![0u32; order.len()];
-                for (k, &o) in order.iter().enumerate() {
-                    rank[o as usize] = k as u32;
-                }
                 let internal = reordered(mesh, &order, &rank)?;
                 let role: Vec<u8> = order.iter().map(|&o| caller_role[o as usize]).collect();
                 let (h_in, s_in) = internal_ids(&rank, handles, soft);
                 let (assembled, laplacian) =
                     AssembledSystem::new(&internal, &role, &h_in, &s_in, kappa)?;
-                Ok((order, rank, internal, h_in, s_in, assembled, laplacian))
-            },
-        );
-        let (order, rank, internal, h_in, s_in, assembled, laplacian) = prepared?;
-        let pending = assembled.analysed(&elimination?, &rank)?;
-        let nv = internal.n_vertices();
-        // The cells' rest data and the scratch of the iterations are computed beside the numeric
-        // factorization.
-        let (system, (cells, rotations)) = rayon::join(
-            || pending.factor(),
-            || {
                 let cells = Cells::new(&internal, &laplacian, energy);
-                (cells, vec![Matrix3::identity(); nv])
+                Ok((internal, h_in, s_in, assembled, cells))
             },
         );
-        let system = system?;
+        let (internal, h_in, s_in, assembled, cells) = prepared?;
+        let system = assembled.analysed(analysis?)?.factor()?;
+        let nv = internal.n_vertices();
+        let rotations = vec![Matrix3::identity(); nv];
         Ok(Self {
             soft_targets: s_in.iter().map(|&(v, _)| internal.positions[v]).collect(),
             handles: handles.to_vec(),
@@ -675,15 +704,15 @@ impl Arap {
         let (mesh, order, rank) = (&self.mesh, &self.order, &self.rank);
         let numbering = Some((order.as_slice(), rank.as_slice()));
         let (h_in, s_in) = internal_ids(rank, handles, soft);
-        let (elimination, assembled) = rayon::join(
-            || caller_elimination_order(&mesh.connectivity, numbering, &caller_role),
+        let (analysis, assembled) = rayon::join(
+            || reduced_analysis(&mesh.connectivity, numbering, None, &caller_role),
             || {
                 check_anchored(&mesh.connectivity, numbering, &caller_role)?;
                 let role: Vec<u8> = order.iter().map(|&o| caller_role[o as usize]).collect();
                 AssembledSystem::new(mesh, &role, &h_in, &s_in, kappa)
             },
         );
-        self.system = assembled?.0.analysed(&elimination?, rank)?.factor()?;
+        self.system = assembled?.0.analysed(analysis?)?.factor()?;
         self.b = vec![Vec3::zeros(); self.system.free.len()];
         self.handles = handles.to_vec();
         self.internal_handles = h_in;

@@ -13,6 +13,7 @@ use faer::sparse::SymbolicSparseColMatRef;
 use faer::{Conj, MatMut, Par, Side};
 
 use super::point_solve::PointSolver;
+use super::supernodal_llt::SupernodalLlt;
 use super::SparseMatrix;
 use crate::mesh::Vec3;
 
@@ -43,13 +44,17 @@ pub enum CholeskyError {
 /// A sparse `L L^T` factorization of a symmetric positive definite matrix, with its scratch.
 ///
 /// Created with [`Cholesky::new`] from the lower triangle of the matrix, or in two steps with
-/// [`CholeskyAnalysis`] (AMD ordering; faer picks simplicial or supernodal by the flop ratio). [`Cholesky::refactor`] reuses the symbolic analysis
-/// for new values on the same pattern; [`Cholesky::solve_in_place`] allocates nothing.
+/// [`CholeskyAnalysis`] (AMD ordering; faer picks simplicial or supernodal by the flop ratio).
+/// A supernodal factor is computed by darts' left-looking factorization on two threads (see
+/// `supernodal_llt`), a simplicial one by faer. [`Cholesky::refactor`] reuses the symbolic
+/// analysis for new values on the same pattern; [`Cholesky::solve_in_place`] allocates nothing.
 pub struct Cholesky {
     symbolic: SymbolicCholesky<usize>,
     values: Vec<f64>,
     /// The factor's layout for [`Cholesky::solve_points`].
     points: PointSolver,
+    /// darts' numeric factorization of a supernodal factor (a simplicial one uses faer's).
+    numeric: Option<SupernodalLlt>,
     scratch: MemBuffer,
     /// Second scratch, for solving a second block of columns on another thread.
     scratch2: MemBuffer,
@@ -85,6 +90,8 @@ pub fn amd_order(lower: SymbolicSparseColMatRef<'_, usize>) -> Result<Vec<usize>
 /// needs only the pattern, run while the values are still being computed.
 pub struct CholeskyAnalysis {
     symbolic: SymbolicCholesky<usize>,
+    points: PointSolver,
+    numeric: Option<SupernodalLlt>,
     rhs_cols: usize,
 }
 
@@ -102,7 +109,7 @@ impl CholeskyAnalysis {
             CholeskySymbolicParams::default(),
         )
         .map_err(|e| CholeskyError::Symbolic(format!("{e:?}")))?;
-        Ok(Self { symbolic, rhs_cols })
+        Self::planned(symbolic, lower, rhs_cols)
     }
 
     /// [`CholeskyAnalysis::new`] with a given elimination order: `fwd[p]` is the unknown
@@ -131,7 +138,31 @@ impl CholeskyAnalysis {
             CholeskySymbolicParams::default(),
         )
         .map_err(|e| CholeskyError::Symbolic(format!("{e:?}")))?;
-        Ok(Self { symbolic, rhs_cols })
+        Self::planned(symbolic, lower, rhs_cols)
+    }
+
+    /// Adds what else depends only on the pattern: the layout of the point solves and, for a
+    /// supernodal factor, the plan of the numeric factorization.
+    fn planned(
+        symbolic: SymbolicCholesky<usize>,
+        lower: SymbolicSparseColMatRef<'_, usize>,
+        rhs_cols: usize,
+    ) -> Result<Self, CholeskyError> {
+        let points = PointSolver::new(&symbolic);
+        let numeric = match symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(_) => {
+                let perm = symbolic.perm();
+                let inv = perm.as_ref().map(|p| p.arrays().1);
+                Some(SupernodalLlt::new(points.layout(), lower, inv)?)
+            }
+            SymbolicCholeskyRaw::Simplicial(_) => None,
+        };
+        Ok(Self {
+            symbolic,
+            points,
+            numeric,
+            rhs_cols,
+        })
     }
 
     /// Factors `lower`, which must have the analysed pattern (else [`CholeskyError::Pattern`]).
@@ -140,17 +171,20 @@ impl CholeskyAnalysis {
         if lower.nrows() != symbolic.nrows() || lower.ncols() != symbolic.ncols() {
             return Err(CholeskyError::Pattern);
         }
-        let req = symbolic
-            .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
-            .or(symbolic.solve_in_place_scratch::<f64>(self.rhs_cols, Par::Seq));
-        let req2 = symbolic_solve_req(&symbolic, self.rhs_cols);
-        let points = PointSolver::new(&symbolic);
+        let solve_req = symbolic_solve_req(&symbolic, self.rhs_cols);
+        let req = match self.numeric {
+            Some(_) => solve_req,
+            None => symbolic
+                .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+                .or(solve_req),
+        };
         let mut this = Cholesky {
             values: vec![0.0; symbolic.len_val()],
-            points,
+            points: self.points,
+            numeric: self.numeric,
             symbolic,
             scratch: MemBuffer::new(req),
-            scratch2: MemBuffer::new(req2),
+            scratch2: MemBuffer::new(solve_req),
             rhs_cols: self.rhs_cols,
         };
         this.refactor(lower)?;
@@ -167,6 +201,9 @@ impl Cholesky {
 
     /// Recomputes the numeric factor for new values on the same sparsity pattern.
     pub fn refactor(&mut self, lower: &SparseMatrix) -> Result<(), CholeskyError> {
+        if let Some(numeric) = &mut self.numeric {
+            return numeric.factor(self.points.layout(), lower.val(), &mut self.values);
+        }
         self.symbolic
             .factorize_numeric_llt::<f64>(
                 &mut self.values,
@@ -211,9 +248,17 @@ impl Cholesky {
         }
     }
 
-    /// Heap bytes of what [`Cholesky::solve_points`] keeps besides faer's factor.
+    /// Heap bytes of what [`Cholesky::solve_points`] and darts' numeric factorization keep
+    /// besides the factor's values and faer's symbolic structure.
     pub fn point_solve_bytes(&self) -> usize {
-        self.points.heap_bytes()
+        self.points.heap_bytes() + self.numeric.as_ref().map_or(0, SupernodalLlt::heap_bytes)
+    }
+
+    /// Whether the numeric factorization is darts' supernodal one split over two threads (large
+    /// supernodal factors whose elimination tree balances; used when rayon has two threads or
+    /// more). Simplicial factors are computed by faer.
+    pub fn factorization_is_split(&self) -> bool {
+        self.numeric.as_ref().is_some_and(SupernodalLlt::is_split)
     }
 
     /// Whether [`Cholesky::solve_points`] splits the factor over two threads (large supernodal

@@ -3,5 +3,7 @@
 pub mod cholesky;
 mod point_solve;
 pub mod sparse;
+mod supernodal_llt;
+mod supernodes;
 
 pub use sparse::SparseMatrix;

@@ -10,34 +10,11 @@
 
 use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
 
+use super::supernodes::{split, Layout, Split, Supernode};
 use crate::mesh::Vec3;
 
 /// Factors with less work than this (values in the factor) are solved on one thread.
 const PARALLEL_MIN_WORK: usize = 200_000;
-
-/// One supernode: columns `start..start + ncols`, a column-major `(ncols + rows) x ncols` block of
-/// values at `val` (diagonal block on top), its off-diagonal rows at `pattern[pat..pat + rows]`.
-#[derive(Clone, Copy, Debug)]
-struct Supernode {
-    start: usize,
-    ncols: usize,
-    rows: usize,
-    pat: usize,
-    val: usize,
-}
-
-/// The two-way split of the supernodal tree (see the module docs).
-#[derive(Debug)]
-struct Split {
-    /// Supernodes of the first half: a contiguous range; its columns `cols.0..cols.1`.
-    first: std::ops::Range<usize>,
-    cols: (usize, usize),
-    /// Supernodes of the second half, ascending (all columns outside `cols`).
-    second: Vec<usize>,
-    /// The spine's supernodes, ascending (columns `>= cols.1`), and their rows.
-    spine: Vec<usize>,
-    spine_rows: Vec<usize>,
-}
 
 /// Rows of `y` seen through two slices: `lo` holds rows `lo_start..`, `hi` rows `hi_start..`.
 struct Rows<'a> {
@@ -72,9 +49,8 @@ impl Rows<'_> {
 pub(crate) struct PointSolver {
     /// `(P b)[i] = b[fwd[i]]`.
     fwd: Vec<u32>,
-    supernodes: Vec<Supernode>,
-    /// The supernodes' off-diagonal row indices.
-    pattern: Vec<u32>,
+    /// The supernodes (empty when simplicial).
+    layout: Layout,
     split: Option<Split>,
     /// Simplicial factors: compressed columns with the diagonal first (empty when supernodal).
     ptr: Vec<usize>,
@@ -96,8 +72,7 @@ impl PointSolver {
         };
         let mut this = Self {
             fwd,
-            supernodes: Vec::new(),
-            pattern: Vec::new(),
+            layout: Layout::default(),
             split: None,
             ptr: Vec::new(),
             row: Vec::new(),
@@ -108,26 +83,11 @@ impl PointSolver {
         };
         match symbolic.raw() {
             SymbolicCholeskyRaw::Supernodal(sn) => {
-                let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
-                let (rp, vp) = (sn.col_ptr_for_row_idx(), sn.col_ptr_for_val());
-                let mut widest = 0;
-                for s in 0..sn.n_supernodes() {
-                    let ncols = end[s] - begin[s];
-                    let rows = (vp[s + 1] - vp[s]) / ncols - ncols;
-                    let pat = this.pattern.len();
-                    this.pattern
-                        .extend(sn.row_idx()[rp[s]..][..rows].iter().map(|&i| i as u32));
-                    this.supernodes.push(Supernode {
-                        start: begin[s],
-                        ncols,
-                        rows,
-                        pat,
-                        val: vp[s],
-                    });
-                    widest = widest.max(rows);
-                }
+                this.layout = Layout::of(sn);
+                let widest = this.layout.widest;
                 this.gathered = [vec![Vec3::zeros(); widest], vec![Vec3::zeros(); widest]];
-                this.split = split(&this.supernodes, &this.pattern, n);
+                let work = this.layout.supernodes.iter().map(Supernode::len).collect();
+                this.split = split(&this.layout, n, work, PARALLEL_MIN_WORK);
                 if let Some(s) = &this.split {
                     this.spine_buffer = vec![Vec3::zeros(); n - s.cols.1];
                 }
@@ -176,7 +136,7 @@ impl PointSolver {
         for (y, &f) in self.work.iter_mut().zip(&self.fwd) {
             *y = b[f as usize];
         }
-        if !self.supernodes.is_empty() {
+        if !self.layout.supernodes.is_empty() {
             if self.split.is_some() && rayon::current_num_threads() > 1 {
                 self.split_solve(values);
             } else {
@@ -188,11 +148,11 @@ impl PointSolver {
                     hi_start: n,
                 };
                 let g = &mut self.gathered[0];
-                for s in &self.supernodes {
-                    forward(s, values, &self.pattern, &mut rows, g);
+                for s in &self.layout.supernodes {
+                    forward(s, values, &self.layout.pattern, &mut rows, g);
                 }
-                for s in self.supernodes.iter().rev() {
-                    backward(s, values, &self.pattern, &mut rows, g);
+                for s in self.layout.supernodes.iter().rev() {
+                    backward(s, values, &self.layout.pattern, &mut rows, g);
                 }
             }
         } else {
@@ -201,6 +161,11 @@ impl PointSolver {
         for (y, &f) in self.work.iter().zip(&self.fwd) {
             b[f as usize] = *y;
         }
+    }
+
+    /// The supernodes of a supernodal factor (none for a simplicial one).
+    pub fn layout(&self) -> &Layout {
+        &self.layout
     }
 
     /// Whether the supernodal tree is split for two threads.
@@ -214,9 +179,9 @@ impl PointSolver {
             (s.second.capacity() + s.spine.capacity() + s.spine_rows.capacity()) * 8
         });
         self.ptr.capacity() * 8
-            + (self.row.capacity() + self.pattern.capacity() + self.fwd.capacity()) * 4
+            + (self.row.capacity() + self.layout.pattern.capacity() + self.fwd.capacity()) * 4
             + self.val.capacity() * 8
-            + self.supernodes.capacity() * std::mem::size_of::<Supernode>()
+            + self.layout.supernodes.capacity() * std::mem::size_of::<Supernode>()
             + (self.work.capacity()
                 + self.gathered[0].capacity()
                 + self.gathered[1].capacity()
@@ -230,8 +195,8 @@ impl PointSolver {
         let Some(sp) = &self.split else { return };
         let a1 = sp.cols.1;
         let n = self.work.len();
-        let pattern = &self.pattern;
-        let sns = &self.supernodes;
+        let pattern = &self.layout.pattern;
+        let sns = &self.layout.supernodes;
         let [g0, g1] = &mut self.gathered;
         let buffer = &mut self.spine_buffer;
         for &r in &sp.spine_rows {
@@ -487,82 +452,4 @@ fn backward(s: &Supernode, lv: &[f64], pattern: &[u32], y: &mut Rows<'_>, g: &mu
         }
         own[c] = acc / col[c];
     }
-}
-
-/// Chooses the split of the supernodal tree: the supernode whose subtree, run beside the rest of
-/// the tree with the spine after both, finishes first (work counted as values of the factor), if
-/// the tree is in postorder there and that takes at most 80% of the sequential work.
-fn split(sns: &[Supernode], pattern: &[u32], n: usize) -> Option<Split> {
-    let m = sns.len();
-    let mut of_col = vec![0usize; n];
-    for (k, s) in sns.iter().enumerate() {
-        of_col[s.start..s.start + s.ncols]
-            .iter_mut()
-            .for_each(|c| *c = k);
-    }
-    // Parent: the supernode of the first off-diagonal row (rows are ascending).
-    let parent: Vec<Option<usize>> = sns
-        .iter()
-        .map(|s| (s.rows > 0).then(|| of_col[pattern[s.pat] as usize]))
-        .collect();
-    if parent
-        .iter()
-        .enumerate()
-        .any(|(k, p)| p.is_some_and(|p| p <= k))
-    {
-        return None;
-    }
-    let work: Vec<usize> = sns.iter().map(|s| (s.ncols + s.rows) * s.ncols).collect();
-    let total: usize = work.iter().sum();
-    if total < PARALLEL_MIN_WORK {
-        return None;
-    }
-    let (mut sub, mut first, mut size) = (work.clone(), (0..m).collect::<Vec<_>>(), vec![1; m]);
-    for k in 0..m {
-        if let Some(p) = parent[k] {
-            sub[p] += sub[k];
-            first[p] = first[p].min(first[k]);
-            size[p] += size[k];
-        }
-    }
-    // Work on the path above each supernode (parents come later, so fill from the top).
-    let mut above = vec![0usize; m];
-    for k in (0..m).rev() {
-        if let Some(p) = parent[k] {
-            above[k] = above[p] + work[p];
-        }
-    }
-    // The subtree whose split finishes first: both halves side by side, then the spine alone.
-    let cost = |k: usize| sub[k].max(total - sub[k] - above[k]) + above[k];
-    let v = (0..m).min_by_key(|&k| cost(k))?;
-    if v + 1 - first[v] != size[v] || cost(v) * 100 > 80 * total {
-        return None;
-    }
-    let mut spine = Vec::new();
-    let mut p = parent[v];
-    while let Some(q) = p {
-        spine.push(q);
-        p = parent[q];
-    }
-    let on_spine = {
-        let mut f = vec![false; m];
-        spine.iter().for_each(|&q| f[q] = true);
-        f
-    };
-    let first_range = first[v]..v + 1;
-    let second = (0..m)
-        .filter(|&k| !first_range.contains(&k) && !on_spine[k])
-        .collect();
-    let cols = (sns[first[v]].start, sns[v].start + sns[v].ncols);
-    let spine_rows = spine
-        .iter()
-        .flat_map(|&q| sns[q].start..sns[q].start + sns[q].ncols)
-        .collect();
-    Some(Split {
-        first: first_range,
-        cols,
-        second,
-        spine,
-        spine_rows,
-    })
 }
