@@ -1281,9 +1281,10 @@ fn main() -> Result<(), Box<dyn Error>> {
         let sequential = s.laplacian_s + s.reduced_system_s + s.cholesky_s;
         println!(
             "  {}: set-up {:.3} s; its parts timed one after the other: Laplacian {:.3} + reduced \
-             system {:.3} + Cholesky {:.3} (symbolic ~{:.3}, numeric {:.3}; nnz(L) {}) = {:.3} s \
-             (Arap::new runs the symbolic analysis beside the Laplacian, the values and the \
-             cells' rest data, so its total can be below this sum)",
+             system {:.3} + Cholesky {:.3} (AMD, symbolic analysis and numeric plan ~{:.3}, \
+             numeric factorization {:.3}; nnz(L) {}) = {:.3} s (Arap::new runs the ordering and \
+             the analysis beside the renumbering, the Laplacian, the values and the cells' rest \
+             data, so its total can be below this sum)",
             d.problem,
             d.precompute_s,
             s.laplacian_s,

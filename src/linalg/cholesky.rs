@@ -1,5 +1,7 @@
-//! The one place where faer's sparse Cholesky is used: symbolic analysis once, numeric values and
-//! solve scratch owned by the factor, so repeated solves allocate nothing.
+//! The sparse Cholesky factorization: faer's ordering and symbolic analysis, done once; the
+//! numeric factorization of a supernodal factor by darts (`supernodal_llt`, two threads along the
+//! elimination tree), of a simplicial one by faer; values and solve scratch owned by the factor,
+//! so refactorizations and repeated solves allocate nothing.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;

@@ -24,7 +24,7 @@ use super::cholesky::CholeskyError;
 use super::supernodes::{split, Layout, Split, Supernode};
 
 /// Factorizations with fewer multiply-adds than this (estimated) run on one thread.
-const PARALLEL_MIN_FLOPS: usize = 5_000_000;
+const PARALLEL_MIN_FLOPS: usize = 50_000_000;
 /// Update products with at least this many multiply-adds use faer's matrix product; smaller
 /// ones are summed column by column.
 const GEMM_MIN: usize = 2048;
