@@ -10,7 +10,7 @@
 //! of `A` goes, which descendants update which supernode, the split) is computed once, with the
 //! symbolic analysis; a numeric factorization allocates nothing.
 
-use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::{
     cholesky_in_place, cholesky_in_place_scratch, LltRegularization,
 };
@@ -57,7 +57,7 @@ struct Plan {
     a_len: usize,
 }
 
-/// Per-thread scratch.
+/// Per-thread scratch (the second thread's is empty when the factorization is not split).
 struct Scratch {
     /// Row of the current supernode's block holding each of its off-diagonal rows.
     local: Vec<u32>,
@@ -157,11 +157,15 @@ impl SupernodalLlt {
             cholesky_in_place_scratch::<f64>(widest_ncols, Par::Seq, Default::default()).or(
                 cholesky_in_place_scratch::<f64>(widest_ncols, Par::rayon(2), Default::default()),
             );
-        let scratch = || Scratch {
-            local: vec![0; n],
-            product: vec![0.0; widest_product],
-            stack: MemBuffer::new(stack_req),
-            stack_bytes: stack_req.unaligned_bytes_required(),
+        let scratch = |used: bool| {
+            let (n, widest_product) = if used { (n, widest_product) } else { (0, 0) };
+            let stack_req = if used { stack_req } else { StackReq::EMPTY };
+            Scratch {
+                local: vec![0; n],
+                product: vec![0.0; widest_product],
+                stack: MemBuffer::new(stack_req),
+                stack_bytes: stack_req.unaligned_bytes_required(),
+            }
         };
         Ok(Self {
             plan: Plan {
@@ -171,8 +175,8 @@ impl SupernodalLlt {
                 entries,
                 a_len: a.compute_nnz(),
             },
+            scratch: [scratch(true), scratch(split.is_some())],
             split,
-            scratch: [scratch(), scratch()],
         })
     }
 
