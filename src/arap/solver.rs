@@ -543,7 +543,7 @@ struct PendingSystem {
 }
 
 impl PendingSystem {
-    /// The numeric factorization: O(flops of the factor), one thread.
+    /// The numeric factorization: O(flops of the factor), on two threads when the factor is large.
     fn factor(self) -> Result<System, ArapError> {
         let a = self.assembled;
         let factor = self.analysis.factor(&a.lower)?;
