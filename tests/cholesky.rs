@@ -173,36 +173,29 @@ fn the_supernodal_factorization_matches_faers() {
         Par::Seq,
         MemStack::new(&mut buf),
     );
-    let scale = (0..n)
-        .flat_map(|i| (0..3).map(move |j| (i, j)))
-        .map(|(i, j)| reference[(i, j)].abs())
-        .fold(0.0, f64::max);
-    let gap = |x: &[Vec3]| {
+    // The largest of f(i, j) over the entries of an n x 3 block.
+    let largest = |f: &dyn Fn(usize, usize) -> f64| {
         (0..n)
             .flat_map(|i| (0..3).map(move |j| (i, j)))
-            .map(|(i, j)| (x[i][j] - reference[(i, j)]).abs())
+            .map(|(i, j)| f(i, j))
             .fold(0.0, f64::max)
     };
-    let mut x = b.clone();
-    ours.solve_points(&mut x);
-    assert!(
-        gap(&x) <= 1e-12 * scale,
-        "two threads: {} of {scale}",
-        gap(&x)
-    );
+    let scale = largest(&|i, j| reference[(i, j)].abs());
+    let gap = |x: &[Vec3]| largest(&|i, j| (x[i][j] - reference[(i, j)]).abs());
+    let solves_like_faer = |chol: &mut Cholesky, threads: &str| {
+        let mut x = b.clone();
+        chol.solve_points(&mut x);
+        let g = gap(&x);
+        assert!(g <= 1e-12 * scale, "{threads}: {g} of {scale}");
+    };
+    solves_like_faer(&mut ours, "two threads");
     rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .unwrap()
         .install(|| ours.refactor(&lower))
         .unwrap();
-    let mut x1 = b.clone();
-    ours.solve_points(&mut x1);
-    assert!(
-        gap(&x1) <= 1e-12 * scale,
-        "one thread: {} of {scale}",
-        gap(&x1)
-    );
+    solves_like_faer(&mut ours, "one thread");
 }
 
 /// An indefinite matrix is refused on both factorization paths, and a supernodal factor refuses

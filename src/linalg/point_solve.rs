@@ -10,40 +10,14 @@
 
 use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
 
-use super::supernodes::{split, Layout, Split, Supernode};
+use super::supernodes::{split, Layout, Split, Supernode, Windows};
+
+/// The rows of `y` a half of the split may touch.
+type Rows<'a> = Windows<'a, Vec3>;
 use crate::mesh::Vec3;
 
 /// Factors with less work than this (values in the factor) are solved on one thread.
 const PARALLEL_MIN_WORK: usize = 200_000;
-
-/// Rows of `y` seen through two slices: `lo` holds rows `lo_start..`, `hi` rows `hi_start..`.
-struct Rows<'a> {
-    lo: &'a mut [Vec3],
-    lo_start: usize,
-    hi: &'a mut [Vec3],
-    hi_start: usize,
-}
-
-impl Rows<'_> {
-    #[inline(always)]
-    fn at(&mut self, r: usize) -> &mut Vec3 {
-        if r >= self.hi_start {
-            &mut self.hi[r - self.hi_start]
-        } else {
-            &mut self.lo[r - self.lo_start]
-        }
-    }
-
-    /// The rows of columns `start..start + n` (all in one slice).
-    #[inline(always)]
-    fn own(&mut self, start: usize, n: usize) -> &mut [Vec3] {
-        if start >= self.hi_start {
-            &mut self.hi[start - self.hi_start..][..n]
-        } else {
-            &mut self.lo[start - self.lo_start..][..n]
-        }
-    }
-}
 
 /// A factor's layout for point solves, with its scratch.
 pub(crate) struct PointSolver {
@@ -140,13 +114,7 @@ impl PointSolver {
             if self.split.is_some() && rayon::current_num_threads() > 1 {
                 self.split_solve(values);
             } else {
-                let n = self.work.len();
-                let mut rows = Rows {
-                    lo: &mut self.work,
-                    lo_start: 0,
-                    hi: &mut [],
-                    hi_start: n,
-                };
+                let mut rows = Rows::whole(&mut self.work);
                 let g = &mut self.gathered[0];
                 for s in &self.layout.supernodes {
                     forward(s, values, &self.layout.pattern, &mut rows, g);
@@ -194,7 +162,6 @@ impl PointSolver {
     fn split_solve(&mut self, lv: &[f64]) {
         let Some(sp) = &self.split else { return };
         let a1 = sp.cols.1;
-        let n = self.work.len();
         let pattern = &self.layout.pattern;
         let sns = &self.layout.supernodes;
         let [g0, g1] = &mut self.gathered;
@@ -222,12 +189,7 @@ impl PointSolver {
             y[r] += buffer[r - a1];
         }
         {
-            let mut all = Rows {
-                lo: y,
-                lo_start: 0,
-                hi: &mut [],
-                hi_start: n,
-            };
+            let mut all = Rows::whole(y);
             for &s in &sp.spine {
                 forward(&sns[s], lv, pattern, &mut all, g0);
             }
@@ -331,7 +293,7 @@ fn forward(s: &Supernode, lv: &[f64], pattern: &[u32], y: &mut Rows<'_>, g: &mut
     let nr = k + m;
     let block = &lv[s.val..s.val + nr * k];
     let pat = &pattern[s.pat..s.pat + m];
-    let own = y.own(s.start, k);
+    let own = y.range(s.start, k);
     for c in 0..k {
         let col = &block[c * nr..c * nr + k];
         let yc = own[c] / col[c];
@@ -401,7 +363,7 @@ fn backward(s: &Supernode, lv: &[f64], pattern: &[u32], y: &mut Rows<'_>, g: &mu
                     acc[c] += gv * ls[c][r];
                 }
             }
-            let own = y.own(s.start, k);
+            let own = y.range(s.start, k);
             for c in 0..$b {
                 own[c] -= acc[c];
             }
@@ -418,7 +380,7 @@ fn backward(s: &Supernode, lv: &[f64], pattern: &[u32], y: &mut Rows<'_>, g: &mu
                 for (gv, &i) in g.iter_mut().zip(pat) {
                     *gv = *y.at(i as usize);
                 }
-                let own = y.own(s.start, k);
+                let own = y.range(s.start, k);
                 let full = k / BLOCK * BLOCK;
                 for c0 in (0..full).step_by(BLOCK) {
                     let ls = off_columns::<BLOCK>(block, nr, k, c0);
@@ -443,7 +405,7 @@ fn backward(s: &Supernode, lv: &[f64], pattern: &[u32], y: &mut Rows<'_>, g: &mu
             }
         }
     }
-    let own = y.own(s.start, k);
+    let own = y.range(s.start, k);
     for c in (0..k).rev() {
         let col = &block[c * nr..c * nr + k];
         let mut acc = own[c];

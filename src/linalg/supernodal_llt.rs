@@ -21,7 +21,7 @@ use faer::sparse::SymbolicSparseColMatRef;
 use faer::{Accum, MatMut, MatRef, Par};
 
 use super::cholesky::CholeskyError;
-use super::supernodes::{split, Layout, Split, Supernode};
+use super::supernodes::{split, Layout, Split, Supernode, Windows};
 
 /// Factorizations with fewer multiply-adds than this (estimated) run on one thread.
 const PARALLEL_MIN_FLOPS: usize = 50_000_000;
@@ -72,58 +72,6 @@ pub(crate) struct SupernodalLlt {
     plan: Plan,
     split: Option<Split>,
     scratch: [Scratch; 2],
-}
-
-/// A factor's values seen through two slices: `lo` holds values `lo_start..`, `hi` values
-/// `hi_start..` (supernode blocks never straddle them).
-struct Values<'a> {
-    lo: &'a mut [f64],
-    lo_start: usize,
-    hi: &'a mut [f64],
-    hi_start: usize,
-}
-
-/// Read access to the blocks before a supernode's.
-struct Before<'a> {
-    lo: &'a [f64],
-    lo_start: usize,
-    hi: &'a [f64],
-    hi_start: usize,
-}
-
-impl Before<'_> {
-    fn block(&self, d: &Supernode) -> &[f64] {
-        if d.val >= self.hi_start {
-            &self.hi[d.val - self.hi_start..][..d.len()]
-        } else {
-            &self.lo[d.val - self.lo_start..][..d.len()]
-        }
-    }
-}
-
-impl Values<'_> {
-    /// `s`'s block, and the blocks before it.
-    fn parts(&mut self, s: &Supernode) -> (Before<'_>, &mut [f64]) {
-        if s.val >= self.hi_start {
-            let (head, tail) = self.hi.split_at_mut(s.val - self.hi_start);
-            let before = Before {
-                lo: &*self.lo,
-                lo_start: self.lo_start,
-                hi: head,
-                hi_start: self.hi_start,
-            };
-            (before, &mut tail[..s.len()])
-        } else {
-            let (head, tail) = self.lo.split_at_mut(s.val - self.lo_start);
-            let before = Before {
-                lo: head,
-                lo_start: self.lo_start,
-                hi: &[],
-                hi_start: usize::MAX,
-            };
-            (before, &mut tail[..s.len()])
-        }
-    }
 }
 
 impl SupernodalLlt {
@@ -216,15 +164,9 @@ impl SupernodalLlt {
             scratch: [s1, s2],
         } = self;
         let sns = &layout.supernodes;
-        let end = l.len();
         let split = split.as_ref().filter(|_| rayon::current_num_threads() > 1);
         let Some(sp) = split else {
-            let mut all = Values {
-                lo: l,
-                lo_start: 0,
-                hi: &mut [],
-                hi_start: end,
-            };
+            let mut all = Windows::whole(l);
             return (0..sns.len())
                 .try_for_each(|s| factor_supernode(s, layout, plan, a, &mut all, s1, Par::Seq));
         };
@@ -233,13 +175,13 @@ impl SupernodalLlt {
         {
             let (lo, rest) = l.split_at_mut(a0);
             let (mid, hi) = rest.split_at_mut(a1 - a0);
-            let mut first = Values {
+            let mut first = Windows {
                 lo: mid,
                 lo_start: a0,
                 hi: &mut [],
                 hi_start: a1,
             };
-            let mut second = Values {
+            let mut second = Windows {
                 lo,
                 lo_start: 0,
                 hi,
@@ -260,12 +202,7 @@ impl SupernodalLlt {
             r1?;
             r2?;
         }
-        let mut all = Values {
-            lo: l,
-            lo_start: 0,
-            hi: &mut [],
-            hi_start: end,
-        };
+        let mut all = Windows::whole(l);
         sp.spine.iter().try_for_each(|&s| {
             let par = if sns[s].ncols >= WIDE_SUPERNODE {
                 Par::rayon(2)
@@ -371,7 +308,7 @@ fn factor_supernode(
     layout: &Layout,
     plan: &Plan,
     a: &[f64],
-    values: &mut Values<'_>,
+    values: &mut Windows<'_, f64>,
     scratch: &mut Scratch,
     par: Par,
 ) -> Result<(), CholeskyError> {
@@ -380,7 +317,7 @@ fn factor_supernode(
     for (i, &r) in layout.pattern[sn.pat..sn.pat + sn.rows].iter().enumerate() {
         scratch.local[r as usize] = (k + i) as u32;
     }
-    let (before, block) = values.parts(&sn);
+    let (before, block) = values.with_before(sn.val, sn.len());
     block.fill(0.0);
     for &(q, off) in &plan.entries[plan.entry_ptr[s]..plan.entry_ptr[s + 1]] {
         block[off as usize] += a[q as usize];
@@ -388,7 +325,7 @@ fn factor_supernode(
     for u in &plan.updates[plan.update_ptr[s]..plan.update_ptr[s + 1]] {
         let dn = layout.supernodes[u.d as usize];
         let (kd, ldd, p) = (dn.ncols, dn.nrows(), u.p as usize);
-        let ld = before.block(&dn);
+        let ld = before.range(dn.val, dn.len());
         let below = &layout.pattern[dn.pat + p..dn.pat + dn.rows];
         let m = below.len();
         let mid = below.partition_point(|&r| (r as usize) < sn.end());

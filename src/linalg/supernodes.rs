@@ -173,3 +173,88 @@ pub(crate) fn split(layout: &Layout, n: usize, work: Vec<usize>, min_work: usize
         spine_rows,
     })
 }
+
+/// A vector seen through two disjoint windows, as one half of a [`Split`] sees it: `lo` holds
+/// entries `lo_start..`, `hi` entries `hi_start..` (all of `hi` after all of `lo`). A range asked
+/// for lies within one window: the halves' supernode blocks and columns never straddle them.
+pub(crate) struct Windows<'a, T> {
+    pub lo: &'a mut [T],
+    pub lo_start: usize,
+    pub hi: &'a mut [T],
+    pub hi_start: usize,
+}
+
+/// Read access to the entries of [`Windows`] before a range.
+pub(crate) struct Before<'a, T> {
+    lo: &'a [T],
+    lo_start: usize,
+    hi: &'a [T],
+    hi_start: usize,
+}
+
+impl<'a, T> Windows<'a, T> {
+    /// The whole vector, through `lo`.
+    pub fn whole(v: &'a mut [T]) -> Self {
+        let n = v.len();
+        Self {
+            lo: v,
+            lo_start: 0,
+            hi: &mut [],
+            hi_start: n,
+        }
+    }
+
+    /// Entry `i`.
+    #[inline(always)]
+    pub fn at(&mut self, i: usize) -> &mut T {
+        if i >= self.hi_start {
+            &mut self.hi[i - self.hi_start]
+        } else {
+            &mut self.lo[i - self.lo_start]
+        }
+    }
+
+    /// Entries `start..start + n`.
+    #[inline(always)]
+    pub fn range(&mut self, start: usize, n: usize) -> &mut [T] {
+        if start >= self.hi_start {
+            &mut self.hi[start - self.hi_start..][..n]
+        } else {
+            &mut self.lo[start - self.lo_start..][..n]
+        }
+    }
+
+    /// Entries `start..start + n`, and read access to the entries before `start`.
+    pub fn with_before(&mut self, start: usize, n: usize) -> (Before<'_, T>, &mut [T]) {
+        if start >= self.hi_start {
+            let (head, tail) = self.hi.split_at_mut(start - self.hi_start);
+            let before = Before {
+                lo: &*self.lo,
+                lo_start: self.lo_start,
+                hi: head,
+                hi_start: self.hi_start,
+            };
+            (before, &mut tail[..n])
+        } else {
+            let (head, tail) = self.lo.split_at_mut(start - self.lo_start);
+            let before = Before {
+                lo: head,
+                lo_start: self.lo_start,
+                hi: &[],
+                hi_start: usize::MAX,
+            };
+            (before, &mut tail[..n])
+        }
+    }
+}
+
+impl<T> Before<'_, T> {
+    /// Entries `start..start + n` (all before the range the access was made for).
+    pub fn range(&self, start: usize, n: usize) -> &[T] {
+        if start >= self.hi_start {
+            &self.hi[start - self.hi_start..][..n]
+        } else {
+            &self.lo[start - self.lo_start..][..n]
+        }
+    }
+}
