@@ -11,10 +11,10 @@
 use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
 
 use super::supernodes::{split, Layout, Split, Supernode, Windows};
+use crate::mesh::Vec3;
 
 /// The rows of `y` a half of the split may touch.
 type Rows<'a> = Windows<'a, Vec3>;
-use crate::mesh::Vec3;
 
 /// Factors with less work than this (values in the factor) are solved on one thread.
 const PARALLEL_MIN_WORK: usize = 200_000;

@@ -53,8 +53,9 @@ struct Plan {
     /// `entries[entry_ptr[s]..entry_ptr[s + 1]]` as (index in `A`'s values, offset in the block).
     entry_ptr: Vec<usize>,
     entries: Vec<(u32, u32)>,
-    /// Number of stored values of `A`.
+    /// Number of stored values of `A` and of the factor.
     a_len: usize,
+    l_len: usize,
 }
 
 /// Per-thread scratch (the second thread's is empty when the factorization is not split).
@@ -88,7 +89,8 @@ impl SupernodalLlt {
         let n = a.nrows();
         let sns = &layout.supernodes;
         let widest_block = sns.iter().map(Supernode::len).max().unwrap_or(0);
-        if a.compute_nnz().max(widest_block) > u32::MAX as usize {
+        let a_len = a.compute_nnz();
+        if a_len.max(widest_block) > u32::MAX as usize {
             return Err(CholeskyError::Symbolic(
                 "too many entries for 32-bit offsets".into(),
             ));
@@ -121,7 +123,8 @@ impl SupernodalLlt {
                 updates,
                 entry_ptr,
                 entries,
-                a_len: a.compute_nnz(),
+                a_len,
+                l_len: sns.iter().map(Supernode::len).sum(),
             },
             scratch: [scratch(true), scratch(split.is_some())],
             split,
@@ -154,8 +157,7 @@ impl SupernodalLlt {
         a: &[f64],
         l: &mut [f64],
     ) -> Result<(), CholeskyError> {
-        let total: usize = layout.supernodes.iter().map(Supernode::len).sum();
-        if a.len() != self.plan.a_len || l.len() != total {
+        if a.len() != self.plan.a_len || l.len() != self.plan.l_len {
             return Err(CholeskyError::Pattern);
         }
         let Self {
