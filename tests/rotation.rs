@@ -1,6 +1,7 @@
-//! The rotation fit of one ARAP cell: the warm-started Newton kernel agrees with the SVD.
+//! The rotation fit of one ARAP cell: the warm-started Newton kernel agrees with the SVD, and the
+//! four-lane kernel gives each cell exactly what it gets alone.
 
-use darts::arap::rotation::{fit_rotation, fit_rotation_warm};
+use darts::arap::rotation::{fit_rotation, fit_rotation_warm, fit_rotations_warm, LANES};
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 
 fn lcg(state: &mut u64) -> f64 {
@@ -86,4 +87,53 @@ fn warm_newton_is_exact_on_well_conditioned_cells() {
         let fast = fit_rotation_warm(&s, &guess);
         assert!((fast - fit_rotation(&s)).amax() < 1e-13);
     }
+}
+
+#[test]
+fn each_lane_gets_what_its_cell_gets_alone() {
+    let mut st = 19;
+    // Cells that stop after different numbers of steps, or take other paths: near and far
+    // guesses, a reflection (may need the SVD), a zero and a non-finite covariance (identity),
+    // a flat cell.
+    let mut pool = Vec::new();
+    for _ in 0..40 {
+        let r = random_rotation(&mut st, 3.0);
+        let e = Matrix3::from_fn(|_, _| lcg(&mut st));
+        let s = e * e.transpose() * r.transpose();
+        pool.push((s, random_rotation(&mut st, 1e-4) * r));
+        pool.push((s, random_rotation(&mut st, 3.1)));
+        let flip = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
+        pool.push((s * flip, Matrix3::identity()));
+        let a = Vector3::new(lcg(&mut st), lcg(&mut st), lcg(&mut st));
+        pool.push((a * a.transpose(), random_rotation(&mut st, 0.5)));
+    }
+    pool.push((Matrix3::zeros(), random_rotation(&mut st, 1.0)));
+    pool.push((Matrix3::from_element(f64::NAN), Matrix3::identity()));
+    pool.push((Matrix3::from_element(f64::INFINITY), Matrix3::identity()));
+    for start in 0..pool.len() {
+        let group: [(Matrix3<f64>, Matrix3<f64>); LANES] =
+            std::array::from_fn(|l| pool[(start * 7 + l * 13) % pool.len()]);
+        let fitted = fit_rotations_warm(&group.map(|g| g.0), &group.map(|g| g.1));
+        for (l, (s, guess)) in group.iter().enumerate() {
+            let alone = fit_rotation_warm(s, guess);
+            assert!(
+                fitted[l] == alone
+                    || (fitted[l].iter().all(|x| x.is_nan()) && alone.iter().all(|x| x.is_nan())),
+                "group {start}, lane {l}: {} vs {alone}",
+                fitted[l]
+            );
+            if s.iter().all(|x| x.is_finite()) {
+                assert!(
+                    is_rotation(&fitted[l]),
+                    "group {start}, lane {l}: {}",
+                    fitted[l]
+                );
+            }
+        }
+    }
+    let zero = fit_rotations_warm(
+        &[Matrix3::zeros(); LANES],
+        &[random_rotation(&mut st, 1.0); LANES],
+    );
+    assert!(zero.iter().all(|r| *r == Matrix3::identity()));
 }

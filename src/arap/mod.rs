@@ -15,6 +15,7 @@
 mod anderson;
 mod cells;
 pub mod error;
+mod lanes;
 mod quasi_newton;
 pub mod rotation;
 pub mod solver;

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use super::anderson::Anderson;
 use super::cells::Cells;
 use super::quasi_newton::{axpy, combine, dot, Lbfgs};
-use super::rotation::fit_rotation_warm;
+use super::rotation::{fit_rotations_warm, LANES};
 use super::{ArapEnergy, ArapError};
 use crate::linalg::cholesky::{amd_order, Cholesky, CholeskyAnalysis, CholeskyError};
 use crate::linalg::sparse::symmetric_lower_mul_points;
@@ -350,9 +350,6 @@ fn reduced_analysis(
     })
 }
 
-/// A vertex order with locality: breadth-first from the smallest unvisited vertex, neighbours in
-/// one-ring order (Cuthill-McKee without the degree sort). Returns `order[k]` = original id of
-/// internal vertex `k`. O(V + E).
 /// Handles and soft targets in internal ids.
 fn internal_ids(
     rank: &[u32],
@@ -367,6 +364,9 @@ fn internal_ids(
     )
 }
 
+/// A vertex order with locality: breadth-first from the smallest unvisited vertex, neighbours in
+/// one-ring order (Cuthill-McKee without the degree sort). Returns `order[k]` = original id of
+/// internal vertex `k`. O(V + E).
 fn locality_order(mesh: &TriMesh) -> Vec<u32> {
     let c = &mesh.connectivity;
     let n = c.n_vertices();
@@ -1262,10 +1262,21 @@ impl Arap {
     fn local_step(&mut self, positions: &[Vec3]) -> f64 {
         let cells = &self.cells;
         let kappa = cells.kappa();
-        let [dirichlet, trace] = ordered_sum(&mut self.rotations, |i, r| {
-            let (s, d) = cells.covariance(positions, i);
-            *r = fit_rotation_warm(&s, r);
-            [d, (*r * s).trace()]
+        let [dirichlet, trace] = ordered_sum(&mut self.rotations, |base, rs, sum| {
+            // The rotations of up to LANES cells fitted together; a short group pads with zero
+            // covariances (identity, no steps).
+            let mut s = [Matrix3::zeros(); LANES];
+            let mut d = [0.0; LANES];
+            for l in 0..rs.len() {
+                (s[l], d[l]) = cells.covariance(positions, base + l);
+            }
+            let guess = std::array::from_fn(|l| rs.get(l).copied().unwrap_or_default());
+            let fitted = fit_rotations_warm(&s, &guess);
+            for (l, r) in rs.iter_mut().enumerate() {
+                *r = fitted[l];
+                sum[0] += d[l];
+                sum[1] += (fitted[l] * s[l]).trace();
+            }
         });
         self.energy_scale = kappa * (dirichlet.abs() + cells.rest_dirichlet.abs());
         let mut arap = kappa * (dirichlet + cells.rest_dirichlet) - 2.0 * trace;
@@ -1288,13 +1299,15 @@ impl Arap {
     /// the change of energy from scale 1: `sum_i (s_i^2 - 1) D_i - 2 (s_i - 1) tr(R_i S_i)`.
     fn fit_scales(&mut self, positions: &[Vec3], range: (f64, f64)) -> f64 {
         let (cells, rotations) = (&self.cells, &self.rotations);
-        let [change] = ordered_sum(&mut self.scales, |i, scale| {
-            let (s, _) = cells.covariance(positions, i);
-            let tr = (rotations[i] * s).trace();
-            let d = cells.rest_cell[i];
-            let best = if d > 0.0 { tr / d } else { 1.0 };
-            *scale = best.clamp(range.0, range.1);
-            [(*scale * *scale - 1.0) * d - 2.0 * (*scale - 1.0) * tr]
+        let [change] = ordered_sum(&mut self.scales, |base, scales, sum| {
+            for (i, scale) in (base..).zip(scales) {
+                let (s, _) = cells.covariance(positions, i);
+                let tr = (rotations[i] * s).trace();
+                let d = cells.rest_cell[i];
+                let best = if d > 0.0 { tr / d } else { 1.0 };
+                *scale = best.clamp(range.0, range.1);
+                sum[0] += (*scale * *scale - 1.0) * d - 2.0 * (*scale - 1.0) * tr;
+            }
         });
         change
     }
@@ -1342,33 +1355,32 @@ impl Arap {
     }
 }
 
-/// Elements per parallel task in [`ordered_sum`].
+/// Elements per parallel task in [`ordered_sum`] (a multiple of [`LANES`]).
 const SUM_CHUNK: usize = 4096;
 
-/// Calls `f(i, &mut items[i])` for every element in parallel and sums the results in a fixed order
-/// (fixed chunks, partial sums added in chunk order), so results are bitwise reproducible whatever the
-/// thread scheduling.
+/// Calls `f(i, &mut items[i..i + g], &mut sum)` for consecutive groups of `g = LANES` elements (the
+/// last one shorter) in parallel, `f` adding each element's terms into `sum` in element order, and
+/// adds the per-chunk sums in a fixed order (fixed chunks, partial sums added in chunk order), so
+/// results are bitwise reproducible whatever the thread scheduling.
 fn ordered_sum<T: Send, const K: usize>(
     items: &mut [T],
-    f: impl Fn(usize, &mut T) -> [f64; K] + Sync,
+    f: impl Fn(usize, &mut [T], &mut [f64; K]) + Sync,
 ) -> [f64; K] {
-    let add = |mut a: [f64; K], b: [f64; K]| {
-        a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
-        a
-    };
     let partial: Vec<[f64; K]> = items
         .par_chunks_mut(SUM_CHUNK)
         .enumerate()
         .map(|(c, chunk)| {
-            let base = c * SUM_CHUNK;
-            chunk
-                .iter_mut()
-                .enumerate()
-                .map(|(k, x)| f(base + k, x))
-                .fold([0.0; K], add)
+            let mut sum = [0.0; K];
+            for (g, group) in chunk.chunks_mut(LANES).enumerate() {
+                f(c * SUM_CHUNK + g * LANES, group, &mut sum);
+            }
+            sum
         })
         .collect();
-    partial.into_iter().fold([0.0; K], add)
+    partial.into_iter().fold([0.0; K], |mut a, b| {
+        a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
+        a
+    })
 }
 
 fn relative_change_small(previous: f64, current: f64, tol: f64) -> bool {
