@@ -21,7 +21,7 @@ use rayon::prelude::*;
 use super::ArapEnergy;
 use crate::linalg::SparseMatrix;
 use crate::mesh::laplacian::half_cotan_at;
-use crate::mesh::{FaceId, TriMesh, Vec3};
+use crate::mesh::{TriMesh, Vec3, VertexId};
 
 /// Vertices per parallel task when building the rings.
 const BLOCK: usize = 2048;
@@ -55,74 +55,21 @@ pub(crate) struct Cells {
     pub rest_dirichlet: f64,
 }
 
-/// Per-face rest quantities of spokes-and-rims, needed only while the rings are built.
-struct FaceTerms {
-    faces: Vec<[u32; 3]>,
-    /// `d_fm` (see the module docs).
-    corner: Vec<[Vec3; 3]>,
-    /// `sum_k c_k |e_k|^2`, the face's rest Dirichlet energy.
-    dirichlet: Vec<f64>,
-    /// Vertex -> (face, corner) adjacency in CSR form.
-    vf_ptr: Vec<usize>,
-    vf: Vec<(u32, u8)>,
-}
-
-impl FaceTerms {
-    fn new(mesh: &TriMesh) -> Self {
-        let c = &mesh.connectivity;
-        let p = mesh.positions.as_slice();
-        let nf = c.n_faces();
-        let mut faces = vec![[0u32; 3]; nf];
-        faces
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(f, t)| *t = c.face_vertices(FaceId::from_idx(f)).map(|v| v.0));
-        let mut corner = vec![[Vec3::zeros(); 3]; nf];
-        let mut dirichlet = vec![0.0; nf];
-        faces
-            .par_iter()
-            .zip(corner.par_iter_mut())
-            .zip(dirichlet.par_iter_mut())
-            .for_each(|((t, d), energy)| {
-                let pt = |k: usize| p[t[k % 3] as usize];
-                // Half-edge k runs corner k -> k+1, opposite corner k+2: the Laplacian's formula
-                // on the same corners, so these weights equal its weights bit for bit.
-                let mut cot = [0.0; 3];
-                for k in 0..3 {
-                    cot[(k + 2) % 3] = half_cotan_at(pt(k), pt(k + 1), pt(k + 2));
-                }
-                let edge = [0, 1, 2].map(|k| pt(k + 1) - pt(k + 2));
-                *d = [0, 1, 2].map(|m| {
-                    cot[(m + 2) % 3] * edge[(m + 2) % 3] - cot[(m + 1) % 3] * edge[(m + 1) % 3]
-                });
-                *energy = (0..3).map(|k| cot[k] * edge[k].norm_squared()).sum();
-            });
-        let n = c.n_vertices();
-        let mut vf_ptr = vec![0usize; n + 1];
-        for t in &faces {
-            for &v in t {
-                vf_ptr[v as usize + 1] += 1;
-            }
-        }
-        for i in 0..n {
-            vf_ptr[i + 1] += vf_ptr[i];
-        }
-        let mut fill = vf_ptr.clone();
-        let mut vf = vec![(0u32, 0u8); 3 * nf];
-        for (f, t) in faces.iter().enumerate() {
-            for (k, &v) in t.iter().enumerate() {
-                vf[fill[v as usize]] = (f as u32, k as u8);
-                fill[v as usize] += 1;
-            }
-        }
-        Self {
-            faces,
-            corner,
-            dirichlet,
-            vf_ptr,
-            vf,
-        }
+/// The spokes-and-rims rest terms of the triangle with corners `t`: `d_fm` of each corner (see the
+/// module docs) and `sum_k c_k |e_k|^2`, the face's rest Dirichlet energy. O(1).
+#[inline]
+fn face_terms(p: &[Vec3], t: [u32; 3]) -> ([Vec3; 3], f64) {
+    let pt = |k: usize| p[t[k % 3] as usize];
+    // Half-edge k runs corner k -> k+1, opposite corner k+2: the Laplacian's formula on the same
+    // corners, so these weights equal its weights bit for bit.
+    let mut cot = [0.0; 3];
+    for k in 0..3 {
+        cot[(k + 2) % 3] = half_cotan_at(pt(k), pt(k + 1), pt(k + 2));
     }
+    let edge = [0, 1, 2].map(|k| pt(k + 1) - pt(k + 2));
+    let d = [0, 1, 2]
+        .map(|m| cot[(m + 2) % 3] * edge[(m + 2) % 3] - cot[(m + 1) % 3] * edge[(m + 1) % 3]);
+    (d, (0..3).map(|k| cot[k] * edge[k].norm_squared()).sum())
 }
 
 impl Cells {
@@ -147,7 +94,7 @@ impl Cells {
         let mut rhs = vec![Vec3::zeros(); len];
         let mut rhs_self = vec![Vec3::zeros(); n];
         let mut rest_cell = vec![0.0; n];
-        let faces = (energy == ArapEnergy::SpokesAndRims).then(|| FaceTerms::new(mesh));
+        let c = &mesh.connectivity;
 
         // Per-block slices of the outputs, filled in parallel.
         let mut tasks = Vec::with_capacity(n.div_ceil(BLOCK));
@@ -187,19 +134,25 @@ impl Cells {
                         }
                         e += 1;
                     }
-                    let Some(ft) = &faces else { continue };
+                    if energy != ArapEnergy::SpokesAndRims {
+                        continue;
+                    }
+                    // Each face around i, its terms computed here (once per corner: no per-face
+                    // arrays to allocate).
                     let ring = &nb[lo..hi];
-                    for &(f, m) in &ft.vf[ft.vf_ptr[i]..ft.vf_ptr[i + 1]] {
-                        let (f, m) = (f as usize, m as usize);
-                        let d = &ft.corner[f];
+                    for f in c.vertex_faces(VertexId::from_idx(i)) {
+                        let t = c.face_vertices(f).map(|v| v.0);
+                        let Some(m) = t.iter().position(|&v| v as usize == i) else {
+                            continue;
+                        };
+                        let (d, dirichlet) = face_terms(p, t);
                         let g = d[m] / 3.0;
                         rhs_self[i - start] += g;
-                        rest_cell[i - start] += ft.dirichlet[f];
+                        rest_cell[i - start] += dirichlet;
                         for o in [(m + 1) % 3, (m + 2) % 3] {
-                            let j = ft.faces[f][o];
                             // The other corners of a face around i are in its ring (the
                             // Laplacian's pattern is the mesh adjacency).
-                            if let Ok(pos) = ring.binary_search(&j) {
+                            if let Ok(pos) = ring.binary_search(&t[o]) {
                                 cov[lo + pos].k += d[o];
                                 rhs[lo + pos] += g;
                             }
