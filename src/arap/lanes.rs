@@ -100,7 +100,11 @@ impl Mul<f64> for F4 {
 /// Lane-wise `a & b`.
 #[inline(always)]
 pub(crate) fn and(a: Mask, b: Mask) -> Mask {
-    [a[0] && b[0], a[1] && b[1], a[2] && b[2], a[3] && b[3]]
+    let mut out = a;
+    for (o, b) in out.iter_mut().zip(b) {
+        *o &= b;
+    }
+    out
 }
 
 /// Four 3x3 matrices, row-major: entry `(i, j)` at `3 i + j`.
