@@ -170,7 +170,7 @@ impl PointSolver {
             buffer[r - a1] = Vec3::zeros();
         }
         {
-            let (mut first, mut second) = halves(&mut self.work, buffer, sp.cols);
+            let (mut first, mut second) = Rows::halves(&mut self.work, sp.cols, buffer);
             rayon::join(
                 || {
                     for s in &sns[sp.first.clone()] {
@@ -200,7 +200,7 @@ impl PointSolver {
         for &r in &sp.spine_rows {
             buffer[r - a1] = y[r];
         }
-        let (mut first, mut second) = halves(y, buffer, sp.cols);
+        let (mut first, mut second) = Rows::halves(y, sp.cols, buffer);
         rayon::join(
             || {
                 for s in sns[sp.first.clone()].iter().rev() {
@@ -236,32 +236,6 @@ impl PointSolver {
             y[j] = acc / self.val[a];
         }
     }
-}
-
-/// The rows each half of a split may touch: the first half its columns `cols.0..cols.1` and the
-/// spine rows through `buffer` (row `r` at `r - cols.1`), the second half every other row of `y`.
-fn halves<'a>(
-    y: &'a mut [Vec3],
-    buffer: &'a mut [Vec3],
-    cols: (usize, usize),
-) -> (Rows<'a>, Rows<'a>) {
-    let (a0, a1) = cols;
-    let (left, rest) = y.split_at_mut(a0);
-    let (mid, right) = rest.split_at_mut(a1 - a0);
-    (
-        Rows {
-            lo: mid,
-            lo_start: a0,
-            hi: buffer,
-            hi_start: a1,
-        },
-        Rows {
-            lo: left,
-            lo_start: 0,
-            hi: right,
-            hi_start: a1,
-        },
-    )
 }
 
 /// Columns of a supernode's off-diagonal block processed together: each pass over the rows reads

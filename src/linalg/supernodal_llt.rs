@@ -175,20 +175,7 @@ impl SupernodalLlt {
         let a0 = sns[sp.first.start].val;
         let a1 = sns[sp.first.end - 1].val + sns[sp.first.end - 1].len();
         {
-            let (lo, rest) = l.split_at_mut(a0);
-            let (mid, hi) = rest.split_at_mut(a1 - a0);
-            let mut first = Windows {
-                lo: mid,
-                lo_start: a0,
-                hi: &mut [],
-                hi_start: a1,
-            };
-            let mut second = Windows {
-                lo,
-                lo_start: 0,
-                hi,
-                hi_start: a1,
-            };
+            let (mut first, mut second) = Windows::halves(l, (a0, a1), &mut []);
             let (r1, r2) = rayon::join(
                 || {
                     sp.first.clone().try_for_each(|s| {

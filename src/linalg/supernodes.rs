@@ -178,10 +178,10 @@ pub(crate) fn split(layout: &Layout, n: usize, work: Vec<usize>, min_work: usize
 /// entries `lo_start..`, `hi` entries `hi_start..` (all of `hi` after all of `lo`). A range asked
 /// for lies within one window: the halves' supernode blocks and columns never straddle them.
 pub(crate) struct Windows<'a, T> {
-    pub lo: &'a mut [T],
-    pub lo_start: usize,
-    pub hi: &'a mut [T],
-    pub hi_start: usize,
+    lo: &'a mut [T],
+    lo_start: usize,
+    hi: &'a mut [T],
+    hi_start: usize,
 }
 
 /// Read access to the entries of [`Windows`] before a range.
@@ -193,6 +193,29 @@ pub(crate) struct Before<'a, T> {
 }
 
 impl<'a, T> Windows<'a, T> {
+    /// The two halves' views of `v` for a split whose first half holds entries `a0..a1`: the
+    /// first sees those through `lo` and `beyond` (its entries from `a1` on, e.g. a private buffer
+    /// of the spine's rows, or nothing) through `hi`; the second sees every entry outside
+    /// `a0..a1`.
+    pub fn halves(v: &'a mut [T], (a0, a1): (usize, usize), beyond: &'a mut [T]) -> (Self, Self) {
+        let (left, rest) = v.split_at_mut(a0);
+        let (mid, right) = rest.split_at_mut(a1 - a0);
+        (
+            Self {
+                lo: mid,
+                lo_start: a0,
+                hi: beyond,
+                hi_start: a1,
+            },
+            Self {
+                lo: left,
+                lo_start: 0,
+                hi: right,
+                hi_start: a1,
+            },
+        )
+    }
+
     /// The whole vector, through `lo`.
     pub fn whole(v: &'a mut [T]) -> Self {
         let n = v.len();
