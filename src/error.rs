@@ -1,8 +1,9 @@
 //! The crate-level error: one variant per module error.
 
-use std::path::PathBuf;
-
 use crate::mesh::MeshError;
+
+// transitional re-export, removed after the merge
+pub use crate::io::FileError;
 
 /// Result with the crate [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
@@ -34,64 +35,7 @@ pub enum Error {
     /// A garment fit could not be set up or run (see [`crate::fit::FitError`]).
     #[error(transparent)]
     Fit(#[from] crate::fit::FitError),
-    /// A file could not be read, parsed or written (see [`FileError`]).
+    /// A file could not be read, parsed or written (see [`crate::io::FileError`]).
     #[error(transparent)]
-    File(#[from] FileError),
-}
-
-/// A problem with a file, naming the file and, where it applies, the 1-based line.
-#[derive(Debug, thiserror::Error)]
-pub enum FileError {
-    /// The operating system refused to read or write.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// What the OS said.
-        source: std::io::Error,
-    },
-    /// The text does not follow the format.
-    #[error("{path}:{line}: {message}")]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// 1-based line number (0 when the file ended early).
-        line: usize,
-        /// What is wrong.
-        message: String,
-    },
-    /// The file parsed, but the mesh it holds is invalid.
-    #[error("{path}{}: {source}", line.map(|l| format!(":{l}")).unwrap_or_default())]
-    Mesh {
-        /// The file.
-        path: PathBuf,
-        /// The 1-based line of the offending face or vertex, when one is named.
-        line: Option<usize>,
-        /// The mesh problem.
-        source: MeshError,
-    },
-    /// The extension names no format darts reads or writes.
-    #[error("{path}: unknown mesh format (use .obj, .off or .ply)")]
-    UnknownFormat {
-        /// The file.
-        path: PathBuf,
-    },
-}
-
-impl FileError {
-    /// An I/O error on `path`.
-    pub fn io(path: &std::path::Path, source: std::io::Error) -> Self {
-        Self::Io {
-            path: path.to_path_buf(),
-            source,
-        }
-    }
-    /// A parse error on `path` at 1-based `line`.
-    pub fn parse(path: &std::path::Path, line: usize, message: impl Into<String>) -> Self {
-        Self::Parse {
-            path: path.to_path_buf(),
-            line,
-            message: message.into(),
-        }
-    }
+    File(#[from] crate::io::FileError),
 }

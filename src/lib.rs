@@ -21,6 +21,7 @@ pub mod fit;
 pub mod io;
 pub mod linalg;
 pub mod lines;
+pub mod math;
 pub mod mesh;
 pub mod query;
 pub mod render;

@@ -5,7 +5,7 @@
 //! The generator is SplitMix64 (Steele, Lea and Flood 2014): a 64-bit state advanced by the
 //! golden-ratio increment and mixed by two multiply-xorshift rounds. It is not cryptographic.
 
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// SplitMix64.
 #[derive(Clone, Debug)]

@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use darts::anim::*;
-use darts::mesh::{submesh::extract_faces, FaceId, SurfacePoint, TriMesh, Vec3};
+use darts::math::Vec3;
+use darts::mesh::{submesh::extract_faces, FaceId, SurfacePoint, TriMesh};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 fn data(p: &str) -> PathBuf {

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use darts::camera::{Camera, CameraError, CameraFile, Intrinsics, Mask};
-use darts::mesh::Vec3;
+use darts::math::Vec3;
 use nalgebra::Matrix3;
 
 use darts::rng::SplitMix64;

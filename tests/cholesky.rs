@@ -6,8 +6,9 @@ mod common;
 
 use darts::linalg::cholesky::{amd_order, Cholesky, CholeskyAnalysis, CholeskyError};
 use darts::linalg::sparse::{from_csc_parts, mul_vec, symmetric_lower_mul_points, SparseMatrix};
+use darts::math::Vec3;
 use darts::mesh::subdivide::upsample;
-use darts::mesh::{cotan_laplacian, TriMesh, Vec3};
+use darts::mesh::{cotan_laplacian, TriMesh};
 use darts::rng::SplitMix64;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymmetricOrdering};

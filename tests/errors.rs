@@ -11,10 +11,11 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
 use common::repo;
-use darts::error::FileError;
+use darts::io::FileError;
 use darts::io::{read_mesh, read_mesh_file};
+use darts::math::Vec3;
 use darts::mesh::{
-    build, diagnose, BuildOptions, FaceData, FaceId, MeshError, Policy, Polygons, TriMesh, Vec3,
+    build, diagnose, BuildOptions, FaceData, FaceId, MeshError, Policy, Polygons, TriMesh,
     VertexData, VertexId,
 };
 

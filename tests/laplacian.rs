@@ -4,9 +4,10 @@ mod common;
 
 use common::load;
 use darts::linalg::sparse::{mul_vec, to_nalgebra, to_sprs, triplets};
+use darts::math::Vec3;
 use darts::mesh::laplacian::halfedge_half_cotan;
 use darts::mesh::mass::vertex_masses;
-use darts::mesh::{cotan_laplacian, mass_matrix, MassKind, TriMesh, Vec3};
+use darts::mesh::{cotan_laplacian, mass_matrix, MassKind, TriMesh};
 
 const MESHES: [&str; 5] = [
     "data/makehuman/body_tpose.obj",

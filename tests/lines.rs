@@ -8,7 +8,8 @@ use darts::lines::{
     ChamferDistance, ChamferOptions, FeatureLine, LinesError, NeighbourSearch, Reduction,
     RANDOM_UPSAMPLE_FACTORS,
 };
-use darts::mesh::{Vec3, VertexId};
+use darts::math::Vec3;
+use darts::mesh::VertexId;
 
 // ---------------------------------------------------------------------------------------------
 // Helpers

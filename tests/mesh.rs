@@ -5,11 +5,12 @@ mod common;
 
 use common::{load, repo};
 use darts::io::{self, obj, ply};
+use darts::math::Vec3;
 use darts::mesh::geometry::{bounding_box, edge_lengths, face_areas, face_normals};
 use darts::mesh::subdivide::upsample;
 use darts::mesh::submesh::extract_faces;
 use darts::mesh::topology::{boundary_loops, connected_components, euler_characteristic, genus};
-use darts::mesh::{build, BuildOptions, FaceId, HalfedgeMesh, Polygons, TriMesh, Vec3, VertexId};
+use darts::mesh::{build, BuildOptions, FaceId, HalfedgeMesh, Polygons, TriMesh, VertexId};
 
 const MESHES: [&str; 6] = [
     "data/makehuman/body_tpose.obj",

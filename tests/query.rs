@@ -5,8 +5,9 @@ mod common;
 
 use std::time::Instant;
 
+use darts::math::Vec3;
 use darts::mesh::geometry::{bounding_box, vertex_normals, NormalWeighting};
-use darts::mesh::{TriMesh, Vec3, VertexId};
+use darts::mesh::{TriMesh, VertexId};
 use darts::query::{QueryError, SignMethod, SurfaceQuery};
 
 use darts::rng::SplitMix64;

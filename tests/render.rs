@@ -6,7 +6,8 @@ mod common;
 use std::time::Instant;
 
 use common::{load, repo};
-use darts::mesh::{TriMesh, Vec3};
+use darts::math::Vec3;
+use darts::mesh::TriMesh;
 use darts::render::{
     compose_panels, draw_text, render_panels, save_png, text_width, Framing, Projection, Scene,
     View,

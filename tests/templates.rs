@@ -6,8 +6,9 @@ use std::collections::HashSet;
 use std::path::Path;
 
 use common::{load, repo};
+use darts::math::Vec3;
 use darts::mesh::topology::{boundary_loops, connected_components};
-use darts::mesh::{Vec3, VertexId};
+use darts::mesh::VertexId;
 use darts::query::SurfaceQuery;
 use darts::template::spec::Spec;
 use darts::template::{

@@ -18,8 +18,8 @@ use std::path::Path;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use super::error::{AnimError, BvhError, BvhErrorKind};
-use crate::error::FileError;
-use crate::mesh::Vec3;
+use crate::io::FileError;
+use crate::math::Vec3;
 
 /// A BVH channel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -151,5 +151,5 @@ pub enum AnimError {
     NonFinite(String),
     /// A file could not be written.
     #[error(transparent)]
-    File(#[from] crate::error::FileError),
+    File(#[from] crate::io::FileError),
 }

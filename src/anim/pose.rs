@@ -15,7 +15,7 @@ use serde::Deserialize;
 
 use super::error::AnimError;
 use super::rig::{read_json, Rig, BODY_UNITS_PER_METRE};
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// A pose of a rig: one local rotation and translation per bone, in bone order.
 #[derive(Clone, Debug, PartialEq)]

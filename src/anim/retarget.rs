@@ -27,7 +27,7 @@ use super::bvh::Bvh;
 use super::error::AnimError;
 use super::pose::Pose;
 use super::rig::Rig;
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// Options of [`retarget`].
 #[derive(Clone, Debug, PartialEq)]

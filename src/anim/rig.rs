@@ -16,7 +16,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion
 use serde::Deserialize;
 
 use super::error::AnimError;
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// Body units per metre: the bundled body is in decimetres.
 pub const BODY_UNITS_PER_METRE: f64 = 10.0;

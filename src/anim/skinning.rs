@@ -7,7 +7,8 @@ use super::error::AnimError;
 use super::pose::Pose;
 use super::rig::Rig;
 use super::weights::SkinWeights;
-use crate::mesh::{TriMesh, Vec3};
+use crate::math::Vec3;
+use crate::mesh::TriMesh;
 
 /// How bone transforms are blended at a vertex.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

@@ -5,7 +5,7 @@ use std::path::Path;
 use nalgebra::Matrix3;
 
 use super::CameraError;
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// The Jacobian `d(u, v)/dp` of a projection: row 0 is `du/dp`, row 1 `dv/dp`, in pixels per
 /// world unit.

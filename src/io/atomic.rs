@@ -6,7 +6,7 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use crate::error::FileError;
+use super::FileError;
 
 static COUNTER: AtomicU64 = AtomicU64::new(0);
 

@@ -7,15 +7,18 @@
 //! it against `tobj` on the bundled files.
 
 pub mod atomic;
+mod error;
 pub mod mtx;
 pub mod obj;
 pub mod off;
 pub mod ply;
 
+pub use error::FileError;
+
 use std::path::Path;
 
-use crate::error::FileError;
-use crate::mesh::{build, BuildOptions, Built, MeshError, Polygons, TriMesh, Vec3};
+use crate::math::Vec3;
+use crate::mesh::{build, BuildOptions, Built, MeshError, Polygons, TriMesh};
 
 /// The raw content of a mesh file: positions and polygons as written, before validation, with the
 /// line of every vertex and face for error messages.

@@ -5,7 +5,7 @@ use std::io::Write;
 use std::path::Path;
 
 use super::atomic::write_atomic;
-use crate::error::FileError;
+use super::FileError;
 use crate::linalg::sparse::{triplets, SparseMatrix};
 
 /// Writes every stored entry of `m` as a `general` real coordinate matrix (1-based indices).

@@ -8,9 +8,10 @@ use std::io::Write;
 use std::path::Path;
 
 use super::atomic::{write_atomic, write_f64};
+use super::FileError;
 use super::MeshFile;
-use crate::error::FileError;
-use crate::mesh::{FaceId, MeshError, Polygons, Vec3};
+use crate::math::Vec3;
+use crate::mesh::{FaceId, MeshError, Polygons};
 
 fn parse_f64(path: &Path, line: usize, tok: Option<&[u8]>, what: &str) -> Result<f64, FileError> {
     let tok = tok.ok_or_else(|| FileError::parse(path, line, format!("missing {what}")))?;

@@ -5,9 +5,9 @@ use std::io::Write;
 use std::path::Path;
 
 use super::atomic::{write_atomic, write_f64};
+use super::FileError;
 use super::MeshFile;
-use crate::error::FileError;
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// Parses OFF text.
 pub fn parse_off(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {

@@ -5,8 +5,8 @@ use std::io::Write;
 use std::path::Path;
 
 use super::atomic::{write_atomic, write_f64};
-use crate::error::FileError;
-use crate::mesh::Vec3;
+use super::FileError;
+use crate::math::Vec3;
 
 /// PLY body encoding.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -17,7 +17,7 @@ use faer::{Conj, MatMut, Par, Side};
 use super::point_solve::PointSolver;
 use super::supernodal_llt::SupernodalLlt;
 use super::SparseMatrix;
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// Systems at least this large solve blocks of right-hand sides on two threads.
 const PARALLEL_SOLVE_MIN_DIM: usize = 20_000;

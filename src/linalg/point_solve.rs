@@ -11,7 +11,7 @@
 use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
 
 use super::supernodes::{split, Layout, Split, Supernode, Windows};
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// The rows of `y` a half of the split may touch.
 type Rows<'a> = Windows<'a, Vec3>;

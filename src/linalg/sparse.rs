@@ -3,7 +3,7 @@
 
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// Compressed sparse column matrix of `f64` with `usize` indices, sorted row indices in every column.
 pub type SparseMatrix = SparseColMat<usize, f64>;

@@ -5,7 +5,7 @@ use kiddo::{ImmutableKdTree, SquaredEuclidean};
 
 use super::error::{check_points, LinesError};
 use super::Reduction;
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// How a nearest-neighbour distance enters the chamfer sum.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]

@@ -6,7 +6,7 @@ use nalgebra::{Matrix3, SymmetricEigen};
 
 use super::error::{check_points, LinesError};
 use super::polyline::FeatureLine;
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// Value, gradient and the intermediate quantities of [`circularity_loss`].
 #[derive(Clone, Debug, PartialEq)]

@@ -3,7 +3,7 @@
 
 use super::error::{check_points, LinesError};
 use super::polyline::FeatureLine;
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// The best cyclic correspondence of two loops with the same point count `m`.
 ///

@@ -3,7 +3,7 @@
 use super::error::{check_points, LinesError};
 use super::polyline::{min_points, FeatureLine};
 use super::{Loss, Reduction};
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// Edge regularization of the line through `points`: `w · sum_s ||p_{s+1} - p_s||²` over its
 /// segments (a loop includes the closing segment `p_{n-1} -> p_0`), with `w = 1/segments` for

@@ -1,5 +1,7 @@
 //! Errors of feature lines and their losses.
 
+use crate::math::{first_non_finite, Vec3};
+
 /// What is wrong with a feature line, a point set or a request on them.
 ///
 /// `name` is the line's name, or for the loss functions that take bare point slices the role of the
@@ -94,11 +96,7 @@ fn closed_word(closed: bool) -> &'static str {
 ///
 /// Reports [`LinesError::TooFewPoints`] (or [`LinesError::EmptySet`] when `min == 1` and the slice is
 /// empty) and [`LinesError::NonFinite`] naming `name`. O(n).
-pub(crate) fn check_points(
-    name: &str,
-    points: &[crate::mesh::Vec3],
-    min: usize,
-) -> Result<(), LinesError> {
+pub(crate) fn check_points(name: &str, points: &[Vec3], min: usize) -> Result<(), LinesError> {
     if points.is_empty() && min == 1 {
         return Err(LinesError::EmptySet { name: name.into() });
     }
@@ -109,15 +107,13 @@ pub(crate) fn check_points(
             min,
         });
     }
-    for (point, p) in points.iter().enumerate() {
-        if let Some(axis) = (0..3).find(|&a| !p[a].is_finite()) {
-            return Err(LinesError::NonFinite {
-                name: name.into(),
-                point,
-                axis,
-                value: p[axis],
-            });
-        }
+    if let Some((point, axis)) = first_non_finite(points) {
+        return Err(LinesError::NonFinite {
+            name: name.into(),
+            point,
+            axis,
+            value: points[point][axis],
+        });
     }
     Ok(())
 }

@@ -2,7 +2,7 @@
 //! not just their vertex sets.
 
 use super::polyline::FeatureLine;
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// Distance from `p` to the segment `a`–`b` (a point when `a == b`).
 pub(crate) fn point_segment_distance(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {

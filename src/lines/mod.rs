@@ -35,7 +35,7 @@ pub use error::LinesError;
 pub use polyline::FeatureLine;
 pub use resample::{random_upsample_factor, RANDOM_UPSAMPLE_FACTORS};
 
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// How per-element terms of a loss are combined.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]

@@ -4,7 +4,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::error::{check_points, LinesError};
-use crate::mesh::{Vec3, VertexId};
+use crate::math::Vec3;
+use crate::mesh::VertexId;
 
 /// A feature line: a named open polyline or closed loop (edge loop) of 3D points.
 ///

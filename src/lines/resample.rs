@@ -5,7 +5,7 @@ use std::ops::RangeInclusive;
 
 use super::error::LinesError;
 use super::polyline::{min_points, FeatureLine};
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// The factors [`FeatureLine::random_upsample`] draws from, uniformly.
 pub const RANDOM_UPSAMPLE_FACTORS: RangeInclusive<usize> = 8..=18;

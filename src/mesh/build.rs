@@ -12,7 +12,8 @@ use super::error::MeshError;
 use super::halfedge::{HalfedgeMesh, NONE};
 use super::ids::{FaceData, FaceId, VertexData, VertexId};
 use super::polygons::{triangulate_polygon, Polygons};
-use super::{TriMesh, Vec3};
+use super::TriMesh;
+use crate::math::Vec3;
 
 /// What to do with an element that is legal to drop but would harm later computations.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]

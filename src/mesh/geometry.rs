@@ -5,7 +5,8 @@
 use rayon::prelude::*;
 
 use super::ids::{EdgeData, FaceData, FaceId, VertexData};
-use super::{TriMesh, Vec3};
+use super::TriMesh;
+use crate::math::Vec3;
 
 /// Length of each edge. O(E).
 pub fn edge_lengths(mesh: &TriMesh) -> EdgeData<f64> {

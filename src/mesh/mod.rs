@@ -17,6 +17,8 @@ pub mod submesh;
 pub mod surface_point;
 pub mod topology;
 
+use crate::math::first_non_finite;
+
 pub use build::{build, diagnose, BuildOptions, Built, Policy};
 pub use error::MeshError;
 pub use halfedge::HalfedgeMesh;
@@ -26,8 +28,8 @@ pub use mass::{mass_matrix, MassKind};
 pub use polygons::Polygons;
 pub use surface_point::SurfacePoint;
 
-/// A 3D point or vector in `f64`.
-pub type Vec3 = nalgebra::Vector3<f64>;
+// transitional re-export, removed after the merge
+pub use crate::math::Vec3;
 
 /// A triangle mesh: connectivity and vertex positions, kept as two separate parts.
 ///
@@ -92,14 +94,12 @@ impl TriMesh {
                 expected: self.n_vertices(),
             });
         }
-        for (i, p) in positions.iter().enumerate() {
-            if let Some(axis) = (0..3).find(|&a| !p[a].is_finite()) {
-                return Err(MeshError::NonFiniteCoordinate {
-                    vertex: VertexId::from_idx(i),
-                    axis,
-                    value: p[axis],
-                });
-            }
+        if let Some((i, axis)) = first_non_finite(&positions) {
+            return Err(MeshError::NonFiniteCoordinate {
+                vertex: VertexId::from_idx(i),
+                axis,
+                value: positions[i][axis],
+            });
         }
         Ok(Self {
             connectivity: self.connectivity.clone(),

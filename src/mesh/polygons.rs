@@ -1,7 +1,7 @@
 //! Polygon face lists (the input of mesh construction) and the triangulation rule.
 
 use super::ids::{FaceId, VertexId};
-use super::Vec3;
+use crate::math::Vec3;
 
 /// A list of polygon faces stored flat: face `i` is `corners[offsets[i]..offsets[i + 1]]`.
 ///

@@ -1,6 +1,7 @@
 //! A point on a triangle mesh surface, given by a face and barycentric coordinates.
 
-use super::{FaceId, TriMesh, Vec3};
+use super::{FaceId, TriMesh};
+use crate::math::Vec3;
 
 /// A point on the surface of a [`TriMesh`]: face `face` and barycentric weights `bary` of its three
 /// corners in [`super::HalfedgeMesh::face_vertices`] order. The weights are non-negative and sum

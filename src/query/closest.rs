@@ -5,7 +5,8 @@ use parry3d_f64::shape::TrianglePointLocation;
 use rayon::prelude::*;
 
 use super::{check_finite, from_parry, surface_point, to_parry, QueryError, SurfaceQuery};
-use crate::mesh::{FaceId, SurfacePoint, Vec3};
+use crate::math::Vec3;
+use crate::mesh::{FaceId, SurfacePoint};
 
 /// The point of the surface nearest to a query point.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -25,7 +26,7 @@ impl SurfaceQuery {
     /// Fails with [`QueryError::NonFinitePoint`] (index 0) when `p` has a NaN or infinite
     /// coordinate.
     pub fn closest_point(&self, p: Vec3) -> Result<Closest, QueryError> {
-        check_finite(p, 0)?;
+        check_finite(&[p])?;
         Ok(self.closest_located(p, None).0)
     }
 
@@ -33,7 +34,7 @@ impl SurfaceQuery {
     ///
     /// Fails with [`QueryError::NonFinitePoint`] naming the first bad point's index.
     pub fn closest_points(&self, ps: &[Vec3]) -> Result<Vec<Closest>, QueryError> {
-        check_all_finite(ps)?;
+        check_finite(ps)?;
         Ok(ps
             .par_iter()
             .map(|&p| self.closest_located(p, None).0)
@@ -49,7 +50,7 @@ impl SurfaceQuery {
         ps: &[Vec3],
         hints: &[Option<FaceId>],
     ) -> Result<Vec<Closest>, QueryError> {
-        check_all_finite(ps)?;
+        check_finite(ps)?;
         check_hints(ps, hints)?;
         Ok(ps
             .par_iter()
@@ -104,11 +105,4 @@ pub(super) fn check_hints(ps: &[Vec3], hints: &[Option<FaceId>]) -> Result<(), Q
             points: ps.len(),
         })
     }
-}
-
-/// Fails on the first non-finite point of `ps`.
-pub(super) fn check_all_finite(ps: &[Vec3]) -> Result<(), QueryError> {
-    ps.iter()
-        .enumerate()
-        .try_for_each(|(i, &p)| check_finite(p, i))
 }

@@ -38,7 +38,8 @@ pub use signed::{SignMethod, Signed};
 
 use parry3d_f64::shape::TriMesh as ParryTriMesh;
 
-use crate::mesh::{geometry, FaceId, SurfacePoint, TriMesh, Vec3};
+use crate::math::{first_non_finite, Vec3};
+use crate::mesh::{geometry, FaceId, SurfacePoint, TriMesh};
 
 /// A closest-point and signed-distance oracle for one triangle mesh (one pose).
 ///
@@ -106,15 +107,18 @@ impl SurfaceQuery {
     }
 }
 
-/// Fails with [`QueryError::NonFinitePoint`] unless all coordinates of `p` are finite.
-fn check_finite(p: Vec3, index: usize) -> Result<(), QueryError> {
-    if p.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(QueryError::NonFinitePoint {
-            index,
-            point: [p.x, p.y, p.z],
-        })
+/// Fails with [`QueryError::NonFinitePoint`] naming the first point of `points` with a NaN or
+/// infinite coordinate (by its index in `points`). O(n).
+fn check_finite(points: &[Vec3]) -> Result<(), QueryError> {
+    match first_non_finite(points) {
+        None => Ok(()),
+        Some((index, _)) => {
+            let p = points[index];
+            Err(QueryError::NonFinitePoint {
+                index,
+                point: [p.x, p.y, p.z],
+            })
+        }
     }
 }
 

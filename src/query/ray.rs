@@ -3,7 +3,8 @@
 use parry3d_f64::query::{Ray, RayCast};
 
 use super::{check_finite, to_parry, QueryError, SurfaceQuery};
-use crate::mesh::{FaceId, Vec3};
+use crate::math::Vec3;
+use crate::mesh::FaceId;
 
 /// Where a ray first meets the surface.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -29,8 +30,7 @@ impl SurfaceQuery {
         direction: Vec3,
         max_t: f64,
     ) -> Result<Option<RayHit>, QueryError> {
-        check_finite(origin, 0)?;
-        check_finite(direction, 1)?;
+        check_finite(&[origin, direction])?;
         if direction.norm_squared() == 0.0 {
             return Err(QueryError::ZeroDirection);
         }

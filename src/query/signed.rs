@@ -4,10 +4,10 @@
 use parry3d_f64::shape::TrianglePointLocation;
 use rayon::prelude::*;
 
-use super::closest::check_all_finite;
 use super::{check_finite, Closest, QueryError, SurfaceQuery};
+use crate::math::Vec3;
 use crate::mesh::geometry::{triangle_angles, triangle_area_vector};
-use crate::mesh::{FaceId, TriMesh, Vec3};
+use crate::mesh::{FaceId, TriMesh};
 
 /// How [`SurfaceQuery::signed_distance_with`] decides inside from outside.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -107,7 +107,7 @@ impl SurfaceQuery {
 
     /// [`Self::signed_distance`] with a chosen [`SignMethod`].
     pub fn signed_distance_with(&self, p: Vec3, method: SignMethod) -> Result<Signed, QueryError> {
-        check_finite(p, 0)?;
+        check_finite(&[p])?;
         self.signed_unchecked(p, method, None)
     }
 
@@ -124,7 +124,7 @@ impl SurfaceQuery {
         ps: &[Vec3],
         method: SignMethod,
     ) -> Result<Vec<Signed>, QueryError> {
-        check_all_finite(ps)?;
+        check_finite(ps)?;
         ps.par_iter()
             .map(|&p| self.signed_unchecked(p, method, None))
             .collect()
@@ -137,7 +137,7 @@ impl SurfaceQuery {
         ps: &[Vec3],
         hints: &[Option<FaceId>],
     ) -> Result<Vec<Signed>, QueryError> {
-        check_all_finite(ps)?;
+        check_finite(ps)?;
         super::closest::check_hints(ps, hints)?;
         ps.par_iter()
             .zip(hints)

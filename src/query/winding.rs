@@ -3,7 +3,7 @@
 use rayon::prelude::*;
 
 use super::{check_finite, QueryError, SurfaceQuery};
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 impl SurfaceQuery {
     /// The generalized winding number of the surface around `p`: the sum of the signed solid
@@ -17,7 +17,7 @@ impl SurfaceQuery {
     ///
     /// Fails with [`QueryError::NonFinitePoint`] when `p` has a NaN or infinite coordinate.
     pub fn winding_number(&self, p: Vec3) -> Result<f64, QueryError> {
-        check_finite(p, 0)?;
+        check_finite(&[p])?;
         let total: f64 = self
             .triangles
             .par_chunks(4096)

@@ -60,10 +60,11 @@ use rayon::prelude::*;
 
 pub use font::{draw_text, text_width, GLYPH_ADVANCE, GLYPH_HEIGHT, GLYPH_WIDTH};
 
-use crate::error::FileError;
 use crate::io::atomic::write_atomic;
+use crate::io::FileError;
+use crate::math::Vec3;
 use crate::mesh::geometry::{triangle_area_vector, Aabb};
-use crate::mesh::{MeshError, TriMesh, Vec3};
+use crate::mesh::{MeshError, TriMesh};
 use raster::{Canvas, ScreenPoint};
 
 /// Ambient share of the shading.

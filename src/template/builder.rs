@@ -12,9 +12,10 @@ use super::seams::{bridge, plane_path, springs};
 use super::spec::{SeamSpec, Spec, Surface, TemplateSpec, Waypoint};
 use super::{cut, TemplateError};
 use crate::lines::FeatureLine;
+use crate::math::Vec3;
 use crate::mesh::geometry::{vertex_normals, NormalWeighting};
 use crate::mesh::topology::boundary_loops;
-use crate::mesh::{build, BuildOptions, FaceId, Polygons, SurfacePoint, TriMesh, Vec3, VertexId};
+use crate::mesh::{build, BuildOptions, FaceId, Polygons, SurfacePoint, TriMesh, VertexId};
 use crate::query::SurfaceQuery;
 
 /// One of the 13 feature lines, as an edge loop of the body (or the skirt proxy).
@@ -602,7 +603,7 @@ impl Library {
 /// Reads the body lines written by [`Library::save`].
 pub fn load_body_lines(dir: &std::path::Path) -> Result<BodyLines, TemplateError> {
     let path = dir.join("body_lines.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| crate::error::FileError::io(&path, e))?;
+    let text = std::fs::read_to_string(&path).map_err(|e| crate::io::FileError::io(&path, e))?;
     Ok(serde_json::from_str(&text)
-        .map_err(|e| crate::error::FileError::parse(&path, e.line(), e.to_string()))?)
+        .map_err(|e| crate::io::FileError::parse(&path, e.line(), e.to_string()))?)
 }

@@ -21,7 +21,8 @@ use super::garment::{Seam, SpringKind, Template};
 use super::seams::springs;
 use super::TemplateError;
 use crate::lines::FeatureLine;
-use crate::mesh::{build, BuildOptions, Vec3, VertexId};
+use crate::math::Vec3;
+use crate::mesh::{build, BuildOptions, VertexId};
 
 /// The name of the line a collar grows from (and of the line it ends in).
 pub const NECK_LINE: &str = "neck";

@@ -5,7 +5,7 @@ use std::f64::consts::TAU;
 
 use super::quads::QuadMesh;
 use super::TemplateError;
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// Where a line should be: a point on the limb's (or torso's) axis and the axis direction.
 #[derive(Clone, Copy, Debug)]

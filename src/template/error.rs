@@ -1,6 +1,6 @@
 //! Errors of template construction and loading.
 
-use crate::error::FileError;
+use crate::io::FileError;
 use crate::mesh::MeshError;
 
 /// Why a template could not be built, loaded or used.

@@ -8,11 +8,12 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::{Category, TemplateError};
-use crate::error::FileError;
 use crate::io::atomic::write_atomic;
+use crate::io::FileError;
 use crate::lines::FeatureLine;
+use crate::math::Vec3;
 use crate::mesh::topology::{boundary_loops, connected_components};
-use crate::mesh::{Polygons, SurfacePoint, TriMesh, Vec3, VertexId};
+use crate::mesh::{Polygons, SurfacePoint, TriMesh, VertexId};
 
 /// A seam: a vertex path on the template (open, e.g. a side seam, or closed, e.g. an armhole).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -9,8 +9,8 @@ use serde::Deserialize;
 use super::quads::QuadMesh;
 use super::spec::{Direction, JointSpec};
 use super::TemplateError;
-use crate::error::FileError;
-use crate::mesh::Vec3;
+use crate::io::FileError;
+use crate::math::Vec3;
 
 /// Per-vertex part labels.
 #[derive(Clone, Debug, Deserialize)]

@@ -9,7 +9,8 @@
 use std::collections::{HashMap, HashSet};
 
 use super::TemplateError;
-use crate::mesh::{Polygons, Vec3};
+use crate::math::Vec3;
+use crate::mesh::Polygons;
 
 /// A pure-quad mesh: positions, quads (counter-clockwise seen from outside) and per-vertex adjacency.
 #[derive(Clone, Debug)]

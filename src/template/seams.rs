@@ -7,7 +7,8 @@ use std::collections::{BinaryHeap, HashMap};
 use super::garment::{Seam, Spring, SpringKind};
 use super::TemplateError;
 use crate::lines::FeatureLine;
-use crate::mesh::{HalfedgeId, TriMesh, Vec3, VertexData, VertexId};
+use crate::math::Vec3;
+use crate::mesh::{HalfedgeId, TriMesh, VertexData, VertexId};
 
 /// The shortest vertex path from `from` to `to` along mesh edges, each edge costing its length times
 /// `1 + 20 d / L`, where `d` is the distance of the edge midpoint from the plane through `from`

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::{Category, TemplateError};
-use crate::error::FileError;
+use crate::io::FileError;
 
 /// The whole spec.
 #[derive(Clone, Debug, Serialize, Deserialize)]
