@@ -4,8 +4,9 @@
 
 mod common;
 
-use darts::linalg::cholesky::{amd_order, Cholesky, CholeskyAnalysis, CholeskyError};
+use darts::linalg::cholesky::{amd_order, Cholesky, CholeskyAnalysis};
 use darts::linalg::sparse::{from_csc_parts, mul_vec, symmetric_lower_mul_points, SparseMatrix};
+use darts::linalg::CholeskyError;
 use darts::math::Vec3;
 use darts::mesh::subdivide::upsample;
 use darts::mesh::{cotan_laplacian, TriMesh};
@@ -137,7 +138,9 @@ fn the_supernodal_factorization_matches_faers() {
     let (_, lower) = system(&mesh, 0.1);
     let n = lower.nrows();
     let mut ours = Cholesky::new(&lower, 3).unwrap();
-    assert!(ours.is_supernodal() && ours.factorization_is_split());
+    // That this factorization is split over two threads is checked by the unit test
+    // `linalg::cholesky::tests::a_large_body_factor_is_split_over_two_threads`.
+    assert!(ours.is_supernodal());
 
     let symbolic = factorize_symbolic_cholesky(
         lower.symbolic(),

@@ -14,6 +14,9 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::SymbolicSparseColMatRef;
 use faer::{Conj, MatMut, Par, Side};
 
+// transitional re-export, removed after the merge
+pub use super::CholeskyError;
+
 use super::point_solve::PointSolver;
 use super::supernodal_llt::SupernodalLlt;
 use super::SparseMatrix;
@@ -27,20 +30,6 @@ fn symbolic_solve_req(
     rhs_cols: usize,
 ) -> faer::dyn_stack::StackReq {
     symbolic.solve_in_place_scratch::<f64>(rhs_cols, Par::Seq)
-}
-
-/// Why a factorization failed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum CholeskyError {
-    /// The matrix is not symmetric positive definite (numerically).
-    #[error("the system matrix is not positive definite (is a component free of handles?)")]
-    NotPositiveDefinite,
-    /// The symbolic analysis failed (out of memory or index overflow).
-    #[error("symbolic Cholesky analysis failed: {0}")]
-    Symbolic(String),
-    /// The matrix given to a numeric factorization does not have the analysed size.
-    #[error("the matrix does not have the analysed sparsity pattern")]
-    Pattern,
 }
 
 /// A sparse `L L^T` factorization of a symmetric positive definite matrix, with its scratch.
@@ -259,13 +248,15 @@ impl Cholesky {
     /// Whether the numeric factorization is darts' supernodal one split over two threads (large
     /// supernodal factors whose elimination tree balances; used when rayon has two threads or
     /// more). Simplicial factors are computed by faer.
-    pub fn factorization_is_split(&self) -> bool {
+    #[cfg(test)]
+    fn factorization_is_split(&self) -> bool {
         self.numeric.as_ref().is_some_and(SupernodalLlt::is_split)
     }
 
     /// Whether [`Cholesky::solve_points`] splits the factor over two threads (large supernodal
     /// factors whose elimination tree balances; used when rayon has two threads or more).
-    pub fn point_solve_is_split(&self) -> bool {
+    #[cfg(test)]
+    fn point_solve_is_split(&self) -> bool {
         self.points.is_split()
     }
 
@@ -282,5 +273,39 @@ impl Cholesky {
     /// Dimension of the matrix.
     pub fn dim(&self) -> usize {
         self.symbolic.nrows()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use faer::sparse::{SparseColMat, Triplet};
+
+    use super::Cholesky;
+    use crate::linalg::sparse::triplets;
+    use crate::mesh::cotan_laplacian;
+    use crate::mesh::subdivide::upsample;
+
+    /// The factor of the twice-upsampled body (`-L + 0.1 I`, the system of the integration test
+    /// comparing darts' supernodal factorization with faer's) is supernodal, and both its numeric
+    /// factorization and its point solve are split over two threads, so that test covers the
+    /// two-thread paths.
+    #[test]
+    fn a_large_body_factor_is_split_over_two_threads() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/makehuman/body_apose.obj");
+        let body = crate::io::read_trimesh(&path).expect("the bundled body is a valid mesh");
+        let mesh = upsample(&body, 2).expect("the body upsamples");
+        let l = cotan_laplacian(&mesh);
+        let n = l.nrows();
+        let entries: Vec<_> = triplets(&l)
+            .filter(|&(i, j, _)| i >= j)
+            .map(|(i, j, v)| Triplet::new(i, j, if i == j { 0.1 - v } else { -v }))
+            .collect();
+        let lower = SparseColMat::try_new_from_triplets(n, n, &entries).expect("in range");
+        let chol = Cholesky::new(&lower, 3).expect("-L + 0.1 I is positive definite");
+        assert!(chol.is_supernodal());
+        assert!(chol.factorization_is_split());
+        assert!(chol.point_solve_is_split());
     }
 }

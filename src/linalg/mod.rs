@@ -1,9 +1,11 @@
 //! Sparse linear algebra: the one sparse matrix type of the library and its conversions.
 
 pub mod cholesky;
+mod error;
 mod point_solve;
 pub mod sparse;
 mod supernodal_llt;
 mod supernodes;
 
+pub use error::CholeskyError;
 pub use sparse::SparseMatrix;

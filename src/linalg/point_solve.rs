@@ -137,6 +137,7 @@ impl PointSolver {
     }
 
     /// Whether the supernodal tree is split for two threads.
+    #[cfg(test)]
     pub fn is_split(&self) -> bool {
         self.split.is_some()
     }

@@ -20,8 +20,8 @@ use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::sparse::SymbolicSparseColMatRef;
 use faer::{Accum, MatMut, MatRef, Par};
 
-use super::cholesky::CholeskyError;
 use super::supernodes::{split, Layout, Split, Supernode, Windows};
+use super::CholeskyError;
 
 /// Factorizations with fewer multiply-adds than this (estimated) run on one thread.
 const PARALLEL_MIN_FLOPS: usize = 50_000_000;
@@ -132,6 +132,7 @@ impl SupernodalLlt {
     }
 
     /// Whether the factorization is split over two threads.
+    #[cfg(test)]
     pub fn is_split(&self) -> bool {
         self.split.is_some()
     }
