@@ -3,7 +3,7 @@
 mod common;
 
 use common::load;
-use darts::linalg::sparse::{mul_vec, to_nalgebra, to_sprs, triplets};
+use darts::linalg::sparse::{mul_vec, triplets};
 use darts::math::Vec3;
 use darts::mesh::laplacian::halfedge_half_cotan;
 use darts::mesh::mass::vertex_masses;
@@ -173,13 +173,21 @@ fn masses_sum_to_the_surface_area() {
 fn conversions_keep_every_entry() {
     let mesh = load("data/cgal_arap/cactus.off");
     let l = cotan_laplacian(&mesh);
-    let na = to_nalgebra(&l);
-    let sp = to_sprs(&l);
-    assert_eq!(na.nnz(), l.compute_nnz());
-    assert_eq!(sp.nnz(), l.compute_nnz());
-    for (i, j, v) in triplets(&l) {
-        assert_eq!(na.get_entry(i, j).map(|e| e.into_value()), Some(v));
-        assert_eq!(sp.get(i, j), Some(&v));
+    #[cfg(feature = "nalgebra-sparse")]
+    {
+        let na = darts::linalg::sparse::to_nalgebra(&l);
+        assert_eq!(na.nnz(), l.compute_nnz());
+        for (i, j, v) in triplets(&l) {
+            assert_eq!(na.get_entry(i, j).map(|e| e.into_value()), Some(v));
+        }
+    }
+    #[cfg(feature = "sprs")]
+    {
+        let sp = darts::linalg::sparse::to_sprs(&l);
+        assert_eq!(sp.nnz(), l.compute_nnz());
+        for (i, j, v) in triplets(&l) {
+            assert_eq!(sp.get(i, j), Some(&v));
+        }
     }
     let m = mass_matrix(&mesh, MassKind::Voronoi);
     assert_eq!(m.compute_nnz(), mesh.n_vertices());

@@ -1,5 +1,6 @@
 //! The library's sparse matrix type (faer's compressed sparse column matrix) and conversions to the
-//! `nalgebra-sparse` and `sprs` types that users may hold.
+//! `nalgebra-sparse` and `sprs` types that users may hold (behind the cargo features of those
+//! names, both on by default).
 
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 
@@ -31,6 +32,9 @@ pub fn diagonal(values: &[f64]) -> SparseMatrix {
 }
 
 /// Copies to a `nalgebra_sparse::CscMatrix`.
+///
+/// Available with the `nalgebra-sparse` feature (on by default).
+#[cfg(feature = "nalgebra-sparse")]
 pub fn to_nalgebra(m: &SparseMatrix) -> nalgebra_sparse::CscMatrix<f64> {
     let (sym, val) = m.parts();
     nalgebra_sparse::CscMatrix::try_from_csc_data(
@@ -44,6 +48,9 @@ pub fn to_nalgebra(m: &SparseMatrix) -> nalgebra_sparse::CscMatrix<f64> {
 }
 
 /// Copies to a `sprs::CsMat` in CSC storage.
+///
+/// Available with the `sprs` feature (on by default).
+#[cfg(feature = "sprs")]
 pub fn to_sprs(m: &SparseMatrix) -> sprs::CsMat<f64> {
     let (sym, val) = m.parts();
     sprs::CsMat::new_csc(
