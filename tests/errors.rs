@@ -86,6 +86,7 @@ fn kind(e: &FileError) -> &'static str {
         FileError::Parse { .. } => "parse",
         FileError::Mesh { source, .. } => source.kind(),
         FileError::UnknownFormat { .. } => "unknown_format",
+        _ => panic!("a file error this test has no kind for: {e}"),
     }
 }
 

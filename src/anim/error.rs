@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 /// What is wrong with a BVH file (see [`BvhError`] for the file and line).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum BvhErrorKind {
     /// A `ROOT` or `JOINT` block has no `CHANNELS` line before its first child or closing brace.
     #[error("joint {joint} has no CHANNELS line")]
@@ -62,6 +63,7 @@ pub struct BvhError {
 
 /// Any error of the `anim` module. The docs of each variant say when it occurs.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum AnimError {
     /// A rig, weights or pose JSON file could not be read or parsed.
     #[error("{path}: {message}")]

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 /// What is wrong with a camera, a mask or a distance-field query.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum CameraError {
     /// A file could not be read.
     #[error("{path}: {source}")]

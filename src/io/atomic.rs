@@ -2,7 +2,7 @@
 //! over the target, so an interrupted run leaves either the old file or the complete new one.
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -41,15 +41,4 @@ fn temporary_path(path: &Path) -> PathBuf {
         COUNTER.fetch_add(1, Ordering::Relaxed)
     );
     path.with_file_name(unique)
-}
-
-/// Formats a float so that parsing it back gives the same `f64` (shortest round-trip form), in
-/// positional notation for ordinary magnitudes and scientific notation otherwise.
-pub fn write_f64(w: &mut impl Write, x: f64) -> std::io::Result<()> {
-    let a = x.abs();
-    if a == 0.0 || (1e-5..1e15).contains(&a) {
-        write!(w, "{x}")
-    } else {
-        write!(w, "{x:e}")
-    }
 }

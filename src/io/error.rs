@@ -6,6 +6,7 @@ use crate::mesh::MeshError;
 
 /// A problem with a file, naming the file and, where it applies, the 1-based line.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum FileError {
     /// The operating system refused to read or write.
     #[error("{path}: {source}")]

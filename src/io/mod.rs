@@ -12,6 +12,7 @@ pub mod mtx;
 pub mod obj;
 pub mod off;
 pub mod ply;
+pub mod text;
 
 pub use error::FileError;
 

@@ -7,7 +7,8 @@
 use std::io::Write;
 use std::path::Path;
 
-use super::atomic::{write_atomic, write_f64};
+use super::atomic::write_atomic;
+use super::text::write_point_line;
 use super::FileError;
 use super::MeshFile;
 use crate::math::Vec3;
@@ -225,12 +226,7 @@ pub fn write_obj_polygons(
         writeln!(w, "# written by darts {}", env!("CARGO_PKG_VERSION"))?;
         for p in positions {
             w.write_all(b"v ")?;
-            write_f64(w, p.x)?;
-            w.write_all(b" ")?;
-            write_f64(w, p.y)?;
-            w.write_all(b" ")?;
-            write_f64(w, p.z)?;
-            w.write_all(b"\n")?;
+            write_point_line(w, p)?;
         }
         for f in faces.iter() {
             w.write_all(b"f")?;

@@ -4,7 +4,8 @@
 use std::io::Write;
 use std::path::Path;
 
-use super::atomic::{write_atomic, write_f64};
+use super::atomic::write_atomic;
+use super::text::{write_point_line, write_triangle_lines};
 use super::FileError;
 use crate::math::Vec3;
 
@@ -38,16 +39,9 @@ pub fn write_ply(
         match encoding {
             PlyEncoding::Ascii => {
                 for p in positions {
-                    write_f64(w, p.x)?;
-                    w.write_all(b" ")?;
-                    write_f64(w, p.y)?;
-                    w.write_all(b" ")?;
-                    write_f64(w, p.z)?;
-                    w.write_all(b"\n")?;
+                    write_point_line(w, p)?;
                 }
-                for t in triangles {
-                    writeln!(w, "3 {} {} {}", t[0], t[1], t[2])?;
-                }
+                write_triangle_lines(w, triangles)?;
             }
             PlyEncoding::BinaryLittleEndian => {
                 for p in positions {

@@ -7,6 +7,7 @@ use crate::math::{first_non_finite, Vec3};
 /// `name` is the line's name, or for the loss functions that take bare point slices the role of the
 /// slice (e.g. `"chamfer set a"`, `"circularity points"`).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum LinesError {
     /// Fewer points than the operation needs (2 for an open line, 3 for a loop, or the `n` asked of
     /// a resampling).

@@ -6,6 +6,7 @@ use super::ids::{FaceId, VertexId};
 /// triangulation), vertices by their input index, so a message points at the offending element of
 /// the caller's data or file.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum MeshError {
     /// The mesh has no vertices or no faces.
     #[error("empty mesh: {vertices} vertices, {faces} faces")]

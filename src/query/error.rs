@@ -2,6 +2,7 @@
 
 /// What is wrong with a surface query.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum QueryError {
     /// A query point has a NaN or infinite coordinate.
     #[error("query point {index} is not finite: {point:?}")]
