@@ -11,6 +11,12 @@ use super::FileError;
 static COUNTER: AtomicU64 = AtomicU64::new(0);
 
 /// Writes `path` atomically with the bytes that `fill` writes into a buffered writer.
+///
+/// # Errors
+///
+/// [`FileError::Io`] naming `path` when the temporary file cannot be created, written (including
+/// any error `fill` returns), flushed to disk or renamed over `path`; the temporary file is then
+/// removed and `path` left as it was.
 pub fn write_atomic<F>(path: &Path, fill: F) -> Result<(), FileError>
 where
     F: FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,

@@ -45,6 +45,11 @@ pub struct MeshFile {
 
 impl MeshFile {
     /// Validates and triangulates the content, mapping mesh errors to the file line they come from.
+    ///
+    /// # Errors
+    ///
+    /// [`FileError::Mesh`] with the [`MeshError`] of [`build()`], and the 1-based line of the face
+    /// or vertex it names.
     pub fn to_mesh(&self, path: &Path, options: BuildOptions) -> Result<Built, FileError> {
         build(self.positions.clone(), &self.faces, options).map_err(|e| self.locate(path, e))
     }
@@ -77,6 +82,10 @@ pub enum Format {
 
 impl Format {
     /// The format named by the extension of `path` (case-insensitive).
+    ///
+    /// # Errors
+    ///
+    /// [`FileError::UnknownFormat`] for an extension other than `obj`, `off` or `ply`.
     pub fn of(path: &Path) -> Result<Self, FileError> {
         let ext = path
             .extension()
@@ -93,6 +102,12 @@ impl Format {
 }
 
 /// Reads the raw content of an OBJ, OFF or PLY file.
+///
+/// # Errors
+///
+/// [`FileError::UnknownFormat`] for an unknown extension, [`FileError::Io`] when the file cannot be
+/// read, [`FileError::Parse`] (with its line) when the text does not follow the format, and
+/// [`FileError::Mesh`] for an OBJ face index that no 32-bit id can hold.
 pub fn read_mesh_file(path: &Path) -> Result<MeshFile, FileError> {
     let format = Format::of(path)?;
     let bytes = std::fs::read(path).map_err(|e| FileError::io(path, e))?;
@@ -104,16 +119,30 @@ pub fn read_mesh_file(path: &Path) -> Result<MeshFile, FileError> {
 }
 
 /// Reads an OBJ, OFF or PLY file and builds the validated triangle mesh.
+///
+/// # Errors
+///
+/// The errors of [`read_mesh_file`], and [`FileError::Mesh`] when the content is not a valid mesh
+/// under `options` (see [`MeshFile::to_mesh`]).
 pub fn read_mesh(path: &Path, options: BuildOptions) -> Result<Built, FileError> {
     read_mesh_file(path)?.to_mesh(path, options)
 }
 
 /// Reads a mesh with the default (strict) options and returns just the mesh.
+///
+/// # Errors
+///
+/// As [`read_mesh`] with [`BuildOptions::default`].
 pub fn read_trimesh(path: &Path) -> Result<TriMesh, FileError> {
     Ok(read_mesh(path, BuildOptions::default())?.mesh)
 }
 
 /// Writes a triangle mesh in the format of the extension (PLY as binary little-endian).
+///
+/// # Errors
+///
+/// [`FileError::UnknownFormat`] for an unknown extension, [`FileError::Io`] when the file cannot be
+/// written (the target is then left as it was).
 pub fn write_trimesh(path: &Path, mesh: &TriMesh) -> Result<(), FileError> {
     let tris = mesh.triangle_indices();
     let positions = mesh.positions.as_slice();

@@ -9,6 +9,10 @@ use super::FileError;
 use crate::linalg::sparse::{triplets, SparseMatrix};
 
 /// Writes every stored entry of `m` as a `general` real coordinate matrix (1-based indices).
+///
+/// # Errors
+///
+/// [`FileError::Io`] when the file cannot be written (the target is then left as it was).
 pub fn write_matrix_market(path: &Path, m: &SparseMatrix) -> Result<(), FileError> {
     write_atomic(path, |w| {
         writeln!(w, "%%MatrixMarket matrix coordinate real general")?;

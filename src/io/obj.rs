@@ -87,6 +87,12 @@ fn checked(
 }
 
 /// Parses OBJ text. Faces may only refer to vertices defined before them (as in the format).
+///
+/// # Errors
+///
+/// [`FileError::Parse`] with the 1-based line of a malformed or unknown statement, a bad number or
+/// an index to a vertex not yet defined; [`FileError::Mesh`] ([`MeshError::IndexOutOfRange`]) for
+/// an index that no 32-bit id can hold.
 pub fn parse_obj(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
     let mut out = MeshFile::default();
     let mut corners: Vec<u32> = Vec::with_capacity(8);
@@ -212,11 +218,19 @@ pub fn parse_obj(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
 }
 
 /// Writes vertices and triangles (or any polygons) as OBJ, atomically, with round-trip precision.
+///
+/// # Errors
+///
+/// [`FileError::Io`] when the file cannot be written (the target is then left as it was).
 pub fn write_obj(path: &Path, positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<(), FileError> {
     write_obj_polygons(path, positions, &Polygons::from_triangles(triangles))
 }
 
 /// Writes vertices and polygons as OBJ, atomically, with round-trip precision.
+///
+/// # Errors
+///
+/// [`FileError::Io`] when the file cannot be written (the target is then left as it was).
 pub fn write_obj_polygons(
     path: &Path,
     positions: &[Vec3],

@@ -11,6 +11,11 @@ use super::MeshFile;
 use crate::math::Vec3;
 
 /// Parses OFF text.
+///
+/// # Errors
+///
+/// [`FileError::Parse`] with the 1-based line (0 when the file ended early) of a missing header or
+/// count, a bad number or index, or text that is not UTF-8.
 pub fn parse_off(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
     let text = std::str::from_utf8(bytes)
         .map_err(|e| FileError::parse(path, 1, format!("not UTF-8 text: {e}")))?;
@@ -112,6 +117,10 @@ pub fn parse_off(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
 }
 
 /// Writes vertices and triangles as OFF, atomically, with round-trip precision.
+///
+/// # Errors
+///
+/// [`FileError::Io`] when the file cannot be written (the target is then left as it was).
 pub fn write_off(path: &Path, positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<(), FileError> {
     write_atomic(path, |w| {
         writeln!(w, "OFF\n{} {} 0", positions.len(), triangles.len())?;

@@ -19,6 +19,10 @@ pub enum PlyEncoding {
 }
 
 /// Writes vertices and triangles as PLY, atomically.
+///
+/// # Errors
+///
+/// [`FileError::Io`] when the file cannot be written (the target is then left as it was).
 pub fn write_ply(
     path: &Path,
     positions: &[Vec3],
@@ -143,6 +147,11 @@ struct Element {
 /// (any scalar type; other properties skipped) and the `face` element's `vertex_indices` (or
 /// `vertex_index`) lists; other elements are skipped. Errors name the 1-based line (for binary
 /// bodies, the `end_header` line).
+///
+/// # Errors
+///
+/// [`FileError::Parse`] with the 1-based line (for a binary body the `end_header` line) of a
+/// malformed header, an unsupported property type or a body that ends early or does not parse.
 pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<super::MeshFile, FileError> {
     let bad = |line: usize, m: String| FileError::parse(path, line, m);
     // Header: text lines up to end_header.

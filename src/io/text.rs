@@ -7,6 +7,10 @@ use crate::math::Vec3;
 
 /// Formats a float so that parsing it back gives the same `f64` (shortest round-trip form), in
 /// positional notation for ordinary magnitudes and scientific notation otherwise.
+///
+/// # Errors
+///
+/// Any error of `w`.
 pub fn write_f64(w: &mut impl Write, x: f64) -> std::io::Result<()> {
     let a = x.abs();
     if a == 0.0 || (1e-5..1e15).contains(&a) {
@@ -18,6 +22,10 @@ pub fn write_f64(w: &mut impl Write, x: f64) -> std::io::Result<()> {
 
 /// Writes `x y z` of `p` (each with [`write_f64`]) and a newline: a vertex line of OFF and ASCII
 /// PLY, the rest of an OBJ `v` line.
+///
+/// # Errors
+///
+/// Any error of `w`.
 pub fn write_point_line(w: &mut impl Write, p: &Vec3) -> std::io::Result<()> {
     write_f64(w, p.x)?;
     w.write_all(b" ")?;
@@ -28,6 +36,10 @@ pub fn write_point_line(w: &mut impl Write, p: &Vec3) -> std::io::Result<()> {
 }
 
 /// Writes one `3 a b c` line (0-based indices) per triangle: the face lines of OFF and ASCII PLY.
+///
+/// # Errors
+///
+/// Any error of `w`.
 pub fn write_triangle_lines(w: &mut impl Write, triangles: &[[u32; 3]]) -> std::io::Result<()> {
     for t in triangles {
         writeln!(w, "3 {} {} {}", t[0], t[1], t[2])?;

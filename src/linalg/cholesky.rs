@@ -56,6 +56,11 @@ pub struct Cholesky {
 /// pattern given by its lower triangle (CSC, rows sorted within each column, no duplicates):
 /// `fwd[p]` is the unknown eliminated at position `p`. AMD breaks ties by position, so the
 /// numbering of the unknowns influences the fill. O(nnz) memory; roughly O(nnz) time on meshes.
+///
+/// # Errors
+///
+/// [`CholeskyError::Pattern`] when `lower` is not square, [`CholeskyError::Symbolic`] when faer's
+/// ordering fails (index overflow).
 pub fn amd_order(lower: SymbolicSparseColMatRef<'_, usize>) -> Result<Vec<usize>, CholeskyError> {
     let n = lower.nrows();
     if lower.ncols() != n {
@@ -89,6 +94,13 @@ pub struct CholeskyAnalysis {
 impl CholeskyAnalysis {
     /// Analyses the pattern of the lower triangle of an SPD matrix (sorted CSC), for solves with up
     /// to `rhs_cols` right-hand sides at once.
+    ///
+    /// # Errors
+    ///
+    /// [`CholeskyError::Symbolic`] when the symbolic analysis fails (out of memory or index
+    /// overflow, including more entries than darts' supernodal plan addresses with 32-bit offsets),
+    /// [`CholeskyError::Pattern`] when `lower` has an entry outside the lower triangle's analysed
+    /// structure.
     pub fn new(
         lower: SymbolicSparseColMatRef<'_, usize>,
         rhs_cols: usize,
@@ -105,6 +117,11 @@ impl CholeskyAnalysis {
 
     /// [`CholeskyAnalysis::new`] with a given elimination order: `fwd[p]` is the unknown
     /// eliminated at position `p` (a permutation, else [`CholeskyError::Pattern`]).
+    ///
+    /// # Errors
+    ///
+    /// [`CholeskyError::Pattern`] when `fwd` is not a permutation of `0..n`, otherwise the errors
+    /// of [`CholeskyAnalysis::new`].
     pub fn with_order(
         lower: SymbolicSparseColMatRef<'_, usize>,
         fwd: &[usize],
@@ -157,6 +174,11 @@ impl CholeskyAnalysis {
     }
 
     /// Factors `lower`, which must have the analysed pattern (else [`CholeskyError::Pattern`]).
+    ///
+    /// # Errors
+    ///
+    /// [`CholeskyError::Pattern`] when `lower` does not have the analysed size or pattern,
+    /// [`CholeskyError::NotPositiveDefinite`] when a pivot is not positive.
     pub fn factor(self, lower: &SparseMatrix) -> Result<Cholesky, CholeskyError> {
         let symbolic = self.symbolic;
         if lower.nrows() != symbolic.nrows() || lower.ncols() != symbolic.ncols() {
@@ -186,11 +208,21 @@ impl CholeskyAnalysis {
 impl Cholesky {
     /// Analyses and factors `lower` (lower triangle of an SPD matrix, sorted CSC), preparing scratch
     /// for solves with up to `rhs_cols` right-hand sides at once.
+    ///
+    /// # Errors
+    ///
+    /// The errors of [`CholeskyAnalysis::new`] and of [`CholeskyAnalysis::factor`].
     pub fn new(lower: &SparseMatrix, rhs_cols: usize) -> Result<Self, CholeskyError> {
         CholeskyAnalysis::new(lower.symbolic(), rhs_cols)?.factor(lower)
     }
 
     /// Recomputes the numeric factor for new values on the same sparsity pattern.
+    ///
+    /// # Errors
+    ///
+    /// [`CholeskyError::NotPositiveDefinite`] when a pivot is not positive (the factor's values are
+    /// then invalid until a successful refactorization), [`CholeskyError::Pattern`] when `lower`
+    /// does not have the analysed pattern.
     pub fn refactor(&mut self, lower: &SparseMatrix) -> Result<(), CholeskyError> {
         if let Some(numeric) = &mut self.numeric {
             return numeric.factor(self.points.layout(), lower.val(), &mut self.values);

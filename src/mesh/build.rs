@@ -71,6 +71,13 @@ pub const ZERO_AREA_RATIO: f64 = 1e-12;
 /// let built = build(p, &f, BuildOptions::default()).unwrap();
 /// assert_eq!(built.mesh.n_faces(), 2);
 /// ```
+///
+/// # Errors
+///
+/// The first [`MeshError`] found that `options` do not drop: an empty or too large mesh, a face
+/// with fewer than three corners, an index out of range or repeated, a non-finite coordinate, a
+/// non-manifold edge or vertex, inconsistent orientation, a zero-area face or an unreferenced
+/// vertex ([`diagnose`] lists all of them).
 pub fn build(
     positions: Vec<Vec3>,
     faces: &Polygons,

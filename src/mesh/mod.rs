@@ -45,6 +45,10 @@ pub struct TriMesh {
 
 impl TriMesh {
     /// Builds a mesh from triangles given as index triples (see [`build()`] for the checks).
+    ///
+    /// # Errors
+    ///
+    /// The [`MeshError`] of [`build()`] with the default (strict) options.
     pub fn from_triangles(positions: Vec<Vec3>, triangles: &[[u32; 3]]) -> Result<Self, MeshError> {
         Ok(build(
             positions,
@@ -86,6 +90,12 @@ impl TriMesh {
             .collect()
     }
     /// The same connectivity with new positions (e.g. a deformed pose).
+    ///
+    /// # Errors
+    ///
+    /// [`MeshError::LengthMismatch`] when `positions` does not have one entry per vertex,
+    /// [`MeshError::NonFiniteCoordinate`] naming the first vertex with a NaN or infinite
+    /// coordinate.
     pub fn with_positions(&self, positions: Vec<Vec3>) -> Result<Self, MeshError> {
         if positions.len() != self.n_vertices() {
             return Err(MeshError::LengthMismatch {

@@ -10,6 +10,11 @@ use super::{build, BuildOptions, MeshError, TriMesh};
 ///
 /// One level maps `(V, E, F)` to `(V + E, 2E + 3F, 4F)`. The error case is unreachable for a valid
 /// input (kept so no panic can come from here).
+///
+/// # Errors
+///
+/// A [`MeshError`] of rebuilding a subdivided level; unreachable for a valid input (kept so no
+/// panic can come from here).
 pub fn upsample(mesh: &TriMesh, levels: usize) -> Result<TriMesh, MeshError> {
     let mut current = mesh.clone();
     for _ in 0..levels {

@@ -16,11 +16,13 @@ pub struct SubMesh {
     pub face_parent: Vec<FaceId>,
 }
 
-/// Extracts the faces `faces` of `mesh` (duplicates ignored, order kept) as a new mesh.
+/// Extracts the faces `faces` of `mesh` (duplicates ignored, order kept) as a new mesh. O(V + F).
+///
+/// # Errors
 ///
 /// Fails with the [`MeshError`] of the result when it is not a valid mesh on its own (e.g. two
 /// regions touching at a single vertex form a bow-tie), with ids naming the sub-mesh's elements, or
-/// with [`MeshError::IndexOutOfRange`] when a face id is out of range. O(V + F).
+/// with [`MeshError::IndexOutOfRange`] when a face id is out of range.
 pub fn extract_faces(mesh: &TriMesh, faces: &[FaceId]) -> Result<SubMesh, MeshError> {
     let c = &mesh.connectivity;
     let mut taken = vec![false; c.n_faces()];

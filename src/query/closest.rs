@@ -23,6 +23,8 @@ impl SurfaceQuery {
     /// The closest surface point to `p`. O(log F) expected (best-first descent of the AABB tree).
     /// When several points are equally near (e.g. on a shared edge), any one of them is returned.
     ///
+    /// # Errors
+    ///
     /// Fails with [`QueryError::NonFinitePoint`] (index 0) when `p` has a NaN or infinite
     /// coordinate.
     pub fn closest_point(&self, p: Vec3) -> Result<Closest, QueryError> {
@@ -31,6 +33,8 @@ impl SurfaceQuery {
     }
 
     /// [`Self::closest_point`] for many points, in parallel (rayon); the result is in input order.
+    ///
+    /// # Errors
     ///
     /// Fails with [`QueryError::NonFinitePoint`] naming the first bad point's index.
     pub fn closest_points(&self, ps: &[Vec3]) -> Result<Vec<Closest>, QueryError> {
@@ -45,6 +49,11 @@ impl SurfaceQuery {
     /// closest face of the previous iteration). The answer is the same as without the hint (the
     /// distance to the hinted face only bounds the search, which then prunes more of the tree), so
     /// a wrong hint costs time, never accuracy. `hints` must be as long as `ps`.
+    ///
+    /// # Errors
+    ///
+    /// [`QueryError::NonFinitePoint`] naming the first bad point's index, [`QueryError::HintCount`]
+    /// when `hints` and `ps` differ in length.
     pub fn closest_points_hinted(
         &self,
         ps: &[Vec3],

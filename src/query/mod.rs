@@ -65,6 +65,8 @@ impl SurfaceQuery {
     /// Builds the query structure for `mesh`: copies positions and triangles, builds parry's AABB
     /// tree and the pseudonormals. O(F log F) time, O(V + F) memory.
     ///
+    /// # Errors
+    ///
     /// Fails with [`QueryError::EmptyMesh`] when the mesh has no face.
     pub fn new(mesh: &TriMesh) -> Result<Self, QueryError> {
         if mesh.n_faces() == 0 {

@@ -22,6 +22,8 @@ impl SurfaceQuery {
     /// The first point of the surface on the ray `origin + t * direction`, `0 <= t <= max_t`, or
     /// `None` when the ray misses (both sides of every triangle count). O(log F) expected.
     ///
+    /// # Errors
+    ///
     /// Fails with [`QueryError::NonFinitePoint`] when the origin or direction is not finite (index
     /// 0: origin, 1: direction) and with [`QueryError::ZeroDirection`] for a zero direction.
     pub fn cast_ray(

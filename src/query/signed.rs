@@ -100,12 +100,18 @@ impl SurfaceQuery {
     /// The signed distance from `p` to the surface, negative inside, with the pseudonormal sign
     /// ([`SignMethod::Pseudonormal`]; see the module docs for when it is reliable). O(log F).
     ///
+    /// # Errors
+    ///
     /// Fails with [`QueryError::NonFinitePoint`] (index 0) when `p` is not finite.
     pub fn signed_distance(&self, p: Vec3) -> Result<Signed, QueryError> {
         self.signed_distance_with(p, SignMethod::Pseudonormal)
     }
 
     /// [`Self::signed_distance`] with a chosen [`SignMethod`].
+    ///
+    /// # Errors
+    ///
+    /// [`QueryError::NonFinitePoint`] (index 0) when `p` is not finite.
     pub fn signed_distance_with(&self, p: Vec3, method: SignMethod) -> Result<Signed, QueryError> {
         check_finite(&[p])?;
         self.signed_unchecked(p, method, None)
@@ -113,12 +119,18 @@ impl SurfaceQuery {
 
     /// [`Self::signed_distance`] for many points, in parallel (rayon), in input order.
     ///
+    /// # Errors
+    ///
     /// Fails with [`QueryError::NonFinitePoint`] naming the first bad point's index.
     pub fn signed_distances(&self, ps: &[Vec3]) -> Result<Vec<Signed>, QueryError> {
         self.signed_distances_with(ps, SignMethod::Pseudonormal)
     }
 
     /// [`Self::signed_distances`] with a chosen [`SignMethod`].
+    ///
+    /// # Errors
+    ///
+    /// [`QueryError::NonFinitePoint`] naming the first bad point's index.
     pub fn signed_distances_with(
         &self,
         ps: &[Vec3],
@@ -132,6 +144,11 @@ impl SurfaceQuery {
 
     /// [`Self::signed_distances`] with a hinted nearby face per point (see
     /// [`Self::closest_points_hinted`]: same answers, faster when the hints are good).
+    ///
+    /// # Errors
+    ///
+    /// [`QueryError::NonFinitePoint`] naming the first bad point's index, [`QueryError::HintCount`]
+    /// when `hints` and `ps` differ in length.
     pub fn signed_distances_hinted(
         &self,
         ps: &[Vec3],

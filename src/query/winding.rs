@@ -15,6 +15,8 @@ impl SurfaceQuery {
     /// Exact evaluation, O(F) per query, parallel over triangles (no hierarchical approximation).
     /// Solid angles use Van Oosterom-Strackee's `atan2` formula, accurate at any distance.
     ///
+    /// # Errors
+    ///
     /// Fails with [`QueryError::NonFinitePoint`] when `p` has a NaN or infinite coordinate.
     pub fn winding_number(&self, p: Vec3) -> Result<f64, QueryError> {
         check_finite(&[p])?;
