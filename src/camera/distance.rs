@@ -3,36 +3,13 @@
 
 use rayon::prelude::*;
 
-use super::{CameraError, Mask};
+use super::{CameraError, Grid, Mask};
 
-/// A scalar field on the pixel grid, in pixels, row-major like [`Mask`]: value `(i, j)` belongs to
-/// the pixel centre `(u, v) = (i, j)`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct DistanceField {
-    width: u32,
-    height: u32,
-    values: Vec<f64>,
-}
+/// A scalar field on the pixel [`Grid`] (the same as a [`Mask`]'s), in pixels: value `(i, j)`
+/// belongs to the pixel centre `(u, v) = (i, j)`.
+pub type DistanceField = Grid<f64>;
 
 impl DistanceField {
-    /// Width in pixels.
-    pub fn width(&self) -> u32 {
-        self.width
-    }
-    /// Height in pixels.
-    pub fn height(&self) -> u32 {
-        self.height
-    }
-    /// The value at pixel `(i, j)`; `None` outside the image.
-    pub fn get(&self, i: u32, j: u32) -> Option<f64> {
-        (i < self.width && j < self.height)
-            .then(|| self.values[j as usize * self.width as usize + i as usize])
-    }
-    /// The values, row-major.
-    pub fn as_slice(&self) -> &[f64] {
-        &self.values
-    }
-
     /// The bilinear interpolant of the pixel-centre values at `(u, v)` and its exact partial
     /// derivatives: `(value, d/du, d/dv)`. O(1).
     ///

@@ -2,17 +2,10 @@
 
 use std::path::Path;
 
-use super::{Camera, CameraError};
+use super::{Camera, CameraError, Grid};
 
-/// A binary image: `true` for foreground (the silhouette). Row-major, pixel `(i, j)` (column `i`,
-/// row `j`, row 0 at the top) at index `j * width + i`; pixel centres at integer `(u, v)` (module
-/// docs). At least 1x1.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Mask {
-    width: u32,
-    height: u32,
-    pixels: Vec<bool>,
-}
+/// A binary image on the pixel [`Grid`]: `true` for foreground (the silhouette).
+pub type Mask = Grid<bool>;
 
 impl Mask {
     /// A mask from row-major pixels. Fails when a dimension is zero or `pixels` does not hold
@@ -34,7 +27,7 @@ impl Mask {
         Ok(Self {
             width,
             height,
-            pixels,
+            values: pixels,
         })
     }
 
@@ -100,25 +93,8 @@ impl Mask {
         }
     }
 
-    /// Width in pixels.
-    pub fn width(&self) -> u32 {
-        self.width
-    }
-    /// Height in pixels.
-    pub fn height(&self) -> u32 {
-        self.height
-    }
-    /// Whether pixel `(i, j)` is foreground; `None` outside the image.
-    pub fn get(&self, i: u32, j: u32) -> Option<bool> {
-        (i < self.width && j < self.height)
-            .then(|| self.pixels[j as usize * self.width as usize + i as usize])
-    }
-    /// The pixels, row-major.
-    pub fn as_slice(&self) -> &[bool] {
-        &self.pixels
-    }
     /// Number of foreground pixels.
     pub fn count_foreground(&self) -> usize {
-        self.pixels.iter().filter(|&&p| p).count()
+        self.values.iter().filter(|&&p| p).count()
     }
 }

@@ -14,10 +14,12 @@
 
 mod distance;
 mod error;
+mod grid;
 mod mask;
 mod pinhole;
 
 pub use distance::DistanceField;
 pub use error::CameraError;
+pub use grid::Grid;
 pub use mask::Mask;
 pub use pinhole::{Camera, CameraFile, Intrinsics, Jacobian};
