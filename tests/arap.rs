@@ -52,7 +52,7 @@ fn rest_pose_stays_put_with_zero_energy() {
     ] {
         let mesh = load(rel);
         let h = handles(&mesh);
-        let mut arap = Arap::new(&mesh, energy, &h, &[]).unwrap();
+        let mut arap = Arap::with_handles(&mesh, energy, &h).unwrap();
         let targets: Vec<Vec3> = h.iter().map(|&v| mesh.positions[v]).collect();
         for acceleration in ACCELERATIONS {
             let mut x = mesh.positions.as_slice().to_vec();
@@ -89,7 +89,7 @@ fn rigid_handle_motion_gives_the_rigid_motion() {
         .into_iter()
         .flat_map(|e| ACCELERATIONS[1..].iter().map(move |&a| (e, a)))
     {
-        let mut arap = Arap::new(&mesh, energy, &h, &[]).unwrap();
+        let mut arap = Arap::with_handles(&mesh, energy, &h).unwrap();
         let targets: Vec<Vec3> = h.iter().map(|&v| rigid(mesh.positions[v])).collect();
         let mut x = mesh.positions.as_slice().to_vec();
         let opts = SolveOptions {
@@ -182,7 +182,7 @@ fn the_reported_energy_is_the_sum_over_cells() {
         .collect();
     let laplacian = darts::mesh::cotan_laplacian(&mesh);
     for energy in ENERGIES {
-        let mut arap = Arap::new(&mesh, energy, &h, &[]).unwrap();
+        let mut arap = Arap::with_handles(&mesh, energy, &h).unwrap();
         let mut x = rest.clone();
         let opts = SolveOptions {
             max_iterations: 5,
@@ -234,7 +234,7 @@ fn the_reported_energy_is_the_sum_over_cells() {
 fn energy_never_increases_over_plain_iterations() {
     let (mesh, h, t) = cylinder_problem();
     for energy in ENERGIES {
-        let mut arap = Arap::new(&mesh, energy, &h, &[]).unwrap();
+        let mut arap = Arap::with_handles(&mesh, energy, &h).unwrap();
         let mut x = mesh.positions.as_slice().to_vec();
         let opts = SolveOptions {
             max_iterations: 60,
@@ -258,7 +258,7 @@ fn energy_never_increases_over_plain_iterations() {
 #[test]
 fn anderson_reaches_the_same_energy_in_fewer_iterations() {
     let (mesh, h, t) = cylinder_problem();
-    let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h, &[]).unwrap();
+    let mut arap = Arap::with_handles(&mesh, ArapEnergy::SpokesAndRims, &h).unwrap();
     let goal = hundred_from_rest(&mut arap, &mesh, &t, Acceleration::None).final_energy();
     let fast = hundred_from_rest(&mut arap, &mesh, &t, Acceleration::Anderson { window: 5 });
     let reached = fast
@@ -288,7 +288,7 @@ fn anderson_reaches_the_same_energy_in_fewer_iterations() {
 #[test]
 fn anderson_leaves_the_plateau_of_a_long_twist() {
     let (mesh, h, t) = jittered_twisted_cylinder(100, 250, 4.0 / 100.0, 0.2);
-    let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h, &[]).unwrap();
+    let mut arap = Arap::with_handles(&mesh, ArapEnergy::SpokesAndRims, &h).unwrap();
     let mut run = |acceleration| hundred_from_rest(&mut arap, &mesh, &t, acceleration);
     let plain = run(Acceleration::None);
     let goal = plain.final_energy();
@@ -339,7 +339,7 @@ fn lbfgs_reaches_plain_energy_sooner_and_never_rises() {
     for (rings, around) in [(24, 32), (120, 16)] {
         let (mesh, h, t) = twisted_cylinder(rings, around);
         for energy in ENERGIES {
-            let mut arap = Arap::new(&mesh, energy, &h, &[]).unwrap();
+            let mut arap = Arap::with_handles(&mesh, energy, &h).unwrap();
             let run =
                 |arap: &mut Arap, acceleration| hundred_from_rest(arap, &mesh, &t, acceleration);
             let plain = run(&mut arap, Acceleration::None);
@@ -379,7 +379,7 @@ fn lbfgs_reaches_plain_energy_sooner_and_never_rises() {
 #[test]
 fn early_stop_follows_the_tolerance() {
     let (mesh, h, t) = cylinder_problem();
-    let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h, &[]).unwrap();
+    let mut arap = Arap::with_handles(&mesh, ArapEnergy::SpokesAndRims, &h).unwrap();
     let mut x = mesh.positions.as_slice().to_vec();
     let r = arap
         .solve(
@@ -446,7 +446,7 @@ fn bad_problems_give_named_errors() {
     let n = mesh.n_vertices();
     let e = ArapEnergy::SpokesAndRims;
     assert!(matches!(
-        Arap::new(&mesh, e, &[VertexId(0), VertexId(n as u32)], &[]),
+        Arap::with_handles(&mesh, e, &[VertexId(0), VertexId(n as u32)]),
         Err(ArapError::VertexOutOfRange {
             role: "handle",
             position: 1,
@@ -454,14 +454,14 @@ fn bad_problems_give_named_errors() {
         })
     ));
     assert!(matches!(
-        Arap::new(&mesh, e, &[VertexId(3), VertexId(3)], &[]),
+        Arap::with_handles(&mesh, e, &[VertexId(3), VertexId(3)]),
         Err(ArapError::RepeatedVertex {
             vertex: VertexId(3),
             ..
         })
     ));
     assert!(matches!(
-        Arap::new(&mesh, e, &[], &[]),
+        Arap::with_handles(&mesh, e, &[]),
         Err(ArapError::FreeComponent { component: 0, .. })
     ));
     assert!(matches!(
@@ -472,7 +472,7 @@ fn bad_problems_give_named_errors() {
         Arap::new(&mesh, e, &[VertexId(1)], &[(VertexId(2), f64::NAN)]),
         Err(ArapError::BadWeight { .. })
     ));
-    let mut arap = Arap::new(&mesh, e, &[VertexId(1), VertexId(2)], &[]).unwrap();
+    let mut arap = Arap::with_handles(&mesh, e, &[VertexId(1), VertexId(2)]).unwrap();
     let mut x = mesh.positions.as_slice().to_vec();
     let opts = SolveOptions::default();
     assert!(matches!(
@@ -532,7 +532,7 @@ fn bad_problems_give_named_errors() {
     );
     let two = TriMesh::from_triangles(p, &f).unwrap();
     assert!(matches!(
-        Arap::new(&two, e, &[VertexId(0)], &[]),
+        Arap::with_handles(&two, e, &[VertexId(0)]),
         Err(ArapError::FreeComponent { component: 1, vertex, vertices }) if vertex.idx() == n && vertices == n
     ));
     // A soft target anchors a component too.
@@ -547,11 +547,11 @@ fn a_new_handle_set_gives_the_same_result_as_a_fresh_problem() {
         tolerance: 0.0,
         acceleration: Acceleration::None,
     };
-    let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h[..4], &[]).unwrap();
+    let mut arap = Arap::with_handles(&mesh, ArapEnergy::SpokesAndRims, &h[..4]).unwrap();
     arap.set_handles(&h, &[]).unwrap();
     let mut x = mesh.positions.as_slice().to_vec();
     let a = arap.solve(&t, &mut x, &opts).unwrap();
-    let mut fresh = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &h, &[]).unwrap();
+    let mut fresh = Arap::with_handles(&mesh, ArapEnergy::SpokesAndRims, &h).unwrap();
     let mut y = mesh.positions.as_slice().to_vec();
     let b = fresh.solve(&t, &mut y, &opts).unwrap();
     assert_eq!(a.energies, b.energies);
@@ -686,7 +686,7 @@ fn with_a_scale_range_a_uniformly_scaled_target_costs_nothing() {
         tolerance: 0.0,
         acceleration: Acceleration::Anderson { window: 5 },
     };
-    let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &handles, &[]).unwrap();
+    let mut arap = Arap::with_handles(&mesh, ArapEnergy::SpokesAndRims, &handles).unwrap();
     let mut rigid = mesh.positions.as_slice().to_vec();
     let rigid_energy = arap
         .solve(&targets, &mut rigid, &options)
@@ -742,7 +742,7 @@ fn with_a_scale_range_a_uniformly_scaled_target_costs_nothing() {
 fn lbfgs_converges_to_the_plain_iterations_minimiser() {
     let (mesh, h, t) = cylinder_problem();
     for energy in ENERGIES {
-        let mut arap = Arap::new(&mesh, energy, &h, &[]).unwrap();
+        let mut arap = Arap::with_handles(&mesh, energy, &h).unwrap();
         let run = |arap: &mut Arap, acceleration, iterations| {
             let mut x = mesh.positions.as_slice().to_vec();
             let opts = SolveOptions {

@@ -1,7 +1,7 @@
 //! The rotation fit of one ARAP cell: the warm-started Newton kernel agrees with the SVD, and the
 //! four-lane kernel gives each cell exactly what it gets alone.
 
-use darts::arap::rotation::{fit_rotation, fit_rotation_warm, fit_rotations_warm, LANES};
+use darts::arap::{fit_rotation, fit_rotation_warm, fit_rotations_warm, LANES};
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 
 fn lcg(state: &mut u64) -> f64 {

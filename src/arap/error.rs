@@ -5,6 +5,7 @@ use crate::mesh::{MeshError, VertexId};
 
 /// What is wrong with an ARAP problem.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ArapError {
     /// A handle or soft-target vertex id is not a vertex of the mesh.
     #[error("{role} {position} is vertex {vertex}, but the mesh has {vertex_count} vertices")]

@@ -1,27 +1,41 @@
 //! As-rigid-as-possible deformation: a Cholesky-prefactored local/global solver.
 //!
 //! ```
-//! use darts::arap::{Arap, ArapEnergy, SolveOptions};
+//! use darts::arap::{rest_positions, Arap, ArapEnergy, SolveOptions};
 //! use darts::mesh::{TriMesh, Vec3, VertexId};
-//! // A square of two triangles; pin two corners, move one.
+//! // A square of two triangles; keep corner 0 in place and move corner 1 a quarter turn around
+//! // it: the square follows rigidly.
 //! let p = vec![Vec3::new(0., 0., 0.), Vec3::new(1., 0., 0.), Vec3::new(1., 1., 0.), Vec3::new(0., 1., 0.)];
 //! let mesh = TriMesh::from_triangles(p.clone(), &[[0, 1, 2], [0, 2, 3]]).unwrap();
-//! let mut arap = Arap::new(&mesh, ArapEnergy::SpokesAndRims, &[VertexId(0), VertexId(1)], &[]).unwrap();
-//! let mut x = p.clone();
-//! let report = arap.solve(&[p[0], p[1]], &mut x, &SolveOptions::default()).unwrap();
-//! assert!(report.final_energy() < 1e-20);
+//! let mut arap = Arap::with_handles(&mesh, ArapEnergy::SpokesAndRims, &[VertexId(0), VertexId(1)]).unwrap();
+//! let mut x = rest_positions(&mesh);
+//! let report = arap.solve(&[p[0], Vec3::new(0., 1., 0.)], &mut x, &SolveOptions::default()).unwrap();
+//! assert!((x[2] - Vec3::new(-1., 1., 0.)).norm() < 1e-6);
+//! assert!((x[3] - Vec3::new(-1., 0., 0.)).norm() < 1e-6);
+//! assert!(report.final_energy() < 1e-12);
 //! ```
+//!
+//! [`deform`] does a one-shot solve from the rest positions; [`Arap`] keeps the factorization
+//! for repeated solves with moved handles.
 
 mod anderson;
 mod cells;
-pub mod error;
+mod deform;
+mod error;
+mod fixed_point;
 mod lanes;
-mod quasi_newton;
-pub mod rotation;
-pub mod solver;
+mod lbfgs;
+mod options;
+mod roles;
+mod rotation;
+mod solver;
+mod system;
 
+pub use deform::{deform, ArapOptions, Deformation};
 pub use error::ArapError;
-pub use solver::{rest_positions, Acceleration, Arap, PhaseTimes, SolveOptions, SolveReport};
+pub use options::{Acceleration, PhaseTimes, SoftUpdate, SolveOptions, SolveReport};
+pub use rotation::{fit_rotation, fit_rotation_warm, fit_rotations_warm, LANES};
+pub use solver::{rest_positions, Arap};
 
 /// Which edges make up the cell of each vertex.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]

@@ -1,6 +1,8 @@
-//! A small L-BFGS minimiser (two-loop recursion, Armijo backtracking) over vertex positions.
+//! A small L-BFGS minimiser (two-loop recursion, Armijo backtracking) over vertex positions, on
+//! [`crate::linalg::lbfgs`]'s history (serial sums, identity initial inverse Hessian).
 
 use super::FitError;
+use crate::linalg::lbfgs::{History, Summation};
 use crate::mesh::Vec3;
 
 /// L-BFGS settings.
@@ -26,7 +28,7 @@ pub struct LbfgsResult {
 }
 
 fn dot(a: &[Vec3], b: &[Vec3]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x.dot(y)).sum()
+    Summation::Serial.dot(a, b)
 }
 
 /// Minimises `f` from `x` (in place). `f(x, g)` returns the value and writes the gradient.
@@ -41,8 +43,7 @@ pub fn minimize(
     let mut g = vec![Vec3::zeros(); n];
     let mut e = f(x, &mut g)?;
     let mut energies = vec![e];
-    let mut s_hist: Vec<Vec<Vec3>> = Vec::new();
-    let mut y_hist: Vec<Vec<Vec3>> = Vec::new();
+    let mut history = History::serial(m, n);
     let mut x_new = vec![Vec3::zeros(); n];
     let mut g_new = vec![Vec3::zeros(); n];
     let mut d = vec![Vec3::zeros(); n];
@@ -51,35 +52,17 @@ pub fn minimize(
     while iterations < options.max_iterations {
         // Two-loop recursion: d = -H g.
         d.copy_from_slice(&g);
-        let k = s_hist.len();
-        let mut alpha = vec![0.0; k];
-        for i in (0..k).rev() {
-            let rho = 1.0 / dot(&y_hist[i], &s_hist[i]);
-            alpha[i] = rho * dot(&s_hist[i], &d);
-            for (dj, yj) in d.iter_mut().zip(&y_hist[i]) {
-                *dj -= alpha[i] * yj;
-            }
-        }
-        let gamma = if k > 0 {
-            dot(&s_hist[k - 1], &y_hist[k - 1]) / dot(&y_hist[k - 1], &y_hist[k - 1])
-        } else {
+        let gamma = match history.newest() {
+            Some((s, y)) => dot(s, y) / dot(y, y),
             // First step: a small move relative to the gradient.
-            1e-3 / dot(&g, &g).sqrt().max(1e-300)
+            None => 1e-3 / dot(&g, &g).sqrt().max(1e-300),
         };
-        d.iter_mut().for_each(|v| *v *= gamma);
-        for i in 0..k {
-            let rho = 1.0 / dot(&y_hist[i], &s_hist[i]);
-            let beta = rho * dot(&y_hist[i], &d);
-            for (dj, sj) in d.iter_mut().zip(&s_hist[i]) {
-                *dj += (alpha[i] - beta) * sj;
-            }
-        }
+        history.apply(&mut d, &g, gamma, |_| {});
         d.iter_mut().for_each(|v| *v = -*v);
         let mut slope = dot(&g, &d);
         if slope >= 0.0 {
             // Not a descent direction: restart from steepest descent.
-            s_hist.clear();
-            y_hist.clear();
+            history.clear();
             for (dj, gj) in d.iter_mut().zip(&g) {
                 *dj = -*gj * gamma.abs().max(1e-12);
             }
@@ -109,15 +92,9 @@ pub fn minimize(
             energies.push(e);
             break;
         };
-        let s: Vec<Vec3> = x_new.iter().zip(x.iter()).map(|(a, b)| a - b).collect();
-        let y: Vec<Vec3> = g_new.iter().zip(&g).map(|(a, b)| a - b).collect();
-        if dot(&s, &y) > 1e-12 * dot(&y, &y).sqrt() * dot(&s, &s).sqrt() {
-            if s_hist.len() == m {
-                s_hist.remove(0);
-                y_hist.remove(0);
-            }
-            s_hist.push(s);
-            y_hist.push(y);
+        let c = history.stage(&x_new, x, &g_new, &g);
+        if c.sy > 1e-12 * c.yy.sqrt() * c.ss.sqrt() {
+            history.commit();
         }
         x.copy_from_slice(&x_new);
         g.copy_from_slice(&g_new);

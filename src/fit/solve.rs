@@ -514,7 +514,7 @@ pub fn best_rigid_motion(a: &[Vec3], b: &[Vec3]) -> (nalgebra::Matrix3<f64>, Vec
     for (p, q) in a[..n].iter().zip(&b[..n]) {
         h += (q - cb) * (p - ca).transpose();
     }
-    let r = crate::arap::rotation::fit_rotation(&h.transpose());
+    let r = crate::arap::fit_rotation(&h.transpose());
     (r, cb - r * ca)
 }
 

@@ -1,0 +1,113 @@
+//! Options and report of a solve: the acceleration, the iteration limits, the time per phase, and
+//! the soft-target update hook.
+
+use std::time::Duration;
+
+use crate::mesh::Vec3;
+
+/// How the local/global iterations are accelerated.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub enum Acceleration {
+    /// Plain local/global iterations, as libigl's `arap_solve`.
+    #[default]
+    None,
+    /// Anderson acceleration (Peng et al. 2018) with a window of the last `window` iterates; an
+    /// extrapolation that raises the energy is replaced by the plain iterate. The extrapolation is
+    /// a Galerkin projection in the global matrix's norm that turns round modes of negative
+    /// curvature (saddle-free) and stays within a trust region (`src/arap/anderson.rs` describes
+    /// it). Each iteration costs a plain one plus a sparse product and `O(window V)`; a rejection
+    /// costs one more local step.
+    Anderson {
+        /// History length `m >= 1` (5 is Peng et al.'s choice).
+        window: usize,
+    },
+    /// L-BFGS on the energy with the prefactored global matrix as initial inverse Hessian (Liu,
+    /// Bouaziz & Kavan 2017), in a trust region measured in that matrix's norm; a step that does
+    /// not decrease the energy enough is shortened once, then replaced by the plain iterate. Each
+    /// iteration costs one local step, one solve and `O(memory V)`, like a plain iteration plus a
+    /// sparse product. Where a soft mode (a long twist, a large bend) makes plain iterations crawl it
+    /// needs about as many iterations as Anderson, and fewer on short, wide twists.
+    Lbfgs {
+        /// Curvature pairs kept, `>= 1`: 3 to 8 need about as many iterations here, and each pair
+        /// costs four passes over the free positions per iteration, so 3 is a good choice.
+        memory: usize,
+    },
+}
+
+/// Options of [`Arap::solve`](super::Arap::solve).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolveOptions {
+    /// Maximum number of local/global iterations (libigl's `max_iter`).
+    pub max_iterations: usize,
+    /// Stop when the relative energy change `|E_k - E_{k+1}| / max(|E_k|, |E_{k+1}|)` falls to this
+    /// value or below;
+    /// `0` disables the early stop, so exactly `max_iterations` iterations run.
+    pub tolerance: f64,
+    /// Plain, Anderson-accelerated or L-BFGS iterations.
+    pub acceleration: Acceleration,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        Self {
+            max_iterations: 100,
+            tolerance: 1e-8,
+            acceleration: Acceleration::None,
+        }
+    }
+}
+
+/// Wall-clock time spent in each phase of [`Arap::solve`](super::Arap::solve).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Covariances, rotation fits and energies.
+    pub local: Duration,
+    /// Right-hand sides and triangular solves.
+    pub global: Duration,
+    /// The triangular solves alone (part of `global`).
+    pub solve: Duration,
+    /// Acceleration bookkeeping: Anderson's extrapolation, L-BFGS's vector updates and its
+    /// trust-region product (its solve is counted in `solve` and `global`).
+    pub acceleration: Duration,
+}
+
+/// What a solve did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolveReport {
+    /// Local/global iterations run.
+    pub iterations: usize,
+    /// True when the relative energy change reached the tolerance.
+    pub converged: bool,
+    /// Energy of the initial guess (handles written) and after each iteration; the last entry is the
+    /// energy of the returned positions. Includes the soft-target term.
+    pub energies: Vec<f64>,
+    /// Iterations where the accelerated step was not kept and the plain iterate was taken instead
+    /// (Anderson: the extrapolation raised the energy; L-BFGS: no sufficient decrease even after
+    /// shortening the step).
+    pub rejections: usize,
+    /// Time per phase.
+    pub times: PhaseTimes,
+}
+
+impl SolveReport {
+    /// The energy of the returned positions.
+    pub fn final_energy(&self) -> f64 {
+        self.energies.last().copied().unwrap_or(0.0)
+    }
+
+    /// Counts an iteration that ended at energy `e`; returns whether the stopping rule is met.
+    pub(super) fn record(&mut self, e: f64, tolerance: f64) -> bool {
+        self.converged = relative_change_small(self.final_energy(), e, tolerance);
+        self.iterations += 1;
+        self.energies.push(e);
+        self.converged
+    }
+}
+
+/// Re-chooses soft targets (and optionally soft weights) from the current positions; see
+/// [`Arap::solve_with`](super::Arap::solve_with).
+pub type SoftUpdate<'a> = &'a mut dyn FnMut(&[Vec3], &mut [Vec3], &mut [f64]) -> f64;
+
+fn relative_change_small(previous: f64, current: f64, tol: f64) -> bool {
+    tol > 0.0 && (previous - current).abs() <= tol * previous.abs().max(current.abs())
+}
