@@ -3,8 +3,8 @@
 use std::time::Instant;
 
 use super::anderson::Anderson;
-use super::solver::Hook;
-use super::{Arap, ArapError, SolveOptions, SolveReport};
+use super::solver::Run;
+use super::{Arap, ArapError, SolveReport};
 use crate::linalg::sparse::symmetric_lower_mul_points;
 use crate::mesh::Vec3;
 
@@ -14,10 +14,8 @@ impl Arap {
     pub(super) fn fixed_point(
         &mut self,
         window: Option<usize>,
-        handle_targets: &[Vec3],
+        run: &mut Run<'_, '_>,
         positions: &mut [Vec3],
-        options: &SolveOptions,
-        mut hook: Option<&mut Hook<'_>>,
         report: &mut SolveReport,
     ) -> Result<(), ArapError> {
         let nu = self.system.free.len();
@@ -30,7 +28,7 @@ impl Arap {
         let mut g = x.clone();
         let mut spill = Vec::new();
         let mut generation = self.system.generation;
-        while report.iterations < options.max_iterations {
+        while report.iterations < run.options.max_iterations {
             let t = Instant::now();
             report.times.solve += self.global_step(positions);
             report.times.global += t.elapsed();
@@ -53,7 +51,7 @@ impl Arap {
                 report.times.acceleration += ta.elapsed();
                 // The local steps below are timed apart from the bookkeeping above.
                 t = Instant::now();
-                e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
+                e = self.evaluate(positions, run.handle_targets, run.hook.as_deref_mut())?;
                 let accepted = e <= report.final_energy();
                 aa.outcome(accepted);
                 if !accepted {
@@ -61,13 +59,13 @@ impl Arap {
                     // Keep the plain iterate G(x), still in `g`.
                     x.copy_from_slice(g);
                     self.scatter_free(x, positions);
-                    e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
+                    e = self.evaluate(positions, run.handle_targets, run.hook.as_deref_mut())?;
                 }
             } else {
-                e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
+                e = self.evaluate(positions, run.handle_targets, run.hook.as_deref_mut())?;
             }
             report.times.local += t.elapsed();
-            if report.record(e, options.tolerance) {
+            if report.record(e, run.options.tolerance) {
                 break;
             }
         }

@@ -15,8 +15,8 @@
 
 use std::time::{Duration, Instant};
 
-use super::solver::Hook;
-use super::{Arap, ArapError, SolveOptions, SolveReport};
+use super::solver::Run;
+use super::{Arap, ArapError, SolveReport};
 use crate::linalg::lbfgs::{axpy, combine, History, Summation};
 use crate::linalg::sparse::symmetric_lower_mul_points;
 use crate::mesh::Vec3;
@@ -49,10 +49,8 @@ impl Arap {
     pub(super) fn lbfgs(
         &mut self,
         memory: usize,
-        handle_targets: &[Vec3],
+        run: &mut Run<'_, '_>,
         positions: &mut [Vec3],
-        options: &SolveOptions,
-        mut hook: Option<&mut Hook<'_>>,
         report: &mut SolveReport,
     ) -> Result<(), ArapError> {
         let nu = self.system.free.len();
@@ -71,7 +69,7 @@ impl Arap {
         // the matrix every LBFGS_EXACT_PRODUCT iterations and whenever the matrix changes.
         let mut ax = zeros();
         let mut exact_at = 0;
-        while report.iterations < options.max_iterations {
+        while report.iterations < run.options.max_iterations {
             let energy = report.final_energy();
             let t = Instant::now();
             self.assemble_rhs();
@@ -123,7 +121,7 @@ impl Arap {
                 combine(&x_old, -alpha, &p, &mut x);
                 self.scatter_free(&x, positions);
                 let t = Instant::now();
-                let e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
+                let e = self.evaluate(positions, run.handle_targets, run.hook.as_deref_mut())?;
                 report.times.local += t.elapsed();
                 // Below this, energy differences are round-off: a step that changes the energy by
                 // less cannot be judged by it, and is kept unless it clearly raises the energy.
@@ -165,11 +163,11 @@ impl Arap {
                 self.scatter_free(&x, positions);
                 report.times.global += t.elapsed();
                 let t = Instant::now();
-                let e = self.evaluate(positions, handle_targets, hook.as_deref_mut())?;
+                let e = self.evaluate(positions, run.handle_targets, run.hook.as_deref_mut())?;
                 report.times.local += t.elapsed();
                 break e;
             };
-            if report.record(e, options.tolerance) {
+            if report.record(e, run.options.tolerance) {
                 break;
             }
         }

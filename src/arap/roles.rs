@@ -31,16 +31,21 @@ pub(super) fn roles(
     handles: &[VertexId],
     soft: &[(VertexId, f64)],
 ) -> Result<Vec<VertexRole>, ArapError> {
-    let mut role = vec![VertexRole::Free; n];
-    for (position, &vertex) in handles.iter().enumerate() {
-        if vertex.idx() >= n {
-            return Err(ArapError::VertexOutOfRange {
-                role: "handle",
+    let in_range = |role, position, vertex: VertexId| {
+        if vertex.idx() < n {
+            Ok(())
+        } else {
+            Err(ArapError::VertexOutOfRange {
+                role,
                 position,
                 vertex,
                 vertex_count: n,
-            });
+            })
         }
+    };
+    let mut role = vec![VertexRole::Free; n];
+    for (position, &vertex) in handles.iter().enumerate() {
+        in_range("handle", position, vertex)?;
         if role[vertex.idx()] != VertexRole::Free {
             return Err(ArapError::RepeatedVertex {
                 role: "handle",
@@ -50,14 +55,7 @@ pub(super) fn roles(
         role[vertex.idx()] = VertexRole::Handle;
     }
     for (position, &(vertex, weight)) in soft.iter().enumerate() {
-        if vertex.idx() >= n {
-            return Err(ArapError::VertexOutOfRange {
-                role: "soft target",
-                position,
-                vertex,
-                vertex_count: n,
-            });
-        }
+        in_range("soft target", position, vertex)?;
         match role[vertex.idx()] {
             VertexRole::Handle => return Err(ArapError::SoftTargetOnHandle { vertex }),
             VertexRole::Soft => {

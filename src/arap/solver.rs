@@ -30,6 +30,13 @@ pub(super) struct Hook<'a> {
     weights: Vec<f64>,
 }
 
+/// What every iteration of one solve reads: the handle targets, the options and the hook.
+pub(super) struct Run<'a, 'h> {
+    pub(super) handle_targets: &'a [Vec3],
+    pub(super) options: &'a SolveOptions,
+    pub(super) hook: Option<&'a mut Hook<'h>>,
+}
+
 /// A prefactored ARAP deformation problem.
 ///
 /// **Energy** (Eq. 6 of the DARTs seed, with cotangent weights): `E(x) = min_R sum_i sum_{(j,k) in
@@ -499,29 +506,19 @@ impl Arap {
             rejections: 0,
             times,
         };
+        let mut run = Run {
+            handle_targets,
+            options,
+            hook,
+        };
         match options.acceleration {
-            Acceleration::Lbfgs { memory } => self.lbfgs(
-                memory,
-                handle_targets,
-                positions,
-                options,
-                hook,
-                &mut report,
-            )?,
-            other => {
-                let window = match other {
-                    Acceleration::Anderson { window } => Some(window),
-                    _ => None,
-                };
-                self.fixed_point(
-                    window,
-                    handle_targets,
-                    positions,
-                    options,
-                    hook,
-                    &mut report,
-                )?
+            Acceleration::Lbfgs { memory } => {
+                self.lbfgs(memory, &mut run, positions, &mut report)?
             }
+            Acceleration::Anderson { window } => {
+                self.fixed_point(Some(window), &mut run, positions, &mut report)?
+            }
+            Acceleration::None => self.fixed_point(None, &mut run, positions, &mut report)?,
         }
         Ok(report)
     }

@@ -1,5 +1,5 @@
 //! A small L-BFGS minimiser (two-loop recursion, Armijo backtracking) over vertex positions, on
-//! [`crate::linalg::lbfgs`]'s history (serial sums, identity initial inverse Hessian).
+//! the shared L-BFGS history (serial sums, identity initial inverse Hessian).
 
 use super::FitError;
 use crate::linalg::lbfgs::{History, Summation};
