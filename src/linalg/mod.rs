@@ -2,6 +2,7 @@
 
 pub mod cholesky;
 mod error;
+pub(crate) mod lbfgs;
 mod point_solve;
 pub mod sparse;
 mod supernodal_llt;
