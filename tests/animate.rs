@@ -1,16 +1,12 @@
 //! `darts animate` and `darts templates add-collar`, at the library level: the collar on the
 //! long-sleeve upper, rest-pose skinning of a garment, transferred weights, the glTF of a short
-//! clip and frame-range errors.
-
-// The command's logic is a module of the binary; compile it here to call it as a library.
-#[path = "../src/cli/animate.rs"]
-mod animate;
+//! clip and frame-range errors, through the library (`darts::anim`).
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use animate::{animate, motion_for, parse_frames, pose_frame, AnimateArgs, Dressed};
-use darts::anim::{Bvh, Motion, Pose};
+use darts::anim::{animate, motion_for, parse_frame_range, pose_frame, Bvh, Dressed, Motion, Pose};
+use darts::fit::FitOptions;
 use darts::template::collar::{add_collar, CollarOptions};
 use darts::template::{Category, Template, TemplateError};
 
@@ -128,7 +124,7 @@ fn rest_pose_animation_leaves_every_garment_vertex_in_place() {
         poses: vec![Pose::rest(d.rig.len()); 2],
     };
     let out = tempfile::tempdir().unwrap();
-    let result = animate(d, &motion, None, out.path()).unwrap();
+    let result = animate(d, &motion, None, out.path(), None).unwrap();
     assert_eq!(result.frames.len(), 2);
     let written = darts::io::read_trimesh(&out.path().join("frames/garment_0001.obj")).unwrap();
     let err = written
@@ -144,20 +140,24 @@ fn rest_pose_animation_leaves_every_garment_vertex_in_place() {
 #[test]
 fn five_frame_animation_writes_a_loadable_glb_and_the_reports() {
     let out = tempfile::tempdir().unwrap();
-    let args = AnimateArgs {
-        garment: data("templates"),
-        category: "long-sleeve-upper".into(),
-        motion: data("motion/01_01.bvh"),
-        frames: Some(parse_frames("100..105").unwrap()),
-        fps: None,
-        correct: true,
-        correct_iters: 10,
-        body: data("makehuman/body_apose.obj"),
-        rig: data("makehuman/rig.cmu_mb.json"),
-        weights: data("makehuman/weights.cmu_mb.json"),
-        output: out.path().to_path_buf(),
+    // What `darts animate --frames 100..105 --correct --correct-iters 10` runs.
+    let garment = Template::load(&data("templates"), Category::LongSleeveUpper).unwrap();
+    let d = Dressed::load(
+        &data("makehuman/body_apose.obj"),
+        &data("makehuman/rig.cmu_mb.json"),
+        &data("makehuman/weights.cmu_mb.json"),
+        garment,
+    )
+    .unwrap();
+    let clip_path = data("motion/01_01.bvh");
+    let clip = Bvh::from_file(&clip_path).unwrap();
+    let frames = Some(parse_frame_range("100..105").unwrap());
+    let motion = motion_for(&clip, &clip_path, &d.rig, frames, None).unwrap();
+    let correct = FitOptions {
+        max_iterations: 10,
+        ..FitOptions::default()
     };
-    let result = animate::run(&args).unwrap();
+    let result = animate(&d, &motion, Some(&correct), out.path(), None).unwrap();
     assert_eq!(result.frames.len(), 5);
     for r in &result.frames {
         let after = r.after.expect("corrected");
@@ -198,13 +198,13 @@ fn bad_frame_ranges_give_clear_errors() {
     for bad in [
         "5..2", "3..3", "0-10", "a..b", "..10", "1..", " 1..2", "-1..2", "1..2..3",
     ] {
-        let err = parse_frames(bad).unwrap_err();
+        let err = parse_frame_range(bad).unwrap_err();
         assert!(
             err.contains(bad.trim()) || err.contains("empty"),
             "{bad}: {err}"
         );
     }
-    assert_eq!(parse_frames("0..240").unwrap(), 0..240);
+    assert_eq!(parse_frame_range("0..240").unwrap(), 0..240);
 
     let clip = Bvh::from_file(&data("motion/01_01.bvh")).unwrap();
     let path = data("motion/01_01.bvh");

@@ -1,6 +1,7 @@
 //! Character animation: MakeHuman/MPFB rigs, skin weights, poses, linear blend and dual-quaternion
 //! skinning, BVH motion capture, retargeting onto a rig, skin-weight transfer to garments and
-//! glTF 2.0 binary export.
+//! glTF 2.0 binary export; garments dressed on a rigged body ([`Dressed`]), posed per frame with an
+//! optional collision correction ([`pose_frame`]) and animated into files ([`animate`]).
 //!
 //! ## Conventions
 //! - Everything is in the **body frame**: decimetres, Y up, the character looking towards +Z, its
@@ -25,22 +26,30 @@
 //! # let _ = posed; Ok(()) }
 //! ```
 
+pub mod animation;
 pub mod bvh;
+pub mod dressed;
 pub mod error;
 pub mod gltf;
+pub mod penetration;
 pub mod pose;
 pub mod retarget;
 pub mod rig;
+pub mod simulation;
 pub mod skinning;
 pub mod transfer;
 pub mod weights;
 
+pub use animation::{animate, motion_for, parse_frame_range, Animation};
 pub use bvh::{Bvh, BvhJoint, Channel};
+pub use dressed::{pose_frame, Dressed, PosedFrame};
 pub use error::{AnimError, BvhError, BvhErrorKind};
 pub use gltf::{glb_bytes, write_glb, GlbScene};
+pub use penetration::{FrameReport, Penetration};
 pub use pose::{euler_xyz, Pose};
 pub use retarget::{retarget, Motion, RetargetOptions};
 pub use rig::{vec_roll_to_mat3, Bone, JointSource, Rig};
+pub use simulation::{CollisionBody, Pinned, Simulation};
 pub use skinning::{pose_mesh, skin_positions, SkinningMethod};
 pub use transfer::{transfer_weights, SmoothingWeights, TransferOptions};
 pub use weights::{SkinWeights, WeightsReport};

@@ -1,0 +1,209 @@
+//! An animated garment: a garment template skinned to a rig and driven by a motion, with an
+//! optional per-frame collision correction, written as OBJ frames, a skinned glTF and a simulation
+//! set-up.
+//!
+//! **Pipeline.** The body's skin weights come from the rig's weights file; the garment's are
+//! transferred through the template's `body_map` ([`super::transfer_weights`], default options;
+//! [`Dressed::load`]). A BVH clip is retargeted onto the rig ([`motion_for`]). Every output frame
+//! poses the body and the garment by linear blend skinning ([`super::pose_frame`]). With a
+//! correction, an ARAP pass ([`crate::fit::fit`]) on the posed garment, with its own posed feature
+//! lines as hard targets and the posed body as prior, pushes out what skinning collapsed into the
+//! body.
+//!
+//! **Units and frame.** Body frame throughout: decimetres, Y up, the character looking towards +Z;
+//! times in seconds. The glTF is in metres (the glTF unit).
+//!
+//! **Output folder** of [`animate`] (all files written atomically):
+//! - `frames/body_NNNN.obj`, `frames/garment_NNNN.obj`: output frame `NNNN` (0-based, 4 digits)
+//!   at `NNNN * frame_time` seconds; garment frames keep the template's polygons and vertex ids
+//!   (corrected when a correction is asked for).
+//! - `body_rest.obj`, `garment_rest.obj`: the rest (bind) shapes.
+//! - `garment.glb`: the skinned garment (LBS weights, 4 influences), the skeleton and the animation
+//!   (uncorrected: the correction is not a skinning transform).
+//! - `penetration.json`: `{"frame_time", "frames": [FrameReport...]}`, each with the penetration
+//!   of the garment vertices into the posed body before (and after, with a correction) the
+//!   correction: `max` and `mean` of `max(0, -signed_distance)` over all garment vertices (dm) and
+//!   `inside`, the count of vertices with a negative signed distance ([`FrameReport`]).
+//! - `simulation.json`: the set-up of a cloth simulation ([`Simulation`], schema in
+//!   [`super::simulation`]).
+//! - `frames.png`: body and garment at the first, middle and last frame, front view.
+
+use std::ops::Range;
+use std::path::Path;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::dressed::{pose_frame, Dressed};
+use super::penetration::FrameReport;
+use super::simulation::Simulation;
+use super::{retarget, write_glb, AnimError, Bvh, GlbScene, Motion, RetargetOptions, Rig};
+use crate::error::FileError;
+use crate::fit::FitOptions;
+use crate::render::{render_panels, save_png, Framing, Scene, View};
+use crate::template::garment::write_json;
+
+/// Parses `A..B` (two unsigned decimal integers, `A < B`) into the half-open range `A..B`.
+///
+/// # Errors
+/// A message naming the text when it is not of that form, or when the range is empty.
+pub fn parse_frame_range(s: &str) -> Result<Range<usize>, String> {
+    let bad = || format!("expected A..B with whole numbers A < B (e.g. 0..240), got {s:?}");
+    let (a, b) = s.split_once("..").ok_or_else(bad)?;
+    let number = |t: &str| {
+        if t.is_empty() || !t.bytes().all(|c| c.is_ascii_digit()) {
+            return Err(bad());
+        }
+        t.parse::<usize>().map_err(|_| bad())
+    };
+    let (a, b) = (number(a)?, number(b)?);
+    if a >= b {
+        return Err(format!(
+            "frame range {a}..{b} is empty: the end (exclusive) must be greater than the start"
+        ));
+    }
+    Ok(a..b)
+}
+
+/// Retargets `clip` (read from `path`) onto `rig` over `frames` (default: all) at `fps` (default:
+/// the clip's).
+///
+/// # Errors
+/// An [`AnimError::InvalidOption`] naming the clip's length when the range is empty or beyond the
+/// clip; the errors of [`retarget`].
+pub fn motion_for(
+    clip: &Bvh,
+    path: &Path,
+    rig: &Rig,
+    frames: Option<Range<usize>>,
+    fps: Option<f64>,
+) -> Result<Motion, AnimError> {
+    let n = clip.n_frames();
+    if let Some(r) = &frames {
+        if r.start >= r.end || r.end > n {
+            return Err(AnimError::InvalidOption(format!(
+                "--frames {}..{} is not within {}, which has {n} frames (use A..B with A < B <= {n})",
+                r.start,
+                r.end,
+                path.display()
+            )));
+        }
+    }
+    retarget(
+        clip,
+        rig,
+        &RetargetOptions {
+            frames,
+            fps,
+            ..RetargetOptions::default()
+        },
+    )
+}
+
+/// `penetration.json`.
+#[derive(Serialize)]
+struct PenetrationFile<'a> {
+    frame_time: f64,
+    frames: &'a [FrameReport],
+}
+
+/// What [`animate`] wrote.
+#[derive(Clone, Debug)]
+pub struct Animation {
+    /// Seconds between frames.
+    pub frame_time: f64,
+    /// One report per output frame.
+    pub frames: Vec<FrameReport>,
+    /// Wall time of the frame loop, seconds.
+    pub seconds: f64,
+}
+
+/// Poses `d` at every pose of `motion` (with the correction pass when `correct` is given) and
+/// writes every output file of the module docs into `out`. `progress`, when given, is called
+/// after each frame with its report.
+///
+/// # Errors
+/// An [`AnimError::InvalidOption`] when the motion has no frames; a [`FileError`] when a file
+/// cannot be written; the errors of [`pose_frame`].
+pub fn animate(
+    d: &Dressed,
+    motion: &Motion,
+    correct: Option<&FitOptions>,
+    out: &Path,
+    progress: Option<&dyn Fn(&FrameReport)>,
+) -> crate::Result<Animation> {
+    let n = motion.poses.len();
+    if n == 0 {
+        return Err(AnimError::InvalidOption("the motion has no frames".into()).into());
+    }
+    let frames_dir = out.join("frames");
+    std::fs::create_dir_all(&frames_dir).map_err(|e| FileError::io(&frames_dir, e))?;
+    crate::io::write_trimesh(&out.join("body_rest.obj"), &d.body)?;
+    let polygons = &d.garment.polygons;
+    crate::io::obj::write_obj_polygons(
+        &out.join("garment_rest.obj"),
+        d.garment.mesh.positions.as_slice(),
+        polygons,
+    )?;
+
+    let mut shown = vec![0, n / 2, n - 1];
+    shown.dedup();
+    let mut pictures: Vec<(String, Scene)> = Vec::new();
+    let mut reports = Vec::with_capacity(n);
+    let start = Instant::now();
+    for (k, pose) in motion.poses.iter().enumerate() {
+        let mut frame = pose_frame(d, pose, correct)?;
+        frame.report.frame = k;
+        frame.report.time = k as f64 * motion.frame_time;
+        crate::io::write_trimesh(&frames_dir.join(format!("body_{k:04}.obj")), &frame.body)?;
+        crate::io::obj::write_obj_polygons(
+            &frames_dir.join(format!("garment_{k:04}.obj")),
+            &frame.garment,
+            polygons,
+        )?;
+        if shown.contains(&k) {
+            let garment = d.garment.mesh.with_positions(frame.garment.clone())?;
+            let mut scene = Scene::new();
+            scene.add_mesh(&frame.body, [225, 222, 218]);
+            scene.add_mesh(&garment, [90, 140, 210]);
+            pictures.push((format!("frame {k} ({:.2} s)", frame.report.time), scene));
+        }
+        if let Some(p) = progress {
+            p(&frame.report);
+        }
+        reports.push(frame.report);
+    }
+    let seconds = start.elapsed().as_secs_f64();
+
+    write_json(
+        &out.join("penetration.json"),
+        &PenetrationFile {
+            frame_time: motion.frame_time,
+            frames: &reports,
+        },
+    )?;
+    write_glb(
+        &out.join("garment.glb"),
+        &GlbScene {
+            name: d.garment.category.name(),
+            mesh: &d.garment.mesh,
+            rig: &d.rig,
+            weights: &d.garment_weights,
+            motion: Some(motion),
+        },
+    )?;
+    write_json(
+        &out.join("simulation.json"),
+        &Simulation::new(&d.garment, motion.frame_time, n),
+    )?;
+    let view = View::front().with_size(360, 720);
+    save_png(
+        &out.join("frames.png"),
+        &render_panels(&pictures, &view, pictures.len(), Framing::Shared),
+    )?;
+    Ok(Animation {
+        frame_time: motion.frame_time,
+        frames: reports,
+        seconds,
+    })
+}

@@ -1,0 +1,134 @@
+//! A garment on a rigged body: loading the body, its rig and weights, transferring the weights to
+//! the garment, and posing both at a frame with an optional collision correction.
+//!
+//! The correction is an ARAP pass ([`crate::fit::fit`]) on the posed garment, with its own posed
+//! feature lines as hard targets (so lines stay where skinning put them) and the posed body as
+//! prior: it pushes out what skinning collapsed into the body.
+
+use std::path::Path;
+
+use super::penetration::{FrameReport, Penetration};
+use super::rig::RigJoints;
+use super::{skin_positions, transfer_weights, JointSource, Pose, Rig, SkinWeights};
+use super::{SkinningMethod, TransferOptions};
+use crate::fit::{fit, FitInputs, FitOptions};
+use crate::mesh::{TriMesh, Vec3};
+use crate::query::SurfaceQuery;
+use crate::template::Template;
+
+/// A body with its rig and skin weights, and a garment skinned to the same rig.
+pub struct Dressed {
+    /// The body in the rig's rest pose.
+    pub body: TriMesh,
+    /// The rig.
+    pub rig: Rig,
+    /// The body's skin weights.
+    pub body_weights: SkinWeights,
+    /// The garment, in the rig's rest pose.
+    pub garment: Template,
+    /// The garment's skin weights, transferred from the body through its body map.
+    pub garment_weights: SkinWeights,
+}
+
+impl Dressed {
+    /// Loads the body, the rig, the body's weights, and transfers them to `garment`
+    /// ([`transfer_weights`], default options). The rig's joints are placed where its generator put
+    /// them ([`JointSource::Base`]) when `rig_joints.json` sits beside the rig file (as in
+    /// `data/makehuman/`), else at their default positions ([`JointSource::DefaultPositions`]).
+    ///
+    /// # Errors
+    /// A [`crate::error::FileError`] when a file cannot be read or parsed, an
+    /// [`super::AnimError`] when the rig, the weights or the transfer are invalid.
+    pub fn load(body: &Path, rig: &Path, weights: &Path, garment: Template) -> crate::Result<Self> {
+        let body = crate::io::read_trimesh(body)?;
+        let joints_path = rig.with_file_name("rig_joints.json");
+        let joints = joints_path
+            .exists()
+            .then(|| RigJoints::from_json_file(&joints_path))
+            .transpose()?;
+        let source = match &joints {
+            Some(joints) => JointSource::Base {
+                body: body.positions.as_slice(),
+                joints,
+            },
+            None => JointSource::DefaultPositions,
+        };
+        let rig = Rig::from_json_file(rig, source)?;
+        let (body_weights, _) = SkinWeights::from_json_file(weights, &rig, body.n_vertices())?;
+        let garment_weights = transfer_weights(
+            &body,
+            &body_weights,
+            &garment.mesh,
+            &garment.body_map,
+            &TransferOptions::default(),
+        )?;
+        Ok(Self {
+            body,
+            rig,
+            body_weights,
+            garment,
+            garment_weights,
+        })
+    }
+}
+
+/// One posed frame.
+pub struct PosedFrame {
+    /// The posed body.
+    pub body: TriMesh,
+    /// The posed garment (corrected when a correction was asked for).
+    pub garment: Vec<Vec3>,
+    /// Penetration figures (`frame` and `time` are 0; the caller sets them).
+    pub report: FrameReport,
+}
+
+/// Poses body and garment with `pose` (linear blend skinning) and, when `correct` is given, runs
+/// the correction pass with those options (see the module docs).
+///
+/// # Errors
+/// An [`super::AnimError`] when the pose does not fit the rig, a [`crate::query::QueryError`]
+/// when the posed body cannot be queried, a [`crate::fit::FitError`] when the correction fails.
+pub fn pose_frame(
+    d: &Dressed,
+    pose: &Pose,
+    correct: Option<&FitOptions>,
+) -> crate::Result<PosedFrame> {
+    let transforms = pose.skinning_transforms(&d.rig)?;
+    let skin = |positions: &[Vec3], w: &SkinWeights| {
+        skin_positions(positions, w, &transforms, SkinningMethod::Linear)
+    };
+    let body_positions = skin(d.body.positions.as_slice(), &d.body_weights)?;
+    let body = d.body.with_positions(body_positions)?;
+    let mut garment = skin(d.garment.mesh.positions.as_slice(), &d.garment_weights)?;
+    let query = SurfaceQuery::new(&body)?;
+    let before = Penetration::of(&query, &garment)?;
+    let (mut after, mut iterations) = (None, None);
+    if let Some(options) = correct {
+        let posed = d.garment.with_positions(garment)?;
+        let result = fit(
+            &posed,
+            FitInputs {
+                targets: &posed.lines,
+                prior: Some(&query),
+                scan: None,
+                silhouette: None,
+                progress: None,
+            },
+            options,
+        )?;
+        garment = result.template.mesh.positions.as_slice().to_vec();
+        after = Some(Penetration::of(&query, &garment)?);
+        iterations = Some(result.report.iterations);
+    }
+    Ok(PosedFrame {
+        body,
+        garment,
+        report: FrameReport {
+            frame: 0,
+            time: 0.0,
+            before,
+            after,
+            iterations,
+        },
+    })
+}

@@ -1,0 +1,52 @@
+//! How deep a garment sits inside the body, per animation frame.
+
+use serde::Serialize;
+
+use crate::mesh::Vec3;
+use crate::query::SurfaceQuery;
+
+/// How deep garment vertices sit inside the body.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Penetration {
+    /// Largest `max(0, -signed_distance)`, dm.
+    pub max: f64,
+    /// Mean of `max(0, -signed_distance)` over all garment vertices, dm.
+    pub mean: f64,
+    /// Vertices with a negative signed distance.
+    pub inside: usize,
+}
+
+impl Penetration {
+    /// The penetration of `points` into the surface of `body` (pseudonormal sign). O(n log F).
+    ///
+    /// # Errors
+    /// A [`crate::query::QueryError`] when the signed distances cannot be computed (e.g. a
+    /// non-finite point).
+    pub fn of(body: &SurfaceQuery, points: &[Vec3]) -> crate::Result<Self> {
+        let depths: Vec<f64> = body
+            .signed_distances(points)?
+            .iter()
+            .map(|s| (-s.signed_distance).max(0.0))
+            .collect();
+        Ok(Self {
+            max: depths.iter().copied().fold(0.0, f64::max),
+            mean: depths.iter().sum::<f64>() / depths.len().max(1) as f64,
+            inside: depths.iter().filter(|&&d| d > 0.0).count(),
+        })
+    }
+}
+
+/// What happened at one output frame.
+#[derive(Clone, Debug, Serialize)]
+pub struct FrameReport {
+    /// Output frame index (0-based).
+    pub frame: usize,
+    /// Time, seconds.
+    pub time: f64,
+    /// Penetration of the skinned garment.
+    pub before: Penetration,
+    /// Penetration after the correction (when one was asked for).
+    pub after: Option<Penetration>,
+    /// Iterations of the correction.
+    pub iterations: Option<usize>,
+}
