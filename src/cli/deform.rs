@@ -1,11 +1,12 @@
-//! `darts deform`: ARAP deformation of a mesh file by handle targets, and `darts demo`.
+//! `darts deform`: ARAP deformation of a mesh file by handle targets ([`darts::io::read_handles`]),
+//! and the ARAP part of `darts demo`.
 
 use std::path::{Path, PathBuf};
 
 use darts::arap::{Acceleration, Arap, ArapEnergy, SolveOptions};
 use darts::error::FileError;
-use darts::io;
-use darts::mesh::{Vec3, VertexId};
+use darts::io::{self, read_handles, write_handles};
+use darts::mesh::Vec3;
 use darts::render::{render_panels, save_png, Framing, Scene, View};
 
 /// Energy on the command line.
@@ -15,104 +16,6 @@ pub enum EnergyArg {
     SpokesAndRims,
     /// Sorkine & Alexa 2007: the edges at each vertex.
     Spokes,
-}
-
-/// Handle vertices and their targets, from `index x y z` lines or a `.sel` + `.def` pair.
-pub fn read_handles(path: &Path, rest: &[Vec3]) -> Result<(Vec<VertexId>, Vec<Vec3>), FileError> {
-    let text = std::fs::read_to_string(path).map_err(|e| FileError::io(path, e))?;
-    let is_sel = path.extension().is_some_and(|e| e == "sel");
-    if is_sel {
-        return read_sel_def(path, &text, rest);
-    }
-    let mut ids = Vec::new();
-    let mut targets = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let line = line.split('#').next().unwrap_or("").trim();
-        if line.is_empty() {
-            continue;
-        }
-        let t: Vec<&str> = line.split_whitespace().collect();
-        let bad = |m: &str| FileError::parse(path, i + 1, m.to_string());
-        if t.len() != 4 {
-            return Err(bad("expected 'index x y z'"));
-        }
-        let v: usize = t[0]
-            .parse()
-            .map_err(|_| bad("index is not a non-negative integer"))?;
-        let c: Result<Vec<f64>, _> = t[1..].iter().map(|s| s.parse::<f64>()).collect();
-        let c = c.map_err(|_| bad("coordinate is not a number"))?;
-        if v >= rest.len() {
-            return Err(bad(&format!(
-                "vertex {v} is out of range: the mesh has {} vertices",
-                rest.len()
-            )));
-        }
-        ids.push(VertexId::from_idx(v));
-        targets.push(Vec3::new(c[0], c[1], c[2]));
-    }
-    Ok((ids, targets))
-}
-
-/// Botsch-Sorkine benchmark format: `.sel` has one status per vertex (0 fixed, 1 free, 2 handle), the
-/// `.def` beside it a 4x4 transform applied to the handles.
-fn read_sel_def(
-    path: &Path,
-    text: &str,
-    rest: &[Vec3],
-) -> Result<(Vec<VertexId>, Vec<Vec3>), FileError> {
-    let status: Vec<(usize, &str)> = text
-        .lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.split('#').next().unwrap_or("").trim()))
-        .filter(|(_, l)| !l.is_empty())
-        .collect();
-    if status.len() != rest.len() {
-        return Err(FileError::parse(
-            path,
-            0,
-            format!("{} statuses for {} vertices", status.len(), rest.len()),
-        ));
-    }
-    let def = path.with_extension("def");
-    let dtext = std::fs::read_to_string(&def).map_err(|e| FileError::io(&def, e))?;
-    let nums: Vec<f64> = dtext
-        .lines()
-        .map(|l| l.split('#').next().unwrap_or(""))
-        .flat_map(|l| l.split_whitespace())
-        .map(|s| {
-            s.parse::<f64>()
-                .map_err(|_| FileError::parse(&def, 0, format!("'{s}' is not a number")))
-        })
-        .collect::<Result<_, _>>()?;
-    if nums.len() != 16 || nums.iter().any(|x| !x.is_finite()) {
-        return Err(FileError::parse(&def, 0, "expected a finite 4x4 matrix"));
-    }
-    let m = nalgebra::Matrix4::from_row_slice(&nums);
-    let mut ids = Vec::new();
-    let mut targets = Vec::new();
-    for (v, (line, s)) in status.iter().enumerate() {
-        let p = rest[v];
-        match *s {
-            "0" => {
-                ids.push(VertexId::from_idx(v));
-                targets.push(p);
-            }
-            "2" => {
-                let q = m * nalgebra::Vector4::new(p.x, p.y, p.z, 1.0);
-                ids.push(VertexId::from_idx(v));
-                targets.push(Vec3::new(q.x, q.y, q.z) / q.w);
-            }
-            "1" => {}
-            other => {
-                return Err(FileError::parse(
-                    path,
-                    *line,
-                    format!("status '{other}' is not 0, 1 or 2"),
-                ))
-            }
-        }
-    }
-    Ok((ids, targets))
 }
 
 /// Options of one deformation run (the `darts deform` command line).
@@ -239,22 +142,24 @@ pub fn demo(dir: &Path) -> darts::Result<()> {
     // The body: feet pinned, hands raised by 2 dm and brought forward by 1 dm.
     let mesh = io::read_trimesh(&body)?;
     let handles_path = dir.join("body_handles.txt");
-    let mut lines = String::from("# index x y z: feet fixed, hands raised (decimetres)\n");
-    for (i, p) in mesh.positions.iter() {
-        let target = if p.y < -7.6 {
-            Some(*p)
-        } else if p.x.abs() > 7.0 {
-            Some(p + Vec3::new(0.0, 2.0, 1.0))
-        } else {
-            None
-        };
-        if let Some(t) = target {
-            lines.push_str(&format!("{} {} {} {}\n", i.0, t.x, t.y, t.z));
-        }
-    }
-    darts::io::atomic::write_atomic(&handles_path, |w| {
-        std::io::Write::write_all(w, lines.as_bytes())
-    })?;
+    let handles: Vec<_> = mesh
+        .positions
+        .iter()
+        .filter_map(|(i, p)| {
+            if p.y < -7.6 {
+                Some((i, *p))
+            } else if p.x.abs() > 7.0 {
+                Some((i, p + Vec3::new(0.0, 2.0, 1.0)))
+            } else {
+                None
+            }
+        })
+        .collect();
+    write_handles(
+        &handles_path,
+        "index x y z: feet fixed, hands raised (decimetres)",
+        &handles,
+    )?;
     run(&DeformArgs {
         mesh: body,
         handles: handles_path,

@@ -7,15 +7,27 @@
 //! - [`solve`]: the fit and its two solvers (local/global + Anderson; L-BFGS).
 //! - [`lbfgs`]: the L-BFGS minimiser.
 //! - [`files`]: target lines and fit outputs as files.
+//! - [`from_files`]: a fit from files to files (`darts fit`).
+//! - [`picture`]: pictures of fits.
+//! - [`eval`]: the synthetic benchmark with ground truth (`darts eval-fit`).
+//! - [`demo`]: the fits of `darts demo`.
 
+pub mod demo;
 pub mod error;
+pub mod eval;
 pub mod files;
+pub mod from_files;
 pub mod lbfgs;
+pub mod picture;
 pub mod scanner;
 pub mod solve;
 pub mod synthetic;
 pub mod terms;
 
+pub use demo::{demo_fits, demo_targets, DemoFit, DEMO_FITS};
 pub use error::FitError;
+pub use eval::{evaluate, ground_truth_warps, EvalCase, EvalOptions, EvalRow, ModeRow};
+pub use from_files::{fit_files, FitFiles};
+pub use picture::{eval_picture, fit_picture, fits_picture};
 pub use solve::{fit, line_handles, Fit, FitInputs, FitOptions, FitReport, HandleMode, Solver};
 pub use terms::SilhouetteTerm;

@@ -1,5 +1,6 @@
 //! Mesh files: OBJ and OFF read/write, PLY write (ASCII and binary), Matrix Market for sparse
-//! matrices. Every write is atomic ([`atomic::write_atomic`]) and keeps full `f64` precision.
+//! matrices, ARAP handle files ([`handles`], [`sel_def`]). Every write is atomic
+//! ([`atomic::write_atomic`]) and keeps full `f64` precision.
 //!
 //! The OBJ reader is darts' own rather than `tobj`'s: `tobj` renumbers vertices per group in order of
 //! first use and drops unreferenced ones, which would break vertex ids that other files (rigs, skin
@@ -7,10 +8,15 @@
 //! it against `tobj` on the bundled files.
 
 pub mod atomic;
+pub mod handles;
 pub mod mtx;
 pub mod obj;
 pub mod off;
 pub mod ply;
+pub mod sel_def;
+
+pub use handles::{read_handles, write_handles};
+pub use sel_def::read_sel_def;
 
 use std::path::Path;
 

@@ -1,0 +1,158 @@
+//! The fits of `darts demo`: a longer flared skirt, a top with three-quarter sleeves and a lower
+//! neckline, wide-leg trousers, each fitted to reshaped lines of its template over the bundled
+//! body.
+
+use std::path::{Path, PathBuf};
+
+use super::files::write_target_lines;
+use super::from_files::{fit_files, FitFiles};
+use super::picture::fits_picture;
+use super::{Fit, FitOptions};
+use crate::error::FileError;
+use crate::lines::FeatureLine;
+use crate::mesh::Vec3;
+use crate::render::save_png;
+use crate::template::{Category, Template, TemplateError};
+
+/// The demo's garments: folder name and category.
+pub const DEMO_FITS: [(&str, Category); 3] = [
+    ("flared-skirt", Category::Skirt),
+    ("three-quarter-sleeve-top", Category::LongSleeveUpper),
+    ("wide-leg-trousers", Category::LongPants),
+];
+
+/// One fit of [`demo_fits`].
+pub struct DemoFit {
+    /// The folder name (e.g. `flared-skirt`).
+    pub name: &'static str,
+    /// The category.
+    pub category: Category,
+    /// The folder holding `targets.json` and the outputs of [`fit_files`].
+    pub output: PathBuf,
+    /// The fit.
+    pub fit: Fit,
+}
+
+/// Scales a closed line about its centroid in the plane perpendicular to `up` and moves it.
+fn reshape(line: &FeatureLine, up: Vec3, scale: f64, shift: Vec3) -> FeatureLine {
+    let c = line.centroid();
+    let points = line
+        .points
+        .iter()
+        .map(|p| {
+            let d = p - c;
+            let along = up * up.dot(&d);
+            c + along + (d - along) * scale + shift
+        })
+        .collect();
+    FeatureLine {
+        name: line.name.clone(),
+        points,
+        closed: line.closed,
+        vertices: None,
+    }
+}
+
+/// The demo's target lines for template `t` of the library folder `library`: skirts get a wider,
+/// lower hem; the long-sleeve upper a wider, lower neck and waist and wrists widened and raised
+/// towards the short-sleeve lines of the body (three-quarter sleeves); other categories widened
+/// ankles.
+///
+/// # Errors
+/// A [`TemplateError::Invalid`] when `t` lacks a line the demo reshapes; the errors of
+/// [`crate::template::load_body_lines`] for the long-sleeve upper.
+pub fn demo_targets(t: &Template, library: &Path) -> crate::Result<Vec<FeatureLine>> {
+    let up = Vec3::y();
+    let category = t.category;
+    let line = |n: &str| {
+        t.line(n)
+            .cloned()
+            .ok_or_else(|| TemplateError::Invalid(format!("{category} has no line {n}")))
+    };
+    Ok(match category {
+        Category::Skirt => vec![
+            line("waist")?,
+            reshape(&line("hem")?, up, 1.3, Vec3::new(0.0, -1.5, 0.0)),
+        ],
+        Category::LongSleeveUpper => {
+            let lines = crate::template::load_body_lines(library)?;
+            let mut out = vec![
+                reshape(&line("neck")?, up, 1.12, Vec3::new(0.0, -0.25, 0.1)),
+                reshape(&line("waist")?, up, 1.08, Vec3::new(0.0, -0.8, 0.0)),
+            ];
+            for side in ["L", "R"] {
+                let wrist = line(&format!("wrist_{side}"))?;
+                let name = format!("short_sleeve_{side}");
+                let upper = &lines
+                    .get(&name)
+                    .ok_or_else(|| TemplateError::Invalid(format!("the body has no line {name}")))?
+                    .line;
+                let shift = (upper.centroid() - wrist.centroid()) * 0.3;
+                out.push(reshape(&wrist, up, 1.35, shift));
+            }
+            out
+        }
+        _ => vec![
+            line("waist")?,
+            reshape(&line("ankle_L")?, up, 1.7, Vec3::new(0.0, -0.3, 0.0)),
+            reshape(&line("ankle_R")?, up, 1.7, Vec3::new(0.0, -0.3, 0.0)),
+        ],
+    })
+}
+
+/// Runs the fits of [`DEMO_FITS`] with the bundled data under `root` (`data/templates`,
+/// `data/makehuman/body_apose.obj`) and default [`FitOptions`]: one folder per fit in `dir`
+/// (`targets.json` and the outputs of [`fit_files`]) and the overview `dir/fits.png`. Returns the
+/// fits and the overview's path. `progress` is called with the category, the iteration and the
+/// energy during each fit.
+///
+/// # Errors
+/// A [`FileError`] when a file cannot be read or written; the errors of [`demo_targets`] and
+/// [`fit_files`].
+pub fn demo_fits(
+    root: &Path,
+    dir: &Path,
+    progress: Option<&(dyn Fn(Category, usize, f64) + Sync)>,
+) -> crate::Result<(Vec<DemoFit>, PathBuf)> {
+    let library = root.join("data/templates");
+    let body_path = root.join("data/makehuman/body_apose.obj");
+    let body = crate::io::read_trimesh(&body_path)?;
+    let mut fits = Vec::with_capacity(DEMO_FITS.len());
+    let mut targets = Vec::with_capacity(DEMO_FITS.len());
+    for (name, category) in DEMO_FITS {
+        let t = Template::load(&library, category)?;
+        let lines = demo_targets(&t, &library)?;
+        let out = dir.join(name);
+        std::fs::create_dir_all(&out).map_err(|e| FileError::io(&out, e))?;
+        let lines_path = out.join("targets.json");
+        write_target_lines(&lines_path, &lines)?;
+        let files = FitFiles::new(
+            category,
+            library.clone(),
+            lines_path,
+            body_path.clone(),
+            out.clone(),
+        );
+        let tick = |k: usize, e: f64| {
+            if let Some(p) = progress {
+                p(category, k, e);
+            }
+        };
+        let fit = fit_files(&files, &FitOptions::default(), Some(&tick))?;
+        fits.push(DemoFit {
+            name,
+            category,
+            output: out,
+            fit,
+        });
+        targets.push(lines);
+    }
+    let panels: Vec<_> = fits
+        .iter()
+        .zip(&targets)
+        .map(|(f, lines)| (f.name, &f.fit.template.mesh, lines.as_slice()))
+        .collect();
+    let overview = dir.join("fits.png");
+    save_png(&overview, &fits_picture(&body, &panels))?;
+    Ok((fits, overview))
+}

@@ -1,0 +1,111 @@
+//! A fit from files to files (`darts fit`): a template of a library, target lines, a prior, a scan
+//! and a silhouette read from their files; the fitted template, `report.json` and `fit.png`
+//! written into an output folder.
+
+use std::path::PathBuf;
+
+use super::files::{read_target_lines, write_report};
+use super::picture::fit_picture;
+use super::{fit, Fit, FitInputs, FitOptions, SilhouetteTerm};
+use crate::error::FileError;
+use crate::query::SurfaceQuery;
+use crate::render::save_png;
+use crate::template::{Category, Template};
+
+/// The files of [`fit_files`].
+#[derive(Clone, Debug)]
+pub struct FitFiles {
+    /// The garment category (its template is `<library>/<category>.obj/.json`).
+    pub category: Category,
+    /// The template library folder.
+    pub library: PathBuf,
+    /// Target lines ([`super::files::read_target_lines`]).
+    pub lines: PathBuf,
+    /// Shape prior (body or registered scan), OBJ/OFF/PLY.
+    pub prior: Option<PathBuf>,
+    /// A registered scan to fit onto; the prior then only keeps the garment out.
+    pub scan: Option<PathBuf>,
+    /// Silhouette mask (PNG); needs `camera`.
+    pub mask: Option<PathBuf>,
+    /// Camera of the mask (JSON).
+    pub camera: Option<PathBuf>,
+    /// Output folder: `<category>.obj/.json` (the fitted template), `report.json`, `fit.png`.
+    pub output: PathBuf,
+}
+
+impl FitFiles {
+    /// A template of `library` fitted to `lines` over `prior`, written into `output`; no scan, no
+    /// silhouette.
+    pub fn new(
+        category: Category,
+        library: PathBuf,
+        lines: PathBuf,
+        prior: PathBuf,
+        output: PathBuf,
+    ) -> Self {
+        Self {
+            category,
+            library,
+            lines,
+            prior: Some(prior),
+            scan: None,
+            mask: None,
+            camera: None,
+            output,
+        }
+    }
+}
+
+/// Reads the inputs named by `files`, fits (the silhouette term with
+/// `options.silhouette_weight`), writes the outputs and returns the fit. `progress` is passed to
+/// the fit ([`FitInputs::progress`]).
+///
+/// # Errors
+/// A [`crate::error::FileError`] when a file cannot be read or written, a
+/// [`super::FitError`] when the silhouette files or the fit are invalid, a
+/// [`crate::template::TemplateError`] when the template cannot be loaded or saved.
+pub fn fit_files(
+    files: &FitFiles,
+    options: &FitOptions,
+    progress: Option<&(dyn Fn(usize, f64) + Sync)>,
+) -> crate::Result<Fit> {
+    let silhouette = SilhouetteTerm::from_files(
+        files.mask.as_deref(),
+        files.camera.as_deref(),
+        options.silhouette_weight,
+    )?;
+    let template = Template::load(&files.library, files.category)?;
+    let targets = read_target_lines(&files.lines)?;
+    let prior_mesh = files
+        .prior
+        .as_deref()
+        .map(crate::io::read_trimesh)
+        .transpose()?;
+    let query = prior_mesh.as_ref().map(SurfaceQuery::new).transpose()?;
+    let scan_mesh = files
+        .scan
+        .as_deref()
+        .map(crate::io::read_trimesh)
+        .transpose()?;
+    let scan_query = scan_mesh.as_ref().map(SurfaceQuery::new).transpose()?;
+    let result = fit(
+        &template,
+        FitInputs {
+            targets: &targets,
+            prior: query.as_ref(),
+            scan: scan_query.as_ref(),
+            silhouette,
+            progress,
+        },
+        options,
+    )?;
+    let out = &files.output;
+    std::fs::create_dir_all(out).map_err(|e| FileError::io(out, e))?;
+    result.template.save(out)?;
+    write_report(&out.join("report.json"), &result.report)?;
+    save_png(
+        &out.join("fit.png"),
+        &fit_picture(&template, &result.template, prior_mesh.as_ref(), &targets),
+    )?;
+    Ok(result)
+}
