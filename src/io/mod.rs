@@ -1,6 +1,7 @@
 //! Mesh files: OBJ and OFF read/write, PLY write (ASCII and binary), Matrix Market for sparse
-//! matrices, ARAP handle files ([`handles`], [`sel_def`]). Every write is atomic
-//! ([`atomic::write_atomic`]) and keeps full `f64` precision.
+//! matrices, ARAP handle files ([`handles`], [`sel_def`]) and a report on a mesh file
+//! ([`MeshReport`]). Every write is atomic ([`atomic::write_atomic`]) and keeps full `f64`
+//! precision.
 //!
 //! The OBJ reader is darts' own rather than `tobj`'s: `tobj` renumbers vertices per group in order of
 //! first use and drops unreferenced ones, which would break vertex ids that other files (rigs, skin
@@ -9,6 +10,7 @@
 
 pub mod atomic;
 pub mod handles;
+pub mod mesh_report;
 pub mod mtx;
 pub mod obj;
 pub mod off;
@@ -16,6 +18,7 @@ pub mod ply;
 pub mod sel_def;
 
 pub use handles::{read_handles, write_handles};
+pub use mesh_report::MeshReport;
 pub use sel_def::read_sel_def;
 
 use std::path::Path;
