@@ -70,7 +70,7 @@ pub fn parse_frame_range(s: &str) -> Result<Range<usize>, String> {
 ///
 /// # Errors
 /// An [`AnimError::InvalidOption`] naming the clip's length when the range is empty or beyond the
-/// clip; the errors of [`retarget`].
+/// clip; the errors of [`retarget()`].
 pub fn motion_for(
     clip: &Bvh,
     path: &Path,
