@@ -98,11 +98,7 @@ impl FitArgs {
                 .map_or(HandleMode::Hard, HandleMode::Soft),
             fit_weight: self.fit_weight,
             scan_weight: self.scan_weight,
-            stretch: if self.rigid {
-                None
-            } else {
-                FitOptions::default().stretch
-            },
+            stretch: stretch_unless(self.rigid),
             penetration_weight: self.penetration_weight,
             clearance: self.clearance,
             fit_radius: self.fit_radius,
@@ -271,11 +267,7 @@ impl EvalArgs {
                 max_iterations: self.iters,
                 tolerance: self.tol,
                 fit_radius: self.fit_radius,
-                stretch: if self.rigid {
-                    None
-                } else {
-                    FitOptions::default().stretch
-                },
+                stretch: stretch_unless(self.rigid),
                 solver: if self.lbfgs {
                     Solver::Lbfgs { memory: 10 }
                 } else {
@@ -370,6 +362,15 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
         png.display()
     );
     Ok(())
+}
+
+/// `--rigid`: no per-cell stretch; else the default stretch bounds.
+fn stretch_unless(rigid: bool) -> Option<(f64, f64)> {
+    if rigid {
+        None
+    } else {
+        FitOptions::default().stretch
+    }
 }
 
 /// `--anderson W`: a window of `W`, or plain iterations for 0.
