@@ -49,8 +49,9 @@ use darts::arap::{Acceleration, Arap, ArapEnergy, SolveOptions, SolveReport};
 use darts::io::{read_trimesh, write_trimesh};
 use darts::linalg::cholesky::Cholesky;
 use darts::linalg::sparse::from_csc_parts;
+use darts::math::Vec3;
 use darts::mesh::subdivide::upsample;
-use darts::mesh::{cotan_laplacian, TriMesh, Vec3, VertexId};
+use darts::mesh::{cotan_laplacian, TriMesh, VertexId};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 

@@ -2,9 +2,6 @@
 
 use crate::mesh::MeshError;
 
-// transitional re-export, removed after the merge
-pub use crate::io::FileError;
-
 /// Result with the crate [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 

@@ -5,7 +5,8 @@ mod common;
 
 use common::load;
 use darts::arap::{Acceleration, Arap, ArapEnergy, ArapError, SolveOptions};
-use darts::mesh::{TriMesh, Vec3, VertexId};
+use darts::math::Vec3;
+use darts::mesh::{TriMesh, VertexId};
 use darts::rng::SplitMix64;
 use nalgebra::{Rotation3, Unit};
 

@@ -17,8 +17,9 @@ mod common;
 
 use common::{assert_oracle_triangles, fixture_dir, load, Npz};
 use darts::arap::{rest_positions, Acceleration, Arap, ArapEnergy, SolveOptions};
+use darts::math::Vec3;
 use darts::mesh::geometry::bounding_box;
-use darts::mesh::{TriMesh, Vec3, VertexId};
+use darts::mesh::{TriMesh, VertexId};
 
 const REF_TOL: f64 = 1e-9;
 const IGL_TOL: f64 = 1e-4;

@@ -6,7 +6,7 @@ mod common;
 use darts::fit::scanner::{range_scan, ScanOptions};
 use darts::fit::synthetic::sample_surface;
 use darts::fit::FitError;
-use darts::mesh::Vec3;
+use darts::math::Vec3;
 use darts::query::SurfaceQuery;
 
 #[test]

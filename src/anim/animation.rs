@@ -38,8 +38,8 @@ use super::dressed::{pose_frame, Dressed};
 use super::penetration::FrameReport;
 use super::simulation::Simulation;
 use super::{retarget, write_glb, AnimError, Bvh, GlbScene, Motion, RetargetOptions, Rig};
-use crate::error::FileError;
 use crate::fit::FitOptions;
+use crate::io::FileError;
 use crate::render::{render_panels, save_png, Framing, Scene, View};
 use crate::template::garment::write_json;
 

@@ -12,7 +12,8 @@ use super::rig::RigJoints;
 use super::{skin_positions, transfer_weights, JointSource, Pose, Rig, SkinWeights};
 use super::{SkinningMethod, TransferOptions};
 use crate::fit::{fit, FitInputs, FitOptions};
-use crate::mesh::{TriMesh, Vec3};
+use crate::math::Vec3;
+use crate::mesh::TriMesh;
 use crate::query::SurfaceQuery;
 use crate::template::Template;
 
@@ -37,7 +38,7 @@ impl Dressed {
     /// `data/makehuman/`), else at their default positions ([`JointSource::DefaultPositions`]).
     ///
     /// # Errors
-    /// A [`crate::error::FileError`] when a file cannot be read or parsed, an
+    /// A [`crate::io::FileError`] when a file cannot be read or parsed, an
     /// [`super::AnimError`] when the rig, the weights or the transfer are invalid.
     pub fn load(body: &Path, rig: &Path, weights: &Path, garment: Template) -> crate::Result<Self> {
         let body = crate::io::read_trimesh(body)?;

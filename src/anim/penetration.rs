@@ -2,7 +2,7 @@
 
 use serde::Serialize;
 
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 use crate::query::SurfaceQuery;
 
 /// How deep garment vertices sit inside the body.

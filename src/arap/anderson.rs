@@ -33,7 +33,7 @@
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// Points per parallel task of the fused Gram pass (sums are added in chunk order: reproducible).
 const CHUNK: usize = 4096;

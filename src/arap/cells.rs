@@ -20,8 +20,9 @@ use rayon::prelude::*;
 
 use super::ArapEnergy;
 use crate::linalg::SparseMatrix;
+use crate::math::Vec3;
 use crate::mesh::laplacian::half_cotan_at;
-use crate::mesh::{TriMesh, Vec3, VertexId};
+use crate::mesh::{TriMesh, VertexId};
 
 /// Vertices per parallel task when building the rings.
 const BLOCK: usize = 2048;

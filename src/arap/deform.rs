@@ -1,7 +1,8 @@
 //! The one-shot front door: deform a mesh by handle targets, starting from its rest positions.
 
 use super::{rest_positions, Arap, ArapEnergy, ArapError, SolveOptions, SolveReport};
-use crate::mesh::{TriMesh, Vec3, VertexId};
+use crate::math::Vec3;
+use crate::mesh::{TriMesh, VertexId};
 
 /// Options of [`deform`]: the energy of the set-up and the iterations of the solve.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -28,7 +29,8 @@ pub struct Deformation {
 ///
 /// ```
 /// use darts::arap::{deform, ArapOptions};
-/// use darts::mesh::{TriMesh, Vec3, VertexId};
+/// use darts::math::Vec3;
+/// use darts::mesh::{TriMesh, VertexId};
 /// // A 3 x 3 grid of unit squares' corners; lift the four corners by one: the whole grid follows.
 /// let p: Vec<Vec3> = (0..9).map(|k| Vec3::new((k % 3) as f64, (k / 3) as f64, 0.0)).collect();
 /// let mut faces = Vec::new();

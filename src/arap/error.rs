@@ -1,6 +1,6 @@
 //! Errors of ARAP set-up and solving.
 
-use crate::linalg::cholesky::CholeskyError;
+use crate::linalg::CholeskyError;
 use crate::mesh::{MeshError, VertexId};
 
 /// What is wrong with an ARAP problem.

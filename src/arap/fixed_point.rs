@@ -6,7 +6,7 @@ use super::anderson::Anderson;
 use super::solver::Run;
 use super::{Arap, ArapError, SolveReport};
 use crate::linalg::sparse::symmetric_lower_mul_points;
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 impl Arap {
     /// Plain local/global iterations, or Anderson-accelerated ones with `window`, from positions

@@ -19,7 +19,7 @@ use super::solver::Run;
 use super::{Arap, ArapError, SolveReport};
 use crate::linalg::lbfgs::{axpy, combine, History, Summation};
 use crate::linalg::sparse::symmetric_lower_mul_points;
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// L-BFGS: Armijo's sufficient-decrease constant.
 const LBFGS_ARMIJO: f64 = 1e-4;

@@ -2,7 +2,8 @@
 //!
 //! ```
 //! use darts::arap::{rest_positions, Arap, ArapEnergy, SolveOptions};
-//! use darts::mesh::{TriMesh, Vec3, VertexId};
+//! use darts::math::Vec3;
+//! use darts::mesh::{TriMesh, VertexId};
 //! // A square of two triangles; keep corner 0 in place and move corner 1 a quarter turn around
 //! // it: the square follows rigidly.
 //! let p = vec![Vec3::new(0., 0., 0.), Vec3::new(1., 0., 0.), Vec3::new(1., 1., 0.), Vec3::new(0., 1., 0.)];

@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// How the local/global iterations are accelerated.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]

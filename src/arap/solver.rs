@@ -14,7 +14,8 @@ use super::system::{reduced_analysis, AssembledSystem, System, FREE_NONE};
 use super::{
     Acceleration, ArapEnergy, ArapError, PhaseTimes, SoftUpdate, SolveOptions, SolveReport,
 };
-use crate::mesh::{TriMesh, Vec3, VertexId};
+use crate::math::Vec3;
+use crate::mesh::{TriMesh, VertexId};
 
 /// Points per parallel task in the gathers and scatters of free vertices.
 const POINT_TASK: usize = 4096;
@@ -378,7 +379,8 @@ impl Arap {
     ///
     /// ```
     /// use darts::arap::{rest_positions, Arap, ArapEnergy, SolveOptions};
-    /// use darts::mesh::{TriMesh, Vec3, VertexId};
+    /// use darts::math::Vec3;
+    /// use darts::mesh::{TriMesh, VertexId};
     /// // A strip of four unit squares along x: its left end fixed, its right end lifted further
     /// // and further, each solve reusing the one factorization.
     /// let p: Vec<Vec3> = (0..10).map(|k| Vec3::new((k / 2) as f64, (k % 2) as f64, 0.0)).collect();

@@ -6,8 +6,10 @@ use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 
 use super::roles::{Numbering, VertexRole};
 use super::ArapError;
-use crate::linalg::cholesky::{amd_order, Cholesky, CholeskyAnalysis, CholeskyError};
-use crate::mesh::{cotan_laplacian, HalfedgeMesh, TriMesh, Vec3, VertexId};
+use crate::linalg::cholesky::{amd_order, Cholesky, CholeskyAnalysis};
+use crate::linalg::CholeskyError;
+use crate::math::Vec3;
+use crate::mesh::{cotan_laplacian, HalfedgeMesh, TriMesh, VertexId};
 
 pub(super) const FREE_NONE: u32 = u32::MAX;
 

@@ -4,9 +4,9 @@
 use std::path::{Path, PathBuf};
 
 use darts::arap::{Acceleration, Arap, ArapEnergy, SolveOptions};
-use darts::error::FileError;
+use darts::io::FileError;
 use darts::io::{self, read_handles, write_handles};
-use darts::mesh::Vec3;
+use darts::math::Vec3;
 use darts::render::{render_panels, save_png, Framing, Scene, View};
 
 /// Energy on the command line.

@@ -6,12 +6,12 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use darts::arap::Acceleration;
-use darts::error::FileError;
 use darts::fit::scanner::ScanOptions;
 use darts::fit::{
     demo_fits, eval_picture, evaluate, fit_files, EvalOptions, Fit, FitFiles, FitOptions,
     HandleMode, Solver,
 };
+use darts::io::FileError;
 use darts::render::save_png;
 use darts::template::Category;
 use indicatif::{ProgressBar, ProgressStyle};

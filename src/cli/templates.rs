@@ -82,8 +82,7 @@ pub fn run(action: &TemplatesAction) -> darts::Result<()> {
             let body = darts::io::read_trimesh(body)?;
             let img = render_library(&templates, Some(&body), 3, 360);
             if let Some(parent) = output.parent() {
-                std::fs::create_dir_all(parent)
-                    .map_err(|e| darts::error::FileError::io(parent, e))?;
+                std::fs::create_dir_all(parent).map_err(|e| darts::io::FileError::io(parent, e))?;
             }
             darts::render::save_png(output, &img)?;
             println!("wrote {}", output.display());

@@ -8,9 +8,9 @@ use super::files::write_target_lines;
 use super::from_files::{fit_files, FitFiles};
 use super::picture::fits_picture;
 use super::{Fit, FitOptions};
-use crate::error::FileError;
+use crate::io::FileError;
 use crate::lines::FeatureLine;
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 use crate::render::save_png;
 use crate::template::{Category, Template, TemplateError};
 

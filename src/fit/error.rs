@@ -55,5 +55,5 @@ pub enum FitError {
     Template(#[from] crate::template::TemplateError),
     /// A file could not be read or written.
     #[error(transparent)]
-    File(#[from] crate::error::FileError),
+    File(#[from] crate::io::FileError),
 }

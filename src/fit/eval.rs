@@ -13,7 +13,8 @@ use super::scanner::{range_scan, ScanOptions};
 use super::synthetic::{push_outside, surface_chamfer, warp, Warp};
 use super::{fit, Fit, FitInputs, FitOptions};
 use crate::lines::FeatureLine;
-use crate::mesh::{TriMesh, Vec3};
+use crate::math::Vec3;
+use crate::mesh::TriMesh;
 use crate::query::SurfaceQuery;
 use crate::template::{Category, Template};
 

@@ -8,7 +8,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::{FitError, FitReport};
-use crate::error::FileError;
+use crate::io::FileError;
 use crate::lines::FeatureLine;
 use crate::template::garment::write_json;
 

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use super::files::{read_target_lines, write_report};
 use super::picture::fit_picture;
 use super::{fit, Fit, FitInputs, FitOptions, SilhouetteTerm};
-use crate::error::FileError;
+use crate::io::FileError;
 use crate::query::SurfaceQuery;
 use crate::render::save_png;
 use crate::template::{Category, Template};
@@ -61,7 +61,7 @@ impl FitFiles {
 /// the fit ([`FitInputs::progress`]).
 ///
 /// # Errors
-/// A [`crate::error::FileError`] when a file cannot be read or written, a
+/// A [`crate::io::FileError`] when a file cannot be read or written, a
 /// [`super::FitError`] when the silhouette files or the fit are invalid, a
 /// [`crate::template::TemplateError`] when the template cannot be loaded or saved.
 pub fn fit_files(

@@ -3,7 +3,7 @@
 
 use super::FitError;
 use crate::linalg::lbfgs::{History, Summation};
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// L-BFGS settings.
 #[derive(Clone, Copy, Debug)]

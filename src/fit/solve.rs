@@ -13,8 +13,9 @@ use super::terms::{CollisionTerm, NormalCheck, PriorTerm, SilhouetteTerm, TermVa
 use super::FitError;
 use crate::arap::{Acceleration, Arap, ArapEnergy, SolveOptions};
 use crate::lines::{line_targets, FeatureLine};
+use crate::math::Vec3;
 use crate::mesh::mass::{vertex_masses, MassKind};
-use crate::mesh::{Vec3, VertexId};
+use crate::mesh::VertexId;
 use crate::query::SurfaceQuery;
 use crate::template::Template;
 

@@ -2,8 +2,9 @@
 //! (flare, lengthening, random RBF fields), pushed outside the body, and the surface-to-surface
 //! chamfer distance used to score a fit against them.
 
+use crate::math::Vec3;
 use crate::mesh::geometry::face_areas;
-use crate::mesh::{TriMesh, Vec3};
+use crate::mesh::TriMesh;
 use crate::query::SurfaceQuery;
 use crate::rng::SplitMix64;
 

@@ -19,7 +19,8 @@
 //! resolution). `∇s` is the prior's outward unit normal at the closest point.
 
 use crate::camera::{Camera, DistanceField, Mask};
-use crate::mesh::{FaceId, Vec3};
+use crate::math::Vec3;
+use crate::mesh::FaceId;
 use std::cell::RefCell;
 
 use crate::mesh::geometry::triangle_area_vector;

@@ -5,8 +5,9 @@ use std::path::Path;
 
 use super::atomic::write_atomic;
 use super::sel_def::read_sel_def;
-use crate::error::FileError;
-use crate::mesh::{Vec3, VertexId};
+use crate::io::FileError;
+use crate::math::Vec3;
+use crate::mesh::VertexId;
 
 /// Reads the handle vertices and their targets for a mesh with the rest positions `rest`: from a
 /// `.sel` file (with its `.def` beside it, [`read_sel_def`]) or from `index x y z` lines.

@@ -6,7 +6,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::read_mesh_file;
-use crate::error::FileError;
+use crate::io::FileError;
 use crate::mesh::geometry::{bounding_box, edge_lengths};
 use crate::mesh::topology::{boundary_loops, connected_components, euler_characteristic, genus};
 use crate::mesh::{diagnose, BuildOptions};

@@ -3,8 +3,9 @@
 
 use std::path::Path;
 
-use crate::error::FileError;
-use crate::mesh::{Vec3, VertexId};
+use crate::io::FileError;
+use crate::math::Vec3;
+use crate::mesh::VertexId;
 
 /// Reads the `.sel` file `path` and the `.def` file of the same stem for a mesh with the rest
 /// positions `rest`. Returns the constrained vertices (fixed and handles, in vertex order) and

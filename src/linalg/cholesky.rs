@@ -14,8 +14,7 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::SymbolicSparseColMatRef;
 use faer::{Conj, MatMut, Par, Side};
 
-// transitional re-export, removed after the merge
-pub use super::CholeskyError;
+use super::CholeskyError;
 
 use super::point_solve::PointSolver;
 use super::supernodal_llt::SupernodalLlt;

@@ -7,7 +7,7 @@
 
 use rayon::prelude::*;
 
-use crate::mesh::Vec3;
+use crate::math::Vec3;
 
 /// Vectors this long or longer are reduced and updated on the rayon pool.
 pub(crate) const PARALLEL_LEN: usize = 1 << 14;

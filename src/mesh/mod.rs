@@ -28,8 +28,7 @@ pub use mass::{mass_matrix, MassKind};
 pub use polygons::Polygons;
 pub use surface_point::SurfacePoint;
 
-// transitional re-export, removed after the merge
-pub use crate::math::Vec3;
+use crate::math::Vec3;
 
 /// A triangle mesh: connectivity and vertex positions, kept as two separate parts.
 ///
