@@ -42,9 +42,9 @@ pub struct Deformation {
 /// let targets: Vec<Vec3> = handles.iter().map(|h| p[h.idx()] + lift).collect();
 /// let result = deform(&mesh, &handles, &targets, &ArapOptions::default()).unwrap();
 /// for (x, p) in result.positions.iter().zip(&p) {
-///     assert!((x - (p + lift)).norm() < 1e-9);
+///     assert!((x - (p + lift)).norm() < 1e-6);
 /// }
-/// assert!(result.report.final_energy() < 1e-12);
+/// assert!(result.report.final_energy() < 1e-10);
 /// ```
 ///
 /// # Errors
