@@ -5,9 +5,14 @@
 //!
 //! - [`terms`]: the added energy terms with exact gradients.
 //! - [`solve`]: the fit and its two solvers (local/global + Anderson; L-BFGS).
+//! - [`collision`]: the penetration guarantee (lines inside the body, depths, projection).
+//! - [`convergence`]: the stopping rule's windowed decrease and the gradient norm.
 //! - [`lbfgs`]: the L-BFGS minimiser.
 //! - [`files`]: target lines and fit outputs as files.
+//! - [`variations`]: seeded fresh line targets from a template's own lines.
 
+pub mod collision;
+pub mod convergence;
 pub mod error;
 pub mod files;
 pub mod lbfgs;
@@ -15,6 +20,7 @@ pub mod scanner;
 pub mod solve;
 pub mod synthetic;
 pub mod terms;
+pub mod variations;
 
 pub use error::FitError;
 pub use solve::{fit, line_handles, Fit, FitInputs, FitOptions, FitReport, HandleMode, Solver};

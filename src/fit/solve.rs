@@ -8,6 +8,8 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
+use super::collision::{lines_inside, project_out, Depths};
+use super::convergence::{gradient_norm, window_decrease};
 use super::lbfgs::{minimize, LbfgsOptions};
 use super::terms::{CollisionTerm, NormalCheck, PriorTerm, SilhouetteTerm, TermValues, Terms};
 use super::FitError;
@@ -75,10 +77,27 @@ pub struct FitOptions {
     pub silhouette_weight: f64,
     /// The solver.
     pub solver: Solver,
-    /// Iteration cap.
+    /// Iteration cap (of the fit; each round of the penetration guarantee has the same cap).
     pub max_iterations: usize,
-    /// Stop when the energy changes by less than this, relatively.
+    /// Local/global stops when the energy decreased by at most this, relatively, over the last
+    /// [`FitOptions::window`] iterations: `|E_{k-w} - E_k| <= tolerance |E_k|`; 0 runs every
+    /// iteration. A window, not one iteration: Anderson's extrapolations and a refactorization
+    /// after a contact weight grows make single steps stall and jump, so a per-iteration change
+    /// stops on a stall far from the minimum or never stops on the noise; over a window the rule
+    /// measures the rate the solve is still making progress at. The report states the decrease
+    /// over the last window and the gradient norm at the result. (L-BFGS keeps its per-iteration
+    /// rule.)
     pub tolerance: f64,
+    /// Iterations over which [`FitOptions::tolerance`] is measured (>= 1).
+    pub window: usize,
+    /// With a body prior and `penetration_weight > 0`, the fit's result has no vertex deeper than
+    /// this inside the body, except line vertices of target lines that lie inside it themselves
+    /// ([`FitReport::lines_inside_prior`]); `None` leaves it to the penetration term.
+    pub penetration_tolerance: Option<f64>,
+    /// Rounds of the penetration guarantee (projection onto the clearance surface, then a
+    /// re-solve with the projected vertices held); what is still deeper after them is projected
+    /// without a re-solve.
+    pub guarantee_rounds: usize,
     /// A vertex that moved less than this (prior units) since its last exact distance query
     /// reuses it to first order instead of querying again: the tangent plane of the body, the
     /// fixed closest point of a scan (an upper bound of the distance, as in ICP). The model's
@@ -104,8 +123,11 @@ impl Default for FitOptions {
             solver: Solver::LocalGlobal {
                 acceleration: Acceleration::Anderson { window: 5 },
             },
-            max_iterations: 120,
-            tolerance: 1e-6,
+            max_iterations: 600,
+            tolerance: 1e-5,
+            window: 10,
+            penetration_tolerance: Some(0.01),
+            guarantee_rounds: 6,
             requery: 0.01,
         }
     }
@@ -133,6 +155,16 @@ impl FitOptions {
         nonneg("silhouette_weight", self.silhouette_weight)?;
         nonneg("tolerance", self.tolerance)?;
         nonneg("requery", self.requery)?;
+        if let Some(t) = self.penetration_tolerance {
+            nonneg("penetration_tolerance", t)?;
+        }
+        if self.window == 0 {
+            return Err(FitError::BadOption {
+                name: "window",
+                value: 0.0,
+                why: "must be >= 1",
+            });
+        }
         if !(self.scan_normal_cosine.is_finite() && self.scan_normal_cosine.abs() <= 1.0) {
             return Err(FitError::BadOption {
                 name: "scan_normal_cosine",
@@ -175,10 +207,29 @@ pub struct FitInputs<'a> {
 pub struct FitReport {
     /// Total energy after each iteration (index 0: the start).
     pub energies: Vec<f64>,
-    /// Iterations run.
+    /// Iterations run (of the fit; the guarantee's are in `guarantee_iterations`).
     pub iterations: usize,
-    /// Whether the stopping rule was met before the cap.
+    /// Whether the stopping rule was met before the cap, by the fit and every guarantee round.
     pub converged: bool,
+    /// The energy's relative decrease over the last [`FitOptions::window`] iterations of the fit
+    /// (what [`FitOptions::tolerance`] bounds).
+    pub window_decrease: f64,
+    /// The norm of the energy's gradient over the free vertices at the result, relative to its
+    /// norm at the start.
+    pub gradient_ratio: f64,
+    /// Target lines with points inside the body, by name, with their depth (prior units).
+    pub lines_inside_prior: Vec<(String, f64)>,
+    /// Deepest vertex inside the body (0 when none), over all vertices but those of the lines
+    /// in `lines_inside_prior`: at most [`FitOptions::penetration_tolerance`] when it is set.
+    pub max_depth: f64,
+    /// Rounds of the penetration guarantee run (0: nothing was inside).
+    pub guarantee_rounds: usize,
+    /// Vertices the guarantee held on the clearance surface.
+    pub guarantee_vertices: usize,
+    /// Iterations of the guarantee's re-solves.
+    pub guarantee_iterations: usize,
+    /// Vertices the guarantee projected after its last round without a re-solve.
+    pub projected_without_solve: usize,
     /// The energy terms at the result (ARAP and each added term).
     pub arap_energy: f64,
     /// The added terms at the result.
@@ -264,7 +315,7 @@ pub fn fit(
         s.weight = options.silhouette_weight;
         s.set_scale(mesh.positions.as_slice());
     }
-    let hard_ids: Vec<VertexId> = if hard {
+    let mut hard_ids: Vec<VertexId> = if hard {
         handles.iter().map(|&(v, _)| VertexId(v as u32)).collect()
     } else {
         Vec::new()
@@ -298,76 +349,106 @@ pub fn fit(
     let mut evaluator = Arap::new(mesh, options.energy, &anchor(&hard_ids), &[])?;
     evaluator.set_scale_range(options.stretch)?;
     let evaluator_setup = t.elapsed();
-    let (energies, iterations, converged, setup, solve_time) = match options.solver {
-        Solver::LocalGlobal { acceleration } => local_global(
-            template,
-            &terms,
-            &hard_ids,
-            &hard_targets,
-            &mut x,
-            options,
-            acceleration,
-            inputs.progress,
-        )?,
-        Solver::Lbfgs { memory } => {
-            let arap = &mut evaluator;
-            let setup = evaluator_setup;
-            let fixed: HashSet<usize> = hard_ids.iter().map(|v| v.idx()).collect();
-            let mut grad_terms = vec![Vec3::zeros(); n];
-            let mut count = 0usize;
-            let t = Instant::now();
-            let result = minimize(
-                &mut x,
-                |x: &[Vec3], g: &mut [Vec3]| -> Result<f64, FitError> {
-                    let e = arap.energy_gradient(x, g)?;
-                    let v = terms.evaluate(x, &mut grad_terms)?;
-                    for (i, gi) in g.iter_mut().enumerate() {
-                        *gi = if fixed.contains(&i) {
-                            Vec3::zeros()
-                        } else {
-                            *gi + grad_terms[i]
-                        };
-                    }
-                    count += 1;
-                    if let Some(p) = inputs.progress {
-                        p(count, e + v.total());
-                    }
-                    Ok(e + v.total())
-                },
-                &LbfgsOptions {
-                    memory,
-                    max_iterations: options.max_iterations,
-                    tolerance: options.tolerance,
-                },
-            )?;
-            (
-                result.energies,
-                result.iterations,
-                result.converged,
-                setup,
-                t.elapsed(),
-            )
-        }
-    };
-    // Final report.
     let mut scratch = vec![Vec3::zeros(); n];
+    let start_gradient = gradient_norm(&mut evaluator, &terms, &x, &hard_ids, &mut scratch)?;
+    let (energies, iterations, mut converged, setup, mut solve_time) = solve_stage(
+        template,
+        &terms,
+        &mut evaluator,
+        &hard_ids,
+        &hard_targets,
+        &mut x,
+        options,
+        inputs.progress,
+    )?;
+    let setup = setup + evaluator_setup;
+    // The penetration guarantee (see `super::collision`).
+    let names: Vec<String> = inputs.targets.iter().map(|t| t.name.clone()).collect();
+    let counts: Vec<usize> = names
+        .iter()
+        .map(|name| template.line(name).map_or(0, |l| l.n_points()))
+        .collect();
+    let lines_inside_prior = match inputs.prior {
+        Some(body) => lines_inside(body, &names, &counts, &handles)?,
+        None => Vec::new(),
+    };
+    let mut exempt = vec![false; n];
+    let mut offset = 0;
+    for (name, &count) in names.iter().zip(&counts) {
+        if lines_inside_prior.iter().any(|(l, _)| l == name) {
+            for &(v, _) in &handles[offset..offset + count] {
+                exempt[v] = true;
+            }
+        }
+        offset += count;
+    }
+    let mut held = exempt.clone();
+    for v in &hard_ids {
+        held[v.idx()] = true;
+    }
+    let mut guarantee = Guarantee::default();
+    let guard = inputs
+        .prior
+        .zip(options.penetration_tolerance)
+        .filter(|_| options.penetration_weight > 0.0);
+    if let Some((body, tolerance)) = guard {
+        let (mut ids, mut goals) = (hard_ids.clone(), hard_targets.clone());
+        for _ in 0..options.guarantee_rounds {
+            let depths = Depths::of(body, &x)?;
+            if depths.max_depth(&exempt) <= tolerance {
+                break;
+            }
+            for i in depths.deeper_than(0.0, &held) {
+                held[i] = true;
+                x[i] = depths.projected(i, x[i], options.clearance);
+                ids.push(VertexId(i as u32));
+                goals.push(x[i]);
+            }
+            guarantee.rounds += 1;
+            let stage = solve_stage(
+                template,
+                &terms,
+                &mut evaluator,
+                &ids,
+                &goals,
+                &mut x,
+                options,
+                inputs.progress,
+            )?;
+            guarantee.iterations += stage.1;
+            converged &= stage.2;
+            solve_time += stage.3 + stage.4;
+        }
+        guarantee.vertices = ids.len() - hard_ids.len();
+        let mut blocked = exempt.clone();
+        for v in &hard_ids {
+            blocked[v.idx()] = true;
+        }
+        guarantee.projected =
+            project_out(body, &mut x, &blocked, tolerance, options.clearance, 4)?.len();
+        hard_ids = ids;
+    }
+    // Final report.
     let arap_energy = evaluator.energy_gradient(&x, &mut scratch)?;
+    let end_gradient = gradient_norm(&mut evaluator, &terms, &x, &hard_ids, &mut scratch)?;
     terms.requery = 0.0; // the report is exact
     let term_values = terms.evaluate(&x, &mut scratch)?;
-    let (vertices_inside_prior, max_penetration) = match inputs.prior {
+    let (vertices_inside_prior, max_penetration, max_depth) = match inputs.prior {
         Some(q) => {
-            let s = q.signed_distances(&x)?;
-            let below: Vec<f64> = s
+            let depths = Depths::of(q, &x)?;
+            let below = depths
+                .signed
                 .iter()
-                .map(|s| options.clearance - s.signed_distance)
+                .map(|s| options.clearance - s)
                 .filter(|&d| d > 1e-9)
-                .collect();
+                .fold(0.0, f64::max);
             (
-                s.iter().filter(|s| s.signed_distance < 0.0).count(),
-                below.iter().copied().fold(0.0, f64::max),
+                depths.signed.iter().filter(|&&s| s < 0.0).count(),
+                below,
+                depths.max_depth(&exempt),
             )
         }
-        None => (0, 0.0),
+        None => (0, 0.0, 0.0),
     };
     let mut line_errors = Vec::new();
     let mut all = Vec::new();
@@ -386,12 +467,21 @@ pub fn fit(
         all.extend(errs);
     }
     let fitted = template.with_positions(x)?;
+    let window_decrease = window_decrease(&energies, options.window);
     Ok(Fit {
         template: fitted,
         report: FitReport {
             energies,
             iterations,
             converged,
+            window_decrease,
+            gradient_ratio: end_gradient / start_gradient.max(1e-300),
+            lines_inside_prior,
+            max_depth,
+            guarantee_rounds: guarantee.rounds,
+            guarantee_vertices: guarantee.vertices,
+            guarantee_iterations: guarantee.iterations,
+            projected_without_solve: guarantee.projected,
             arap_energy,
             terms: term_values,
             line_error_mean: all.iter().sum::<f64>() / all.len().max(1) as f64,
@@ -490,6 +580,82 @@ pub fn line_handles(
 
 type Outcome = (Vec<f64>, usize, bool, Duration, Duration);
 
+/// What the penetration guarantee did.
+#[derive(Default)]
+struct Guarantee {
+    rounds: usize,
+    vertices: usize,
+    iterations: usize,
+    projected: usize,
+}
+
+/// One minimisation of the fit energy with `hard_ids` fixed at `hard_targets`, by the chosen
+/// solver, from `x` (in place).
+#[allow(clippy::too_many_arguments)] // the pieces of one solve, all needed, all distinct
+fn solve_stage(
+    template: &Template,
+    terms: &Terms<'_>,
+    evaluator: &mut Arap,
+    hard_ids: &[VertexId],
+    hard_targets: &[Vec3],
+    x: &mut [Vec3],
+    options: &FitOptions,
+    progress: Option<&(dyn Fn(usize, f64) + Sync)>,
+) -> Result<Outcome, FitError> {
+    match options.solver {
+        Solver::LocalGlobal { acceleration } => local_global(
+            template,
+            terms,
+            hard_ids,
+            hard_targets,
+            x,
+            options,
+            acceleration,
+            progress,
+        ),
+        Solver::Lbfgs { memory } => {
+            let fixed: HashSet<usize> = hard_ids.iter().map(|v| v.idx()).collect();
+            for (v, t) in hard_ids.iter().zip(hard_targets) {
+                x[v.idx()] = *t;
+            }
+            let mut grad_terms = vec![Vec3::zeros(); x.len()];
+            let mut count = 0usize;
+            let t = Instant::now();
+            let result = minimize(
+                x,
+                |x: &[Vec3], g: &mut [Vec3]| -> Result<f64, FitError> {
+                    let e = evaluator.energy_gradient(x, g)?;
+                    let v = terms.evaluate(x, &mut grad_terms)?;
+                    for (i, gi) in g.iter_mut().enumerate() {
+                        *gi = if fixed.contains(&i) {
+                            Vec3::zeros()
+                        } else {
+                            *gi + grad_terms[i]
+                        };
+                    }
+                    count += 1;
+                    if let Some(p) = progress {
+                        p(count, e + v.total());
+                    }
+                    Ok(e + v.total())
+                },
+                &LbfgsOptions {
+                    memory,
+                    max_iterations: options.max_iterations,
+                    tolerance: options.tolerance,
+                },
+            )?;
+            Ok((
+                result.energies,
+                result.iterations,
+                result.converged,
+                Duration::ZERO,
+                t.elapsed(),
+            ))
+        }
+    }
+}
+
 /// The handle set for an ARAP instance used only to evaluate energies and gradients (those do not
 /// depend on the handle set, but a set-up needs every component anchored): the hard handles, or
 /// vertex 0 when there are none.
@@ -527,6 +693,9 @@ fn power_of_two_above(x: f64) -> f64 {
 /// small enough not to hold it back, large enough to keep the system well conditioned.
 const WEIGHT_FLOOR: f64 = 1e-6;
 
+/// Iterations per call of the ARAP solve in [`local_global`] (at least a window).
+const CHUNK: usize = 50;
+
 /// Local/global: every non-handle vertex is a soft vertex with a constant weight `W_i`; before each
 /// energy evaluation its target is set to `x_i - G_i / (2 W_i)` with `G` the gradient of the added
 /// terms, so the global step minimises a quadratic model of them that matches their gradient.
@@ -559,7 +728,7 @@ fn local_global(
     let setup = t.elapsed();
     let mut grad = vec![Vec3::zeros(); n];
     let mut curvature = vec![0.0; n];
-    let mut failure: Option<FitError> = None;
+    let failure: std::cell::RefCell<Option<FitError>> = Default::default();
     let mut count = 0usize;
     let mut update = |pos: &[Vec3], targets: &mut [Vec3], weights: &mut [f64]| -> f64 {
         match terms.evaluate_with_curvature(pos, &mut grad, Some(&mut curvature)) {
@@ -583,31 +752,44 @@ fn local_global(
                 values.total() - model
             }
             Err(e) => {
-                failure.get_or_insert(e);
+                failure.borrow_mut().get_or_insert(e);
                 f64::NAN
             }
         }
     };
+    // The solve runs in chunks of at least a window, so the windowed rule is checked between them
+    // (each chunk restarts the acceleration's history from the positions reached).
     let t = Instant::now();
-    let result = arap.solve_with(
-        hard_targets,
-        x,
-        &SolveOptions {
-            max_iterations: options.max_iterations,
-            tolerance: options.tolerance,
-            acceleration,
-        },
-        Some(&mut update),
-    );
-    if let Some(e) = failure {
-        return Err(e);
+    let chunk = options.window.max(CHUNK);
+    let mut energies: Vec<f64> = Vec::new();
+    let mut converged = false;
+    let mut iterations = 0;
+    while iterations < options.max_iterations {
+        let result = arap.solve_with(
+            hard_targets,
+            x,
+            &SolveOptions {
+                max_iterations: chunk.min(options.max_iterations - iterations),
+                tolerance: 0.0,
+                acceleration,
+            },
+            Some(&mut update),
+        );
+        if let Some(e) = failure.borrow_mut().take() {
+            return Err(e);
+        }
+        let report = result?;
+        let skip = usize::from(!energies.is_empty());
+        energies.extend_from_slice(&report.energies[skip..]);
+        iterations += report.iterations;
+        let k = energies.len() - 1;
+        if options.tolerance > 0.0
+            && k >= options.window
+            && window_decrease(&energies, options.window).abs() <= options.tolerance
+        {
+            converged = true;
+            break;
+        }
     }
-    let report = result?;
-    Ok((
-        report.energies,
-        report.iterations,
-        report.converged,
-        setup,
-        t.elapsed(),
-    ))
+    Ok((energies, iterations, converged, setup, t.elapsed()))
 }
