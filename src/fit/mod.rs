@@ -5,13 +5,18 @@
 //!
 //! - [`terms`]: the added energy terms with exact gradients.
 //! - [`solve`]: the fit and its two solvers (local/global + Anderson; L-BFGS).
+//! - [`collision`]: the penetration guarantee (lines inside the body, depths, projection).
+//! - [`convergence`]: the stopping rule's windowed decrease and the gradient norm.
 //! - [`lbfgs`]: the L-BFGS minimiser.
 //! - [`files`]: target lines and fit outputs as files.
 //! - [`from_files`]: a fit from files to files (`darts fit`).
 //! - [`picture`]: pictures of fits.
 //! - [`eval`]: the synthetic benchmark with ground truth (`darts eval-fit`).
 //! - [`demo`]: the fits of `darts demo`.
+//! - [`variations`]: seeded fresh line targets from a template's own lines.
 
+pub mod collision;
+pub mod convergence;
 pub mod demo;
 pub mod error;
 pub mod eval;
@@ -23,6 +28,7 @@ pub mod scanner;
 pub mod solve;
 pub mod synthetic;
 pub mod terms;
+pub mod variations;
 
 pub use demo::{demo_fits, demo_targets, DemoFit, DEMO_FITS};
 pub use error::FitError;
