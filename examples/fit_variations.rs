@@ -5,51 +5,11 @@
 
 use std::time::Instant;
 
-use darts::fit::variations::{line_variation, reshape_line, VariationOptions};
+use darts::fit::variations::{line_variation, VariationOptions};
 use darts::fit::{fit, FitInputs, FitOptions};
 use darts::lines::FeatureLine;
-use darts::math::Vec3;
 use darts::query::SurfaceQuery;
-use darts::template::{load_body_lines, Category, Template};
-
-/// The target lines of `darts demo` for the three categories it fits (its parameters).
-fn demo_targets(
-    library: &std::path::Path,
-    category: Category,
-    t: &Template,
-) -> darts::Result<Vec<FeatureLine>> {
-    let up = Vec3::y();
-    let line = |n: &str| {
-        t.line(n).cloned().ok_or_else(|| {
-            darts::template::TemplateError::Invalid(format!("{category} has no line {n}"))
-        })
-    };
-    Ok(match category {
-        Category::Skirt => vec![
-            line("waist")?,
-            reshape_line(&line("hem")?, up, 1.3, Vec3::new(0.0, -1.5, 0.0)),
-        ],
-        Category::LongSleeveUpper => {
-            let lines = load_body_lines(library)?;
-            let mut out = vec![
-                reshape_line(&line("neck")?, up, 1.12, Vec3::new(0.0, -0.25, 0.1)),
-                reshape_line(&line("waist")?, up, 1.08, Vec3::new(0.0, -0.8, 0.0)),
-            ];
-            for side in ["L", "R"] {
-                let wrist = line(&format!("wrist_{side}"))?;
-                let upper = &lines[&format!("short_sleeve_{side}")].line;
-                let shift = (upper.centroid() - wrist.centroid()) * 0.3;
-                out.push(reshape_line(&wrist, up, 1.35, shift));
-            }
-            out
-        }
-        _ => vec![
-            line("waist")?,
-            reshape_line(&line("ankle_L")?, up, 1.7, Vec3::new(0.0, -0.3, 0.0)),
-            reshape_line(&line("ankle_R")?, up, 1.7, Vec3::new(0.0, -0.3, 0.0)),
-        ],
-    })
-}
+use darts::template::{Category, Template};
 
 fn main() -> darts::Result<()> {
     let seed: u64 = std::env::args()
@@ -67,7 +27,11 @@ fn main() -> darts::Result<()> {
         ("demo wide-trousers", Category::LongPants),
     ] {
         let t = Template::load(library, category)?;
-        cases.push((name.into(), category, demo_targets(library, category, &t)?));
+        cases.push((
+            name.into(),
+            category,
+            darts::fit::demo_targets(&t, library)?,
+        ));
     }
     for (k, category) in Category::ALL.into_iter().enumerate() {
         let t = Template::load(library, category)?;

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use super::files::write_target_lines;
 use super::from_files::{fit_files, FitFiles};
 use super::picture::fits_picture;
+use super::variations::reshape_line;
 use super::{Fit, FitOptions};
 use crate::io::FileError;
 use crate::lines::FeatureLine;
@@ -33,26 +34,6 @@ pub struct DemoFit {
     pub fit: Fit,
 }
 
-/// Scales a closed line about its centroid in the plane perpendicular to `up` and moves it.
-fn reshape(line: &FeatureLine, up: Vec3, scale: f64, shift: Vec3) -> FeatureLine {
-    let c = line.centroid();
-    let points = line
-        .points
-        .iter()
-        .map(|p| {
-            let d = p - c;
-            let along = up * up.dot(&d);
-            c + along + (d - along) * scale + shift
-        })
-        .collect();
-    FeatureLine {
-        name: line.name.clone(),
-        points,
-        closed: line.closed,
-        vertices: None,
-    }
-}
-
 /// The demo's target lines for template `t` of the library folder `library`: skirts get a wider,
 /// lower hem; the long-sleeve upper a wider, lower neck and waist and wrists widened and raised
 /// towards the short-sleeve lines of the body (three-quarter sleeves); other categories widened
@@ -72,13 +53,13 @@ pub fn demo_targets(t: &Template, library: &Path) -> crate::Result<Vec<FeatureLi
     Ok(match category {
         Category::Skirt => vec![
             line("waist")?,
-            reshape(&line("hem")?, up, 1.3, Vec3::new(0.0, -1.5, 0.0)),
+            reshape_line(&line("hem")?, up, 1.3, Vec3::new(0.0, -1.5, 0.0)),
         ],
         Category::LongSleeveUpper => {
             let lines = crate::template::load_body_lines(library)?;
             let mut out = vec![
-                reshape(&line("neck")?, up, 1.12, Vec3::new(0.0, -0.25, 0.1)),
-                reshape(&line("waist")?, up, 1.08, Vec3::new(0.0, -0.8, 0.0)),
+                reshape_line(&line("neck")?, up, 1.12, Vec3::new(0.0, -0.25, 0.1)),
+                reshape_line(&line("waist")?, up, 1.08, Vec3::new(0.0, -0.8, 0.0)),
             ];
             for side in ["L", "R"] {
                 let wrist = line(&format!("wrist_{side}"))?;
@@ -88,14 +69,14 @@ pub fn demo_targets(t: &Template, library: &Path) -> crate::Result<Vec<FeatureLi
                     .ok_or_else(|| TemplateError::Invalid(format!("the body has no line {name}")))?
                     .line;
                 let shift = (upper.centroid() - wrist.centroid()) * 0.3;
-                out.push(reshape(&wrist, up, 1.35, shift));
+                out.push(reshape_line(&wrist, up, 1.35, shift));
             }
             out
         }
         _ => vec![
             line("waist")?,
-            reshape(&line("ankle_L")?, up, 1.7, Vec3::new(0.0, -0.3, 0.0)),
-            reshape(&line("ankle_R")?, up, 1.7, Vec3::new(0.0, -0.3, 0.0)),
+            reshape_line(&line("ankle_L")?, up, 1.7, Vec3::new(0.0, -0.3, 0.0)),
+            reshape_line(&line("ankle_R")?, up, 1.7, Vec3::new(0.0, -0.3, 0.0)),
         ],
     })
 }
