@@ -53,10 +53,10 @@ pub struct FitArgs {
     #[arg(long, value_enum, default_value = "local-global")]
     pub solver: SolverArg,
     /// Iteration cap.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = FitOptions::default().max_iterations)]
     pub iters: usize,
-    /// Relative energy change to stop at (0: run all iterations).
-    #[arg(long, default_value_t = 1e-7)]
+    /// Stop when the energy decreased by less than this, relatively, over the last `FitOptions::window` iterations (0: run all iterations).
+    #[arg(long, default_value_t = FitOptions::default().tolerance)]
     pub tol: f64,
     /// Anderson window for local/global (0: off); L-BFGS history for lbfgs.
     #[arg(long, default_value_t = 5)]
