@@ -17,6 +17,18 @@ use darts::template::Category;
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// The solver on the command line.
+/// When a fit stops (`darts fit` and `darts eval-fit`).
+#[derive(clap::Args, Clone, Debug)]
+pub struct StopArgs {
+    /// Iteration cap (per fit).
+    #[arg(long, default_value_t = FitOptions::default().max_iterations)]
+    pub iters: usize,
+    /// Stop when the energy decreased by less than this, relatively, over the last
+    /// `FitOptions::window` iterations (0: run all iterations).
+    #[arg(long, default_value_t = FitOptions::default().tolerance)]
+    pub tol: f64,
+}
+
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum SolverArg {
     /// Prefactored local/global with Anderson acceleration (fast).
@@ -52,12 +64,8 @@ pub struct FitArgs {
     /// Solver.
     #[arg(long, value_enum, default_value = "local-global")]
     pub solver: SolverArg,
-    /// Iteration cap.
-    #[arg(long, default_value_t = FitOptions::default().max_iterations)]
-    pub iters: usize,
-    /// Stop when the energy decreased by less than this, relatively, over the last `FitOptions::window` iterations (0: run all iterations).
-    #[arg(long, default_value_t = FitOptions::default().tolerance)]
-    pub tol: f64,
+    #[command(flatten)]
+    pub stop: StopArgs,
     /// Anderson window for local/global (0: off); L-BFGS history for lbfgs.
     #[arg(long, default_value_t = 5)]
     pub anderson: usize,
@@ -111,8 +119,8 @@ impl FitArgs {
                     memory: self.anderson.max(1),
                 },
             },
-            max_iterations: self.iters,
-            tolerance: self.tol,
+            max_iterations: self.stop.iters,
+            tolerance: self.stop.tol,
             ..FitOptions::default()
         }
     }
@@ -215,12 +223,8 @@ pub struct EvalArgs {
     /// Reach of the fit term.
     #[arg(long, default_value_t = FitOptions::default().fit_radius)]
     pub fit_radius: f64,
-    /// Iteration cap per fit.
-    #[arg(long, default_value_t = FitOptions::default().max_iterations)]
-    pub iters: usize,
-    /// Relative energy change to stop at.
-    #[arg(long, default_value_t = FitOptions::default().tolerance)]
-    pub tol: f64,
+    #[command(flatten)]
+    pub stop: StopArgs,
     /// Anderson window (0: plain local/global).
     #[arg(long, default_value_t = 5)]
     pub anderson: usize,
@@ -264,8 +268,8 @@ impl EvalArgs {
             fit: FitOptions {
                 fit_weight: self.fit_weight,
                 scan_weight: self.scan_weight,
-                max_iterations: self.iters,
-                tolerance: self.tol,
+                max_iterations: self.stop.iters,
+                tolerance: self.stop.tol,
                 fit_radius: self.fit_radius,
                 stretch: stretch_unless(self.rigid),
                 solver: if self.lbfgs {
