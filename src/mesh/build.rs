@@ -64,7 +64,8 @@ pub const ZERO_AREA_RATIO: f64 = 1e-12;
 /// the rule of [`triangulate_polygon`].
 ///
 /// ```
-/// use darts::mesh::{build, BuildOptions, Polygons, Vec3};
+/// use darts::math::Vec3;
+/// use darts::mesh::{build, BuildOptions, Polygons};
 /// let p = vec![Vec3::new(0., 0., 0.), Vec3::new(1., 0., 0.), Vec3::new(1., 1., 0.), Vec3::new(0., 1., 0.)];
 /// let mut f = Polygons::new();
 /// f.push(&[0, 1, 2, 3]);
