@@ -768,10 +768,7 @@ fn check_points(what: &'static str, points: &[Vec3], expected: usize) -> Result<
             got: points.len(),
         });
     }
-    if let Some(index) = points
-        .iter()
-        .position(|p| !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()))
-    {
+    if let Some((index, _axis)) = crate::math::first_non_finite(points) {
         return Err(ArapError::NonFinite { what, index });
     }
     Ok(())
