@@ -138,8 +138,13 @@ fn finite_f32(x: f64, what: &str) -> Result<f32, AnimError> {
 
 /// The GLB file's bytes (see the module docs). O(V + F + frames * bones).
 ///
-/// Errors: weights not of the mesh's size, a motion whose poses do not fit the rig, a rig with more
-/// than 65 536 bones, a non-finite value.
+/// # Errors
+///
+/// [`AnimError::LengthMismatch`] when the weights do not have the mesh's vertex count or the rig's
+/// bone count, the rig is empty or has more than 65 536 bones, or a motion pose does not have one
+/// rotation and translation per bone; [`AnimError::NonFinite`] for a position, normal, matrix,
+/// key time or key value that is not finite in `f32`; [`AnimError::InvalidOption`] when the file
+/// would exceed 4 GiB.
 pub fn glb_bytes(scene: &GlbScene<'_>) -> Result<Vec<u8>, AnimError> {
     let (mesh, rig) = (scene.mesh, scene.rig);
     let n = mesh.n_vertices();
@@ -355,6 +360,10 @@ pub fn glb_bytes(scene: &GlbScene<'_>) -> Result<Vec<u8>, AnimError> {
 }
 
 /// Writes [`glb_bytes`] to `path` atomically.
+///
+/// # Errors
+///
+/// The errors of [`glb_bytes`], and [`AnimError::File`] when the file cannot be written.
 pub fn write_glb(path: &Path, scene: &GlbScene<'_>) -> Result<(), AnimError> {
     let bytes = glb_bytes(scene)?;
     write_atomic(path, |w| w.write_all(&bytes))?;

@@ -52,8 +52,13 @@ impl Pose {
 
     /// Loads an MPFB pose JSON: `bone_rotations` are Blender Euler `XYZ` angles in radians in each
     /// bone's rest frame ([`euler_xyz`]), `bone_translations` are metres along the bone's rest axes
-    /// (converted to body units). Bones not named stay at rest; an unknown bone name or a
-    /// non-finite value is an error. O(B).
+    /// (converted to body units). Bones not named stay at rest. O(B).
+    ///
+    /// # Errors
+    ///
+    /// [`AnimError::Json`] when the file cannot be read or parsed, [`AnimError::UnknownBone`] for a
+    /// bone name the rig does not have, [`AnimError::BadValue`] for a non-finite angle or
+    /// translation.
     pub fn from_json_file(path: &Path, rig: &Rig) -> Result<Self, AnimError> {
         let raw: RawPose = read_json(path)?;
         let mut pose = Self::rest(rig.len());
@@ -96,6 +101,11 @@ impl Pose {
     }
 
     /// The posed frame `M(b)` of every bone (see the module docs), body frame. O(B).
+    ///
+    /// # Errors
+    ///
+    /// [`AnimError::LengthMismatch`] unless the pose has one rotation and one translation per bone
+    /// of `rig`.
     pub fn bone_frames(&self, rig: &Rig) -> Result<Vec<Isometry3<f64>>, AnimError> {
         self.check(rig)?;
         let mut frames: Vec<Isometry3<f64>> = Vec::with_capacity(rig.len());
@@ -113,6 +123,10 @@ impl Pose {
     }
 
     /// The skinning transform `S(b) = M(b) * Rest(b)^-1` of every bone. O(B).
+    ///
+    /// # Errors
+    ///
+    /// As [`Pose::bone_frames`].
     pub fn skinning_transforms(&self, rig: &Rig) -> Result<Vec<Isometry3<f64>>, AnimError> {
         Ok(self
             .bone_frames(rig)?
@@ -123,6 +137,10 @@ impl Pose {
     }
 
     /// The posed head and tail of every bone, body frame. O(B).
+    ///
+    /// # Errors
+    ///
+    /// As [`Pose::bone_frames`].
     pub fn joint_positions(&self, rig: &Rig) -> Result<Vec<(Vec3, Vec3)>, AnimError> {
         Ok(self
             .bone_frames(rig)?

@@ -202,8 +202,14 @@ fn pose_of(bvh: &Bvh, rig: &Rig, plan: &Plan, values: &[f64], p_ref: &Vec3) -> P
 /// Retargets `bvh` onto `rig` (see the module docs), resampled to `options.fps` over
 /// `options.frames`. Rotations between source frames are slerped, the root translation lerped.
 ///
-/// Errors: a BVH joint with no rig bone ([`AnimError::UnmappedJoint`], with its line), an empty or
-/// out-of-range frame range, a non-positive or non-finite fps. O(frames * (joints + bones)).
+/// O(frames * (joints + bones)).
+///
+/// # Errors
+///
+/// [`AnimError::UnmappedJoint`] (with its line) for a BVH joint that maps to no rig bone,
+/// [`AnimError::InvalidOption`] when two joints map onto one bone, the frame range is empty or
+/// beyond the clip, or the fps is not finite and positive, [`AnimError::NonFinite`] when either
+/// rest skeleton's root is not above its lowest point (no scale can be derived).
 pub fn retarget(bvh: &Bvh, rig: &Rig, options: &RetargetOptions) -> Result<Motion, AnimError> {
     let plan = plan(bvh, rig, options)?;
     let n = bvh.n_frames();

@@ -142,6 +142,10 @@ pub struct RigJoints {
 
 impl RigJoints {
     /// Reads `rig_joints.json`.
+    ///
+    /// # Errors
+    ///
+    /// [`AnimError::Json`] when the file cannot be read or is not JSON of the expected shape.
     pub fn from_json_file(path: &Path) -> Result<Self, AnimError> {
         read_json(path)
     }
@@ -272,8 +276,13 @@ impl Rig {
     /// use_connect), with head and tail in **Blender's frame** (metres, Z up) as in MPFB files.
     ///
     /// Sorts parents first, computes rest frames with [`vec_roll_to_mat3`] and converts everything
-    /// to the body frame. Errors: a parent that is not a bone, a cycle, a zero-length bone, a
-    /// repeated name. O(B log B).
+    /// to the body frame. O(B log B).
+    ///
+    /// # Errors
+    ///
+    /// [`AnimError::BadRig`] for a repeated name, a parent that is not a bone or a cycle in the
+    /// parent chains, [`AnimError::ZeroLengthBone`] for a bone whose head and tail are within 1e-12
+    /// (or not finite) or whose roll is not finite.
     pub fn from_blender_bones(
         bones: Vec<(String, Option<String>, Vec3, Vec3, f64, bool)>,
     ) -> Result<Self, AnimError> {
@@ -354,6 +363,14 @@ impl Rig {
 
     /// Loads an MPFB rig JSON (`{bone: {head, tail, parent, roll, use_connect, ...}}`; joints
     /// placed by `VERTEX`, `MEAN` or `CUBE`, see [`JointSource`]). O(B log B).
+    ///
+    /// # Errors
+    ///
+    /// [`AnimError::Json`] when the file cannot be read or parsed, [`AnimError::BadValue`] for a
+    /// non-finite `default_position`, [`AnimError::UnknownStrategy`] for a strategy other than
+    /// `VERTEX`, `MEAN` and `CUBE`, [`AnimError::BadRig`] with [`JointSource::Base`] when a cube or
+    /// vertex position is missing (or a joint names no vertex), and the errors of
+    /// [`Rig::from_blender_bones`].
     pub fn from_json_file(path: &Path, source: JointSource<'_>) -> Result<Self, AnimError> {
         let raw: HashMap<String, RawBone> = read_json(path)?;
         let mut bones = Vec::with_capacity(raw.len());

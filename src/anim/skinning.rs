@@ -26,7 +26,10 @@ pub enum SkinningMethod {
 /// Skins `positions` (the rest shape, body frame) with per-bone skinning transforms `S(b)`
 /// ([`Pose::skinning_transforms`]). Parallel over vertices; O(V * influences).
 ///
-/// Errors: `positions`, `weights` or `transforms` of inconsistent lengths, or a non-finite result.
+/// # Errors
+///
+/// [`AnimError::LengthMismatch`] unless `weights` has one entry per position and one bone per
+/// transform, [`AnimError::NonFinite`] for a skinned vertex with a NaN or infinite coordinate.
 pub fn skin_positions(
     positions: &[Vec3],
     weights: &SkinWeights,
@@ -115,6 +118,12 @@ pub fn skin_positions(
 }
 
 /// Poses `mesh` (its rest shape, body frame) with `rig`, `weights` and `pose`. O(B + V * influences).
+///
+/// # Errors
+///
+/// The errors of [`Pose::skinning_transforms`] and [`skin_positions`] (so
+/// [`AnimError::LengthMismatch`] when the pose, rig, weights and mesh sizes disagree), and
+/// [`AnimError::NonFinite`] when the mesh rejects the skinned positions.
 pub fn pose_mesh(
     mesh: &TriMesh,
     rig: &Rig,

@@ -52,9 +52,15 @@ impl Default for TransferOptions {
 ///    edge weights are convex averages: they never create negative weights or overshoot.
 /// 3. Clamping to `>= 0`, keeping the `top_k` largest influences, renormalising to sum 1.
 ///
-/// Errors: `map` not one entry per garment vertex, a face out of range, non-finite barycentric
-/// coordinates, weights not of the body's size, bad options, a vertex left with no weight.
 /// O((V_g + E_g) * bones_used * iterations).
+///
+/// # Errors
+///
+/// [`AnimError::LengthMismatch`] unless `map` has one entry per garment vertex and `body_weights`
+/// one per body vertex, [`AnimError::InvalidOption`] for a `smoothing_strength` outside `[0, 1]`
+/// or a `top_k` of 0, [`AnimError::IndexOutOfRange`] for a map face that is not a body face,
+/// [`AnimError::BadValue`] for a non-finite barycentric coordinate, and
+/// [`AnimError::UnweightedVertex`] for a garment vertex left with no positive weight.
 pub fn transfer_weights(
     body: &TriMesh,
     body_weights: &SkinWeights,

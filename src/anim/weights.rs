@@ -40,9 +40,13 @@ impl SkinWeights {
     /// Builds weights from per-vertex (bone, weight) lists for a rig of `n_bones` bones.
     ///
     /// Sums repeated bones, drops zero weights, normalises each vertex to sum 1 and sorts by
-    /// decreasing weight. Errors: a bone index `>= n_bones`, a negative or non-finite weight
-    /// ([`AnimError::BadValue`]), a vertex with zero total ([`AnimError::UnweightedVertex`], naming
-    /// the first and counting all). O(total entries * log).
+    /// decreasing weight. O(total entries * log).
+    ///
+    /// # Errors
+    ///
+    /// [`AnimError::IndexOutOfRange`] for a bone index `>= n_bones`, [`AnimError::BadValue`] for a
+    /// negative or non-finite weight, [`AnimError::UnweightedVertex`] for a vertex with zero total
+    /// (naming the first and counting all).
     pub fn from_lists(lists: Vec<Vec<(usize, f64)>>, n_bones: usize) -> Result<Self, AnimError> {
         let mut offsets = Vec::with_capacity(lists.len() + 1);
         offsets.push(0);
@@ -99,7 +103,13 @@ impl SkinWeights {
 
     /// Loads an MPFB/Anny weights JSON (`{"weights": {bone: [[vertex, weight], ...]}}`) for a mesh of
     /// `n_vertices` vertices. Entries beyond the mesh and zero weights are dropped and counted in
-    /// the report; an unknown bone name is an error; every vertex must get some weight. O(entries).
+    /// the report. O(entries).
+    ///
+    /// # Errors
+    ///
+    /// [`AnimError::Json`] when the file cannot be read or parsed, [`AnimError::UnknownBone`] for a
+    /// bone name the rig does not have, and the errors of [`SkinWeights::from_lists`] (notably
+    /// [`AnimError::UnweightedVertex`] for a vertex that gets no weight).
     pub fn from_json_file(
         path: &Path,
         rig: &Rig,
@@ -154,6 +164,10 @@ impl SkinWeights {
             .unwrap_or(0)
     }
     /// The same weights keeping at most `k` largest influences per vertex, renormalised. O(entries).
+    ///
+    /// # Errors
+    ///
+    /// [`AnimError::InvalidOption`] when `k` is 0.
     pub fn top_k(&self, k: usize) -> Result<Self, AnimError> {
         if k == 0 {
             return Err(AnimError::InvalidOption("top_k must be at least 1".into()));

@@ -18,7 +18,9 @@ impl DistanceField {
     /// clamped direction is 0. On a cell boundary (integer `u` or `v`) the derivative is the one
     /// of the cell to the right / below (the left / upper one at the last centre).
     ///
-    /// Fails with [`CameraError::NonFiniteSample`] for a NaN or infinite position.
+    /// # Errors
+    ///
+    /// [`CameraError::NonFiniteSample`] for a NaN or infinite position.
     pub fn bilinear(&self, u: f64, v: f64) -> Result<(f64, f64, f64), CameraError> {
         if !u.is_finite() || !v.is_finite() {
             return Err(CameraError::NonFiniteSample { u, v });
@@ -60,13 +62,19 @@ impl Mask {
     /// the foreground. Exact (Felzenszwalb-Huttenlocher: a 1D lower envelope of parabolas per row,
     /// then per column), O(width x height), parallel over rows and columns.
     ///
-    /// Fails with [`CameraError::NoPixels`] when the mask has no foreground pixel.
+    /// # Errors
+    ///
+    /// [`CameraError::NoPixels`] when the mask has no foreground pixel.
     pub fn outside_distance(&self) -> Result<DistanceField, CameraError> {
         self.distance_to(true, "foreground")
     }
 
     /// Distance from each pixel centre to the nearest **background** pixel centre, in pixels; 0 on
     /// the background. As [`Self::outside_distance`] for the complement.
+    ///
+    /// # Errors
+    ///
+    /// [`CameraError::NoPixels`] when the mask has no background pixel.
     pub fn inside_distance(&self) -> Result<DistanceField, CameraError> {
         self.distance_to(false, "background")
     }
@@ -75,7 +83,11 @@ impl Mask {
     /// silhouette), negative on the foreground. Its zero level is not sampled: background pixels
     /// have values >= 1 and foreground pixels <= -1, and compared with the distance to the
     /// continuous outline it is biased outward (inward) by at most ~0.71 px (half a pixel
-    /// diagonal). Fails with [`CameraError::NoPixels`] unless the mask has both classes.
+    /// diagonal).
+    ///
+    /// # Errors
+    ///
+    /// [`CameraError::NoPixels`] unless the mask has both foreground and background pixels.
     pub fn signed_distance(&self) -> Result<DistanceField, CameraError> {
         let outside = self.outside_distance()?;
         let inside = self.inside_distance()?;

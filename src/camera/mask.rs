@@ -8,8 +8,12 @@ use super::{Camera, CameraError, Grid};
 pub type Mask = Grid<bool>;
 
 impl Mask {
-    /// A mask from row-major pixels. Fails when a dimension is zero or `pixels` does not hold
-    /// `width * height` entries.
+    /// A mask from row-major pixels.
+    ///
+    /// # Errors
+    ///
+    /// [`CameraError::ZeroSize`] when `width` or `height` is 0, [`CameraError::MaskData`] unless
+    /// `pixels` holds `width * height` entries.
     pub fn new(width: u32, height: u32, pixels: Vec<bool>) -> Result<Self, CameraError> {
         if width == 0 {
             return Err(CameraError::ZeroSize { field: "width" });
@@ -31,7 +35,11 @@ impl Mask {
         })
     }
 
-    /// A mask whose pixel `(i, j)` is `foreground(i, j)`. Fails when a dimension is zero.
+    /// A mask whose pixel `(i, j)` is `foreground(i, j)`.
+    ///
+    /// # Errors
+    ///
+    /// [`CameraError::ZeroSize`] when `width` or `height` is 0.
     pub fn from_fn(
         width: u32,
         height: u32,
@@ -51,6 +59,11 @@ impl Mask {
     /// - otherwise (no alpha, or alpha everywhere >= 0.5) it is foreground when its **luminance
     ///   exceeds 0.5**, with the Rec. 709 weights `0.2126 R + 0.7152 G + 0.0722 B` applied to the
     ///   stored (gamma-encoded) values, as the `image` crate computes luma: white on black.
+    ///
+    /// # Errors
+    ///
+    /// [`CameraError::Io`] when the file cannot be read, [`CameraError::Png`] when it is not a
+    /// decodable PNG, [`CameraError::ZeroSize`] for an image without pixels.
     pub fn from_png(path: &Path) -> Result<Self, CameraError> {
         let png_error = |message: String| CameraError::Png {
             path: path.to_path_buf(),
@@ -73,13 +86,22 @@ impl Mask {
     }
 
     /// [`Self::from_png`], then [`Self::check_camera`].
+    ///
+    /// # Errors
+    ///
+    /// Those of [`Self::from_png`], and [`CameraError::MaskSize`] when the image size differs from
+    /// the camera's.
     pub fn from_png_for_camera(path: &Path, camera: &Camera) -> Result<Self, CameraError> {
         let mask = Self::from_png(path)?;
         mask.check_camera(camera)?;
         Ok(mask)
     }
 
-    /// Fails with [`CameraError::MaskSize`] unless the mask has the camera's image size.
+    /// Checks that the mask has the camera's image size.
+    ///
+    /// # Errors
+    ///
+    /// [`CameraError::MaskSize`] unless the mask has the camera's image size.
     pub fn check_camera(&self, camera: &Camera) -> Result<(), CameraError> {
         if (self.width, self.height) == (camera.width(), camera.height()) {
             Ok(())

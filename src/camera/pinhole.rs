@@ -67,6 +67,13 @@ pub struct Camera {
 impl Camera {
     /// A camera with world-to-camera rotation `rotation` and translation `translation`
     /// (`x_c = R p + t`). Checks the invariants of [`Camera`] and names the offending field.
+    ///
+    /// # Errors
+    ///
+    /// [`CameraError::NonFinite`] for a NaN or infinite intrinsic, rotation or translation entry,
+    /// [`CameraError::NonPositive`] for `fx` or `fy <= 0`, [`CameraError::ZeroSize`] for a zero
+    /// width or height, [`CameraError::NotRigid`] when `R` is not orthonormal within 1e-6 or
+    /// `det R <= 0`.
     pub fn new(
         intrinsics: Intrinsics,
         rotation: Matrix3<f64>,
@@ -130,6 +137,12 @@ impl Camera {
 
     /// A camera from a row-major world-to-camera matrix of 3 rows (`[R | t]`) or 4 rows (the last
     /// `[0, 0, 0, 1]` within 1e-9), each of 4 numbers.
+    ///
+    /// # Errors
+    ///
+    /// [`CameraError::MatrixShape`] for a row count other than 3 or 4 or a row without 4 entries,
+    /// [`CameraError::NonFinite`] or [`CameraError::BottomRow`] for a bad fourth row, and the errors
+    /// of [`Camera::new`].
     pub fn from_matrix(intrinsics: Intrinsics, rows: &[Vec<f64>]) -> Result<Self, CameraError> {
         let shape_error = |row: usize, cols: usize| CameraError::MatrixShape {
             rows: rows.len(),
@@ -161,6 +174,11 @@ impl Camera {
     }
 
     /// Reads and validates a camera from a JSON file of the form [`CameraFile`].
+    ///
+    /// # Errors
+    ///
+    /// [`CameraError::Io`] when the file cannot be read, and the errors of
+    /// [`Camera::from_json_str`].
     pub fn from_json_file(path: &Path) -> Result<Self, CameraError> {
         let text = std::fs::read_to_string(path).map_err(|source| CameraError::Io {
             path: path.to_path_buf(),
@@ -170,6 +188,11 @@ impl Camera {
     }
 
     /// Parses and validates a camera from JSON text; `path` only labels parse errors.
+    ///
+    /// # Errors
+    ///
+    /// [`CameraError::Json`] when the text is not JSON of the form [`CameraFile`], and the errors
+    /// of [`Camera::from_matrix`] for invalid values.
     pub fn from_json_str(text: &str, path: &Path) -> Result<Self, CameraError> {
         let file: CameraFile = serde_json::from_str(text).map_err(|e| CameraError::Json {
             path: path.to_path_buf(),
@@ -182,8 +205,11 @@ impl Camera {
     /// principal point at the image centre `((width - 1) / 2, (height - 1) / 2)`. For demos and
     /// tests.
     ///
-    /// Fails with [`CameraError::DegenerateLookAt`] when `eye == target`, `up` is parallel to the
-    /// viewing direction or an input is not finite, and as [`Camera::new`] for bad intrinsics.
+    /// # Errors
+    ///
+    /// [`CameraError::DegenerateLookAt`] when `eye == target`, `up` is zero or parallel to the
+    /// viewing direction or an input is not finite, and the errors of [`Camera::new`] for bad
+    /// intrinsics.
     pub fn look_at(
         eye: Vec3,
         target: Vec3,

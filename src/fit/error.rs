@@ -2,6 +2,7 @@
 
 /// Why a fit could not be set up or run.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum FitError {
     /// A target line names no feature line of the template.
     #[error("target line {name:?} is not a feature line of the {category} template (its lines: {known})")]

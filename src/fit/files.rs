@@ -21,6 +21,11 @@ pub struct TargetLines {
 }
 
 /// Reads target lines; every line is validated (point counts, finite coordinates).
+///
+/// # Errors
+///
+/// [`FitError::File`] with [`FileError::Io`] when the file cannot be read, and with
+/// [`FileError::Parse`] when it is not a target-line file or a line fails validation.
 pub fn read_target_lines(path: &Path) -> Result<Vec<FeatureLine>, FitError> {
     let text = std::fs::read_to_string(path).map_err(|e| FileError::io(path, e))?;
     let file: TargetLines =
@@ -29,6 +34,11 @@ pub fn read_target_lines(path: &Path) -> Result<Vec<FeatureLine>, FitError> {
 }
 
 /// Writes target lines, atomically.
+///
+/// # Errors
+///
+/// [`FitError::Template`] (holding a [`crate::template::TemplateError::File`]) when the file
+/// cannot be written.
 pub fn write_target_lines(path: &Path, lines: &[FeatureLine]) -> Result<(), FitError> {
     write_json(
         path,
@@ -40,6 +50,11 @@ pub fn write_target_lines(path: &Path, lines: &[FeatureLine]) -> Result<(), FitE
 }
 
 /// Writes a fit report as JSON, atomically.
+///
+/// # Errors
+///
+/// [`FitError::Template`] (holding a [`crate::template::TemplateError::File`]) when the file
+/// cannot be written.
 pub fn write_report(path: &Path, report: &FitReport) -> Result<(), FitError> {
     write_json(path, report)?;
     Ok(())

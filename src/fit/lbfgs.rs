@@ -33,6 +33,10 @@ fn dot(a: &[Vec3], b: &[Vec3]) -> f64 {
 
 /// Minimises `f` from `x` (in place). `f(x, g)` returns the value and writes the gradient.
 /// Each iteration costs one gradient evaluation plus backtracking steps and O(m V).
+///
+/// # Errors
+///
+/// Only the first error returned by `f`, unchanged.
 pub fn minimize(
     x: &mut [Vec3],
     mut f: impl FnMut(&[Vec3], &mut [Vec3]) -> Result<f64, FitError>,

@@ -59,7 +59,15 @@ fn bad(name: &'static str, value: f64, why: &'static str) -> FitError {
 /// removed (the body still hides what is behind it). The image of a view covers the bounding box
 /// of everything; rays run from outside it toward its centre.
 ///
-/// O(views x samples x log F). Fails on bad options, nothing visible, or a scan that hits nothing.
+/// O(views x samples x log F).
+///
+/// # Errors
+///
+/// [`FitError::BadOption`] for no view, no elevation or one outside (-90, 90) degrees, a pitch,
+/// noise or jump out of range, an `up` of (near) zero length, a pitch giving over 20 000 samples
+/// per image side, or a scan that hits nothing visible; [`FitError::Query`] with
+/// [`crate::query::QueryError::EmptyMesh`] when `visible` has no face; [`FitError::Mesh`] when
+/// the scene or the scan does not build as a mesh.
 pub fn range_scan(
     visible: &[&TriMesh],
     occluders: &[&TriMesh],

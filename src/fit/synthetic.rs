@@ -89,7 +89,12 @@ pub fn warp(positions: &[Vec3], up: Vec3, warps: &[Warp]) -> Vec<Vec3> {
 }
 
 /// Moves every point closer to the prior than `clearance` (or inside it) out along the prior's
-/// normal to exactly `clearance`. O(V log F).
+/// normal to exactly `clearance`. O(V log F). Returns the number of points moved.
+///
+/// # Errors
+///
+/// [`FitError::Query`] with [`crate::query::QueryError::NonFinitePoint`] for a point with a NaN
+/// or infinite coordinate (nothing is moved then).
 pub fn push_outside(
     positions: &mut [Vec3],
     prior: &SurfaceQuery,
@@ -134,6 +139,10 @@ pub fn sample_surface(mesh: &TriMesh, n: usize, seed: u64) -> Vec<Vec3> {
 /// Symmetric surface chamfer distance: `1/2 (mean_{a in A} d(a, B) + mean_{b in B} d(b, A))` over
 /// `n` area-uniform samples of each surface, `d` the (unsquared) point-to-surface distance. Also
 /// returns the largest sampled distance (a Hausdorff estimate). In mesh units.
+///
+/// # Errors
+///
+/// [`FitError::Query`] with [`crate::query::QueryError::EmptyMesh`] when either mesh has no face.
 pub fn surface_chamfer(
     a: &TriMesh,
     b: &TriMesh,

@@ -79,8 +79,13 @@ impl SupernodalLlt {
     /// The plan for factoring matrices with the lower-triangle pattern `a` (sorted CSC, in the
     /// original numbering) permuted by `inv` (`inv[i]` the position of unknown `i`; `None` for
     /// the identity) into the supernodal structure `layout` of dimension `n`.
-    /// [`CholeskyError::Pattern`] if an entry of `a` has no place in the factor.
     /// O(nnz(A) log + supernodal pattern).
+    ///
+    /// # Errors
+    ///
+    /// [`CholeskyError::Symbolic`] when `a` or a supernode block has more entries than 32-bit
+    /// offsets can address, [`CholeskyError::Pattern`] if an entry of `a` has no place in the
+    /// factor.
     pub fn new(
         layout: &Layout,
         a: SymbolicSparseColMatRef<'_, usize>,
@@ -150,7 +155,11 @@ impl SupernodalLlt {
     }
 
     /// Factors the matrix with values `a` (the analysed pattern's) into `l` (faer's layout of
-    /// `layout`). [`CholeskyError::NotPositiveDefinite`] on a pivot that is not positive,
+    /// `layout`).
+    ///
+    /// # Errors
+    ///
+    /// [`CholeskyError::NotPositiveDefinite`] on a pivot that is not positive,
     /// [`CholeskyError::Pattern`] if `a` or `l` has the wrong length.
     pub fn factor(
         &mut self,

@@ -76,9 +76,13 @@ pub struct ChamferLoss {
 /// contributes `2 w (x - y)` to `x` and the opposite to `y`; for plain distances `w (x - y)/||x - y||`
 /// and its opposite, and nothing for a pair at distance 0 (the zero subgradient).
 ///
-/// Errors: [`LinesError::EmptySet`] and [`LinesError::NonFinite`] (roles `"chamfer set a"`,
-/// `"chamfer set b"`), [`LinesError::NeighbourIndex`] if kiddo cannot index a set (more than
-/// `u32::MAX` points). Cost: see [`NeighbourSearch`]; O(|a| + |b|) memory.
+/// Cost: see [`NeighbourSearch`]; O(|a| + |b|) memory.
+///
+/// # Errors
+///
+/// [`LinesError::EmptySet`] for an empty set and [`LinesError::NonFinite`] for a NaN or infinite
+/// coordinate (roles `"chamfer set a"`, `"chamfer set b"`), [`LinesError::NeighbourIndex`] if
+/// kiddo cannot index a set (more than `u32::MAX` points).
 pub fn chamfer(
     a: &[Vec3],
     b: &[Vec3],

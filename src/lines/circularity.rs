@@ -62,17 +62,24 @@ const AXIS_RADIUS2: f64 = 1e-20;
 /// `dn = sum_{i≠0} e_i (e_iᵀ dC n)/(λ_0 - λ_i)`); the orientation sign is locally constant. It is
 /// discontinuous only where some `theta_k` crosses ±pi.
 ///
-/// Errors: [`LinesError::TooFewPoints`] (3), [`LinesError::NonFinite`], and
-/// [`LinesError::Degenerate`] when all points coincide, the smallest covariance eigenvalue is not
-/// separated from the next (collinear points, or no preferred plane), or a point lies on the axis
-/// through `c` along the normal. Role `"circularity points"`. O(n).
+/// O(n).
+///
+/// # Errors
+///
+/// [`LinesError::TooFewPoints`] below 3 points, [`LinesError::NonFinite`] for a NaN or infinite
+/// coordinate, and [`LinesError::Degenerate`] when all points coincide, the smallest covariance
+/// eigenvalue is not separated from the next (collinear points, or no preferred plane), or a
+/// point lies on the axis through `c` along the normal. Role `"circularity points"`.
 pub fn circularity_loss(points: &[Vec3]) -> Result<CircularityLoss, LinesError> {
     circularity_named("circularity points", points)
 }
 
 impl FeatureLine {
-    /// [`circularity_loss`] of this loop's points, errors naming the line; an open line is
-    /// [`LinesError::NotClosed`].
+    /// [`circularity_loss`] of this loop's points, errors naming the line.
+    ///
+    /// # Errors
+    ///
+    /// [`LinesError::NotClosed`] for an open line, otherwise those of [`circularity_loss`].
     pub fn circularity_loss(&self) -> Result<CircularityLoss, LinesError> {
         if !self.closed {
             return Err(LinesError::NotClosed {

@@ -43,9 +43,14 @@ impl CyclicMatch {
 /// The shift and direction minimising `sum_k ||a[k] - b[sigma(k)]||²` over all `2m` cyclic
 /// correspondences of two loops of equal point count `m >= 3` (see [`CyclicMatch`]).
 ///
-/// Ties go to the forward direction, then to the smaller shift. Errors: [`LinesError::LengthMismatch`]
-/// for different counts, [`LinesError::TooFewPoints`] and [`LinesError::NonFinite`] (roles
-/// `"first loop"`, `"second loop"`). Brute force, O(m²) time, O(1) extra memory.
+/// Ties go to the forward direction, then to the smaller shift. Brute force, O(m²) time, O(1)
+/// extra memory.
+///
+/// # Errors
+///
+/// [`LinesError::TooFewPoints`] for a loop below 3 points and [`LinesError::NonFinite`] for a NaN
+/// or infinite coordinate (roles `"first loop"`, `"second loop"`), [`LinesError::LengthMismatch`]
+/// when the point counts differ.
 pub fn best_cyclic_match(a: &[Vec3], b: &[Vec3]) -> Result<CyclicMatch, LinesError> {
     check_points("first loop", a, 3)?;
     check_points("second loop", b, 3)?;
@@ -89,9 +94,13 @@ pub fn best_cyclic_match(a: &[Vec3], b: &[Vec3]) -> Result<CyclicMatch, LinesErr
 /// loops, the direction and the continuous offset `phi` minimise `sum_k ||a_k - target(.)||²`: a
 /// grid of `4 m` offsets per direction, refined by golden-section search around the best (kept only
 /// if it lowers the cost, so identical lines map exactly onto themselves). Open lines keep their
-/// ends (`phi = 0`) and take the better direction. Both lines must be open or both closed
-/// ([`LinesError::ClosureMismatch`]); a target of zero length is [`LinesError::Degenerate`].
-/// O(m² log n) for loops of `m` template and `n` target points.
+/// ends (`phi = 0`) and take the better direction. O(m² log n) for loops of `m` template and `n`
+/// target points.
+///
+/// # Errors
+///
+/// The [`FeatureLine::validate`] errors of either line, [`LinesError::ClosureMismatch`] unless
+/// both are open or both closed, [`LinesError::Degenerate`] for a line of zero arc length.
 pub fn line_targets(template: &FeatureLine, target: &FeatureLine) -> Result<Vec<Vec3>, LinesError> {
     template.validate()?;
     target.validate()?;

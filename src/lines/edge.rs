@@ -11,14 +11,22 @@ use crate::math::Vec3;
 /// [`Reduction::Sum`]. Squared caller's units.
 ///
 /// The gradient is exact: each segment adds `2w (p_{s+1} - p_s)` to its end and the opposite to its
-/// start. Errors: [`LinesError::TooFewPoints`] (2 points open, 3 closed) and
-/// [`LinesError::NonFinite`], role `"edge-loss points"`. O(n).
+/// start. O(n).
+///
+/// # Errors
+///
+/// [`LinesError::TooFewPoints`] below 2 points (3 when closed) and [`LinesError::NonFinite`] for a
+/// NaN or infinite coordinate, role `"edge-loss points"`.
 pub fn edge_loss(points: &[Vec3], closed: bool, reduction: Reduction) -> Result<Loss, LinesError> {
     edge_loss_named("edge-loss points", points, closed, reduction)
 }
 
 impl FeatureLine {
     /// [`edge_loss`] of this line's points, errors naming the line.
+    ///
+    /// # Errors
+    ///
+    /// As [`edge_loss`].
     pub fn edge_loss(&self, reduction: Reduction) -> Result<Loss, LinesError> {
         edge_loss_named(&self.name, &self.points, self.closed, reduction)
     }

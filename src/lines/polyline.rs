@@ -79,8 +79,12 @@ pub(crate) const fn min_points(closed: bool) -> usize {
 impl FeatureLine {
     /// A line named `name` through `points`, closed (a loop) or open.
     ///
-    /// Fails with [`LinesError::TooFewPoints`] below 2 points (3 when closed) and with
-    /// [`LinesError::NonFinite`] on a NaN or infinite coordinate. O(n).
+    /// O(n).
+    ///
+    /// # Errors
+    ///
+    /// [`LinesError::TooFewPoints`] below 2 points (3 when closed), [`LinesError::NonFinite`] on a
+    /// NaN or infinite coordinate.
     pub fn new(
         name: impl Into<String>,
         points: Vec<Vec3>,
@@ -96,8 +100,11 @@ impl FeatureLine {
         Ok(line)
     }
 
-    /// The same line with template vertex ids, one per point
-    /// ([`LinesError::LengthMismatch`] otherwise).
+    /// The same line with template vertex ids, one per point.
+    ///
+    /// # Errors
+    ///
+    /// [`LinesError::LengthMismatch`] unless there is one id per point.
     pub fn with_vertices(mut self, ids: Vec<VertexId>) -> Result<Self, LinesError> {
         if ids.len() != self.points.len() {
             return Err(LinesError::LengthMismatch {
@@ -112,6 +119,12 @@ impl FeatureLine {
     }
 
     /// Checks the invariants listed on [`FeatureLine`]. O(n).
+    ///
+    /// # Errors
+    ///
+    /// [`LinesError::TooFewPoints`] below 2 points (3 when closed), [`LinesError::NonFinite`] on a
+    /// NaN or infinite coordinate, [`LinesError::LengthMismatch`] when vertex ids are present but
+    /// not one per point.
     pub fn validate(&self) -> Result<(), LinesError> {
         check_points(&self.name, &self.points, min_points(self.closed))?;
         match &self.vertices {

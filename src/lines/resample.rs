@@ -20,8 +20,12 @@ impl FeatureLine {
     /// about `spacing² / (8 r)` at radius of curvature `r`). The result has the same name and
     /// closedness and no `vertices` (the samples are not template vertices).
     ///
-    /// Errors: [`LinesError::TooFewPoints`] for too small an `n`, [`LinesError::Degenerate`] for a
-    /// line of zero arc length, and the [`FeatureLine::validate`] errors. O(n + points).
+    /// O(n + points).
+    ///
+    /// # Errors
+    ///
+    /// The [`FeatureLine::validate`] errors, [`LinesError::TooFewPoints`] for `n` below 2 (3 for a
+    /// loop), [`LinesError::Degenerate`] for a line of zero arc length.
     pub fn resample(&self, n: usize) -> Result<FeatureLine, LinesError> {
         self.validate()?;
         let min = min_points(self.closed);

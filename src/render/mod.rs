@@ -405,8 +405,12 @@ impl Scene {
     }
 
     /// Adds a mesh coloured per vertex (sRGB, indexed like the vertices), interpolated linearly across
-    /// each triangle and shaded per face. Fails with [`MeshError::LengthMismatch`] when there is not
-    /// one colour per vertex (nothing is added then).
+    /// each triangle and shaded per face.
+    ///
+    /// # Errors
+    ///
+    /// [`MeshError::LengthMismatch`] when there is not one colour per vertex (nothing is added
+    /// then).
     pub fn add_mesh_vertex_colors(
         &mut self,
         mesh: &TriMesh,
@@ -697,7 +701,11 @@ pub fn compose_panels(
 
 /// Encodes `img` as PNG in memory and writes it to `path` atomically ([`write_atomic`]: a temporary
 /// file beside it, then a rename), so readers never see a partial file. The parent directory must
-/// exist. Encoding errors are reported as [`FileError::Io`] on `path`.
+/// exist.
+///
+/// # Errors
+///
+/// [`FileError::Io`] on `path` when the image cannot be encoded or the file cannot be written.
 pub fn save_png(path: &Path, img: &RgbImage) -> Result<(), FileError> {
     let mut bytes = Vec::new();
     image::codecs::png::PngEncoder::new(&mut bytes)

@@ -58,6 +58,16 @@ struct Inputs {
 
 /// Builds the body lines and all templates of `spec`. Deterministic: the same spec and input files
 /// give the same library, bit for bit.
+///
+/// # Errors
+///
+/// [`TemplateError::File`] when the body, parts or skirt proxy file cannot be read or parsed or
+/// does not hold a valid mesh, [`TemplateError::NotQuads`] when the body or proxy has a face
+/// that is not a quad, [`TemplateError::Undefined`] for a joint, part or line that the spec uses
+/// but does not define, [`TemplateError::NoLoop`] when no edge loop is found for a line,
+/// [`TemplateError::BadRegion`] when a template's cut region is not bounded by exactly its lines
+/// or does not make a valid template, and [`TemplateError::Invalid`] for the other invalid inputs
+/// (parts that do not touch, coinciding frame joints, an impossible seam path, ...).
 pub fn build_library(spec: &Spec) -> Result<Library, TemplateError> {
     let raw = crate::io::read_mesh_file(&spec.body)?;
     let body = raw.to_mesh(&spec.body, BuildOptions::default())?.mesh;
@@ -592,6 +602,10 @@ fn directed_cycles(edges: &[(u32, u32)]) -> Vec<Vec<u32>> {
 impl Library {
     /// Writes every template (`<category>.obj` + `.json`) and `body_lines.json` (the 13 lines, in
     /// name order, with their documentation and surface vertex ids) into `dir`, atomically.
+    ///
+    /// # Errors
+    ///
+    /// [`TemplateError::File`] when `dir` cannot be created or a file cannot be written.
     pub fn save(&self, dir: &std::path::Path) -> Result<(), TemplateError> {
         for t in &self.templates {
             t.save(dir)?;
@@ -601,6 +615,10 @@ impl Library {
 }
 
 /// Reads the body lines written by [`Library::save`].
+///
+/// # Errors
+///
+/// [`TemplateError::File`] when `body_lines.json` cannot be read or parsed.
 pub fn load_body_lines(dir: &std::path::Path) -> Result<BodyLines, TemplateError> {
     let path = dir.join("body_lines.json");
     let text = std::fs::read_to_string(&path).map_err(|e| crate::io::FileError::io(&path, e))?;

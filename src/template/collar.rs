@@ -53,9 +53,15 @@ impl Default for CollarOptions {
 /// The template with a collar grown from its `neck` line (see the module docs). The input is left
 /// unchanged; the result is validated ([`Template::validate`]).
 ///
-/// Errors ([`TemplateError::Invalid`]): no `neck` line (with the template's lines), a `neck` line
-/// without vertex ids, a seam already named `collar`, bad options; [`TemplateError::Mesh`] when the
-/// strip cannot be built (e.g. a height so small that its quads are degenerate). O(V + F).
+/// O(V + F).
+///
+/// # Errors
+///
+/// [`TemplateError::Invalid`] for a height that is not finite and positive, a negative or
+/// non-finite flare, zero rows, no `neck` line (the message lists the template's lines), a `neck`
+/// line without vertex ids, a seam already named `collar`, or a result that fails validation;
+/// [`TemplateError::Mesh`] when the strip cannot be built (e.g. a height so small that its quads
+/// are degenerate).
 pub fn add_collar(template: &Template, options: &CollarOptions) -> Result<Template, TemplateError> {
     let invalid = TemplateError::Invalid;
     if !(options.height.is_finite() && options.height > 0.0) {

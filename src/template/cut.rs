@@ -24,6 +24,11 @@ pub struct Placement {
 /// point, `r` being the distance from the point to the nearest vertex; a loop must stay within
 /// `6 r` of the point. The loop is returned as a vertex cycle winding positively about the axis,
 /// starting at its smallest vertex index. O(V + candidates x loop length).
+///
+/// # Errors
+///
+/// [`TemplateError::NoLoop`] (naming the line `name`) when the axis has zero length, the point
+/// lies on a vertex or the mesh is empty, or no candidate loop qualifies.
 pub fn find_loop(
     mesh: &QuadMesh,
     placement: Placement,

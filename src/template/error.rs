@@ -5,6 +5,7 @@ use crate::mesh::MeshError;
 
 /// Why a template could not be built, loaded or used.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum TemplateError {
     /// The category name is not one of the nine.
     #[error("unknown garment category {name:?} (known: {known})")]

@@ -103,6 +103,10 @@ impl Template {
     /// Checks the invariants: one component, the boundary loops are exactly the lines (as vertex
     /// cycles in boundary direction), line points equal the vertex positions, seams, springs and the
     /// body map name existing vertices. O(V + F).
+    ///
+    /// # Errors
+    ///
+    /// A description of the first invariant that does not hold.
     pub fn validate(&self) -> Result<(), String> {
         let n = self.mesh.n_vertices();
         let comps = connected_components(&self.mesh.connectivity);
@@ -165,6 +169,10 @@ impl Template {
     /// Writes `<dir>/<category>.obj` (the polygons, round-trip precision) and
     /// `<dir>/<category>.json` (lines, seams, springs, body map), each atomically. The output is a
     /// pure function of the template, so rebuilding an unchanged library is byte-identical.
+    ///
+    /// # Errors
+    ///
+    /// [`TemplateError::File`] when `dir` cannot be created or a file cannot be written.
     pub fn save(&self, dir: &Path) -> Result<(), TemplateError> {
         std::fs::create_dir_all(dir).map_err(|e| FileError::io(dir, e))?;
         let (obj, json) = Self::paths(dir, self.category);
@@ -182,6 +190,12 @@ impl Template {
     }
 
     /// Reads the template of `category` from `dir` and validates it.
+    ///
+    /// # Errors
+    ///
+    /// [`TemplateError::File`] when a file cannot be read or parsed or the OBJ's mesh is invalid,
+    /// [`TemplateError::Inconsistent`] when the JSON holds another category or vertex count, or
+    /// the template fails [`Template::validate`].
     pub fn load(dir: &Path, category: Category) -> Result<Self, TemplateError> {
         let (obj, json) = Self::paths(dir, category);
         let raw = crate::io::read_mesh_file(&obj)?;
@@ -232,6 +246,11 @@ impl Template {
 
     /// The same template with new vertex positions (e.g. after fitting): lines' points follow their
     /// vertices; seams, springs (rest lengths of the template as built) and the body map are kept.
+    ///
+    /// # Errors
+    ///
+    /// [`TemplateError::Mesh`] when `positions` does not have one entry per vertex or has a
+    /// non-finite coordinate.
     pub fn with_positions(&self, positions: Vec<Vec3>) -> Result<Self, TemplateError> {
         let mesh = self.mesh.with_positions(positions)?;
         let mut t = self.clone();
@@ -246,6 +265,10 @@ impl Template {
 }
 
 /// Writes a value as pretty JSON (two-space indent, trailing newline), atomically.
+///
+/// # Errors
+///
+/// [`TemplateError::File`] when the file cannot be written or the value cannot be serialized.
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), TemplateError> {
     write_atomic(path, |w| {
         serde_json::to_writer_pretty(&mut *w, value).map_err(std::io::Error::other)?;

@@ -23,6 +23,11 @@ pub struct PartLabels {
 
 impl PartLabels {
     /// Reads `{"parts": [...], "labels": [...]}` and checks it against a vertex count.
+    ///
+    /// # Errors
+    ///
+    /// [`TemplateError::File`] when the file cannot be read or parsed, [`TemplateError::Invalid`]
+    /// unless there is one label per vertex, each an index into `parts`.
     pub fn from_file(path: &Path, n_vertices: usize) -> Result<Self, TemplateError> {
         let text = std::fs::read_to_string(path).map_err(|e| FileError::io(path, e))?;
         let labels: PartLabels = serde_json::from_str(&text)
@@ -77,6 +82,17 @@ pub struct Landmarks {
 impl Landmarks {
     /// Computes the joints in spec order (a `Mean` may use joints defined before it) and the frame
     /// from the `left` and `up` joint pairs. O(V + F).
+    ///
+    /// # Errors
+    ///
+    /// [`TemplateError::Undefined`] for a part or joint name that is not defined (joints only
+    /// before their use), [`TemplateError::Invalid`] for an interface joint whose parts do not
+    /// touch, a mean of no joint, `left` joints that coincide or `up` parallel to `left`.
+    ///
+    /// # Panics
+    ///
+    /// If `labels` has fewer labels than `body` has vertices ([`PartLabels::from_file`] checks the
+    /// count).
     pub fn new(
         body: &QuadMesh,
         labels: &PartLabels,
@@ -159,6 +175,10 @@ impl Landmarks {
     }
 
     /// The position of a joint.
+    ///
+    /// # Errors
+    ///
+    /// [`TemplateError::Undefined`] (kind `joint`) when there is no joint called `name`.
     pub fn joint(&self, name: &str) -> Result<Vec3, TemplateError> {
         lookup(&self.joints, name)
     }

@@ -37,6 +37,12 @@ pub fn edge_key(a: u32, b: u32) -> (u32, u32) {
 impl QuadMesh {
     /// Builds the adjacency. Every face must have four corners with in-range indices.
     /// O(V + F).
+    ///
+    /// # Errors
+    ///
+    /// [`TemplateError::NotQuads`] for a face with other than four corners,
+    /// [`TemplateError::Invalid`] for a corner that is not a vertex index (`what` names the
+    /// surface in both).
     pub fn new(positions: Vec<Vec3>, faces: &Polygons, what: &str) -> Result<Self, TemplateError> {
         let mut quads = Vec::with_capacity(faces.len());
         for (i, f) in faces.iter().enumerate() {

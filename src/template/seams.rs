@@ -14,6 +14,14 @@ use crate::mesh::{HalfedgeId, TriMesh, VertexData, VertexId};
 /// `1 + 20 d / L`, where `d` is the distance of the edge midpoint from the plane through `from`
 /// with unit normal `normal` and `L = |to - from|`: the path follows the plane. Dijkstra, O(E log V),
 /// deterministic (ties broken by vertex id).
+///
+/// # Errors
+///
+/// [`TemplateError::Invalid`] when no edge path joins `from` and `to`.
+///
+/// # Panics
+///
+/// If `from` or `to` is not a vertex of `mesh`.
 pub fn plane_path(
     mesh: &TriMesh,
     from: VertexId,

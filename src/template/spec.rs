@@ -186,6 +186,11 @@ pub struct SkirtSpec {
 
 impl Spec {
     /// Reads a spec from JSON. Relative paths inside it are resolved against the file's folder.
+    ///
+    /// # Errors
+    ///
+    /// [`TemplateError::File`] when the file cannot be read or is not a spec,
+    /// [`TemplateError::Invalid`] for an `offset` that is negative or not finite.
     pub fn from_file(path: &Path) -> Result<Self, TemplateError> {
         let text = std::fs::read_to_string(path).map_err(|e| FileError::io(path, e))?;
         let mut spec: Spec = serde_json::from_str(&text)
