@@ -260,6 +260,13 @@ pub struct Fit {
 }
 
 /// Fits `template` to the inputs, starting from the template as it is.
+///
+/// # Errors
+/// [`FitError::BadOption`] for an option out of its range; the errors of [`line_handles`]
+/// ([`FitError::NoTargets`], [`FitError::UnknownLine`], [`FitError::DuplicateLine`], a line
+/// error); [`FitError::Arap`] when the ARAP system cannot be set up or solved;
+/// [`FitError::Query`] when a distance query fails; [`FitError::Diverged`] when the energy
+/// becomes non-finite.
 pub fn fit(
     template: &Template,
     inputs: FitInputs<'_>,
@@ -503,6 +510,11 @@ pub fn fit(
 /// alignment (an ICP on the lines): correspond, fit the rigid motion taking all template line
 /// points to their targets, correspond again with the template lines so moved; until the targets
 /// stop moving (1e-12 of the lines' extent) or 30 rounds.
+///
+/// # Errors
+/// [`FitError::NoTargets`] for an empty `targets`; [`FitError::UnknownLine`] for a target whose
+/// name is not a line of the template; [`FitError::DuplicateLine`] for a name given twice;
+/// [`FitError::Lines`] for a target line with too few or non-finite points.
 pub fn line_handles(
     template: &Template,
     targets: &[FeatureLine],

@@ -101,6 +101,10 @@ pub struct SilhouetteTerm {
 impl SilhouetteTerm {
     /// The silhouette of a `--mask` / `--camera` pair of files: both or neither (a mask without
     /// its camera, or the reverse, is an error).
+    ///
+    /// # Errors
+    /// [`FitError::MaskWithoutCamera`] when only one of the two is given; [`FitError::Camera`]
+    /// when the camera JSON or the mask PNG cannot be read, or their sizes differ.
     pub fn from_files(
         mask: Option<&std::path::Path>,
         camera: Option<&std::path::Path>,
@@ -124,6 +128,10 @@ impl SilhouetteTerm {
 
     /// Prepares the distance field and outline of `mask` (which must match `camera`'s size).
     /// O(pixels).
+    ///
+    /// # Errors
+    /// [`FitError::Camera`] when the mask's size is not the camera's, or the mask lacks either
+    /// foreground or background pixels.
     pub fn new(mask: &Mask, camera: Camera, weight: f64) -> Result<Self, FitError> {
         mask.check_camera(&camera)?;
         let field = mask.signed_distance()?;
@@ -318,6 +326,10 @@ impl TermValues {
 impl Terms<'_> {
     /// The terms' values at `x` and their gradient (written into `grad`, one per vertex; vertices
     /// no term touches get zero). O(V log F) for the prior, O(V + V x contour) for the silhouette.
+    ///
+    /// # Errors
+    /// [`FitError::Query`] when a distance query fails (a non-finite position);
+    /// [`FitError::Diverged`] when the terms' total is not finite.
     pub fn evaluate(&self, x: &[Vec3], grad: &mut [Vec3]) -> Result<TermValues, FitError> {
         self.evaluate_with_curvature(x, grad, None)
     }
@@ -325,6 +337,9 @@ impl Terms<'_> {
     /// [`Terms::evaluate`], also writing into `curvature` (when given) each vertex's weight of
     /// the terms active at it: the terms are `sum_i c_i (r_i(x_i))^2` with unit-gradient residuals,
     /// so `c_i` is half their curvature along the gradient, the weight a quadratic model needs.
+    ///
+    /// # Errors
+    /// As [`Terms::evaluate`].
     pub fn evaluate_with_curvature(
         &self,
         x: &[Vec3],
