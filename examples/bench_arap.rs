@@ -48,7 +48,7 @@ use clap::Parser;
 use darts::arap::{Acceleration, Arap, ArapEnergy, SolveOptions, SolveReport};
 use darts::io::{read_trimesh, write_trimesh};
 use darts::linalg::cholesky::Cholesky;
-use darts::linalg::sparse::from_csc_parts;
+use darts::linalg::from_csc_parts;
 use darts::math::Vec3;
 use darts::mesh::subdivide::upsample;
 use darts::mesh::{cotan_laplacian, TriMesh, VertexId};

@@ -30,7 +30,7 @@ use std::time::Instant;
 
 use clap::Parser;
 use darts::io::{obj, read_mesh, read_trimesh, write_trimesh};
-use darts::linalg::sparse::triplets;
+use darts::linalg::triplets;
 use darts::mesh::subdivide::upsample;
 use darts::mesh::{cotan_laplacian, BuildOptions, TriMesh};
 use serde_json::{json, Value};

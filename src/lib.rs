@@ -28,7 +28,7 @@
 //! ## Conventions (stated once)
 //! - Ids are 0-based and typed ([`mesh::VertexId`], [`mesh::FaceId`], ...).
 //! - Faces are counter-clockwise seen from outside; quads and n-gons are triangulated by the rule of
-//!   [`mesh::polygons::triangulate_polygon`] (quads: the shorter diagonal).
+//!   [`mesh::triangulate_polygon`] (quads: the shorter diagonal).
 //! - Positions are `f64` ([`math::Vec3`]) in the caller's units; the bundled body is in
 //!   decimetres, Y up, facing +Z.
 //! - The cotangent Laplacian is libigl's: `+1/2 (cot a + cot b)` off the diagonal, minus the row sum on
@@ -61,10 +61,10 @@
 //! let p = [[1., 1., 1.], [1., -1., -1.], [-1., 1., -1.], [-1., -1., 1.]].map(Vec3::from);
 //! let mesh = TriMesh::from_triangles(p.to_vec(), &[[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]])?;
 //! let l = cotan_laplacian(&mesh);
-//! let ones = darts::linalg::sparse::mul_vec(&l, &[1.0; 4]);
+//! let ones = darts::linalg::mul_vec(&l, &[1.0; 4]);
 //! assert!(ones.iter().all(|r| r.abs() < 1e-12));
 //! let m = mass_matrix(&mesh, MassKind::Voronoi);
-//! let area: f64 = darts::linalg::sparse::mul_vec(&m, &[1.0; 4]).iter().sum();
+//! let area: f64 = darts::linalg::mul_vec(&m, &[1.0; 4]).iter().sum();
 //! assert!((area - 8.0 * 3f64.sqrt()).abs() < 1e-12);
 //! # Ok(()) }
 //! ```

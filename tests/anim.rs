@@ -57,7 +57,7 @@ fn max_vertex_error(a: &TriMesh, b: &TriMesh) -> f64 {
 /// the base mesh, `data/makehuman/rig_joints.json`).
 fn base_rig(name: &str) -> Rig {
     let joints =
-        darts::anim::rig::RigJoints::from_json_file(&data("makehuman/rig_joints.json")).unwrap();
+        darts::anim::RigJoints::from_json_file(&data("makehuman/rig_joints.json")).unwrap();
     Rig::from_json_file(
         &data(&format!("makehuman/rig.{name}.json")),
         JointSource::Base {

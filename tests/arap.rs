@@ -210,7 +210,7 @@ fn the_reported_energy_is_the_sum_over_cells() {
                 }
             }
             ArapEnergy::Spokes => {
-                for (j, i, w) in darts::linalg::sparse::triplets(&laplacian) {
+                for (j, i, w) in darts::linalg::triplets(&laplacian) {
                     if i != j {
                         let (e, e_new) = (rest[i] - rest[j], x[i] - x[j]);
                         direct += w * (e_new - r(i) * e).norm_squared();

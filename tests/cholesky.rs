@@ -5,8 +5,8 @@
 mod common;
 
 use darts::linalg::cholesky::{amd_order, Cholesky, CholeskyAnalysis};
-use darts::linalg::sparse::{from_csc_parts, mul_vec, symmetric_lower_mul_points, SparseMatrix};
 use darts::linalg::CholeskyError;
+use darts::linalg::{from_csc_parts, mul_vec, symmetric_lower_mul_points, SparseMatrix};
 use darts::math::Vec3;
 use darts::mesh::subdivide::upsample;
 use darts::mesh::{cotan_laplacian, TriMesh};

@@ -6,8 +6,8 @@ mod common;
 use common::{load, repo};
 use darts::arap::Acceleration;
 use darts::camera::{Camera, Mask};
-use darts::fit::terms::{CollisionTerm, PriorTerm, Terms};
 use darts::fit::{fit, FitError, FitInputs, FitOptions, HandleMode, SilhouetteTerm, Solver};
+use darts::fit::{CollisionTerm, PriorTerm, Terms};
 use darts::lines::FeatureLine;
 use darts::math::Vec3;
 use darts::mesh::VertexId;
@@ -573,7 +573,7 @@ fn reusing_distances_to_first_order_gives_the_fit_of_exact_queries() {
         handles: Vec::new(),
         handle_weight: 0.0,
         area: {
-            let m = darts::mesh::mass::vertex_masses(&t.mesh, darts::mesh::mass::MassKind::Voronoi);
+            let m = darts::mesh::vertex_masses(&t.mesh, darts::mesh::MassKind::Voronoi);
             let mean = m.as_slice().iter().sum::<f64>() / m.as_slice().len() as f64;
             m.as_slice().iter().map(|a| a / mean).collect()
         },

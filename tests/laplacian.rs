@@ -3,10 +3,10 @@
 mod common;
 
 use common::load;
-use darts::linalg::sparse::{mul_vec, triplets};
+use darts::linalg::{mul_vec, triplets};
 use darts::math::Vec3;
-use darts::mesh::laplacian::halfedge_half_cotan;
-use darts::mesh::mass::vertex_masses;
+use darts::mesh::halfedge_half_cotan;
+use darts::mesh::vertex_masses;
 use darts::mesh::{cotan_laplacian, mass_matrix, MassKind, TriMesh};
 
 const MESHES: [&str; 5] = [
@@ -175,7 +175,7 @@ fn conversions_keep_every_entry() {
     let l = cotan_laplacian(&mesh);
     #[cfg(feature = "nalgebra-sparse")]
     {
-        let na = darts::linalg::sparse::to_nalgebra(&l);
+        let na = darts::linalg::to_nalgebra(&l);
         assert_eq!(na.nnz(), l.compute_nnz());
         for (i, j, v) in triplets(&l) {
             assert_eq!(na.get_entry(i, j).map(|e| e.into_value()), Some(v));
@@ -183,7 +183,7 @@ fn conversions_keep_every_entry() {
     }
     #[cfg(feature = "sprs")]
     {
-        let sp = darts::linalg::sparse::to_sprs(&l);
+        let sp = darts::linalg::to_sprs(&l);
         assert_eq!(sp.nnz(), l.compute_nnz());
         for (i, j, v) in triplets(&l) {
             assert_eq!(sp.get(i, j), Some(&v));

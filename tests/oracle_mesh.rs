@@ -7,10 +7,10 @@
 mod common;
 
 use common::{assert_oracle_triangles, cyclic_eq, fixture_dir, load, Npz};
-use darts::linalg::sparse::triplets;
+use darts::linalg::triplets;
 use darts::mesh::geometry::{vertex_normals, NormalWeighting};
-use darts::mesh::mass::vertex_masses;
 use darts::mesh::topology::boundary_loops;
+use darts::mesh::vertex_masses;
 use darts::mesh::{cotan_laplacian, MassKind, TriMesh};
 
 const MESHES: [(&str, &str); 7] = [

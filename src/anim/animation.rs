@@ -41,7 +41,7 @@ use super::{retarget, write_glb, AnimError, Bvh, GlbScene, Motion, RetargetOptio
 use crate::fit::FitOptions;
 use crate::io::FileError;
 use crate::render::{render_panels, save_png, Framing, Scene, View};
-use crate::template::garment::write_json;
+use crate::template::write_json;
 
 /// Parses `A..B` (two unsigned decimal integers, `A < B`) into the half-open range `A..B`.
 ///

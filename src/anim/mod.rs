@@ -8,7 +8,7 @@
 //!   left side at +X. Rig files (Blender: metres, Z up) are converted on load
 //!   ([`rig::blender_to_body`]); bone frames follow Blender ([`rig::vec_roll_to_mat3`]).
 //! - A bone's local pose rotates in its rest frame; `M(b) = M(parent) Rest(parent)^-1 Rest(b) L(b)`
-//!   and skinning uses `S(b) = M(b) Rest(b)^-1` ([`pose`]).
+//!   and skinning uses `S(b) = M(b) Rest(b)^-1` ([`Pose`]).
 //! - BVH files keep their own units (CMU: about 1/0.45 inch); retargeting scales them to the rig.
 //! - glTF export writes metres (the glTF unit), Y up.
 //!
@@ -26,28 +26,30 @@
 //! # let _ = posed; Ok(()) }
 //! ```
 
-pub mod animation;
-pub mod bvh;
-pub mod dressed;
-pub mod error;
-pub mod gltf;
-pub mod penetration;
-pub mod pose;
-pub mod retarget;
-pub mod rig;
-pub mod simulation;
-pub mod skinning;
-pub mod transfer;
-pub mod weights;
+mod animation;
+mod bvh;
+mod dressed;
+mod error;
+mod gltf;
+mod penetration;
+mod pose;
+mod retarget;
+mod rig;
+mod simulation;
+mod skinning;
+mod transfer;
+mod weights;
 
 pub use animation::{animate, motion_for, parse_frame_range, Animation};
 pub use bvh::{Bvh, BvhJoint, Channel};
 pub use dressed::{pose_frame, Dressed, PosedFrame};
 pub use error::{AnimError, BvhError, BvhErrorKind};
+pub use gltf::GLTF_METRES_PER_BODY_UNIT;
 pub use gltf::{glb_bytes, write_glb, GlbScene};
 pub use penetration::{FrameReport, Penetration};
 pub use pose::{euler_xyz, Pose};
 pub use retarget::{retarget, Motion, RetargetOptions};
+pub use rig::{blender_axes, blender_to_body, body_to_blender, RigJoints, BODY_UNITS_PER_METRE};
 pub use rig::{vec_roll_to_mat3, Bone, JointSource, Rig};
 pub use simulation::{CollisionBody, Pinned, Simulation};
 pub use skinning::{pose_mesh, skin_positions, SkinningMethod};

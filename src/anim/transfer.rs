@@ -4,7 +4,7 @@ use rayon::prelude::*;
 
 use super::error::AnimError;
 use super::weights::SkinWeights;
-use crate::mesh::laplacian::halfedge_cotan_weight;
+use crate::mesh::halfedge_cotan_weight;
 use crate::mesh::{SurfacePoint, TriMesh, VertexId};
 
 /// Edge weights of the smoothing operator.

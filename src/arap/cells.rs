@@ -21,7 +21,7 @@ use rayon::prelude::*;
 use super::ArapEnergy;
 use crate::linalg::SparseMatrix;
 use crate::math::Vec3;
-use crate::mesh::laplacian::half_cotan_at;
+use crate::mesh::half_cotan_at;
 use crate::mesh::{TriMesh, VertexId};
 
 /// Vertices per parallel task when building the rings.

@@ -5,7 +5,7 @@ use std::time::Instant;
 use super::anderson::Anderson;
 use super::solver::Run;
 use super::{Arap, ArapError, SolveReport};
-use crate::linalg::sparse::symmetric_lower_mul_points;
+use crate::linalg::symmetric_lower_mul_points;
 use crate::math::Vec3;
 
 impl Arap {

@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 use super::solver::Run;
 use super::{Arap, ArapError, SolveReport};
 use crate::linalg::lbfgs::{axpy, combine, History, Summation};
-use crate::linalg::sparse::symmetric_lower_mul_points;
+use crate::linalg::symmetric_lower_mul_points;
 use crate::math::Vec3;
 
 /// L-BFGS: Armijo's sufficient-decrease constant.

@@ -1,5 +1,5 @@
 //! `darts animate`: the command line of [`darts::anim::animate`] (pipeline and output files in
-//! [`darts::anim::animation`]), with a progress bar and a penetration table.
+//! [`darts::anim`]), with a progress bar and a penetration table.
 
 use std::ops::Range;
 use std::path::PathBuf;

@@ -357,7 +357,7 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
             r.line_hausdorff_mm
         );
     }
-    darts::template::garment::write_json(&args.output.join("eval.json"), &rows)?;
+    darts::template::write_json(&args.output.join("eval.json"), &rows)?;
     let png = args.output.join("eval.png");
     save_png(&png, &eval_picture(&body, &cases))?;
     println!(

@@ -2,7 +2,7 @@
 //! garment is inside it, and the active set of vertices that the final rounds of a fit hold on the
 //! clearance surface.
 //!
-//! The one-sided penetration term of [`super::terms`] is a penalty: a finite weight lets a vertex
+//! The one-sided penetration term of [`super::Terms`] is a penalty: a finite weight lets a vertex
 //! sink where ARAP pushes hard enough (a shortened sleeve bulging into the arm). After the fit has
 //! converged, every vertex deeper than the body's surface is *projected* along the signed
 //! distance's gradient onto the clearance surface (`s = δ`) and held there as a hard constraint

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use super::{FitError, FitReport};
 use crate::io::FileError;
 use crate::lines::FeatureLine;
-use crate::template::garment::write_json;
+use crate::template::write_json;
 
 /// The target-line file.
 #[derive(Serialize, Deserialize)]

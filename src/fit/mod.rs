@@ -1,33 +1,33 @@
-//! Offline garment fitting: the CRDL layer of the DARTs seed (section 4). A template's feature
+//! Offline garment fitting: the ARAP layer of the DARTs paper (CRDL, section 4). A template's feature
 //! lines are driven to target lines; ARAP keeps the rest of the template as rigid as possible; a
 //! prior (body or scan) draws nearby parts to a clearance and keeps the garment outside; a
 //! silhouette can constrain the projected outline.
 //!
-//! - [`terms`]: the added energy terms with exact gradients.
-//! - [`solve`]: the fit and its two solvers (local/global + Anderson; L-BFGS).
+//! - The added energy terms with exact gradients ([`Terms`], [`SilhouetteTerm`], [`TermValues`]).
+//! - [`fit()`]: the fit and its two solvers (local/global + Anderson; L-BFGS), [`FitOptions`], [`FitReport`].
 //! - [`collision`]: the penetration guarantee (lines inside the body, depths, projection).
 //! - [`convergence`]: the stopping rule's windowed decrease and the gradient norm.
 //! - [`lbfgs`]: the L-BFGS minimiser.
 //! - [`files`]: target lines and fit outputs as files.
-//! - [`from_files`]: a fit from files to files (`darts fit`).
-//! - [`picture`]: pictures of fits.
-//! - [`eval`]: the synthetic benchmark with ground truth (`darts eval-fit`).
-//! - [`demo`]: the fits of `darts demo`.
+//! - [`fit_files`]: a fit from files to files (`darts fit`).
+//! - [`fit_picture`], [`fits_picture`], [`eval_picture`]: pictures of fits.
+//! - [`evaluate`]: the synthetic benchmark with ground truth (`darts eval-fit`).
+//! - [`demo_fits`]: the fits of `darts demo`.
 //! - [`variations`]: seeded fresh line targets from a template's own lines.
 
 pub mod collision;
 pub mod convergence;
-pub mod demo;
-pub mod error;
-pub mod eval;
+mod demo;
+mod error;
+mod eval;
 pub mod files;
-pub mod from_files;
+mod from_files;
 pub mod lbfgs;
-pub mod picture;
+mod picture;
 pub mod scanner;
-pub mod solve;
+mod solve;
 pub mod synthetic;
-pub mod terms;
+mod terms;
 pub mod variations;
 
 pub use demo::{demo_fits, demo_targets, DemoFit, DEMO_FITS};
@@ -35,5 +35,7 @@ pub use error::FitError;
 pub use eval::{evaluate, ground_truth_warps, EvalCase, EvalOptions, EvalRow, ModeRow};
 pub use from_files::{fit_files, FitFiles};
 pub use picture::{eval_picture, fit_picture, fits_picture};
+pub use solve::best_rigid_motion;
 pub use solve::{fit, line_handles, Fit, FitInputs, FitOptions, FitReport, HandleMode, Solver};
 pub use terms::SilhouetteTerm;
+pub use terms::{CollisionTerm, DistanceCache, NormalCheck, PriorTerm, TermValues, Terms};

@@ -6,7 +6,7 @@
 use rayon::prelude::*;
 
 use crate::math::Vec3;
-use crate::mesh::polygons::Polygons;
+use crate::mesh::Polygons;
 use crate::mesh::{build, geometry, BuildOptions, TriMesh};
 use crate::query::SurfaceQuery;
 use crate::rng::SplitMix64;

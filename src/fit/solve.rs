@@ -16,8 +16,8 @@ use super::FitError;
 use crate::arap::{Acceleration, Arap, ArapEnergy, SolveOptions};
 use crate::lines::{line_targets, FeatureLine};
 use crate::math::Vec3;
-use crate::mesh::mass::{vertex_masses, MassKind};
 use crate::mesh::VertexId;
+use crate::mesh::{vertex_masses, MassKind};
 use crate::query::SurfaceQuery;
 use crate::template::Template;
 

@@ -1,5 +1,5 @@
 //! Mesh files: OBJ and OFF read/write, PLY write (ASCII and binary), Matrix Market for sparse
-//! matrices, ARAP handle files ([`handles`], [`sel_def`]) and a report on a mesh file
+//! matrices, ARAP handle files ([`read_handles`], [`read_sel_def`]) and a report on a mesh file
 //! ([`MeshReport`]). Every write is atomic ([`atomic::write_atomic`]) and keeps full `f64`
 //! precision.
 //!
@@ -10,18 +10,19 @@
 
 pub mod atomic;
 mod error;
-pub mod handles;
-pub mod mesh_report;
+mod handles;
+mod mesh_report;
 pub mod mtx;
 pub mod obj;
 pub mod off;
 pub mod ply;
-pub mod sel_def;
+mod sel_def;
 pub mod text;
 
 pub use error::FileError;
 pub use handles::{read_handles, write_handles};
 pub use mesh_report::MeshReport;
+pub use mesh_report::{BoundaryLoop, Bounds, EdgeLengths, MeshStats, Problem};
 pub use sel_def::read_sel_def;
 
 use std::path::Path;

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use super::atomic::write_atomic;
 use super::FileError;
-use crate::linalg::sparse::{triplets, SparseMatrix};
+use crate::linalg::{triplets, SparseMatrix};
 
 /// Writes every stored entry of `m` as a `general` real coordinate matrix (1-based indices).
 ///

@@ -314,7 +314,7 @@ mod tests {
     use faer::sparse::{SparseColMat, Triplet};
 
     use super::Cholesky;
-    use crate::linalg::sparse::triplets;
+    use crate::linalg::triplets;
     use crate::mesh::cotan_laplacian;
     use crate::mesh::subdivide::upsample;
 

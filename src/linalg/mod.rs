@@ -4,9 +4,12 @@ pub mod cholesky;
 mod error;
 pub(crate) mod lbfgs;
 mod point_solve;
-pub mod sparse;
+mod sparse;
 mod supernodal_llt;
 mod supernodes;
 
 pub use error::CholeskyError;
 pub use sparse::SparseMatrix;
+pub use sparse::{
+    diagonal, from_csc_parts, mul_vec, symmetric_lower_mul_points, to_nalgebra, to_sprs, triplets,
+};

@@ -3,9 +3,9 @@
 //! gradients.
 //!
 //! - [`FeatureLine`]: points, closedness, optional template vertex ids; arc length, centroid,
-//!   reversal ([`polyline`]), resampling and (random) upsampling ([`resample`]), Hausdorff distance
+//!   reversal, resampling and (random) upsampling ([`FeatureLine::resample`], [`FeatureLine::random_upsample`]), Hausdorff distance
 //!   as curves ([`hausdorff`]).
-//! - Correspondence ([`correspondence`]): [`best_cyclic_match`] of two loops, [`line_targets`] of a
+//! - Correspondence: [`best_cyclic_match`] of two loops, [`line_targets`] of a
 //!   template line on a target line of any point count.
 //! - Losses, each returning its value and the gradient with respect to the points:
 //!   [`chamfer()`] (both sets), [`edge_loss`] (Pixel2Mesh edge regularization), and
@@ -18,15 +18,16 @@
 //! radians. Losses validate their input (count, finiteness, degeneracy) and return
 //! [`LinesError`] rather than NaN.
 
-pub mod chamfer;
-pub mod circularity;
-pub mod correspondence;
-pub mod edge;
-pub mod error;
+mod chamfer;
+mod circularity;
+mod correspondence;
+mod edge;
+mod error;
 pub mod hausdorff;
-pub mod polyline;
-pub mod resample;
+mod polyline;
+mod resample;
 
+pub use chamfer::BRUTE_FORCE_MAX_PAIRS;
 pub use chamfer::{chamfer, ChamferDistance, ChamferLoss, ChamferOptions, NeighbourSearch};
 pub use circularity::{circularity_loss, CircularityLoss};
 pub use correspondence::{best_cyclic_match, line_targets, CyclicMatch};

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use super::halfedge::HalfedgeMesh;
 use super::ids::{HalfedgeId, VertexId};
 use super::TriMesh;
-use crate::linalg::sparse::{from_csc_parts, SparseMatrix};
+use crate::linalg::{from_csc_parts, SparseMatrix};
 use crate::math::Vec3;
 
 /// Half the cotangent of the angle opposite half-edge `h` in its face, or 0 for a boundary half-edge.

@@ -4,7 +4,7 @@ use rayon::prelude::*;
 
 use super::ids::{FaceId, VertexData};
 use super::TriMesh;
-use crate::linalg::sparse::{diagonal, SparseMatrix};
+use crate::linalg::{diagonal, SparseMatrix};
 
 /// Which lumped mass matrix.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]

@@ -4,27 +4,32 @@
 //! Conventions: faces are counter-clockwise seen from outside; ids are 0-based; positions are `f64`
 //! in the caller's units (the bundled body is in decimetres, Y up).
 
-pub mod build;
-pub mod error;
+mod build;
+mod error;
 pub mod geometry;
-pub mod halfedge;
-pub mod ids;
-pub mod laplacian;
-pub mod mass;
-pub mod polygons;
+mod halfedge;
+mod ids;
+mod laplacian;
+mod mass;
+mod polygons;
 pub mod subdivide;
 pub mod submesh;
-pub mod surface_point;
+mod surface_point;
 pub mod topology;
 
 use crate::math::first_non_finite;
 
+pub use build::ZERO_AREA_RATIO;
 pub use build::{build, diagnose, BuildOptions, Built, Policy};
 pub use error::MeshError;
 pub use halfedge::HalfedgeMesh;
+pub use halfedge::Outgoing;
 pub use ids::{EdgeData, EdgeId, FaceData, FaceId, HalfedgeId, VertexData, VertexId};
 pub use laplacian::cotan_laplacian;
+pub use laplacian::{half_cotan_at, halfedge_cotan_weight, halfedge_half_cotan};
+pub use mass::vertex_masses;
 pub use mass::{mass_matrix, MassKind};
+pub use polygons::triangulate_polygon;
 pub use polygons::Polygons;
 pub use surface_point::SurfacePoint;
 

@@ -6,8 +6,8 @@
 //! - [`landmarks`]: joints from part labels and the body frame.
 //! - [`cut`]: snapping a line's plane to the closest closed edge loop.
 //! - [`quads`]: quad-mesh connectivity (edge loops, regions, subdivision).
-//! - [`builder`]: generating the 13 body lines and the nine templates ([`build_library`]).
-//! - [`garment`]: the [`Template`] type and its files.
+//! - [`build_library`]: generating the 13 body lines and the nine templates.
+//! - [`Template`]: a template and its files.
 //! - [`seams`]: seam paths and spring constraints.
 //! - [`picture`]: the library picture.
 //!
@@ -16,11 +16,11 @@
 //! decimetres, Y up): the rig's rest pose, which is also the prior used for fitting. Body-derived
 //! vertices are offset outward by the spec's `offset` along the body's angle-weighted normals.
 
-pub mod builder;
+mod builder;
 pub mod collar;
 pub mod cut;
-pub mod error;
-pub mod garment;
+mod error;
+mod garment;
 pub mod landmarks;
 pub mod picture;
 pub mod quads;
@@ -34,6 +34,7 @@ use serde::{Deserialize, Serialize};
 
 pub use builder::{build_library, load_body_lines, BodyLine, BodyLines, Library};
 pub use error::TemplateError;
+pub use garment::{cyclic_equal, write_json};
 pub use garment::{Seam, Spring, SpringKind, Template};
 
 /// The nine garment categories of the DARTs seed (Fig. 4).
