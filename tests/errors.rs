@@ -622,7 +622,7 @@ fn obj_mixed_texture_corners() {
 fn off_truncated() {
     let e = read_err("off_truncated.off", "file ends");
     assert!(
-        parse_message(&e, 0).contains("after 2 of 4 vertices"),
+        parse_message(&e, 5).contains("after 2 of 4 vertices"),
         "{e}"
     );
 }
@@ -630,7 +630,7 @@ fn off_truncated() {
 #[test]
 fn off_faces_truncated() {
     let e = read_err("off_faces_truncated.off", "file ends");
-    assert!(parse_message(&e, 0).contains("after 1 of 2 faces"), "{e}");
+    assert!(parse_message(&e, 7).contains("after 1 of 2 faces"), "{e}");
 }
 
 #[test]
@@ -642,7 +642,7 @@ fn off_bad_header() {
 #[test]
 fn off_no_header() {
     let e = read_err("off_no_header.off", "no OFF header");
-    parse_message(&e, 0);
+    parse_message(&e, 2);
 }
 
 #[test]

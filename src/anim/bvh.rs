@@ -233,7 +233,20 @@ impl Bvh {
         if frame_time <= 0.0 {
             return Err(syntax(*time_line, "Frame Time: must be positive"));
         }
-        let mut values = Vec::with_capacity(declared * n_channels);
+        // `Frames:` may lie: compare it with the lines that follow before reserving anything.
+        let frame_lines = rest.clone().count();
+        if declared > frame_lines {
+            return Err(located(
+                frames_line,
+                BvhErrorKind::WrongFrameCount {
+                    declared,
+                    found: frame_lines,
+                },
+            ));
+        }
+        // Each value takes at least two bytes of the text (a digit and a separator).
+        let mut values =
+            Vec::with_capacity(declared.saturating_mul(n_channels).min(text.len() / 2 + 1));
         let mut found = 0usize;
         for (line, toks) in rest {
             if found == declared {
@@ -351,12 +364,22 @@ impl Bvh {
     }
 }
 
-fn parse_joint(
+/// A `ROOT`/`JOINT` block being read.
+struct OpenJoint {
+    me: usize,
+    name: String,
+    line: usize,
+    has_offset: bool,
+    has_channels: bool,
+}
+
+/// Reads a `ROOT`/`JOINT` keyword, the joint's name and its `{`, and adds the joint.
+fn open_joint(
     c: &mut Cursor<'_>,
     parent: Option<usize>,
     joints: &mut Vec<BvhJoint>,
-    n_channels: &mut usize,
-) -> Result<(), BvhError> {
+    n_channels: usize,
+) -> Result<OpenJoint, BvhError> {
     let (_, line) = c.next()?; // ROOT or JOINT
     let name_toks = c.rest_of_line();
     let (name_toks, brace_on_line) = match name_toks.split_last() {
@@ -376,26 +399,49 @@ fn parse_joint(
         parent,
         offset: Vec3::zeros(),
         channels: Vec::new(),
-        first_channel: *n_channels,
+        first_channel: n_channels,
         end_site: None,
         line,
     });
-    let mut has_offset = false;
-    let mut has_channels = false;
-    loop {
+    Ok(OpenJoint {
+        me,
+        name,
+        line,
+        has_offset: false,
+        has_channels: false,
+    })
+}
+
+/// Parses one `ROOT` block with all the joints nested in it. The open blocks are kept on an
+/// explicit stack, not the call stack, so any nesting depth the file holds parses in O(size).
+fn parse_joint(
+    c: &mut Cursor<'_>,
+    parent: Option<usize>,
+    joints: &mut Vec<BvhJoint>,
+    n_channels: &mut usize,
+) -> Result<(), BvhError> {
+    let mut open = vec![open_joint(c, parent, joints, *n_channels)?];
+    while let Some(top) = open.len().checked_sub(1) {
         let at = c.line();
         let Some(tok) = c.peek() else {
             // `MOTION` (or the end of the file) while this block is open.
             return Err(c.err(c.end_line, BvhErrorKind::UnbalancedBraces));
         };
-        if !has_channels && matches!(tok, "JOINT" | "End" | "}") {
-            return Err(c.err(line, BvhErrorKind::MissingChannels { joint: name }));
+        let block = &open[top];
+        if !block.has_channels && matches!(tok, "JOINT" | "End" | "}") {
+            return Err(c.err(
+                block.line,
+                BvhErrorKind::MissingChannels {
+                    joint: block.name.clone(),
+                },
+            ));
         }
+        let me = block.me;
         match tok {
             "OFFSET" => {
                 c.next()?;
                 joints[me].offset = c.vec3()?;
-                has_offset = true;
+                open[top].has_offset = true;
             }
             "CHANNELS" => {
                 c.next()?;
@@ -431,9 +477,12 @@ fn parse_joint(
                 }
                 *n_channels += count;
                 joints[me].channels = channels;
-                has_channels = true;
+                open[top].has_channels = true;
             }
-            "JOINT" => parse_joint(c, Some(me), joints, n_channels)?,
+            "JOINT" => {
+                let child = open_joint(c, Some(me), joints, *n_channels)?;
+                open.push(child);
+            }
             "End" => {
                 c.next()?;
                 c.expect("Site")?;
@@ -452,17 +501,18 @@ fn parse_joint(
             }
             "}" => {
                 c.next()?;
-                if !has_offset {
+                if !open[top].has_offset {
                     return Err(c.err(
-                        line,
-                        BvhErrorKind::Syntax(format!("joint {name} has no OFFSET")),
+                        open[top].line,
+                        BvhErrorKind::Syntax(format!("joint {} has no OFFSET", open[top].name)),
                     ));
                 }
-                return Ok(());
+                open.pop();
             }
             other => {
                 return Err(c.err(at, BvhErrorKind::Syntax(format!("unexpected {other:?}"))));
             }
         }
     }
+    Ok(())
 }

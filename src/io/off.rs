@@ -14,13 +14,20 @@ pub fn parse_off(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
     let text = std::str::from_utf8(bytes)
         .map_err(|e| FileError::parse(path, 1, format!("not UTF-8 text: {e}")))?;
     // Tokens with their 1-based line, comments removed.
-    let mut lines = text.lines().enumerate().filter_map(|(i, l)| {
-        let l = l.split('#').next().unwrap_or("").trim();
-        (!l.is_empty()).then_some((i + 1, l))
-    });
+    let content: Vec<(usize, &str)> = text
+        .lines()
+        .enumerate()
+        .filter_map(|(i, l)| {
+            let l = l.split('#').next().unwrap_or("").trim();
+            (!l.is_empty()).then_some((i + 1, l))
+        })
+        .collect();
+    // Where an early end is reported: the last line of the file (1 for an empty file).
+    let last_line = text.lines().count().max(1);
+    let mut lines = content.iter().copied();
     let (hline, header) = lines
         .next()
-        .ok_or_else(|| FileError::parse(path, 0, "empty file: no OFF header"))?;
+        .ok_or_else(|| FileError::parse(path, last_line, "empty file: no OFF header"))?;
     let mut head_toks = header.split_whitespace();
     let magic = head_toks.next().unwrap_or("");
     if !matches!(magic, "OFF" | "COFF" | "NOFF" | "CNOFF" | "NCOFF") {
@@ -34,7 +41,11 @@ pub fn parse_off(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
     let rest: Vec<&str> = head_toks.collect();
     let (cline, counts): (usize, Vec<&str>) = if rest.is_empty() {
         let (l, t) = lines.next().ok_or_else(|| {
-            FileError::parse(path, 0, "file ends before the vertex and face counts")
+            FileError::parse(
+                path,
+                last_line,
+                "file ends before the vertex and face counts",
+            )
         })?;
         (l, t.split_whitespace().collect())
     } else {
@@ -52,11 +63,16 @@ pub fn parse_off(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
     let nf = count(1, "face")?;
     let mut out = MeshFile::default();
     out.groups.push("default".into());
-    // The header may lie: reserve no more than the file can hold (a vertex line has >= 6 bytes).
-    out.positions.reserve(nv.min(bytes.len() / 6));
+    // The header may lie: reserve no more than the file can hold (one vertex per line).
+    out.positions.reserve(nv.min(content.len()));
+    out.vertex_line.reserve(nv.min(content.len()));
     for k in 0..nv {
         let (line, l) = lines.next().ok_or_else(|| {
-            FileError::parse(path, 0, format!("file ends after {k} of {nv} vertices"))
+            FileError::parse(
+                path,
+                last_line,
+                format!("file ends after {k} of {nv} vertices (counts on line {cline})"),
+            )
         })?;
         let mut t = l.split_whitespace();
         let mut coord = |axis: &str| -> Result<f64, FileError> {
@@ -78,7 +94,11 @@ pub fn parse_off(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
     let mut corners = Vec::with_capacity(8);
     for k in 0..nf {
         let (line, l) = lines.next().ok_or_else(|| {
-            FileError::parse(path, 0, format!("file ends after {k} of {nf} faces"))
+            FileError::parse(
+                path,
+                last_line,
+                format!("file ends after {k} of {nf} faces (counts on line {cline})"),
+            )
         })?;
         let mut t = l.split_whitespace();
         let n: usize = t
@@ -106,6 +126,15 @@ pub fn parse_off(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
         out.faces.push(&corners);
         out.face_line.push(line as u32);
         out.face_group.push(0);
+    }
+    if let Some((line, l)) = lines.next() {
+        return Err(FileError::parse(
+            path,
+            line,
+            format!(
+                "extra data '{l}' after the {nf} faces that line {cline} declares: does the count match the file?"
+            ),
+        ));
     }
     Ok(out)
 }

@@ -180,6 +180,7 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<super::MeshFile, FileError
     }
     let mut format = None;
     let mut elements: Vec<Element> = Vec::new();
+    let mut element_lines: Vec<usize> = Vec::new();
     let header_end;
     loop {
         let (n, l) = next_line().ok_or_else(|| bad(0, "the header has no end_header".into()))?;
@@ -194,13 +195,16 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<super::MeshFile, FileError
                 })
             }
             ["comment", ..] | ["obj_info", ..] | [] => {}
-            ["element", name, count] => elements.push(Element {
-                name: name.to_string(),
-                count: count
-                    .parse()
-                    .map_err(|_| bad(n, format!("invalid element count '{count}'")))?,
-                properties: Vec::new(),
-            }),
+            ["element", name, count] => {
+                elements.push(Element {
+                    name: name.to_string(),
+                    count: count
+                        .parse()
+                        .map_err(|_| bad(n, format!("invalid element count '{count}'")))?,
+                    properties: Vec::new(),
+                });
+                element_lines.push(n);
+            }
             ["property", "list", c, k, name] => {
                 let e = elements
                     .last_mut()
@@ -233,100 +237,72 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<super::MeshFile, FileError
         }
     }
     let format = format.ok_or_else(|| bad(header_end, "the header has no format line".into()))?;
+    let counts = elements
+        .iter()
+        .map(|e| format!("{} {}", e.name, e.count))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let hint = format!("do the header's element counts ({counts}) match the body?");
     let body = &bytes[pos..];
-    let mut out = super::MeshFile::default();
-    // A reader of values, ASCII (tokens with lines) or binary.
-    let mut tokens = match format {
-        None => Some(
+    let mut body = match format {
+        None => Body::ascii(
             std::str::from_utf8(body)
-                .map_err(|e| bad(header_end + 1, format!("not UTF-8 text: {e}")))?
-                .lines()
-                .enumerate()
-                .flat_map(|(i, l)| l.split_whitespace().map(move |t| (header_end + 1 + i, t)))
-                .collect::<Vec<_>>()
-                .into_iter(),
+                .map_err(|e| bad(header_end + 1, format!("not UTF-8 text: {e}")))?,
+            header_end,
         ),
-        Some(_) => None,
+        Some(little) => Body::Binary {
+            bytes: body,
+            at: 0,
+            little,
+            header_end,
+        },
     };
-    let mut offset = 0usize;
-    let mut read = |kind: Scalar| -> Result<(f64, usize), FileError> {
-        match (&mut tokens, format) {
-            (Some(toks), _) => {
-                let (line, t) = toks
-                    .next()
-                    .ok_or_else(|| bad(0, "the file ends before all elements are read".into()))?;
-                let v: f64 = t
-                    .parse()
-                    .map_err(|_| bad(line, format!("invalid number '{t}'")))?;
-                Ok((v, line))
+    let mut out = super::MeshFile::default();
+    for (e, &line) in elements.iter().zip(&element_lines) {
+        if e.name == "vertex" {
+            let axis = |name: &str| e.properties.iter().position(|p| p.name == name);
+            if [axis("x"), axis("y"), axis("z")]
+                .iter()
+                .any(Option::is_none)
+            {
+                return Err(bad(line, "the vertex element lacks x, y or z".into()));
             }
-            (None, Some(little)) => {
-                let size = kind.size();
-                let b = body.get(offset..offset + size).ok_or_else(|| {
-                    bad(
-                        header_end,
-                        "the binary body ends before all elements are read".into(),
-                    )
-                })?;
-                offset += size;
-                Ok((kind.decode(b, little), header_end))
-            }
-            (None, None) => unreachable!("ASCII bodies always have tokens"),
         }
-    };
+    }
+    // Every count bounded by what the body can still hold, before anything is reserved.
+    let mut needed = 0usize;
+    for (e, &line) in elements.iter().zip(&element_lines) {
+        let per_item: usize = e
+            .properties
+            .iter()
+            .map(|p| body.min_size(p.list.unwrap_or(p.kind)))
+            .sum();
+        needed = e
+            .count
+            .checked_mul(per_item)
+            .and_then(|n| n.checked_add(needed))
+            .filter(|&n| n <= body.capacity())
+            .ok_or_else(|| {
+                bad(
+                    line,
+                    format!(
+                        "the body ends before element '{}' can hold the {} items the header declares ({} {} of data remain at most)",
+                        e.name,
+                        e.count,
+                        body.capacity(),
+                        body.unit()
+                    ),
+                )
+            })?;
+    }
     for e in &elements {
-        let is_vertex = e.name == "vertex";
-        let is_face = e.name == "face";
-        let axis = |name: &str| e.properties.iter().position(|p| p.name == name);
-        let xyz = [axis("x"), axis("y"), axis("z")];
-        if is_vertex && xyz.iter().any(Option::is_none) {
-            return Err(bad(header_end, "the vertex element lacks x, y or z".into()));
-        }
-        for _ in 0..e.count {
-            let mut p = [0.0; 3];
-            let mut first_line = 0;
-            for (k, prop) in e.properties.iter().enumerate() {
-                match prop.list {
-                    None => {
-                        let (v, line) = read(prop.kind)?;
-                        if k == 0 {
-                            first_line = line;
-                        }
-                        if is_vertex {
-                            if let Some(a) = xyz.iter().position(|&i| i == Some(k)) {
-                                p[a] = v;
-                            }
-                        }
-                    }
-                    Some(ct) => {
-                        let (c, line) = read(ct)?;
-                        if k == 0 {
-                            first_line = line;
-                        }
-                        if !(c >= 0.0 && c.fract() == 0.0) {
-                            return Err(bad(line, format!("invalid list length {c}")));
-                        }
-                        let mut items = Vec::with_capacity(c as usize);
-                        for _ in 0..c as usize {
-                            let (v, line) = read(prop.kind)?;
-                            if !(v >= 0.0 && v.fract() == 0.0 && v <= u32::MAX as f64) {
-                                return Err(bad(line, format!("invalid vertex index {v}")));
-                            }
-                            items.push(v as u32);
-                        }
-                        if is_face && (prop.name == "vertex_indices" || prop.name == "vertex_index")
-                        {
-                            out.faces.push(&items);
-                            out.face_line.push(first_line as u32);
-                        }
-                    }
-                }
-            }
-            if is_vertex {
-                out.positions.push(Vec3::new(p[0], p[1], p[2]));
-                out.vertex_line.push(first_line as u32);
-            }
-        }
+        read_element(e, &mut body, &mut out, &hint).map_err(|m| bad(m.0, m.1))?;
+    }
+    if let Some(extra) = body.extra() {
+        return Err(bad(
+            extra.0,
+            format!("{} after the last element: {hint}", extra.1),
+        ));
     }
     if out.faces.len()
         != elements
@@ -342,4 +318,219 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<super::MeshFile, FileError
     out.groups.push("default".into());
     out.face_group = vec![0; out.faces.len()];
     Ok(out)
+}
+
+/// A located parse problem: the 1-based line and the message.
+type Located = (usize, String);
+
+/// Reads the `e.count` items of element `e` from `body` into `out` (vertices and faces; other
+/// elements are read and dropped).
+fn read_element(
+    e: &Element,
+    body: &mut Body<'_>,
+    out: &mut super::MeshFile,
+    hint: &str,
+) -> Result<(), Located> {
+    let is_vertex = e.name == "vertex";
+    let is_face = e.name == "face";
+    let axis = |name: &str| e.properties.iter().position(|p| p.name == name);
+    let xyz = [axis("x"), axis("y"), axis("z")];
+    if e.properties.is_empty() {
+        return Ok(());
+    }
+    if is_vertex {
+        // Bounded by the header check against the body's size.
+        out.positions.reserve(e.count);
+        out.vertex_line.reserve(e.count);
+    }
+    let mut items = Vec::new();
+    for item in 0..e.count {
+        let eof = |line: usize| {
+            (
+                line,
+                format!("the file ends in {} {item} of {}: {hint}", e.name, e.count),
+            )
+        };
+        let mut p = [0.0; 3];
+        let first_line = body.line();
+        for (k, prop) in e.properties.iter().enumerate() {
+            match prop.list {
+                None => {
+                    let line = body.line();
+                    let v = body.read(prop.kind)?.ok_or_else(|| eof(line))?;
+                    if let Some(a) = xyz.iter().position(|&i| i == Some(k)) {
+                        p[a] = v;
+                    }
+                }
+                Some(ct) => {
+                    let line = body.line();
+                    let c = body.read(ct)?.ok_or_else(|| eof(line))?;
+                    let room = body.capacity() / body.min_size(prop.kind);
+                    if !(c >= 0.0 && c.fract() == 0.0) {
+                        return Err((
+                            line,
+                            format!("{} {item}: invalid list length {c}: {hint}", e.name),
+                        ));
+                    }
+                    if c > room as f64 {
+                        return Err((
+                            line,
+                            format!(
+                                "{} {item}: list '{}' declares {c} items, but the file holds at most {room} more values",
+                                e.name, prop.name
+                            ),
+                        ));
+                    }
+                    items.clear();
+                    items.reserve(c as usize);
+                    for _ in 0..c as usize {
+                        let line = body.line();
+                        let v = body.read(prop.kind)?.ok_or_else(|| eof(line))?;
+                        if !(v >= 0.0 && v.fract() == 0.0 && v <= u32::MAX as f64) {
+                            return Err((line, format!("invalid vertex index {v}")));
+                        }
+                        items.push(v as u32);
+                    }
+                    if is_face && (prop.name == "vertex_indices" || prop.name == "vertex_index") {
+                        out.faces.push(&items);
+                        out.face_line.push(first_line as u32);
+                    }
+                }
+            }
+        }
+        body.end_item(first_line).map_err(|(line, what)| {
+            (
+                line,
+                format!("{} {item} of {} {what}: {hint}", e.name, e.count),
+            )
+        })?;
+        if is_vertex {
+            out.positions.push(Vec3::new(p[0], p[1], p[2]));
+            out.vertex_line.push(first_line as u32);
+        }
+    }
+    Ok(())
+}
+
+/// The body of a PLY file: whitespace-separated tokens with their lines (ASCII) or raw bytes.
+enum Body<'a> {
+    Ascii {
+        tokens: Vec<(usize, &'a str)>,
+        at: usize,
+        /// The last line of the file (where an early end is reported).
+        last_line: usize,
+    },
+    Binary {
+        bytes: &'a [u8],
+        at: usize,
+        little: bool,
+        /// The `end_header` line (binary errors are reported there, with a byte offset).
+        header_end: usize,
+    },
+}
+
+impl<'a> Body<'a> {
+    fn ascii(text: &'a str, header_end: usize) -> Self {
+        let tokens: Vec<(usize, &str)> = text
+            .lines()
+            .enumerate()
+            .flat_map(|(i, l)| l.split_whitespace().map(move |t| (header_end + 1 + i, t)))
+            .collect();
+        let last_line = tokens.last().map_or(header_end, |t| t.0);
+        Self::Ascii {
+            tokens,
+            at: 0,
+            last_line,
+        }
+    }
+    /// The least room one value of `kind` takes: a token, or its size in bytes.
+    fn min_size(&self, kind: Scalar) -> usize {
+        match self {
+            Self::Ascii { .. } => 1,
+            Self::Binary { .. } => kind.size(),
+        }
+    }
+    /// What is left: tokens, or bytes.
+    fn capacity(&self) -> usize {
+        match self {
+            Self::Ascii { tokens, at, .. } => tokens.len() - at,
+            Self::Binary { bytes, at, .. } => bytes.len() - at,
+        }
+    }
+    fn unit(&self) -> &'static str {
+        match self {
+            Self::Ascii { .. } => "values",
+            Self::Binary { .. } => "bytes",
+        }
+    }
+    /// The line of the next value (the last line at the end; `end_header` for binary).
+    fn line(&self) -> usize {
+        match self {
+            Self::Ascii {
+                tokens,
+                at,
+                last_line,
+            } => tokens.get(*at).map_or(*last_line, |t| t.0),
+            Self::Binary { header_end, .. } => *header_end,
+        }
+    }
+    /// The next value: `Ok(None)` at the end of the body, an error for a token that is no number.
+    fn read(&mut self, kind: Scalar) -> Result<Option<f64>, Located> {
+        match self {
+            Self::Ascii { tokens, at, .. } => {
+                let Some(&(line, t)) = tokens.get(*at) else {
+                    return Ok(None);
+                };
+                *at += 1;
+                t.parse()
+                    .map(Some)
+                    .map_err(|_| (line, format!("invalid number '{t}'")))
+            }
+            Self::Binary {
+                bytes, at, little, ..
+            } => {
+                let Some(b) = bytes.get(*at..*at + kind.size()) else {
+                    return Ok(None);
+                };
+                *at += kind.size();
+                Ok(Some(kind.decode(b, *little)))
+            }
+        }
+    }
+    /// Checks that an ASCII item started at `first_line` ends there and nothing else follows on it
+    /// (one item per line, as every writer does: a count that does not match the body shows here).
+    fn end_item(&self, first_line: usize) -> Result<(), (usize, &'static str)> {
+        let Self::Ascii { tokens, at, .. } = self else {
+            return Ok(());
+        };
+        let last = tokens[*at - 1].0;
+        if last != first_line {
+            return Err((first_line, "continues on the next line"));
+        }
+        match tokens.get(*at) {
+            Some(&(line, _)) if line == last => {
+                Err((line, "is followed by more values on its line"))
+            }
+            _ => Ok(()),
+        }
+    }
+    /// Data left after the last element: its line and a description.
+    fn extra(&self) -> Option<(usize, String)> {
+        match self {
+            Self::Ascii { tokens, at, .. } => tokens
+                .get(*at)
+                .map(|&(line, t)| (line, format!("extra data '{t}'"))),
+            Self::Binary {
+                bytes,
+                at,
+                header_end,
+                ..
+            } => (*at < bytes.len()).then(|| {
+                (
+                    *header_end,
+                    format!("{} bytes of extra data", bytes.len() - at),
+                )
+            }),
+        }
+    }
 }

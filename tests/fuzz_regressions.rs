@@ -1,0 +1,192 @@
+//! Every hostile input of issue 18 that a reader owns, kept as a file in `tests/fuzz_regressions/`:
+//! each must give its named error (file, real line, what is wrong), never a panic, an abort or a
+//! huge allocation.
+
+use std::path::{Path, PathBuf};
+
+use darts::anim::Bvh;
+use darts::error::FileError;
+use darts::io::{self, mtx};
+use darts::mesh::BuildOptions;
+
+fn repro(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fuzz_regressions")
+        .join(name)
+}
+
+/// Reads `name` as a mesh; the error must be a parse error on `line` whose message has `want`.
+fn mesh_parse_error(name: &str, line: usize, want: &str) -> String {
+    let e = match io::read_mesh(&repro(name), BuildOptions::default()) {
+        Ok(b) => panic!("{name}: read {} faces, expected an error", b.mesh.n_faces()),
+        Err(e) => e,
+    };
+    let msg = e.to_string();
+    match &e {
+        FileError::Parse { line: l, .. } => assert_eq!(*l, line, "{msg}"),
+        other => panic!("{name}: expected a parse error, got {other:?}"),
+    }
+    assert!(msg.contains(want), "{name}: {want:?} not in {msg:?}");
+    assert!(
+        msg.contains(name),
+        "{name}: the file is not named in {msg:?}"
+    );
+    msg
+}
+
+#[test]
+fn ply_list_counts_beyond_the_file_are_refused() {
+    for name in [
+        "ply_list_count_1e20.ply",
+        "ply_list_count_2pow64.ply",
+        "ply_list_count_2pow32.ply",
+    ] {
+        mesh_parse_error(name, 13, "but the file holds at most 3 more values");
+    }
+    let m = mesh_parse_error(
+        "ply_binary_list_count_ffffffff.ply",
+        9,
+        "declares 4294967295 items, but the file holds at most 1 more values",
+    );
+    assert!(m.contains("face 0"), "{m}");
+}
+
+#[test]
+fn ply_element_counts_beyond_the_file_are_refused() {
+    let m = mesh_parse_error(
+        "ply_vertex_count_huge.ply",
+        3,
+        "the body ends before element 'vertex'",
+    );
+    assert!(m.contains("18446744073709551615 items"), "{m}");
+    mesh_parse_error(
+        "ply_binary_face_count_huge.ply",
+        7,
+        "the body ends before element 'face'",
+    );
+}
+
+#[test]
+fn ply_header_counts_must_match_the_body() {
+    // One face fewer than the file holds: the last face is extra data, not silently dropped.
+    let m = mesh_parse_error(
+        "ply_one_face_fewer.ply",
+        15,
+        "extra data '3' after the last element",
+    );
+    assert!(m.contains("vertex 4, face 1"), "{m}");
+    // One vertex more: the first face line is read as a vertex and has a value too many.
+    let m = mesh_parse_error(
+        "ply_one_vertex_more.ply",
+        14,
+        "vertex 4 of 5 is followed by more values",
+    );
+    assert!(!m.contains("corners"), "{m}");
+    // One vertex fewer: the last vertex line is read as a face of length 0 followed by values.
+    mesh_parse_error(
+        "ply_one_vertex_fewer.ply",
+        13,
+        "face 0 of 2 is followed by more values",
+    );
+    // Truncated: the error names the last line, never line 0.
+    let m = mesh_parse_error("ply_truncated.ply", 14, "the file ends in face 1 of 2");
+    assert!(!m.contains(":0:"), "{m}");
+}
+
+#[test]
+fn off_counts_must_match_the_body() {
+    mesh_parse_error(
+        "off_vertex_count_huge.off",
+        3,
+        "file ends after 1 of 18446744073709551615 vertices",
+    );
+    mesh_parse_error(
+        "off_one_face_fewer.off",
+        8,
+        "extra data '3 0 2 3' after the 1 faces",
+    );
+    mesh_parse_error(
+        "off_face_corner_count_huge.off",
+        6,
+        "face announces 18446744073709551615 corners but has 3",
+    );
+}
+
+fn mtx_error(name: &str, line: usize, want: &str) {
+    let e = mtx::read_matrix_market(&repro(name)).expect_err(name);
+    let msg = e.to_string();
+    match &e {
+        FileError::Parse { line: l, .. } => assert_eq!(*l, line, "{msg}"),
+        other => panic!("{name}: expected a parse error, got {other:?}"),
+    }
+    assert!(msg.contains(want), "{name}: {want:?} not in {msg:?}");
+}
+
+#[test]
+fn matrix_market_sizes_are_bounded_by_the_file() {
+    mtx_error(
+        "mtx_nnz_huge.mtx",
+        2,
+        "declares 18446744073709551615 entries, but only 1 lines follow",
+    );
+    mtx_error("mtx_columns_huge.mtx", 2, "too large to allocate");
+    mtx_error("mtx_non_finite.mtx", 3, "finite number");
+}
+
+fn bvh_error(text: &str) -> darts::anim::error::BvhError {
+    Bvh::parse(text, Path::new("x.bvh")).expect_err("a BVH error")
+}
+
+#[test]
+fn bvh_frames_beyond_the_file_are_refused() {
+    for (name, declared) in [
+        ("bvh_frames_2pow32.bvh", 4_294_967_296usize),
+        ("bvh_frames_1e9.bvh", 1_000_000_000),
+    ] {
+        let text = std::fs::read_to_string(repro(name)).unwrap();
+        let e = bvh_error(&text);
+        assert_eq!(e.line, 12, "{e}");
+        assert!(
+            matches!(
+                e.kind,
+                darts::anim::error::BvhErrorKind::WrongFrameCount { declared: d, found: 1 } if d == declared
+            ),
+            "{e}"
+        );
+    }
+}
+
+/// A chain of `depth` nested joints, with or without a motion section.
+fn nested_bvh(depth: usize) -> String {
+    let mut s = String::from("HIERARCHY\nROOT j0\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n");
+    for k in 1..depth {
+        s.push_str(&format!(
+            "JOINT j{k}\n{{\nOFFSET 0 1 0\nCHANNELS 1 Xrotation\n"
+        ));
+    }
+    s.push_str("End Site\n{\nOFFSET 0 1 0\n}\n");
+    for _ in 0..depth {
+        s.push_str("}\n");
+    }
+    s.push_str("MOTION\nFrames: 1\nFrame Time: 0.04\n");
+    s.push_str(&vec!["0"; depth].join(" "));
+    s.push('\n');
+    s
+}
+
+#[test]
+fn bvh_deep_nesting_parses_without_recursion() {
+    for depth in [20_000, 200_000] {
+        let b = Bvh::parse(&nested_bvh(depth), Path::new("deep.bvh")).unwrap();
+        assert_eq!(b.joints.len(), depth);
+        assert_eq!(b.joints[depth - 1].parent, Some(depth - 2));
+        assert_eq!(b.n_frames(), 1);
+        // Unbalanced: one closing brace missing is still a clean error.
+        let text = nested_bvh(depth).replacen("}\nMOTION", "MOTION", 1);
+        let e = bvh_error(&text);
+        assert!(
+            matches!(e.kind, darts::anim::error::BvhErrorKind::UnbalancedBraces),
+            "{e}"
+        );
+    }
+}
