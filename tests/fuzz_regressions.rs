@@ -190,3 +190,48 @@ fn bvh_deep_nesting_parses_without_recursion() {
         );
     }
 }
+
+/// The kind of the mesh error that reading `name` gives.
+fn mesh_error_kind(name: &str) -> &'static str {
+    match io::read_mesh(&repro(name), BuildOptions::default()) {
+        Err(FileError::Mesh { source, line, .. }) => {
+            assert!(line.is_some(), "{name}: no line in {source}");
+            source.kind()
+        }
+        Err(other) => panic!("{name}: expected a mesh error, got {other}"),
+        Ok(_) => "valid",
+    }
+}
+
+#[test]
+fn huge_and_tiny_coordinates_are_exact_or_named() {
+    use darts::mesh::{cotan_laplacian, mass::vertex_masses, MassKind};
+    // 1e78: squares overflow in the plain formulas, but the area (1e156) is representable, so
+    // the mesh is valid and its Laplacian and masses are finite and scale as they must.
+    assert_eq!(mesh_error_kind("tet_1e78.obj"), "valid");
+    let big = io::read_trimesh(&repro("tet_1e78.obj")).unwrap();
+    let mut unit = big.clone();
+    for p in unit.positions.as_mut_slice() {
+        *p /= 1e78;
+    }
+    for kind in [MassKind::Voronoi, MassKind::Barycentric] {
+        let (m_big, m_unit) = (vertex_masses(&big, kind), vertex_masses(&unit, kind));
+        for (a, b) in m_big.as_slice().iter().zip(m_unit.as_slice()) {
+            assert!(a.is_finite() && *a > 0.0, "{a}");
+            assert!((a / 1e156 - b).abs() <= 1e-12 * b, "{a} vs {b}");
+        }
+    }
+    let (l_big, l_unit) = (cotan_laplacian(&big), cotan_laplacian(&unit));
+    for ((_, _, a), (_, _, b)) in darts::linalg::sparse::triplets(&l_big)
+        .zip(darts::linalg::sparse::triplets(&l_unit))
+    {
+        assert!(a.is_finite() && (a - b).abs() <= 1e-12 * b.abs().max(1.0), "{a} vs {b}");
+    }
+    let areas = darts::mesh::geometry::face_areas(&big);
+    assert!(areas.as_slice().iter().all(|a| a.is_finite() && *a > 1e155));
+    // 1e150 and 1e160: the area leaves f64's safe range: named as overflow, not "zero area".
+    assert_eq!(mesh_error_kind("tet_1e150.obj"), "geometry_overflow");
+    assert_eq!(mesh_error_kind("tet_1e160.obj"), "geometry_overflow");
+    // 1e-160: the area underflows.
+    assert_eq!(mesh_error_kind("tet_1e-160.obj"), "geometry_underflow");
+}

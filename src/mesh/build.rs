@@ -9,6 +9,7 @@
 //! Cost: O(V + F) time and memory, no hashing: directed edges are bucketed by their lower vertex.
 
 use super::error::MeshError;
+use super::geometry::{pow2, rescaled_triangle, times_pow4};
 use super::halfedge::{HalfedgeMesh, NONE};
 use super::ids::{FaceData, FaceId, VertexData, VertexId};
 use super::polygons::{triangulate_polygon, Polygons};
@@ -55,6 +56,13 @@ pub struct Built {
     /// Problems that were dropped rather than refused, by [`Policy::Drop`].
     pub dropped: Vec<MeshError>,
 }
+
+/// Largest twice-area of a face: `2^990`, leaving room for the sums of up to `2^32` faces' areas
+/// (masses, totals) below `f64::MAX`.
+const MAX_DOUBLE_AREA: f64 = 1.0463951242053392e298;
+/// Smallest twice-area of a non-degenerate face: `2^-990`, so that masses (a twelfth of it) stay
+/// normal numbers.
+const MIN_DOUBLE_AREA: f64 = 9.556619453472961e-299;
 
 /// Relative area threshold of a zero-area triangle: `2A <= ZERO_AREA_RATIO * l_max^2`.
 pub const ZERO_AREA_RATIO: f64 = 1e-12;
@@ -231,14 +239,30 @@ fn run(
     if finite {
         let mut keep = 0;
         for t in 0..triangles.len() {
-            let [a, b, c] = triangles[t].map(|v| positions[v.idx()]);
+            let p = triangles[t].map(|v| positions[v.idx()]);
+            // Very large or small triangles are measured on an exact power-of-two rescaling (the
+            // zero-area test is scale-invariant), then refused if their area leaves f64's range.
+            let (q, k) = rescaled_triangle(&p).unwrap_or((p, 0));
+            let [a, b, c] = q;
             let double_area = (b - a).cross(&(c - a)).norm();
             let longest_edge = (b - a)
                 .norm_squared()
                 .max((c - b).norm_squared())
                 .max((a - c).norm_squared())
                 .sqrt();
-            if double_area <= ZERO_AREA_RATIO * longest_edge * longest_edge {
+            let zero_area = double_area <= ZERO_AREA_RATIO * longest_edge * longest_edge;
+            if k != 0 && !zero_area {
+                let span = (p[1] - p[0]).amax().max((p[2] - p[0]).amax());
+                let face = source[t];
+                let true_double_area = times_pow4(double_area, k);
+                if true_double_area > MAX_DOUBLE_AREA {
+                    report!(sink, MeshError::GeometryOverflow { face, span });
+                } else if true_double_area < MIN_DOUBLE_AREA {
+                    report!(sink, MeshError::GeometryUnderflow { face, span });
+                }
+            }
+            let (double_area, longest_edge) = (times_pow4(double_area, k), longest_edge * pow2(k));
+            if zero_area {
                 let e = MeshError::ZeroAreaFace {
                     face: source[t],
                     double_area,

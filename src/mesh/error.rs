@@ -6,6 +6,7 @@ use super::ids::{FaceId, VertexId};
 /// triangulation), vertices by their input index, so a message points at the offending element of
 /// the caller's data or file.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum MeshError {
     /// The mesh has no vertices or no faces.
     #[error("empty mesh: {vertices} vertices, {faces} faces")]
@@ -109,6 +110,24 @@ pub enum MeshError {
         /// Its longest edge length.
         longest_edge: f64,
     },
+    /// A face so large that its area (or the sums of areas in masses) would overflow `f64`: twice
+    /// its area exceeds `2^990`.
+    #[error("face {face} is too large for f64 geometry: its edges span {span:e}, so its area overflows; scale the mesh down")]
+    GeometryOverflow {
+        /// The face.
+        face: FaceId,
+        /// The largest coordinate difference between its corners.
+        span: f64,
+    },
+    /// A face so small that its area would underflow `f64` (twice its area below `2^-990`),
+    /// although it is not degenerate relative to its own size.
+    #[error("face {face} is too small for f64 geometry: its edges span {span:e}, so its area underflows; scale the mesh up")]
+    GeometryUnderflow {
+        /// The face.
+        face: FaceId,
+        /// The largest coordinate difference between its corners.
+        span: f64,
+    },
     /// A vertex that no face uses.
     #[error("vertex {vertex} is not used by any face")]
     UnreferencedVertex {
@@ -134,7 +153,9 @@ impl MeshError {
             MeshError::TooFewCorners { face, .. }
             | MeshError::IndexOutOfRange { face, .. }
             | MeshError::RepeatedVertex { face, .. }
-            | MeshError::ZeroAreaFace { face, .. } => Some(*face),
+            | MeshError::ZeroAreaFace { face, .. }
+            | MeshError::GeometryOverflow { face, .. }
+            | MeshError::GeometryUnderflow { face, .. } => Some(*face),
             MeshError::NonManifoldEdge { second, .. }
             | MeshError::InconsistentOrientation { second, .. } => Some(*second),
             _ => None,
@@ -180,6 +201,8 @@ impl MeshError {
             MeshError::InconsistentOrientation { .. } => "inconsistent_orientation",
             MeshError::NonManifoldVertex { .. } => "non_manifold_vertex",
             MeshError::ZeroAreaFace { .. } => "zero_area_face",
+            MeshError::GeometryOverflow { .. } => "geometry_overflow",
+            MeshError::GeometryUnderflow { .. } => "geometry_underflow",
             MeshError::UnreferencedVertex { .. } => "unreferenced_vertex",
             MeshError::LengthMismatch { .. } => "length_mismatch",
         }

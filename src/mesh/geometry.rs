@@ -27,12 +27,78 @@ pub fn triangle_area_vector(p: &[Vec3; 3]) -> Vec3 {
     (p[1] - p[0]).cross(&(p[2] - p[0]))
 }
 
+/// Edge spans (largest coordinate difference) within which every product of four coordinate
+/// differences, as in `|u x v|^2`, stays a normal `f64`: `[2^-250, 2^250]`.
+const SAFE_SPAN: std::ops::RangeInclusive<f64> = 5.527147875260445e-76..=1.8092513943330656e75;
+
+/// `2^e`, for `e` clamped to the normal exponent range (exact).
+#[inline]
+pub fn pow2(e: i32) -> f64 {
+    f64::from_bits(((e.clamp(-1022, 1023) + 1023) as u64) << 52)
+}
+
+/// The binary exponent of `x` (`x = m 2^e` with `1 <= m < 2`; -1023 for 0 and subnormals).
+#[inline]
+fn exponent(x: f64) -> i32 {
+    ((x.to_bits() >> 52) & 0x7ff) as i32 - 1023
+}
+
+/// `u` and `v` scaled by the same power of two `2^-k` (exact) so that their largest component is
+/// in `[1, 2)`, with `k`; `None` when they are already in the safe span (or zero, or not finite),
+/// where the plain formulas are exact to rounding and are used unchanged.
+#[inline(always)]
+pub fn rescaled_pair(u: Vec3, v: Vec3) -> Option<(Vec3, Vec3, i32)> {
+    let m = u.amax().max(v.amax());
+    if SAFE_SPAN.contains(&m) || m == 0.0 || !m.is_finite() {
+        return None;
+    }
+    // Subnormal spans are scaled in two steps so that the factor stays representable.
+    let k = exponent(m).max(-1022);
+    let (s, t) = (pow2(-k / 2), pow2(-k - (-k / 2)));
+    Some((u * s * t, v * s * t, k))
+}
+
+/// The triangle `p` translated to `p[0]` and scaled by `2^-k`, with `k`, when its edges are
+/// outside the safe span (see [`rescaled_pair`]): lengths, areas and masses of the result times
+/// `2^k`, `2^2k` are those of `p`, and angles and cotangents are the same.
+#[inline]
+pub fn rescaled_triangle(p: &[Vec3; 3]) -> Option<([Vec3; 3], i32)> {
+    let (u, v, k) = rescaled_pair(p[1] - p[0], p[2] - p[0])?;
+    Some(([Vec3::zeros(), u, v], k))
+}
+
+/// `x * 2^(2k)`, in two steps so that no factor overflows.
+#[inline]
+pub fn times_pow4(x: f64, k: i32) -> f64 {
+    x * pow2(k) * pow2(k)
+}
+
+/// Twice the area of a triangle, `|(b - a) x (c - a)|`, finite wherever the true value is (the
+/// squares of very large or very small coordinates are computed on a power-of-two rescaling).
+#[inline]
+pub fn triangle_double_area(p: &[Vec3; 3]) -> f64 {
+    match rescaled_triangle(p) {
+        None => triangle_area_vector(p).norm(),
+        Some((q, k)) => times_pow4(triangle_area_vector(&q).norm(), k),
+    }
+}
+
+/// Unit normal of a triangle (right-hand rule), computed on a rescaling where the plain one would
+/// overflow or underflow.
+#[inline]
+pub fn triangle_unit_normal(p: &[Vec3; 3]) -> Vec3 {
+    match rescaled_triangle(p) {
+        None => triangle_area_vector(p).normalize(),
+        Some((q, _)) => triangle_area_vector(&q).normalize(),
+    }
+}
+
 /// Area of each face. O(F).
 pub fn face_areas(mesh: &TriMesh) -> FaceData<f64> {
     FaceData::new(
         (0..mesh.n_faces() as u32)
             .into_par_iter()
-            .map(|f| 0.5 * triangle_area_vector(&mesh.face_points(FaceId(f))).norm())
+            .map(|f| 0.5 * triangle_double_area(&mesh.face_points(FaceId(f))))
             .collect(),
     )
 }
@@ -42,7 +108,7 @@ pub fn face_normals(mesh: &TriMesh) -> FaceData<Vec3> {
     FaceData::new(
         (0..mesh.n_faces() as u32)
             .into_par_iter()
-            .map(|f| triangle_area_vector(&mesh.face_points(FaceId(f))).normalize())
+            .map(|f| triangle_unit_normal(&mesh.face_points(FaceId(f))))
             .collect(),
     )
 }
@@ -58,9 +124,16 @@ pub fn corner_angles(mesh: &TriMesh) -> FaceData<[f64; 3]> {
 }
 
 /// The three interior angles of a triangle, computed with `atan2(|u x v|, u . v)` (accurate for
-/// needle triangles, unlike `acos`).
+/// needle triangles, unlike `acos`; on a rescaling where the products would overflow or underflow).
 #[inline]
 pub fn triangle_angles(p: &[Vec3; 3]) -> [f64; 3] {
+    match rescaled_triangle(p) {
+        None => plain_triangle_angles(p),
+        Some((q, _)) => plain_triangle_angles(&q),
+    }
+}
+
+fn plain_triangle_angles(p: &[Vec3; 3]) -> [f64; 3] {
     let angle = |a: Vec3, b: Vec3, c: Vec3| {
         let u = b - a;
         let v = c - a;
@@ -93,11 +166,15 @@ pub fn vertex_normals(mesh: &TriMesh, weighting: NormalWeighting) -> VertexData<
         .into_par_iter()
         .map(|f| {
             let p = mesh.face_points(FaceId(f));
-            let area_vec = triangle_area_vector(&p);
-            let unit = area_vec.normalize();
+            let unit = triangle_unit_normal(&p);
             match weighting {
                 NormalWeighting::Angle => triangle_angles(&p).map(|a| unit * a),
-                NormalWeighting::Area => [area_vec * 0.5; 3],
+                NormalWeighting::Area => {
+                    [match rescaled_triangle(&p) {
+                        None => triangle_area_vector(&p) * 0.5,
+                        Some((q, k)) => triangle_area_vector(&q) * (0.5 * pow2(k) * pow2(k)),
+                    }; 3]
+                }
                 NormalWeighting::Uniform => [unit; 3],
             }
         })

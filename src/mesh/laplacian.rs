@@ -29,10 +29,17 @@ pub fn halfedge_half_cotan(c: &HalfedgeMesh, positions: &[Vec3], h: HalfedgeId) 
 /// Half the cotangent of the angle at corner `o` of the triangle `(a, b, o)`: `u . v / (2 |u x v|)`
 /// with `u = a - o`, `v = b - o` (the one formula of every cotangent weight in the library).
 #[inline(always)]
+///
+/// The cotangent is scale-invariant: where the products of very large or very small coordinates
+/// would overflow or underflow, it is computed on a power-of-two rescaling of `u`, `v` (exact), so
+/// it stays finite on any non-degenerate triangle.
 pub fn half_cotan_at(a: Vec3, b: Vec3, o: Vec3) -> f64 {
     let u = a - o;
     let v = b - o;
-    0.5 * u.dot(&v) / u.cross(&v).norm()
+    match super::geometry::rescaled_pair(u, v) {
+        None => 0.5 * u.dot(&v) / u.cross(&v).norm(),
+        Some((u, v, _)) => 0.5 * u.dot(&v) / u.cross(&v).norm(),
+    }
 }
 
 /// The cotangent weight `1/2 (cot a + cot b)` of the edge of `h`.

@@ -18,8 +18,17 @@ pub enum MassKind {
     Voronoi,
 }
 
-/// Per-corner masses of one triangle with corner points `p`.
+/// Per-corner masses of one triangle with corner points `p` (on a power-of-two rescaling where the
+/// squares of its coordinates would overflow or underflow, so the masses are finite wherever the
+/// area is).
 fn triangle_masses(p: &[nalgebra::Vector3<f64>; 3], kind: MassKind) -> [f64; 3] {
+    match super::geometry::rescaled_triangle(p) {
+        None => plain_triangle_masses(p, kind),
+        Some((q, k)) => plain_triangle_masses(&q, kind).map(|m| super::geometry::times_pow4(m, k)),
+    }
+}
+
+fn plain_triangle_masses(p: &[nalgebra::Vector3<f64>; 3], kind: MassKind) -> [f64; 3] {
     let double_area = super::geometry::triangle_area_vector(p).norm();
     match kind {
         MassKind::Barycentric => [double_area / 6.0; 3],
