@@ -222,10 +222,13 @@ fn huge_and_tiny_coordinates_are_exact_or_named() {
         }
     }
     let (l_big, l_unit) = (cotan_laplacian(&big), cotan_laplacian(&unit));
-    for ((_, _, a), (_, _, b)) in darts::linalg::sparse::triplets(&l_big)
-        .zip(darts::linalg::sparse::triplets(&l_unit))
+    for ((_, _, a), (_, _, b)) in
+        darts::linalg::sparse::triplets(&l_big).zip(darts::linalg::sparse::triplets(&l_unit))
     {
-        assert!(a.is_finite() && (a - b).abs() <= 1e-12 * b.abs().max(1.0), "{a} vs {b}");
+        assert!(
+            a.is_finite() && (a - b).abs() <= 1e-12 * b.abs().max(1.0),
+            "{a} vs {b}"
+        );
     }
     let areas = darts::mesh::geometry::face_areas(&big);
     assert!(areas.as_slice().iter().all(|a| a.is_finite() && *a > 1e155));

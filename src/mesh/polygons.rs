@@ -92,9 +92,10 @@ impl Polygons {
 /// - a quad `(0,1,2,3)` is split along its shorter diagonal: `(0,1,2),(0,2,3)` when `|p0 p2| <= |p1 p3|`
 ///   (ties go to the `0-2` diagonal, as a fan from corner 0), else `(0,1,3),(1,2,3)`;
 /// - an n-gon is ear-clipped: repeatedly cut off the corner whose closing diagonal is shortest (ties to
-///   the lowest remaining position).
+///   the lowest remaining position), then the last three corners from the lowest remaining one.
 ///
-/// Every triangle keeps the polygon's orientation.
+/// Every triangle keeps the polygon's orientation. O(n log n) for an n-gon (a heap of the closing
+/// diagonals over a linked ring), so a polygon of a million corners splits in a fraction of a second.
 pub fn triangulate_polygon(
     face: &[u32],
     face_id: FaceId,
@@ -122,29 +123,67 @@ pub fn triangulate_polygon(
             source.push(face_id);
             source.push(face_id);
         }
-        _ => {
-            let mut ring: Vec<u32> = face.to_vec();
-            while ring.len() > 3 {
-                let n = ring.len();
-                let mut best = 0;
-                let mut best_len = f64::INFINITY;
-                for i in 0..n {
-                    let prev = ring[(i + n - 1) % n];
-                    let next = ring[(i + 1) % n];
-                    let len = (p(prev) - p(next)).norm_squared();
-                    if len < best_len {
-                        best_len = len;
-                        best = i;
-                    }
-                }
-                let prev = ring[(best + n - 1) % n];
-                let next = ring[(best + 1) % n];
-                out.push([v(prev), v(ring[best]), v(next)]);
-                source.push(face_id);
-                ring.remove(best);
-            }
-            out.push([v(ring[0]), v(ring[1]), v(ring[2])]);
-            source.push(face_id);
+        _ => clip_shortest_diagonals(face, face_id, positions, out, source),
+    }
+}
+
+/// The n-gon rule of [`triangulate_polygon`]: the corners on a doubly linked ring, their closing
+/// diagonals' squared lengths in a min-heap (lazy deletion by version), so each cut costs
+/// O(log n). Ties go to the lowest corner index, which is the lowest remaining ring position
+/// since cutting keeps the ring's order.
+fn clip_shortest_diagonals(
+    face: &[u32],
+    face_id: FaceId,
+    positions: &[Vec3],
+    out: &mut Vec<[VertexId; 3]>,
+    source: &mut Vec<FaceId>,
+) {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    let n = face.len();
+    let p = |k: usize| positions[face[k] as usize];
+    let mut prev: Vec<usize> = (0..n).map(|i| (i + n - 1) % n).collect();
+    let mut next: Vec<usize> = (0..n).map(|i| (i + 1) % n).collect();
+    let mut version = vec![0u32; n];
+    let mut alive = vec![true; n];
+    // Non-negative lengths order as their bits; NaN counts as infinite (never preferred).
+    let key = |a: usize, b: usize| {
+        let len = (p(a) - p(b)).norm_squared();
+        if len.is_nan() {
+            f64::INFINITY.to_bits()
+        } else {
+            len.to_bits()
+        }
+    };
+    let mut heap: BinaryHeap<Reverse<(u64, usize, u32)>> = (0..n)
+        .map(|i| Reverse((key(prev[i], next[i]), i, 0)))
+        .collect();
+    let mut remaining = n;
+    while remaining > 3 {
+        let Some(Reverse((_, i, ver))) = heap.pop() else {
+            break;
+        };
+        if !alive[i] || ver != version[i] {
+            continue;
+        }
+        let (a, b) = (prev[i], next[i]);
+        out.push([VertexId(face[a]), VertexId(face[i]), VertexId(face[b])]);
+        source.push(face_id);
+        alive[i] = false;
+        next[a] = b;
+        prev[b] = a;
+        remaining -= 1;
+        for j in [a, b] {
+            version[j] += 1;
+            heap.push(Reverse((key(prev[j], next[j]), j, version[j])));
         }
     }
+    let first = alive.iter().position(|&x| x).unwrap_or(0);
+    let (second, third) = (next[first], next[next[first]]);
+    out.push([
+        VertexId(face[first]),
+        VertexId(face[second]),
+        VertexId(face[third]),
+    ]);
+    source.push(face_id);
 }
