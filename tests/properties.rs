@@ -155,14 +155,14 @@ fn million_corner_polygons_triangulate_fast() {
     let shapes: [(&str, Shape); 3] = [
         (
             "convex",
-            Box::new(|k| {
+            Box::new(move |k| {
                 let t = k as f64 / n as f64 * std::f64::consts::TAU;
                 Vec3::new(t.cos(), t.sin(), 0.0)
             }),
         ),
         (
             "star",
-            Box::new(|k| {
+            Box::new(move |k| {
                 let t = k as f64 / n as f64 * std::f64::consts::TAU;
                 let r = if k % 2 == 0 { 1.0 } else { 0.5 };
                 Vec3::new(r * t.cos(), r * t.sin(), 0.0)
@@ -170,7 +170,7 @@ fn million_corner_polygons_triangulate_fast() {
         ),
         (
             "comb",
-            Box::new(|k| {
+            Box::new(move |k| {
                 // Teeth along x on the way out, a straight spine on the way back.
                 let half = n / 2;
                 if k < half {
