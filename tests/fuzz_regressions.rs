@@ -238,3 +238,33 @@ fn huge_and_tiny_coordinates_are_exact_or_named() {
     // 1e-160: the area underflows.
     assert_eq!(mesh_error_kind("tet_1e-160.obj"), "geometry_underflow");
 }
+
+#[test]
+fn the_next_write_removes_temporaries_of_dead_processes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.obj");
+    // A process that has exited: its pid names no live process (until reused, which a fresh pid
+    // right after exit makes very unlikely).
+    let mut child = std::process::Command::new("true").spawn().unwrap();
+    let dead = child.id();
+    child.wait().unwrap();
+    let stale = dir.path().join(format!(".out.obj.tmp-{dead}-0"));
+    let live = dir.path().join(".out.obj.tmp-1-3"); // pid 1 is alive
+    let other = dir.path().join(format!(".other.obj.tmp-{dead}-0")); // another target
+    for p in [&stale, &live, &other] {
+        std::fs::write(p, b"partial").unwrap();
+    }
+    let tris = [[0u32, 1, 2]];
+    let pts = [
+        darts::mesh::Vec3::zeros(),
+        darts::mesh::Vec3::x(),
+        darts::mesh::Vec3::y(),
+    ];
+    darts::io::obj::write_obj(&out, &pts, &tris).unwrap();
+    assert!(out.exists());
+    assert!(!stale.exists(), "the dead process's temporary file is left");
+    assert!(
+        live.exists() && other.exists(),
+        "a live process's or another target's file was removed"
+    );
+}

@@ -1,5 +1,11 @@
 //! Atomic file writes: write a temporary file beside the target, flush it to disk, then rename it
 //! over the target, so an interrupted run leaves either the old file or the complete new one.
+//!
+//! Temporary files are named `.NAME.tmp-PID-N`. They do not outlive their process: a SIGINT or
+//! SIGTERM handler (installed on the first write, only where the signal still has its default
+//! action) unlinks the ones being written, then re-raises the signal with the default action; and
+//! every write first removes the temporary files of the same target left by processes that are no
+//! longer alive (after a SIGKILL or a crash).
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -15,7 +21,9 @@ pub fn write_atomic<F>(path: &Path, fill: F) -> Result<(), FileError>
 where
     F: FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
 {
+    remove_stale_temporaries(path);
     let tmp = temporary_path(path);
+    let _guard = cleanup::register(&tmp);
     let result = (|| {
         let file = File::create(&tmp)?;
         let mut w = BufWriter::with_capacity(1 << 20, file);
@@ -28,6 +36,50 @@ where
         let _ = std::fs::remove_file(&tmp);
         FileError::io(path, e)
     })
+}
+
+/// Removes `.NAME.tmp-PID-N` files beside `path` whose process `PID` is no longer alive.
+/// Best effort: a directory that cannot be listed is left alone.
+fn remove_stale_temporaries(path: &Path) {
+    let Some(name) = path.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return;
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let prefix = format!(".{name}.tmp-");
+    for entry in entries.flatten() {
+        let file = entry.file_name();
+        let Some(rest) = file.to_str().and_then(|f| f.strip_prefix(&prefix)) else {
+            continue;
+        };
+        let Some((pid, n)) = rest.split_once('-') else {
+            continue;
+        };
+        let (Ok(pid), true) = (pid.parse::<u32>(), n.bytes().all(|b| b.is_ascii_digit())) else {
+            continue;
+        };
+        if pid != std::process::id() && !process_alive(pid) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
+/// Whether a process `pid` exists (`kill(pid, 0)` succeeds or is refused for permission).
+fn process_alive(pid: u32) -> bool {
+    let Ok(pid) = libc::pid_t::try_from(pid) else {
+        return false;
+    };
+    if pid <= 0 {
+        return true;
+    }
+    // SAFETY: signal 0 only checks that the process exists; no signal is sent.
+    let r = unsafe { libc::kill(pid, 0) };
+    r == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
 }
 
 fn temporary_path(path: &Path) -> PathBuf {
@@ -51,5 +103,109 @@ pub fn write_f64(w: &mut impl Write, x: f64) -> std::io::Result<()> {
         write!(w, "{x}")
     } else {
         write!(w, "{x:e}")
+    }
+}
+
+/// The temporary files being written, in static preallocated slots, and the SIGINT/SIGTERM
+/// handler that unlinks them (async-signal-safe: it only reads the slots and calls `unlink`,
+/// `signal` and `raise`).
+mod cleanup {
+    use std::cell::UnsafeCell;
+    use std::os::unix::ffi::OsStrExt;
+    use std::path::Path;
+    use std::sync::atomic::{AtomicU8, Ordering};
+    use std::sync::Once;
+
+    const SLOTS: usize = 32;
+    const PATH_MAX: usize = 4096;
+    const FREE: u8 = 0;
+    const FILLING: u8 = 1;
+    const ACTIVE: u8 = 2;
+
+    struct Slot {
+        state: AtomicU8,
+        /// A NUL-terminated path, written only by the thread that moved `state` to `FILLING`.
+        path: UnsafeCell<[u8; PATH_MAX]>,
+    }
+
+    // SAFETY: `path` is written only by the one thread that owns the slot (state FILLING) and
+    // read only while the state is ACTIVE (after a release store).
+    unsafe impl Sync for Slot {}
+
+    #[allow(clippy::declare_interior_mutable_const)]
+    const EMPTY: Slot = Slot {
+        state: AtomicU8::new(FREE),
+        path: UnsafeCell::new([0; PATH_MAX]),
+    };
+    static TABLE: [Slot; SLOTS] = [EMPTY; SLOTS];
+    static INSTALL: Once = Once::new();
+
+    /// Unregisters its slot when the write ends (renamed or removed).
+    pub struct Guard(Option<usize>);
+
+    impl Drop for Guard {
+        fn drop(&mut self) {
+            if let Some(k) = self.0 {
+                TABLE[k].state.store(FREE, Ordering::Release);
+            }
+        }
+    }
+
+    /// Registers `tmp` for removal on SIGINT/SIGTERM (silently not when all slots are taken or the
+    /// path is too long: the next write's stale-file sweep still removes it).
+    pub fn register(tmp: &Path) -> Guard {
+        INSTALL.call_once(install);
+        let bytes = tmp.as_os_str().as_bytes();
+        if bytes.len() >= PATH_MAX || bytes.contains(&0) {
+            return Guard(None);
+        }
+        for (k, slot) in TABLE.iter().enumerate() {
+            if slot
+                .state
+                .compare_exchange(FREE, FILLING, Ordering::Acquire, Ordering::Relaxed)
+                .is_ok()
+            {
+                // SAFETY: this thread owns the slot (FILLING); the handler skips it until ACTIVE.
+                let buf = unsafe { &mut *slot.path.get() };
+                buf[..bytes.len()].copy_from_slice(bytes);
+                buf[bytes.len()] = 0;
+                slot.state.store(ACTIVE, Ordering::Release);
+                return Guard(Some(k));
+            }
+        }
+        Guard(None)
+    }
+
+    extern "C" fn on_signal(sig: libc::c_int) {
+        for slot in &TABLE {
+            if slot.state.load(Ordering::Acquire) == ACTIVE {
+                // SAFETY: an ACTIVE slot holds a NUL-terminated path; unlink is async-signal-safe.
+                unsafe { libc::unlink(slot.path.get().cast::<libc::c_char>()) };
+            }
+        }
+        // SAFETY: restoring the default action and re-raising are async-signal-safe.
+        unsafe {
+            libc::signal(sig, libc::SIG_DFL);
+            libc::raise(sig);
+        }
+    }
+
+    /// Installs the handler for SIGINT and SIGTERM where their action is still the default.
+    fn install() {
+        for sig in [libc::SIGINT, libc::SIGTERM] {
+            // SAFETY: plain sigaction calls with zeroed, then filled, structures.
+            unsafe {
+                let mut old: libc::sigaction = std::mem::zeroed();
+                if libc::sigaction(sig, std::ptr::null(), &mut old) != 0
+                    || old.sa_sigaction != libc::SIG_DFL
+                {
+                    continue;
+                }
+                let mut new: libc::sigaction = std::mem::zeroed();
+                new.sa_sigaction = on_signal as extern "C" fn(libc::c_int) as usize;
+                libc::sigemptyset(&mut new.sa_mask);
+                libc::sigaction(sig, &new, std::ptr::null_mut());
+            }
+        }
     }
 }
