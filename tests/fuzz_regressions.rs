@@ -131,6 +131,8 @@ fn matrix_market_sizes_are_bounded_by_the_file() {
     );
     mtx_error("mtx_columns_huge.mtx", 2, "too large to allocate");
     mtx_error("mtx_non_finite.mtx", 3, "finite number");
+    // Found by the fuzzer: a symmetric matrix that is not square mirrored entries out of range.
+    mtx_error("mtx_symmetric_not_square.mtx", 2, "must be square");
 }
 
 fn bvh_error(text: &str) -> darts::anim::error::BvhError {

@@ -45,7 +45,8 @@ pub fn read_matrix_market(path: &Path) -> Result<SparseMatrix, FileError> {
 ///
 /// # Errors
 /// [`FileError::Parse`] with the 1-based line for a missing or unknown header, a bad size line,
-/// an entry out of range or not a finite number, fewer or more entries than `nnz`.
+/// a non-square symmetric matrix, an entry out of range or not a finite number, fewer or more
+/// entries than `nnz`.
 pub fn parse_matrix_market(path: &Path, bytes: &[u8]) -> Result<SparseMatrix, FileError> {
     let bad = |line: usize, m: String| FileError::parse(path, line, m);
     let text = std::str::from_utf8(bytes).map_err(|e| bad(1, format!("not UTF-8 text: {e}")))?;
@@ -101,6 +102,12 @@ pub fn parse_matrix_market(path: &Path, bytes: &[u8]) -> Result<SparseMatrix, Fi
             format!("size line '{size}' is not 'rows columns entries'"),
         ));
     };
+    if symmetric && nrows != ncols {
+        return Err(bad(
+            size_line,
+            format!("a symmetric matrix must be square, not {nrows} x {ncols}"),
+        ));
+    }
     let remaining = text.lines().count() - size_line;
     if nnz > remaining {
         return Err(bad(
