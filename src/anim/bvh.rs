@@ -158,12 +158,19 @@ fn parse_number(tok: &str) -> Result<f64, BvhErrorKind> {
 
 impl Bvh {
     /// Reads and parses a BVH file (see the module docs for the format). O(file size).
+    ///
+    /// # Errors
+    /// [`AnimError::File`] when the file cannot be read; [`AnimError::Bvh`] as [`Bvh::parse`].
     pub fn from_file(path: &Path) -> Result<Self, AnimError> {
         let text = std::fs::read_to_string(path).map_err(|e| FileError::io(path, e))?;
         Ok(Self::parse(&text, path)?)
     }
 
     /// Parses BVH text; `path` only names the source in errors. O(text length).
+    ///
+    /// # Errors
+    /// A [`BvhError`] with the 1-based line and its [`BvhErrorKind`]: a syntax error, a
+    /// non-finite number, unbalanced braces, a frame count that the file does not hold.
     pub fn parse(text: &str, path: &Path) -> Result<Self, BvhError> {
         let all: Vec<(usize, Vec<&str>)> = text
             .lines()
@@ -299,6 +306,9 @@ impl Bvh {
         self.joints.iter().position(|j| j.name == name)
     }
     /// The channel values of frame `f` (`f < n_frames`).
+    ///
+    /// # Errors
+    /// [`AnimError::IndexOutOfRange`] when `f >= n_frames`.
     pub fn frame(&self, f: usize) -> Result<&[f64], AnimError> {
         if f >= self.n_frames() {
             return Err(AnimError::IndexOutOfRange {
@@ -354,6 +364,9 @@ impl Bvh {
     }
 
     /// Forward kinematics of frame `f`.
+    ///
+    /// # Errors
+    /// [`AnimError::IndexOutOfRange`] when `f >= n_frames`.
     pub fn frame_global_transforms(&self, f: usize) -> Result<Vec<Isometry3<f64>>, AnimError> {
         Ok(self.global_transforms(self.frame(f)?))
     }

@@ -13,7 +13,7 @@ use super::ids::{EdgeId, FaceId, HalfedgeId, VertexId};
 
 pub(crate) const NONE: u32 = u32::MAX;
 
-/// Connectivity only: no positions. Built by [`crate::mesh()`], immutable afterwards.
+/// Connectivity only: no positions. Built by [`crate::mesh::build()`], immutable afterwards.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct HalfedgeMesh {
     pub(crate) he_next: Vec<u32>,
