@@ -1,4 +1,4 @@
-//! The CRDL fit: a template deformed by ARAP so its feature lines follow target lines, drawn to a
+//! The fit (the DARTs paper's CRDL layer): a template deformed by ARAP so its feature lines follow target lines, drawn to a
 //! prior and kept outside it, optionally matched to a silhouette. Two solvers minimise the same
 //! energy (see [`super::terms`]): prefactored local/global with Anderson acceleration (default) and
 //! L-BFGS on the energy and its exact gradient (the differentiable path).
@@ -11,180 +11,16 @@ use serde::Serialize;
 use super::collision::{lines_inside, project_out, Depths};
 use super::convergence::{gradient_norm, window_decrease};
 use super::lbfgs::{minimize, LbfgsOptions};
+use super::options::{FitOptions, HandleMode, Solver};
 use super::terms::{CollisionTerm, NormalCheck, PriorTerm, SilhouetteTerm, TermValues, Terms};
 use super::FitError;
-use crate::arap::{Acceleration, Arap, ArapEnergy, SolveOptions};
+use crate::arap::{Acceleration, Arap, SolveOptions};
 use crate::lines::{line_targets, FeatureLine};
 use crate::math::Vec3;
 use crate::mesh::VertexId;
 use crate::mesh::{vertex_masses, MassKind};
 use crate::query::SurfaceQuery;
 use crate::template::Template;
-
-/// How feature-line vertices follow their targets.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub enum HandleMode {
-    /// Fixed exactly at the targets (ARAP handles).
-    Hard,
-    /// Pulled by `w_h |x_h - t_h|^2` with this `w_h`.
-    Soft(f64),
-}
-
-/// Which solver.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub enum Solver {
-    /// Prefactored local/global; soft terms enter as targets on a constant diagonal, iterated as
-    /// [`Acceleration`] says.
-    LocalGlobal {
-        /// Plain, Anderson or L-BFGS iterations.
-        acceleration: Acceleration,
-    },
-    /// L-BFGS on the energy and its exact gradient.
-    Lbfgs {
-        /// History length.
-        memory: usize,
-    },
-}
-
-/// Weights and stopping rules of a fit. Distances are in the template's units (decimetres for the
-/// bundled library).
-#[derive(Clone, Debug, Serialize)]
-pub struct FitOptions {
-    /// The ARAP energy.
-    #[serde(skip)]
-    pub energy: ArapEnergy,
-    /// How line vertices follow their targets.
-    pub handles: HandleMode,
-    /// Per-cell uniform stretch allowed besides rotation (as-similar-as-possible), as `[lo, hi]`;
-    /// `None` is plain ARAP. Garments stretch, so fits allow some by default.
-    pub stretch: Option<(f64, f64)>,
-    /// `w_fit` with a body prior (a gentle pull: the body does not say how loose a garment is).
-    pub fit_weight: f64,
-    /// `w_fit` with a scan prior (the scan is the garment's surface, so it pulls harder).
-    pub scan_weight: f64,
-    /// `w_pen`.
-    pub penetration_weight: f64,
-    /// `δ`: how far outside the prior the garment should sit.
-    pub clearance: f64,
-    /// `r_fit`: vertices within this distance of the body prior are drawn to the clearance.
-    pub fit_radius: f64,
-    /// `r_fit` for a scan prior (which the garment should reach everywhere, so it is larger).
-    pub scan_radius: f64,
-    /// A vertex is drawn to a scan only where the scan's normal and the garment's are within
-    /// `acos` of this (0.5: 60 degrees); -1 turns the check off. Scans must be oriented toward
-    /// their scanner (outward), as [`crate::fit::scanner::range_scan`] makes them.
-    pub scan_normal_cosine: f64,
-    /// `w_sil`.
-    pub silhouette_weight: f64,
-    /// The solver.
-    pub solver: Solver,
-    /// Iteration cap (of the fit; each round of the penetration guarantee has the same cap).
-    pub max_iterations: usize,
-    /// Local/global stops when the energy decreased by at most this, relatively, over the last
-    /// [`FitOptions::window`] iterations: `|E_{k-w} - E_k| <= tolerance |E_k|`; 0 runs every
-    /// iteration. A window, not one iteration: Anderson's extrapolations and a refactorization
-    /// after a contact weight grows make single steps stall and jump, so a per-iteration change
-    /// stops on a stall far from the minimum or never stops on the noise; over a window the rule
-    /// measures the rate the solve is still making progress at. The report states the decrease
-    /// over the last window and the gradient norm at the result. (L-BFGS keeps its per-iteration
-    /// rule.)
-    pub tolerance: f64,
-    /// Iterations over which [`FitOptions::tolerance`] is measured (>= 1).
-    pub window: usize,
-    /// With a body prior and `penetration_weight > 0`, the fit's result has no vertex deeper than
-    /// this inside the body, except line vertices of target lines that lie inside it themselves
-    /// ([`FitReport::lines_inside_prior`]); `None` leaves it to the penetration term.
-    pub penetration_tolerance: Option<f64>,
-    /// Rounds of the penetration guarantee (projection onto the clearance surface, then a
-    /// re-solve with the projected vertices held); what is still deeper after them is projected
-    /// without a re-solve.
-    pub guarantee_rounds: usize,
-    /// A vertex that moved less than this (prior units) since its last exact distance query
-    /// reuses it to first order instead of querying again: the tangent plane of the body, the
-    /// fixed closest point of a scan (an upper bound of the distance, as in ICP). The model's
-    /// error is about `moved^2 / (2 R)` for surface curvature radius `R`. 0: always query.
-    /// The fit's final report is always exact.
-    pub requery: f64,
-}
-
-impl Default for FitOptions {
-    fn default() -> Self {
-        Self {
-            energy: ArapEnergy::SpokesAndRims,
-            handles: HandleMode::Hard,
-            stretch: Some((0.7, 1.5)),
-            fit_weight: 0.05,
-            scan_weight: 0.5,
-            penetration_weight: 20.0,
-            clearance: 0.05,
-            fit_radius: 0.1,
-            scan_radius: 1.0,
-            scan_normal_cosine: 0.5,
-            silhouette_weight: 1.0,
-            solver: Solver::LocalGlobal {
-                acceleration: Acceleration::Anderson { window: 5 },
-            },
-            max_iterations: 600,
-            tolerance: 1e-5,
-            window: 10,
-            penetration_tolerance: Some(0.01),
-            guarantee_rounds: 6,
-            requery: 0.01,
-        }
-    }
-}
-
-impl FitOptions {
-    fn check(&self) -> Result<(), FitError> {
-        let nonneg = |name, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(FitError::BadOption {
-                    name,
-                    value: v,
-                    why: "must be finite and >= 0",
-                })
-            }
-        };
-        nonneg("fit_weight", self.fit_weight)?;
-        nonneg("scan_weight", self.scan_weight)?;
-        nonneg("penetration_weight", self.penetration_weight)?;
-        nonneg("clearance", self.clearance)?;
-        nonneg("fit_radius", self.fit_radius)?;
-        nonneg("scan_radius", self.scan_radius)?;
-        nonneg("silhouette_weight", self.silhouette_weight)?;
-        nonneg("tolerance", self.tolerance)?;
-        nonneg("requery", self.requery)?;
-        if let Some(t) = self.penetration_tolerance {
-            nonneg("penetration_tolerance", t)?;
-        }
-        if self.window == 0 {
-            return Err(FitError::BadOption {
-                name: "window",
-                value: 0.0,
-                why: "must be >= 1",
-            });
-        }
-        if !(self.scan_normal_cosine.is_finite() && self.scan_normal_cosine.abs() <= 1.0) {
-            return Err(FitError::BadOption {
-                name: "scan_normal_cosine",
-                value: self.scan_normal_cosine,
-                why: "must be in [-1, 1]",
-            });
-        }
-        if let HandleMode::Soft(w) = self.handles {
-            if !(w.is_finite() && w > 0.0) {
-                return Err(FitError::BadOption {
-                    name: "handle_weight",
-                    value: w,
-                    why: "must be finite and > 0",
-                });
-            }
-        }
-        Ok(())
-    }
-}
 
 /// The inputs of a fit besides the template and the options.
 pub struct FitInputs<'a> {
