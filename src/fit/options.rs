@@ -78,7 +78,7 @@ pub struct FitOptions {
     pub window: usize,
     /// With a body prior and `penetration_weight > 0`, the fit's result has no vertex deeper than
     /// this inside the body, except line vertices of target lines that lie inside it themselves
-    /// ([`FitReport::lines_inside_prior`]); `None` leaves it to the penetration term.
+    /// ([`super::FitReport::lines_inside_prior`]); `None` leaves it to the penetration term.
     pub penetration_tolerance: Option<f64>,
     /// Rounds of the penetration guarantee (projection onto the clearance surface, then a
     /// re-solve with the projected vertices held); what is still deeper after them is projected
