@@ -1,6 +1,6 @@
 //! `darts templates`: build, render and list the garment template library.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::str::FromStr;
 
 use clap::Subcommand;
@@ -78,7 +78,7 @@ pub fn run(action: &TemplatesAction) -> darts::Result<()> {
             Ok(())
         }
         TemplatesAction::Render { dir, body, output } => {
-            let templates = load_all(dir)?;
+            let templates = Template::load_all(dir)?;
             let body = darts::io::read_trimesh(body)?;
             let img = render_library(&templates, Some(&body), 3, 360);
             if let Some(parent) = output.parent() {
@@ -116,20 +116,12 @@ pub fn run(action: &TemplatesAction) -> darts::Result<()> {
             Ok(())
         }
         TemplatesAction::List { dir } => {
-            for t in load_all(dir)? {
+            for t in Template::load_all(dir)? {
                 print_template(&t);
             }
             Ok(())
         }
     }
-}
-
-/// Loads all nine templates from `dir`.
-pub fn load_all(dir: &Path) -> darts::Result<Vec<Template>> {
-    Ok(Category::ALL
-        .iter()
-        .map(|&c| Template::load(dir, c))
-        .collect::<Result<Vec<_>, _>>()?)
 }
 
 fn print_template(t: &Template) {

@@ -189,6 +189,15 @@ impl Template {
         write_json(&json, &file)
     }
 
+    /// Reads all nine templates from `dir`, in [`Category::ALL`]'s order.
+    ///
+    /// # Errors
+    ///
+    /// As [`Template::load`], for the first template that fails.
+    pub fn load_all(dir: &Path) -> Result<Vec<Self>, TemplateError> {
+        Category::ALL.iter().map(|&c| Self::load(dir, c)).collect()
+    }
+
     /// Reads the template of `category` from `dir` and validates it.
     ///
     /// # Errors
