@@ -1,4 +1,5 @@
-//! Every hostile input of issue 18 that a reader owns, kept as a file in `tests/fuzz_regressions/`:
+//! Every hostile input found so far that a reader owns, kept as a file in `tests/fuzz_regressions/`
+//! (and the hostile options, at the end of this file):
 //! each must give its named error (file, real line, what is wrong), never a panic, an abort or a
 //! huge allocation.
 
@@ -269,4 +270,86 @@ fn the_next_write_removes_temporaries_of_dead_processes() {
         live.exists() && other.exists(),
         "a live process's or another target's file was removed"
     );
+}
+
+/// An Anderson window or L-BFGS memory of 99,999,999,999 used to allocate terabytes: ARAP and the
+/// fit refuse any history outside `1..=Acceleration::MAX_HISTORY` before allocating.
+#[test]
+fn huge_acceleration_histories_are_refused() {
+    use darts::arap::{rest_positions, Acceleration, Arap, ArapEnergy, ArapError, SolveOptions};
+    use darts::fit::{FitError, FitOptions, Solver};
+    use darts::math::Vec3;
+    use darts::mesh::{TriMesh, VertexId};
+    let p = vec![
+        Vec3::new(0., 0., 0.),
+        Vec3::new(1., 0., 0.),
+        Vec3::new(1., 1., 0.),
+        Vec3::new(0., 1., 0.),
+    ];
+    let mesh = TriMesh::from_triangles(p.clone(), &[[0, 1, 2], [0, 2, 3]]).expect("a valid square");
+    let mut arap = Arap::with_handles(&mesh, ArapEnergy::SpokesAndRims, &[VertexId(0)])
+        .expect("one handle anchors the square");
+    let huge = 99_999_999_999;
+    for acceleration in [
+        Acceleration::Anderson { window: huge },
+        Acceleration::Lbfgs { memory: huge },
+        Acceleration::Anderson { window: 0 },
+        Acceleration::Lbfgs {
+            memory: Acceleration::MAX_HISTORY + 1,
+        },
+    ] {
+        let options = SolveOptions {
+            acceleration,
+            ..SolveOptions::default()
+        };
+        let mut x = rest_positions(&mesh);
+        match arap.solve(&[p[0]], &mut x, &options) {
+            Err(ArapError::InvalidOption(m)) => {
+                assert!(m.contains("out of range: use 1 to 64"), "{m}")
+            }
+            other => panic!("{acceleration:?}: expected InvalidOption, got {other:?}"),
+        }
+    }
+    // The largest history accepted still runs.
+    let options = SolveOptions {
+        acceleration: Acceleration::Anderson {
+            window: Acceleration::MAX_HISTORY,
+        },
+        ..SolveOptions::default()
+    };
+    let mut x = rest_positions(&mesh);
+    assert!(arap.solve(&[p[0]], &mut x, &options).is_ok());
+
+    let library = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/templates");
+    let skirt = darts::template::Template::load(&library, darts::template::Category::Skirt)
+        .expect("bundled template");
+    for solver in [
+        Solver::Lbfgs { memory: huge },
+        Solver::LocalGlobal {
+            acceleration: Acceleration::Anderson { window: huge },
+        },
+    ] {
+        let options = FitOptions {
+            solver,
+            ..FitOptions::default()
+        };
+        let inputs = darts::fit::FitInputs {
+            targets: &skirt.lines,
+            prior: None,
+            scan: None,
+            silhouette: None,
+            progress: None,
+        };
+        match darts::fit::fit(&skirt, inputs, &options) {
+            Err(FitError::BadOption { name, value, .. }) => {
+                assert!(
+                    name.ends_with("window") || name.ends_with("memory"),
+                    "{name}"
+                );
+                assert_eq!(value, huge as f64);
+            }
+            Err(e) => panic!("{solver:?}: expected BadOption, got {e}"),
+            Ok(_) => panic!("{solver:?}: expected BadOption, the fit ran"),
+        }
+    }
 }

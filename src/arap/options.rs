@@ -34,6 +34,33 @@ pub enum Acceleration {
     },
 }
 
+impl Acceleration {
+    /// The largest Anderson window or L-BFGS memory accepted: each kept iterate costs two vectors
+    /// of the mesh's size, and windows past a few dozen stop helping.
+    pub const MAX_HISTORY: usize = 64;
+
+    /// Checks the window or memory: at least 1 and at most [`Acceleration::MAX_HISTORY`].
+    ///
+    /// # Errors
+    ///
+    /// A message naming the option and its range otherwise.
+    pub fn check(&self) -> Result<(), String> {
+        let (name, n) = match *self {
+            Acceleration::None => return Ok(()),
+            Acceleration::Anderson { window } => ("Anderson window", window),
+            Acceleration::Lbfgs { memory } => ("L-BFGS memory", memory),
+        };
+        if (1..=Self::MAX_HISTORY).contains(&n) {
+            Ok(())
+        } else {
+            Err(format!(
+                "{name} {n} is out of range: use 1 to {}",
+                Self::MAX_HISTORY
+            ))
+        }
+    }
+}
+
 /// Options of [`Arap::solve`](super::Arap::solve).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolveOptions {

@@ -405,8 +405,8 @@ impl Arap {
     ///
     /// [`ArapError::LengthMismatch`] unless there is one target per handle and one position per
     /// vertex, [`ArapError::NonFinite`] for a non-finite target or position,
-    /// [`ArapError::InvalidOption`] for a negative or NaN tolerance or a zero Anderson window or
-    /// L-BFGS memory.
+    /// [`ArapError::InvalidOption`] for a negative or NaN tolerance or an Anderson window or
+    /// L-BFGS memory outside `1..=`[`Acceleration::MAX_HISTORY`].
     pub fn solve(
         &mut self,
         handle_targets: &[Vec3],
@@ -448,19 +448,10 @@ impl Arap {
                 options.tolerance
             )));
         }
-        match options.acceleration {
-            Acceleration::Anderson { window: 0 } => {
-                return Err(ArapError::InvalidOption(
-                    "Anderson window must be at least 1".into(),
-                ))
-            }
-            Acceleration::Lbfgs { memory: 0 } => {
-                return Err(ArapError::InvalidOption(
-                    "L-BFGS memory must be at least 1".into(),
-                ))
-            }
-            _ => {}
-        }
+        options
+            .acceleration
+            .check()
+            .map_err(ArapError::InvalidOption)?;
         let mut work = std::mem::take(&mut self.work);
         for (w, &o) in work.iter_mut().zip(&self.order) {
             *w = positions[o as usize];

@@ -144,6 +144,23 @@ impl FitOptions {
         if let Some(t) = self.penetration_tolerance {
             nonneg("penetration_tolerance", t)?;
         }
+        let history = match self.solver {
+            Solver::LocalGlobal { acceleration } => match acceleration {
+                Acceleration::None => None,
+                Acceleration::Anderson { window } => Some(("anderson_window", window)),
+                Acceleration::Lbfgs { memory } => Some(("lbfgs_memory", memory)),
+            },
+            Solver::Lbfgs { memory } => Some(("lbfgs_memory", memory)),
+        };
+        if let Some((name, n)) = history {
+            if !(1..=Acceleration::MAX_HISTORY).contains(&n) {
+                return Err(FitError::BadOption {
+                    name,
+                    value: n as f64,
+                    why: "must be in 1..=64 (Acceleration::MAX_HISTORY)",
+                });
+            }
+        }
         if self.window == 0 {
             return Err(FitError::BadOption {
                 name: "window",
