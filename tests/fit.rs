@@ -689,3 +689,24 @@ fn scan_surfaces_facing_away_from_the_garment_do_not_attract_it() {
         }
     ));
 }
+
+#[test]
+fn a_zero_iteration_cap_reports_the_start_and_leaves_lines_on_their_targets() {
+    let t = template(Category::Skirt);
+    for solver in [FitOptions::default().solver, Solver::Lbfgs { memory: 5 }] {
+        let options = FitOptions {
+            max_iterations: 0,
+            solver,
+            ..FitOptions::default()
+        };
+        let result = fit(&t, inputs(&t.lines, None), &options).expect("a zero cap is valid");
+        assert_eq!(result.report.iterations, 0, "{solver:?}");
+        assert_eq!(
+            result.report.energies.len(),
+            1,
+            "{solver:?}: the start only"
+        );
+        assert!(!result.report.converged, "{solver:?}");
+        assert!(result.report.line_error_max < 1e-12, "{solver:?}");
+    }
+}

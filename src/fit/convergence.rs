@@ -7,9 +7,13 @@ use crate::arap::Arap;
 use crate::math::Vec3;
 use crate::mesh::VertexId;
 
-/// The relative energy decrease over the last `window` iterations (fewer when fewer ran).
+/// The relative energy decrease over the last `window` iterations (fewer when fewer ran; 0 for
+/// fewer than two energies).
 pub fn window_decrease(energies: &[f64], window: usize) -> f64 {
-    let k = energies.len().saturating_sub(1);
+    if energies.len() < 2 {
+        return 0.0;
+    }
+    let k = energies.len() - 1;
     let w = window.min(k);
     (energies[k - w] - energies[k]) / energies[k].abs().max(1e-300)
 }

@@ -613,7 +613,8 @@ fn local_global(
     let mut energies: Vec<f64> = Vec::new();
     let mut converged = false;
     let mut iterations = 0;
-    while iterations < options.max_iterations {
+    // At least one call, so that a zero cap still reports the starting energy.
+    loop {
         let result = arap.solve_with(
             hard_targets,
             x,
@@ -637,6 +638,9 @@ fn local_global(
             && window_decrease(&energies, options.window).abs() <= options.tolerance
         {
             converged = true;
+            break;
+        }
+        if iterations >= options.max_iterations || report.iterations == 0 {
             break;
         }
     }
