@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Regenerates the README's pictures in docs/ from the commands that make them (run from anywhere;
+# builds the release binary first). Nothing in docs/ is drawn by hand.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release --quiet
+darts=target/release/darts
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+
+"$darts" templates render -o "$work/templates.png"
+"$darts" demo -o "$work/demo" > /dev/null
+"$darts" eval-fit -o "$work/eval" > /dev/null
+"$darts" animate --garment data/templates --category long-sleeve-upper \
+  --motion data/motion/01_01.bvh --frames 0..20 --correct -o "$work/animate" > /dev/null
+
+cp "$work/templates.png" docs/templates.png
+cp "$work/demo/fits.png" docs/demo_fits.png
+cp "$work/demo/arap/body.png" docs/demo_body.png
+cp "$work/eval/eval.png" docs/eval_fit.png
+cp "$work/animate/frames.png" docs/animate_frames.png
+echo "docs/: templates.png demo_fits.png demo_body.png eval_fit.png animate_frames.png regenerated"
