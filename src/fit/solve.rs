@@ -297,8 +297,7 @@ pub fn fit(
     let mut line_errors = Vec::new();
     let mut all = Vec::new();
     let mut offset = 0;
-    for target in inputs.targets {
-        let n = template.line(&target.name).map_or(0, |l| l.n_points());
+    for (target, &n) in inputs.targets.iter().zip(&counts) {
         let errs: Vec<f64> = handles[offset..offset + n]
             .iter()
             .map(|&(v, t)| (x[v] - t).norm())
