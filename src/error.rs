@@ -36,4 +36,8 @@ pub enum Error {
     /// A file could not be read, parsed or written (see [`crate::io::FileError`]).
     #[error(transparent)]
     File(#[from] crate::io::FileError),
+    /// A learned plug-in could not be built, loaded, trained or run (see [`crate::nets::NetsError`]).
+    #[cfg(feature = "nets")]
+    #[error(transparent)]
+    Nets(#[from] crate::nets::NetsError),
 }

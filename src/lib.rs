@@ -178,6 +178,8 @@ pub mod linalg;
 pub mod lines;
 pub mod math;
 pub mod mesh;
+#[cfg(feature = "nets")]
+pub mod nets;
 pub mod query;
 pub mod render;
 pub mod rng;
