@@ -6,5 +6,6 @@
 //! safetensors); this whole module is the `nets` cargo feature (on by default).
 
 mod error;
+pub mod scale;
 
 pub use error::NetsError;

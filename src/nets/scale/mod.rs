@@ -1,0 +1,16 @@
+//! SCALE (Ma et al. 2021): a UNet on the UV positional map of the posed body and an MLP that
+//! deforms a small grid of points per patch in the frame of the body triangle under it.
+
+mod checkpoint;
+mod fast_decoder;
+mod fast_softplus;
+mod layers;
+mod model;
+mod params;
+
+pub use checkpoint::CONFIG_KEY;
+pub use fast_decoder::FastDecoder;
+pub use fast_softplus::{bias_softplus_rows, softplus_f32};
+pub use layers::{BN_EPS, BN_MOMENTUM};
+pub use model::{Decoder, ScaleConfig, ScaleNet, ScaleOutput, Unet};
+pub use params::{load_safetensors, save_safetensors, NamedTensors, Params, Role};
