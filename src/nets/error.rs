@@ -17,4 +17,52 @@ pub enum NetsError {
     /// An option or input value is out of its range (names it and says why).
     #[error("{0}")]
     Invalid(String),
+    // -- the body's UV layout, positional map, local frames and upsampling --
+    /// A file could not be read or parsed (names the file and line).
+    #[error(transparent)]
+    File(#[from] crate::io::FileError),
+    /// A UV layout does not fit its body: vertex count or positions differ, a face has no or a
+    /// non-finite texture coordinate, or a triangle is missing, foreign or repeated.
+    #[error("{}{}: {message}", path.display(), line.map(|l| format!(":{l}")).unwrap_or_default())]
+    UvLayout {
+        /// The layout's file (empty when the layout was given in memory).
+        path: std::path::PathBuf,
+        /// The 1-based line of the offending vertex or face, when one is named.
+        line: Option<usize>,
+        /// What does not fit, naming the element.
+        message: String,
+    },
+    /// A positional-map resolution the UNet cannot take (a power of two in 32..=512 is needed).
+    #[error("UV map resolution {0} is not a power of two in 32..=512")]
+    Resolution(usize),
+    /// Body positions of another vertex count than the layout's body.
+    #[error("expected {expected} body vertex positions, got {got}")]
+    VertexCount {
+        /// The layout's body vertex count.
+        expected: usize,
+        /// The number given.
+        got: usize,
+    },
+    /// A body position with a NaN or infinite coordinate (the first one).
+    #[error("body vertex {vertex} has a non-finite coordinate on axis {axis}")]
+    NonFinitePosition {
+        /// The vertex.
+        vertex: crate::mesh::VertexId,
+        /// Its first non-finite axis (0 = x, 1 = y, 2 = z).
+        axis: usize,
+    },
+    /// A body face with a zero-length edge or a zero normal, on which no local frame exists.
+    #[error("face {face} is degenerate at this pose: no local frame")]
+    DegenerateFace {
+        /// The face.
+        face: crate::mesh::FaceId,
+    },
+    /// A patch area that is NaN, infinite or negative (the first one).
+    #[error("patch {index} has area {area}, not a finite non-negative number")]
+    PatchArea {
+        /// The patch.
+        index: usize,
+        /// Its area.
+        area: f64,
+    },
 }

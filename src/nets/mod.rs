@@ -6,5 +6,13 @@
 //! safetensors); this whole module is the `nets` cargo feature (on by default).
 
 mod error;
+mod frames;
+mod posmap;
+mod upsample;
+mod uv_layout;
 
 pub use error::NetsError;
+pub use frames::{pixel_frames, FrameConvention};
+pub use posmap::{PosMap, UvPixel, UvRaster, MAX_RESOLUTION, MIN_RESOLUTION};
+pub use upsample::{adaptive_counts, patch_areas, patch_samples, regular_grid};
+pub use uv_layout::{UvLayout, POSITION_TOLERANCE};

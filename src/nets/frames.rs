@@ -1,0 +1,88 @@
+//! The local frame of each patch: the matrix `T` that carries the decoder's local residuals and
+//! normals to the world (`point = T r + posmap point`, `normal = normalize(T n)`).
+//!
+//! The frame of a valid pixel comes from its body face `(v1, v2, v3)`, the face's corners in stored
+//! (counter-clockwise) order, at the given pose. Both conventions are right-handed
+//! (`det T > 0`) on a non-degenerate face.
+
+use nalgebra::Matrix3;
+
+use super::posmap::check_body_positions;
+use super::{NetsError, UvRaster};
+use crate::math::Vec3;
+use crate::mesh::FaceId;
+
+/// How the local frame of a patch is built from its face `(v1, v2, v3)`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum FrameConvention {
+    /// The paper's (SCALE supplementary S1.4): `e1 = (v2 - v1) / |v2 - v1|`,
+    /// `e2 = (v3 - v1) / |v3 - v1|`, `e3 = normalize(e1 x e2)`, `T = [e1 e2 e3]` (columns). The
+    /// columns are unit vectors; `e1` and `e2` are not orthogonal in general.
+    #[default]
+    UnitEdges,
+    /// The official SCALE code's: `u = v2 - v1`, `v = v3 - v1`, `w = normalize(u x v) * s` with
+    /// `s` the mean over all valid pixels of `(|u| + |v|) / 2`, `T = [u v w]` (columns, not unit).
+    Official,
+}
+
+/// The edges `v2 - v1`, `v3 - v1` of `face` and their normalized cross product, or
+/// [`NetsError::DegenerateFace`] when an edge or the normal is zero (or not finite).
+fn face_axes(
+    raster: &UvRaster,
+    positions: &[Vec3],
+    face: FaceId,
+) -> Result<(Vec3, Vec3, Vec3), NetsError> {
+    let [a, b, c] = raster.face_vertices(face);
+    let (p1, p2, p3) = (positions[a.idx()], positions[b.idx()], positions[c.idx()]);
+    let (e1, e2) = (p2 - p1, p3 - p1);
+    let n = e1.cross(&e2);
+    let usable = |x: f64| x > 0.0 && x.is_finite();
+    if !(usable(e1.norm()) && usable(e2.norm()) && usable(n.norm())) {
+        return Err(NetsError::DegenerateFace { face });
+    }
+    Ok((e1, e2, n.normalize()))
+}
+
+/// One local frame per valid pixel of `raster` (in [`UvRaster::pixels`] order), for the body at
+/// `positions`.
+///
+/// # Errors
+///
+/// [`NetsError::VertexCount`] or [`NetsError::NonFinitePosition`] as [`UvRaster::posmap`];
+/// [`NetsError::DegenerateFace`] naming the first pixel's face with a zero edge or a zero normal.
+pub fn pixel_frames(
+    raster: &UvRaster,
+    positions: &[Vec3],
+    convention: FrameConvention,
+) -> Result<Vec<Matrix3<f64>>, NetsError> {
+    check_body_positions(positions, raster.n_vertices())?;
+    let axes = raster
+        .pixels()
+        .iter()
+        .map(|px| face_axes(raster, positions, px.face))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(match convention {
+        FrameConvention::UnitEdges => axes
+            .iter()
+            .map(|(e1, e2, n)| {
+                let (e1, e2) = (e1.normalize(), e2.normalize());
+                // e1 x e2 is n scaled by a positive factor, so normalize(e1 x e2) = n.
+                Matrix3::from_columns(&[e1, e2, *n])
+            })
+            .collect(),
+        FrameConvention::Official => {
+            let s = if axes.is_empty() {
+                0.0
+            } else {
+                axes.iter()
+                    .map(|(u, v, _)| 0.5 * (u.norm() + v.norm()))
+                    .sum::<f64>()
+                    / axes.len() as f64
+            };
+            axes.iter()
+                .map(|(u, v, n)| Matrix3::from_columns(&[*u, *v, *n * s]))
+                .collect()
+        }
+    })
+}

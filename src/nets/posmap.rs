@@ -1,0 +1,239 @@
+//! The UV positional map: the body at a pose, rasterized in its UV layout.
+//!
+//! **Pixel convention** (stated once here, used by every part of `nets`): an `R x R` image, row-major,
+//! pixel `(row, col)` has its centre at
+//!
+//! `u = (col + 0.5) / R`, `v = 1 - (row + 0.5) / R`,
+//!
+//! so image row 0 is at the top and `v` points up, as in OBJ textures. A pixel is *valid* when its
+//! centre lies in (or on the boundary of) the UV triangle of some body face; when several contain it
+//! (shared edges, overlapping islands) the lowest face id wins. [`UvRaster`] finds the face and the
+//! barycentric coordinates of every valid pixel once; [`UvRaster::posmap`] then interpolates any pose
+//! of the body with them. The network's per-patch coordinates ([`UvRaster::uv_coords`]) follow the
+//! official SCALE code instead: `(row, col) / (R - 1)`, row first.
+
+use super::{NetsError, UvLayout};
+use crate::math::{first_non_finite, Vec3};
+use crate::mesh::{FaceId, VertexId};
+
+/// Smallest positional-map resolution (the UNet halves it five times).
+pub const MIN_RESOLUTION: usize = 32;
+/// Largest positional-map resolution.
+pub const MAX_RESOLUTION: usize = 512;
+
+/// A valid pixel of the UV map: its place, the body face under its centre and the centre's
+/// barycentric coordinates on that face (corner order as stored, each in `[0, 1]`, summing to 1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UvPixel {
+    /// Image row (0 at the top).
+    pub row: usize,
+    /// Image column.
+    pub col: usize,
+    /// The body face whose UV triangle contains the pixel centre.
+    pub face: FaceId,
+    /// Barycentric coordinates of the centre on the face.
+    pub bary: [f64; 3],
+}
+
+/// The body at one pose rasterized in UV: the UNet's input image and the per-patch body points.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PosMap {
+    /// The image side `R`.
+    pub resolution: usize,
+    /// `R * R` positions, row-major; zero outside the valid pixels.
+    pub image: Vec<[f32; 3]>,
+    /// The position of each valid pixel, in [`UvRaster::pixels`] order (full precision).
+    pub points: Vec<Vec3>,
+}
+
+/// The valid pixels of a UV layout at one resolution (see the module docs for the convention).
+#[derive(Clone, Debug, PartialEq)]
+pub struct UvRaster {
+    resolution: usize,
+    pixels: Vec<UvPixel>,
+    triangles: Vec<[VertexId; 3]>,
+    n_vertices: usize,
+}
+
+/// Barycentric coordinates of `p` in the triangle `t`, or `None` when `p` is outside it or the
+/// triangle has no area. Points on an edge are inside.
+fn barycentric(t: &[[f64; 2]; 3], p: [f64; 2]) -> Option<[f64; 3]> {
+    let cross = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
+        (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    };
+    let area = cross(t[0], t[1], t[2]);
+    if area == 0.0 || !area.is_finite() {
+        return None;
+    }
+    // The sub-triangle opposite each corner, signed like the whole (UV islands may be mirrored).
+    let l = [
+        cross(p, t[1], t[2]) / area,
+        cross(t[0], p, t[2]) / area,
+        cross(t[0], t[1], p) / area,
+    ];
+    if l.iter().any(|&x| !(x >= 0.0)) {
+        return None;
+    }
+    let sum = l[0] + l[1] + l[2];
+    Some(l.map(|x| (x / sum).min(1.0)))
+}
+
+/// The inclusive range of pixel indices whose centre coordinate `(i + 0.5) / r` lies in `[lo, hi]`.
+fn centre_range(lo: f64, hi: f64, r: usize) -> std::ops::RangeInclusive<usize> {
+    let first = (lo * r as f64 - 0.5).ceil().max(0.0);
+    let last = (hi * r as f64 - 0.5).floor().min(r as f64 - 1.0);
+    if !(first <= last) {
+        return 1..=0;
+    }
+    first as usize..=last as usize
+}
+
+/// Checks body positions against the layout's vertex count and for finiteness.
+pub(crate) fn check_body_positions(positions: &[Vec3], n_vertices: usize) -> Result<(), NetsError> {
+    if positions.len() != n_vertices {
+        return Err(NetsError::VertexCount {
+            expected: n_vertices,
+            got: positions.len(),
+        });
+    }
+    if let Some((i, axis)) = first_non_finite(positions) {
+        return Err(NetsError::NonFinitePosition {
+            vertex: VertexId::from_idx(i),
+            axis,
+        });
+    }
+    Ok(())
+}
+
+impl UvRaster {
+    /// Rasterizes `layout` at `resolution x resolution` pixel centres.
+    ///
+    /// Each face visits only the pixels whose centres fall in its UV bounding box, so the cost is
+    /// O(faces + pixels covered): about 10 ms for the bundled body at 128.
+    ///
+    /// # Errors
+    ///
+    /// [`NetsError::Resolution`] unless `resolution` is a power of two in
+    /// [`MIN_RESOLUTION`]`..=`[`MAX_RESOLUTION`].
+    pub fn new(layout: &UvLayout, resolution: usize) -> Result<Self, NetsError> {
+        if !resolution.is_power_of_two() || !(MIN_RESOLUTION..=MAX_RESOLUTION).contains(&resolution)
+        {
+            return Err(NetsError::Resolution(resolution));
+        }
+        let r = resolution;
+        let mut hit: Vec<Option<(FaceId, [f64; 3])>> = vec![None; r * r];
+        for (f, t) in layout.corner_uvs().iter().enumerate() {
+            let (mut lo, mut hi) = (t[0], t[0]);
+            for c in &t[1..] {
+                lo = [lo[0].min(c[0]), lo[1].min(c[1])];
+                hi = [hi[0].max(c[0]), hi[1].max(c[1])];
+            }
+            // v = 1 - (row + 0.5) / R, so the rows are the centres of 1 - v in [1 - hi, 1 - lo].
+            for row in centre_range(1.0 - hi[1], 1.0 - lo[1], r) {
+                let v = 1.0 - (row as f64 + 0.5) / r as f64;
+                for col in centre_range(lo[0], hi[0], r) {
+                    let slot = &mut hit[row * r + col];
+                    if slot.is_some() {
+                        continue; // a lower face id holds it
+                    }
+                    let u = (col as f64 + 0.5) / r as f64;
+                    if let Some(bary) = barycentric(t, [u, v]) {
+                        *slot = Some((FaceId::from_idx(f), bary));
+                    }
+                }
+            }
+        }
+        let pixels = hit
+            .into_iter()
+            .enumerate()
+            .filter_map(|(i, h)| {
+                h.map(|(face, bary)| UvPixel {
+                    row: i / r,
+                    col: i % r,
+                    face,
+                    bary,
+                })
+            })
+            .collect();
+        Ok(Self {
+            resolution,
+            pixels,
+            triangles: layout.triangles().to_vec(),
+            n_vertices: layout.n_vertices(),
+        })
+    }
+
+    /// The image side `R`.
+    pub fn resolution(&self) -> usize {
+        self.resolution
+    }
+
+    /// The valid pixels, row-major.
+    pub fn pixels(&self) -> &[UvPixel] {
+        &self.pixels
+    }
+
+    /// Number of valid pixels: the number of patches `K`.
+    pub fn n_patches(&self) -> usize {
+        self.pixels.len()
+    }
+
+    /// Number of vertices of the layout's body.
+    pub fn n_vertices(&self) -> usize {
+        self.n_vertices
+    }
+
+    /// The corners of `face` of the layout's body, in stored order.
+    ///
+    /// # Panics
+    ///
+    /// When `face` is not a face of the layout's body.
+    pub fn face_vertices(&self, face: FaceId) -> [VertexId; 3] {
+        self.triangles[face.idx()]
+    }
+
+    /// The flat image index `row * R + col` of each valid pixel.
+    pub fn flat_indices(&self) -> Vec<usize> {
+        let r = self.resolution;
+        self.pixels.iter().map(|p| p.row * r + p.col).collect()
+    }
+
+    /// The decoder's per-patch UV input, `(row, col) / (R - 1)` of each valid pixel (row first, as
+    /// the official SCALE code).
+    pub fn uv_coords(&self) -> Vec<[f32; 2]> {
+        let d = (self.resolution - 1) as f64;
+        self.pixels
+            .iter()
+            .map(|p| [(p.row as f64 / d) as f32, (p.col as f64 / d) as f32])
+            .collect()
+    }
+
+    /// The positional map of the body at `positions` (one per body vertex, as the layout's body).
+    ///
+    /// # Errors
+    ///
+    /// [`NetsError::VertexCount`] when `positions` is not one per body vertex;
+    /// [`NetsError::NonFinitePosition`] naming the first vertex with a NaN or infinite coordinate.
+    pub fn posmap(&self, positions: &[Vec3]) -> Result<PosMap, NetsError> {
+        check_body_positions(positions, self.n_vertices)?;
+        let r = self.resolution;
+        let mut image = vec![[0f32; 3]; r * r];
+        let points: Vec<Vec3> = self
+            .pixels
+            .iter()
+            .map(|px| {
+                let [a, b, c] = self.triangles[px.face.idx()];
+                let p = positions[a.idx()] * px.bary[0]
+                    + positions[b.idx()] * px.bary[1]
+                    + positions[c.idx()] * px.bary[2];
+                image[px.row * r + px.col] = [p.x as f32, p.y as f32, p.z as f32];
+                p
+            })
+            .collect();
+        Ok(PosMap {
+            resolution: r,
+            image,
+            points,
+        })
+    }
+}
