@@ -86,8 +86,9 @@ fn bundled_layout_covers_every_body_face_inside_the_unit_square() {
 
 #[test]
 fn valid_pixel_counts_of_the_bundled_body() {
+    let layout = layout();
     let start = std::time::Instant::now();
-    let r128 = UvRaster::new(layout(), 128).unwrap();
+    let r128 = UvRaster::new(layout, 128).unwrap();
     eprintln!("UvRaster::new at 128: {:?}", start.elapsed());
     assert_eq!(r128.n_patches(), 10_230);
     assert_eq!(raster(32).n_patches(), 637);

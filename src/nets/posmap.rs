@@ -71,21 +71,19 @@ fn barycentric(t: &[[f64; 2]; 3], p: [f64; 2]) -> Option<[f64; 3]> {
         cross(t[0], p, t[2]) / area,
         cross(t[0], t[1], p) / area,
     ];
-    if l.iter().any(|&x| !(x >= 0.0)) {
+    if l.iter().any(|&x| x < 0.0 || x.is_nan()) {
         return None;
     }
     let sum = l[0] + l[1] + l[2];
     Some(l.map(|x| (x / sum).min(1.0)))
 }
 
-/// The inclusive range of pixel indices whose centre coordinate `(i + 0.5) / r` lies in `[lo, hi]`.
-fn centre_range(lo: f64, hi: f64, r: usize) -> std::ops::RangeInclusive<usize> {
+/// The pixel indices `i < r` whose centre coordinate `(i + 0.5) / r` lies in `[lo, hi]`.
+fn centre_range(lo: f64, hi: f64, r: usize) -> std::ops::Range<usize> {
     let first = (lo * r as f64 - 0.5).ceil().max(0.0);
     let last = (hi * r as f64 - 0.5).floor().min(r as f64 - 1.0);
-    if !(first <= last) {
-        return 1..=0;
-    }
-    first as usize..=last as usize
+    // Empty when `last < first`; the float-to-int casts saturate.
+    first as usize..(last + 1.0).max(first) as usize
 }
 
 /// Checks body positions against the layout's vertex count and for finiteness.
@@ -109,7 +107,7 @@ impl UvRaster {
     /// Rasterizes `layout` at `resolution x resolution` pixel centres.
     ///
     /// Each face visits only the pixels whose centres fall in its UV bounding box, so the cost is
-    /// O(faces + pixels covered): about 10 ms for the bundled body at 128.
+    /// O(faces + pixels covered): a few milliseconds for the bundled body at 128 (release build).
     ///
     /// # Errors
     ///

@@ -84,7 +84,7 @@ pub fn adaptive_counts(areas: &[f64], total: usize) -> Result<Vec<usize>, NetsEr
         });
     }
     let max = areas.iter().copied().fold(0.0, f64::max);
-    if !(max > 0.0) {
+    if max <= 0.0 {
         return Err(NetsError::Invalid(format!(
             "{} patches of zero area in all: no share of {total} points",
             areas.len()

@@ -151,8 +151,8 @@ fn check_positions(path: &Path, file: &MeshFile, body: &TriMesh) -> Result<(), N
         });
     let tolerance = POSITION_TOLERANCE * (hi - lo).norm();
     for (i, (p, q)) in file.positions.iter().zip(body_pos).enumerate() {
-        // Written so that a NaN coordinate fails the test.
-        if !((p - q).norm() <= tolerance) {
+        let distance = (p - q).norm();
+        if distance.is_nan() || distance > tolerance {
             return Err(mismatch(
                 path,
                 file.vertex_line.get(i).copied(),
