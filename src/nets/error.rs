@@ -17,4 +17,18 @@ pub enum NetsError {
     /// An option or input value is out of its range (names it and says why).
     #[error("{0}")]
     Invalid(String),
+    /// A surface could not be queried or sampled (see [`crate::query::QueryError`]).
+    #[error(transparent)]
+    Query(#[from] crate::query::QueryError),
+    /// A dataset file is not a valid dataset: names the file, the tensor or metadata entry, and
+    /// why.
+    #[error("{}: {item}: {why}", path.display())]
+    DatasetFile {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The tensor or metadata entry (or `header` for the safetensors header).
+        item: String,
+        /// What is wrong with it.
+        why: String,
+    },
 }

@@ -5,6 +5,15 @@
 //! The network is built on candle (CPU autograd, conv and transposed conv, batch norm, Adam,
 //! safetensors); this whole module is the `nets` cargo feature (on by default).
 
+mod clothed;
+mod dataset;
+pub mod dataset_file;
 mod error;
 
+pub use clothed::{is_covered, sample_clothed, sample_surface, CoverOptions, OrientedPoints};
+pub use clothed::{GARMENT_COLOR, SKIN_COLOR};
+pub use dataset::{block_split, build_dataset, fitted_garment, normalized_pose, root_bone};
+pub use dataset::{DatasetOptions, ScaleDataset, Split, DATASET_UNITS, GARMENT_SEED};
+pub use dataset::{BODY_PATH, LIBRARY_PATH, MOTION_PATH, RIG_PATH, WEIGHTS_PATH};
+pub use dataset_file::DATASET_FORMAT;
 pub use error::NetsError;

@@ -1,0 +1,405 @@
+//! SCALE's training data, made by darts from the bundled data alone: the body posed over frames of
+//! the bundled CMU clip, dressed in a fitted garment skinned to the rig, and the clothed surface
+//! sampled to oriented, colored points ([`build_dataset`], [`ScaleDataset`]).
+//!
+//! **The garment** ([`fitted_garment`]) is the category's library template fitted (ARAP, the body as
+//! prior, default [`FitOptions`]) to loosened target lines, so it stands off the body: the demo's
+//! targets ([`crate::fit::demo_targets`]) for the demo's categories (skirt, long-sleeve upper, long
+//! pants), a seeded [`line_variation`] of the template's own lines (default
+//! [`VariationOptions`], seed [`GARMENT_SEED`]) for the others.
+//!
+//! **Frames.** Source frames `frames.start, frames.start + stride, ...` (< `frames.end`) of the clip
+//! at its own rate, retargeted onto the rig by [`motion_for`] over `frames`.
+//!
+//! **Pose normalization** (SCALE S1.3: no body translation, no global orientation). In a retargeted
+//! [`crate::anim::Pose`] the whole global motion sits in the root bone (the rig's parentless bone
+//! driven by the clip's root joint): its local translation carries the clip's root translation and
+//! its local rotation the clip's global orientation; every other bone's local rotation is relative
+//! to its parent. [`normalized_pose`] sets every parentless bone's local rotation to identity and
+//! its translation to zero (the rest pose's), so the root bone's posed frame is its rest frame in
+//! every frame. Positions are then shifted by `-origin`, `origin` the root bone's rest head, so the
+//! root joint sits at the origin of every frame (rest body included).
+//!
+//! **Per frame** the normalized pose is applied by [`pose_frame`] twice: without correction (the
+//! *skinned* garment, the baseline) and with the correction of `darts animate --correct` (default
+//! [`FitOptions`] with `max_iterations` = [`DatasetOptions::correct_iterations`], 40 as the command
+//! line's default) for the *truth*. Each is sampled by [`sample_clothed`] with the same per-frame
+//! seed (so candidates coincide) into [`DatasetOptions::points`] points.
+//!
+//! **Split by blocks** ([`block_split`]): the `F` frames are cut into `blocks` contiguous blocks
+//! (frame `k` in block `floor(k blocks / F)`); block `b` (0-based) is test when `(b + 1)` is a
+//! multiple of `test_every`. The defaults (10 blocks, every 3rd) make blocks 2, 5, 8 test: 30% of
+//! the frames, each test block a run of neighbouring frames no training frame is among.
+//!
+//! **Units**: decimetres ([`DATASET_UNITS`]), the body's frame (Y up, looking towards +Z) shifted by
+//! `-origin`. All stored values are rounded to `f32` when built, so a saved dataset loads back
+//! exactly.
+
+use std::ops::Range;
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::clothed::{sample_clothed, CoverOptions, OrientedPoints};
+use super::NetsError;
+use crate::anim::{motion_for, pose_frame, Bvh, Dressed, Pose, Rig};
+use crate::fit::variations::{line_variation, VariationOptions};
+use crate::fit::{demo_targets, fit, FitInputs, FitOptions, DEMO_FITS};
+use crate::math::Vec3;
+use crate::mesh::TriMesh;
+use crate::query::SurfaceQuery;
+use crate::template::{Category, Template};
+
+/// The units of every position of a dataset.
+pub const DATASET_UNITS: &str = "decimetres";
+/// The rest body, relative to the repository root.
+pub const BODY_PATH: &str = "data/makehuman/body_apose.obj";
+/// The rig, relative to the repository root.
+pub const RIG_PATH: &str = "data/makehuman/rig.cmu_mb.json";
+/// The body's skin weights, relative to the repository root.
+pub const WEIGHTS_PATH: &str = "data/makehuman/weights.cmu_mb.json";
+/// The motion clip, relative to the repository root.
+pub const MOTION_PATH: &str = "data/motion/01_01.bvh";
+/// The template library, relative to the repository root.
+pub const LIBRARY_PATH: &str = "data/templates";
+/// The seed of the line variation of the categories the demo does not fit.
+pub const GARMENT_SEED: u64 = 2021;
+
+/// What [`build_dataset`] makes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DatasetOptions {
+    /// The garment category.
+    pub category: Category,
+    /// Source frames of the clip (half-open).
+    pub frames: Range<usize>,
+    /// Every `stride`-th frame of `frames` is used (>= 1).
+    pub stride: usize,
+    /// Points per frame, for the truth and the baseline alike (>= 1).
+    pub points: usize,
+    /// The number of contiguous blocks the frames are cut into for the split (>= 1).
+    pub blocks: usize,
+    /// Every `test_every`-th block is test (>= 1; see the module docs).
+    pub test_every: usize,
+    /// Iteration cap of each frame's correction pass (as `darts animate --correct-iters`).
+    pub correct_iterations: usize,
+    /// When a body point counts as covered by the garment.
+    pub cover: CoverOptions,
+    /// The seed of the samples (each frame's seed is derived from it and the frame index).
+    pub seed: u64,
+}
+
+impl Default for DatasetOptions {
+    /// A skirt over the whole bundled clip (2,752 frames) at stride 12 (230 frames, 10 a second),
+    /// 8,192 points per frame, 10 blocks with every 3rd test, 40 correction iterations, seed 2021.
+    fn default() -> Self {
+        Self {
+            category: Category::Skirt,
+            frames: 0..2752,
+            stride: 12,
+            points: 8192,
+            blocks: 10,
+            test_every: 3,
+            correct_iterations: 40,
+            cover: CoverOptions::default(),
+            seed: 2021,
+        }
+    }
+}
+
+impl DatasetOptions {
+    /// The source frame indices the options select.
+    pub fn frame_indices(&self) -> Vec<usize> {
+        self.frames.clone().step_by(self.stride.max(1)).collect()
+    }
+
+    fn check(&self) -> Result<(), NetsError> {
+        for (name, v) in [
+            ("stride", self.stride),
+            ("points", self.points),
+            ("blocks", self.blocks),
+            ("test_every", self.test_every),
+        ] {
+            if v == 0 {
+                return Err(NetsError::Invalid(format!(
+                    "dataset option {name} must be at least 1"
+                )));
+            }
+        }
+        if self.frames.is_empty() {
+            return Err(NetsError::Invalid(format!(
+                "dataset frames {}..{} is empty",
+                self.frames.start, self.frames.end
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Whether a frame is for training or for testing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Split {
+    /// A training frame.
+    Train,
+    /// A test frame.
+    Test,
+}
+
+/// The split of `n` frames in order: `blocks` contiguous blocks, block `b` (0-based) test when
+/// `(b + 1) % test_every == 0` (see the module docs). `blocks` and `test_every` of 0 count as 1.
+pub fn block_split(n: usize, blocks: usize, test_every: usize) -> Vec<Split> {
+    let (blocks, every) = (blocks.max(1), test_every.max(1));
+    (0..n)
+        .map(|k| {
+            let b = k * blocks / n.max(1);
+            if (b + 1) % every == 0 {
+                Split::Test
+            } else {
+                Split::Train
+            }
+        })
+        .collect()
+}
+
+/// The index of the rig's root bone: its first parentless bone (`None` for an empty rig).
+pub fn root_bone(rig: &Rig) -> Option<usize> {
+    rig.bones.iter().position(|b| b.parent.is_none())
+}
+
+/// `pose` without global translation and orientation: every parentless bone of `rig` at its rest
+/// (identity rotation, zero translation); the other bones unchanged (see the module docs).
+pub fn normalized_pose(pose: &Pose, rig: &Rig) -> Pose {
+    let mut out = pose.clone();
+    for (b, bone) in rig.bones.iter().enumerate() {
+        if bone.parent.is_none() {
+            if let Some(r) = out.rotations.get_mut(b) {
+                *r = nalgebra::UnitQuaternion::identity();
+            }
+            if let Some(t) = out.translations.get_mut(b) {
+                *t = Vec3::zeros();
+            }
+        }
+    }
+    out
+}
+
+/// The library template of `category` (from `library`) fitted over the rest `body` to loosened
+/// target lines (see the module docs), so that it stands off the body.
+///
+/// # Errors
+/// The errors of [`Template::load`], [`demo_targets`], [`line_variation`] and [`fit`].
+pub fn fitted_garment(
+    library: &Path,
+    body: &TriMesh,
+    category: Category,
+) -> crate::Result<Template> {
+    let template = Template::load(library, category)?;
+    let query = SurfaceQuery::new(body)?;
+    let targets = if DEMO_FITS.iter().any(|&(_, c)| c == category) {
+        demo_targets(&template, library)?
+    } else {
+        line_variation(
+            &template,
+            &query,
+            GARMENT_SEED,
+            &VariationOptions::default(),
+        )?
+        .targets
+    };
+    let result = fit(
+        &template,
+        FitInputs {
+            targets: &targets,
+            prior: Some(&query),
+            scan: None,
+            silhouette: None,
+            progress: None,
+        },
+        &FitOptions::default(),
+    )?;
+    Ok(result.template)
+}
+
+/// SCALE's data for one garment (see the module docs). Frame `k` of every per-frame list is source
+/// frame `frames[k]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScaleDataset {
+    /// The garment category.
+    pub category: Category,
+    /// The units of every position ([`DATASET_UNITS`]).
+    pub units: String,
+    /// The root bone's rest head in the body frame, subtracted from every position.
+    pub origin: Vec3,
+    /// The options the dataset was built with.
+    pub options: DatasetOptions,
+    /// Source frame of each frame, increasing.
+    pub frames: Vec<usize>,
+    /// Train or test, per frame.
+    pub split: Vec<Split>,
+    /// The body's triangles (vertex indices into each body).
+    pub body_triangles: Vec<[u32; 3]>,
+    /// The rest body's vertices (normalized).
+    pub rest_body: Vec<Vec3>,
+    /// The posed body's vertices (normalized), per frame.
+    pub bodies: Vec<Vec<Vec3>>,
+    /// The ground truth: samples of the body dressed in the corrected garment, per frame.
+    pub truth: Vec<OrientedPoints>,
+    /// The skinned-garment baseline: samples of the body dressed in the uncorrected garment.
+    pub skinned: Vec<OrientedPoints>,
+}
+
+impl ScaleDataset {
+    /// The number of frames.
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// Whether there is no frame.
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+
+    /// The indices of the frames of `split`.
+    pub fn indices(&self, split: Split) -> Vec<usize> {
+        (0..self.len())
+            .filter(|&k| self.split[k] == split)
+            .collect()
+    }
+
+    /// The posed body of frame `k` as a mesh (for [`super::sample_surface`], the undressed-body
+    /// baseline).
+    ///
+    /// # Errors
+    /// [`NetsError::Invalid`] when `k` is not a frame; a [`crate::mesh::MeshError`] when the
+    /// triangles do not make a valid mesh.
+    pub fn body_mesh(&self, k: usize) -> crate::Result<TriMesh> {
+        let body = self.bodies.get(k).ok_or_else(|| {
+            NetsError::Invalid(format!("frame {k} of a {}-frame dataset", self.len()))
+        })?;
+        Ok(TriMesh::from_triangles(body.clone(), &self.body_triangles)?)
+    }
+}
+
+/// Rounds every coordinate to the nearest `f32`.
+fn to_f32_grid(v: Vec3) -> Vec3 {
+    v.map(|x| f64::from(x as f32))
+}
+
+fn points_to_f32_grid(mut p: OrientedPoints) -> OrientedPoints {
+    for v in p.points.iter_mut().chain(p.normals.iter_mut()) {
+        *v = to_f32_grid(*v);
+    }
+    p
+}
+
+/// One frame's samples.
+struct FrameData {
+    body: Vec<Vec3>,
+    truth: OrientedPoints,
+    skinned: OrientedPoints,
+}
+
+/// The per-frame sample seed.
+fn frame_seed(seed: u64, frame: usize) -> u64 {
+    crate::rng::SplitMix64::new(seed ^ (frame as u64).wrapping_mul(0xd1b5_4a32_d192_ed03))
+        .next_u64()
+}
+
+/// Builds the dataset of `options` from the bundled data under `root` (the paths of
+/// [`BODY_PATH`], [`RIG_PATH`], [`WEIGHTS_PATH`], [`MOTION_PATH`], [`LIBRARY_PATH`]); frames in
+/// parallel (rayon). `progress`, when given, is called with (frames done, frames) after each frame.
+///
+/// # Errors
+/// [`NetsError::Invalid`] for an option of 0 or an empty frame range; an
+/// [`crate::anim::AnimError`] when the range is beyond the clip; the errors of
+/// [`fitted_garment`], [`Dressed::load`], [`pose_frame`] and [`sample_clothed`].
+pub fn build_dataset(
+    root: &Path,
+    options: &DatasetOptions,
+    progress: Option<&(dyn Fn(usize, usize) + Sync)>,
+) -> crate::Result<ScaleDataset> {
+    options.check()?;
+    let body_path = root.join(BODY_PATH);
+    let body = crate::io::read_trimesh(&body_path)?;
+    let garment = fitted_garment(&root.join(LIBRARY_PATH), &body, options.category)?;
+    let d = Dressed::load(
+        &body_path,
+        &root.join(RIG_PATH),
+        &root.join(WEIGHTS_PATH),
+        garment,
+    )?;
+    let motion_path = root.join(MOTION_PATH);
+    let clip = Bvh::from_file(&motion_path)?;
+    let motion = motion_for(
+        &clip,
+        &motion_path,
+        &d.rig,
+        Some(options.frames.clone()),
+        None,
+    )?;
+    let root_b = root_bone(&d.rig)
+        .ok_or_else(|| NetsError::Invalid(format!("{} has no root bone", RIG_PATH)))?;
+    let origin = d.rig.bones[root_b].head;
+    let frames = options.frame_indices();
+    let correct = FitOptions {
+        max_iterations: options.correct_iterations,
+        ..FitOptions::default()
+    };
+    let shift = |positions: &[Vec3]| -> Vec<Vec3> {
+        positions.iter().map(|p| to_f32_grid(p - origin)).collect()
+    };
+    let done = AtomicUsize::new(0);
+    let data: Vec<FrameData> = frames
+        .par_iter()
+        .map(|&frame| -> crate::Result<FrameData> {
+            let pose = motion
+                .poses
+                .get(frame - options.frames.start)
+                .ok_or_else(|| NetsError::Invalid(format!("no pose for frame {frame}")))?;
+            let pose = normalized_pose(pose, &d.rig);
+            let seed = frame_seed(options.seed, frame);
+            let sample = |correction: Option<&FitOptions>| -> crate::Result<_> {
+                let posed = pose_frame(&d, &pose, correction)?;
+                let body = posed
+                    .body
+                    .with_positions(shift(posed.body.positions.as_slice()))?;
+                let garment = d.garment.mesh.with_positions(shift(&posed.garment))?;
+                let points = sample_clothed(&body, &garment, options.points, seed, &options.cover)?;
+                Ok((body, points_to_f32_grid(points)))
+            };
+            let (body, skinned) = sample(None)?;
+            let (_, truth) = sample(Some(&correct))?;
+            let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+            if let Some(p) = progress {
+                p(k, frames.len());
+            }
+            Ok(FrameData {
+                body: body.positions.as_slice().to_vec(),
+                truth,
+                skinned,
+            })
+        })
+        .collect::<crate::Result<_>>()?;
+    let mut bodies = Vec::with_capacity(data.len());
+    let mut truth = Vec::with_capacity(data.len());
+    let mut skinned = Vec::with_capacity(data.len());
+    for f in data {
+        bodies.push(f.body);
+        truth.push(f.truth);
+        skinned.push(f.skinned);
+    }
+    Ok(ScaleDataset {
+        category: options.category,
+        units: DATASET_UNITS.to_string(),
+        origin: to_f32_grid(origin),
+        options: options.clone(),
+        split: block_split(frames.len(), options.blocks, options.test_every),
+        frames,
+        body_triangles: d.body.triangle_indices(),
+        rest_body: shift(d.body.positions.as_slice()),
+        bodies,
+        truth,
+        skinned,
+    })
+}
