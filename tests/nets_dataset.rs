@@ -340,8 +340,11 @@ fn tiny_dataset() -> ScaleDataset {
     }
 }
 
-/// The file at `path` rewritten with tensor `name` replaced by `(dtype, shape, bytes)`.
-fn rewrite(path: &Path, out: &Path, name: &str, replacement: (Dtype, Vec<usize>, Vec<u8>)) {
+/// A tensor's dtype, shape and little-endian bytes.
+type RawTensor = (Dtype, Vec<usize>, Vec<u8>);
+
+/// The file at `path` rewritten with tensor `name` replaced by `replacement`.
+fn rewrite(path: &Path, out: &Path, name: &str, replacement: RawTensor) {
     let bytes = std::fs::read(path).expect("the file reads");
     let (_, header) = SafeTensors::read_metadata(&bytes).expect("a valid file");
     let metadata = header.metadata().clone();
@@ -395,7 +398,7 @@ fn hostile_dataset_files_give_typed_errors() {
     assert_eq!(dataset_error(ScaleDataset::load(&bad)).1, "header");
 
     // Shapes that disagree.
-    let cases: Vec<(&str, (Dtype, Vec<usize>, Vec<u8>))> = vec![
+    let cases: Vec<(&str, RawTensor)> = vec![
         ("bodies", (Dtype::F32, vec![2, 3, 3], f32_bytes(&[0.0; 18]))),
         (
             "skinned_points",
@@ -458,27 +461,15 @@ fn hostile_dataset_files_give_typed_errors() {
     let (_, item, why) = dataset_error(ScaleDataset::load(&bad));
     assert_eq!(item, "truth_points");
     assert!(why.contains("not finite"), "{why}");
-    rewrite(
-        &good,
-        &bad,
-        "bodies",
-        (Dtype::F32, vec![2, 4, 3], f32_bytes(&[f32::INFINITY; 24])),
-    );
-    assert_eq!(dataset_error(ScaleDataset::load(&bad)).1, "bodies");
-    rewrite(
-        &good,
-        &bad,
-        "skinned_normals",
-        (Dtype::F32, vec![2, 4, 3], f32_bytes(&[0.5; 24])),
-    );
-    assert_eq!(dataset_error(ScaleDataset::load(&bad)).1, "skinned_normals");
-    rewrite(
-        &good,
-        &bad,
-        "truth_colors",
-        (Dtype::F32, vec![2, 4, 3], f32_bytes(&[2.0; 24])),
-    );
-    assert_eq!(dataset_error(ScaleDataset::load(&bad)).1, "truth_colors");
+    for (name, value) in [
+        ("bodies", f32::INFINITY),
+        ("skinned_normals", 0.5),
+        ("truth_colors", 2.0),
+    ] {
+        let replacement = (Dtype::F32, vec![2, 4, 3], f32_bytes(&[value; 24]));
+        rewrite(&good, &bad, name, replacement);
+        assert_eq!(dataset_error(ScaleDataset::load(&bad)).1, name);
+    }
 
     // A missing tensor.
     let bytes = std::fs::read(&good).expect("reads");
@@ -514,4 +505,31 @@ fn hostile_dataset_files_give_typed_errors() {
     )
     .expect("writes");
     assert_eq!(dataset_error(ScaleDataset::load(&bad)).1, "format");
+}
+
+/// The default dataset (a skirt over the whole clip): build time, file size, point fractions.
+/// Slow (minutes): `cargo test --release --test nets_dataset -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn the_default_dataset_builds() {
+    let options = DatasetOptions::default();
+    let start = Instant::now();
+    let d = build_dataset(root(), &options, None).expect("the default dataset builds");
+    let seconds = start.elapsed().as_secs_f64();
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let path = dir.path().join("skirt.safetensors");
+    d.save(&path).expect("saves");
+    let size = std::fs::metadata(&path).expect("exists").len();
+    let garment: usize = d.truth.iter().map(|p| p.count_colored(GARMENT_COLOR)).sum();
+    let total = d.len() * d.points_per_frame();
+    let test = d.indices(Split::Test).len();
+    eprintln!(
+        "default: {} frames ({test} test) x {} points in {seconds:.1} s ({:.0} ms per frame); \
+         {size} bytes; garment fraction {:.3}",
+        d.len(),
+        d.points_per_frame(),
+        1e3 * seconds / d.len() as f64,
+        garment as f64 / total as f64
+    );
+    assert_eq!(ScaleDataset::load(&path).expect("loads"), d);
 }

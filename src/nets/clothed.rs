@@ -204,7 +204,8 @@ pub fn sample_surface(mesh: &TriMesh, n: usize, seed: u64) -> Result<OrientedPoi
 /// `garment` (see the module docs).
 ///
 /// # Errors
-/// [`crate::query::QueryError::NonFinitePoint`] for a non-finite point or normal.
+/// [`NetsError::Query`] ([`crate::query::QueryError::NonFinitePoint`]) for a non-finite point or
+/// normal.
 pub fn is_covered(
     garment: &SurfaceQuery,
     p: Vec3,

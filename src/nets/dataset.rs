@@ -92,13 +92,13 @@ pub struct DatasetOptions {
 
 impl Default for DatasetOptions {
     /// A skirt over the whole bundled clip (2,752 frames) at stride 12 (230 frames, 10 a second),
-    /// 8,192 points per frame, 10 blocks with every 3rd test, 40 correction iterations, seed 2021.
+    /// 16,384 points per frame, 10 blocks with every 3rd test, 40 correction iterations, seed 2021.
     fn default() -> Self {
         Self {
             category: Category::Skirt,
             frames: 0..2752,
             stride: 12,
-            points: 8192,
+            points: 16384,
             blocks: 10,
             test_every: 3,
             correct_iterations: 40,
