@@ -533,3 +533,20 @@ fn the_default_dataset_builds() {
     );
     assert_eq!(ScaleDataset::load(&path).expect("loads"), d);
 }
+
+#[test]
+fn a_category_the_demo_does_not_fit_builds_too() {
+    let options = DatasetOptions {
+        category: Category::ShortSleeveUpper,
+        frames: 0..200,
+        stride: 100,
+        points: 1024,
+        ..DatasetOptions::default()
+    };
+    let d = build_dataset(root(), &options, None).expect("a short-sleeve upper dataset builds");
+    assert_eq!(d.frames, vec![0, 100]);
+    for p in d.truth.iter().chain(&d.skinned) {
+        check_oriented(p, 1024);
+        assert!(p.count_colored(GARMENT_COLOR) > 100 && p.count_colored(SKIN_COLOR) > 100);
+    }
+}
