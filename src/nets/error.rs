@@ -96,6 +96,20 @@ pub enum NetsError {
         /// Its area.
         area: f64,
     },
+    /// A surface could not be queried or sampled (see [`crate::query::QueryError`]).
+    #[error(transparent)]
+    Query(#[from] crate::query::QueryError),
+    /// A dataset file is not a valid dataset: names the file, the tensor or metadata entry, and
+    /// why.
+    #[error("{}: {item}: {why}", path.display())]
+    DatasetFile {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The tensor or metadata entry (or `header` for the safetensors header).
+        item: String,
+        /// What is wrong with it.
+        why: String,
+    },
 }
 
 impl From<candle_core::Error> for NetsError {
