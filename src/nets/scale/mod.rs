@@ -7,6 +7,7 @@ mod fast_softplus;
 mod layers;
 mod model;
 mod params;
+mod predictor;
 
 pub use checkpoint::CONFIG_KEY;
 pub use fast_decoder::FastDecoder;
@@ -14,3 +15,5 @@ pub use fast_softplus::{bias_softplus_rows, softplus_f32};
 pub use layers::{BN_EPS, BN_MOMENTUM};
 pub use model::{Decoder, ScaleConfig, ScaleNet, ScaleOutput, Unet};
 pub use params::{load_safetensors, save_safetensors, NamedTensors, Params, Role};
+pub use predictor::{convention_name, ModelInputs, PhaseTimes, Prediction, Sampling, ScaleModel};
+pub use predictor::{CONVENTION_KEY, RESOLUTION_KEY, UNITS_KEY};

@@ -1,0 +1,299 @@
+//! A trained SCALE model applied to a body: the positional map of the posed body, the UNet, the
+//! decoder on every patch point, and the points and normals moved out of the patches' local
+//! frames (S1.4) into the body's space. This is the plug-in that supplies patches.
+//!
+//! The network works in metres (as the official model): positions are scaled by
+//! [`ScaleModel::meters_per_unit`] on the way in and back on the way out, so predictions are in
+//! the body's units (decimetres for the bundled body).
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::time::Instant;
+
+use candle_core::{Device, Tensor};
+
+use super::fast_decoder::FastDecoder;
+use super::model::ScaleNet;
+use super::params::load_safetensors;
+use crate::math::Vec3;
+use crate::nets::{
+    adaptive_counts, patch_areas, patch_samples, pixel_frames, regular_grid, FrameConvention, NetsError, OrientedPoints,
+    UvLayout, UvRaster,
+};
+
+/// Metadata keys of a model file besides the network's config.
+pub const RESOLUTION_KEY: &str = "darts.scale.resolution";
+/// Frame convention key (`unit-edges` or `official`).
+pub const CONVENTION_KEY: &str = "darts.scale.frames";
+/// Metres per body unit key.
+pub const UNITS_KEY: &str = "darts.scale.meters_per_unit";
+
+/// How many points each patch gets.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Sampling {
+    /// A regular `g x g` grid per patch (the official 4 x 4 = 16).
+    Grid(usize),
+    /// `total` points spread evenly over the patches (the first `total % K` patches get one more).
+    Uniform(usize),
+    /// `total` points with counts proportional to each patch's area (S1.5), measured on a first
+    /// 4 x 4 prediction.
+    Adaptive(usize),
+}
+
+/// Wall time of the phases of one prediction, seconds.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PhaseTimes {
+    /// Positional map and local frames.
+    pub posmap: f64,
+    /// UNet.
+    pub unet: f64,
+    /// Decoder and the frame transform.
+    pub mlp: f64,
+}
+
+/// What [`ScaleModel::predict`] returns.
+pub struct Prediction {
+    /// Points, unit normals and colors in the body's space.
+    pub points: OrientedPoints,
+    /// The patch (valid pixel) of each point.
+    pub patch_of_point: Vec<u32>,
+    /// For [`Sampling::Grid`], the grid side (points of a patch are its grid, p major).
+    pub grid: Option<usize>,
+    /// Phase times.
+    pub times: PhaseTimes,
+}
+
+impl Prediction {
+    /// For a grid prediction, the triangles of every patch's grid (two per cell), indices into
+    /// the points; empty otherwise.
+    pub fn patch_triangles(&self) -> Vec<[usize; 3]> {
+        let Some(g) = self.grid.filter(|&g| g >= 2) else {
+            return Vec::new();
+        };
+        let m = g * g;
+        let k = self.points.len() / m;
+        let mut t = Vec::with_capacity(k * (g - 1) * (g - 1) * 2);
+        for patch in 0..k {
+            let at = |i: usize, j: usize| patch * m + i * g + j;
+            for i in 0..g - 1 {
+                for j in 0..g - 1 {
+                    t.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                    t.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+                }
+            }
+        }
+        t
+    }
+}
+
+/// A SCALE network with the body raster it was trained on.
+pub struct ScaleModel {
+    /// The network.
+    pub net: ScaleNet,
+    /// The valid pixels of the body's UV layout.
+    pub raster: UvRaster,
+    /// How local frames are built.
+    pub convention: FrameConvention,
+    /// Metres per body unit (0.1 for decimetres).
+    pub meters_per_unit: f64,
+    fast: FastDecoder,
+}
+
+/// The name of a frame convention in model files.
+pub fn convention_name(c: FrameConvention) -> &'static str {
+    match c {
+        FrameConvention::Official => "official",
+        _ => "unit-edges",
+    }
+}
+
+impl ScaleModel {
+    /// Wraps `net` for the body raster `raster`.
+    ///
+    /// # Errors
+    /// [`NetsError::Invalid`] when `meters_per_unit` is not a positive finite number.
+    pub fn new(net: ScaleNet, raster: UvRaster, convention: FrameConvention, meters_per_unit: f64) -> Result<Self, NetsError> {
+        if !(meters_per_unit.is_finite() && meters_per_unit > 0.0) {
+            return Err(NetsError::Invalid(format!("metres per unit {meters_per_unit} is not positive")));
+        }
+        let fast = FastDecoder::new(&net.decoder)?;
+        Ok(Self { net, raster, convention, meters_per_unit, fast })
+    }
+
+    /// Re-folds the decoder after the network's weights changed (training).
+    ///
+    /// # Errors
+    /// [`NetsError::Tensor`] when a tensor cannot be read.
+    pub fn refresh(&mut self) -> Result<(), NetsError> {
+        self.fast = FastDecoder::new(&self.net.decoder)?;
+        Ok(())
+    }
+
+    /// Loads a darts model file (safetensors with the raster's resolution, the frame convention
+    /// and the units in its metadata) for the body UV layout `layout`.
+    ///
+    /// # Errors
+    /// The errors of [`ScaleNet::load`] and [`UvRaster::new`]; [`NetsError::BadFile`] when the
+    /// metadata lacks an entry or holds a bad one.
+    pub fn load(path: &Path, layout: &UvLayout) -> Result<Self, NetsError> {
+        let (_, meta) = load_safetensors(path)?;
+        let bad = |m: String| NetsError::BadFile { path: path.to_path_buf(), message: m };
+        let get = |k: &str| meta.get(k).ok_or_else(|| bad(format!("metadata has no `{k}` (not a darts SCALE model file)")));
+        let resolution: usize = get(RESOLUTION_KEY)?.parse().map_err(|_| bad(format!("bad `{RESOLUTION_KEY}`")))?;
+        let convention = match get(CONVENTION_KEY)?.as_str() {
+            "official" => FrameConvention::Official,
+            "unit-edges" => FrameConvention::UnitEdges,
+            other => return Err(bad(format!("unknown frame convention `{other}`"))),
+        };
+        let mpu: f64 = get(UNITS_KEY)?.parse().map_err(|_| bad(format!("bad `{UNITS_KEY}`")))?;
+        let net = ScaleNet::load(path, None)?;
+        let raster = UvRaster::new(layout, resolution)?;
+        Self::new(net, raster, convention, mpu)
+    }
+
+    /// Saves the network with the raster's resolution, the convention, the units and `extra`.
+    ///
+    /// # Errors
+    /// [`NetsError::File`] when `path` cannot be written.
+    pub fn save(&self, path: &Path, mut extra: HashMap<String, String>) -> Result<(), NetsError> {
+        extra.insert(RESOLUTION_KEY.into(), self.raster.resolution().to_string());
+        extra.insert(CONVENTION_KEY.into(), convention_name(self.convention).into());
+        extra.insert(UNITS_KEY.into(), self.meters_per_unit.to_string());
+        self.net.save(path, extra)
+    }
+
+    /// The network's inputs for the body at `positions`: the positional map `[1, 3, R, R]`
+    /// (metres), the valid pixels' flat indices `u32 [K]`, their `(u, v)` `[K, 2]`, the pixel
+    /// points (body units) and their local frames (in metres, see [`ModelInputs::frames`]).
+    ///
+    /// # Errors
+    /// The errors of [`UvRaster::posmap`] and [`pixel_frames`].
+    pub fn inputs(&self, positions: &[Vec3]) -> Result<ModelInputs, NetsError> {
+        let r = self.raster.resolution();
+        let map = self.raster.posmap(positions)?;
+        let s = self.meters_per_unit as f32;
+        let mut planar = vec![0f32; 3 * r * r];
+        for (i, p) in map.image.iter().enumerate() {
+            for c in 0..3 {
+                planar[c * r * r + i] = p[c] * s;
+            }
+        }
+        let dev = Device::Cpu;
+        let posmap = Tensor::from_vec(planar, (1, 3, r, r), &dev)?;
+        let flat: Vec<u32> = self.raster.flat_indices().iter().map(|&f| f as u32).collect();
+        let k = flat.len();
+        let pixels = Tensor::from_vec(flat, k, &dev)?;
+        let uv: Vec<f32> = self.raster.uv_coords().into_iter().flatten().collect();
+        let uv = Tensor::from_vec(uv, (k, 2), &dev)?;
+        // Frames in metres: the official frame's edges are lengths and scale with the units; the
+        // seed's unit frame does not.
+        let to_m = match self.convention {
+            FrameConvention::Official => self.meters_per_unit,
+            _ => 1.0,
+        };
+        let frames = pixel_frames(&self.raster, positions, self.convention)?
+            .into_iter()
+            .map(|t| t * to_m)
+            .collect();
+        Ok(ModelInputs { posmap, pixels, uv, base: map.points, frames })
+    }
+
+    /// Predicts the clothed body for the body at `positions` (the layout's vertex order, body
+    /// units), `sampling` points per patch.
+    ///
+    /// # Errors
+    /// The errors of [`ScaleModel::inputs`]; [`NetsError::Invalid`] for a zero grid or total.
+    pub fn predict(&self, positions: &[Vec3], sampling: Sampling) -> Result<Prediction, NetsError> {
+        let t0 = Instant::now();
+        let x = self.inputs(positions)?;
+        let t1 = Instant::now();
+        let features = self.net.unet.forward(&x.posmap, false)?;
+        let t2 = Instant::now();
+        let (k, f) = (x.base.len(), features.dim(1)?);
+        let r = self.raster.resolution();
+        let per_pixel = features.reshape((f, r * r))?.index_select(&x.pixels, 1)?.t()?;
+        let patch = Tensor::cat(&[&per_pixel, &x.uv], 1)?.contiguous()?;
+        let counts: Vec<usize> = match sampling {
+            Sampling::Grid(g) if g >= 1 => vec![g * g; k],
+            Sampling::Uniform(total) | Sampling::Adaptive(total) if total >= 1 && k > 0 => {
+                if let Sampling::Adaptive(_) = sampling {
+                    let first = self.decode(&patch, &x, &vec![16; k], true)?;
+                    adaptive_counts(&patch_areas(&first.points, 4)?, total)?
+                } else {
+                    (0..k).map(|i| total / k + usize::from(i < total % k)).collect()
+                }
+            }
+            _ => return Err(NetsError::Invalid(format!("sampling {sampling:?} gives no points"))),
+        };
+        let decoded = self.decode(&patch, &x, &counts, matches!(sampling, Sampling::Grid(_)))?;
+        let t3 = Instant::now();
+        Ok(Prediction {
+            points: decoded,
+            patch_of_point: counts.iter().enumerate().flat_map(|(i, &n)| std::iter::repeat_n(i as u32, n)).collect(),
+            grid: match sampling {
+                Sampling::Grid(g) => Some(g),
+                _ => None,
+            },
+            times: PhaseTimes {
+                posmap: (t1 - t0).as_secs_f64(),
+                unet: (t2 - t1).as_secs_f64(),
+                mlp: (t3 - t2).as_secs_f64(),
+            },
+        })
+    }
+
+    /// Decodes `counts[k]` points on patch `k` (a regular grid when `grid` and the count is a
+    /// square, else [`patch_samples`]) and moves them to body space.
+    fn decode(&self, patch: &Tensor, x: &ModelInputs, counts: &[usize], grid: bool) -> Result<OrientedPoints, NetsError> {
+        let n: usize = counts.iter().sum();
+        let mut rows = Vec::with_capacity(n);
+        let mut pq = Vec::with_capacity(2 * n);
+        let mut cache: HashMap<usize, Vec<[f32; 2]>> = HashMap::new();
+        for (k, &c) in counts.iter().enumerate() {
+            let samples = cache.entry(c).or_insert_with(|| {
+                let g = (c as f64).sqrt().round() as usize;
+                if grid && g * g == c { regular_grid(g) } else { patch_samples(c) }
+            });
+            for s in samples.iter() {
+                rows.push(k as u32);
+                pq.extend_from_slice(s);
+            }
+        }
+        let dev = Device::Cpu;
+        let rows_t = Tensor::from_vec(rows.clone(), n, &dev)?;
+        let pq = Tensor::from_vec(pq, (n, 2), &dev)?;
+        let (res, nrm, col) = self.fast.forward(patch, &rows_t, &pq)?;
+        let res = res.flatten_all()?.to_vec1::<f32>()?;
+        let nrm = nrm.flatten_all()?.to_vec1::<f32>()?;
+        let col = col.map(|c| c.flatten_all().and_then(|c| c.to_vec1::<f32>())).transpose()?;
+        let unit = 1.0 / self.meters_per_unit;
+        let mut out = OrientedPoints { points: Vec::with_capacity(n), normals: Vec::with_capacity(n), colors: Vec::with_capacity(n) };
+        for (i, &k) in rows.iter().enumerate() {
+            let t = &x.frames[k as usize];
+            let r = Vec3::new(f64::from(res[3 * i]), f64::from(res[3 * i + 1]), f64::from(res[3 * i + 2]));
+            let nv = Vec3::new(f64::from(nrm[3 * i]), f64::from(nrm[3 * i + 1]), f64::from(nrm[3 * i + 2]));
+            out.points.push(x.base[k as usize] + t * r * unit);
+            let normal = (t * nv).try_normalize(0.0).unwrap_or_else(Vec3::zeros);
+            out.normals.push(normal);
+            out.colors.push(match &col {
+                Some(c) => [c[3 * i], c[3 * i + 1], c[3 * i + 2]],
+                None => [0.5 + 0.5 * normal.x as f32, 0.5 + 0.5 * normal.y as f32, 0.5 + 0.5 * normal.z as f32],
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// The network's inputs for one body (see [`ScaleModel::inputs`]).
+pub struct ModelInputs {
+    /// `[1, 3, R, R]`, metres.
+    pub posmap: Tensor,
+    /// `u32 [K]`.
+    pub pixels: Tensor,
+    /// `[K, 2]`.
+    pub uv: Tensor,
+    /// The body point of each valid pixel (body units).
+    pub base: Vec<Vec3>,
+    /// The local frame of each valid pixel, in metres: `T r` is the residual `r` in metres.
+    pub frames: Vec<nalgebra::Matrix3<f64>>,
+}
