@@ -166,6 +166,16 @@ fn nearest_brute_force(queries: &[Vec3], points: &[Vec3]) -> Vec<usize> {
 
 /// For each query, the index of its nearest point in `points`, by a kiddo k-d tree over `points`
 /// (`name` is the role of `points` for the error).
+/// For each query, the index of its nearest point of `points` (a kiddo k-d tree).
+///
+/// # Errors
+/// [`LinesError::EmptySet`] when `points` is empty, [`LinesError::NeighbourIndex`] when kiddo
+/// cannot index it.
+pub fn nearest_indices(queries: &[Vec3], points: &[Vec3]) -> Result<Vec<usize>, LinesError> {
+    check_points("nearest-neighbour points", points, 1)?;
+    nearest_kdtree(queries, points, "nearest-neighbour points")
+}
+
 fn nearest_kdtree(queries: &[Vec3], points: &[Vec3], name: &str) -> Result<Vec<usize>, LinesError> {
     let entries: Vec<[f64; 3]> = points.iter().map(|p| [p.x, p.y, p.z]).collect();
     let tree = ImmutableKdTree::<f64, 3>::new_from_slice(&entries).map_err(|e| {

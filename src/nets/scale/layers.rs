@@ -382,7 +382,6 @@ pub fn leaky(x: &Tensor) -> Result<Tensor, NetsError> {
 }
 
 /// Normalizes the last axis to unit length (zero vectors stay zero).
-#[allow(dead_code)] // used by the predictor (next)
 pub fn normalize_last(x: &Tensor) -> Result<Tensor, NetsError> {
     let n = (x.sqr()?.sum_keepdim(D::Minus1)?.sqrt()? + 1e-12)?;
     Ok(x.broadcast_div(&n)?)

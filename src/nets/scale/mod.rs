@@ -2,12 +2,15 @@
 //! deforms a small grid of points per patch in the frame of the body triangle under it.
 
 mod checkpoint;
+mod eval;
 mod fast_decoder;
 mod fast_softplus;
 mod layers;
+mod metrics;
 mod model;
 mod params;
 mod predictor;
+mod train;
 
 pub use checkpoint::CONFIG_KEY;
 pub use fast_decoder::FastDecoder;
@@ -17,3 +20,6 @@ pub use model::{Decoder, ScaleConfig, ScaleNet, ScaleOutput, Unet};
 pub use params::{load_safetensors, save_safetensors, NamedTensors, Params, Role};
 pub use predictor::{convention_name, ModelInputs, PhaseTimes, Prediction, Sampling, ScaleModel};
 pub use predictor::{CONVENTION_KEY, RESOLUTION_KEY, UNITS_KEY};
+pub use metrics::{cloud_metrics, CloudMetrics};
+pub use train::{train, StepLoss, TrainOptions, RNG_KEY, STEP_KEY};
+pub use eval::{evaluate, EvalTable};

@@ -1,0 +1,344 @@
+//! Training SCALE on a [`ScaleDataset`] (S1.2 scaled to a small CPU): Adam, the chamfer terms
+//! (`s2m`, point-to-plane `m2s`) and the residual regularizer from the start, the normal and
+//! color terms added once the points have roughly settled, seeded batches, and checkpoints that
+//! resume exactly (weights, running statistics, Adam's moments, the step and the generator).
+//!
+//! Loss (official code's weights; lengths in metres):
+//! `w_s2m s2m + w_m2s m2s + w_rgl mean |T r|^2 + w_normal L_n + w_color L_c`, with `L_n` the
+//! mean absolute difference between each predicted unit normal and its nearest ground-truth
+//! point's normal, `L_c` the same for colors. Each step draws `points_per_patch` `(p, q)` in
+//! `[0, 1]^2`, shared by the patches of the step (the decoder is continuous in `(p, q)`, so the
+//! 4 x 4 grid of inference is a subset of what it learns).
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use candle_core::{DType, Device, Tensor, Var, D};
+
+use super::layers::normalize_last;
+use super::params::{load_safetensors, save_safetensors};
+use super::predictor::{ModelInputs, ScaleModel};
+use crate::math::Vec3;
+use crate::nets::{NetsError, ScaleDataset, Split};
+use crate::rng::SplitMix64;
+
+/// Options of [`train`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrainOptions {
+    /// Optimizer steps in all.
+    pub steps: usize,
+    /// Frames per batch.
+    pub batch: usize,
+    /// `(p, q)` points per patch in a step.
+    pub points_per_patch: usize,
+    /// Adam's learning rate (S1.2: 3e-4).
+    pub learning_rate: f64,
+    /// Weight of `s2m` (m²).
+    pub w_s2m: f64,
+    /// Weight of `m2s` (m²).
+    pub w_m2s: f64,
+    /// Weight of the residual length term (m²).
+    pub w_rgl: f64,
+    /// Weight of the normal term once it is on.
+    pub w_normal: f64,
+    /// Weight of the color term once it is on.
+    pub w_color: f64,
+    /// Fraction of the steps after which the normal and color terms are on (S1.2: 200 of 800
+    /// epochs).
+    pub late_terms_from: f64,
+    /// Steps between checkpoints (0: only at the end).
+    pub checkpoint_every: usize,
+    /// Seed of the batches and the `(p, q)` draws.
+    pub seed: u64,
+}
+
+impl Default for TrainOptions {
+    fn default() -> Self {
+        Self {
+            steps: 300,
+            batch: 4,
+            points_per_patch: 4,
+            learning_rate: 3e-4,
+            w_s2m: 1e4,
+            w_m2s: 1e4,
+            w_rgl: 1e2,
+            w_normal: 1.0,
+            w_color: 1.0,
+            late_terms_from: 0.25,
+            checkpoint_every: 50,
+            seed: 2021,
+        }
+    }
+}
+
+impl TrainOptions {
+    /// Checks every option.
+    ///
+    /// # Errors
+    /// [`NetsError::Invalid`] naming the option out of range.
+    pub fn check(&self) -> Result<(), NetsError> {
+        let bad = |m: String| Err(NetsError::Invalid(m));
+        if self.batch == 0 || self.batch > 256 {
+            return bad(format!("batch {} is not in 1..=256", self.batch));
+        }
+        if self.points_per_patch == 0 || self.points_per_patch > 1024 {
+            return bad(format!("points per patch {} is not in 1..=1024", self.points_per_patch));
+        }
+        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0 && self.learning_rate < 1.0) {
+            return bad(format!("learning rate {} is not in (0, 1)", self.learning_rate));
+        }
+        for (n, w) in [("w_s2m", self.w_s2m), ("w_m2s", self.w_m2s), ("w_rgl", self.w_rgl), ("w_normal", self.w_normal), ("w_color", self.w_color)] {
+            if !(w.is_finite() && w >= 0.0) {
+                return bad(format!("{n} = {w} is not a finite non-negative weight"));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.late_terms_from) {
+            return bad(format!("late_terms_from {} is not in [0, 1]", self.late_terms_from));
+        }
+        Ok(())
+    }
+}
+
+/// One step's loss and its terms.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct StepLoss {
+    /// The step (1-based).
+    pub step: usize,
+    /// The weighted total.
+    pub total: f64,
+    /// Scan to model, m².
+    pub s2m: f64,
+    /// Model to scan, m².
+    pub m2s: f64,
+    /// Normal term.
+    pub normal: f64,
+}
+
+/// Adam (Kingma and Ba), the moments kept by parameter name so that they are saved and resumed.
+struct Adam {
+    lr: f64,
+    t: usize,
+    moments: Vec<(String, Var, Tensor, Tensor)>,
+}
+
+const BETA1: f64 = 0.9;
+const BETA2: f64 = 0.999;
+const ADAM_EPS: f64 = 1e-8;
+
+impl Adam {
+    fn new(model: &ScaleModel, lr: f64) -> Result<Self, NetsError> {
+        let mut moments = Vec::new();
+        for (name, var, role) in model.net.params.iter() {
+            if role == super::Role::Param {
+                let z = var.as_tensor().zeros_like()?;
+                moments.push((name.to_string(), var.clone(), z.clone(), z));
+            }
+        }
+        Ok(Self { lr, t: 0, moments })
+    }
+
+    fn step(&mut self, grads: &candle_core::backprop::GradStore) -> Result<(), NetsError> {
+        self.t += 1;
+        let c1 = 1.0 - BETA1.powi(self.t as i32);
+        let c2 = 1.0 - BETA2.powi(self.t as i32);
+        for (_, var, m, v) in &mut self.moments {
+            let Some(g) = grads.get(var.as_tensor()) else { continue };
+            *m = ((&*m * BETA1)? + (g * (1.0 - BETA1))?)?;
+            *v = ((&*v * BETA2)? + (g.sqr()? * (1.0 - BETA2))?)?;
+            let update = ((&*m / c1)? / ((&*v / c2)?.sqrt()? + ADAM_EPS)?)?;
+            let next = (var.as_tensor().detach() - (update * self.lr)?)?;
+            var.set(&next)?;
+        }
+        Ok(())
+    }
+
+    fn tensors(&self) -> std::collections::BTreeMap<String, Tensor> {
+        let mut out = std::collections::BTreeMap::new();
+        for (name, _, m, v) in &self.moments {
+            out.insert(format!("m.{name}"), m.clone());
+            out.insert(format!("v.{name}"), v.clone());
+        }
+        out
+    }
+
+    fn restore(&mut self, t: &HashMap<String, Tensor>, steps: usize, path: &Path) -> Result<(), NetsError> {
+        for (name, var, m, v) in &mut self.moments {
+            for (prefix, slot) in [("m", &mut *m), ("v", &mut *v)] {
+                let key = format!("{prefix}.{name}");
+                let x = t.get(&key).ok_or_else(|| NetsError::MissingKey { path: path.to_path_buf(), key: key.clone() })?;
+                if x.dims() != var.dims() {
+                    return Err(NetsError::KeyShape { path: path.to_path_buf(), key, expected: var.dims().to_vec(), got: x.dims().to_vec() });
+                }
+                *slot = x.to_dtype(DType::F32)?;
+            }
+        }
+        self.t = steps;
+        Ok(())
+    }
+}
+
+/// A frame ready for training: the network's inputs and the ground truth in metres.
+struct Frame {
+    inputs: ModelInputs,
+    base_m: Tensor,
+    frames: Tensor,
+    truth: Vec<Vec3>,
+    truth_points: Tensor,
+    truth_normals: Tensor,
+    truth_colors: Tensor,
+}
+
+fn prepare(model: &ScaleModel, data: &ScaleDataset, k: usize) -> Result<Frame, NetsError> {
+    let inputs = model.inputs(&data.bodies[k])?;
+    let s = model.meters_per_unit;
+    let dev = Device::Cpu;
+    let flat3 = |v: &[Vec3], scale: f64| -> Result<Tensor, NetsError> {
+        let f: Vec<f32> = v.iter().flat_map(|p| [(p.x * scale) as f32, (p.y * scale) as f32, (p.z * scale) as f32]).collect();
+        Ok(Tensor::from_vec(f, (v.len(), 3), &dev)?)
+    };
+    let base_m = flat3(&inputs.base, s)?;
+    let fr: Vec<f32> = inputs.frames.iter().flat_map(|t| (0..3).flat_map(move |r| (0..3).map(move |c| t[(r, c)] as f32))).collect();
+    let frames = Tensor::from_vec(fr, (inputs.frames.len(), 3, 3), &dev)?;
+    let t = &data.truth[k];
+    let truth: Vec<Vec3> = t.points.iter().map(|p| p * s).collect();
+    let colors: Vec<f32> = t.colors.iter().flatten().copied().collect();
+    Ok(Frame {
+        base_m,
+        frames,
+        truth_points: flat3(&truth, 1.0)?,
+        truth,
+        truth_normals: flat3(&t.normals, 1.0)?,
+        truth_colors: Tensor::from_vec(colors, (t.len(), 3), &dev)?,
+        inputs,
+    })
+}
+
+fn to_points(t: &Tensor) -> Result<Vec<Vec3>, NetsError> {
+    let v = t.to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>()?;
+    Ok(v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect())
+}
+
+fn index_tensor(idx: &[usize]) -> Result<Tensor, NetsError> {
+    Ok(Tensor::from_vec(idx.iter().map(|&i| i as u32).collect::<Vec<_>>(), idx.len(), &Device::Cpu)?)
+}
+
+fn nearest(queries: &[Vec3], points: &[Vec3]) -> Result<Vec<usize>, NetsError> {
+    crate::lines::nearest_indices(queries, points).map_err(|e| NetsError::Invalid(e.to_string()))
+}
+
+/// Metadata key of a checkpoint's step.
+pub const STEP_KEY: &str = "darts.scale.step";
+/// Metadata key of a checkpoint's generator state.
+pub const RNG_KEY: &str = "darts.scale.rng";
+
+/// The optimizer file beside a checkpoint.
+fn adam_path(checkpoint: &Path) -> std::path::PathBuf {
+    let mut name = checkpoint.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(".adam");
+    checkpoint.with_file_name(name)
+}
+
+/// Trains `model` on the training frames of `data`. When `checkpoint` names an existing file of
+/// an earlier run with the same options, training resumes from it; checkpoints are written there
+/// every [`TrainOptions::checkpoint_every`] steps and at the end (the model file and, beside it,
+/// `NAME.adam` with Adam's moments). `progress` gets every step's loss. Returns the losses.
+///
+/// # Errors
+/// [`NetsError::Invalid`] for bad options or a dataset without training frames or of another
+/// body; the errors of [`ScaleModel::inputs`]; [`NetsError::File`] when a checkpoint cannot be
+/// written; [`NetsError::Tensor`] when a tensor operation fails.
+pub fn train(
+    model: &mut ScaleModel,
+    data: &ScaleDataset,
+    options: &TrainOptions,
+    checkpoint: Option<&Path>,
+    progress: Option<&dyn Fn(&StepLoss)>,
+) -> Result<Vec<StepLoss>, NetsError> {
+    options.check()?;
+    let train_frames = data.indices(Split::Train);
+    if train_frames.is_empty() {
+        return Err(NetsError::Invalid("the dataset has no training frame".into()));
+    }
+    let frames = train_frames.iter().map(|&k| prepare(model, data, k)).collect::<Result<Vec<_>, _>>()?;
+    let mut adam = Adam::new(model, options.learning_rate)?;
+    let mut rng = SplitMix64::new(options.seed);
+    let mut start = 0;
+    if let Some(path) = checkpoint.filter(|p| p.is_file()) {
+        let (tensors, meta) = load_safetensors(path)?;
+        model.net.params.load(&tensors.into_iter().collect(), path)?;
+        let bad = |k: &str| NetsError::BadFile { path: path.to_path_buf(), message: format!("checkpoint metadata lacks a valid `{k}`") };
+        start = meta.get(STEP_KEY).and_then(|s| s.parse().ok()).ok_or_else(|| bad(STEP_KEY))?;
+        let state: u64 = meta.get(RNG_KEY).and_then(|s| s.parse().ok()).ok_or_else(|| bad(RNG_KEY))?;
+        rng = SplitMix64::new(state);
+        let apath = adam_path(path);
+        adam.restore(&load_safetensors(&apath)?.0, start, &apath)?;
+    }
+    let k = model.raster.n_patches();
+    let pixels = frames[0].inputs.pixels.clone();
+    let uv = frames[0].inputs.uv.clone();
+    let mut losses = Vec::with_capacity(options.steps.saturating_sub(start));
+    for step in start..options.steps {
+        let late = step as f64 >= options.late_terms_from * options.steps as f64;
+        let picks: Vec<usize> = (0..options.batch).map(|_| rng.below(frames.len() as u64) as usize).collect();
+        let m = options.points_per_patch;
+        let pq: Vec<f32> = (0..2 * m).map(|_| rng.unit() as f32).collect();
+        let pq = Tensor::from_vec(pq, (m, 2), &Device::Cpu)?;
+        let posmap = Tensor::cat(&picks.iter().map(|&i| &frames[i].inputs.posmap).collect::<Vec<_>>(), 0)?;
+        let out = model.net.forward(&posmap, &pixels, &uv, &pq, true)?;
+        let b = picks.len();
+        let t = Tensor::cat(&picks.iter().map(|&i| &frames[i].frames).collect::<Vec<_>>(), 0)?; // [B*K, 3, 3]
+        let tt = t.transpose(1, 2)?.contiguous()?;
+        let local = |x: &Tensor| -> Result<Tensor, NetsError> { Ok(x.reshape((b * k, m, 3))?.matmul(&tt)?) };
+        let offsets = local(&out.residuals)?; // [B*K, M, 3], metres
+        let normals = normalize_last(&local(&out.normals)?)?;
+        let mut terms = [0f64; 3];
+        let mut loss = (offsets.sqr()?.mean_all()? * options.w_rgl)?;
+        for (j, &i) in picks.iter().enumerate() {
+            let f = &frames[i];
+            let pred = offsets.narrow(0, j * k, k)?.broadcast_add(&f.base_m.unsqueeze(1)?)?.reshape((k * m, 3))?;
+            let pred_n = normals.narrow(0, j * k, k)?.reshape((k * m, 3))?;
+            let pred_v = to_points(&pred)?;
+            let to_pred = index_tensor(&nearest(&f.truth, &pred_v)?)?;
+            let to_truth = index_tensor(&nearest(&pred_v, &f.truth)?)?;
+            let s2m = (pred.index_select(&to_pred, 0)? - &f.truth_points)?.sqr()?.sum(D::Minus1)?.mean_all()?;
+            let tn = f.truth_normals.index_select(&to_truth, 0)?;
+            let gap = (f.truth_points.index_select(&to_truth, 0)? - &pred)?;
+            let m2s = (gap * &tn)?.sum(D::Minus1)?.sqr()?.mean_all()?;
+            let normal = (&pred_n - &tn)?.abs()?.mean_all()?;
+            let mut sample = ((s2m.clone() * options.w_s2m)? + (m2s.clone() * options.w_m2s)?)?;
+            if late {
+                sample = (sample + (normal.clone() * options.w_normal)?)?;
+                if let Some(c) = &out.colors {
+                    let pc = c.narrow(0, j, 1)?.reshape((k * m, 3))?;
+                    let lc = (pc - f.truth_colors.index_select(&to_truth, 0)?)?.abs()?.mean_all()?;
+                    sample = (sample + (lc * options.w_color)?)?;
+                }
+            }
+            loss = (loss + (sample / b as f64)?)?;
+            for (acc, t) in terms.iter_mut().zip([&s2m, &m2s, &normal]) {
+                *acc += f64::from(t.to_scalar::<f32>()?) / b as f64;
+            }
+        }
+        let total = f64::from(loss.to_scalar::<f32>()?);
+        if !total.is_finite() {
+            return Err(NetsError::Invalid(format!("the loss became {total} at step {}", step + 1)));
+        }
+        let grads = loss.backward()?;
+        adam.step(&grads)?;
+        let record = StepLoss { step: step + 1, total, s2m: terms[0], m2s: terms[1], normal: terms[2] };
+        if let Some(p) = progress {
+            p(&record);
+        }
+        losses.push(record);
+        let due = options.checkpoint_every > 0 && (step + 1) % options.checkpoint_every == 0;
+        if let Some(path) = checkpoint.filter(|_| due || step + 1 == options.steps) {
+            let mut meta = HashMap::new();
+            meta.insert(STEP_KEY.to_string(), (step + 1).to_string());
+            meta.insert(RNG_KEY.to_string(), rng.state().to_string());
+            save_safetensors(&adam_path(path), &adam.tensors(), HashMap::new())?;
+            model.save(path, meta)?;
+        }
+    }
+    model.refresh()?;
+    Ok(losses)
+}

@@ -1,0 +1,128 @@
+//! Training SCALE: a few seeded steps on a small fixed dataset lower the loss, repeat exactly,
+//! and resume from a checkpoint to the same losses as an uninterrupted run; the trained model's
+//! evaluation measures; bad options are refused by name.
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use darts::nets::scale::{cloud_metrics, train, ScaleConfig, ScaleModel, ScaleNet, Sampling, TrainOptions};
+use darts::nets::{build_dataset, sample_surface, DatasetOptions, FrameConvention, NetsError, ScaleDataset, UvLayout, UvRaster};
+use darts::template::Category;
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A skirt over 4 frames (3 train, 1 test), 1,024 points each.
+fn dataset() -> &'static ScaleDataset {
+    static DATA: OnceLock<ScaleDataset> = OnceLock::new();
+    DATA.get_or_init(|| {
+        let options = DatasetOptions {
+            category: Category::Skirt,
+            frames: 0..400,
+            stride: 100,
+            points: 1024,
+            blocks: 4,
+            test_every: 4,
+            ..DatasetOptions::default()
+        };
+        build_dataset(root(), &options, None).expect("the small dataset builds")
+    })
+}
+
+fn raster() -> UvRaster {
+    static RASTER: OnceLock<UvRaster> = OnceLock::new();
+    RASTER
+        .get_or_init(|| {
+            let body = darts::io::read_trimesh(&root().join("data/makehuman/body_apose.obj")).unwrap();
+            let layout = UvLayout::from_obj(&root().join("data/makehuman/body_apose_uv.obj"), &body).unwrap();
+            UvRaster::new(&layout, 32).unwrap()
+        })
+        .clone()
+}
+
+/// A small network (the architecture at a quarter of the widths) so that the steps are quick.
+fn small_model() -> ScaleModel {
+    let config = ScaleConfig { filters: 8, features: 16, hidden: 32, color: true };
+    ScaleModel::new(ScaleNet::new(config, 5).unwrap(), raster(), FrameConvention::UnitEdges, 0.1).unwrap()
+}
+
+fn options(steps: usize) -> TrainOptions {
+    TrainOptions { steps, batch: 2, points_per_patch: 4, learning_rate: 1e-3, checkpoint_every: 3, ..TrainOptions::default() }
+}
+
+#[test]
+fn a_few_seeded_steps_lower_the_loss_and_repeat_exactly() {
+    let mut a = small_model();
+    let la = train(&mut a, dataset(), &options(12), None, None).unwrap();
+    assert_eq!(la.len(), 12);
+    let first = la[0].s2m + la[0].m2s;
+    let last = la[la.len() - 1].s2m + la[la.len() - 1].m2s;
+    assert!(last < 0.5 * first, "chamfer terms {first:e} -> {last:e}");
+    let mut b = small_model();
+    let lb = train(&mut b, dataset(), &options(12), None, None).unwrap();
+    let totals = |l: &[darts::nets::scale::StepLoss]| l.iter().map(|s| s.total).collect::<Vec<_>>();
+    assert_eq!(totals(&la), totals(&lb), "seeded training is deterministic");
+}
+
+#[test]
+fn a_checkpoint_resumes_to_the_losses_of_an_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("ckpt.safetensors");
+    // The late terms from the first step, so that stopping at step 3 (a run of 3 steps) and
+    // going on to 6 follow the same schedule as one run of 6.
+    let o = |steps| TrainOptions { late_terms_from: 0.0, ..options(steps) };
+    let mut whole = small_model();
+    let all = train(&mut whole, dataset(), &o(6), None, None).unwrap();
+    let mut part = small_model();
+    train(&mut part, dataset(), &o(3), Some(&ckpt), None).unwrap();
+    assert!(ckpt.is_file() && dir.path().join("ckpt.safetensors.adam").is_file());
+    let mut resumed = small_model();
+    let rest = train(&mut resumed, dataset(), &o(6), Some(&ckpt), None).unwrap();
+    assert_eq!(rest.len(), 3, "resumed at step 3");
+    for (a, b) in all[3..].iter().zip(&rest) {
+        assert_eq!(a.step, b.step);
+        assert_eq!(a.total, b.total, "step {}", a.step);
+    }
+}
+
+#[test]
+fn metrics_are_zero_on_the_truth_itself_and_positive_for_the_bare_body() {
+    let d = dataset();
+    let t = &d.truth[0];
+    let same = cloud_metrics(t, t, 0.1).unwrap();
+    assert_eq!((same.s2m, same.m2s, same.normal), (0.0, 0.0, 0.0));
+    let body = sample_surface(&d.body_mesh(0).unwrap(), t.len(), 1).unwrap();
+    let m = cloud_metrics(&body, t, 0.1).unwrap();
+    assert!(m.chamfer > 0.0 && m.chamfer == m.s2m + m.m2s && m.normal > 0.0);
+}
+
+#[test]
+fn a_trained_model_predicts_k_times_16_unit_normal_points() {
+    let mut model = small_model();
+    train(&mut model, dataset(), &options(2), None, None).unwrap();
+    let p = model.predict(&dataset().bodies[0], Sampling::Grid(4)).unwrap();
+    assert_eq!(p.points.len(), 16 * model.raster.n_patches());
+    assert!(p.points.normals.iter().all(|n| (n.norm() - 1.0).abs() < 1e-5));
+    let u = model.predict(&dataset().bodies[0], Sampling::Adaptive(5000)).unwrap();
+    assert_eq!(u.points.len(), 5000);
+}
+
+#[test]
+fn bad_training_options_are_refused_by_name() {
+    let mut model = small_model();
+    for (o, word) in [
+        (TrainOptions { batch: 0, ..options(1) }, "batch"),
+        (TrainOptions { learning_rate: f64::NAN, ..options(1) }, "learning rate"),
+        (TrainOptions { w_m2s: -1.0, ..options(1) }, "w_m2s"),
+        (TrainOptions { points_per_patch: 0, ..options(1) }, "points per patch"),
+    ] {
+        match train(&mut model, dataset(), &o, None, None) {
+            Err(NetsError::Invalid(m)) => assert!(m.contains(word), "{m}"),
+            other => panic!("{word}: {:?}", other.map(|l| l.len())),
+        }
+    }
+    let mut nan_body = dataset().bodies[0].clone();
+    nan_body[10].x = f64::NAN;
+    assert!(matches!(model.predict(&nan_body, Sampling::Grid(4)), Err(NetsError::NonFinitePosition { .. })));
+}
