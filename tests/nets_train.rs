@@ -5,8 +5,13 @@
 use std::path::Path;
 use std::sync::OnceLock;
 
-use darts::nets::scale::{cloud_metrics, train, ScaleConfig, ScaleModel, ScaleNet, Sampling, TrainOptions};
-use darts::nets::{build_dataset, sample_surface, DatasetOptions, FrameConvention, NetsError, ScaleDataset, UvLayout, UvRaster};
+use darts::nets::scale::{
+    cloud_metrics, train, Sampling, ScaleConfig, ScaleModel, ScaleNet, TrainOptions,
+};
+use darts::nets::{
+    build_dataset, sample_surface, DatasetOptions, FrameConvention, NetsError, ScaleDataset,
+    UvLayout, UvRaster,
+};
 use darts::template::Category;
 
 fn root() -> &'static Path {
@@ -34,8 +39,11 @@ fn raster() -> UvRaster {
     static RASTER: OnceLock<UvRaster> = OnceLock::new();
     RASTER
         .get_or_init(|| {
-            let body = darts::io::read_trimesh(&root().join("data/makehuman/body_apose.obj")).unwrap();
-            let layout = UvLayout::from_obj(&root().join("data/makehuman/body_apose_uv.obj"), &body).unwrap();
+            let body =
+                darts::io::read_trimesh(&root().join("data/makehuman/body_apose.obj")).unwrap();
+            let layout =
+                UvLayout::from_obj(&root().join("data/makehuman/body_apose_uv.obj"), &body)
+                    .unwrap();
             UvRaster::new(&layout, 32).unwrap()
         })
         .clone()
@@ -43,12 +51,30 @@ fn raster() -> UvRaster {
 
 /// A small network (the architecture at a quarter of the widths) so that the steps are quick.
 fn small_model() -> ScaleModel {
-    let config = ScaleConfig { filters: 8, features: 16, hidden: 32, color: true };
-    ScaleModel::new(ScaleNet::new(config, 5).unwrap(), raster(), FrameConvention::UnitEdges, 0.1).unwrap()
+    let config = ScaleConfig {
+        filters: 8,
+        features: 16,
+        hidden: 32,
+        color: true,
+    };
+    ScaleModel::new(
+        ScaleNet::new(config, 5).unwrap(),
+        raster(),
+        FrameConvention::UnitEdges,
+        0.1,
+    )
+    .unwrap()
 }
 
 fn options(steps: usize) -> TrainOptions {
-    TrainOptions { steps, batch: 2, points_per_patch: 4, learning_rate: 1e-3, checkpoint_every: 3, ..TrainOptions::default() }
+    TrainOptions {
+        steps,
+        batch: 2,
+        points_per_patch: 4,
+        learning_rate: 1e-3,
+        checkpoint_every: 3,
+        ..TrainOptions::default()
+    }
 }
 
 #[test]
@@ -71,7 +97,10 @@ fn a_checkpoint_resumes_to_the_losses_of_an_uninterrupted_run() {
     let ckpt = dir.path().join("ckpt.safetensors");
     // The late terms from the first step, so that stopping at step 3 (a run of 3 steps) and
     // going on to 6 follow the same schedule as one run of 6.
-    let o = |steps| TrainOptions { late_terms_from: 0.0, ..options(steps) };
+    let o = |steps| TrainOptions {
+        late_terms_from: 0.0,
+        ..options(steps)
+    };
     let mut whole = small_model();
     let all = train(&mut whole, dataset(), &o(6), None, None).unwrap();
     let mut part = small_model();
@@ -101,10 +130,18 @@ fn metrics_are_zero_on_the_truth_itself_and_positive_for_the_bare_body() {
 fn a_trained_model_predicts_k_times_16_unit_normal_points() {
     let mut model = small_model();
     train(&mut model, dataset(), &options(2), None, None).unwrap();
-    let p = model.predict(&dataset().bodies[0], Sampling::Grid(4)).unwrap();
+    let p = model
+        .predict(&dataset().bodies[0], Sampling::Grid(4))
+        .unwrap();
     assert_eq!(p.points.len(), 16 * model.raster.n_patches());
-    assert!(p.points.normals.iter().all(|n| (n.norm() - 1.0).abs() < 1e-5));
-    let u = model.predict(&dataset().bodies[0], Sampling::Adaptive(5000)).unwrap();
+    assert!(p
+        .points
+        .normals
+        .iter()
+        .all(|n| (n.norm() - 1.0).abs() < 1e-5));
+    let u = model
+        .predict(&dataset().bodies[0], Sampling::Adaptive(5000))
+        .unwrap();
     assert_eq!(u.points.len(), 5000);
 }
 
@@ -112,10 +149,34 @@ fn a_trained_model_predicts_k_times_16_unit_normal_points() {
 fn bad_training_options_are_refused_by_name() {
     let mut model = small_model();
     for (o, word) in [
-        (TrainOptions { batch: 0, ..options(1) }, "batch"),
-        (TrainOptions { learning_rate: f64::NAN, ..options(1) }, "learning rate"),
-        (TrainOptions { w_m2s: -1.0, ..options(1) }, "w_m2s"),
-        (TrainOptions { points_per_patch: 0, ..options(1) }, "points per patch"),
+        (
+            TrainOptions {
+                batch: 0,
+                ..options(1)
+            },
+            "batch",
+        ),
+        (
+            TrainOptions {
+                learning_rate: f64::NAN,
+                ..options(1)
+            },
+            "learning rate",
+        ),
+        (
+            TrainOptions {
+                w_m2s: -1.0,
+                ..options(1)
+            },
+            "w_m2s",
+        ),
+        (
+            TrainOptions {
+                points_per_patch: 0,
+                ..options(1)
+            },
+            "points per patch",
+        ),
     ] {
         match train(&mut model, dataset(), &o, None, None) {
             Err(NetsError::Invalid(m)) => assert!(m.contains(word), "{m}"),
@@ -124,5 +185,8 @@ fn bad_training_options_are_refused_by_name() {
     }
     let mut nan_body = dataset().bodies[0].clone();
     nan_body[10].x = f64::NAN;
-    assert!(matches!(model.predict(&nan_body, Sampling::Grid(4)), Err(NetsError::NonFinitePosition { .. })));
+    assert!(matches!(
+        model.predict(&nan_body, Sampling::Grid(4)),
+        Err(NetsError::NonFinitePosition { .. })
+    ));
 }

@@ -333,6 +333,7 @@ fn a_checkpoint_that_does_not_fit_names_the_key_and_both_shapes() {
         "{e}"
     );
 
+    let hidden = tensors("darts.safetensors")["map2Dto3D.conv2.weight"].dims()[0];
     let p = write_modified("darts.safetensors", |t| {
         let w = t["map2Dto3D.conv2.weight"].narrow(1, 0, 3).unwrap();
         t.insert("map2Dto3D.conv2.weight".into(), w);
@@ -343,10 +344,12 @@ fn a_checkpoint_that_does_not_fit_names_the_key_and_both_shapes() {
         matches!(&e, NetsError::KeyShape { key, got, .. } if key == "map2Dto3D.conv2.weight" && got[1] == 3),
         "{msg}"
     );
+    let (got, want) = (
+        format!("[{hidden}, 3, 1]"),
+        format!("[{hidden}, {hidden}, 1]"),
+    );
     assert!(
-        msg.contains("map2Dto3D.conv2.weight")
-            && msg.contains("[16, 3, 1]")
-            && msg.contains("[16, 16, 1]"),
+        msg.contains("map2Dto3D.conv2.weight") && msg.contains(&got) && msg.contains(&want),
         "{msg}"
     );
 

@@ -28,7 +28,9 @@ mod polyline;
 mod resample;
 
 pub use chamfer::BRUTE_FORCE_MAX_PAIRS;
-pub use chamfer::{chamfer, nearest_indices, ChamferDistance, ChamferLoss, ChamferOptions, NeighbourSearch};
+pub use chamfer::{
+    chamfer, nearest_indices, ChamferDistance, ChamferLoss, ChamferOptions, NeighbourSearch,
+};
 pub use circularity::{circularity_loss, CircularityLoss};
 pub use correspondence::{best_cyclic_match, line_targets, CyclicMatch};
 pub use edge::edge_loss;

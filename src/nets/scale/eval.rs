@@ -26,8 +26,17 @@ impl EvalTable {
     /// The table as Markdown (Chamfer-L2 in 10^-4 m², normal difference in 10^-1, as the
     /// papers' tables).
     pub fn markdown(&self) -> String {
-        let row = |name: &str, m: &CloudMetrics| format!("| {} | {name} | {:.3} | {:.3} |\n", self.garment, m.chamfer * 1e4, m.normal * 10.0);
-        let mut s = String::from("| garment | method | Chamfer-L2 (1e-4 m²) | normal diff (1e-1) |\n|---|---|---|---|\n");
+        let row = |name: &str, m: &CloudMetrics| {
+            format!(
+                "| {} | {name} | {:.3} | {:.3} |\n",
+                self.garment,
+                m.chamfer * 1e4,
+                m.normal * 10.0
+            )
+        };
+        let mut s = String::from(
+            "| garment | method | Chamfer-L2 (1e-4 m²) | normal diff (1e-1) |\n|---|---|---|---|\n",
+        );
         s += &row("SCALE (darts)", &self.scale);
         s += &row("undressed body", &self.body);
         s += &row("skinned garment, no correction", &self.skinned);
@@ -41,14 +50,21 @@ impl EvalTable {
 /// # Errors
 /// [`NetsError::Invalid`] when the dataset has no test frame; the errors of
 /// [`ScaleModel::predict`] and [`cloud_metrics`].
-pub fn evaluate(model: &ScaleModel, data: &ScaleDataset, max_frames: usize, seed: u64) -> Result<EvalTable, NetsError> {
+pub fn evaluate(
+    model: &ScaleModel,
+    data: &ScaleDataset,
+    max_frames: usize,
+    seed: u64,
+) -> Result<EvalTable, NetsError> {
     let mut test = data.indices(Split::Test);
     if test.is_empty() {
         return Err(NetsError::Invalid("the dataset has no test frame".into()));
     }
     if max_frames > 0 && test.len() > max_frames {
         let step = test.len() as f64 / max_frames as f64;
-        test = (0..max_frames).map(|i| test[(i as f64 * step) as usize]).collect();
+        test = (0..max_frames)
+            .map(|i| test[(i as f64 * step) as usize])
+            .collect();
     }
     let mpu = model.meters_per_unit;
     let (mut s, mut b, mut k) = (Vec::new(), Vec::new(), Vec::new());
@@ -56,8 +72,14 @@ pub fn evaluate(model: &ScaleModel, data: &ScaleDataset, max_frames: usize, seed
         let truth = &data.truth[i];
         let p = model.predict(&data.bodies[i], Sampling::Grid(4))?;
         s.push(cloud_metrics(&p.points, truth, mpu)?);
-        let mesh = data.body_mesh(i).map_err(|e| NetsError::Invalid(e.to_string()))?;
-        b.push(cloud_metrics(&sample_surface(&mesh, truth.len(), seed ^ i as u64)?, truth, mpu)?);
+        let mesh = data
+            .body_mesh(i)
+            .map_err(|e| NetsError::Invalid(e.to_string()))?;
+        b.push(cloud_metrics(
+            &sample_surface(&mesh, truth.len(), seed ^ i as u64)?,
+            truth,
+            mpu,
+        )?);
         k.push(cloud_metrics(&data.skinned[i], truth, mpu)?);
     }
     Ok(EvalTable {

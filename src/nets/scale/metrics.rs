@@ -26,7 +26,12 @@ impl CloudMetrics {
     pub fn mean(all: &[CloudMetrics]) -> CloudMetrics {
         let n = all.len().max(1) as f64;
         let sum = |f: fn(&CloudMetrics) -> f64| all.iter().map(f).sum::<f64>() / n;
-        CloudMetrics { s2m: sum(|m| m.s2m), m2s: sum(|m| m.m2s), chamfer: sum(|m| m.chamfer), normal: sum(|m| m.normal) }
+        CloudMetrics {
+            s2m: sum(|m| m.s2m),
+            m2s: sum(|m| m.m2s),
+            chamfer: sum(|m| m.chamfer),
+            normal: sum(|m| m.normal),
+        }
     }
 }
 
@@ -38,14 +43,23 @@ fn nearest(queries: &[Vec3], points: &[Vec3]) -> Result<Vec<usize>, NetsError> {
 ///
 /// # Errors
 /// [`NetsError::Invalid`] when a set is empty or holds a non-finite point.
-pub fn cloud_metrics(pred: &OrientedPoints, truth: &OrientedPoints, meters_per_unit: f64) -> Result<CloudMetrics, NetsError> {
+pub fn cloud_metrics(
+    pred: &OrientedPoints,
+    truth: &OrientedPoints,
+    meters_per_unit: f64,
+) -> Result<CloudMetrics, NetsError> {
     if pred.is_empty() || truth.is_empty() {
         return Err(NetsError::Invalid("metrics of an empty point set".into()));
     }
     let s2 = meters_per_unit * meters_per_unit;
     let to_pred = nearest(&truth.points, &pred.points)?;
     let to_truth = nearest(&pred.points, &truth.points)?;
-    let s2m = truth.points.iter().zip(&to_pred).map(|(t, &j)| (pred.points[j] - t).norm_squared()).sum::<f64>()
+    let s2m = truth
+        .points
+        .iter()
+        .zip(&to_pred)
+        .map(|(t, &j)| (pred.points[j] - t).norm_squared())
+        .sum::<f64>()
         / truth.len() as f64;
     let (mut m2s, mut normal) = (0.0, 0.0);
     for (i, &j) in to_truth.iter().enumerate() {
@@ -55,5 +69,10 @@ pub fn cloud_metrics(pred: &OrientedPoints, truth: &OrientedPoints, meters_per_u
     }
     let n = pred.len() as f64;
     let (s2m, m2s) = (s2m * s2, m2s / n * s2);
-    Ok(CloudMetrics { s2m, m2s, chamfer: s2m + m2s, normal: normal / n })
+    Ok(CloudMetrics {
+        s2m,
+        m2s,
+        chamfer: s2m + m2s,
+        normal: normal / n,
+    })
 }

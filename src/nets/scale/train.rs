@@ -82,18 +82,34 @@ impl TrainOptions {
             return bad(format!("batch {} is not in 1..=256", self.batch));
         }
         if self.points_per_patch == 0 || self.points_per_patch > 1024 {
-            return bad(format!("points per patch {} is not in 1..=1024", self.points_per_patch));
+            return bad(format!(
+                "points per patch {} is not in 1..=1024",
+                self.points_per_patch
+            ));
         }
-        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0 && self.learning_rate < 1.0) {
-            return bad(format!("learning rate {} is not in (0, 1)", self.learning_rate));
+        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0 && self.learning_rate < 1.0)
+        {
+            return bad(format!(
+                "learning rate {} is not in (0, 1)",
+                self.learning_rate
+            ));
         }
-        for (n, w) in [("w_s2m", self.w_s2m), ("w_m2s", self.w_m2s), ("w_rgl", self.w_rgl), ("w_normal", self.w_normal), ("w_color", self.w_color)] {
+        for (n, w) in [
+            ("w_s2m", self.w_s2m),
+            ("w_m2s", self.w_m2s),
+            ("w_rgl", self.w_rgl),
+            ("w_normal", self.w_normal),
+            ("w_color", self.w_color),
+        ] {
             if !(w.is_finite() && w >= 0.0) {
                 return bad(format!("{n} = {w} is not a finite non-negative weight"));
             }
         }
         if !(0.0..=1.0).contains(&self.late_terms_from) {
-            return bad(format!("late_terms_from {} is not in [0, 1]", self.late_terms_from));
+            return bad(format!(
+                "late_terms_from {} is not in [0, 1]",
+                self.late_terms_from
+            ));
         }
         Ok(())
     }
@@ -142,7 +158,9 @@ impl Adam {
         let c1 = 1.0 - BETA1.powi(self.t as i32);
         let c2 = 1.0 - BETA2.powi(self.t as i32);
         for (_, var, m, v) in &mut self.moments {
-            let Some(g) = grads.get(var.as_tensor()) else { continue };
+            let Some(g) = grads.get(var.as_tensor()) else {
+                continue;
+            };
             *m = ((&*m * BETA1)? + (g * (1.0 - BETA1))?)?;
             *v = ((&*v * BETA2)? + (g.sqr()? * (1.0 - BETA2))?)?;
             let update = ((&*m / c1)? / ((&*v / c2)?.sqrt()? + ADAM_EPS)?)?;
@@ -161,13 +179,26 @@ impl Adam {
         out
     }
 
-    fn restore(&mut self, t: &HashMap<String, Tensor>, steps: usize, path: &Path) -> Result<(), NetsError> {
+    fn restore(
+        &mut self,
+        t: &HashMap<String, Tensor>,
+        steps: usize,
+        path: &Path,
+    ) -> Result<(), NetsError> {
         for (name, var, m, v) in &mut self.moments {
             for (prefix, slot) in [("m", &mut *m), ("v", &mut *v)] {
                 let key = format!("{prefix}.{name}");
-                let x = t.get(&key).ok_or_else(|| NetsError::MissingKey { path: path.to_path_buf(), key: key.clone() })?;
+                let x = t.get(&key).ok_or_else(|| NetsError::MissingKey {
+                    path: path.to_path_buf(),
+                    key: key.clone(),
+                })?;
                 if x.dims() != var.dims() {
-                    return Err(NetsError::KeyShape { path: path.to_path_buf(), key, expected: var.dims().to_vec(), got: x.dims().to_vec() });
+                    return Err(NetsError::KeyShape {
+                        path: path.to_path_buf(),
+                        key,
+                        expected: var.dims().to_vec(),
+                        got: x.dims().to_vec(),
+                    });
                 }
                 *slot = x.to_dtype(DType::F32)?;
             }
@@ -193,11 +224,24 @@ fn prepare(model: &ScaleModel, data: &ScaleDataset, k: usize) -> Result<Frame, N
     let s = model.meters_per_unit;
     let dev = Device::Cpu;
     let flat3 = |v: &[Vec3], scale: f64| -> Result<Tensor, NetsError> {
-        let f: Vec<f32> = v.iter().flat_map(|p| [(p.x * scale) as f32, (p.y * scale) as f32, (p.z * scale) as f32]).collect();
+        let f: Vec<f32> = v
+            .iter()
+            .flat_map(|p| {
+                [
+                    (p.x * scale) as f32,
+                    (p.y * scale) as f32,
+                    (p.z * scale) as f32,
+                ]
+            })
+            .collect();
         Ok(Tensor::from_vec(f, (v.len(), 3), &dev)?)
     };
     let base_m = flat3(&inputs.base, s)?;
-    let fr: Vec<f32> = inputs.frames.iter().flat_map(|t| (0..3).flat_map(move |r| (0..3).map(move |c| t[(r, c)] as f32))).collect();
+    let fr: Vec<f32> = inputs
+        .frames
+        .iter()
+        .flat_map(|t| (0..3).flat_map(move |r| (0..3).map(move |c| t[(r, c)] as f32)))
+        .collect();
     let frames = Tensor::from_vec(fr, (inputs.frames.len(), 3, 3), &dev)?;
     let t = &data.truth[k];
     let truth: Vec<Vec3> = t.points.iter().map(|p| p * s).collect();
@@ -215,11 +259,17 @@ fn prepare(model: &ScaleModel, data: &ScaleDataset, k: usize) -> Result<Frame, N
 
 fn to_points(t: &Tensor) -> Result<Vec<Vec3>, NetsError> {
     let v = t.to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>()?;
-    Ok(v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect())
+    Ok(v.chunks_exact(3)
+        .map(|c| Vec3::new(c[0], c[1], c[2]))
+        .collect())
 }
 
 fn index_tensor(idx: &[usize]) -> Result<Tensor, NetsError> {
-    Ok(Tensor::from_vec(idx.iter().map(|&i| i as u32).collect::<Vec<_>>(), idx.len(), &Device::Cpu)?)
+    Ok(Tensor::from_vec(
+        idx.iter().map(|&i| i as u32).collect::<Vec<_>>(),
+        idx.len(),
+        &Device::Cpu,
+    )?)
 }
 
 fn nearest(queries: &[Vec3], points: &[Vec3]) -> Result<Vec<usize>, NetsError> {
@@ -233,7 +283,10 @@ pub const RNG_KEY: &str = "darts.scale.rng";
 
 /// The optimizer file beside a checkpoint.
 fn adam_path(checkpoint: &Path) -> std::path::PathBuf {
-    let mut name = checkpoint.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    let mut name = checkpoint
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_default();
     name.push(".adam");
     checkpoint.with_file_name(name)
 }
@@ -257,18 +310,35 @@ pub fn train(
     options.check()?;
     let train_frames = data.indices(Split::Train);
     if train_frames.is_empty() {
-        return Err(NetsError::Invalid("the dataset has no training frame".into()));
+        return Err(NetsError::Invalid(
+            "the dataset has no training frame".into(),
+        ));
     }
-    let frames = train_frames.iter().map(|&k| prepare(model, data, k)).collect::<Result<Vec<_>, _>>()?;
+    let frames = train_frames
+        .iter()
+        .map(|&k| prepare(model, data, k))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut adam = Adam::new(model, options.learning_rate)?;
     let mut rng = SplitMix64::new(options.seed);
     let mut start = 0;
     if let Some(path) = checkpoint.filter(|p| p.is_file()) {
         let (tensors, meta) = load_safetensors(path)?;
-        model.net.params.load(&tensors.into_iter().collect(), path)?;
-        let bad = |k: &str| NetsError::BadFile { path: path.to_path_buf(), message: format!("checkpoint metadata lacks a valid `{k}`") };
-        start = meta.get(STEP_KEY).and_then(|s| s.parse().ok()).ok_or_else(|| bad(STEP_KEY))?;
-        let state: u64 = meta.get(RNG_KEY).and_then(|s| s.parse().ok()).ok_or_else(|| bad(RNG_KEY))?;
+        model
+            .net
+            .params
+            .load(&tensors.into_iter().collect(), path)?;
+        let bad = |k: &str| NetsError::BadFile {
+            path: path.to_path_buf(),
+            message: format!("checkpoint metadata lacks a valid `{k}`"),
+        };
+        start = meta
+            .get(STEP_KEY)
+            .and_then(|s| s.parse().ok())
+            .ok_or_else(|| bad(STEP_KEY))?;
+        let state: u64 = meta
+            .get(RNG_KEY)
+            .and_then(|s| s.parse().ok())
+            .ok_or_else(|| bad(RNG_KEY))?;
         rng = SplitMix64::new(state);
         let apath = adam_path(path);
         adam.restore(&load_safetensors(&apath)?.0, start, &apath)?;
@@ -279,28 +349,47 @@ pub fn train(
     let mut losses = Vec::with_capacity(options.steps.saturating_sub(start));
     for step in start..options.steps {
         let late = step as f64 >= options.late_terms_from * options.steps as f64;
-        let picks: Vec<usize> = (0..options.batch).map(|_| rng.below(frames.len() as u64) as usize).collect();
+        let picks: Vec<usize> = (0..options.batch)
+            .map(|_| rng.below(frames.len() as u64) as usize)
+            .collect();
         let m = options.points_per_patch;
         let pq: Vec<f32> = (0..2 * m).map(|_| rng.unit() as f32).collect();
         let pq = Tensor::from_vec(pq, (m, 2), &Device::Cpu)?;
-        let posmap = Tensor::cat(&picks.iter().map(|&i| &frames[i].inputs.posmap).collect::<Vec<_>>(), 0)?;
+        let posmap = Tensor::cat(
+            &picks
+                .iter()
+                .map(|&i| &frames[i].inputs.posmap)
+                .collect::<Vec<_>>(),
+            0,
+        )?;
         let out = model.net.forward(&posmap, &pixels, &uv, &pq, true)?;
         let b = picks.len();
-        let t = Tensor::cat(&picks.iter().map(|&i| &frames[i].frames).collect::<Vec<_>>(), 0)?; // [B*K, 3, 3]
+        let t = Tensor::cat(
+            &picks.iter().map(|&i| &frames[i].frames).collect::<Vec<_>>(),
+            0,
+        )?; // [B*K, 3, 3]
         let tt = t.transpose(1, 2)?.contiguous()?;
-        let local = |x: &Tensor| -> Result<Tensor, NetsError> { Ok(x.reshape((b * k, m, 3))?.matmul(&tt)?) };
+        let local = |x: &Tensor| -> Result<Tensor, NetsError> {
+            Ok(x.reshape((b * k, m, 3))?.matmul(&tt)?)
+        };
         let offsets = local(&out.residuals)?; // [B*K, M, 3], metres
         let normals = normalize_last(&local(&out.normals)?)?;
         let mut terms = [0f64; 3];
         let mut loss = (offsets.sqr()?.mean_all()? * options.w_rgl)?;
         for (j, &i) in picks.iter().enumerate() {
             let f = &frames[i];
-            let pred = offsets.narrow(0, j * k, k)?.broadcast_add(&f.base_m.unsqueeze(1)?)?.reshape((k * m, 3))?;
+            let pred = offsets
+                .narrow(0, j * k, k)?
+                .broadcast_add(&f.base_m.unsqueeze(1)?)?
+                .reshape((k * m, 3))?;
             let pred_n = normals.narrow(0, j * k, k)?.reshape((k * m, 3))?;
             let pred_v = to_points(&pred)?;
             let to_pred = index_tensor(&nearest(&f.truth, &pred_v)?)?;
             let to_truth = index_tensor(&nearest(&pred_v, &f.truth)?)?;
-            let s2m = (pred.index_select(&to_pred, 0)? - &f.truth_points)?.sqr()?.sum(D::Minus1)?.mean_all()?;
+            let s2m = (pred.index_select(&to_pred, 0)? - &f.truth_points)?
+                .sqr()?
+                .sum(D::Minus1)?
+                .mean_all()?;
             let tn = f.truth_normals.index_select(&to_truth, 0)?;
             let gap = (f.truth_points.index_select(&to_truth, 0)? - &pred)?;
             let m2s = (gap * &tn)?.sum(D::Minus1)?.sqr()?.mean_all()?;
@@ -310,7 +399,9 @@ pub fn train(
                 sample = (sample + (normal.clone() * options.w_normal)?)?;
                 if let Some(c) = &out.colors {
                     let pc = c.narrow(0, j, 1)?.reshape((k * m, 3))?;
-                    let lc = (pc - f.truth_colors.index_select(&to_truth, 0)?)?.abs()?.mean_all()?;
+                    let lc = (pc - f.truth_colors.index_select(&to_truth, 0)?)?
+                        .abs()?
+                        .mean_all()?;
                     sample = (sample + (lc * options.w_color)?)?;
                 }
             }
@@ -321,11 +412,20 @@ pub fn train(
         }
         let total = f64::from(loss.to_scalar::<f32>()?);
         if !total.is_finite() {
-            return Err(NetsError::Invalid(format!("the loss became {total} at step {}", step + 1)));
+            return Err(NetsError::Invalid(format!(
+                "the loss became {total} at step {}",
+                step + 1
+            )));
         }
         let grads = loss.backward()?;
         adam.step(&grads)?;
-        let record = StepLoss { step: step + 1, total, s2m: terms[0], m2s: terms[1], normal: terms[2] };
+        let record = StepLoss {
+            step: step + 1,
+            total,
+            s2m: terms[0],
+            m2s: terms[1],
+            normal: terms[2],
+        };
         if let Some(p) = progress {
             p(&record);
         }
