@@ -3,7 +3,8 @@
 //! Geometry processing for garments on human bodies, after two papers: *DARTs: Deformable Animation
 //! Ready Templates for Clothing Humans* (feature lines on a body, nine garment templates cut along
 //! them, a template deformed so its lines follow target lines) and *SCALE: Modeling Clothed Humans
-//! with a Surface Codec of Articulated Local Elements* (a clothed body as local patches on the body).
+//! with a Surface Codec of Articulated Local Elements* (a clothed body as local patches on the body,
+//! predicted by a UNet and an MLP: `nets::scale`).
 //! Its core is a sparse solver: validated half-edge triangle meshes, the cotangent Laplacian and mass
 //! matrices at libigl's precision, and a Cholesky-prefactored ARAP (as-rigid-as-possible) solver.
 //!
@@ -22,6 +23,7 @@
 //! | 5 | [`template`] | the 13 body lines and nine garment templates |
 //! | 6 | [`fit`] | template lines to target lines, with a body or scan prior; synthetic evaluation |
 //! | 7 | [`anim`] | rigs, skinning, motion, the dressed-body animation pipeline, glTF |
+//! | 8 | `nets` (feature `nets`) | the SCALE plug-in: positional map, local frames, network, training, evaluation |
 //!
 //! Each module returns its own typed error; [`Error`] wraps them all for applications.
 //!
