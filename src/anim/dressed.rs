@@ -41,21 +41,7 @@ impl Dressed {
     /// A [`crate::io::FileError`] when a file cannot be read or parsed, an
     /// [`super::AnimError`] when the rig, the weights or the transfer are invalid.
     pub fn load(body: &Path, rig: &Path, weights: &Path, garment: Template) -> crate::Result<Self> {
-        let body = crate::io::read_trimesh(body)?;
-        let joints_path = rig.with_file_name("rig_joints.json");
-        let joints = joints_path
-            .exists()
-            .then(|| RigJoints::from_json_file(&joints_path))
-            .transpose()?;
-        let source = match &joints {
-            Some(joints) => JointSource::Base {
-                body: body.positions.as_slice(),
-                joints,
-            },
-            None => JointSource::DefaultPositions,
-        };
-        let rig = Rig::from_json_file(rig, source)?;
-        let (body_weights, _) = SkinWeights::from_json_file(weights, &rig, body.n_vertices())?;
+        let (body, rig, body_weights) = load_rigged_body(body, rig, weights)?;
         let garment_weights = transfer_weights(
             &body,
             &body_weights,
@@ -71,6 +57,35 @@ impl Dressed {
             garment_weights,
         })
     }
+}
+
+/// Loads a body, its rig and its skin weights as [`Dressed::load`] does (joints from
+/// `rig_joints.json` beside the rig when it exists), without a garment.
+///
+/// # Errors
+/// A [`crate::io::FileError`] when a file cannot be read or parsed, an [`super::AnimError`] when
+/// the rig or the weights are invalid.
+pub fn load_rigged_body(
+    body: &Path,
+    rig: &Path,
+    weights: &Path,
+) -> crate::Result<(TriMesh, Rig, SkinWeights)> {
+    let body = crate::io::read_trimesh(body)?;
+    let joints_path = rig.with_file_name("rig_joints.json");
+    let joints = joints_path
+        .exists()
+        .then(|| RigJoints::from_json_file(&joints_path))
+        .transpose()?;
+    let source = match &joints {
+        Some(joints) => JointSource::Base {
+            body: body.positions.as_slice(),
+            joints,
+        },
+        None => JointSource::DefaultPositions,
+    };
+    let rig = Rig::from_json_file(rig, source)?;
+    let (weights, _) = SkinWeights::from_json_file(weights, &rig, body.n_vertices())?;
+    Ok((body, rig, weights))
 }
 
 /// One posed frame.

@@ -42,7 +42,7 @@ mod weights;
 
 pub use animation::{animate, motion_for, parse_frame_range, Animation};
 pub use bvh::{Bvh, BvhJoint, Channel};
-pub use dressed::{pose_frame, Dressed, PosedFrame};
+pub use dressed::{load_rigged_body, pose_frame, Dressed, PosedFrame};
 pub use error::{AnimError, BvhError, BvhErrorKind};
 pub use gltf::GLTF_METRES_PER_BODY_UNIT;
 pub use gltf::{glb_bytes, write_glb, GlbScene};

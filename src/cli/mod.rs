@@ -5,6 +5,8 @@ mod deform;
 mod fit;
 mod info;
 mod laplacian;
+#[cfg(feature = "nets")]
+mod scale;
 mod templates;
 
 use std::path::PathBuf;
@@ -63,6 +65,12 @@ enum Command {
         #[command(subcommand)]
         action: templates::TemplatesAction,
     },
+    /// The SCALE plug-in: inference on the bundled body, training data.
+    #[cfg(feature = "nets")]
+    Scale {
+        #[command(subcommand)]
+        action: scale::ScaleAction,
+    },
     /// Triangulate a mesh (darts' rule) and write it as OBJ, OFF or PLY.
     Convert {
         /// OBJ or OFF file.
@@ -101,6 +109,8 @@ pub fn run(cli: Cli) -> darts::Result<()> {
         }
         Command::Animate(args) => animate::run(&args).map(|_| ()),
         Command::Templates { action } => templates::run(&action),
+        #[cfg(feature = "nets")]
+        Command::Scale { action } => scale::run(&action),
         Command::Convert {
             input,
             output,

@@ -30,18 +30,65 @@ where
     remove_stale_temporaries(path);
     let tmp = temporary_path(path);
     let _guard = cleanup::register(&tmp);
-    let result = (|| {
-        let file = File::create(&tmp)?;
-        let mut w = BufWriter::with_capacity(1 << 20, file);
-        fill(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
+    let result = write_synced(&tmp, fill).and_then(|()| std::fs::rename(&tmp, path));
     result.map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
         FileError::io(path, e)
     })
+}
+
+/// The filler of one file of [`write_atomic_all`].
+pub type Fill<'a> = Box<dyn FnOnce(&mut BufWriter<File>) -> std::io::Result<()> + 'a>;
+
+/// Writes several files so that either all of them appear or none does: each is written into its
+/// temporary file (as [`write_atomic`] does) and only when every one is complete are they renamed
+/// over their targets, in order.
+///
+/// # Errors
+///
+/// [`FileError::Io`] naming the file whose temporary could not be created, written or flushed, or
+/// renamed; every temporary file is then removed, and no target has changed unless a rename
+/// after the first failed (renames within a directory do not fail in practice).
+pub fn write_atomic_all(files: Vec<(&Path, Fill<'_>)>) -> Result<(), FileError> {
+    let mut staged = Vec::with_capacity(files.len());
+    let mut result = Ok(());
+    for (path, fill) in files {
+        remove_stale_temporaries(path);
+        let tmp = temporary_path(path);
+        let guard = cleanup::register(&tmp);
+        let written = write_synced(&tmp, fill);
+        staged.push((tmp, path, guard));
+        if let Err(e) = written {
+            result = Err(FileError::io(path, e));
+            break;
+        }
+    }
+    if result.is_ok() {
+        for (tmp, path, _) in &staged {
+            if let Err(e) = std::fs::rename(tmp, path) {
+                result = Err(FileError::io(path, e));
+                break;
+            }
+        }
+    }
+    if result.is_err() {
+        for (tmp, _, _) in &staged {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+    result
+}
+
+/// Creates `tmp`, fills it through a buffered writer and flushes it to disk.
+fn write_synced<F>(tmp: &Path, fill: F) -> std::io::Result<()>
+where
+    F: FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+{
+    let file = File::create(tmp)?;
+    let mut w = BufWriter::with_capacity(1 << 20, file);
+    fill(&mut w)?;
+    let file = w.into_inner().map_err(|e| e.into_error())?;
+    file.sync_all()
 }
 
 /// Removes `.NAME.tmp-PID-N` files beside `path` whose process `PID` is no longer alive.

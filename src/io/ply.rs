@@ -65,6 +65,84 @@ pub fn write_ply(
     })
 }
 
+/// Writes an oriented, colored point set as binary little-endian PLY, atomically: vertex
+/// properties `x y z` (`double`), `nx ny nz` (`float`), `red green blue` (`uchar`, from colors in
+/// `[0, 1]`, clamped; NaN counts as 0), and a `face` element with `triangles` (indices into the
+/// points; none is allowed). darts' reader ([`super::read_mesh_file`]) reads the positions and the
+/// faces back.
+///
+/// # Errors
+///
+/// [`FileError::Io`] naming `path` when `normals` or `colors` do not have one entry per point, when
+/// a triangle names a point that does not exist, or when the file cannot be written (the target is
+/// then left as it was).
+pub fn write_oriented_ply(
+    path: &Path,
+    points: &[Vec3],
+    normals: &[Vec3],
+    colors: &[[f32; 3]],
+    triangles: &[[usize; 3]],
+) -> Result<(), FileError> {
+    write_atomic(path, |w| {
+        encode_oriented_ply(w, points, normals, colors, triangles)
+    })
+}
+
+/// Encodes what [`write_oriented_ply`] writes into `w` (for callers that stage several files).
+///
+/// # Errors
+///
+/// [`std::io::ErrorKind::InvalidInput`] when `normals` or `colors` do not have one entry per point
+/// or a triangle names a point that does not exist; any error of `w`.
+pub fn encode_oriented_ply(
+    w: &mut impl Write,
+    points: &[Vec3],
+    normals: &[Vec3],
+    colors: &[[f32; 3]],
+    triangles: &[[usize; 3]],
+) -> std::io::Result<()> {
+    let invalid = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, m);
+    let n = points.len();
+    if normals.len() != n || colors.len() != n {
+        return Err(invalid(format!(
+            "{n} points, {} normals and {} colors: expected one of each per point",
+            normals.len(),
+            colors.len()
+        )));
+    }
+    if let Some(t) = triangles.iter().find(|t| t.iter().any(|&i| i >= n)) {
+        return Err(invalid(format!(
+            "triangle {t:?} names a point beyond the {n} points"
+        )));
+    }
+    if n > i32::MAX as usize {
+        return Err(invalid(format!("{n} points do not fit PLY int indices")));
+    }
+    write!(
+        w,
+        "ply\nformat binary_little_endian 1.0\ncomment written by darts\nelement vertex {n}\nproperty double x\nproperty double y\nproperty double z\nproperty float nx\nproperty float ny\nproperty float nz\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        triangles.len()
+    )?;
+    let byte = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
+    for ((p, nv), c) in points.iter().zip(normals).zip(colors) {
+        for x in [p.x, p.y, p.z] {
+            w.write_all(&x.to_le_bytes())?;
+        }
+        for x in [nv.x, nv.y, nv.z] {
+            w.write_all(&(x as f32).to_le_bytes())?;
+        }
+        w.write_all(&c.map(byte))?;
+    }
+    for t in triangles {
+        w.write_all(&[3u8])?;
+        for &i in t {
+            // Checked above: every index is below n <= i32::MAX.
+            w.write_all(&(i as i32).to_le_bytes())?;
+        }
+    }
+    Ok(())
+}
+
 /// A scalar type of a PLY property.
 #[derive(Clone, Copy, Debug)]
 enum Scalar {

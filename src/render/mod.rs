@@ -707,6 +707,16 @@ pub fn compose_panels(
 ///
 /// [`FileError::Io`] on `path` when the image cannot be encoded or the file cannot be written.
 pub fn save_png(path: &Path, img: &RgbImage) -> Result<(), FileError> {
+    let bytes = encode_png(img).map_err(|e| FileError::io(path, e))?;
+    write_atomic(path, |w| w.write_all(&bytes))
+}
+
+/// Encodes `img` as PNG in memory (what [`save_png`] writes).
+///
+/// # Errors
+///
+/// The encoder's error, as an [`std::io::Error`].
+pub fn encode_png(img: &RgbImage) -> std::io::Result<Vec<u8>> {
     let mut bytes = Vec::new();
     image::codecs::png::PngEncoder::new(&mut bytes)
         .write_image(
@@ -715,6 +725,6 @@ pub fn save_png(path: &Path, img: &RgbImage) -> Result<(), FileError> {
             img.height(),
             image::ExtendedColorType::Rgb8,
         )
-        .map_err(|e| FileError::io(path, std::io::Error::other(e)))?;
-    write_atomic(path, |w| w.write_all(&bytes))
+        .map_err(std::io::Error::other)?;
+    Ok(bytes)
 }

@@ -4,9 +4,11 @@
 mod checkpoint;
 mod fast_decoder;
 mod fast_softplus;
+pub mod infer;
 mod layers;
 mod model;
 mod params;
+pub mod picture;
 mod predictor;
 
 pub use checkpoint::CONFIG_KEY;

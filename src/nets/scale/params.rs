@@ -178,9 +178,7 @@ pub fn save_safetensors(
 /// # Errors
 /// [`NetsError::File`] when the file cannot be read, [`NetsError::BadFile`] when it is not a
 /// valid safetensors file.
-pub fn load_safetensors(
-    path: &Path,
-) -> Result<(NamedTensors, HashMap<String, String>), NetsError> {
+pub fn load_safetensors(path: &Path) -> Result<(NamedTensors, HashMap<String, String>), NetsError> {
     let bytes = std::fs::read(path).map_err(|e| crate::io::FileError::io(path, e))?;
     let bad = |m: String| NetsError::BadFile {
         path: path.to_path_buf(),

@@ -17,8 +17,8 @@ use super::model::ScaleNet;
 use super::params::load_safetensors;
 use crate::math::Vec3;
 use crate::nets::{
-    adaptive_counts, patch_areas, patch_samples, pixel_frames, regular_grid, FrameConvention, NetsError, OrientedPoints,
-    UvLayout, UvRaster,
+    adaptive_counts, patch_areas, patch_samples, pixel_frames, regular_grid, FrameConvention,
+    NetsError, OrientedPoints, UvLayout, UvRaster,
 };
 
 /// Metadata keys of a model file besides the network's config.
@@ -112,12 +112,25 @@ impl ScaleModel {
     ///
     /// # Errors
     /// [`NetsError::Invalid`] when `meters_per_unit` is not a positive finite number.
-    pub fn new(net: ScaleNet, raster: UvRaster, convention: FrameConvention, meters_per_unit: f64) -> Result<Self, NetsError> {
+    pub fn new(
+        net: ScaleNet,
+        raster: UvRaster,
+        convention: FrameConvention,
+        meters_per_unit: f64,
+    ) -> Result<Self, NetsError> {
         if !(meters_per_unit.is_finite() && meters_per_unit > 0.0) {
-            return Err(NetsError::Invalid(format!("metres per unit {meters_per_unit} is not positive")));
+            return Err(NetsError::Invalid(format!(
+                "metres per unit {meters_per_unit} is not positive"
+            )));
         }
         let fast = FastDecoder::new(&net.decoder)?;
-        Ok(Self { net, raster, convention, meters_per_unit, fast })
+        Ok(Self {
+            net,
+            raster,
+            convention,
+            meters_per_unit,
+            fast,
+        })
     }
 
     /// Re-folds the decoder after the network's weights changed (training).
@@ -137,15 +150,28 @@ impl ScaleModel {
     /// metadata lacks an entry or holds a bad one.
     pub fn load(path: &Path, layout: &UvLayout) -> Result<Self, NetsError> {
         let (_, meta) = load_safetensors(path)?;
-        let bad = |m: String| NetsError::BadFile { path: path.to_path_buf(), message: m };
-        let get = |k: &str| meta.get(k).ok_or_else(|| bad(format!("metadata has no `{k}` (not a darts SCALE model file)")));
-        let resolution: usize = get(RESOLUTION_KEY)?.parse().map_err(|_| bad(format!("bad `{RESOLUTION_KEY}`")))?;
+        let bad = |m: String| NetsError::BadFile {
+            path: path.to_path_buf(),
+            message: m,
+        };
+        let get = |k: &str| {
+            meta.get(k).ok_or_else(|| {
+                bad(format!(
+                    "metadata has no `{k}` (not a darts SCALE model file)"
+                ))
+            })
+        };
+        let resolution: usize = get(RESOLUTION_KEY)?
+            .parse()
+            .map_err(|_| bad(format!("bad `{RESOLUTION_KEY}`")))?;
         let convention = match get(CONVENTION_KEY)?.as_str() {
             "official" => FrameConvention::Official,
             "unit-edges" => FrameConvention::UnitEdges,
             other => return Err(bad(format!("unknown frame convention `{other}`"))),
         };
-        let mpu: f64 = get(UNITS_KEY)?.parse().map_err(|_| bad(format!("bad `{UNITS_KEY}`")))?;
+        let mpu: f64 = get(UNITS_KEY)?
+            .parse()
+            .map_err(|_| bad(format!("bad `{UNITS_KEY}`")))?;
         let net = ScaleNet::load(path, None)?;
         let raster = UvRaster::new(layout, resolution)?;
         Self::new(net, raster, convention, mpu)
@@ -157,7 +183,10 @@ impl ScaleModel {
     /// [`NetsError::File`] when `path` cannot be written.
     pub fn save(&self, path: &Path, mut extra: HashMap<String, String>) -> Result<(), NetsError> {
         extra.insert(RESOLUTION_KEY.into(), self.raster.resolution().to_string());
-        extra.insert(CONVENTION_KEY.into(), convention_name(self.convention).into());
+        extra.insert(
+            CONVENTION_KEY.into(),
+            convention_name(self.convention).into(),
+        );
         extra.insert(UNITS_KEY.into(), self.meters_per_unit.to_string());
         self.net.save(path, extra)
     }
@@ -180,7 +209,12 @@ impl ScaleModel {
         }
         let dev = Device::Cpu;
         let posmap = Tensor::from_vec(planar, (1, 3, r, r), &dev)?;
-        let flat: Vec<u32> = self.raster.flat_indices().iter().map(|&f| f as u32).collect();
+        let flat: Vec<u32> = self
+            .raster
+            .flat_indices()
+            .iter()
+            .map(|&f| f as u32)
+            .collect();
         let k = flat.len();
         let pixels = Tensor::from_vec(flat, k, &dev)?;
         let uv: Vec<f32> = self.raster.uv_coords().into_iter().flatten().collect();
@@ -195,7 +229,13 @@ impl ScaleModel {
             .into_iter()
             .map(|t| t * to_m)
             .collect();
-        Ok(ModelInputs { posmap, pixels, uv, base: map.points, frames })
+        Ok(ModelInputs {
+            posmap,
+            pixels,
+            uv,
+            base: map.points,
+            frames,
+        })
     }
 
     /// Predicts the clothed body for the body at `positions` (the layout's vertex order, body
@@ -211,7 +251,10 @@ impl ScaleModel {
         let t2 = Instant::now();
         let (k, f) = (x.base.len(), features.dim(1)?);
         let r = self.raster.resolution();
-        let per_pixel = features.reshape((f, r * r))?.index_select(&x.pixels, 1)?.t()?;
+        let per_pixel = features
+            .reshape((f, r * r))?
+            .index_select(&x.pixels, 1)?
+            .t()?;
         let patch = Tensor::cat(&[&per_pixel, &x.uv], 1)?.contiguous()?;
         let counts: Vec<usize> = match sampling {
             Sampling::Grid(g) if g >= 1 => vec![g * g; k],
@@ -220,16 +263,26 @@ impl ScaleModel {
                     let first = self.decode(&patch, &x, &vec![16; k], true)?;
                     adaptive_counts(&patch_areas(&first.points, 4)?, total)?
                 } else {
-                    (0..k).map(|i| total / k + usize::from(i < total % k)).collect()
+                    (0..k)
+                        .map(|i| total / k + usize::from(i < total % k))
+                        .collect()
                 }
             }
-            _ => return Err(NetsError::Invalid(format!("sampling {sampling:?} gives no points"))),
+            _ => {
+                return Err(NetsError::Invalid(format!(
+                    "sampling {sampling:?} gives no points"
+                )))
+            }
         };
         let decoded = self.decode(&patch, &x, &counts, matches!(sampling, Sampling::Grid(_)))?;
         let t3 = Instant::now();
         Ok(Prediction {
             points: decoded,
-            patch_of_point: counts.iter().enumerate().flat_map(|(i, &n)| std::iter::repeat_n(i as u32, n)).collect(),
+            patch_of_point: counts
+                .iter()
+                .enumerate()
+                .flat_map(|(i, &n)| std::iter::repeat_n(i as u32, n))
+                .collect(),
             grid: match sampling {
                 Sampling::Grid(g) => Some(g),
                 _ => None,
@@ -244,7 +297,13 @@ impl ScaleModel {
 
     /// Decodes `counts[k]` points on patch `k` (a regular grid when `grid` and the count is a
     /// square, else [`patch_samples`]) and moves them to body space.
-    fn decode(&self, patch: &Tensor, x: &ModelInputs, counts: &[usize], grid: bool) -> Result<OrientedPoints, NetsError> {
+    fn decode(
+        &self,
+        patch: &Tensor,
+        x: &ModelInputs,
+        counts: &[usize],
+        grid: bool,
+    ) -> Result<OrientedPoints, NetsError> {
         let n: usize = counts.iter().sum();
         let mut rows = Vec::with_capacity(n);
         let mut pq = Vec::with_capacity(2 * n);
@@ -252,7 +311,11 @@ impl ScaleModel {
         for (k, &c) in counts.iter().enumerate() {
             let samples = cache.entry(c).or_insert_with(|| {
                 let g = (c as f64).sqrt().round() as usize;
-                if grid && g * g == c { regular_grid(g) } else { patch_samples(c) }
+                if grid && g * g == c {
+                    regular_grid(g)
+                } else {
+                    patch_samples(c)
+                }
             });
             for s in samples.iter() {
                 rows.push(k as u32);
@@ -265,19 +328,37 @@ impl ScaleModel {
         let (res, nrm, col) = self.fast.forward(patch, &rows_t, &pq)?;
         let res = res.flatten_all()?.to_vec1::<f32>()?;
         let nrm = nrm.flatten_all()?.to_vec1::<f32>()?;
-        let col = col.map(|c| c.flatten_all().and_then(|c| c.to_vec1::<f32>())).transpose()?;
+        let col = col
+            .map(|c| c.flatten_all().and_then(|c| c.to_vec1::<f32>()))
+            .transpose()?;
         let unit = 1.0 / self.meters_per_unit;
-        let mut out = OrientedPoints { points: Vec::with_capacity(n), normals: Vec::with_capacity(n), colors: Vec::with_capacity(n) };
+        let mut out = OrientedPoints {
+            points: Vec::with_capacity(n),
+            normals: Vec::with_capacity(n),
+            colors: Vec::with_capacity(n),
+        };
         for (i, &k) in rows.iter().enumerate() {
             let t = &x.frames[k as usize];
-            let r = Vec3::new(f64::from(res[3 * i]), f64::from(res[3 * i + 1]), f64::from(res[3 * i + 2]));
-            let nv = Vec3::new(f64::from(nrm[3 * i]), f64::from(nrm[3 * i + 1]), f64::from(nrm[3 * i + 2]));
+            let r = Vec3::new(
+                f64::from(res[3 * i]),
+                f64::from(res[3 * i + 1]),
+                f64::from(res[3 * i + 2]),
+            );
+            let nv = Vec3::new(
+                f64::from(nrm[3 * i]),
+                f64::from(nrm[3 * i + 1]),
+                f64::from(nrm[3 * i + 2]),
+            );
             out.points.push(x.base[k as usize] + t * r * unit);
             let normal = (t * nv).try_normalize(0.0).unwrap_or_else(Vec3::zeros);
             out.normals.push(normal);
             out.colors.push(match &col {
                 Some(c) => [c[3 * i], c[3 * i + 1], c[3 * i + 2]],
-                None => [0.5 + 0.5 * normal.x as f32, 0.5 + 0.5 * normal.y as f32, 0.5 + 0.5 * normal.z as f32],
+                None => [
+                    0.5 + 0.5 * normal.x as f32,
+                    0.5 + 0.5 * normal.y as f32,
+                    0.5 + 0.5 * normal.z as f32,
+                ],
             });
         }
         Ok(out)

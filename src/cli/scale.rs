@@ -1,0 +1,168 @@
+//! `darts scale`: the command line of the SCALE plug-in ([`darts::nets::scale`]): inference on
+//! the bundled body ([`darts::nets::scale::infer`]) and the training data
+//! ([`darts::nets::build_dataset`]).
+
+use std::ops::Range;
+use std::path::PathBuf;
+
+use darts::anim::parse_frame_range;
+use darts::nets::scale::infer::{infer, write_inference, BodyFiles, PoseChoice, ScaleBody};
+use darts::nets::scale::{Sampling, ScaleModel};
+use darts::nets::{build_dataset, DatasetOptions};
+use darts::template::Category;
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// `darts scale` sub-commands (one variant per action; add more here).
+#[derive(clap::Subcommand, Debug)]
+pub enum ScaleAction {
+    /// Predict the clothed body at a pose: an oriented PLY (with patch triangles for grid
+    /// sampling, usable as `darts fit --scan`) and optionally a picture.
+    Infer(InferArgs),
+    /// Build SCALE's training data for a garment (posed, dressed, sampled frames of the clip).
+    Data(DataArgs),
+}
+
+/// `darts scale infer` options.
+#[derive(clap::Args, Debug, Clone)]
+pub struct InferArgs {
+    /// The model file (a darts SCALE safetensors).
+    #[arg(long)]
+    pub weights: PathBuf,
+    /// A frame of --motion (0-based) or a pose JSON; default: the rest pose.
+    #[arg(long)]
+    pub pose: Option<String>,
+    /// The BVH clip of a frame --pose.
+    #[arg(long, default_value = "data/motion/01_01.bvh")]
+    pub motion: PathBuf,
+    /// Points per patch: grid:G (G x G), uniform:N or adaptive:N (N in total).
+    #[arg(long, default_value = "grid:4", value_parser = parse_sampling)]
+    pub sampling: Sampling,
+    /// The body in the rig's rest pose (decimetres, Y up).
+    #[arg(long, default_value = "data/makehuman/body_apose.obj")]
+    pub body: PathBuf,
+    /// The rig (MPFB JSON).
+    #[arg(long, default_value = "data/makehuman/rig.cmu_mb.json")]
+    pub rig: PathBuf,
+    /// The body's skin weights for the rig (MPFB/Anny JSON).
+    #[arg(long, default_value = "data/makehuman/weights.cmu_mb.json")]
+    pub weights_file: PathBuf,
+    /// The body with its UV layout.
+    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj")]
+    pub uv: PathBuf,
+    /// Output PLY.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Output PNG (front and side views of the points).
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+}
+
+/// `darts scale data` options.
+#[derive(clap::Args, Debug, Clone)]
+pub struct DataArgs {
+    /// Garment category (e.g. skirt, long-sleeve-upper, long-pants).
+    #[arg(long, default_value = "skirt")]
+    pub garment: String,
+    /// Every stride-th frame is used.
+    #[arg(long, default_value_t = DatasetOptions::default().stride)]
+    pub stride: usize,
+    /// Points per frame.
+    #[arg(long, default_value_t = DatasetOptions::default().points)]
+    pub points: usize,
+    /// Source frames `A..B` (half-open); default: the whole clip.
+    #[arg(long, value_parser = parse_frame_range)]
+    pub frames: Option<Range<usize>>,
+    /// The repository root holding data/ (body, rig, weights, clip, templates).
+    #[arg(long, default_value = ".")]
+    pub root: PathBuf,
+    /// Output dataset (safetensors).
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// Parses `grid:G`, `uniform:N` or `adaptive:N`.
+///
+/// # Errors
+/// A message naming the text when it is not of that form.
+pub fn parse_sampling(s: &str) -> Result<Sampling, String> {
+    let bad = || format!("expected grid:G, uniform:N or adaptive:N with a whole number, got {s:?}");
+    let (kind, n) = s.split_once(':').ok_or_else(bad)?;
+    let n: usize = n.parse().map_err(|_| bad())?;
+    match kind {
+        "grid" => Ok(Sampling::Grid(n)),
+        "uniform" => Ok(Sampling::Uniform(n)),
+        "adaptive" => Ok(Sampling::Adaptive(n)),
+        _ => Err(bad()),
+    }
+}
+
+/// Runs a `darts scale` action.
+pub fn run(action: &ScaleAction) -> darts::Result<()> {
+    match action {
+        ScaleAction::Infer(args) => run_infer(args),
+        ScaleAction::Data(args) => run_data(args),
+    }
+}
+
+fn run_infer(args: &InferArgs) -> darts::Result<()> {
+    let body = ScaleBody::load(&BodyFiles {
+        body: args.body.clone(),
+        rig: args.rig.clone(),
+        weights: args.weights_file.clone(),
+        uv: args.uv.clone(),
+    })?;
+    let pose = PoseChoice::parse(args.pose.as_deref(), &args.motion).pose(&body.rig)?;
+    let model = ScaleModel::load(&args.weights, &body.layout)?;
+    let result = infer(&model, &body, &pose, args.sampling)?;
+    write_inference(&result, &args.output, args.png.as_deref())?;
+    let t = result.times;
+    let dropped = match result.dropped_triangles {
+        0 => String::new(),
+        n => format!(" ({n} collapsed triangles left out)"),
+    };
+    println!(
+        "scale infer: {} points on {} patches, {} triangles{dropped}; posmap {:.1} ms, UNet {:.1} ms, MLP {:.1} ms; wrote {}{}",
+        result.patches.points.len(),
+        result.patches.n_patches(),
+        result.patches.triangles.len(),
+        1e3 * t.posmap,
+        1e3 * t.unet,
+        1e3 * t.mlp,
+        args.output.display(),
+        args.png.as_deref().map(|p| format!(" and {}", p.display())).unwrap_or_default()
+    );
+    Ok(())
+}
+
+fn run_data(args: &DataArgs) -> darts::Result<()> {
+    let category: Category = args.garment.parse()?;
+    let defaults = DatasetOptions::default();
+    let options = DatasetOptions {
+        category,
+        stride: args.stride,
+        points: args.points,
+        frames: args.frames.clone().unwrap_or(defaults.frames.clone()),
+        ..defaults
+    };
+    let bar = ProgressBar::new(options.frame_indices().len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>20} [{bar:30}] {pos}/{len} frames  {msg}")
+            .expect("the progress template is valid")
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(category.name());
+    let tick = |done: usize, _total: usize| bar.set_position(done as u64);
+    let data = build_dataset(&args.root, &options, Some(&tick));
+    bar.finish_and_clear();
+    let data = data?;
+    data.save(&args.output)?;
+    println!(
+        "scale data: {} frames ({} train, {} test) of {} points, {category}; wrote {}",
+        data.len(),
+        data.indices(darts::nets::Split::Train).len(),
+        data.indices(darts::nets::Split::Test).len(),
+        options.points,
+        args.output.display()
+    );
+    Ok(())
+}
