@@ -1,0 +1,322 @@
+//! `darts scale infer` and the patch seam on an untrained SCALE model: point counts of every
+//! sampling, unit normals, the oriented PLY read back, both outputs or neither, typed errors for
+//! bad inputs, and a fit onto a prediction.
+#![cfg(feature = "nets")]
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use darts::anim::{AnimError, Pose};
+use darts::fit::{fit_files, FitFiles, FitOptions};
+use darts::math::Vec3;
+use darts::nets::scale::infer::{
+    infer, infer_positions, write_inference, BodyFiles, PoseChoice, ScaleBody,
+};
+use darts::nets::scale::{Sampling, ScaleConfig, ScaleModel, ScaleNet};
+use darts::nets::{FrameConvention, NetsError, PatchSource, SampledScale, UvRaster};
+use darts::template::{Category, Template};
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn body() -> &'static ScaleBody {
+    static BODY: OnceLock<ScaleBody> = OnceLock::new();
+    BODY.get_or_init(|| ScaleBody::load(&BodyFiles::bundled(root())).expect("bundled body"))
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("darts-nets-infer-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temporary directory");
+    dir
+}
+
+/// An untrained model (seeded) saved as a darts model file, and the file.
+fn model() -> &'static (ScaleModel, PathBuf) {
+    static MODEL: OnceLock<(ScaleModel, PathBuf)> = OnceLock::new();
+    MODEL.get_or_init(|| {
+        let net = ScaleNet::new(ScaleConfig::default(), 7).expect("network");
+        let raster = UvRaster::new(&body().layout, 32).expect("raster");
+        let m = ScaleModel::new(net, raster, FrameConvention::UnitEdges, 0.1).expect("model");
+        let path = temp_dir("model").join("untrained.safetensors");
+        m.save(&path, HashMap::new()).expect("save");
+        (
+            ScaleModel::load(&path, &body().layout).expect("load back"),
+            path,
+        )
+    })
+}
+
+fn k() -> usize {
+    model().0.raster.flat_indices().len()
+}
+
+fn rest_positions() -> Vec<Vec3> {
+    body()
+        .normalized_positions(&Pose::rest(body().rig.len()))
+        .expect("rest pose")
+}
+
+#[test]
+fn grid_sampling_gives_sixteen_points_per_patch_with_unit_normals_and_triangles() {
+    let (m, _) = model();
+    let r = infer(m, body(), &Pose::rest(body().rig.len()), Sampling::Grid(4)).unwrap();
+    let p = &r.patches;
+    assert_eq!(k(), 637, "darts' valid pixels at 32x32");
+    assert_eq!(p.points.len(), k() * 16);
+    assert_eq!(p.n_patches(), k());
+    assert_eq!(p.triangles.len() + r.dropped_triangles, k() * 18);
+    for n in &p.points.normals {
+        assert!((n.norm() - 1.0).abs() < 1e-6, "normal {n:?} is not unit");
+    }
+    // The seam gives the same points for the default sampling.
+    let seam = m.patches(&rest_positions()).unwrap();
+    assert_eq!(seam.points.len(), k() * 16);
+    assert_eq!(seam.triangles.len(), k() * 18);
+}
+
+#[test]
+fn uniform_and_adaptive_sampling_give_exactly_n_points() {
+    let (m, _) = model();
+    let positions = rest_positions();
+    for sampling in [
+        Sampling::Uniform(12768),
+        Sampling::Uniform(1000),
+        Sampling::Adaptive(12768),
+        Sampling::Adaptive(999),
+    ] {
+        let n = match sampling {
+            Sampling::Uniform(n) | Sampling::Adaptive(n) => n,
+            Sampling::Grid(_) => unreachable!("only totals here"),
+        };
+        let p = SampledScale { model: m, sampling }
+            .patches(&positions)
+            .unwrap();
+        assert_eq!(p.points.len(), n, "{sampling:?}");
+        assert_eq!(p.patch_of_point.len(), n);
+        assert!(p.triangles.is_empty(), "no triangles without a grid");
+        assert!(p
+            .points
+            .normals
+            .iter()
+            .all(|v| (v.norm() - 1.0).abs() < 1e-6));
+    }
+}
+
+#[test]
+fn the_ply_reads_back_as_a_valid_mesh() {
+    let (m, _) = model();
+    let r = infer(m, body(), &Pose::rest(body().rig.len()), Sampling::Grid(4)).unwrap();
+    let dir = temp_dir("ply");
+    let ply = dir.join("points.ply");
+    let png = dir.join("points.png");
+    write_inference(&r, &ply, Some(&png)).unwrap();
+    let file = darts::io::read_mesh_file(&ply).unwrap();
+    assert_eq!(
+        file.positions, r.patches.points.points,
+        "positions are written as doubles"
+    );
+    assert_eq!(file.faces.len(), r.patches.triangles.len());
+    for (f, t) in file.faces.iter().zip(&r.patches.triangles) {
+        assert_eq!(f, t.map(|i| i as u32).as_slice());
+    }
+    let mesh = darts::io::read_trimesh(&ply).expect("the strict reader accepts the patch soup");
+    assert_eq!(mesh.n_vertices(), r.patches.points.len());
+    let img = image::open(&png).unwrap();
+    assert!(img.width() > 0 && img.height() > 0);
+}
+
+#[test]
+fn oriented_ply_round_trips_points_without_faces() {
+    let dir = temp_dir("oriented");
+    let path = dir.join("few.ply");
+    let points = vec![Vec3::new(0.1, 0.2, 0.3), Vec3::new(-1.0, 2.5, 1e-9)];
+    let normals = vec![Vec3::z(), Vec3::x()];
+    darts::io::ply::write_oriented_ply(&path, &points, &normals, &[[0.0, 0.5, 1.0]; 2], &[])
+        .unwrap();
+    let file = darts::io::read_mesh_file(&path).unwrap();
+    assert_eq!(file.positions, points);
+    assert_eq!(file.faces.len(), 0);
+    // Mismatched lengths and a foreign index are refused, and nothing is written.
+    let bad = dir.join("bad.ply");
+    assert!(
+        darts::io::ply::write_oriented_ply(&bad, &points, &normals[..1], &[[0.0; 3]; 2], &[])
+            .is_err()
+    );
+    assert!(darts::io::ply::write_oriented_ply(
+        &bad,
+        &points,
+        &normals,
+        &[[0.0; 3]; 2],
+        &[[0, 1, 2]]
+    )
+    .is_err());
+    assert!(!bad.exists());
+}
+
+#[test]
+fn outputs_are_all_or_none_when_the_png_cannot_be_written() {
+    let (m, _) = model();
+    let r = infer(m, body(), &Pose::rest(body().rig.len()), Sampling::Grid(2)).unwrap();
+    let dir = temp_dir("all-or-none");
+    let ply = dir.join("points.ply");
+    let png = dir.join("missing-folder").join("points.png");
+    let e = write_inference(&r, &ply, Some(&png)).unwrap_err();
+    assert!(
+        matches!(e, darts::Error::File(darts::io::FileError::Io { .. })),
+        "{e}"
+    );
+    assert!(!ply.exists(), "the PLY must not appear without the PNG");
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .collect();
+    assert!(left.is_empty(), "temporaries left: {left:?}");
+}
+
+#[test]
+fn bad_inputs_give_typed_errors() {
+    let (m, path) = model();
+    let mut positions = rest_positions();
+    positions[5].y = f64::NAN;
+    let e = infer_positions(m, Vec3::zeros(), &positions, Sampling::Grid(4))
+        .err()
+        .unwrap();
+    assert!(
+        matches!(e, darts::Error::Nets(NetsError::NonFinitePosition { .. })),
+        "{e}"
+    );
+
+    let motion = root().join("data/motion/01_01.bvh");
+    let e = PoseChoice::parse(Some("100000"), &motion)
+        .pose(&body().rig)
+        .unwrap_err();
+    assert!(
+        matches!(e, darts::Error::Anim(AnimError::InvalidOption(_))),
+        "{e}"
+    );
+
+    let dir = temp_dir("bad-inputs");
+    let pose = dir.join("nan.json");
+    std::fs::write(&pose, r#"{"bone_rotations": {"Hips": [NaN, 0, 0]}}"#).unwrap();
+    assert!(matches!(
+        PoseChoice::parse(pose.to_str(), &motion).pose(&body().rig),
+        Err(darts::Error::Anim(_))
+    ));
+    let missing = dir.join("missing.safetensors");
+    assert!(ScaleModel::load(&missing, &body().layout).is_err());
+    let not_model = dir.join("not-a-model.safetensors");
+    std::fs::write(&not_model, b"this is not a model").unwrap();
+    assert!(ScaleModel::load(&not_model, &body().layout).is_err());
+    assert!(path.exists());
+}
+
+#[test]
+fn a_motion_frame_is_predicted_in_the_body_frame() {
+    let (m, _) = model();
+    let motion = root().join("data/motion/01_01.bvh");
+    let pose = PoseChoice::parse(Some("120"), &motion)
+        .pose(&body().rig)
+        .unwrap();
+    let r = infer(m, body(), &pose, Sampling::Grid(4)).unwrap();
+    // Points stay near the body: within its bounding box grown by a metre.
+    let b = body().body.positions.as_slice();
+    let (lo, hi) = b
+        .iter()
+        .fold((b[0], b[0]), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
+    for p in &r.patches.points.points {
+        assert!(p.iter().all(|x| x.is_finite()));
+        assert!(
+            (0..3).all(|a| p[a] > lo[a] - 10.0 && p[a] < hi[a] + 10.0),
+            "{p:?}"
+        );
+    }
+}
+
+#[test]
+fn the_fit_runs_on_a_prediction_as_scan() {
+    let (m, _) = model();
+    let r = infer(m, body(), &Pose::rest(body().rig.len()), Sampling::Grid(4)).unwrap();
+    let dir = temp_dir("fit");
+    let scan = dir.join("points.ply");
+    write_inference(&r, &scan, None).unwrap();
+    let library = root().join("data/templates");
+    let skirt = Template::load(&library, Category::Skirt).unwrap();
+    let lines = dir.join("lines.json");
+    darts::fit::files::write_target_lines(&lines, &skirt.lines).unwrap();
+    let mut files = FitFiles::new(
+        Category::Skirt,
+        library,
+        lines,
+        root().join("data/makehuman/body_apose.obj"),
+        dir.join("fit"),
+    );
+    files.scan = Some(scan);
+    let options = FitOptions {
+        max_iterations: 3,
+        ..FitOptions::default()
+    };
+    let fit = fit_files(&files, &options, None).expect("the fit accepts a SCALE prediction");
+    assert!(fit.report.iterations <= 3);
+    assert!(dir.join("fit").join("skirt.obj").exists());
+}
+
+#[test]
+fn the_command_line_writes_both_files_or_fails_cleanly() {
+    let (_, weights) = model();
+    let dir = temp_dir("cli");
+    let darts = env!("CARGO_BIN_EXE_darts");
+    let ply = dir.join("p.ply");
+    let png = dir.join("p.png");
+    let out = Command::new(darts)
+        .current_dir(root())
+        .args(["scale", "infer", "--pose", "30", "--sampling", "grid:3"])
+        .arg("--weights")
+        .arg(weights)
+        .arg("-o")
+        .arg(&ply)
+        .arg("--png")
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains(&format!("{} points on {} patches", k() * 9, k())),
+        "{stdout}"
+    );
+    assert!(ply.exists() && png.exists());
+    for bad in [
+        vec!["--weights", "/nonexistent/w.safetensors"],
+        vec!["--weights", "Cargo.toml"],
+        vec!["--pose", "99999"],
+        vec!["--sampling", "grid:0"],
+    ] {
+        let mut args = vec!["scale", "infer", "-o"];
+        let target = dir.join("bad.ply");
+        let target = target.to_str().unwrap();
+        args.push(target);
+        let w = weights.to_str().unwrap();
+        if !bad.contains(&"--weights") {
+            args.extend(["--weights", w]);
+        }
+        args.extend(bad.iter());
+        let out = Command::new(darts)
+            .current_dir(root())
+            .args(&args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert!(!dir.join("bad.ply").exists());
+    }
+}
