@@ -5,10 +5,12 @@ mod checkpoint;
 mod eval;
 mod fast_decoder;
 mod fast_softplus;
+pub mod infer;
 mod layers;
 mod metrics;
 mod model;
 mod params;
+pub mod picture;
 mod predictor;
 mod train;
 
