@@ -13,10 +13,17 @@ trap 'rm -rf "$work"' EXIT
 "$darts" eval-fit -o "$work/eval" > /dev/null
 "$darts" animate --garment data/templates --category long-sleeve-upper \
   --motion data/motion/01_01.bvh --frames 0..20 --correct -o "$work/animate" > /dev/null
+"$darts" scale infer --weights data/scale/skirt.safetensors --pose 600 \
+  -o "$work/scale_points.ply" --png "$work/scale_points.png" > /dev/null
+"$darts" scale infer --weights data/scale/skirt.safetensors -o "$work/scale_rest.ply" > /dev/null
+"$darts" fit --category skirt --lines "$work/demo/flared-skirt/targets.json" \
+  --prior data/makehuman/body_apose.obj --scan "$work/scale_rest.ply" -o "$work/scale_fit" > /dev/null
 
 cp "$work/templates.png" docs/templates.png
 cp "$work/demo/fits.png" docs/demo_fits.png
 cp "$work/demo/arap/body.png" docs/demo_body.png
 cp "$work/eval/eval.png" docs/eval_fit.png
 cp "$work/animate/frames.png" docs/animate_frames.png
-echo "docs/: templates.png demo_fits.png demo_body.png eval_fit.png animate_frames.png regenerated"
+cp "$work/scale_points.png" docs/scale_points.png
+cp "$work/scale_fit/fit.png" docs/scale_fit.png
+echo "docs/: templates.png demo_fits.png demo_body.png eval_fit.png animate_frames.png scale_points.png scale_fit.png regenerated"

@@ -113,24 +113,16 @@ fn darts_layout_matches_pytorch_in_evaluation_mode() {
 }
 
 #[test]
-fn official_checkpoint_with_its_latent_file_matches_pytorch() {
-    let net = ScaleNet::load(
-        &dir().join("official.pt"),
-        Some(&dir().join("official_latent.pt")),
-    )
-    .unwrap();
-    assert!(!net.config.color, "the official decoder has no color head");
-    assert_eval_matches(&net, "eval_official.safetensors");
-}
-
-#[test]
-fn official_state_as_safetensors_matches_pytorch() {
-    let net = ScaleNet::load(
-        &dir().join("official.safetensors"),
-        Some(&dir().join("official_latent.pt")),
-    )
-    .unwrap();
-    assert_eval_matches(&net, "eval_official.safetensors");
+fn official_checkpoint_as_pt_or_safetensors_with_its_latent_file_matches_pytorch() {
+    for file in ["official.pt", "official.safetensors"] {
+        let net =
+            ScaleNet::load(&dir().join(file), Some(&dir().join("official_latent.pt"))).unwrap();
+        assert!(
+            !net.config.color,
+            "{file}: the official decoder has no color head"
+        );
+        assert_eval_matches(&net, "eval_official.safetensors");
+    }
 }
 
 #[test]

@@ -7,8 +7,12 @@ use std::path::PathBuf;
 
 use darts::anim::parse_frame_range;
 use darts::nets::scale::infer::{infer, write_inference, BodyFiles, PoseChoice, ScaleBody};
-use darts::nets::scale::{Sampling, ScaleModel};
-use darts::nets::{build_dataset, DatasetOptions};
+use darts::nets::scale::{
+    evaluate, train, Sampling, ScaleConfig, ScaleModel, ScaleNet, StepLoss, TrainOptions,
+};
+use darts::nets::{
+    build_dataset, DatasetOptions, FrameConvention, ScaleDataset, UvLayout, UvRaster,
+};
 use darts::template::Category;
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -20,6 +24,11 @@ pub enum ScaleAction {
     Infer(InferArgs),
     /// Build SCALE's training data for a garment (posed, dressed, sampled frames of the clip).
     Data(DataArgs),
+    /// Train a SCALE model on a dataset (resumes from the output file of an interrupted run).
+    Train(TrainArgs),
+    /// Measure a model on a dataset's test frames, beside the undressed-body and skinned-garment
+    /// baselines.
+    Eval(EvalArgs),
 }
 
 /// `darts scale infer` options.
@@ -101,6 +110,8 @@ pub fn run(action: &ScaleAction) -> darts::Result<()> {
     match action {
         ScaleAction::Infer(args) => run_infer(args),
         ScaleAction::Data(args) => run_data(args),
+        ScaleAction::Train(args) => train_cmd(args),
+        ScaleAction::Eval(args) => eval_cmd(args),
     }
 }
 
@@ -164,5 +175,136 @@ fn run_data(args: &DataArgs) -> darts::Result<()> {
         options.points,
         args.output.display()
     );
+    Ok(())
+}
+
+/// `darts scale train` options.
+#[derive(clap::Args, Debug, Clone)]
+pub struct TrainArgs {
+    /// The training data (`darts scale data`).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The model file to write (also the checkpoint: an existing one of the same run resumes).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Optimizer steps in all.
+    #[arg(long, default_value_t = TrainOptions::default().steps)]
+    pub steps: usize,
+    /// Frames per batch.
+    #[arg(long, default_value_t = 2)]
+    pub batch: usize,
+    /// (p, q) points per patch in a step.
+    #[arg(long, default_value_t = TrainOptions::default().points_per_patch)]
+    pub points_per_patch: usize,
+    /// Adam's learning rate.
+    #[arg(long, default_value_t = TrainOptions::default().learning_rate)]
+    pub lr: f64,
+    /// Seed of the batches and (p, q) draws.
+    #[arg(long, default_value_t = TrainOptions::default().seed)]
+    pub seed: u64,
+    /// Seed of the initial weights.
+    #[arg(long, default_value_t = 7)]
+    pub init_seed: u64,
+    /// UV map resolution (a power of two, 32..=512).
+    #[arg(long, default_value_t = 32)]
+    pub resolution: usize,
+    /// The body with its UV layout.
+    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj")]
+    pub uv: PathBuf,
+    /// The body in the rig's rest pose.
+    #[arg(long, default_value = "data/makehuman/body_apose.obj")]
+    pub body: PathBuf,
+}
+
+/// `darts scale eval` options.
+#[derive(clap::Args, Debug, Clone)]
+pub struct EvalArgs {
+    /// The dataset whose test frames are measured.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The model file.
+    #[arg(long)]
+    pub weights: PathBuf,
+    /// At most this many test frames (spread evenly; 0 = all).
+    #[arg(long, default_value_t = 0)]
+    pub frames: usize,
+    /// The body with its UV layout.
+    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj")]
+    pub uv: PathBuf,
+    /// The body in the rig's rest pose.
+    #[arg(long, default_value = "data/makehuman/body_apose.obj")]
+    pub body: PathBuf,
+    /// Also write the table as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+fn layout(uv: &std::path::Path, body: &std::path::Path) -> darts::Result<UvLayout> {
+    let body = darts::io::read_trimesh(body)?;
+    Ok(UvLayout::from_obj(uv, &body)?)
+}
+
+fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
+    let data = ScaleDataset::load(&a.data)?;
+    let raster = UvRaster::new(&layout(&a.uv, &a.body)?, a.resolution)?;
+    let net = ScaleNet::new(ScaleConfig::default(), a.init_seed)?;
+    let mut model = ScaleModel::new(net, raster, FrameConvention::UnitEdges, 0.1)?;
+    let options = TrainOptions {
+        steps: a.steps,
+        batch: a.batch,
+        points_per_patch: a.points_per_patch,
+        learning_rate: a.lr,
+        seed: a.seed,
+        ..TrainOptions::default()
+    };
+    let bar = ProgressBar::new(a.steps as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix} [{bar:30}] {pos}/{len} steps {msg} ({elapsed}, eta {eta})",
+        )
+        .map_err(|e| darts::nets::NetsError::Invalid(e.to_string()))?
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(format!("train {}", data.category.name()));
+    let tick = |l: &StepLoss| {
+        bar.set_position(l.step as u64);
+        bar.set_message(format!(
+            "loss {:.3} (s2m {:.2e} m2s {:.2e} m²)",
+            l.total, l.s2m, l.m2s
+        ));
+    };
+    let losses = train(&mut model, &data, &options, Some(&a.output), Some(&tick))?;
+    bar.finish();
+    match (losses.first(), losses.last()) {
+        (Some(f), Some(l)) => println!(
+            "{}: steps {}..{}: loss {:.4} -> {:.4}; model in {}",
+            data.category.name(),
+            f.step,
+            l.step,
+            f.total,
+            l.total,
+            a.output.display()
+        ),
+        _ => println!(
+            "{}: already trained to {} steps ({})",
+            data.category.name(),
+            a.steps,
+            a.output.display()
+        ),
+    }
+    Ok(())
+}
+
+fn eval_cmd(a: &EvalArgs) -> darts::Result<()> {
+    let data = ScaleDataset::load(&a.data)?;
+    let model = ScaleModel::load(&a.weights, &layout(&a.uv, &a.body)?)?;
+    let table = evaluate(&model, &data, a.frames, 1)?;
+    print!("{}", table.markdown());
+    println!("({} test frames: {:?})", table.frames.len(), table.frames);
+    if let Some(p) = &a.json {
+        let text = serde_json::to_string_pretty(&table)
+            .map_err(|e| darts::nets::NetsError::Invalid(e.to_string()))?;
+        darts::io::atomic::write_atomic(p, |w| std::io::Write::write_all(w, text.as_bytes()))?;
+    }
     Ok(())
 }

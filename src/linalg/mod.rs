@@ -9,7 +9,9 @@ mod supernodal_llt;
 mod supernodes;
 
 pub use error::CholeskyError;
+#[cfg(feature = "nalgebra-sparse")]
+pub use sparse::to_nalgebra;
+#[cfg(feature = "sprs")]
+pub use sparse::to_sprs;
 pub use sparse::SparseMatrix;
-pub use sparse::{
-    diagonal, from_csc_parts, mul_vec, symmetric_lower_mul_points, to_nalgebra, to_sprs, triplets,
-};
+pub use sparse::{diagonal, from_csc_parts, mul_vec, symmetric_lower_mul_points, triplets};

@@ -123,6 +123,25 @@ pub fn conv_transpose4x4_stride2(x: &Tensor, w: &Tensor) -> Result<Tensor, NetsE
     Ok(Tensor::stack(&planes, 3)?.reshape((b, o, 2 * h, 2 * wd))?)
 }
 
+/// Registers the 4x4 kernel `{name}.weight` of shape `[a, b, 4, 4]`, PyTorch's default
+/// initialization for `fan_in` input channels.
+fn kernel(
+    p: &mut Params,
+    name: &str,
+    [a, b]: [usize; 2],
+    fan_in: usize,
+    rng: &mut SplitMix64,
+) -> Result<Var, NetsError> {
+    let bound = 1.0 / ((fan_in * 16) as f64).sqrt();
+    p.add(
+        &format!("{name}.weight"),
+        &[a, b, 4, 4],
+        Role::Param,
+        Init::Uniform(bound),
+        rng,
+    )
+}
+
 /// A 4x4 convolution, stride 2, padding 1, no bias: halves the resolution.
 pub struct Down {
     /// `[out, in, 4, 4]`.
@@ -137,14 +156,7 @@ impl Down {
         c_out: usize,
         rng: &mut SplitMix64,
     ) -> Result<Self, NetsError> {
-        let bound = 1.0 / ((c_in * 16) as f64).sqrt();
-        let weight = p.add(
-            &format!("{name}.weight"),
-            &[c_out, c_in, 4, 4],
-            Role::Param,
-            Init::Uniform(bound),
-            rng,
-        )?;
+        let weight = kernel(p, name, [c_out, c_in], c_in, rng)?;
         Ok(Self { weight })
     }
 
@@ -173,13 +185,7 @@ impl Up {
     ) -> Result<Self, NetsError> {
         // PyTorch computes a transposed convolution's fan-in from the weight's second dimension.
         let bound = 1.0 / ((c_out * 16) as f64).sqrt();
-        let weight = p.add(
-            &format!("{name}.weight"),
-            &[c_in, c_out, 4, 4],
-            Role::Param,
-            Init::Uniform(bound),
-            rng,
-        )?;
+        let weight = kernel(p, name, [c_in, c_out], c_out, rng)?;
         let bias = bias
             .then(|| {
                 p.add(
