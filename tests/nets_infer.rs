@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use darts::anim::{AnimError, Pose};
+use darts::anim::Pose;
 use darts::fit::{fit_files, FitFiles, FitOptions};
 use darts::math::Vec3;
 use darts::nets::scale::infer::{
@@ -163,7 +163,9 @@ fn outputs_are_all_or_none_when_the_png_cannot_be_written() {
     let r = infer(m, body(), &Pose::rest(body().rig.len()), Sampling::Grid(2)).unwrap();
     let dir = temp_dir("all-or-none");
     let ply = dir.join("points.ply");
-    let png = dir.join("missing-folder").join("points.png");
+    // A folder where the PNG should go: its temporary is written, the rename onto it fails.
+    let png = dir.join("points.png");
+    std::fs::create_dir(&png).unwrap();
     let e = write_inference(&r, &ply, Some(&png)).unwrap_err();
     assert!(
         matches!(e, darts::Error::File(darts::io::FileError::Io { .. })),
@@ -174,6 +176,7 @@ fn outputs_are_all_or_none_when_the_png_cannot_be_written() {
         .unwrap()
         .flatten()
         .map(|e| e.file_name())
+        .filter(|n| n != "points.png")
         .collect();
     assert!(left.is_empty(), "temporaries left: {left:?}");
 }
@@ -196,7 +199,7 @@ fn bad_inputs_give_typed_errors() {
         .pose(&body().rig)
         .unwrap_err();
     assert!(
-        matches!(e, darts::Error::Anim(AnimError::InvalidOption(_))),
+        matches!(&e, darts::Error::Nets(NetsError::Invalid(m)) if m.contains("pose frame 100000") && m.contains("0..2752")),
         "{e}"
     );
 

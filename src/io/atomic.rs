@@ -47,8 +47,8 @@ pub type Fill<'a> = Box<dyn FnOnce(&mut BufWriter<File>) -> std::io::Result<()> 
 /// # Errors
 ///
 /// [`FileError::Io`] naming the file whose temporary could not be created, written or flushed, or
-/// renamed; every temporary file is then removed, and no target has changed unless a rename
-/// after the first failed (renames within a directory do not fail in practice).
+/// renamed; every temporary file is then removed and every target is as it was (a target renamed
+/// before the failing one gets its old file back, or is removed when it had none).
 pub fn write_atomic_all(files: Vec<(&Path, Fill<'_>)>) -> Result<(), FileError> {
     let mut staged = Vec::with_capacity(files.len());
     let mut result = Ok(());
@@ -64,16 +64,56 @@ pub fn write_atomic_all(files: Vec<(&Path, Fill<'_>)>) -> Result<(), FileError> 
         }
     }
     if result.is_ok() {
-        for (tmp, path, _) in &staged {
-            if let Err(e) = std::fs::rename(tmp, path) {
-                result = Err(FileError::io(path, e));
-                break;
-            }
-        }
+        result = rename_all(&staged);
     }
     if result.is_err() {
         for (tmp, _, _) in &staged {
             let _ = std::fs::remove_file(tmp);
+        }
+    }
+    result
+}
+
+/// Renames every staged temporary over its target. An existing target file is first moved aside
+/// (to a temporary name); when a rename fails, the targets renamed so far get their old files
+/// back (or are removed when they had none), so that either every target is new or none is.
+fn rename_all<G>(staged: &[(PathBuf, &Path, G)]) -> Result<(), FileError> {
+    let mut done: Vec<(&Path, Option<PathBuf>)> = Vec::with_capacity(staged.len());
+    let mut result = Ok(());
+    for (tmp, path, _) in staged {
+        let backup = if path.is_file() {
+            let b = temporary_path(path);
+            match std::fs::rename(path, &b) {
+                Ok(()) => Some(b),
+                Err(e) => {
+                    result = Err(FileError::io(path, e));
+                    break;
+                }
+            }
+        } else {
+            None
+        };
+        if let Err(e) = std::fs::rename(tmp, path) {
+            if let Some(b) = &backup {
+                let _ = std::fs::rename(b, path);
+            }
+            result = Err(FileError::io(path, e));
+            break;
+        }
+        done.push((path, backup));
+    }
+    for (path, backup) in done.iter().rev() {
+        match (result.is_ok(), backup) {
+            (true, Some(b)) => {
+                let _ = std::fs::remove_file(b);
+            }
+            (true, None) => {}
+            (false, Some(b)) => {
+                let _ = std::fs::rename(b, path);
+            }
+            (false, None) => {
+                let _ = std::fs::remove_file(path);
+            }
         }
     }
     result

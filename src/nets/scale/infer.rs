@@ -144,14 +144,22 @@ impl PoseChoice {
     /// The pose on `rig`.
     ///
     /// # Errors
-    /// The errors of [`Bvh::from_file`], [`motion_for`] (a frame beyond the clip is an
-    /// [`crate::anim::AnimError::InvalidOption`]) and [`Pose::from_json_file`].
+    /// [`NetsError::Invalid`] for a frame beyond the clip; the errors of [`Bvh::from_file`],
+    /// [`motion_for`] and [`Pose::from_json_file`].
     pub fn pose(&self, rig: &Rig) -> crate::Result<Pose> {
         match self {
             Self::Rest => Ok(Pose::rest(rig.len())),
             Self::File(path) => Ok(Pose::from_json_file(path, rig)?),
             Self::Frame { motion, frame } => {
                 let clip = Bvh::from_file(motion)?;
+                if *frame >= clip.n_frames() {
+                    return Err(NetsError::Invalid(format!(
+                        "pose frame {frame} is not in {}, which has frames 0..{}",
+                        motion.display(),
+                        clip.n_frames()
+                    ))
+                    .into());
+                }
                 let end = frame.checked_add(1).unwrap_or(usize::MAX);
                 let mut m = motion_for(&clip, motion, rig, Some(*frame..end), None)?;
                 m.poses.pop().ok_or_else(|| {
@@ -236,6 +244,11 @@ pub fn write_inference(inference: &Inference, ply: &Path, png: Option<&Path>) ->
         let bytes = encode_png(&points_picture(&p.points, None, PICTURE_SIZE, SPLAT_PX))
             .map_err(|e| crate::io::FileError::io(png, e))?;
         files.push((png, Box::new(move |w| w.write_all(&bytes))));
+    }
+    for (path, _) in &files {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| crate::io::FileError::io(dir, e))?;
+        }
     }
     Ok(write_atomic_all(files)?)
 }
