@@ -15,7 +15,7 @@ use std::path::Path;
 use candle_core::{DType, Tensor};
 
 use super::model::{ScaleConfig, ScaleNet};
-use super::params::{load_safetensors, save_safetensors};
+use super::params::{load_safetensors, save_safetensors, NamedTensors};
 use crate::nets::NetsError;
 
 /// The up blocks that carry a (conditional) batch norm.
@@ -35,7 +35,18 @@ impl ScaleNet {
     /// [`NetsError::MissingKey`] / [`NetsError::KeyShape`] naming the tensor (and both shapes)
     /// that does not fit, [`NetsError::File`] when a file cannot be read.
     pub fn load(path: &Path, latent: Option<&Path>) -> Result<Self, NetsError> {
-        let mut tensors = read_tensors(path)?;
+        Self::from_tensors(read_tensors(path)?, latent, path)
+    }
+
+    /// The network of the tensors `tensors` read from `path` (see [`ScaleNet::load`]).
+    ///
+    /// # Errors
+    /// As [`ScaleNet::load`], but for reading `path`.
+    pub fn from_tensors(
+        mut tensors: NamedTensors,
+        latent: Option<&Path>,
+        path: &Path,
+    ) -> Result<Self, NetsError> {
         if tensors.contains_key("unet.upconv1.bn.conv_gamma.weight") {
             let code = match latent {
                 Some(l) => Some(read_latent(l)?),

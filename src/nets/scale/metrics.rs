@@ -35,7 +35,8 @@ impl CloudMetrics {
     }
 }
 
-fn nearest(queries: &[Vec3], points: &[Vec3]) -> Result<Vec<usize>, NetsError> {
+/// For each query, the index of its nearest point (a k-d tree; see [`crate::lines::nearest_indices`]).
+pub(super) fn nearest(queries: &[Vec3], points: &[Vec3]) -> Result<Vec<usize>, NetsError> {
     crate::lines::nearest_indices(queries, points).map_err(|e| NetsError::Invalid(e.to_string()))
 }
 

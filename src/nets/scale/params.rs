@@ -87,18 +87,7 @@ impl Params {
             }
         }
         for (key, (var, _)) in &self.entries {
-            let t = tensors.get(key).ok_or_else(|| NetsError::MissingKey {
-                path: path.to_path_buf(),
-                key: key.clone(),
-            })?;
-            if t.dims() != var.dims() {
-                return Err(NetsError::KeyShape {
-                    path: path.to_path_buf(),
-                    key: key.clone(),
-                    expected: var.dims().to_vec(),
-                    got: t.dims().to_vec(),
-                });
-            }
+            let t = tensor_of_shape(tensors, key, var.dims(), path)?;
             let t = t.to_dtype(DType::F32)?;
             let finite = t
                 .flatten_all()?
@@ -132,6 +121,32 @@ impl Params {
     pub fn save(&self, path: &Path, metadata: HashMap<String, String>) -> Result<(), NetsError> {
         save_safetensors(path, &self.tensors(), metadata)
     }
+}
+
+/// The tensor `key` of `tensors` (read from `path`), which must have shape `shape`.
+///
+/// # Errors
+/// [`NetsError::MissingKey`] when it is absent, [`NetsError::KeyShape`] (naming the key and both
+/// shapes) when its shape differs.
+pub(crate) fn tensor_of_shape<'a>(
+    tensors: &'a NamedTensors,
+    key: &str,
+    shape: &[usize],
+    path: &Path,
+) -> Result<&'a Tensor, NetsError> {
+    let t = tensors.get(key).ok_or_else(|| NetsError::MissingKey {
+        path: path.to_path_buf(),
+        key: key.to_string(),
+    })?;
+    if t.dims() != shape {
+        return Err(NetsError::KeyShape {
+            path: path.to_path_buf(),
+            key: key.to_string(),
+            expected: shape.to_vec(),
+            got: t.dims().to_vec(),
+        });
+    }
+    Ok(t)
 }
 
 /// How a tensor starts.

@@ -149,7 +149,7 @@ impl ScaleModel {
     /// The errors of [`ScaleNet::load`] and [`UvRaster::new`]; [`NetsError::BadFile`] when the
     /// metadata lacks an entry or holds a bad one.
     pub fn load(path: &Path, layout: &UvLayout) -> Result<Self, NetsError> {
-        let (_, meta) = load_safetensors(path)?;
+        let (tensors, meta) = load_safetensors(path)?;
         let bad = |m: String| NetsError::BadFile {
             path: path.to_path_buf(),
             message: m,
@@ -172,7 +172,7 @@ impl ScaleModel {
         let mpu: f64 = get(UNITS_KEY)?
             .parse()
             .map_err(|_| bad(format!("bad `{UNITS_KEY}`")))?;
-        let net = ScaleNet::load(path, None)?;
+        let net = ScaleNet::from_tensors(tensors, None, path)?;
         let raster = UvRaster::new(layout, resolution)?;
         Self::new(net, raster, convention, mpu)
     }
@@ -260,7 +260,7 @@ impl ScaleModel {
             Sampling::Grid(g) if g >= 1 => vec![g * g; k],
             Sampling::Uniform(total) | Sampling::Adaptive(total) if total >= 1 && k > 0 => {
                 if let Sampling::Adaptive(_) = sampling {
-                    let first = self.decode(&patch, &x, &vec![16; k], true)?;
+                    let (first, _) = self.decode(&patch, &x, &vec![16; k], true)?;
                     adaptive_counts(&patch_areas(&first.points, 4)?, total)?
                 } else {
                     (0..k)
@@ -274,15 +274,12 @@ impl ScaleModel {
                 )))
             }
         };
-        let decoded = self.decode(&patch, &x, &counts, matches!(sampling, Sampling::Grid(_)))?;
+        let (decoded, patch_of_point) =
+            self.decode(&patch, &x, &counts, matches!(sampling, Sampling::Grid(_)))?;
         let t3 = Instant::now();
         Ok(Prediction {
             points: decoded,
-            patch_of_point: counts
-                .iter()
-                .enumerate()
-                .flat_map(|(i, &n)| std::iter::repeat_n(i as u32, n))
-                .collect(),
+            patch_of_point,
             grid: match sampling {
                 Sampling::Grid(g) => Some(g),
                 _ => None,
@@ -296,14 +293,15 @@ impl ScaleModel {
     }
 
     /// Decodes `counts[k]` points on patch `k` (a regular grid when `grid` and the count is a
-    /// square, else [`patch_samples`]) and moves them to body space.
+    /// square, else [`patch_samples`]) and moves them to body space; also returns the patch of
+    /// each point.
     fn decode(
         &self,
         patch: &Tensor,
         x: &ModelInputs,
         counts: &[usize],
         grid: bool,
-    ) -> Result<OrientedPoints, NetsError> {
+    ) -> Result<(OrientedPoints, Vec<u32>), NetsError> {
         let n: usize = counts.iter().sum();
         let mut rows = Vec::with_capacity(n);
         let mut pq = Vec::with_capacity(2 * n);
@@ -361,7 +359,7 @@ impl ScaleModel {
                 ],
             });
         }
-        Ok(out)
+        Ok((out, rows))
     }
 }
 

@@ -16,7 +16,8 @@ use std::path::Path;
 use candle_core::{DType, Device, Tensor, Var, D};
 
 use super::layers::normalize_last;
-use super::params::{load_safetensors, save_safetensors};
+use super::metrics::nearest;
+use super::params::{load_safetensors, save_safetensors, tensor_of_shape};
 use super::predictor::{ModelInputs, ScaleModel};
 use crate::math::Vec3;
 use crate::nets::{NetsError, ScaleDataset, Split};
@@ -188,18 +189,7 @@ impl Adam {
         for (name, var, m, v) in &mut self.moments {
             for (prefix, slot) in [("m", &mut *m), ("v", &mut *v)] {
                 let key = format!("{prefix}.{name}");
-                let x = t.get(&key).ok_or_else(|| NetsError::MissingKey {
-                    path: path.to_path_buf(),
-                    key: key.clone(),
-                })?;
-                if x.dims() != var.dims() {
-                    return Err(NetsError::KeyShape {
-                        path: path.to_path_buf(),
-                        key,
-                        expected: var.dims().to_vec(),
-                        got: x.dims().to_vec(),
-                    });
-                }
+                let x = tensor_of_shape(t, &key, var.dims(), path)?;
                 *slot = x.to_dtype(DType::F32)?;
             }
         }
@@ -270,10 +260,6 @@ fn index_tensor(idx: &[usize]) -> Result<Tensor, NetsError> {
         idx.len(),
         &Device::Cpu,
     )?)
-}
-
-fn nearest(queries: &[Vec3], points: &[Vec3]) -> Result<Vec<usize>, NetsError> {
-    crate::lines::nearest_indices(queries, points).map_err(|e| NetsError::Invalid(e.to_string()))
 }
 
 /// Metadata key of a checkpoint's step.
