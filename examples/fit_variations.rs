@@ -57,6 +57,7 @@ fn main() -> darts::Result<()> {
                 scan: None,
                 silhouette: None,
                 progress: None,
+                interrupt: None,
             },
             &options,
         )?;

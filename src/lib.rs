@@ -15,7 +15,7 @@
 //!
 //! | layer | modules | what they hold |
 //! |---|---|---|
-//! | 0 | [`math`], [`rng`] | `Vec3` and finiteness checks; the one seeded generator |
+//! | 0 | [`math`], [`rng`], [`interrupt`] | `Vec3` and finiteness checks; the one seeded generator; a caller's stop request |
 //! | 1 | [`linalg`] | faer CSC sparse matrices, Cholesky (analysis, factorization, solves), L-BFGS history |
 //! | 2 | [`mesh`] | typed ids, half-edge connectivity, validated construction, geometry, Laplacian, mass |
 //! | 3 | [`io`], [`query`], [`camera`], [`render`], [`lines`] | files; closest points and signed distance; cameras and masks; PNG pictures; feature lines and their losses |
@@ -136,7 +136,7 @@
 //!     let r = *p - c;
 //!     *p = c + darts::math::Vec3::new(1.2 * r.x, r.y, 1.2 * r.z);
 //! }
-//! let inputs = FitInputs { targets: &targets, prior: Some(&body), scan: None, silhouette: None, progress: None };
+//! let inputs = FitInputs { targets: &targets, prior: Some(&body), scan: None, silhouette: None, progress: None, interrupt: None };
 //! let result = fit(&skirt, inputs, &FitOptions::default())?;
 //! assert!(result.report.line_error_max < 0.01); // decimetres: under 1 mm
 //! # Ok(()) }
@@ -175,6 +175,7 @@ pub mod arap;
 pub mod camera;
 pub mod error;
 pub mod fit;
+pub mod interrupt;
 pub mod io;
 pub mod linalg;
 pub mod lines;

@@ -401,6 +401,49 @@ fn early_stop_follows_the_tolerance() {
 }
 
 #[test]
+fn an_interrupt_stops_the_solve_at_the_last_iterate() {
+    use darts::interrupt::Interrupt;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Arc;
+    let (mesh, h, t) = cylinder_problem();
+    for acceleration in [
+        Acceleration::None,
+        Acceleration::Anderson { window: 5 },
+        Acceleration::Lbfgs { memory: 3 },
+    ] {
+        let options = |max_iterations| SolveOptions {
+            max_iterations,
+            tolerance: 0.0,
+            acceleration,
+        };
+        let mut arap = Arap::with_handles(&mesh, ArapEnergy::SpokesAndRims, &h).unwrap();
+        let mut seven = mesh.positions.as_slice().to_vec();
+        arap.solve(&t, &mut seven, &options(7)).unwrap();
+        // Asked once per iteration: "stop" on the seventh question.
+        let asked = Arc::new(AtomicUsize::new(0));
+        let counter = asked.clone();
+        arap.set_interrupt(Some(Interrupt::new(move || {
+            counter.fetch_add(1, Ordering::Relaxed) + 1 >= 7
+        })));
+        let mut x = mesh.positions.as_slice().to_vec();
+        let err = arap.solve(&t, &mut x, &options(100)).unwrap_err();
+        assert_eq!(
+            err,
+            ArapError::Interrupted { iterations: 7 },
+            "{acceleration:?}"
+        );
+        assert_eq!(err.to_string(), "interrupted after 7 iterations");
+        assert_eq!(asked.load(Ordering::Relaxed), 7);
+        assert_eq!(
+            x, seven,
+            "{acceleration:?}: the positions are the seventh iterate"
+        );
+        arap.set_interrupt(None);
+        arap.solve(&t, &mut x, &options(3)).unwrap();
+    }
+}
+
+#[test]
 fn soft_targets_pull_without_refactoring() {
     let mesh = load("data/cgal_arap/cactus.off");
     let fixed: Vec<VertexId> = (0..mesh.n_vertices())

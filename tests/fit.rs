@@ -26,6 +26,7 @@ fn inputs<'a>(targets: &'a [FeatureLine], prior: Option<&'a SurfaceQuery>) -> Fi
         scan: None,
         silhouette: None,
         progress: None,
+        interrupt: None,
     }
 }
 
@@ -220,6 +221,43 @@ fn the_added_terms_have_their_exact_gradient() {
         }
     }
     assert!(checked > 100, "only {checked} coordinates checked");
+}
+
+#[test]
+fn an_interrupt_stops_either_solver_with_a_named_error() {
+    use darts::fit::FitError;
+    use darts::interrupt::Interrupt;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Arc;
+    let t = template(Category::Skirt);
+    let targets = moved_lines(&t, |p, c| c + (p - c) * 1.2);
+    for solver in [FitOptions::default().solver, Solver::Lbfgs { memory: 5 }] {
+        let asked = Arc::new(AtomicUsize::new(0));
+        let counter = asked.clone();
+        let stop = Interrupt::new(move || counter.fetch_add(1, Ordering::Relaxed) >= 4);
+        let options = FitOptions {
+            solver,
+            tolerance: 0.0,
+            ..FitOptions::default()
+        };
+        let err = fit(
+            &t,
+            FitInputs {
+                interrupt: Some(&stop),
+                ..inputs(&targets, None)
+            },
+            &options,
+        )
+        .err()
+        .expect("the fit is interrupted");
+        assert!(matches!(err, FitError::Interrupted), "{solver:?}: {err}");
+        assert_eq!(err.to_string(), "the fit was interrupted");
+        assert_eq!(
+            asked.load(Ordering::Relaxed),
+            5,
+            "{solver:?}: stops at the first yes"
+        );
+    }
 }
 
 #[test]
@@ -514,6 +552,7 @@ fn a_silhouette_pulls_the_outline_toward_the_mask() {
                 scan: None,
                 silhouette,
                 progress: None,
+                interrupt: None,
             },
             &options,
         )

@@ -34,6 +34,7 @@ fn run(
             scan: None,
             silhouette: None,
             progress: None,
+            interrupt: None,
         },
         options,
     )

@@ -339,6 +339,7 @@ fn huge_acceleration_histories_are_refused() {
             scan: None,
             silhouette: None,
             progress: None,
+            interrupt: None,
         };
         match darts::fit::fit(&skirt, inputs, &options) {
             Err(FitError::BadOption { name, value, .. }) => {

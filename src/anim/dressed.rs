@@ -129,6 +129,7 @@ pub fn pose_frame(
                 scan: None,
                 silhouette: None,
                 progress: None,
+                interrupt: None,
             },
             options,
         )?;

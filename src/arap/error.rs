@@ -73,6 +73,13 @@ pub enum ArapError {
     /// An option out of its range.
     #[error("invalid option: {0}")]
     InvalidOption(String),
+    /// The caller's [`crate::interrupt::Interrupt`] asked to stop; the positions hold the last
+    /// iterate.
+    #[error("interrupted after {iterations} iterations")]
+    Interrupted {
+        /// Iterations completed.
+        iterations: usize,
+    },
     /// The mesh itself is invalid.
     #[error(transparent)]
     Mesh(#[from] MeshError),

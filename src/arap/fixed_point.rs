@@ -68,6 +68,7 @@ impl Arap {
             if report.record(e, run.options.tolerance) {
                 break;
             }
+            self.check_interrupt(report.iterations)?;
         }
         Ok(())
     }

@@ -14,6 +14,7 @@ use super::system::{reduced_analysis, AssembledSystem, System, FREE_NONE};
 use super::{
     Acceleration, ArapEnergy, ArapError, PhaseTimes, SoftUpdate, SolveOptions, SolveReport,
 };
+use crate::interrupt::Interrupt;
 use crate::math::Vec3;
 use crate::mesh::{TriMesh, VertexId};
 
@@ -80,6 +81,8 @@ pub struct Arap {
     /// a difference of such terms, so its round-off is a small multiple of `1e-16` times this.
     pub(super) energy_scale: f64,
     setup_time: Duration,
+    /// Asked once per iteration; `None`: never interrupted.
+    interrupt: Option<Interrupt>,
 }
 
 impl Arap {
@@ -153,6 +156,7 @@ impl Arap {
             system,
             cells,
             setup_time: start.elapsed(),
+            interrupt: None,
         })
     }
 
@@ -260,6 +264,7 @@ impl Arap {
             scales,
             energy_scale: _,
             setup_time: _,
+            interrupt: _, // a shared handle owned by the caller
         } = self;
         let System {
             free_of,
@@ -369,6 +374,21 @@ impl Arap {
         Ok(())
     }
 
+    /// Sets (or with `None` clears) the request to stop that [`Arap::solve`] asks after every
+    /// iteration; when it answers `true` the solve returns [`ArapError::Interrupted`] with the
+    /// positions at the last iterate. O(1).
+    pub fn set_interrupt(&mut self, interrupt: Option<Interrupt>) {
+        self.interrupt = interrupt;
+    }
+
+    /// [`ArapError::Interrupted`] when the caller's interrupt asks to stop after `iterations`.
+    pub(super) fn check_interrupt(&self, iterations: usize) -> Result<(), ArapError> {
+        match &self.interrupt {
+            Some(i) if i.requested() => Err(ArapError::Interrupted { iterations }),
+            _ => Ok(()),
+        }
+    }
+
     /// The soft weights, in the order given to [`Arap::new`].
     pub fn soft_weights(&self) -> Vec<f64> {
         self.soft.iter().map(|&(_, w)| w).collect()
@@ -406,7 +426,8 @@ impl Arap {
     /// [`ArapError::LengthMismatch`] unless there is one target per handle and one position per
     /// vertex, [`ArapError::NonFinite`] for a non-finite target or position,
     /// [`ArapError::InvalidOption`] for a negative or NaN tolerance or an Anderson window or
-    /// L-BFGS memory outside `1..=`[`Acceleration::MAX_HISTORY`].
+    /// L-BFGS memory outside `1..=`[`Acceleration::MAX_HISTORY`], [`ArapError::Interrupted`] when
+    /// the interrupt set with [`Arap::set_interrupt`] asks to stop.
     pub fn solve(
         &mut self,
         handle_targets: &[Vec3],

@@ -33,6 +33,9 @@ pub enum FitError {
         /// The allowed range.
         why: &'static str,
     },
+    /// The caller's [`crate::interrupt::Interrupt`] asked to stop.
+    #[error("the fit was interrupted")]
+    Interrupted,
     /// An energy term became non-finite (a diverging solve).
     #[error("the fit diverged: {0}")]
     Diverged(String),

@@ -206,6 +206,7 @@ fn evaluate_template(
                 scan,
                 silhouette: None,
                 progress: None,
+                interrupt: None,
             },
             &options.fit,
         )?;

@@ -96,6 +96,7 @@ pub fn fit_files(
             scan: scan_query.as_ref(),
             silhouette,
             progress,
+            interrupt: None,
         },
         options,
     )?;

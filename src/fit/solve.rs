@@ -14,7 +14,8 @@ use super::lbfgs::{minimize, LbfgsOptions};
 use super::options::{FitOptions, HandleMode, Solver};
 use super::terms::{CollisionTerm, NormalCheck, PriorTerm, SilhouetteTerm, TermValues, Terms};
 use super::FitError;
-use crate::arap::{Acceleration, Arap, SolveOptions};
+use crate::arap::{Acceleration, Arap, ArapError, SolveOptions};
+use crate::interrupt::Interrupt;
 use crate::lines::{line_targets, FeatureLine};
 use crate::math::Vec3;
 use crate::mesh::VertexId;
@@ -37,6 +38,16 @@ pub struct FitInputs<'a> {
     /// Called after every energy evaluation with the evaluation count and the energy (e.g. to tick
     /// a progress bar).
     pub progress: Option<&'a (dyn Fn(usize, f64) + Sync)>,
+    /// Asked after every iteration; when it answers `true` the fit stops with
+    /// [`FitError::Interrupted`].
+    pub interrupt: Option<&'a Interrupt>,
+}
+
+/// What a solve reports to and asks of its caller while it runs.
+#[derive(Clone, Copy)]
+struct Watch<'a> {
+    progress: Option<&'a (dyn Fn(usize, f64) + Sync)>,
+    interrupt: Option<&'a Interrupt>,
 }
 
 /// What a fit did.
@@ -194,6 +205,10 @@ pub fn fit(
     evaluator.set_scale_range(options.stretch)?;
     let evaluator_setup = t.elapsed();
     let mut scratch = vec![Vec3::zeros(); n];
+    let watch = Watch {
+        progress: inputs.progress,
+        interrupt: inputs.interrupt,
+    };
     let start_gradient = gradient_norm(&mut evaluator, &terms, &x, &hard_ids, &mut scratch)?;
     let (energies, iterations, mut converged, setup, mut solve_time) = solve_stage(
         template,
@@ -203,7 +218,7 @@ pub fn fit(
         &hard_targets,
         &mut x,
         options,
-        inputs.progress,
+        watch,
     )?;
     let setup = setup + evaluator_setup;
     // The penetration guarantee (see `super::collision`).
@@ -257,7 +272,7 @@ pub fn fit(
                 &goals,
                 &mut x,
                 options,
-                inputs.progress,
+                watch,
             )?;
             guarantee.iterations += stage.1;
             converged &= stage.2;
@@ -448,7 +463,7 @@ fn solve_stage(
     hard_targets: &[Vec3],
     x: &mut [Vec3],
     options: &FitOptions,
-    progress: Option<&(dyn Fn(usize, f64) + Sync)>,
+    watch: Watch<'_>,
 ) -> Result<Outcome, FitError> {
     match options.solver {
         Solver::LocalGlobal { acceleration } => local_global(
@@ -459,7 +474,7 @@ fn solve_stage(
             x,
             options,
             acceleration,
-            progress,
+            watch,
         ),
         Solver::Lbfgs { memory } => {
             let fixed: HashSet<usize> = hard_ids.iter().map(|v| v.idx()).collect();
@@ -482,8 +497,11 @@ fn solve_stage(
                         };
                     }
                     count += 1;
-                    if let Some(p) = progress {
+                    if let Some(p) = watch.progress {
                         p(count, e + v.total());
+                    }
+                    if watch.interrupt.is_some_and(Interrupt::requested) {
+                        return Err(FitError::Interrupted);
                     }
                     Ok(e + v.total())
                 },
@@ -556,7 +574,7 @@ fn local_global(
     x: &mut [Vec3],
     options: &FitOptions,
     acceleration: Acceleration,
-    progress: Option<&(dyn Fn(usize, f64) + Sync)>,
+    watch: Watch<'_>,
 ) -> Result<Outcome, FitError> {
     let n = x.len();
     let t = Instant::now();
@@ -573,6 +591,7 @@ fn local_global(
         .collect();
     let mut arap = Arap::new(&template.mesh, options.energy, hard_ids, &soft)?;
     arap.set_scale_range(options.stretch)?;
+    arap.set_interrupt(watch.interrupt.cloned());
     let setup = t.elapsed();
     let mut grad = vec![Vec3::zeros(); n];
     let mut curvature = vec![0.0; n];
@@ -594,7 +613,7 @@ fn local_global(
                     model += g.norm_squared() / (4.0 * w);
                 }
                 count += 1;
-                if let Some(p) = progress {
+                if let Some(p) = watch.progress {
                     p(count, values.total());
                 }
                 values.total() - model
@@ -627,7 +646,10 @@ fn local_global(
         if let Some(e) = failure.borrow_mut().take() {
             return Err(e);
         }
-        let report = result?;
+        let report = result.map_err(|e| match e {
+            ArapError::Interrupted { .. } => FitError::Interrupted,
+            e => FitError::Arap(e),
+        })?;
         let skip = usize::from(!energies.is_empty());
         energies.extend_from_slice(&report.energies[skip..]);
         iterations += report.iterations;

@@ -215,6 +215,7 @@ pub fn fitted_garment(
             scan: None,
             silhouette: None,
             progress: None,
+            interrupt: None,
         },
         &FitOptions::default(),
     )?;
