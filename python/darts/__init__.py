@@ -1,0 +1,752 @@
+"""darts: geometry processing for garments on human bodies.
+
+The cotangent Laplacian and mass matrices, a prefactored ARAP (as-rigid-as-possible) solver,
+nine garment templates cut along feature lines of a body, fits of a template to target lines
+over a body prior, and animation of the fitted garment with the body's rig.
+
+Names and argument shapes follow libigl's Python API where they overlap, so a libigl script runs
+with its import line changed to ``import darts as igl``:
+
+>>> import darts
+>>> V, F = darts.read_triangle_mesh(darts.data_dir() / "cgal_arap" / "cactus.off")
+>>> L = darts.cotmatrix(V, F)                      # scipy.sparse.csc_matrix, n x n
+>>> U = darts.arap(V, F, b, bc, max_iter=10)       # deformed positions, n x 3
+
+Conventions: ``V`` is an ``(n, 3)`` float array, ``F`` an ``(m, 3)`` integer array of
+counter-clockwise triangles, both C-contiguous; any integer dtype is accepted for ``F`` and ``b``.
+Units are the caller's (the bundled body and templates are in decimetres, Y up, facing +Z).
+Long calls release the GIL (threads and Ray workers run in parallel) and stop on Ctrl-C.
+Errors of the library raise :mod:`darts.errors` exceptions, bad arguments ``ValueError``.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import scipy.sparse
+
+from . import _darts
+from .errors import (
+    AnimError,
+    ArapError,
+    CameraError,
+    DartsError,
+    FileError,
+    FitError,
+    LinesError,
+    MeshError,
+    QueryError,
+    TemplateError,
+)
+
+__version__ = _darts.__version__
+
+PathLike = Union[str, os.PathLike]
+
+#: The nine garment categories, by their file names.
+CATEGORIES = (
+    "long-sleeve-upper",
+    "short-sleeve-upper",
+    "no-sleeve-upper",
+    "long-pants",
+    "short-pants",
+    "skirt",
+    "long-sleeve-dress",
+    "short-sleeve-dress",
+    "no-sleeve-dress",
+)
+
+
+def data_dir() -> Path:
+    """The folder of the bundled data (templates, body, rig, motion clip).
+
+    ``$DARTS_DATA`` when set, else the copy installed with the package.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    env = os.environ.get("DARTS_DATA")
+    return Path(env) if env else Path(__file__).resolve().parent / "data"
+
+
+# ---------------------------------------------------------------------------------------------
+# libigl's enums (same member names and values)
+
+
+class ARAPEnergyType(enum.IntEnum):
+    """ARAP energies, with libigl's names and values."""
+
+    ARAP_ENERGY_TYPE_SPOKES = 0
+    ARAP_ENERGY_TYPE_SPOKES_AND_RIMS = 1
+    ARAP_ENERGY_TYPE_ELEMENTS = 2
+    ARAP_ENERGY_TYPE_DEFAULT = 3
+
+
+class MassMatrixType(enum.IntEnum):
+    """Mass matrix kinds, with libigl's names and values."""
+
+    MASSMATRIX_TYPE_BARYCENTRIC = 0
+    MASSMATRIX_TYPE_VORONOI = 1
+    MASSMATRIX_TYPE_FULL = 2
+    MASSMATRIX_TYPE_DEFAULT = 3
+
+
+ARAP_ENERGY_TYPE_SPOKES = ARAPEnergyType.ARAP_ENERGY_TYPE_SPOKES
+ARAP_ENERGY_TYPE_SPOKES_AND_RIMS = ARAPEnergyType.ARAP_ENERGY_TYPE_SPOKES_AND_RIMS
+ARAP_ENERGY_TYPE_ELEMENTS = ARAPEnergyType.ARAP_ENERGY_TYPE_ELEMENTS
+ARAP_ENERGY_TYPE_DEFAULT = ARAPEnergyType.ARAP_ENERGY_TYPE_DEFAULT
+MASSMATRIX_TYPE_BARYCENTRIC = MassMatrixType.MASSMATRIX_TYPE_BARYCENTRIC
+MASSMATRIX_TYPE_VORONOI = MassMatrixType.MASSMATRIX_TYPE_VORONOI
+MASSMATRIX_TYPE_FULL = MassMatrixType.MASSMATRIX_TYPE_FULL
+MASSMATRIX_TYPE_DEFAULT = MassMatrixType.MASSMATRIX_TYPE_DEFAULT
+
+
+def _enum_value(x: Any) -> Any:
+    """An int for darts' or libigl's enum members (libigl's have ``.value``), else ``x``."""
+    if isinstance(x, enum.Enum):
+        return x.value
+    value = getattr(x, "value", None)
+    return value if isinstance(value, int) and not isinstance(x, (int, str)) else x
+
+
+def _energy_name(energy: Any) -> str:
+    e = _enum_value(energy)
+    if isinstance(e, str):
+        return e.lower().replace("-", "_")
+    names = {0: "spokes", 1: "spokes_and_rims", 3: "spokes_and_rims"}
+    if e == 2:
+        raise ValueError(
+            "ARAP_ENERGY_TYPE_ELEMENTS (per-triangle rotations) is not in darts: use "
+            "ARAP_ENERGY_TYPE_SPOKES_AND_RIMS (libigl's default for triangle meshes) or ARAP_ENERGY_TYPE_SPOKES"
+        )
+    if e not in names:
+        raise ValueError(f"unknown ARAP energy {energy!r}")
+    return names[e]
+
+
+def _mass_name(kind: Any) -> str:
+    k = _enum_value(kind)
+    if isinstance(k, str):
+        return k.lower()
+    if k == 2:
+        raise ValueError(
+            "MASSMATRIX_TYPE_FULL is not in darts: use MASSMATRIX_TYPE_VORONOI (the default) or MASSMATRIX_TYPE_BARYCENTRIC"
+        )
+    names = {0: "barycentric", 1: "voronoi", 3: "voronoi"}
+    if k not in names:
+        raise ValueError(f"unknown mass matrix type {kind!r}")
+    return names[k]
+
+
+def _acceleration(acceleration: Any) -> Tuple[str, int]:
+    """``None``, ``"anderson"``, ``"lbfgs"`` or ``(name, history)``."""
+    if acceleration is None:
+        return "none", 1
+    if isinstance(acceleration, str):
+        name = acceleration.lower()
+        return name, {"anderson": 5, "lbfgs": 3}.get(name, 1)
+    try:
+        name, history = acceleration
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"acceleration {acceleration!r}: use None, 'anderson', 'lbfgs' or (name, history)"
+        ) from None
+    if not isinstance(history, (int, np.integer)) or isinstance(history, bool):
+        raise ValueError(f"acceleration history {history!r} must be an integer")
+    return str(name).lower(), int(history)
+
+
+def _csc(parts: Tuple[np.ndarray, np.ndarray, np.ndarray, int]) -> scipy.sparse.csc_matrix:
+    data, indices, indptr, n = parts
+    return scipy.sparse.csc_matrix((data, indices, indptr), shape=(n, n))
+
+
+# ---------------------------------------------------------------------------------------------
+# Meshes and matrices
+
+
+def read_triangle_mesh(filename: PathLike) -> Tuple[np.ndarray, np.ndarray]:
+    """Reads a triangle mesh (OBJ, OFF or PLY, ASCII or binary PLY); polygons are triangulated.
+
+    Parameters
+    ----------
+    filename : str or os.PathLike
+
+    Returns
+    -------
+    V : (n, 3) float64 array
+        Vertex positions.
+    F : (m, 3) int64 array
+        Triangles, counter-clockwise.
+
+    Raises
+    ------
+    darts.errors.FileError
+        The file cannot be read or parsed (the message names file, line and element).
+    """
+    return _darts.read_triangle_mesh(os.fspath(filename))
+
+
+def write_triangle_mesh(filename: PathLike, V: np.ndarray, F: np.ndarray, encoding: Any = None) -> None:
+    """Writes a triangle mesh; the format follows the extension (``.obj``, ``.off``, ``.ply``).
+
+    Every coordinate round-trips exactly. The file appears complete or not at all.
+
+    Parameters
+    ----------
+    filename : str or os.PathLike
+    V : (n, 3) float array
+    F : (m, 3) integer array
+    encoding : ignored
+        Accepted for libigl compatibility; darts writes ASCII.
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, dtypes, layout or indices.
+    darts.errors.MeshError
+        The triangles do not make a valid mesh.
+    darts.errors.FileError
+        The file cannot be written.
+    """
+    _darts.write_triangle_mesh(os.fspath(filename), V, F)
+
+
+def cotmatrix(V: np.ndarray, F: np.ndarray) -> scipy.sparse.csc_matrix:
+    """The cotangent Laplacian (libigl's ``cotmatrix``).
+
+    ``L[i, j] = (cot a + cot b) / 2`` for each edge, the diagonal minus the row sum: negative
+    semidefinite, rows summing to zero.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) integer array
+
+    Returns
+    -------
+    L : (n, n) scipy.sparse.csc_matrix of float64
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, dtypes, layout or indices.
+    darts.errors.MeshError
+        The triangles do not make a valid mesh.
+    """
+    return _csc(_darts.cotmatrix(V, F))
+
+
+def massmatrix(V: np.ndarray, F: np.ndarray, type: Any = MASSMATRIX_TYPE_DEFAULT) -> scipy.sparse.csc_matrix:
+    """The diagonal mass matrix (libigl's ``massmatrix``): mixed Voronoi areas or a third of each
+    triangle per corner.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) integer array
+    type : MassMatrixType, int or str
+        ``MASSMATRIX_TYPE_VORONOI`` (the default) or ``MASSMATRIX_TYPE_BARYCENTRIC``.
+
+    Returns
+    -------
+    M : (n, n) scipy.sparse.csc_matrix of float64 (area units)
+    """
+    return _csc(_darts.massmatrix(V, F, _mass_name(type)))
+
+
+# ---------------------------------------------------------------------------------------------
+# ARAP
+
+
+class ARAP:
+    """A prefactored ARAP deformation: set up once, solve for many handle positions.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+        Rest positions.
+    F : (m, 3) integer array
+        Triangles.
+    dim : int
+        Must be 3 (libigl's argument; darts deforms surfaces in 3-D).
+    b : (k,) integer array
+        Handle vertices (fixed at ``bc`` in each solve).
+    energy : ARAPEnergyType, int or str
+        ``ARAP_ENERGY_TYPE_SPOKES_AND_RIMS`` (the default, libigl's for triangle meshes) or
+        ``ARAP_ENERGY_TYPE_SPOKES``.
+    soft : (s,) integer array, optional
+        Soft-target vertices, pulled by ``w |x - t|^2`` toward targets set with
+        :meth:`set_soft_targets` (initially their rest positions).
+    soft_weights : (s,) float array, optional
+        Their weights (default 1).
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, dtypes, layout or indices.
+    darts.errors.ArapError
+        Repeated handles, a component without handles, a failed factorization.
+
+    Examples
+    --------
+    >>> arap = darts.ARAP(V, F, 3, b)
+    >>> U = arap.solve(bc, V, max_iter=20)
+    >>> arap.report["energies"]       # one per iteration, the start first
+    """
+
+    def __init__(
+        self,
+        V: np.ndarray,
+        F: np.ndarray,
+        dim: int = 3,
+        b: Optional[np.ndarray] = None,
+        energy: Any = ARAP_ENERGY_TYPE_DEFAULT,
+        soft: Optional[np.ndarray] = None,
+        soft_weights: Optional[np.ndarray] = None,
+    ) -> None:
+        if dim != 3:
+            raise ValueError(f"dim = {dim}: darts deforms triangle meshes in 3-D (dim = 3)")
+        if b is None:
+            b = np.zeros(0, dtype=np.int64)
+        self._solver = _darts.Arap(V, F, b, _energy_name(energy), soft, soft_weights)
+        #: The last solve's report: ``iterations``, ``converged``, ``energies`` (one per
+        #: iteration, the start first), ``rejections`` and ``seconds`` per phase.
+        self.report: Optional[Dict[str, Any]] = None
+
+    def solve(
+        self,
+        bc: np.ndarray,
+        initial_guess: Optional[np.ndarray] = None,
+        max_iter: int = 10,
+        tol: float = 0.0,
+        acceleration: Any = None,
+    ) -> np.ndarray:
+        """Deforms with handle ``k`` at ``bc[k]``, minimizing the ARAP energy.
+
+        Parameters
+        ----------
+        bc : (k, 3) float array
+            Handle targets, one row per handle.
+        initial_guess : (n, 3) float array, optional
+            Start (the rest positions when omitted).
+        max_iter : int
+            Iteration cap (libigl's ``max_iter``, default 10).
+        tol : float
+            Stop when the relative energy change falls to ``tol``; 0 (the default, as libigl)
+            runs exactly ``max_iter`` iterations.
+        acceleration : None, "anderson", "lbfgs" or (name, history)
+            Plain local/global iterations (libigl's), Anderson acceleration (window 5) or
+            L-BFGS (memory 3).
+
+        Returns
+        -------
+        U : (n, 3) float64 array
+            Deformed positions; handles exactly at ``bc``.
+
+        Raises
+        ------
+        KeyboardInterrupt
+            Ctrl-C during the solve.
+        """
+        if not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
+            raise ValueError(f"max_iter {max_iter!r} must be an integer >= 0")
+        name, history = _acceleration(acceleration)
+        U, self.report = self._solver.solve(bc, initial_guess, int(max_iter), float(tol), name, history)
+        return U
+
+    def set_soft_targets(self, targets: np.ndarray) -> None:
+        """Moves the soft targets, one row per soft vertex (nothing is refactored)."""
+        self._solver.set_soft_targets(targets)
+
+    def set_soft_weights(self, weights: np.ndarray) -> None:
+        """Changes the soft weights (a numeric refactorization, the analysis reused)."""
+        self._solver.set_soft_weights(weights)
+
+    def set_scale_range(self, lo: Optional[float], hi: Optional[float] = None) -> None:
+        """Lets each cell scale within ``[lo, hi]`` besides rotating (``0 < lo <= 1 <= hi``);
+        ``set_scale_range(None)`` restores ARAP."""
+        self._solver.set_scale_range(None if lo is None else (float(lo), float(hi)))
+
+    @property
+    def b(self) -> np.ndarray:
+        """The handle vertices."""
+        return self._solver.handles
+
+    @property
+    def n_vertices(self) -> int:
+        return self._solver.n_vertices
+
+    @property
+    def setup_seconds(self) -> float:
+        """Seconds the set-up (ordering, assembly, factorization) took."""
+        return self._solver.setup_seconds
+
+
+def arap(
+    V: np.ndarray,
+    F: np.ndarray,
+    b: np.ndarray,
+    bc: np.ndarray,
+    max_iter: int = 10,
+    energy: Any = ARAP_ENERGY_TYPE_DEFAULT,
+    initial_guess: Optional[np.ndarray] = None,
+    tol: float = 0.0,
+    acceleration: Any = None,
+) -> np.ndarray:
+    """ARAP in one call: set up, then solve from the rest positions (or ``initial_guess``).
+
+    Parameters are those of :class:`ARAP` and :meth:`ARAP.solve`.
+
+    Returns
+    -------
+    U : (n, 3) float64 array
+    """
+    return ARAP(V, F, 3, b, energy).solve(bc, initial_guess, max_iter, tol, acceleration)
+
+
+class ARAPData:
+    """libigl 2.6's ``ARAPData``: options for :func:`arap_precomputation` and :func:`arap_solve`.
+
+    Attributes
+    ----------
+    max_iter : int
+        Iterations per solve (10).
+    energy : ARAPEnergyType
+        The energy (``ARAP_ENERGY_TYPE_DEFAULT``).
+    with_dynamics : bool
+        Must stay False (darts has no dynamics).
+    """
+
+    def __init__(self) -> None:
+        self.max_iter = 10
+        self.energy = ARAP_ENERGY_TYPE_DEFAULT
+        self.with_dynamics = False
+        self.ym = 1.0
+        self.h = 1.0 / 30.0
+        self.n = 0
+        self.G = None
+        self._arap: Optional[ARAP] = None
+
+
+def arap_precomputation(V: np.ndarray, F: np.ndarray, dim: int, b: np.ndarray, data: ARAPData) -> None:
+    """libigl 2.6's ``arap_precomputation``: sets up and factors into ``data``."""
+    if data.with_dynamics:
+        raise ValueError("ARAPData.with_dynamics: darts has no dynamics")
+    if data.G is not None:
+        raise ValueError("ARAPData.G (rotation groups) is not in darts")
+    data._arap = ARAP(V, F, dim, b, data.energy)
+    data.n = int(np.shape(V)[0])
+
+
+def arap_solve(bc: np.ndarray, data: ARAPData, U: np.ndarray) -> np.ndarray:
+    """libigl 2.6's ``arap_solve``: ``data.max_iter`` iterations from ``U``; returns the result."""
+    if data._arap is None:
+        raise ValueError("arap_solve before arap_precomputation(V, F, dim, b, data)")
+    return data._arap.solve(bc, U, data.max_iter)
+
+
+# ---------------------------------------------------------------------------------------------
+# Templates, priors, fits
+
+
+class Template:
+    """A garment template: a mesh whose boundary loops are its named feature lines.
+
+    Load one with :meth:`Template.load`; :func:`fit` returns fitted ones.
+    """
+
+    def __init__(self, native: Any) -> None:
+        self._t = native
+
+    @classmethod
+    def load(cls, category: str, library: Optional[PathLike] = None) -> "Template":
+        """The template of ``category`` (one of :data:`CATEGORIES`) from ``library`` (the bundled
+        library by default).
+
+        Raises
+        ------
+        darts.errors.TemplateError
+            Unknown category or inconsistent files.
+        darts.errors.FileError
+            A file cannot be read.
+        """
+        lib = Path(library) if library is not None else data_dir() / "templates"
+        return cls(_darts.Template.load(os.fspath(lib), category))
+
+    @property
+    def category(self) -> str:
+        return self._t.category
+
+    @property
+    def V(self) -> np.ndarray:
+        """(n, 3) float64 vertex positions (body units: decimetres for the bundled library)."""
+        return self._t.mesh[0]
+
+    @property
+    def F(self) -> np.ndarray:
+        """(m, 3) int64 triangles (quads split by the shorter diagonal)."""
+        return self._t.mesh[1]
+
+    @property
+    def lines(self) -> Dict[str, np.ndarray]:
+        """Feature lines by name: ``(k, 3)`` points along each boundary loop."""
+        return {l["name"]: l["points"] for l in self._t.lines}
+
+    @property
+    def line_vertices(self) -> Dict[str, np.ndarray]:
+        """Feature lines by name: the template vertex of each point."""
+        return {l["name"]: l["vertices"] for l in self._t.lines}
+
+    @property
+    def seams(self) -> List[Dict[str, Any]]:
+        """Seams: dicts with ``name``, ``vertices`` and ``closed``."""
+        return self._t.seams
+
+    @property
+    def body_map(self) -> Tuple[np.ndarray, np.ndarray]:
+        """For each vertex, the body triangle it was made from and its barycentric weights:
+        ``(faces (n,), bary (n, 3))``."""
+        return self._t.body_map
+
+    def save(self, folder: PathLike) -> None:
+        """Writes ``<category>.obj`` and ``<category>.json`` into ``folder``."""
+        self._t.save(os.fspath(folder))
+
+    def __repr__(self) -> str:
+        return repr(self._t)
+
+
+#: A closed body (prior) or a scan, prepared for distance queries: ``Surface(V, F)`` or
+#: ``Surface.read(path)``; ``.mesh`` is its ``(V, F)``.
+Surface = _darts.Surface
+
+_BODY: Dict[str, Any] = {}
+
+
+def body() -> Any:
+    """The bundled MakeHuman body (A-pose, decimetres) as a :class:`Surface` (built once)."""
+    if "body" not in _BODY:
+        _BODY["body"] = Surface.read(os.fspath(data_dir() / "makehuman" / "body_apose.obj"))
+    return _BODY["body"]
+
+
+def _surface(x: Any, name: str) -> Any:
+    if x is None:
+        return None
+    if isinstance(x, str) and x == "body":
+        return body()
+    if isinstance(x, Surface):
+        return x
+    if isinstance(x, (str, os.PathLike)):
+        return Surface.read(os.fspath(x))
+    if isinstance(x, tuple) and len(x) == 2:
+        return Surface(x[0], x[1])
+    raise ValueError(f"{name} must be 'body', a Surface, (V, F) or a mesh path, got {type(x).__name__}")
+
+
+@dataclass
+class FitResult:
+    """What :func:`fit` returns."""
+
+    #: The fitted template (same connectivity, lines, seams and body map).
+    template: Template
+    #: The fit's report (energies, iterations, convergence, line errors, penetration, timings),
+    #: as ``report.json`` of ``darts fit``.
+    report: Dict[str, Any]
+
+    @property
+    def V(self) -> np.ndarray:
+        return self.template.V
+
+    @property
+    def F(self) -> np.ndarray:
+        return self.template.F
+
+
+#: The keyword options of :func:`fit` (those of ``darts fit`` with underscores, and more).
+FIT_OPTIONS = tuple(_darts.FIT_OPTIONS)
+
+
+def fit(
+    template: Union[Template, str],
+    targets: Union[Mapping[str, np.ndarray], PathLike],
+    prior: Any = "body",
+    scan: Any = None,
+    mask: Optional[PathLike] = None,
+    camera: Optional[PathLike] = None,
+    **options: Any,
+) -> FitResult:
+    """Fits a template so its feature lines follow target lines, hugging the prior.
+
+    Parameters
+    ----------
+    template : Template or str
+        A template, or a category name (the bundled template is loaded).
+    targets : dict {line name: (k, 3) float array} or path
+        Target lines (any point count each), or a target-lines JSON file.
+    prior : "body", Surface, (V, F), path or None
+        The body prior (default: the bundled body); None fits without one.
+    scan : Surface, (V, F), path or None
+        A registered scan to fit onto (the prior then only keeps the garment out).
+    mask, camera : path, optional
+        A silhouette mask (PNG) and its camera (JSON), both or neither.
+    **options
+        ``darts fit``'s options by name: ``iters`` (600), ``tol`` (1e-5), ``solver``
+        ("local-global" or "lbfgs"), ``anderson`` (5; 0 plain), ``handle_weight`` (None: hard
+        handles), ``fit_weight``, ``scan_weight``, ``rigid``, ``penetration_weight``,
+        ``clearance``, ``fit_radius``, ``silhouette_weight``; also ``energy``, ``stretch``,
+        ``scan_radius``, ``scan_normal_cosine``, ``window``, ``penetration_tolerance``,
+        ``guarantee_rounds``, ``requery`` (see :data:`FIT_OPTIONS`).
+
+    Returns
+    -------
+    FitResult
+        ``.template`` (fitted), ``.V``, ``.F`` and ``.report`` (a dict).
+
+    Raises
+    ------
+    TypeError
+        An unknown option.
+    darts.errors.FitError
+        Bad options, a target naming no template line, a diverging fit.
+    KeyboardInterrupt
+        Ctrl-C during the fit.
+    """
+    t = Template.load(template) if isinstance(template, str) else template
+    if isinstance(targets, (str, os.PathLike)):
+        targets = read_target_lines(targets)
+    native, report = _darts.fit(
+        t._t,
+        dict(targets),
+        _surface(prior, "prior"),
+        _surface(scan, "scan"),
+        None if mask is None else os.fspath(mask),
+        None if camera is None else os.fspath(camera),
+        options,
+    )
+    return FitResult(Template(native), json.loads(report))
+
+
+def read_target_lines(filename: PathLike) -> Dict[str, np.ndarray]:
+    """Reads a target-lines JSON file (as ``darts fit --lines``) as ``{name: (k, 3) array}``."""
+    return _darts.read_target_lines(os.fspath(filename))
+
+
+# ---------------------------------------------------------------------------------------------
+# Animation
+
+
+@dataclass
+class Animation:
+    """What :func:`animate` returns."""
+
+    #: (T, nb, 3) posed body positions per frame.
+    bodies: np.ndarray
+    #: (T, ng, 3) posed garment positions per frame.
+    garments: np.ndarray
+    #: Per frame: ``frame``, ``time`` (s), penetration ``before`` (and ``after`` the correction).
+    reports: List[Dict[str, Any]]
+
+
+_DRESSED: Dict[int, Any] = {}
+
+
+def _dressed(garment: Union[Template, str]) -> Any:
+    t = Template.load(garment) if isinstance(garment, str) else garment
+    key = id(t._t)
+    if key not in _DRESSED:
+        mh = data_dir() / "makehuman"
+        _DRESSED.clear()
+        _DRESSED[key] = (
+            t,
+            _darts.Dressed(
+                t._t,
+                os.fspath(mh / "body_apose.obj"),
+                os.fspath(mh / "rig.cmu_mb.json"),
+                os.fspath(mh / "weights.cmu_mb.json"),
+            ),
+        )
+    return _DRESSED[key][1]
+
+
+def animate(
+    garment: Union[Template, str],
+    motion: Optional[PathLike] = None,
+    frames: Optional[Tuple[int, Optional[int]]] = None,
+    correct: bool = False,
+) -> Animation:
+    """Poses the bundled body and ``garment`` (skinned through its body map) at the frames of a
+    BVH clip, retargeted to the body's rig.
+
+    Parameters
+    ----------
+    garment : Template or str
+        A (fitted) template or a category name.
+    motion : path, optional
+        A BVH clip (the bundled CMU clip 01_01 by default).
+    frames : (start, stop), optional
+        Frames ``start..stop`` of the clip (all by default).
+    correct : bool
+        Run the penetration correction on each frame (slower).
+
+    Returns
+    -------
+    Animation
+    """
+    m = motion if motion is not None else data_dir() / "motion" / "01_01.bvh"
+    start, stop = frames if frames is not None else (0, None)
+    bodies, garments, reports = _dressed(garment).animate(os.fspath(m), int(start), stop, bool(correct))
+    return Animation(bodies, garments, json.loads(reports))
+
+
+def pose(
+    garment: Union[Template, str], frame: int = 0, motion: Optional[PathLike] = None, correct: bool = False
+) -> Tuple[np.ndarray, np.ndarray]:
+    """One frame of :func:`animate`: ``(body (nb, 3), garment (ng, 3))`` positions."""
+    a = animate(garment, motion, (frame, frame + 1), correct)
+    return a.bodies[0], a.garments[0]
+
+
+__all__ = [
+    "ARAP",
+    "ARAPData",
+    "ARAPEnergyType",
+    "Animation",
+    "AnimError",
+    "ArapError",
+    "CATEGORIES",
+    "CameraError",
+    "DartsError",
+    "FIT_OPTIONS",
+    "FileError",
+    "FitError",
+    "FitResult",
+    "LinesError",
+    "MassMatrixType",
+    "MeshError",
+    "QueryError",
+    "Surface",
+    "Template",
+    "TemplateError",
+    "animate",
+    "arap",
+    "arap_precomputation",
+    "arap_solve",
+    "body",
+    "cotmatrix",
+    "data_dir",
+    "fit",
+    "massmatrix",
+    "pose",
+    "read_target_lines",
+    "read_triangle_mesh",
+    "write_triangle_mesh",
+] + [n for n in dir() if n.startswith(("ARAP_ENERGY_TYPE_", "MASSMATRIX_TYPE_"))]

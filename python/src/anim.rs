@@ -1,0 +1,95 @@
+//! Animation as arrays: a garment dressed on the rigged body, posed by motion-capture frames.
+
+use std::path::PathBuf;
+
+use darts::anim::{motion_for, pose_frame, Bvh, Dressed};
+use darts::fit::FitOptions;
+use numpy::ndarray::Array3;
+use numpy::PyArray3;
+use pyo3::prelude::*;
+
+use crate::errors::IntoPy;
+use crate::template::PyTemplate;
+
+/// A garment skinned to the rigged body (weights transferred through its body map).
+#[pyclass(module = "darts._darts", name = "Dressed", frozen)]
+pub struct PyDressed {
+    dressed: Dressed,
+}
+
+/// `frames` poses stacked as a `(T, n, 3)` array.
+fn stack<'py>(py: Python<'py>, frames: &[Vec<darts::math::Vec3>]) -> Bound<'py, PyArray3<f64>> {
+    let n = frames.first().map_or(0, Vec::len);
+    let flat: Vec<f64> = frames
+        .iter()
+        .flat_map(|f| f.iter().flat_map(|p| [p.x, p.y, p.z]))
+        .collect();
+    let a = Array3::from_shape_vec((frames.len(), n, 3), flat)
+        .expect("every frame has the same vertex count");
+    PyArray3::from_owned_array(py, a)
+}
+
+#[pymethods]
+impl PyDressed {
+    /// Loads the body, its rig and skin weights, and skins `garment` to them.
+    #[new]
+    fn new(
+        py: Python<'_>,
+        garment: &PyTemplate,
+        body: PathBuf,
+        rig: PathBuf,
+        weights: PathBuf,
+    ) -> PyResult<Self> {
+        let g = garment.template.clone();
+        let dressed = py
+            .detach(|| Dressed::load(&body, &rig, &weights, g))
+            .py_err(py)?;
+        Ok(Self { dressed })
+    }
+
+    /// Poses body and garment at frames `start..stop` of a BVH clip (linear blend skinning; the
+    /// correction pass when `correct`); returns `(bodies (T, nb, 3), garments (T, ng, 3), reports
+    /// JSON)`.
+    #[pyo3(signature = (motion, start, stop, correct))]
+    fn animate<'py>(
+        &self,
+        py: Python<'py>,
+        motion: PathBuf,
+        start: usize,
+        stop: Option<usize>,
+        correct: bool,
+    ) -> PyResult<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>, String)> {
+        let signals = crate::signals::Signals::new();
+        let interrupt = signals.interrupt();
+        let d = &self.dressed;
+        let result = py.detach(|| -> darts::Result<_> {
+            let clip = Bvh::from_file(&motion)?;
+            let stop = stop.unwrap_or(clip.n_frames());
+            let m = motion_for(&clip, &motion, &d.rig, Some(start..stop), None)?;
+            let options = FitOptions::default();
+            let (mut bodies, mut garments, mut reports) = (Vec::new(), Vec::new(), Vec::new());
+            for (k, pose) in m.poses.iter().enumerate() {
+                if interrupt.requested() {
+                    return Err(darts::fit::FitError::Interrupted.into());
+                }
+                let mut f = pose_frame(d, pose, correct.then_some(&options))?;
+                f.report.frame = start + k;
+                f.report.time = (start + k) as f64 * m.frame_time;
+                bodies.push(f.body.positions.as_slice().to_vec());
+                garments.push(f.garment);
+                reports.push(f.report);
+            }
+            let reports = serde_json::to_string(&reports)
+                .map_err(|e| darts::anim::AnimError::InvalidOption(format!("the reports: {e}")))?;
+            Ok((bodies, garments, reports))
+        });
+        let (bodies, garments, reports) = signals.finish(result.py_err(py))?;
+        Ok((stack(py, &bodies), stack(py, &garments), reports))
+    }
+
+    /// Body vertex count.
+    #[getter]
+    fn n_body_vertices(&self) -> usize {
+        self.dressed.body.n_vertices()
+    }
+}

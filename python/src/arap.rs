@@ -1,0 +1,193 @@
+//! The prefactored ARAP solver as a Python class: set up once (factorization without the GIL),
+//! solve many times, each solve interruptible with Ctrl-C.
+
+use darts::arap::{Acceleration, Arap, ArapEnergy, SolveOptions, SolveReport};
+use darts::math::Vec3;
+use darts::mesh::VertexId;
+use numpy::{PyArray1, PyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::arrays::{ids_to_numpy, points, points_to_numpy, values, vertex_ids};
+use crate::errors::IntoPy;
+use crate::mesh::trimesh;
+use crate::signals::Signals;
+
+/// An energy by name: "spokes" or "spokes_and_rims".
+pub fn energy(name: &str) -> PyResult<ArapEnergy> {
+    match name {
+        "spokes" => Ok(ArapEnergy::Spokes),
+        "spokes_and_rims" => Ok(ArapEnergy::SpokesAndRims),
+        other => Err(PyValueError::new_err(format!(
+            "ARAP energy {other:?}: darts has \"spokes_and_rims\" (libigl's default for triangle meshes) and \"spokes\""
+        ))),
+    }
+}
+
+/// An acceleration by name ("none", "anderson", "lbfgs") with its history length.
+pub fn acceleration(name: &str, history: usize) -> PyResult<Acceleration> {
+    let a = match name {
+        "none" => Acceleration::None,
+        "anderson" => Acceleration::Anderson { window: history },
+        "lbfgs" => Acceleration::Lbfgs { memory: history },
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "acceleration {other:?}: use None, \"anderson\" or \"lbfgs\""
+            )))
+        }
+    };
+    a.check().map_err(PyValueError::new_err)?;
+    Ok(a)
+}
+
+/// A solve's report as a dict: iterations, converged, energies (one per iteration, the start
+/// first), rejections, and seconds per phase.
+pub fn report_dict<'py>(py: Python<'py>, r: &SolveReport) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("iterations", r.iterations)?;
+    d.set_item("converged", r.converged)?;
+    d.set_item("energies", PyArray1::from_slice(py, &r.energies))?;
+    d.set_item("rejections", r.rejections)?;
+    let t = PyDict::new(py);
+    t.set_item("local", r.times.local.as_secs_f64())?;
+    t.set_item("global", r.times.global.as_secs_f64())?;
+    t.set_item("solve", r.times.solve.as_secs_f64())?;
+    t.set_item("acceleration", r.times.acceleration.as_secs_f64())?;
+    d.set_item("seconds", t)?;
+    Ok(d)
+}
+
+/// A prefactored ARAP problem (`darts.ARAP` wraps it with libigl's argument names).
+#[pyclass(module = "darts._darts", name = "Arap")]
+pub struct PyArap {
+    arap: Arap,
+    rest: Vec<Vec3>,
+    soft: usize,
+}
+
+#[pymethods]
+impl PyArap {
+    /// Sets up (and factors) the problem: `b` the handle vertices, `soft` optional soft-target
+    /// vertices with `soft_weights`.
+    #[new]
+    #[pyo3(signature = (v, f, b, energy_name, soft=None, soft_weights=None))]
+    fn new(
+        py: Python<'_>,
+        v: &Bound<'_, PyAny>,
+        f: &Bound<'_, PyAny>,
+        b: &Bound<'_, PyAny>,
+        energy_name: &str,
+        soft: Option<&Bound<'_, PyAny>>,
+        soft_weights: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let kind = energy(energy_name)?;
+        let mesh = trimesh(py, v, f)?;
+        let n = mesh.n_vertices();
+        let handles = vertex_ids("b", b, n)?;
+        let soft_ids = soft.map(|s| vertex_ids("soft", s, n)).transpose()?.unwrap_or_default();
+        let weights = match soft_weights {
+            Some(w) => values("soft_weights", w, soft_ids.len())?,
+            None => vec![1.0; soft_ids.len()],
+        };
+        let pairs: Vec<(VertexId, f64)> = soft_ids.iter().copied().zip(weights).collect();
+        let arap = py
+            .detach(|| Arap::new(&mesh, kind, &handles, &pairs))
+            .py_err(py)?;
+        Ok(Self {
+            arap,
+            rest: mesh.positions.as_slice().to_vec(),
+            soft: pairs.len(),
+        })
+    }
+
+    /// Deforms from `initial_guess` (the rest positions when None) with handle `k` at `bc[k]`;
+    /// returns `(U, report)`.
+    #[pyo3(signature = (bc, initial_guess, max_iter, tol, acceleration_name, history))]
+    #[allow(clippy::too_many_arguments)] // the solve's options, each distinct
+    fn solve<'py>(
+        &mut self,
+        py: Python<'py>,
+        bc: &Bound<'py, PyAny>,
+        initial_guess: Option<&Bound<'py, PyAny>>,
+        max_iter: usize,
+        tol: f64,
+        acceleration_name: &str,
+        history: usize,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyDict>)> {
+        let targets = points("bc", bc)?;
+        let nb = self.arap.handles().len();
+        if targets.len() != nb {
+            return Err(PyValueError::new_err(format!(
+                "bc has {} rows for {nb} handles",
+                targets.len()
+            )));
+        }
+        let mut x = match initial_guess {
+            Some(u) => {
+                let x = points("initial_guess", u)?;
+                if x.len() != self.rest.len() {
+                    return Err(PyValueError::new_err(format!(
+                        "initial_guess has {} rows for {} vertices",
+                        x.len(),
+                        self.rest.len()
+                    )));
+                }
+                x
+            }
+            None => self.rest.clone(),
+        };
+        if !(tol.is_finite() && tol >= 0.0) {
+            return Err(PyValueError::new_err(format!("tol {tol} must be finite and >= 0")));
+        }
+        let options = SolveOptions {
+            max_iterations: max_iter,
+            tolerance: tol,
+            acceleration: acceleration(acceleration_name, history)?,
+        };
+        let signals = Signals::new();
+        self.arap.set_interrupt(Some(signals.interrupt()));
+        let arap = &mut self.arap;
+        let result = py.detach(|| arap.solve(&targets, &mut x, &options));
+        self.arap.set_interrupt(None);
+        let report = signals.finish(result.py_err(py))?;
+        Ok((points_to_numpy(py, x), report_dict(py, &report)?))
+    }
+
+    /// Moves the soft targets (one row per soft vertex); nothing is refactored.
+    fn set_soft_targets(&mut self, py: Python<'_>, targets: &Bound<'_, PyAny>) -> PyResult<()> {
+        let t = points("targets", targets)?;
+        self.arap.set_soft_targets(&t).py_err(py)
+    }
+
+    /// Changes the soft weights (a numeric refactorization).
+    fn set_soft_weights(&mut self, py: Python<'_>, weights: &Bound<'_, PyAny>) -> PyResult<()> {
+        let w = values("weights", weights, self.soft)?;
+        let arap = &mut self.arap;
+        py.detach(|| arap.set_soft_weights(&w)).py_err(py)
+    }
+
+    /// Lets cells scale within `[lo, hi]` (as-similar-as-possible); None restores ARAP.
+    #[pyo3(signature = (range))]
+    fn set_scale_range(&mut self, py: Python<'_>, range: Option<(f64, f64)>) -> PyResult<()> {
+        self.arap.set_scale_range(range).py_err(py)
+    }
+
+    /// The handle vertices.
+    #[getter]
+    fn handles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        ids_to_numpy(py, self.arap.handles())
+    }
+
+    /// Vertex count.
+    #[getter]
+    fn n_vertices(&self) -> usize {
+        self.arap.n_vertices()
+    }
+
+    /// Seconds the set-up (analysis, assembly, factorization) took.
+    #[getter]
+    fn setup_seconds(&self) -> f64 {
+        self.arap.setup_time().as_secs_f64()
+    }
+}

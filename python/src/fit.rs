@@ -1,0 +1,190 @@
+//! `darts.fit`: a template fitted to target lines over a body prior, with the options of
+//! `darts fit` by the same names.
+
+use std::path::PathBuf;
+
+use darts::arap::Acceleration;
+use darts::fit::{fit as fit_template, FitInputs, FitOptions, HandleMode, SilhouetteTerm, Solver};
+use darts::lines::FeatureLine;
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyString};
+
+use crate::arap::energy;
+use crate::arrays::points;
+use crate::errors::IntoPy;
+use crate::signals::Signals;
+use crate::template::{PySurface, PyTemplate};
+
+/// The option names `fit` accepts (those of `darts fit`, with underscores, and a few more).
+pub const OPTION_NAMES: [&str; 20] = [
+    "iters",
+    "tol",
+    "solver",
+    "anderson",
+    "handle_weight",
+    "fit_weight",
+    "scan_weight",
+    "rigid",
+    "penetration_weight",
+    "clearance",
+    "fit_radius",
+    "silhouette_weight",
+    "energy",
+    "stretch",
+    "scan_radius",
+    "scan_normal_cosine",
+    "window",
+    "penetration_tolerance",
+    "guarantee_rounds",
+    "requery",
+];
+
+/// [`FitOptions`] from keyword options (CLI names; unknown names are a `TypeError`).
+pub fn fit_options(options: Option<&Bound<'_, PyDict>>) -> PyResult<FitOptions> {
+    let mut o = FitOptions::default();
+    let Some(options) = options else {
+        return Ok(o);
+    };
+    let mut solver = "local-global".to_string();
+    let mut anderson = 5usize;
+    for (key, value) in options.iter() {
+        let key: String = key.extract()?;
+        match key.as_str() {
+            "iters" => o.max_iterations = value.extract()?,
+            "tol" => o.tolerance = value.extract()?,
+            "solver" => solver = value.extract()?,
+            "anderson" => anderson = value.extract()?,
+            "handle_weight" => {
+                let w: Option<f64> = value.extract()?;
+                o.handles = w.map_or(HandleMode::Hard, HandleMode::Soft);
+            }
+            "fit_weight" => o.fit_weight = value.extract()?,
+            "scan_weight" => o.scan_weight = value.extract()?,
+            "rigid" => {
+                if value.extract::<bool>()? {
+                    o.stretch = None;
+                }
+            }
+            "penetration_weight" => o.penetration_weight = value.extract()?,
+            "clearance" => o.clearance = value.extract()?,
+            "fit_radius" => o.fit_radius = value.extract()?,
+            "silhouette_weight" => o.silhouette_weight = value.extract()?,
+            "energy" => o.energy = energy(&value.extract::<String>()?)?,
+            "stretch" => o.stretch = value.extract()?,
+            "scan_radius" => o.scan_radius = value.extract()?,
+            "scan_normal_cosine" => o.scan_normal_cosine = value.extract()?,
+            "window" => o.window = value.extract()?,
+            "penetration_tolerance" => o.penetration_tolerance = value.extract()?,
+            "guarantee_rounds" => o.guarantee_rounds = value.extract()?,
+            "requery" => o.requery = value.extract()?,
+            other => {
+                return Err(PyTypeError::new_err(format!(
+                    "fit() got an unknown option {other:?}; the options are {}",
+                    OPTION_NAMES.join(", ")
+                )))
+            }
+        }
+    }
+    o.solver = match solver.as_str() {
+        "local-global" | "local_global" => Solver::LocalGlobal {
+            acceleration: if anderson == 0 {
+                Acceleration::None
+            } else {
+                Acceleration::Anderson { window: anderson }
+            },
+        },
+        "lbfgs" => Solver::Lbfgs {
+            memory: anderson.max(1),
+        },
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "solver {other:?}: use \"local-global\" or \"lbfgs\""
+            )))
+        }
+    };
+    Ok(o)
+}
+
+/// Target lines from a dict `{name: (k, 3) array}` or a list of `(name, points)` pairs.
+fn target_lines(targets: &Bound<'_, PyAny>) -> PyResult<Vec<FeatureLine>> {
+    let pairs: Vec<(String, Bound<'_, PyAny>)> = if let Ok(d) = targets.cast::<PyDict>() {
+        d.iter()
+            .map(|(k, v)| Ok((k.extract::<String>()?, v)))
+            .collect::<PyResult<_>>()?
+    } else if targets.is_instance_of::<PyString>() {
+        return Err(PyTypeError::new_err(
+            "targets must be a dict {line name: (k, 3) array}; read a lines file with darts.read_target_lines",
+        ));
+    } else {
+        targets.extract()?
+    };
+    pairs
+        .into_iter()
+        .map(|(name, p)| {
+            Ok(FeatureLine {
+                points: points(&format!("targets[{name:?}]"), &p)?,
+                name,
+                closed: true,
+                vertices: None,
+            })
+        })
+        .collect()
+}
+
+/// Fits `template` to `targets`; returns the fitted template and the report as JSON.
+#[pyfunction]
+#[pyo3(signature = (template, targets, prior=None, scan=None, mask=None, camera=None, options=None))]
+#[allow(clippy::too_many_arguments)] // the inputs of a fit, each distinct
+pub fn fit(
+    py: Python<'_>,
+    template: &PyTemplate,
+    targets: &Bound<'_, PyAny>,
+    prior: Option<&PySurface>,
+    scan: Option<&PySurface>,
+    mask: Option<PathBuf>,
+    camera: Option<PathBuf>,
+    options: Option<&Bound<'_, PyDict>>,
+) -> PyResult<(PyTemplate, String)> {
+    let options = fit_options(options)?;
+    let targets = target_lines(targets)?;
+    let signals = Signals::new();
+    let interrupt = signals.interrupt();
+    let result = py.detach(|| -> darts::Result<_> {
+        let silhouette = SilhouetteTerm::from_files(
+            mask.as_deref(),
+            camera.as_deref(),
+            options.silhouette_weight,
+        )?;
+        let fitted = fit_template(
+            &template.template,
+            FitInputs {
+                targets: &targets,
+                prior: prior.map(|p| &p.query),
+                scan: scan.map(|s| &s.query),
+                silhouette,
+                progress: None,
+                interrupt: Some(&interrupt),
+            },
+            &options,
+        )?;
+        let report = serde_json::to_string(&fitted.report)
+            .map_err(|e| darts::fit::FitError::Diverged(format!("the report: {e}")))?;
+        Ok((fitted.template, report))
+    });
+    let (template, report) = signals.finish(result.py_err(py))?;
+    Ok((PyTemplate { template }, report))
+}
+
+/// Reads a target-lines JSON file as `{name: (k, 3) array}`.
+#[pyfunction]
+pub fn read_target_lines(py: Python<'_>, filename: PathBuf) -> PyResult<Bound<'_, PyDict>> {
+    let lines = py
+        .detach(|| darts::fit::files::read_target_lines(&filename))
+        .py_err(py)?;
+    let d = PyDict::new(py);
+    for l in lines {
+        d.set_item(l.name, crate::arrays::points_to_numpy(py, l.points))?;
+    }
+    Ok(d)
+}
