@@ -635,6 +635,24 @@ def fit(
     return FitResult(Template(native), json.loads(report))
 
 
+def synthetic_case(
+    template: Union[Template, str], seed: int = 0, prior: Any = "body", clearance: float = 0.05, rbf: bool = True
+) -> Tuple[Template, Dict[str, np.ndarray]]:
+    """A synthetic ground-truth garment and its target lines, as ``darts eval-fit`` makes them.
+
+    The template is warped (flare, lengthening, smooth random bumps), pushed outside the prior to
+    ``clearance``, and its lines resampled to another point count. Deterministic in ``seed``.
+
+    Returns
+    -------
+    ground_truth : Template
+    targets : dict {line name: (k, 3) float64 array}
+    """
+    t = Template.load(template) if isinstance(template, str) else template
+    gt, targets = _darts.synthetic_case(t._t, _surface(prior, "prior"), int(seed), float(clearance), bool(rbf))
+    return Template(gt), targets
+
+
 def read_target_lines(filename: PathLike) -> Dict[str, np.ndarray]:
     """Reads a target-lines JSON file (as ``darts fit --lines``) as ``{name: (k, 3) array}``."""
     return _darts.read_target_lines(os.fspath(filename))
@@ -710,7 +728,11 @@ def animate(
 def pose(
     garment: Union[Template, str], frame: int = 0, motion: Optional[PathLike] = None, correct: bool = False
 ) -> Tuple[np.ndarray, np.ndarray]:
-    """One frame of :func:`animate`: ``(body (nb, 3), garment (ng, 3))`` positions."""
+    """One frame of a clip: ``(body (nb, 3), garment (ng, 3))`` positions.
+
+    A range of a clip is retargeted from its own first frame, so this is
+    ``animate(garment, motion, (frame, frame + 1), correct)``.
+    """
     a = animate(garment, motion, (frame, frame + 1), correct)
     return a.bodies[0], a.garments[0]
 
@@ -747,6 +769,7 @@ __all__ = [
     "massmatrix",
     "pose",
     "read_target_lines",
+    "synthetic_case",
     "read_triangle_mesh",
     "write_triangle_mesh",
 ] + [n for n in dir() if n.startswith(("ARAP_ENERGY_TYPE_", "MASSMATRIX_TYPE_"))]

@@ -188,3 +188,27 @@ pub fn read_target_lines(py: Python<'_>, filename: PathBuf) -> PyResult<Bound<'_
     }
     Ok(d)
 }
+
+/// A synthetic ground truth of `template` over `prior` and its target lines
+/// ([`darts::fit::synthetic_case`]); returns `(ground truth, {name: (k, 3) array})`.
+#[pyfunction]
+#[pyo3(signature = (template, prior, seed, clearance, rbf))]
+pub fn synthetic_case<'py>(
+    py: Python<'py>,
+    template: &PyTemplate,
+    prior: &PySurface,
+    seed: u64,
+    clearance: f64,
+    rbf: bool,
+) -> PyResult<(PyTemplate, Bound<'py, PyDict>)> {
+    let (gt, targets) = py
+        .detach(|| {
+            darts::fit::synthetic_case(&template.template, &prior.query, clearance, rbf, seed)
+        })
+        .py_err(py)?;
+    let d = PyDict::new(py);
+    for l in targets {
+        d.set_item(l.name, crate::arrays::points_to_numpy(py, l.points))?;
+    }
+    Ok((PyTemplate { template: gt }, d))
+}

@@ -22,8 +22,10 @@ fn _darts(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mesh::write_triangle_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(mesh::cotmatrix, m)?)?;
     m.add_function(wrap_pyfunction!(mesh::massmatrix, m)?)?;
+    m.add_function(wrap_pyfunction!(mesh::rust_seconds, m)?)?;
     m.add_function(wrap_pyfunction!(fit::fit, m)?)?;
     m.add_function(wrap_pyfunction!(fit::read_target_lines, m)?)?;
+    m.add_function(wrap_pyfunction!(fit::synthetic_case, m)?)?;
     m.add_class::<arap::PyArap>()?;
     m.add_class::<template::PyTemplate>()?;
     m.add_class::<template::PySurface>()?;

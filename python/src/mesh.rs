@@ -117,3 +117,43 @@ pub fn massmatrix<'py>(
     let m = py.detach(|| mass_matrix(&mesh, kind));
     csc_parts(py, m)
 }
+
+/// Seconds darts' Rust code alone takes for `op` ("cotmatrix": mesh build and Laplacian;
+/// "massmatrix": mesh build and Voronoi mass) on `(V, F)`, the median of `repeats` runs, after the
+/// arrays are converted: what the benchmark compares the Python call against.
+#[pyfunction]
+#[pyo3(signature = (op, v, f, repeats))]
+pub fn rust_seconds(
+    py: Python<'_>,
+    op: &str,
+    v: &Bound<'_, PyAny>,
+    f: &Bound<'_, PyAny>,
+    repeats: usize,
+) -> PyResult<f64> {
+    let positions = points("V", v)?;
+    let tris = triangles("F", f, positions.len())?;
+    let mass = match op {
+        "cotmatrix" => false,
+        "massmatrix" => true,
+        other => return Err(PyValueError::new_err(format!("unknown op {other:?}"))),
+    };
+    let mut times = py.detach(|| -> darts::Result<Vec<f64>> {
+        (0..repeats.max(1))
+            .map(|_| {
+                let copy = positions.clone();
+                let start = std::time::Instant::now();
+                let mesh = TriMesh::from_triangles(copy, &tris)?;
+                let m = if mass {
+                    mass_matrix(&mesh, MassKind::Voronoi)
+                } else {
+                    cotan_laplacian(&mesh)
+                };
+                std::hint::black_box(m);
+                Ok(start.elapsed().as_secs_f64())
+            })
+            .collect()
+    })
+    .py_err(py)?;
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
+}

@@ -160,20 +160,27 @@ pub fn evaluate(
     Ok(cases)
 }
 
-/// One category of [`evaluate`], with its seed.
-fn evaluate_template(
+/// A synthetic ground truth for `t` and its target lines: the template warped by
+/// [`ground_truth_warps`] (without the RBF bumps unless `rbf`), pushed outside the body to
+/// `clearance`, and its lines randomly upsampled (another point count, no vertex ids) as the
+/// DARTs seed augments them. Deterministic in `seed`.
+///
+/// # Errors
+/// A [`crate::query::QueryError`] when the body cannot be queried, a
+/// [`crate::template::TemplateError`] when the warped positions are invalid.
+pub fn synthetic_case(
     t: &Template,
-    body: &TriMesh,
     query: &SurfaceQuery,
-    options: &EvalOptions,
+    clearance: f64,
+    rbf: bool,
     seed: u64,
-) -> crate::Result<EvalCase> {
+) -> crate::Result<(Template, Vec<FeatureLine>)> {
     let mut warps = ground_truth_warps(t.category, seed);
-    if !options.rbf {
+    if !rbf {
         warps.retain(|w| !matches!(w, Warp::Rbf { .. }));
     }
     let mut gt_pos = warp(t.mesh.positions.as_slice(), Vec3::y(), &warps);
-    push_outside(&mut gt_pos, query, options.fit.clearance)?;
+    push_outside(&mut gt_pos, query, clearance)?;
     let gt = t.with_positions(gt_pos)?;
     // Targets: the ground truth's lines, upsampled as the seed augments them (another count).
     let targets: Vec<FeatureLine> = gt
@@ -186,6 +193,18 @@ fn evaluate_template(
             u
         })
         .collect();
+    Ok((gt, targets))
+}
+
+/// One category of [`evaluate`], with its seed.
+fn evaluate_template(
+    t: &Template,
+    body: &TriMesh,
+    query: &SurfaceQuery,
+    options: &EvalOptions,
+    seed: u64,
+) -> crate::Result<EvalCase> {
+    let (gt, targets) = synthetic_case(t, query, options.fit.clearance, options.rbf, seed)?;
     // The scan: range images of the ground truth on the body, skin removed (segmented).
     let scan = range_scan(
         &[&gt.mesh],

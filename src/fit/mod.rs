@@ -33,7 +33,9 @@ pub mod variations;
 
 pub use demo::{demo_fits, demo_targets, DemoFit, DEMO_FITS};
 pub use error::FitError;
-pub use eval::{evaluate, ground_truth_warps, EvalCase, EvalOptions, EvalRow, ModeRow};
+pub use eval::{
+    evaluate, ground_truth_warps, synthetic_case, EvalCase, EvalOptions, EvalRow, ModeRow,
+};
 pub use from_files::{fit_files, FitFiles};
 pub use options::{FitOptions, HandleMode, Solver};
 pub use picture::{eval_picture, fit_picture, fits_picture};
