@@ -17,6 +17,9 @@ pub struct PyDressed {
     dressed: Dressed,
 }
 
+/// Posed bodies and garments `(T, n, 3)` and the frame reports as JSON.
+type Frames<'py> = (Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>, String);
+
 /// `frames` poses stacked as a `(T, n, 3)` array.
 fn stack<'py>(py: Python<'py>, frames: &[Vec<darts::math::Vec3>]) -> Bound<'py, PyArray3<f64>> {
     let n = frames.first().map_or(0, Vec::len);
@@ -58,7 +61,7 @@ impl PyDressed {
         start: usize,
         stop: Option<usize>,
         correct: bool,
-    ) -> PyResult<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>, String)> {
+    ) -> PyResult<Frames<'py>> {
         let signals = crate::signals::Signals::new();
         let interrupt = signals.interrupt();
         let d = &self.dressed;

@@ -85,7 +85,10 @@ impl PyArap {
         let mesh = trimesh(py, v, f)?;
         let n = mesh.n_vertices();
         let handles = vertex_ids("b", b, n)?;
-        let soft_ids = soft.map(|s| vertex_ids("soft", s, n)).transpose()?.unwrap_or_default();
+        let soft_ids = soft
+            .map(|s| vertex_ids("soft", s, n))
+            .transpose()?
+            .unwrap_or_default();
         let weights = match soft_weights {
             Some(w) => values("soft_weights", w, soft_ids.len())?,
             None => vec![1.0; soft_ids.len()],
@@ -138,7 +141,9 @@ impl PyArap {
             None => self.rest.clone(),
         };
         if !(tol.is_finite() && tol >= 0.0) {
-            return Err(PyValueError::new_err(format!("tol {tol} must be finite and >= 0")));
+            return Err(PyValueError::new_err(format!(
+                "tol {tol} must be finite and >= 0"
+            )));
         }
         let options = SolveOptions {
             max_iterations: max_iter,

@@ -5,8 +5,7 @@ use darts::math::Vec3;
 use darts::mesh::VertexId;
 use numpy::ndarray::Array2;
 use numpy::{
-    PyArray1, PyArray2, PyArrayDescrMethods, PyArrayMethods, PyUntypedArray,
-    PyUntypedArrayMethods,
+    PyArray1, PyArray2, PyArrayDescrMethods, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -45,6 +44,13 @@ fn kind(a: &Bound<'_, PyUntypedArray>) -> u8 {
     a.dtype().kind()
 }
 
+/// `a` converted to `dtype`, or `a` itself when it has that dtype already (no copy).
+fn as_dtype<'py>(a: &Bound<'py, PyAny>, dtype: &str) -> PyResult<Bound<'py, PyAny>> {
+    let kwargs = pyo3::types::PyDict::new(a.py());
+    kwargs.set_item("copy", false)?;
+    a.call_method("astype", (dtype,), Some(&kwargs))
+}
+
 /// `a` as float64 (float32 and float16 are widened; integers and others refused).
 fn as_f64<'py>(name: &str, a: &Bound<'py, PyUntypedArray>) -> PyResult<Bound<'py, PyArray1<f64>>> {
     if kind(a) != b'f' {
@@ -54,7 +60,7 @@ fn as_f64<'py>(name: &str, a: &Bound<'py, PyUntypedArray>) -> PyResult<Bound<'py
         )));
     }
     let flat = a.call_method1("reshape", (-1,))?;
-    let flat = flat.call_method1("astype", ("float64",))?;
+    let flat = as_dtype(&flat, "float64")?;
     Ok(flat.cast_into::<PyArray1<f64>>()?)
 }
 
@@ -69,14 +75,17 @@ fn as_i64<'py>(name: &str, a: &Bound<'py, PyUntypedArray>) -> PyResult<Bound<'py
     let flat = a.call_method1("reshape", (-1,))?;
     // Unsigned 64-bit values past i64::MAX would wrap: they are out of range anyway, so check.
     if a.dtype().kind() == b'u' && a.dtype().itemsize() == 8 {
-        let max: u64 = flat.call_method0("max").and_then(|m| m.extract()).unwrap_or(0);
+        let max: u64 = flat
+            .call_method0("max")
+            .and_then(|m| m.extract())
+            .unwrap_or(0);
         if max > i64::MAX as u64 {
             return Err(PyValueError::new_err(format!(
                 "{name} holds index {max}, beyond any mesh"
             )));
         }
     }
-    let flat = flat.call_method1("astype", ("int64",))?;
+    let flat = as_dtype(&flat, "int64")?;
     Ok(flat.cast_into::<PyArray1<i64>>()?)
 }
 
@@ -119,18 +128,19 @@ pub fn triangles(name: &str, obj: &Bound<'_, PyAny>, n_vertices: usize) -> PyRes
     for (f, c) in s.chunks_exact(3).enumerate() {
         let mut t = [0u32; 3];
         for k in 0..3 {
-            t[k] = index(name, &format!("[{f}, {k}]"), c[k], n_vertices)?;
+            t[k] = index(name, || format!("[{f}, {k}]"), c[k], n_vertices)?;
         }
         out.push(t);
     }
     Ok(out)
 }
 
-/// A checked vertex index.
-fn index(name: &str, at: &str, value: i64, n_vertices: usize) -> PyResult<u32> {
+/// A checked vertex index; `at` names its position (formatted only for the error).
+fn index(name: &str, at: impl Fn() -> String, value: i64, n_vertices: usize) -> PyResult<u32> {
     if value < 0 || value as u64 >= n_vertices as u64 {
         return Err(PyValueError::new_err(format!(
-            "{name}{at} = {value} is out of range for {n_vertices} vertices"
+            "{name}{} = {value} is out of range for {n_vertices} vertices",
+            at()
         )));
     }
     Ok(value as u32)
@@ -141,7 +151,11 @@ fn index(name: &str, at: &str, value: i64, n_vertices: usize) -> PyResult<u32> {
 /// # Errors
 /// `ValueError` for another shape, a non-integer dtype, a non-contiguous array or an id out of
 /// range.
-pub fn vertex_ids(name: &str, obj: &Bound<'_, PyAny>, n_vertices: usize) -> PyResult<Vec<VertexId>> {
+pub fn vertex_ids(
+    name: &str,
+    obj: &Bound<'_, PyAny>,
+    n_vertices: usize,
+) -> PyResult<Vec<VertexId>> {
     let a = array(name, obj)?;
     let shape = a.shape();
     let ok = shape.len() == 1 || (shape.len() == 2 && shape[1] == 1);
@@ -155,7 +169,7 @@ pub fn vertex_ids(name: &str, obj: &Bound<'_, PyAny>, n_vertices: usize) -> PyRe
     ro.as_slice()?
         .iter()
         .enumerate()
-        .map(|(i, &v)| index(name, &format!("[{i}]"), v, n_vertices).map(VertexId))
+        .map(|(i, &v)| index(name, || format!("[{i}]"), v, n_vertices).map(VertexId))
         .collect()
 }
 
@@ -175,7 +189,10 @@ pub fn values(name: &str, obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<f64>
     let flat = as_f64(name, &a)?;
     let v = flat.readonly().as_slice()?.to_vec();
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(PyValueError::new_err(format!("{name}[{i}] is {}: values must be finite", v[i])));
+        return Err(PyValueError::new_err(format!(
+            "{name}[{i}] is {}: values must be finite",
+            v[i]
+        )));
     }
     Ok(v)
 }
@@ -196,8 +213,14 @@ pub fn points_to_numpy(py: Python<'_>, points: Vec<Vec3>) -> Bound<'_, PyArray2<
     PyArray2::from_owned_array(py, array)
 }
 
+/// A mesh as numpy arrays: `(V (n, 3) float64, F (m, 3) int64)`.
+pub type MeshArrays<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>);
+
 /// Triangles as an `(m, 3)` int64 array.
-pub fn triangles_to_numpy<'py>(py: Python<'py>, triangles: &[[u32; 3]]) -> Bound<'py, PyArray2<i64>> {
+pub fn triangles_to_numpy<'py>(
+    py: Python<'py>,
+    triangles: &[[u32; 3]],
+) -> Bound<'py, PyArray2<i64>> {
     let flat: Vec<i64> = triangles.iter().flatten().map(|&v| i64::from(v)).collect();
     let array =
         Array2::from_shape_vec((triangles.len(), 3), flat).expect("3 m indices make m rows of 3");

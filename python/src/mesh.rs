@@ -4,25 +4,23 @@ use std::path::PathBuf;
 
 use darts::linalg::SparseMatrix;
 use darts::mesh::{cotan_laplacian, mass_matrix, MassKind, TriMesh};
-use numpy::{PyArray1, PyArray2};
+use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::arrays::{points, points_to_numpy, triangles, triangles_to_numpy};
+use crate::arrays::{points, points_to_numpy, triangles, triangles_to_numpy, MeshArrays};
 use crate::errors::IntoPy;
 
 /// A validated triangle mesh from `V` (n x 3 float) and `F` (m x 3 integer).
 pub fn trimesh(py: Python<'_>, v: &Bound<'_, PyAny>, f: &Bound<'_, PyAny>) -> PyResult<TriMesh> {
     let positions = points("V", v)?;
     let tris = triangles("F", f, positions.len())?;
-    py.detach(|| TriMesh::from_triangles(positions, &tris)).py_err(py)
+    py.detach(|| TriMesh::from_triangles(positions, &tris))
+        .py_err(py)
 }
 
 /// The mesh's positions and triangles as numpy arrays.
-pub fn mesh_to_numpy<'py>(
-    py: Python<'py>,
-    mesh: &TriMesh,
-) -> (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>) {
+pub fn mesh_to_numpy<'py>(py: Python<'py>, mesh: &TriMesh) -> MeshArrays<'py> {
     let tris: Vec<[u32; 3]> = mesh
         .connectivity
         .triangles()
@@ -37,11 +35,10 @@ pub fn mesh_to_numpy<'py>(
 
 /// Reads an OBJ, OFF or PLY file as `(V, F)`.
 #[pyfunction]
-pub fn read_triangle_mesh(
-    py: Python<'_>,
-    filename: PathBuf,
-) -> PyResult<(Bound<'_, PyArray2<f64>>, Bound<'_, PyArray2<i64>>)> {
-    let mesh = py.detach(|| darts::io::read_trimesh(&filename)).py_err(py)?;
+pub fn read_triangle_mesh(py: Python<'_>, filename: PathBuf) -> PyResult<MeshArrays<'_>> {
+    let mesh = py
+        .detach(|| darts::io::read_trimesh(&filename))
+        .py_err(py)?;
     Ok(mesh_to_numpy(py, &mesh))
 }
 
@@ -67,18 +64,38 @@ type CscParts<'py> = (
     usize,
 );
 
-fn csc_parts(py: Python<'_>, m: SparseMatrix) -> PyResult<CscParts<'_>> {
-    let (pattern, values) = m.parts();
-    if pattern.col_nnz().is_some() {
-        return Err(PyValueError::new_err("internal: a non-compact sparse matrix"));
+// The layout `usize_to_i64` relies on.
+const _: () = assert!(std::mem::size_of::<usize>() == 8 && std::mem::align_of::<usize>() == 8);
+
+/// Indices as `i64` in the same allocation (no copy); `None` if one does not fit.
+fn usize_to_i64(v: Vec<usize>) -> Option<Vec<i64>> {
+    if v.iter().any(|&x| x > i64::MAX as usize) {
+        return None;
     }
-    let indptr: Vec<i64> = pattern.col_ptr().iter().map(|&p| p as i64).collect();
-    let indices: Vec<i64> = pattern.row_idx().iter().map(|&r| r as i64).collect();
+    let mut v = std::mem::ManuallyDrop::new(v);
+    // SAFETY: `usize` and `i64` have the same size and alignment (asserted above), every value
+    // fits in `i64` (checked), and the original vector is not dropped.
+    Some(unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<i64>(), v.len(), v.capacity()) })
+}
+
+/// The matrix's own arrays handed to numpy (no copy).
+fn csc_parts(py: Python<'_>, m: SparseMatrix) -> PyResult<CscParts<'_>> {
+    let n = m.nrows();
+    let (symbolic, values) = m.into_parts();
+    let (_, _, col_ptr, col_nnz, row_idx) = symbolic.into_parts();
+    if col_nnz.is_some() {
+        return Err(PyValueError::new_err(
+            "internal: a non-compact sparse matrix",
+        ));
+    }
+    let too_big = || PyValueError::new_err("internal: a sparse index beyond i64");
+    let indptr = usize_to_i64(col_ptr).ok_or_else(too_big)?;
+    let indices = usize_to_i64(row_idx).ok_or_else(too_big)?;
     Ok((
-        PyArray1::from_vec(py, values.to_vec()),
+        PyArray1::from_vec(py, values),
         PyArray1::from_vec(py, indices),
         PyArray1::from_vec(py, indptr),
-        m.nrows(),
+        n,
     ))
 }
 
@@ -109,8 +126,8 @@ pub fn massmatrix<'py>(
         "barycentric" => MassKind::Barycentric,
         other => {
             return Err(PyValueError::new_err(format!(
-                "mass matrix type {other:?}: darts has \"voronoi\" (the default) and \"barycentric\""
-            )))
+            "mass matrix type {other:?}: darts has \"voronoi\" (the default) and \"barycentric\""
+        )))
         }
     };
     let mesh = trimesh(py, v, f)?;
@@ -118,42 +135,69 @@ pub fn massmatrix<'py>(
     csc_parts(py, m)
 }
 
-/// Seconds darts' Rust code alone takes for `op` ("cotmatrix": mesh build and Laplacian;
-/// "massmatrix": mesh build and Voronoi mass) on `(V, F)`, the median of `repeats` runs, after the
-/// arrays are converted: what the benchmark compares the Python call against.
+/// Seconds darts' Rust code alone takes for `op` on `(V, F)` as a Rust caller holding the arrays
+/// would run it: "cotmatrix" (mesh build and Laplacian), "massmatrix" (mesh build and Voronoi
+/// mass) or "arap" (mesh build and `Arap::new` with handles `b`, spokes and rims); the median of
+/// `repeats` runs. What the benchmark compares the Python calls against.
 #[pyfunction]
-#[pyo3(signature = (op, v, f, repeats))]
+#[pyo3(signature = (op, v, f, repeats, b=None))]
 pub fn rust_seconds(
     py: Python<'_>,
     op: &str,
     v: &Bound<'_, PyAny>,
     f: &Bound<'_, PyAny>,
     repeats: usize,
+    b: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<f64> {
     let positions = points("V", v)?;
     let tris = triangles("F", f, positions.len())?;
+    if op == "arap" {
+        let b = b.ok_or_else(|| PyValueError::new_err("op \"arap\" needs b"))?;
+        let handles = crate::arrays::vertex_ids("b", b, positions.len())?;
+        let mut times = py
+            .detach(|| -> darts::Result<Vec<f64>> {
+                (0..repeats.max(1))
+                    .map(|_| {
+                        let copy = positions.clone();
+                        let start = std::time::Instant::now();
+                        let mesh = TriMesh::from_triangles(copy, &tris)?;
+                        let arap = darts::arap::Arap::with_handles(
+                            &mesh,
+                            darts::arap::ArapEnergy::SpokesAndRims,
+                            &handles,
+                        )?;
+                        std::hint::black_box(arap);
+                        Ok(start.elapsed().as_secs_f64())
+                    })
+                    .collect()
+            })
+            .py_err(py)?;
+        times.sort_by(f64::total_cmp);
+        return Ok(times[times.len() / 2]);
+    }
     let mass = match op {
         "cotmatrix" => false,
         "massmatrix" => true,
         other => return Err(PyValueError::new_err(format!("unknown op {other:?}"))),
     };
-    let mut times = py.detach(|| -> darts::Result<Vec<f64>> {
-        (0..repeats.max(1))
-            .map(|_| {
-                let copy = positions.clone();
-                let start = std::time::Instant::now();
-                let mesh = TriMesh::from_triangles(copy, &tris)?;
-                let m = if mass {
-                    mass_matrix(&mesh, MassKind::Voronoi)
-                } else {
-                    cotan_laplacian(&mesh)
-                };
-                std::hint::black_box(m);
-                Ok(start.elapsed().as_secs_f64())
-            })
-            .collect()
-    })
-    .py_err(py)?;
+    let mut times = py
+        .detach(|| -> darts::Result<Vec<f64>> {
+            (0..repeats.max(1))
+                .map(|_| {
+                    let copy = positions.clone();
+                    let start = std::time::Instant::now();
+                    let mesh = TriMesh::from_triangles(copy, &tris)?;
+                    let m = if mass {
+                        mass_matrix(&mesh, MassKind::Voronoi)
+                    } else {
+                        cotan_laplacian(&mesh)
+                    };
+                    std::hint::black_box(m);
+                    Ok(start.elapsed().as_secs_f64())
+                })
+                .collect()
+        })
+        .py_err(py)?;
     times.sort_by(f64::total_cmp);
     Ok(times[times.len() / 2])
 }

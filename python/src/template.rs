@@ -9,7 +9,7 @@ use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::arrays::{ids_to_numpy, points_to_numpy};
+use crate::arrays::{ids_to_numpy, points_to_numpy, MeshArrays};
 use crate::errors::IntoPy;
 use crate::mesh::{mesh_to_numpy, trimesh};
 
@@ -32,8 +32,7 @@ impl PyTemplate {
     /// Writes `<category>.obj` and `<category>.json` into `folder` (created when missing).
     fn save(&self, py: Python<'_>, folder: PathBuf) -> PyResult<()> {
         py.detach(|| {
-            std::fs::create_dir_all(&folder)
-                .map_err(|e| darts::io::FileError::io(&folder, e))?;
+            std::fs::create_dir_all(&folder).map_err(|e| darts::io::FileError::io(&folder, e))?;
             self.template.save(&folder).map_err(darts::Error::from)
         })
         .py_err(py)
@@ -47,10 +46,7 @@ impl PyTemplate {
 
     /// `(V, F)` of the triangulated mesh.
     #[getter]
-    fn mesh<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>) {
+    fn mesh<'py>(&self, py: Python<'py>) -> MeshArrays<'py> {
         mesh_to_numpy(py, &self.template.mesh)
     }
 
@@ -140,16 +136,15 @@ impl PySurface {
     /// From a mesh file.
     #[staticmethod]
     fn read(py: Python<'_>, filename: PathBuf) -> PyResult<Self> {
-        let mesh = py.detach(|| darts::io::read_trimesh(&filename)).py_err(py)?;
+        let mesh = py
+            .detach(|| darts::io::read_trimesh(&filename))
+            .py_err(py)?;
         Self::of(py, mesh)
     }
 
     /// `(V, F)`.
     #[getter]
-    fn mesh<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>) {
+    fn mesh<'py>(&self, py: Python<'py>) -> MeshArrays<'py> {
         mesh_to_numpy(py, &self.mesh)
     }
 }

@@ -53,15 +53,13 @@ def test_darts_against_libigl_on_a_subdivided_body():
         return d
 
     t_igl, data = median_seconds(igl_setup)
-    setups = []
 
     def darts_setup():
-        a = darts.ARAP(V, F, 3, b)
-        setups.append(a.setup_seconds)
-        return a
+        return darts.ARAP(V, F, 3, b)
 
     t_darts, arap = median_seconds(darts_setup)
-    rows.append(("ARAP precompute", t_igl, t_darts, statistics.median(setups)))
+    # The Rust side from the same arrays: the mesh build and the set-up.
+    rows.append(("ARAP precompute", t_igl, t_darts, darts._darts.rust_seconds("arap", V, F, REPEATS, b)))
 
     t_igl, U_igl = median_seconds(lambda: igl.arap_solve(bc, data, V.copy()))
     solves = []
