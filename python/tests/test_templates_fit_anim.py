@@ -74,3 +74,33 @@ def test_animation_poses_body_and_garment_together():
     one = darts.animate(t, frames=(2, 3))
     assert np.array_equal(body, one.bodies[0]) and np.array_equal(garment, one.garments[0])
     assert body.shape == a.bodies[2].shape
+
+
+def test_ctrl_c_stops_a_long_fit_and_threads_run_meanwhile():
+    import os
+    import signal
+    import threading
+
+    t = darts.Template.load("long-sleeve-dress")
+    gt, targets = darts.synthetic_case(t, seed=1)
+    ticks = [0]
+    stop = threading.Event()
+
+    def count():
+        while not stop.is_set():
+            ticks[0] += 1
+
+    counter = threading.Thread(target=count)
+    counter.start()
+    timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        before = ticks[0]
+        with pytest.raises(KeyboardInterrupt):
+            darts.fit(t, targets, iters=10**6, tol=0.0)
+        during = ticks[0] - before
+    finally:
+        timer.cancel()
+        stop.set()
+        counter.join()
+    assert during > 1000, during  # the fit ran without the GIL
