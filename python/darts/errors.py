@@ -7,7 +7,7 @@ shape, dtype or layout, an index out of range) raise the built-in :class:`ValueE
 
 
 class DartsError(Exception):
-    """Any error of darts."""
+    """Any error of darts; the message is the one the command-line tool prints."""
 
 
 class MeshError(DartsError, ValueError):
