@@ -353,3 +353,81 @@ fn huge_acceleration_histories_are_refused() {
         }
     }
 }
+
+/// Rest positions of a 4-vertex mesh for the handle files.
+fn four_points() -> Vec<darts::math::Vec3> {
+    (0..4)
+        .map(|k| darts::math::Vec3::new(k as f64, 1.0, 2.0))
+        .collect()
+}
+
+/// Reads the handle file `name` for [`four_points`]; the error must be a parse error naming the
+/// file (the `.def` for `def_*` pairs) on `line`, with `want` in its message.
+fn handles_error(name: &str, line: usize, want: &str) {
+    let e = io::read_handles(&repro(name), &four_points()).expect_err(name);
+    let msg = e.to_string();
+    match &e {
+        FileError::Parse { line: l, path, .. } => {
+            assert_eq!(*l, line, "{msg}");
+            let named = if name.starts_with("def_") && !want.contains("handle vertex") {
+                Path::new(name).with_extension("def")
+            } else {
+                PathBuf::from(name)
+            };
+            assert!(path.ends_with(&named), "{name}: {msg}");
+        }
+        other => panic!("{name}: expected a parse error, got {other:?}"),
+    }
+    assert!(msg.contains(want), "{name}: {want:?} not in {msg:?}");
+    assert!(!msg.contains(":0:"), "{msg}");
+}
+
+#[test]
+fn handle_files_name_file_line_and_element() {
+    handles_error(
+        "handles_repeated.txt",
+        5,
+        "handle 2: vertex 2 is repeated (its first handle is on line 3)",
+    );
+    handles_error(
+        "handles_nan.txt",
+        3,
+        "handle 1: y coordinate 'nan' of vertex 1 is not finite",
+    );
+    handles_error(
+        "handles_bad_number.txt",
+        3,
+        "handle 1: y coordinate '1.0.0' is not a number",
+    );
+    handles_error(
+        "sel_too_few.sel",
+        4,
+        "the file ends after 3 statuses for 4 vertices",
+    );
+    handles_error(
+        "sel_too_many.sel",
+        6,
+        "status 5 '1' is one too many: the mesh has 4 vertices",
+    );
+    handles_error(
+        "def_short.sel",
+        4,
+        "the file ends after 15 of the 16 numbers of a 4x4 matrix",
+    );
+    handles_error(
+        "def_not_finite.sel",
+        2,
+        "matrix element (1, 2): 'inf' is not finite",
+    );
+    handles_error(
+        "def_bad_number.sel",
+        3,
+        "matrix element (2, 3): 'x0' is not a number",
+    );
+    handles_error(
+        "def_extra.sel",
+        5,
+        "extra value '1' after the 16 numbers of a 4x4 matrix",
+    );
+    handles_error("def_w_zero.sel", 4, "handle vertex 2: the transform of");
+}

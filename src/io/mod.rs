@@ -20,10 +20,10 @@ mod sel_def;
 pub mod text;
 
 pub use error::FileError;
-pub use handles::{read_handles, write_handles};
+pub use handles::{parse_handles, read_handles, write_handles};
 pub use mesh_report::MeshReport;
 pub use mesh_report::{BoundaryLoop, Bounds, EdgeLengths, MeshStats, Problem};
-pub use sel_def::read_sel_def;
+pub use sel_def::{parse_sel_def, read_sel_def};
 
 use std::path::Path;
 
