@@ -185,9 +185,15 @@ fn apply(seed: &[u8], muts: &[Mutation]) -> Vec<u8> {
     b
 }
 
-/// Runs `target` on mutated seeds for the time budget; returns the executions.
+/// Runs `target` on mutated seed files with one of `exts` ([`seeds`]) for the time budget;
+/// returns the executions.
 fn fuzz(name: &str, exts: &[&str], target: impl Fn(&[u8])) -> u64 {
-    let seeds = seeds(exts);
+    fuzz_from(name, seeds(exts), target)
+}
+
+/// Runs `target` on mutations of `seeds` for the time budget; returns the executions.
+fn fuzz_from(name: &str, seeds: Vec<Vec<u8>>, target: impl Fn(&[u8])) -> u64 {
+    assert!(!seeds.is_empty(), "fuzz {name}: no seed");
     let budget = Duration::from_secs(env_u64("DARTS_FUZZ_SECONDS", 1));
     let timeout = Duration::from_millis(env_u64("DARTS_FUZZ_TIMEOUT_MS", 10_000));
     let seed = env_u64(
@@ -356,4 +362,188 @@ fn fuzz_mask_png() {
     fuzz("mask", &["png"], |b| {
         let _ = darts::camera::Mask::from_png(&as_file(b, "png"));
     });
+}
+
+/// Rest positions of `n` distinct points for the handle readers.
+fn rest_points(n: usize) -> Vec<darts::math::Vec3> {
+    (0..n)
+        .map(|k| darts::math::Vec3::new(k as f64, (k % 7) as f64, 1.0))
+        .collect()
+}
+
+#[test]
+fn fuzz_handles() {
+    let rest = rest_points(16);
+    fuzz("handles", &["txt"], |b| {
+        if let Ok(text) = std::str::from_utf8(b) {
+            if let Ok((ids, targets)) = darts::io::parse_handles(Path::new("fuzz.txt"), text, &rest)
+            {
+                assert_eq!(ids.len(), targets.len());
+                assert!(targets.iter().all(|t| t.iter().all(|x| x.is_finite())));
+            }
+        }
+    });
+}
+
+/// Checks a `.sel`/`.def` pair for meshes of 4 and 620 vertices (the seeds' sizes).
+fn sel_def_target(sel: &str, def: &str) {
+    for rest in [rest_points(4), rest_points(620)] {
+        let r = darts::io::parse_sel_def(
+            Path::new("fuzz.sel"),
+            sel,
+            Path::new("fuzz.def"),
+            def,
+            &rest,
+        );
+        if let Ok((ids, targets)) = r {
+            assert_eq!(ids.len(), targets.len());
+            assert!(targets.iter().all(|t| t.iter().all(|x| x.is_finite())));
+        }
+    }
+}
+
+const IDENTITY_DEF: &str = "1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n";
+
+#[test]
+fn fuzz_sel() {
+    fuzz("sel", &["sel"], |b| {
+        if let Ok(sel) = std::str::from_utf8(b) {
+            sel_def_target(sel, IDENTITY_DEF);
+        }
+    });
+}
+
+#[test]
+fn fuzz_def() {
+    fuzz("def", &["def"], |b| {
+        if let Ok(def) = std::str::from_utf8(b) {
+            sel_def_target("0\n1\n2\n2\n", def);
+        }
+    });
+}
+
+/// The SCALE readers: dataset files, model checkpoints and UV layouts.
+#[cfg(feature = "nets")]
+mod nets {
+    use super::*;
+    use darts::math::Vec3;
+    use darts::mesh::TriMesh;
+    use darts::nets::scale::{ScaleConfig, ScaleModel, ScaleNet};
+    use darts::nets::{
+        DatasetOptions, OrientedPoints, ScaleDataset, Split, UvLayout, GARMENT_COLOR, SKIN_COLOR,
+    };
+    use darts::template::Category;
+
+    /// The bytes `save` writes to a temporary file.
+    fn saved(save: impl FnOnce(&Path)) -> Vec<u8> {
+        let dir = tempfile::tempdir().expect("a temporary folder");
+        let path = dir.path().join("seed.safetensors");
+        save(&path);
+        std::fs::read(&path).expect("the seed file reads")
+    }
+
+    /// The `.safetensors` seed files plus `extra`.
+    fn safetensors_seeds(extra: Vec<u8>) -> Vec<Vec<u8>> {
+        let mut out = seeds(&["safetensors"]);
+        out.push(extra);
+        out
+    }
+
+    fn tetrahedron() -> Vec<Vec3> {
+        vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(0.0, 0.0, 1.0),
+        ]
+    }
+
+    #[test]
+    fn fuzz_scale_dataset() {
+        let tetra = tetrahedron();
+        let points = |s: f64| OrientedPoints {
+            points: tetra.iter().map(|p| p * s).collect(),
+            normals: vec![Vec3::x(), Vec3::y(), Vec3::z(), -Vec3::x()],
+            colors: vec![SKIN_COLOR, GARMENT_COLOR, SKIN_COLOR, GARMENT_COLOR],
+        };
+        let d = ScaleDataset {
+            category: Category::ShortSleeveUpper,
+            units: darts::nets::DATASET_UNITS.into(),
+            origin: Vec3::new(0.0, 9.5, 0.0),
+            options: DatasetOptions {
+                category: Category::ShortSleeveUpper,
+                ..DatasetOptions::default()
+            },
+            frames: vec![0, 12],
+            split: vec![Split::Train, Split::Test],
+            body_triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+            rest_body: tetra.clone(),
+            bodies: vec![tetra.clone(), tetra.iter().map(|p| p * 2.0).collect()],
+            truth: vec![points(1.0), points(2.0)],
+            skinned: vec![points(0.5), points(0.25)],
+        };
+        let seed = saved(|p| d.save(p).expect("the tiny dataset saves"));
+        fuzz_from("scale_dataset", safetensors_seeds(seed), |b| {
+            let _ = ScaleDataset::load(&as_file(b, "safetensors"));
+        });
+    }
+
+    /// A quad body split along its diagonal 1-3, and its layout OBJ.
+    fn quad() -> TriMesh {
+        let p = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(1.5, 1.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+        ];
+        TriMesh::from_triangles(p, &[[0, 1, 3], [1, 2, 3]]).expect("a valid quad")
+    }
+
+    const QUAD_OBJ: &str = "v 0 0 0\nv 1 0 0\nv 1.5 1 0\nv 0 1 0\n\
+        vt 0.1 0.1\nvt 0.9 0.1\nvt 0.9 0.9\nvt 0.1 0.9\n";
+
+    fn quad_layout() -> UvLayout {
+        let path = as_file(format!("{QUAD_OBJ}f 1/1 2/2 3/3 4/4\n").as_bytes(), "obj");
+        UvLayout::from_obj(&path, &quad()).expect("the quad's layout")
+    }
+
+    #[test]
+    fn fuzz_scale_checkpoint() {
+        let config = ScaleConfig {
+            filters: 1,
+            features: 1,
+            hidden: 2,
+            color: true,
+        };
+        let layout = quad_layout();
+        let net = ScaleNet::new(config, 0).expect("a tiny network");
+        let raster = darts::nets::UvRaster::new(&layout, darts::nets::MIN_RESOLUTION)
+            .expect("a raster of the quad");
+        let model = ScaleModel::new(net, raster, darts::nets::FrameConvention::UnitEdges, 0.1)
+            .expect("a tiny model");
+        let seed = saved(|p| model.save(p, Default::default()).expect("it saves"));
+        fuzz_from("scale_checkpoint", safetensors_seeds(seed), |b| {
+            let path = as_file(b, "safetensors");
+            let _ = ScaleNet::load(&path, None);
+            let _ = ScaleModel::load(&path, &layout);
+        });
+    }
+
+    #[test]
+    fn fuzz_uv_layout() {
+        let body = quad();
+        let seeds = [
+            "f 1/1 2/2 3/3 4/4\n",
+            "f 2/2/1 3/3/1 4/4/1 1/1/1\n",
+            "f 1/1 2/2 4/4\nf 2/2 3/3 4/4\n",
+        ]
+        .iter()
+        .map(|f| format!("{QUAD_OBJ}vn 0 0 1\n{f}").into_bytes())
+        .collect();
+        fuzz_from("uv_layout", seeds, |b| {
+            if let Ok(layout) = UvLayout::from_obj(&as_file(b, "obj"), &body) {
+                assert_eq!(layout.n_faces(), body.n_faces());
+            }
+        });
+    }
 }

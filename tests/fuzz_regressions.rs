@@ -431,3 +431,28 @@ fn handle_files_name_file_line_and_element() {
     );
     handles_error("def_w_zero.sel", 4, "handle vertex 2: the transform of");
 }
+
+/// Found by construction: sizes of 4096 read off tensors of zero elements made the loader
+/// allocate a network of hundreds of gigabytes; the largest tensors must be in the file in full.
+#[cfg(feature = "nets")]
+#[test]
+fn scale_checkpoint_sizes_are_bounded_by_the_file() {
+    use darts::nets::scale::ScaleNet;
+    use darts::nets::NetsError;
+    let name = "scale_sizes_4096_empty_tensors.safetensors";
+    match ScaleNet::load(&repro(name), None) {
+        Err(e @ NetsError::KeyShape { .. }) => {
+            let msg = e.to_string();
+            assert!(
+                msg.contains(name)
+                    && msg.contains(
+                        "tensor `unet.conv1.conv.weight` has shape [4096, 0], the network \
+                         expects [4096, 3, 4, 4]"
+                    ),
+                "{msg}"
+            );
+        }
+        Err(e) => panic!("expected a shape error, got {e}"),
+        Ok(_) => panic!("{name} loaded"),
+    }
+}

@@ -15,7 +15,7 @@ use std::path::Path;
 use candle_core::{DType, Tensor};
 
 use super::model::{ScaleConfig, ScaleNet};
-use super::params::{load_safetensors, save_safetensors, NamedTensors};
+use super::params::{load_safetensors, save_safetensors, tensor_of_shape, NamedTensors};
 use crate::nets::NetsError;
 
 /// The up blocks that carry a (conditional) batch norm.
@@ -237,5 +237,20 @@ fn infer_config(tensors: &HashMap<String, Tensor>, path: &Path) -> Result<ScaleC
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
+    // The sizes come from single axes; the largest tensors of each part must also be in the file
+    // with their full shapes, so that the network allocated for them is bounded by the file.
+    let (f, h) = (config.filters, config.hidden);
+    for (key, expected) in [
+        ("unet.conv1.conv.weight", vec![f, 3, 4, 4]),
+        ("unet.conv5.conv.weight", vec![8 * f, 8 * f, 4, 4]),
+        (
+            "unet.upconvC5.up.weight",
+            vec![2 * f, config.features, 4, 4],
+        ),
+        ("map2Dto3D.conv1.weight", vec![h, config.mlp_input(), 1]),
+        ("map2Dto3D.conv2.weight", vec![h, h, 1]),
+    ] {
+        tensor_of_shape(tensors, key, &expected, path)?;
+    }
     Ok(config)
 }
