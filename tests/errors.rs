@@ -1113,3 +1113,216 @@ fn diagnose_does_not_panic_on_an_unreferenced_vertex() {
         assert!(diagnosed.is_ok(), "{}: diagnose panicked", path.display());
     }
 }
+
+/// Runs the built `darts` with `args`; returns whether it succeeded and its stderr.
+fn darts_cli(args: &[&std::ffi::OsStr]) -> (bool, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_darts"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the darts binary runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// The names in `dir`, sorted (temporary files included).
+fn listing(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+/// `args` as OS strings, with paths.
+macro_rules! cli_args {
+    ($($a:expr),* $(,)?) => { &[$(std::ffi::OsStr::new(&$a)),*] };
+}
+
+#[test]
+fn a_failed_command_leaves_none_of_its_outputs() {
+    let mesh = repo("data/cgal_arap/cactus.off");
+    let sel = repo("data/cgal_arap/cactus.sel");
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (l, m) = (d.join("L.mtx"), d.join("M.mtx"));
+    let missing = d.join("bad/dir/M.mtx");
+    // A missing folder is refused before any work.
+    let (ok, err) = darts_cli(cli_args!["laplacian", mesh, "-o", l, "--mass", missing]);
+    assert!(
+        !ok && err.contains("the folder") && err.contains("does not exist"),
+        "{err}"
+    );
+    assert!(listing(d).is_empty(), "{:?}", listing(d));
+    // A folder where M.mtx should go: the write fails after L was staged; L does not appear.
+    std::fs::create_dir(&m).unwrap();
+    let (ok, err) = darts_cli(cli_args!["laplacian", mesh, "-o", l, "--mass", m]);
+    assert!(!ok && err.contains("M.mtx"), "{err}");
+    assert_eq!(listing(d), ["M.mtx"]);
+    // deform: a PNG that cannot be written leaves no OBJ.
+    let obj = d.join("out.obj");
+    let png = d.join("x.png");
+    std::fs::create_dir(&png).unwrap();
+    let (ok, err) = darts_cli(cli_args![
+        "deform",
+        mesh,
+        "--handles",
+        sel,
+        "--iters",
+        "2",
+        "-o",
+        obj,
+        "--png",
+        png
+    ]);
+    assert!(!ok && err.contains("x.png"), "{err}");
+    assert_eq!(listing(d), ["M.mtx", "x.png"]);
+    let (ok, err) = darts_cli(cli_args![
+        "deform",
+        mesh,
+        "--handles",
+        sel,
+        "-o",
+        obj,
+        "--png",
+        d.join("bad/x.png")
+    ]);
+    assert!(!ok && err.contains("does not exist"), "{err}");
+    assert_eq!(listing(d), ["M.mtx", "x.png"]);
+}
+
+#[test]
+fn one_file_given_as_two_outputs_is_refused_before_any_work() {
+    let mesh = repo("data/cgal_arap/cactus.off");
+    let sel = repo("data/cgal_arap/cactus.sel");
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let x = d.join("X.mtx");
+    for same in [x.clone(), d.join(".").join("X.mtx")] {
+        let (ok, err) = darts_cli(cli_args!["laplacian", mesh, "-o", x, "--mass", same]);
+        assert!(
+            !ok && err
+                .contains("given as both -o/--output and --mass; every output needs its own file"),
+            "{err}"
+        );
+        assert!(listing(d).is_empty(), "{:?}", listing(d));
+    }
+    let out = d.join("out.png");
+    let (ok, err) = darts_cli(cli_args![
+        "deform",
+        mesh,
+        "--handles",
+        sel,
+        "-o",
+        out,
+        "--png",
+        out
+    ]);
+    assert!(
+        !ok && err.contains("given as both -o/--output and --png"),
+        "{err}"
+    );
+    assert!(listing(d).is_empty(), "{:?}", listing(d));
+    // The library refuses the same file twice as well.
+    let (a, b): (darts::io::atomic::Fill, darts::io::atomic::Fill) =
+        (Box::new(|_| Ok(())), Box::new(|_| Ok(())));
+    match darts::io::atomic::write_atomic_all(vec![(&x, a), (&x, b)]) {
+        Err(e @ FileError::SameOutput { .. }) => {
+            assert!(
+                e.to_string()
+                    .contains("given as both output 1 and output 2"),
+                "{e}"
+            )
+        }
+        other => panic!("expected SameOutput, got {other:?}"),
+    }
+    assert!(listing(d).is_empty(), "{:?}", listing(d));
+}
+
+#[test]
+fn numeric_options_out_of_range_are_refused_naming_the_option() {
+    let mesh = repo("data/cgal_arap/cactus.off");
+    let sel = repo("data/cgal_arap/cactus.sel");
+    let dir = tempfile::tempdir().unwrap();
+    let obj = dir.path().join("out.obj");
+    // `--opt=value`, so that negative values are values.
+    let deform = |opt: &str, value: &str| {
+        let arg = format!("{opt}={value}");
+        darts_cli(cli_args!["deform", mesh, "--handles", sel, "-o", obj, arg])
+    };
+    for (opt, value, why) in [
+        ("--anderson", "99999999999", "out of range: use 1 to 64"),
+        ("--anderson", "0", "out of range: use 1 to 64"),
+        ("--lbfgs", "99999999999", "out of range: use 1 to 64"),
+        (
+            "--lbfgs",
+            "18446744073709551616",
+            "out of range: use 1 to 64",
+        ),
+        ("--iters", "99999999999", "out of range: use 0 to 1000000"),
+        ("--tol", "nan", "out of range: must be finite and >= 0"),
+        ("--tol", "-1", "out of range: must be finite and >= 0"),
+        ("--tol", "inf", "out of range: must be finite and >= 0"),
+    ] {
+        let (ok, err) = deform(opt, value);
+        assert!(!ok, "{opt} {value} was accepted");
+        assert!(
+            err.contains(&format!("invalid value '{value}' for '{opt} <")) && err.contains(why),
+            "{opt} {value}: {err}"
+        );
+    }
+    let lines = repo("data/templates/skirt.json");
+    let fit = |opt: &str, value: &str| {
+        let arg = format!("{opt}={value}");
+        darts_cli(cli_args![
+            "fit",
+            "--category",
+            "skirt",
+            "--lines",
+            lines,
+            "-o",
+            dir.path(),
+            arg
+        ])
+    };
+    for (opt, value, why) in [
+        ("--anderson", "99999999999", "out of range: use 0 to 64"),
+        ("--iters", "-3", "is not a non-negative integer"),
+        (
+            "--handle-weight",
+            "0",
+            "out of range: must be finite and > 0",
+        ),
+        (
+            "--fit-weight",
+            "-1e-3",
+            "out of range: must be finite and >= 0",
+        ),
+        (
+            "--clearance",
+            "1e999",
+            "out of range: must be finite and >= 0",
+        ),
+    ] {
+        let (ok, err) = fit(opt, value);
+        assert!(!ok, "fit {opt} {value} was accepted");
+        assert!(
+            err.contains(&format!("for '{opt} <")) && err.contains(why),
+            "fit {opt} {value}: {err}"
+        );
+    }
+    let (ok, err) = darts_cli(cli_args!["eval-fit", "--samples", "0"]);
+    assert!(
+        !ok && err.contains("'--samples <SAMPLES>': out of range: use 1 to 10000000"),
+        "{err}"
+    );
+    let (ok, err) = darts_cli(cli_args!["eval-fit", "--scan-elevations", "0,91"]);
+    assert!(
+        !ok && err.contains("'--scan-elevations <SCAN_ELEVATIONS>'"),
+        "{err}"
+    );
+    assert!(listing(dir.path()).is_empty());
+}

@@ -5,6 +5,7 @@ use std::ops::Range;
 use std::path::PathBuf;
 use std::str::FromStr;
 
+use super::ranges;
 use darts::anim::{
     animate, motion_for, parse_frame_range, Animation, Bvh, Dressed, FrameReport, Penetration,
 };
@@ -28,13 +29,13 @@ pub struct AnimateArgs {
     #[arg(long, value_parser = parse_frame_range)]
     pub frames: Option<Range<usize>>,
     /// Output frame rate (frames per second); default: the clip's.
-    #[arg(long)]
+    #[arg(long, value_parser = ranges::positive)]
     pub fps: Option<f64>,
     /// Push the garment out of the body every frame with an ARAP pass (body as prior).
     #[arg(long)]
     pub correct: bool,
     /// Iteration cap of each correction pass.
-    #[arg(long, default_value_t = 40)]
+    #[arg(long, default_value_t = 40, value_parser = ranges::iterations)]
     pub correct_iters: usize,
     /// The body in the rig's rest pose (decimetres, Y up).
     #[arg(long, default_value = "data/makehuman/body_apose.obj")]

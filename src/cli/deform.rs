@@ -3,11 +3,14 @@
 
 use std::path::{Path, PathBuf};
 
+use super::ranges;
 use darts::arap::{Acceleration, Arap, ArapEnergy, SolveOptions};
+use darts::io::atomic::{check_outputs, write_atomic_all, Fill};
 use darts::io::FileError;
 use darts::io::{self, read_handles, write_handles};
 use darts::math::Vec3;
-use darts::render::{render_panels, save_png, Framing, Scene, View};
+use darts::render::{encode_png, render_panels, Framing, Scene, View};
+use std::io::Write;
 
 /// Energy on the command line.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -30,16 +33,16 @@ pub struct DeformArgs {
     #[arg(long, value_enum, default_value = "spokes-and-rims")]
     pub energy: EnergyArg,
     /// Maximum iterations.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = ranges::iterations)]
     pub iters: usize,
     /// Relative energy change to stop at; 0 runs exactly --iters iterations (libigl's max_iter).
-    #[arg(long, default_value_t = 1e-8)]
+    #[arg(long, default_value_t = 1e-8, value_parser = ranges::non_negative)]
     pub tol: f64,
     /// Anderson acceleration window (e.g. 5); plain iterations when neither this nor --lbfgs.
-    #[arg(long, conflicts_with = "lbfgs")]
+    #[arg(long, conflicts_with = "lbfgs", value_parser = ranges::history)]
     pub anderson: Option<usize>,
     /// L-BFGS acceleration keeping this many pairs (e.g. 3): the fastest on slow modes (twists).
-    #[arg(long)]
+    #[arg(long, value_parser = ranges::history)]
     pub lbfgs: Option<usize>,
     /// Output mesh (OBJ, OFF or PLY), same vertex order and count as the input.
     #[arg(short, long)]
@@ -50,6 +53,9 @@ pub struct DeformArgs {
 }
 
 pub fn run(a: &DeformArgs) -> darts::Result<()> {
+    let mut outputs = vec![("-o/--output", a.output.as_path())];
+    outputs.extend(a.png.as_deref().map(|p| ("--png", p)));
+    check_outputs(&outputs)?;
     let built = io::read_mesh(&a.mesh, darts::mesh::BuildOptions::default())?;
     let mesh = built.mesh;
     let (handles, targets) = read_handles(&a.handles, mesh.positions.as_slice())?;
@@ -90,29 +96,47 @@ pub fn run(a: &DeformArgs) -> darts::Result<()> {
     );
     // Same vertex order and count as the input file (the reader keeps them; no vertex is dropped).
     let deformed = mesh.with_positions(x)?;
-    io::write_trimesh(&a.output, &deformed)?;
+    let picture = match &a.png {
+        Some(png) => Some((
+            png,
+            picture(&mesh, &deformed, &handles).map_err(|e| FileError::io(png, e))?,
+        )),
+        None => None,
+    };
+    // The mesh and the picture appear together or not at all.
+    let mut files: Vec<(&Path, Fill<'_>)> =
+        vec![(&a.output, io::trimesh_fill(&a.output, &deformed)?)];
+    if let Some((png, bytes)) = &picture {
+        files.push((png.as_path(), Box::new(move |w| w.write_all(bytes))));
+    }
+    write_atomic_all(files)?;
     println!("wrote {}", a.output.display());
-    if let Some(png) = &a.png {
-        let handle_points = |m: &darts::mesh::TriMesh| -> Vec<Vec3> {
-            handles.iter().map(|&v| m.positions[v]).collect()
-        };
-        let panel = |title: &str, m: &darts::mesh::TriMesh| {
-            let mut scene = Scene::new();
-            scene.add_mesh(m, [200, 200, 205]);
-            scene.add_points(&handle_points(m), [220, 60, 40], 4.0);
-            (title.to_string(), scene)
-        };
-        let panels = [panel("before", &mesh), panel("after", &deformed)];
-        let view = View {
-            yaw_degrees: 35.0,
-            pitch_degrees: 10.0,
-            ..View::default()
-        };
-        let img = render_panels(&panels, &view, 2, Framing::Shared);
-        save_png(png, &img)?;
+    if let Some((png, _)) = picture {
         println!("wrote {} (handles in red)", png.display());
     }
     Ok(())
+}
+
+/// The before/after picture of a deformation as PNG bytes, handles drawn in red.
+fn picture(
+    before: &darts::mesh::TriMesh,
+    after: &darts::mesh::TriMesh,
+    handles: &[darts::mesh::VertexId],
+) -> std::io::Result<Vec<u8>> {
+    let panel = |title: &str, m: &darts::mesh::TriMesh| {
+        let points: Vec<Vec3> = handles.iter().map(|&v| m.positions[v]).collect();
+        let mut scene = Scene::new();
+        scene.add_mesh(m, [200, 200, 205]);
+        scene.add_points(&points, [220, 60, 40], 4.0);
+        (title.to_string(), scene)
+    };
+    let panels = [panel("before", before), panel("after", after)];
+    let view = View {
+        yaw_degrees: 35.0,
+        pitch_degrees: 10.0,
+        ..View::default()
+    };
+    encode_png(&render_panels(&panels, &view, 2, Framing::Shared))
 }
 
 /// `darts demo`: the bundled data end to end: inspect the body, write its Laplacian, and run the

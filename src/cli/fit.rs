@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
+use super::ranges;
 use darts::arap::Acceleration;
 use darts::fit::scanner::ScanOptions;
 use darts::fit::{
@@ -21,11 +22,11 @@ use indicatif::{ProgressBar, ProgressStyle};
 #[derive(clap::Args, Clone, Debug)]
 pub struct StopArgs {
     /// Iteration cap (per fit).
-    #[arg(long, default_value_t = FitOptions::default().max_iterations)]
+    #[arg(long, default_value_t = FitOptions::default().max_iterations, value_parser = ranges::iterations)]
     pub iters: usize,
     /// Stop when the energy decreased by less than this, relatively, over the last
     /// `FitOptions::window` iterations (0: run all iterations).
-    #[arg(long, default_value_t = FitOptions::default().tolerance)]
+    #[arg(long, default_value_t = FitOptions::default().tolerance, value_parser = ranges::non_negative)]
     pub tol: f64,
 }
 
@@ -67,31 +68,31 @@ pub struct FitArgs {
     #[command(flatten)]
     pub stop: StopArgs,
     /// Anderson window for local/global (0: off); L-BFGS history for lbfgs.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = ranges::history_or_off)]
     pub anderson: usize,
     /// Soft line handles with this weight (default: hard handles).
-    #[arg(long)]
+    #[arg(long, value_parser = ranges::positive)]
     pub handle_weight: Option<f64>,
     /// Weight of the fit to the body prior.
-    #[arg(long, default_value_t = FitOptions::default().fit_weight)]
+    #[arg(long, default_value_t = FitOptions::default().fit_weight, value_parser = ranges::non_negative)]
     pub fit_weight: f64,
     /// Weight of the fit to a scan (--scan).
-    #[arg(long, default_value_t = FitOptions::default().scan_weight)]
+    #[arg(long, default_value_t = FitOptions::default().scan_weight, value_parser = ranges::non_negative)]
     pub scan_weight: f64,
     /// Plain ARAP: no per-cell stretch.
     #[arg(long)]
     pub rigid: bool,
     /// Weight of the penetration term.
-    #[arg(long, default_value_t = FitOptions::default().penetration_weight)]
+    #[arg(long, default_value_t = FitOptions::default().penetration_weight, value_parser = ranges::non_negative)]
     pub penetration_weight: f64,
     /// Clearance from the prior (template units, dm).
-    #[arg(long, default_value_t = FitOptions::default().clearance)]
+    #[arg(long, default_value_t = FitOptions::default().clearance, value_parser = ranges::non_negative)]
     pub clearance: f64,
     /// Vertices within this distance of the prior are drawn to the clearance.
-    #[arg(long, default_value_t = FitOptions::default().fit_radius)]
+    #[arg(long, default_value_t = FitOptions::default().fit_radius, value_parser = ranges::non_negative)]
     pub fit_radius: f64,
     /// Weight of the silhouette term.
-    #[arg(long, default_value_t = FitOptions::default().silhouette_weight)]
+    #[arg(long, default_value_t = FitOptions::default().silhouette_weight, value_parser = ranges::non_negative)]
     pub silhouette_weight: f64,
     /// Output folder.
     #[arg(short, long)]
@@ -212,21 +213,21 @@ pub struct EvalArgs {
     #[arg(long, default_value = "data/makehuman/body_apose.obj")]
     pub prior: PathBuf,
     /// Surface samples per mesh for the chamfer distance.
-    #[arg(long, default_value_t = 20000)]
+    #[arg(long, default_value_t = 20000, value_parser = ranges::samples)]
     pub samples: usize,
     /// Weight of the fit to the body prior.
-    #[arg(long, default_value_t = FitOptions::default().fit_weight)]
+    #[arg(long, default_value_t = FitOptions::default().fit_weight, value_parser = ranges::non_negative)]
     pub fit_weight: f64,
     /// Weight of the fit to a scan prior.
-    #[arg(long, default_value_t = FitOptions::default().scan_weight)]
+    #[arg(long, default_value_t = FitOptions::default().scan_weight, value_parser = ranges::non_negative)]
     pub scan_weight: f64,
     /// Reach of the fit term.
-    #[arg(long, default_value_t = FitOptions::default().fit_radius)]
+    #[arg(long, default_value_t = FitOptions::default().fit_radius, value_parser = ranges::non_negative)]
     pub fit_radius: f64,
     #[command(flatten)]
     pub stop: StopArgs,
     /// Anderson window (0: plain local/global).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = ranges::history_or_off)]
     pub anderson: usize,
     /// Use the L-BFGS solver instead of local/global.
     #[arg(long)]
@@ -239,16 +240,16 @@ pub struct EvalArgs {
     #[arg(long)]
     pub no_rbf: bool,
     /// Views of the simulated range scan (around the vertical axis).
-    #[arg(long, default_value_t = ScanOptions::default().views)]
+    #[arg(long, default_value_t = ScanOptions::default().views, value_parser = ranges::parts)]
     pub scan_views: usize,
     /// Elevations (degrees) of the rings of views of the simulated scan, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "0")]
+    #[arg(long, value_delimiter = ',', default_value = "0", value_parser = ranges::elevation)]
     pub scan_elevations: Vec<f64>,
     /// Sample spacing of the simulated scan, in prior units (decimetres).
-    #[arg(long, default_value_t = ScanOptions::default().pitch)]
+    #[arg(long, default_value_t = ScanOptions::default().pitch, value_parser = ranges::positive)]
     pub scan_pitch: f64,
     /// Depth noise (standard deviation) of the simulated scan, in prior units.
-    #[arg(long, default_value_t = ScanOptions::default().noise)]
+    #[arg(long, default_value_t = ScanOptions::default().noise, value_parser = ranges::non_negative)]
     pub scan_noise: f64,
     /// Random seed of the warps, line upsampling, scan noise and samples.
     #[arg(long, default_value_t = 1)]

@@ -2,7 +2,8 @@
 
 use std::path::Path;
 
-use darts::io::{self, mtx::write_matrix_market, ply};
+use darts::io::atomic::{check_outputs, write_atomic_all, Fill};
+use darts::io::{self, mtx::encode_matrix_market, ply};
 use darts::mesh::{cotan_laplacian, mass_matrix, MassKind};
 
 /// Mass matrix kind on the command line.
@@ -14,10 +15,24 @@ pub enum MassArg {
     Barycentric,
 }
 
+/// Writes L to `output` and, with `mass`, M to `mass`: both files or neither.
 pub fn run(mesh: &Path, output: &Path, mass: Option<&Path>, kind: MassArg) -> darts::Result<()> {
+    let mut outputs = vec![("-o/--output", output)];
+    outputs.extend(mass.map(|p| ("--mass", p)));
+    check_outputs(&outputs)?;
     let m = io::read_trimesh(mesh)?;
     let l = cotan_laplacian(&m);
-    write_matrix_market(output, &l)?;
+    let kind = match kind {
+        MassArg::Voronoi => MassKind::Voronoi,
+        MassArg::Barycentric => MassKind::Barycentric,
+    };
+    let mass_matrix = mass.map(|_| mass_matrix(&m, kind));
+    let mut files: Vec<(&Path, Fill<'_>)> =
+        vec![(output, Box::new(|w| encode_matrix_market(w, &l)))];
+    if let (Some(path), Some(mm)) = (mass, &mass_matrix) {
+        files.push((path, Box::new(move |w| encode_matrix_market(w, mm))));
+    }
+    write_atomic_all(files)?;
     println!(
         "wrote {} ({}x{}, {} entries)",
         output.display(),
@@ -26,17 +41,13 @@ pub fn run(mesh: &Path, output: &Path, mass: Option<&Path>, kind: MassArg) -> da
         l.compute_nnz()
     );
     if let Some(path) = mass {
-        let kind = match kind {
-            MassArg::Voronoi => MassKind::Voronoi,
-            MassArg::Barycentric => MassKind::Barycentric,
-        };
-        write_matrix_market(path, &mass_matrix(&m, kind))?;
         println!("wrote {} ({kind:?} mass matrix)", path.display());
     }
     Ok(())
 }
 
 pub fn convert(input: &Path, output: &Path, ascii: bool) -> darts::Result<()> {
+    check_outputs(&[("OUTPUT", output)])?;
     let m = io::read_trimesh(input)?;
     if ascii && io::Format::of(output)? == io::Format::Ply {
         ply::write_ply(

@@ -5,6 +5,7 @@ mod deform;
 mod fit;
 mod info;
 mod laplacian;
+mod ranges;
 #[cfg(feature = "nets")]
 mod scale;
 mod templates;

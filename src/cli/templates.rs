@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 use std::str::FromStr;
 
+use super::ranges;
 use clap::Subcommand;
 use darts::template::collar::{add_collar, CollarOptions};
 use darts::template::{build_library, picture::render_library, spec::Spec, Category, Template};
@@ -40,13 +41,13 @@ pub enum TemplatesAction {
         #[arg(long)]
         category: String,
         /// Rise of the collar along +Y, template units (dm).
-        #[arg(long, default_value_t = CollarOptions::default().height)]
+        #[arg(long, default_value_t = CollarOptions::default().height, value_parser = ranges::positive)]
         height: f64,
         /// Rows of quads.
-        #[arg(long, default_value_t = CollarOptions::default().rows)]
+        #[arg(long, default_value_t = CollarOptions::default().rows, value_parser = ranges::parts)]
         rows: usize,
         /// Outward lean per unit of rise (0: straight up).
-        #[arg(long, default_value_t = CollarOptions::default().flare)]
+        #[arg(long, default_value_t = CollarOptions::default().flare, value_parser = ranges::non_negative)]
         flare: f64,
         /// Output folder (gets `<category>.obj` and `<category>.json`).
         #[arg(short, long)]

@@ -46,10 +46,18 @@ pub type Fill<'a> = Box<dyn FnOnce(&mut BufWriter<File>) -> std::io::Result<()> 
 ///
 /// # Errors
 ///
+/// [`FileError::SameOutput`] before anything is written when two entries name the same file;
 /// [`FileError::Io`] naming the file whose temporary could not be created, written or flushed, or
 /// renamed; every temporary file is then removed and every target is as it was (a target renamed
 /// before the failing one gets its old file back, or is removed when it had none).
 pub fn write_atomic_all(files: Vec<(&Path, Fill<'_>)>) -> Result<(), FileError> {
+    let names: Vec<String> = (1..=files.len()).map(|k| format!("output {k}")).collect();
+    let outputs: Vec<(&str, &Path)> = names
+        .iter()
+        .zip(&files)
+        .map(|(n, (p, _))| (n.as_str(), *p))
+        .collect();
+    check_distinct(&outputs)?;
     let mut staged = Vec::with_capacity(files.len());
     let mut result = Ok(());
     for (path, fill) in files {
@@ -72,6 +80,63 @@ pub fn write_atomic_all(files: Vec<(&Path, Fill<'_>)>) -> Result<(), FileError> 
         }
     }
     result
+}
+
+/// Checks the outputs of one command before any work: no two of them (named by `what`, e.g. the
+/// option) are the same file, and the folder of each exists.
+///
+/// # Errors
+///
+/// [`FileError::SameOutput`] for two outputs that are one file (also through `.`, `..` or a
+/// symbolic link); [`FileError::Io`] (not found) naming an output whose folder does not exist.
+pub fn check_outputs(outputs: &[(&str, &Path)]) -> Result<(), FileError> {
+    check_distinct(outputs)?;
+    for (_, path) in outputs {
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        if !dir.is_dir() {
+            return Err(FileError::io(
+                path,
+                std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    format!("the folder {} does not exist", dir.display()),
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// [`FileError::SameOutput`] for the first two of `outputs` that are the same file.
+fn check_distinct(outputs: &[(&str, &Path)]) -> Result<(), FileError> {
+    let ids: Vec<PathBuf> = outputs.iter().map(|(_, p)| file_identity(p)).collect();
+    for (k, id) in ids.iter().enumerate() {
+        if let Some(j) = ids[..k].iter().position(|other| other == id) {
+            return Err(FileError::SameOutput {
+                path: outputs[k].1.to_path_buf(),
+                first: outputs[j].0.to_string(),
+                second: outputs[k].0.to_string(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The absolute path of the file `path` names: canonical where the file or its folder exists
+/// (symbolic links resolved), else with `.` components dropped.
+fn file_identity(path: &Path) -> PathBuf {
+    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    if let Ok(c) = absolute.canonicalize() {
+        return c;
+    }
+    if let (Some(dir), Some(name)) = (absolute.parent(), absolute.file_name()) {
+        if let Ok(d) = dir.canonicalize() {
+            return d.join(name);
+        }
+    }
+    absolute
 }
 
 /// Renames every staged temporary over its target. An existing target file is first moved aside

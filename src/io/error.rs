@@ -36,6 +36,16 @@ pub enum FileError {
         /// The mesh problem.
         source: MeshError,
     },
+    /// Two outputs of one command name the same file: one would overwrite the other.
+    #[error("{path}: given as both {first} and {second}; every output needs its own file")]
+    SameOutput {
+        /// The file (as the second output names it).
+        path: PathBuf,
+        /// What names it first (an option, e.g. `-o/--output`).
+        first: String,
+        /// What names it again.
+        second: String,
+    },
     /// The extension names no format darts reads or writes.
     #[error("{path}: unknown mesh format (use .obj, .off or .ply)")]
     UnknownFormat {

@@ -153,11 +153,26 @@ pub fn read_trimesh(path: &Path) -> Result<TriMesh, FileError> {
 /// [`FileError::UnknownFormat`] for an unknown extension, [`FileError::Io`] when the file cannot be
 /// written (the target is then left as it was).
 pub fn write_trimesh(path: &Path, mesh: &TriMesh) -> Result<(), FileError> {
-    let tris = mesh.triangle_indices();
+    atomic::write_atomic(path, trimesh_fill(path, mesh)?)
+}
+
+/// The filler that writes `mesh` in the format of `path`'s extension (as [`write_trimesh`]), for
+/// staging it with other files in [`atomic::write_atomic_all`].
+///
+/// # Errors
+///
+/// [`FileError::UnknownFormat`] for an unknown extension.
+pub fn trimesh_fill<'a>(path: &Path, mesh: &'a TriMesh) -> Result<atomic::Fill<'a>, FileError> {
+    let format = Format::of(path)?;
     let positions = mesh.positions.as_slice();
-    match Format::of(path)? {
-        Format::Obj => obj::write_obj(path, positions, &tris),
-        Format::Off => off::write_off(path, positions, &tris),
-        Format::Ply => ply::write_ply(path, positions, &tris, ply::PlyEncoding::BinaryLittleEndian),
-    }
+    Ok(Box::new(move |w| {
+        let tris = mesh.triangle_indices();
+        match format {
+            Format::Obj => obj::encode_obj_polygons(w, positions, &Polygons::from_triangles(&tris)),
+            Format::Off => off::encode_off(w, positions, &tris),
+            Format::Ply => {
+                ply::encode_ply(w, positions, &tris, ply::PlyEncoding::BinaryLittleEndian)
+            }
+        }
+    }))
 }

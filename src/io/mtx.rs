@@ -14,15 +14,22 @@ use crate::linalg::{from_csc_parts, triplets, SparseMatrix};
 ///
 /// [`FileError::Io`] when the file cannot be written (the target is then left as it was).
 pub fn write_matrix_market(path: &Path, m: &SparseMatrix) -> Result<(), FileError> {
-    write_atomic(path, |w| {
-        writeln!(w, "%%MatrixMarket matrix coordinate real general")?;
-        writeln!(w, "% written by darts {}", env!("CARGO_PKG_VERSION"))?;
-        writeln!(w, "{} {} {}", m.nrows(), m.ncols(), m.compute_nnz())?;
-        for (i, j, v) in triplets(m) {
-            writeln!(w, "{} {} {v:e}", i + 1, j + 1)?;
-        }
-        Ok(())
-    })
+    write_atomic(path, |w| encode_matrix_market(w, m))
+}
+
+/// Encodes what [`write_matrix_market`] writes into `w` (for callers that stage several files).
+///
+/// # Errors
+///
+/// Any error of `w`.
+pub fn encode_matrix_market(w: &mut impl Write, m: &SparseMatrix) -> std::io::Result<()> {
+    writeln!(w, "%%MatrixMarket matrix coordinate real general")?;
+    writeln!(w, "% written by darts {}", env!("CARGO_PKG_VERSION"))?;
+    writeln!(w, "{} {} {}", m.nrows(), m.ncols(), m.compute_nnz())?;
+    for (i, j, v) in triplets(m) {
+        writeln!(w, "{} {} {v:e}", i + 1, j + 1)?;
+    }
+    Ok(())
 }
 
 /// The largest column count [`parse_matrix_market`] accepts beyond the entry count: a column

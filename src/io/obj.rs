@@ -236,19 +236,30 @@ pub fn write_obj_polygons(
     positions: &[Vec3],
     faces: &Polygons,
 ) -> Result<(), FileError> {
-    write_atomic(path, |w| {
-        writeln!(w, "# written by darts {}", env!("CARGO_PKG_VERSION"))?;
-        for p in positions {
-            w.write_all(b"v ")?;
-            write_point_line(w, p)?;
+    write_atomic(path, |w| encode_obj_polygons(w, positions, faces))
+}
+
+/// Encodes what [`write_obj_polygons`] writes into `w` (for callers that stage several files).
+///
+/// # Errors
+///
+/// Any error of `w`.
+pub fn encode_obj_polygons(
+    w: &mut impl Write,
+    positions: &[Vec3],
+    faces: &Polygons,
+) -> std::io::Result<()> {
+    writeln!(w, "# written by darts {}", env!("CARGO_PKG_VERSION"))?;
+    for p in positions {
+        w.write_all(b"v ")?;
+        write_point_line(w, p)?;
+    }
+    for f in faces.iter() {
+        w.write_all(b"f")?;
+        for &i in f {
+            write!(w, " {}", i + 1)?;
         }
-        for f in faces.iter() {
-            w.write_all(b"f")?;
-            for &i in f {
-                write!(w, " {}", i + 1)?;
-            }
-            w.write_all(b"\n")?;
-        }
-        Ok(())
-    })
+        w.write_all(b"\n")?;
+    }
+    Ok(())
 }

@@ -151,12 +151,22 @@ pub fn parse_off(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
 ///
 /// [`FileError::Io`] when the file cannot be written (the target is then left as it was).
 pub fn write_off(path: &Path, positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<(), FileError> {
-    write_atomic(path, |w| {
-        writeln!(w, "OFF\n{} {} 0", positions.len(), triangles.len())?;
-        for p in positions {
-            write_point_line(w, p)?;
-        }
-        write_triangle_lines(w, triangles)?;
-        Ok(())
-    })
+    write_atomic(path, |w| encode_off(w, positions, triangles))
+}
+
+/// Encodes what [`write_off`] writes into `w` (for callers that stage several files).
+///
+/// # Errors
+///
+/// Any error of `w`.
+pub fn encode_off(
+    w: &mut impl Write,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+) -> std::io::Result<()> {
+    writeln!(w, "OFF\n{} {} 0", positions.len(), triangles.len())?;
+    for p in positions {
+        write_point_line(w, p)?;
+    }
+    write_triangle_lines(w, triangles)
 }

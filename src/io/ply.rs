@@ -29,40 +29,52 @@ pub fn write_ply(
     triangles: &[[u32; 3]],
     encoding: PlyEncoding,
 ) -> Result<(), FileError> {
-    write_atomic(path, |w| {
-        let format = match encoding {
-            PlyEncoding::Ascii => "ascii",
-            PlyEncoding::BinaryLittleEndian => "binary_little_endian",
-        };
-        write!(
-            w,
-            "ply\nformat {format} 1.0\ncomment written by darts\nelement vertex {}\nproperty double x\nproperty double y\nproperty double z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
-            positions.len(),
-            triangles.len()
-        )?;
-        match encoding {
-            PlyEncoding::Ascii => {
-                for p in positions {
-                    write_point_line(w, p)?;
-                }
-                write_triangle_lines(w, triangles)?;
+    write_atomic(path, |w| encode_ply(w, positions, triangles, encoding))
+}
+
+/// Encodes what [`write_ply`] writes into `w` (for callers that stage several files).
+///
+/// # Errors
+///
+/// Any error of `w`.
+pub fn encode_ply(
+    w: &mut impl Write,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    encoding: PlyEncoding,
+) -> std::io::Result<()> {
+    let format = match encoding {
+        PlyEncoding::Ascii => "ascii",
+        PlyEncoding::BinaryLittleEndian => "binary_little_endian",
+    };
+    write!(
+        w,
+        "ply\nformat {format} 1.0\ncomment written by darts\nelement vertex {}\nproperty double x\nproperty double y\nproperty double z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        positions.len(),
+        triangles.len()
+    )?;
+    match encoding {
+        PlyEncoding::Ascii => {
+            for p in positions {
+                write_point_line(w, p)?;
             }
-            PlyEncoding::BinaryLittleEndian => {
-                for p in positions {
-                    for x in [p.x, p.y, p.z] {
-                        w.write_all(&x.to_le_bytes())?;
-                    }
+            write_triangle_lines(w, triangles)?;
+        }
+        PlyEncoding::BinaryLittleEndian => {
+            for p in positions {
+                for x in [p.x, p.y, p.z] {
+                    w.write_all(&x.to_le_bytes())?;
                 }
-                for t in triangles {
-                    w.write_all(&[3u8])?;
-                    for &i in t {
-                        w.write_all(&(i as i32).to_le_bytes())?;
-                    }
+            }
+            for t in triangles {
+                w.write_all(&[3u8])?;
+                for &i in t {
+                    w.write_all(&(i as i32).to_le_bytes())?;
                 }
             }
         }
-        Ok(())
-    })
+    }
+    Ok(())
 }
 
 /// Writes an oriented, colored point set as binary little-endian PLY, atomically: vertex

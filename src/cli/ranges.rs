@@ -1,0 +1,79 @@
+//! Range checks of the numeric options, as clap value parsers: a value out of range is refused
+//! before any work, with clap's message naming the option, e.g. `invalid value '99999999999' for
+//! '--anderson <ANDERSON>': out of range: use 1 to 64`.
+
+use darts::arap::Acceleration;
+
+/// The largest iteration cap an option accepts.
+pub const MAX_ITERATIONS: usize = 1_000_000;
+
+/// The largest sample count an option accepts.
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+/// The largest count of scan views or collar rows an option accepts.
+pub const MAX_PARTS: usize = 10_000;
+
+/// `s` as an integer in `lo..=hi`.
+fn integer_in(s: &str, lo: usize, hi: usize) -> Result<usize, String> {
+    let v: u128 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a non-negative integer"))?;
+    match usize::try_from(v) {
+        Ok(v) if (lo..=hi).contains(&v) => Ok(v),
+        _ => Err(format!("out of range: use {lo} to {hi}")),
+    }
+}
+
+/// `s` as a finite number that `ok` accepts (`what` says which).
+fn number(s: &str, what: &str, ok: impl Fn(f64) -> bool) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a number"))?;
+    if v.is_finite() && ok(v) {
+        Ok(v)
+    } else {
+        Err(format!("out of range: must be {what}"))
+    }
+}
+
+/// An iteration cap: `0..=`[`MAX_ITERATIONS`].
+pub fn iterations(s: &str) -> Result<usize, String> {
+    integer_in(s, 0, MAX_ITERATIONS)
+}
+
+/// An acceleration history (Anderson window, L-BFGS memory): `1..=`[`Acceleration::MAX_HISTORY`].
+pub fn history(s: &str) -> Result<usize, String> {
+    integer_in(s, 1, Acceleration::MAX_HISTORY)
+}
+
+/// An acceleration history where 0 turns acceleration off.
+pub fn history_or_off(s: &str) -> Result<usize, String> {
+    integer_in(s, 0, Acceleration::MAX_HISTORY)
+}
+
+/// A sample count: `1..=`[`MAX_SAMPLES`].
+pub fn samples(s: &str) -> Result<usize, String> {
+    integer_in(s, 1, MAX_SAMPLES)
+}
+
+/// A count of scan views or collar rows: `1..=`[`MAX_PARTS`].
+pub fn parts(s: &str) -> Result<usize, String> {
+    integer_in(s, 1, MAX_PARTS)
+}
+
+/// A weight, tolerance, distance or noise level: finite and `>= 0`.
+pub fn non_negative(s: &str) -> Result<f64, String> {
+    number(s, "finite and >= 0", |v| v >= 0.0)
+}
+
+/// A rate, spacing or weight that must be finite and `> 0`.
+pub fn positive(s: &str) -> Result<f64, String> {
+    number(s, "finite and > 0", |v| v > 0.0)
+}
+
+/// An elevation angle in degrees: finite, in `[-90, 90]`.
+pub fn elevation(s: &str) -> Result<f64, String> {
+    number(s, "finite, in [-90, 90] degrees", |v| v.abs() <= 90.0)
+}
