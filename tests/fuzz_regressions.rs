@@ -456,3 +456,56 @@ fn scale_checkpoint_sizes_are_bounded_by_the_file() {
         Ok(_) => panic!("{name} loaded"),
     }
 }
+
+/// A target line with one point at 1e308 used to fit with "line error 0.00 mm": a point beyond
+/// 100 template diagonals is refused, naming the file, the line and the point.
+#[test]
+fn a_target_point_far_beyond_the_template_is_refused() {
+    use darts::fit::{fit_files, FitFiles, FitOptions};
+    let name = "target_lines_1e308.json";
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = tempfile::tempdir().unwrap();
+    let files = FitFiles {
+        prior: None,
+        ..FitFiles::new(
+            darts::template::Category::Skirt,
+            root.join("data/templates"),
+            repro(name),
+            root.join("data/makehuman/body_apose.obj"),
+            out.path().join("fit"),
+        )
+    };
+    match fit_files(&files, &FitOptions::default(), None) {
+        Err(darts::Error::File(e @ FileError::Invalid { .. })) => {
+            let msg = e.to_string();
+            assert!(msg.contains(name), "{msg}");
+            assert!(
+                msg.contains("target line \"hem\" point 3 at (1e308, 0e0, 0e0)")
+                    && msg.contains("beyond 100 times its bounding-box diagonal"),
+                "{msg}"
+            );
+        }
+        Err(e) => panic!("expected an outlier error, got {e}"),
+        Ok(_) => panic!("the fit absorbed the outlier"),
+    }
+    assert!(
+        !out.path().join("fit").exists(),
+        "the failed fit wrote output"
+    );
+    // The same lines without the outlier pass the check.
+    let text = std::fs::read_to_string(repro(name)).unwrap();
+    let lines: Vec<darts::lines::FeatureLine> =
+        serde_json::from_str::<darts::fit::files::TargetLines>(&text)
+            .unwrap()
+            .lines;
+    let mut clean = lines.clone();
+    clean[1].points.remove(3);
+    let template = darts::template::Template::load(
+        &root.join("data/templates"),
+        darts::template::Category::Skirt,
+    )
+    .unwrap();
+    let bounds = darts::mesh::geometry::bounding_box(&template.mesh);
+    assert!(darts::fit::files::check_target_scale(&repro(name), &clean, &bounds).is_ok());
+    assert!(darts::fit::files::check_target_scale(&repro(name), &lines, &bounds).is_err());
+}

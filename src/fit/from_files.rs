@@ -4,10 +4,11 @@
 
 use std::path::PathBuf;
 
-use super::files::{read_target_lines, write_report};
+use super::files::{check_target_scale, read_target_lines, write_report};
 use super::picture::fit_picture;
 use super::{fit, Fit, FitInputs, FitOptions, SilhouetteTerm};
 use crate::io::FileError;
+use crate::mesh::geometry::bounding_box;
 use crate::query::SurfaceQuery;
 use crate::render::save_png;
 use crate::template::{Category, Template};
@@ -76,6 +77,7 @@ pub fn fit_files(
     )?;
     let template = Template::load(&files.library, files.category)?;
     let targets = read_target_lines(&files.lines)?;
+    check_target_scale(&files.lines, &targets, &bounding_box(&template.mesh))?;
     let prior_mesh = files
         .prior
         .as_deref()

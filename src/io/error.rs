@@ -36,6 +36,15 @@ pub enum FileError {
         /// The mesh problem.
         source: MeshError,
     },
+    /// The file parsed, but a value in it is unusable (e.g. a point far beyond the scale of what
+    /// it goes with).
+    #[error("{path}: {message}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, naming the element.
+        message: String,
+    },
     /// Two outputs of one command name the same file: one would overwrite the other.
     #[error("{path}: given as both {first} and {second}; every output needs its own file")]
     SameOutput {
