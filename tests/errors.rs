@@ -1142,11 +1142,32 @@ macro_rules! cli_args {
     ($($a:expr),* $(,)?) => { &[$(std::ffi::OsStr::new(&$a)),*] };
 }
 
-#[test]
-fn a_failed_command_leaves_none_of_its_outputs() {
+/// The cactus mesh and its `.sel`, and an empty temporary folder for the outputs.
+fn cactus_and_folder() -> (PathBuf, PathBuf, tempfile::TempDir) {
     let mesh = repo("data/cgal_arap/cactus.off");
     let sel = repo("data/cgal_arap/cactus.sel");
-    let dir = tempfile::tempdir().unwrap();
+    (mesh, sel, tempfile::tempdir().unwrap())
+}
+
+/// `darts deform MESH --handles SEL --iters 2 -o OBJ --png PNG`.
+fn deform_with_png(mesh: &Path, sel: &Path, obj: &Path, png: &Path) -> (bool, String) {
+    darts_cli(cli_args![
+        "deform",
+        mesh,
+        "--handles",
+        sel,
+        "--iters",
+        "2",
+        "-o",
+        obj,
+        "--png",
+        png
+    ])
+}
+
+#[test]
+fn a_failed_command_leaves_none_of_its_outputs() {
+    let (mesh, sel, dir) = cactus_and_folder();
     let d = dir.path();
     let (l, m) = (d.join("L.mtx"), d.join("M.mtx"));
     let missing = d.join("bad/dir/M.mtx");
@@ -1166,39 +1187,17 @@ fn a_failed_command_leaves_none_of_its_outputs() {
     let obj = d.join("out.obj");
     let png = d.join("x.png");
     std::fs::create_dir(&png).unwrap();
-    let (ok, err) = darts_cli(cli_args![
-        "deform",
-        mesh,
-        "--handles",
-        sel,
-        "--iters",
-        "2",
-        "-o",
-        obj,
-        "--png",
-        png
-    ]);
+    let (ok, err) = deform_with_png(&mesh, &sel, &obj, &png);
     assert!(!ok && err.contains("x.png"), "{err}");
     assert_eq!(listing(d), ["M.mtx", "x.png"]);
-    let (ok, err) = darts_cli(cli_args![
-        "deform",
-        mesh,
-        "--handles",
-        sel,
-        "-o",
-        obj,
-        "--png",
-        d.join("bad/x.png")
-    ]);
+    let (ok, err) = deform_with_png(&mesh, &sel, &obj, &d.join("bad/x.png"));
     assert!(!ok && err.contains("does not exist"), "{err}");
     assert_eq!(listing(d), ["M.mtx", "x.png"]);
 }
 
 #[test]
 fn one_file_given_as_two_outputs_is_refused_before_any_work() {
-    let mesh = repo("data/cgal_arap/cactus.off");
-    let sel = repo("data/cgal_arap/cactus.sel");
-    let dir = tempfile::tempdir().unwrap();
+    let (mesh, sel, dir) = cactus_and_folder();
     let d = dir.path();
     let x = d.join("X.mtx");
     for same in [x.clone(), d.join(".").join("X.mtx")] {
@@ -1211,16 +1210,7 @@ fn one_file_given_as_two_outputs_is_refused_before_any_work() {
         assert!(listing(d).is_empty(), "{:?}", listing(d));
     }
     let out = d.join("out.png");
-    let (ok, err) = darts_cli(cli_args![
-        "deform",
-        mesh,
-        "--handles",
-        sel,
-        "-o",
-        out,
-        "--png",
-        out
-    ]);
+    let (ok, err) = deform_with_png(&mesh, &sel, &out, &out);
     assert!(
         !ok && err.contains("given as both -o/--output and --png"),
         "{err}"
@@ -1244,9 +1234,7 @@ fn one_file_given_as_two_outputs_is_refused_before_any_work() {
 
 #[test]
 fn numeric_options_out_of_range_are_refused_naming_the_option() {
-    let mesh = repo("data/cgal_arap/cactus.off");
-    let sel = repo("data/cgal_arap/cactus.sel");
-    let dir = tempfile::tempdir().unwrap();
+    let (mesh, sel, dir) = cactus_and_folder();
     let obj = dir.path().join("out.obj");
     // `--opt=value`, so that negative values are values.
     let deform = |opt: &str, value: &str| {

@@ -422,107 +422,44 @@ fn fuzz_def() {
     });
 }
 
-/// The SCALE readers: dataset files, model checkpoints and UV layouts.
+/// The SCALE readers: dataset files, model checkpoints and UV layouts. Seeds: a tiny dataset and
+/// a tiny model (`tests/fuzz_seeds/scale_*_tiny.safetensors`, the model for the quad body of
+/// `uv_quad*.obj`), and the reproducers.
 #[cfg(feature = "nets")]
 mod nets {
     use super::*;
-    use darts::math::Vec3;
-    use darts::mesh::TriMesh;
-    use darts::nets::scale::{ScaleConfig, ScaleModel, ScaleNet};
-    use darts::nets::{
-        DatasetOptions, OrientedPoints, ScaleDataset, Split, UvLayout, GARMENT_COLOR, SKIN_COLOR,
-    };
-    use darts::template::Category;
+    use darts::nets::scale::{ScaleModel, ScaleNet};
+    use darts::nets::{ScaleDataset, UvLayout};
 
-    /// The bytes `save` writes to a temporary file.
-    fn saved(save: impl FnOnce(&Path)) -> Vec<u8> {
-        let dir = tempfile::tempdir().expect("a temporary folder");
-        let path = dir.path().join("seed.safetensors");
-        save(&path);
-        std::fs::read(&path).expect("the seed file reads")
+    const UV_SEEDS: [&str; 3] = [
+        "uv_quad.obj",
+        "uv_quad_triangles.obj",
+        "uv_quad_normals.obj",
+    ];
+
+    fn seed_path(name: &str) -> PathBuf {
+        root().join("tests/fuzz_seeds").join(name)
     }
 
-    /// The `.safetensors` seed files plus `extra`.
-    fn safetensors_seeds(extra: Vec<u8>) -> Vec<Vec<u8>> {
-        let mut out = seeds(&["safetensors"]);
-        out.push(extra);
-        out
-    }
-
-    fn tetrahedron() -> Vec<Vec3> {
-        vec![
-            Vec3::new(0.0, 0.0, 0.0),
-            Vec3::new(1.0, 0.0, 0.0),
-            Vec3::new(0.0, 1.0, 0.0),
-            Vec3::new(0.0, 0.0, 1.0),
-        ]
+    /// The quad body of the UV seeds and its layout.
+    fn quad() -> (darts::mesh::TriMesh, UvLayout) {
+        let path = seed_path(UV_SEEDS[0]);
+        let body = darts::io::read_trimesh(&path).expect("the quad seed reads");
+        let layout = UvLayout::from_obj(&path, &body).expect("the quad's layout");
+        (body, layout)
     }
 
     #[test]
     fn fuzz_scale_dataset() {
-        let tetra = tetrahedron();
-        let points = |s: f64| OrientedPoints {
-            points: tetra.iter().map(|p| p * s).collect(),
-            normals: vec![Vec3::x(), Vec3::y(), Vec3::z(), -Vec3::x()],
-            colors: vec![SKIN_COLOR, GARMENT_COLOR, SKIN_COLOR, GARMENT_COLOR],
-        };
-        let d = ScaleDataset {
-            category: Category::ShortSleeveUpper,
-            units: darts::nets::DATASET_UNITS.into(),
-            origin: Vec3::new(0.0, 9.5, 0.0),
-            options: DatasetOptions {
-                category: Category::ShortSleeveUpper,
-                ..DatasetOptions::default()
-            },
-            frames: vec![0, 12],
-            split: vec![Split::Train, Split::Test],
-            body_triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
-            rest_body: tetra.clone(),
-            bodies: vec![tetra.clone(), tetra.iter().map(|p| p * 2.0).collect()],
-            truth: vec![points(1.0), points(2.0)],
-            skinned: vec![points(0.5), points(0.25)],
-        };
-        let seed = saved(|p| d.save(p).expect("the tiny dataset saves"));
-        fuzz_from("scale_dataset", safetensors_seeds(seed), |b| {
+        fuzz("scale_dataset", &["safetensors"], |b| {
             let _ = ScaleDataset::load(&as_file(b, "safetensors"));
         });
     }
 
-    /// A quad body split along its diagonal 1-3, and its layout OBJ.
-    fn quad() -> TriMesh {
-        let p = vec![
-            Vec3::new(0.0, 0.0, 0.0),
-            Vec3::new(1.0, 0.0, 0.0),
-            Vec3::new(1.5, 1.0, 0.0),
-            Vec3::new(0.0, 1.0, 0.0),
-        ];
-        TriMesh::from_triangles(p, &[[0, 1, 3], [1, 2, 3]]).expect("a valid quad")
-    }
-
-    const QUAD_OBJ: &str = "v 0 0 0\nv 1 0 0\nv 1.5 1 0\nv 0 1 0\n\
-        vt 0.1 0.1\nvt 0.9 0.1\nvt 0.9 0.9\nvt 0.1 0.9\n";
-
-    fn quad_layout() -> UvLayout {
-        let path = as_file(format!("{QUAD_OBJ}f 1/1 2/2 3/3 4/4\n").as_bytes(), "obj");
-        UvLayout::from_obj(&path, &quad()).expect("the quad's layout")
-    }
-
     #[test]
     fn fuzz_scale_checkpoint() {
-        let config = ScaleConfig {
-            filters: 1,
-            features: 1,
-            hidden: 2,
-            color: true,
-        };
-        let layout = quad_layout();
-        let net = ScaleNet::new(config, 0).expect("a tiny network");
-        let raster = darts::nets::UvRaster::new(&layout, darts::nets::MIN_RESOLUTION)
-            .expect("a raster of the quad");
-        let model = ScaleModel::new(net, raster, darts::nets::FrameConvention::UnitEdges, 0.1)
-            .expect("a tiny model");
-        let seed = saved(|p| model.save(p, Default::default()).expect("it saves"));
-        fuzz_from("scale_checkpoint", safetensors_seeds(seed), |b| {
+        let (_, layout) = quad();
+        fuzz("scale_checkpoint", &["safetensors"], |b| {
             let path = as_file(b, "safetensors");
             let _ = ScaleNet::load(&path, None);
             let _ = ScaleModel::load(&path, &layout);
@@ -531,15 +468,11 @@ mod nets {
 
     #[test]
     fn fuzz_uv_layout() {
-        let body = quad();
-        let seeds = [
-            "f 1/1 2/2 3/3 4/4\n",
-            "f 2/2/1 3/3/1 4/4/1 1/1/1\n",
-            "f 1/1 2/2 4/4\nf 2/2 3/3 4/4\n",
-        ]
-        .iter()
-        .map(|f| format!("{QUAD_OBJ}vn 0 0 1\n{f}").into_bytes())
-        .collect();
+        let (body, _) = quad();
+        let seeds = UV_SEEDS
+            .iter()
+            .map(|n| std::fs::read(seed_path(n)).expect("a UV seed"))
+            .collect();
         fuzz_from("uv_layout", seeds, |b| {
             if let Ok(layout) = UvLayout::from_obj(&as_file(b, "obj"), &body) {
                 assert_eq!(layout.n_faces(), body.n_faces());

@@ -55,7 +55,7 @@ pub fn check_target_scale(
     for line in targets {
         for (k, p) in line.points.iter().enumerate() {
             let d = (p - p.sup(&template.min).inf(&template.max)).norm();
-            if !(d <= limit) {
+            if d.is_nan() || d > limit {
                 return Err(FileError::Invalid {
                     path: path.to_path_buf(),
                     message: format!(
