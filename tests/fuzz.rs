@@ -185,9 +185,15 @@ fn apply(seed: &[u8], muts: &[Mutation]) -> Vec<u8> {
     b
 }
 
-/// Runs `target` on mutated seeds for the time budget; returns the executions.
+/// Runs `target` on mutated seed files with one of `exts` ([`seeds`]) for the time budget;
+/// returns the executions.
 fn fuzz(name: &str, exts: &[&str], target: impl Fn(&[u8])) -> u64 {
-    let seeds = seeds(exts);
+    fuzz_from(name, seeds(exts), target)
+}
+
+/// Runs `target` on mutations of `seeds` for the time budget; returns the executions.
+fn fuzz_from(name: &str, seeds: Vec<Vec<u8>>, target: impl Fn(&[u8])) -> u64 {
+    assert!(!seeds.is_empty(), "fuzz {name}: no seed");
     let budget = Duration::from_secs(env_u64("DARTS_FUZZ_SECONDS", 1));
     let timeout = Duration::from_millis(env_u64("DARTS_FUZZ_TIMEOUT_MS", 10_000));
     let seed = env_u64(
@@ -356,4 +362,121 @@ fn fuzz_mask_png() {
     fuzz("mask", &["png"], |b| {
         let _ = darts::camera::Mask::from_png(&as_file(b, "png"));
     });
+}
+
+/// Rest positions of `n` distinct points for the handle readers.
+fn rest_points(n: usize) -> Vec<darts::math::Vec3> {
+    (0..n)
+        .map(|k| darts::math::Vec3::new(k as f64, (k % 7) as f64, 1.0))
+        .collect()
+}
+
+#[test]
+fn fuzz_handles() {
+    let rest = rest_points(16);
+    fuzz("handles", &["txt"], |b| {
+        if let Ok(text) = std::str::from_utf8(b) {
+            if let Ok((ids, targets)) = darts::io::parse_handles(Path::new("fuzz.txt"), text, &rest)
+            {
+                assert_eq!(ids.len(), targets.len());
+                assert!(targets.iter().all(|t| t.iter().all(|x| x.is_finite())));
+            }
+        }
+    });
+}
+
+/// Checks a `.sel`/`.def` pair for meshes of 4 and 620 vertices (the seeds' sizes).
+fn sel_def_target(sel: &str, def: &str) {
+    for rest in [rest_points(4), rest_points(620)] {
+        let r = darts::io::parse_sel_def(
+            Path::new("fuzz.sel"),
+            sel,
+            Path::new("fuzz.def"),
+            def,
+            &rest,
+        );
+        if let Ok((ids, targets)) = r {
+            assert_eq!(ids.len(), targets.len());
+            assert!(targets.iter().all(|t| t.iter().all(|x| x.is_finite())));
+        }
+    }
+}
+
+const IDENTITY_DEF: &str = "1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n";
+
+#[test]
+fn fuzz_sel() {
+    fuzz("sel", &["sel"], |b| {
+        if let Ok(sel) = std::str::from_utf8(b) {
+            sel_def_target(sel, IDENTITY_DEF);
+        }
+    });
+}
+
+#[test]
+fn fuzz_def() {
+    fuzz("def", &["def"], |b| {
+        if let Ok(def) = std::str::from_utf8(b) {
+            sel_def_target("0\n1\n2\n2\n", def);
+        }
+    });
+}
+
+/// The SCALE readers: dataset files, model checkpoints and UV layouts. Seeds: a tiny dataset and
+/// a tiny model (`tests/fuzz_seeds/scale_*_tiny.safetensors`, the model for the quad body of
+/// `uv_quad*.obj`), and the reproducers.
+#[cfg(feature = "nets")]
+mod nets {
+    use super::*;
+    use darts::nets::scale::{ScaleModel, ScaleNet};
+    use darts::nets::{ScaleDataset, UvLayout};
+
+    const UV_SEEDS: [&str; 3] = [
+        "uv_quad.obj",
+        "uv_quad_triangles.obj",
+        "uv_quad_normals.obj",
+    ];
+
+    fn seed_path(name: &str) -> PathBuf {
+        root().join("tests/fuzz_seeds").join(name)
+    }
+
+    /// The quad body of the UV seeds and its layout.
+    fn quad() -> (darts::mesh::TriMesh, UvLayout) {
+        let path = seed_path(UV_SEEDS[0]);
+        let body = darts::io::read_trimesh(&path).expect("the quad seed reads");
+        let layout = UvLayout::from_obj(&path, &body).expect("the quad's layout");
+        (body, layout)
+    }
+
+    #[test]
+    fn fuzz_scale_dataset() {
+        fuzz("scale_dataset", &["safetensors"], |b| {
+            let _ = ScaleDataset::load(&as_file(b, "safetensors"));
+        });
+    }
+
+    #[test]
+    fn fuzz_scale_checkpoint() {
+        let (_, layout) = quad();
+        fuzz("scale_checkpoint", &["safetensors"], |b| {
+            let path = as_file(b, "safetensors");
+            let _ = ScaleNet::load(&path, None);
+            let _ = ScaleModel::load(&path, &layout);
+        });
+    }
+
+    #[test]
+    fn fuzz_uv_layout() {
+        let (body, _) = quad();
+        let seeds = UV_SEEDS
+            .iter()
+            .map(|n| std::fs::read(seed_path(n)).expect("a UV seed"))
+            .collect();
+        fuzz_from("uv_layout", seeds, |b| {
+            if let Ok(layout) = UvLayout::from_obj(&as_file(b, "obj"), &body) {
+                assert_eq!(layout.n_faces(), body.n_faces());
+            }
+        });
+    }
 }

@@ -354,3 +354,159 @@ fn huge_acceleration_histories_are_refused() {
         }
     }
 }
+
+/// Rest positions of a 4-vertex mesh for the handle files.
+fn four_points() -> Vec<darts::math::Vec3> {
+    (0..4)
+        .map(|k| darts::math::Vec3::new(k as f64, 1.0, 2.0))
+        .collect()
+}
+
+/// Reads the handle file `name` for [`four_points`]; the error must be a parse error naming the
+/// file (the `.def` for `def_*` pairs) on `line`, with `want` in its message.
+fn handles_error(name: &str, line: usize, want: &str) {
+    let e = io::read_handles(&repro(name), &four_points()).expect_err(name);
+    let msg = e.to_string();
+    match &e {
+        FileError::Parse { line: l, path, .. } => {
+            assert_eq!(*l, line, "{msg}");
+            let named = if name.starts_with("def_") && !want.contains("handle vertex") {
+                Path::new(name).with_extension("def")
+            } else {
+                PathBuf::from(name)
+            };
+            assert!(path.ends_with(&named), "{name}: {msg}");
+        }
+        other => panic!("{name}: expected a parse error, got {other:?}"),
+    }
+    assert!(msg.contains(want), "{name}: {want:?} not in {msg:?}");
+    assert!(!msg.contains(":0:"), "{msg}");
+}
+
+#[test]
+fn handle_files_name_file_line_and_element() {
+    handles_error(
+        "handles_repeated.txt",
+        5,
+        "handle 2: vertex 2 is repeated (its first handle is on line 3)",
+    );
+    handles_error(
+        "handles_nan.txt",
+        3,
+        "handle 1: y coordinate 'nan' of vertex 1 is not finite",
+    );
+    handles_error(
+        "handles_bad_number.txt",
+        3,
+        "handle 1: y coordinate '1.0.0' is not a number",
+    );
+    handles_error(
+        "sel_too_few.sel",
+        4,
+        "the file ends after 3 statuses for 4 vertices",
+    );
+    handles_error(
+        "sel_too_many.sel",
+        6,
+        "status 5 '1' is one too many: the mesh has 4 vertices",
+    );
+    handles_error(
+        "def_short.sel",
+        4,
+        "the file ends after 15 of the 16 numbers of a 4x4 matrix",
+    );
+    handles_error(
+        "def_not_finite.sel",
+        2,
+        "matrix element (1, 2): 'inf' is not finite",
+    );
+    handles_error(
+        "def_bad_number.sel",
+        3,
+        "matrix element (2, 3): 'x0' is not a number",
+    );
+    handles_error(
+        "def_extra.sel",
+        5,
+        "extra value '1' after the 16 numbers of a 4x4 matrix",
+    );
+    handles_error("def_w_zero.sel", 4, "handle vertex 2: the transform of");
+}
+
+/// Found by construction: sizes of 4096 read off tensors of zero elements made the loader
+/// allocate a network of hundreds of gigabytes; the largest tensors must be in the file in full.
+#[cfg(feature = "nets")]
+#[test]
+fn scale_checkpoint_sizes_are_bounded_by_the_file() {
+    use darts::nets::scale::ScaleNet;
+    use darts::nets::NetsError;
+    let name = "scale_sizes_4096_empty_tensors.safetensors";
+    match ScaleNet::load(&repro(name), None) {
+        Err(e @ NetsError::KeyShape { .. }) => {
+            let msg = e.to_string();
+            assert!(
+                msg.contains(name)
+                    && msg.contains(
+                        "tensor `unet.conv1.conv.weight` has shape [4096, 0], the network \
+                         expects [4096, 3, 4, 4]"
+                    ),
+                "{msg}"
+            );
+        }
+        Err(e) => panic!("expected a shape error, got {e}"),
+        Ok(_) => panic!("{name} loaded"),
+    }
+}
+
+/// A target line with one point at 1e308 used to fit with "line error 0.00 mm": a point beyond
+/// 100 template diagonals is refused, naming the file, the line and the point.
+#[test]
+fn a_target_point_far_beyond_the_template_is_refused() {
+    use darts::fit::{fit_files, FitFiles, FitOptions};
+    let name = "target_lines_1e308.json";
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = tempfile::tempdir().unwrap();
+    let files = FitFiles {
+        prior: None,
+        ..FitFiles::new(
+            darts::template::Category::Skirt,
+            root.join("data/templates"),
+            repro(name),
+            root.join("data/makehuman/body_apose.obj"),
+            out.path().join("fit"),
+        )
+    };
+    match fit_files(&files, &FitOptions::default(), None) {
+        Err(darts::Error::File(e @ FileError::Invalid { .. })) => {
+            let msg = e.to_string();
+            assert!(msg.contains(name), "{msg}");
+            assert!(
+                msg.contains("target line \"hem\" point 3 at (1e308, 0e0, 0e0)")
+                    && msg.contains("beyond 100 times its bounding-box diagonal"),
+                "{msg}"
+            );
+        }
+        Err(e) => panic!("expected an outlier error, got {e}"),
+        Ok(_) => panic!("the fit absorbed the outlier"),
+    }
+    assert!(
+        !out.path().join("fit").exists(),
+        "the failed fit wrote output"
+    );
+    // The same lines without the outlier pass the check.
+    let text = std::fs::read_to_string(repro(name)).unwrap();
+    let lines: Vec<darts::lines::FeatureLine> =
+        serde_json::from_str::<darts::fit::files::TargetLines>(&text)
+            .unwrap()
+            .lines;
+    let mut clean = lines.clone();
+    clean[1].points.remove(3);
+    let template = darts::template::Template::load(
+        &root.join("data/templates"),
+        darts::template::Category::Skirt,
+    )
+    .unwrap();
+    let bounds = darts::mesh::geometry::bounding_box(&template.mesh);
+    assert!(darts::fit::files::check_target_scale(&repro(name), &clean, &bounds).is_ok());
+    assert!(darts::fit::files::check_target_scale(&repro(name), &lines, &bounds).is_err());
+}
