@@ -38,13 +38,13 @@ pub struct AnimateArgs {
     #[arg(long, default_value_t = 40, value_parser = ranges::iterations)]
     pub correct_iters: usize,
     /// The body in the rig's rest pose (decimetres, Y up).
-    #[arg(long, default_value = "data/makehuman/body_apose.obj")]
+    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
     pub body: PathBuf,
     /// The rig (MPFB JSON).
-    #[arg(long, default_value = "data/makehuman/rig.cmu_mb.json")]
+    #[arg(long, default_value = "data/makehuman/rig.cmu_mb.json", value_parser = super::bundled_path)]
     pub rig: PathBuf,
     /// The body's skin weights for the rig (MPFB/Anny JSON).
-    #[arg(long, default_value = "data/makehuman/weights.cmu_mb.json")]
+    #[arg(long, default_value = "data/makehuman/weights.cmu_mb.json", value_parser = super::bundled_path)]
     pub weights: PathBuf,
     /// Output folder.
     #[arg(short, long)]

@@ -47,9 +47,17 @@ pub struct FitArgs {
     /// Target lines (JSON: {"lines": [{"name", "points", "closed"}]}).
     #[arg(long)]
     pub lines: PathBuf,
-    /// Shape prior (body or registered scan), OBJ/OFF/PLY.
+    /// Shape prior (body or registered scan), OBJ/OFF/PLY: the bundled A-pose body by default.
+    #[arg(
+        long,
+        default_value = "data/makehuman/body_apose.obj",
+        value_parser = super::bundled_path,
+        conflicts_with = "no_prior"
+    )]
+    pub prior: PathBuf,
+    /// Fit without a body prior (nothing keeps the garment outside a body).
     #[arg(long)]
-    pub prior: Option<PathBuf>,
+    pub no_prior: bool,
     /// A registered scan to fit onto (any surface); the prior then only keeps the garment out.
     #[arg(long)]
     pub scan: Option<PathBuf>,
@@ -60,7 +68,7 @@ pub struct FitArgs {
     #[arg(long)]
     pub camera: Option<PathBuf>,
     /// Template library folder.
-    #[arg(long, default_value = "data/templates")]
+    #[arg(long, default_value = "data/templates", value_parser = super::bundled_path)]
     pub library: PathBuf,
     /// Solver.
     #[arg(long, value_enum, default_value = "local-global")]
@@ -151,7 +159,7 @@ pub fn run(args: &FitArgs) -> darts::Result<Fit> {
         category,
         library: args.library.clone(),
         lines: args.lines.clone(),
-        prior: args.prior.clone(),
+        prior: (!args.no_prior).then(|| args.prior.clone()),
         scan: args.scan.clone(),
         mask: args.mask.clone(),
         camera: args.camera.clone(),
@@ -163,15 +171,21 @@ pub fn run(args: &FitArgs) -> darts::Result<Fit> {
     let result = fit_files(&files, &options, Some(&|k, e| tick(&bar, k, e)));
     bar.finish_and_clear();
     let result = result?;
-    print_fit(category, &result, &args.output);
+    print_fit(category, &result, &args.output, !args.no_prior);
     Ok(result)
 }
 
-/// Prints the summary of a fit of `category` written into `output`.
-fn print_fit(category: Category, result: &Fit, output: &Path) {
+/// Prints the summary of a fit of `category` written into `output` (`with_prior`: whether a body
+/// prior was given).
+fn print_fit(category: Category, result: &Fit, output: &Path, with_prior: bool) {
     let r = &result.report;
+    let inside = if with_prior {
+        format!("{} vertices inside the prior", r.vertices_inside_prior)
+    } else {
+        "no prior (--no-prior)".to_string()
+    };
     println!(
-        "{}: {} vertices, {} iterations ({}), energy {:.6e} -> {:.6e}, line error mean {:.2} mm max {:.2} mm, {} vertices inside the prior, {:.0} ms",
+        "{}: {} vertices, {} iterations ({}), energy {:.6e} -> {:.6e}, line error mean {:.2} mm max {:.2} mm, {inside}, {:.0} ms",
         category,
         result.template.mesh.n_vertices(),
         r.iterations,
@@ -180,7 +194,6 @@ fn print_fit(category: Category, result: &Fit, output: &Path) {
         r.energies.last().copied().unwrap_or(0.0),
         100.0 * r.line_error_mean,
         100.0 * r.line_error_max,
-        r.vertices_inside_prior,
         1000.0 * (r.setup_seconds + r.solve_seconds)
     );
     println!("  wrote {}", output.display());
@@ -198,7 +211,7 @@ pub fn demo(root: &Path, dir: &Path) -> darts::Result<PathBuf> {
     bar.finish_and_clear();
     let (fits, overview) = result?;
     for f in &fits {
-        print_fit(f.category, &f.fit, &f.output);
+        print_fit(f.category, &f.fit, &f.output, true);
     }
     Ok(overview)
 }
@@ -207,10 +220,10 @@ pub fn demo(root: &Path, dir: &Path) -> darts::Result<PathBuf> {
 #[derive(clap::Args, Debug)]
 pub struct EvalArgs {
     /// Template library folder.
-    #[arg(long, default_value = "data/templates")]
+    #[arg(long, default_value = "data/templates", value_parser = super::bundled_path)]
     pub library: PathBuf,
     /// The body prior.
-    #[arg(long, default_value = "data/makehuman/body_apose.obj")]
+    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
     pub prior: PathBuf,
     /// Surface samples per mesh for the chamfer distance.
     #[arg(long, default_value_t = 20000, value_parser = ranges::samples)]

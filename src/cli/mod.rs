@@ -119,3 +119,9 @@ pub fn run(cli: Cli) -> darts::Result<()> {
         } => laplacian::convert(&input, &output, ascii),
     }
 }
+
+/// Parses a path option whose default lies under `data/`: found from any working folder
+/// ([`darts::io::bundled::resolve`]: `$DARTS_DATA`, beside the executable, the source tree).
+fn bundled_path(s: &str) -> Result<PathBuf, std::convert::Infallible> {
+    Ok(darts::io::bundled::resolve(std::path::Path::new(s)))
+}

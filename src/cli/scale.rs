@@ -41,22 +41,22 @@ pub struct InferArgs {
     #[arg(long)]
     pub pose: Option<String>,
     /// The BVH clip of a frame --pose.
-    #[arg(long, default_value = "data/motion/01_01.bvh")]
+    #[arg(long, default_value = "data/motion/01_01.bvh", value_parser = super::bundled_path)]
     pub motion: PathBuf,
     /// Points per patch: grid:G (G x G), uniform:N or adaptive:N (N in total).
     #[arg(long, default_value = "grid:4", value_parser = parse_sampling)]
     pub sampling: Sampling,
     /// The body in the rig's rest pose (decimetres, Y up).
-    #[arg(long, default_value = "data/makehuman/body_apose.obj")]
+    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
     pub body: PathBuf,
     /// The rig (MPFB JSON).
-    #[arg(long, default_value = "data/makehuman/rig.cmu_mb.json")]
+    #[arg(long, default_value = "data/makehuman/rig.cmu_mb.json", value_parser = super::bundled_path)]
     pub rig: PathBuf,
     /// The body's skin weights for the rig (MPFB/Anny JSON).
-    #[arg(long, default_value = "data/makehuman/weights.cmu_mb.json")]
+    #[arg(long, default_value = "data/makehuman/weights.cmu_mb.json", value_parser = super::bundled_path)]
     pub weights_file: PathBuf,
     /// The body with its UV layout.
-    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj")]
+    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj", value_parser = super::bundled_path)]
     pub uv: PathBuf,
     /// Output PLY.
     #[arg(short, long)]
@@ -209,10 +209,10 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 32)]
     pub resolution: usize,
     /// The body with its UV layout.
-    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj")]
+    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj", value_parser = super::bundled_path)]
     pub uv: PathBuf,
     /// The body in the rig's rest pose.
-    #[arg(long, default_value = "data/makehuman/body_apose.obj")]
+    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
     pub body: PathBuf,
 }
 
@@ -229,10 +229,10 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
     /// The body with its UV layout.
-    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj")]
+    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj", value_parser = super::bundled_path)]
     pub uv: PathBuf,
     /// The body in the rig's rest pose.
-    #[arg(long, default_value = "data/makehuman/body_apose.obj")]
+    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
     pub body: PathBuf,
     /// Also write the table as JSON here.
     #[arg(long)]

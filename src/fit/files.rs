@@ -10,7 +10,9 @@ use serde::{Deserialize, Serialize};
 use super::{FitError, FitReport};
 use crate::io::FileError;
 use crate::lines::FeatureLine;
-use crate::mesh::geometry::Aabb;
+use crate::mesh::geometry::{bounding_box, Aabb};
+use crate::mesh::TriMesh;
+use crate::query::SurfaceQuery;
 use crate::template::write_json;
 
 /// The target-line file.
@@ -67,6 +69,78 @@ pub fn check_target_scale(
                 });
             }
         }
+    }
+    Ok(())
+}
+
+/// How much larger (or smaller) a prior's bounding-box diagonal may be than the template's before
+/// it is refused as a prior in other units ([`check_prior_frame`]).
+pub const MAX_PRIOR_SCALE: f64 = 10.0;
+
+/// How far, in template bounding-box diagonals, the template's vertices may lie from a body prior
+/// in the median before it is refused as being in another frame ([`check_prior_frame`]). The
+/// bundled templates lie 0.004 to 0.025 diagonals from the body they were cut from; the body turned
+/// Z-up lies 0.08 to 0.48 diagonals from them.
+pub const MAX_PRIOR_GAP: f64 = 0.05;
+
+/// As [`MAX_PRIOR_GAP`] for a registered scan, which may sit further from the template (a looser
+/// garment).
+pub const MAX_SCAN_GAP: f64 = 0.15;
+
+/// Checks that the prior (or scan) read from `path` is in the template's frame: its bounding-box
+/// diagonal within a factor [`MAX_PRIOR_SCALE`] of the template's, and the template's vertices (up
+/// to 512 of them, evenly spread) at a median distance from it of at most `max_gap` template
+/// diagonals ([`MAX_PRIOR_GAP`] for a body, [`MAX_SCAN_GAP`] for a scan). A body in other units or with another up axis or origin fails one or the
+/// other; a fit against it would otherwise "converge" without a word.
+///
+/// # Errors
+///
+/// [`FileError::Invalid`] with both bounding boxes; a [`crate::query::QueryError`] (as
+/// [`FitError::Query`]) when a distance query fails.
+pub fn check_prior_frame(
+    path: &Path,
+    prior: &SurfaceQuery,
+    prior_box: &Aabb,
+    template: &TriMesh,
+    max_gap: f64,
+) -> Result<(), FitError> {
+    let template_box = bounding_box(template);
+    let (dp, dt) = (prior_box.diagonal(), template_box.diagonal());
+    let refuse = |why: String| {
+        FitError::File(FileError::Invalid {
+            path: path.to_path_buf(),
+            message: format!(
+                "{why} (the prior's bounding box is {:.4?}..{:.4?}, diagonal {dp:.4}; the \
+                 template's {:.4?}..{:.4?}, diagonal {dt:.4})",
+                prior_box.min.as_slice(),
+                prior_box.max.as_slice(),
+                template_box.min.as_slice(),
+                template_box.max.as_slice()
+            ),
+        })
+    };
+    let scale = dp / dt;
+    if !(scale.is_finite() && (1.0 / MAX_PRIOR_SCALE..=MAX_PRIOR_SCALE).contains(&scale)) {
+        return Err(refuse(format!(
+            "the prior is {scale:.3e} times the template's size: other units?"
+        )));
+    }
+    let positions = template.positions.as_slice();
+    let step = positions.len().div_ceil(512).max(1);
+    let sample: Vec<_> = positions.iter().step_by(step).copied().collect();
+    let mut gaps: Vec<f64> = prior
+        .closest_points(&sample)?
+        .iter()
+        .map(|c| c.distance)
+        .collect();
+    gaps.sort_by(f64::total_cmp);
+    let median = gaps.get(gaps.len() / 2).copied().unwrap_or(0.0);
+    if median > max_gap * dt {
+        return Err(refuse(format!(
+            "the template's vertices lie {median:.4} from the prior in the median, {:.2} of its \
+             diagonal: other units, another up axis or origin?",
+            median / dt
+        )));
     }
     Ok(())
 }

@@ -4,7 +4,10 @@
 
 use std::path::PathBuf;
 
-use super::files::{check_target_scale, read_target_lines, write_report};
+use super::files::{
+    check_prior_frame, check_target_scale, read_target_lines, write_report, MAX_PRIOR_GAP,
+    MAX_SCAN_GAP,
+};
 use super::picture::fit_picture;
 use super::{fit, Fit, FitInputs, FitOptions, SilhouetteTerm};
 use crate::io::FileError;
@@ -84,12 +87,18 @@ pub fn fit_files(
         .map(crate::io::read_trimesh)
         .transpose()?;
     let query = prior_mesh.as_ref().map(SurfaceQuery::new).transpose()?;
+    for ((path, mesh), q) in files.prior.iter().zip(&prior_mesh).zip(&query) {
+        check_prior_frame(path, q, &bounding_box(mesh), &template.mesh, MAX_PRIOR_GAP)?;
+    }
     let scan_mesh = files
         .scan
         .as_deref()
         .map(crate::io::read_trimesh)
         .transpose()?;
     let scan_query = scan_mesh.as_ref().map(SurfaceQuery::new).transpose()?;
+    for ((path, mesh), q) in files.scan.iter().zip(&scan_mesh).zip(&scan_query) {
+        check_prior_frame(path, q, &bounding_box(mesh), &template.mesh, MAX_SCAN_GAP)?;
+    }
     let result = fit(
         &template,
         FitInputs {

@@ -9,6 +9,7 @@
 //! it against `tobj` on the bundled files.
 
 pub mod atomic;
+pub mod bundled;
 mod error;
 mod handles;
 mod mesh_report;

@@ -1,0 +1,173 @@
+//! The command line from any folder: bundled data found without the working folder, fits without a
+//! body only when asked, and priors in another frame refused with both bounding boxes.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use common::{load, repo};
+use darts::template::{Category, Template};
+
+/// Runs `darts args...` in `dir` (with `DARTS_DATA` unset).
+fn darts_in(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_darts"))
+        .args(args)
+        .current_dir(dir)
+        .env_remove(darts::io::bundled::DATA_ENV)
+        .output()
+        .expect("the binary runs")
+}
+
+/// An empty folder holding the skirt's own lines as `L.json`.
+fn folder_with_lines() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let skirt = Template::load(&repo("data/templates"), Category::Skirt).unwrap();
+    darts::fit::files::write_target_lines(&dir.path().join("L.json"), &skirt.lines).unwrap();
+    dir
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+#[test]
+fn the_bundled_library_and_body_are_found_from_any_folder() {
+    let dir = folder_with_lines();
+    let list = darts_in(dir.path(), &["templates", "list"]);
+    assert!(list.status.success(), "{}", text(&list));
+    for c in Category::ALL {
+        assert!(text(&list).contains(c.name()), "{}", text(&list));
+    }
+    let fit = darts_in(
+        dir.path(),
+        &[
+            "fit",
+            "--category",
+            "skirt",
+            "--lines",
+            "L.json",
+            "-o",
+            "out",
+        ],
+    );
+    assert!(fit.status.success(), "{}", text(&fit));
+    assert!(text(&fit).contains("vertices inside the prior"));
+    for f in ["skirt.obj", "skirt.json", "report.json", "fit.png"] {
+        assert!(dir.path().join("out").join(f).is_file(), "{f}");
+    }
+}
+
+#[test]
+fn a_data_folder_named_by_the_environment_is_used_first() {
+    let dir = folder_with_lines();
+    let out = Command::new(env!("CARGO_BIN_EXE_darts"))
+        .args(["templates", "list"])
+        .current_dir(dir.path())
+        .env(darts::io::bundled::DATA_ENV, dir.path())
+        .output()
+        .unwrap();
+    // The folder has no templates/, so the lookup goes on to the source tree.
+    assert!(out.status.success(), "{}", text(&out));
+    std::fs::create_dir_all(dir.path().join("templates")).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_darts"))
+        .args(["templates", "list"])
+        .current_dir(dir.path())
+        .env(darts::io::bundled::DATA_ENV, dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        !out.status.success(),
+        "an empty library there wins: {}",
+        text(&out)
+    );
+}
+
+#[test]
+fn fitting_without_a_body_is_asked_for_and_said() {
+    let dir = folder_with_lines();
+    let fit = darts_in(
+        dir.path(),
+        &[
+            "fit",
+            "--category",
+            "skirt",
+            "--lines",
+            "L.json",
+            "-o",
+            "out",
+            "--no-prior",
+        ],
+    );
+    assert!(fit.status.success(), "{}", text(&fit));
+    assert!(
+        text(&fit).contains("no prior (--no-prior)"),
+        "{}",
+        text(&fit)
+    );
+    let both = darts_in(
+        dir.path(),
+        &[
+            "fit",
+            "--category",
+            "skirt",
+            "--lines",
+            "L.json",
+            "-o",
+            "o2",
+            "--no-prior",
+            "--prior",
+            "x.obj",
+        ],
+    );
+    assert!(!both.status.success());
+    assert!(!dir.path().join("o2").exists());
+}
+
+#[test]
+fn a_prior_in_other_units_or_axes_is_refused_with_both_boxes() {
+    let dir = folder_with_lines();
+    let body = load("data/makehuman/body_apose.obj");
+    let scaled = |f: &dyn Fn(darts::math::Vec3) -> darts::math::Vec3, name: &str| {
+        let moved = body
+            .with_positions(body.positions.as_slice().iter().map(|&p| f(p)).collect())
+            .unwrap();
+        darts::io::write_trimesh(&dir.path().join(name), &moved).unwrap();
+    };
+    scaled(&|p| p * 100.0, "mm.obj");
+    scaled(&|p| darts::math::Vec3::new(p.x, -p.z, p.y), "zup.obj");
+    for (name, why) in [
+        ("mm.obj", "times the template's size: other units?"),
+        ("zup.obj", "other units, another up axis or origin?"),
+    ] {
+        let fit = darts_in(
+            dir.path(),
+            &[
+                "fit",
+                "--category",
+                "skirt",
+                "--lines",
+                "L.json",
+                "-o",
+                "out",
+                "--prior",
+                name,
+            ],
+        );
+        let t = text(&fit);
+        assert!(!fit.status.success(), "{name}: {t}");
+        assert!(
+            t.contains(&format!("{name}: ")) && t.contains(why),
+            "{name}: {t}"
+        );
+        assert!(
+            t.contains("the prior's bounding box is") && t.contains("the template's"),
+            "{t}"
+        );
+        assert!(!dir.path().join("out").exists(), "{name}: nothing written");
+    }
+}
