@@ -124,15 +124,19 @@ pub fn triangles(name: &str, obj: &Bound<'_, PyAny>, n_vertices: usize) -> PyRes
     let flat = as_i64(name, &a)?;
     let ro = flat.readonly();
     let s = ro.as_slice()?;
-    let mut out = Vec::with_capacity(s.len() / 3);
-    for (f, c) in s.chunks_exact(3).enumerate() {
-        let mut t = [0u32; 3];
-        for k in 0..3 {
-            t[k] = index(name, || format!("[{f}, {k}]"), c[k], n_vertices)?;
+    // One branch-free pass finds whether any index is out of range (it vectorises); only then
+    // is the first bad one looked for, to name it.
+    let bad = s.iter().fold(false, |bad, &v| {
+        bad | (v < 0) | (v as u64 >= n_vertices as u64)
+    });
+    if bad {
+        for (i, &v) in s.iter().enumerate() {
+            index(name, || format!("[{}, {}]", i / 3, i % 3), v, n_vertices)?;
         }
-        out.push(t);
     }
-    Ok(out)
+    Ok(s.chunks_exact(3)
+        .map(|c| [c[0] as u32, c[1] as u32, c[2] as u32])
+        .collect())
 }
 
 /// A checked vertex index; `at` names its position (formatted only for the error).

@@ -31,6 +31,18 @@ def median_seconds(f, repeats=REPEATS):
     return statistics.median(times), value
 
 
+def interleaved(python_call, rust_seconds, repeats=REPEATS):
+    """Medians of the Python call's wall time and of the Rust code's own time, the two run in
+    turn so that the machine's load drifts over both alike; and the Python call's last value."""
+    py, rust, value = [], [], None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        value = python_call()
+        py.append(time.perf_counter() - t)
+        rust.append(rust_seconds())
+    return statistics.median(py), statistics.median(rust), value
+
+
 def test_darts_against_libigl_on_a_subdivided_body():
     V0, F0 = darts.read_triangle_mesh(REPO / "data" / "makehuman" / "body_tpose.obj")
     V, F = igl.upsample(V0, F0, LEVELS) if LEVELS else (V0, F0)
@@ -41,8 +53,9 @@ def test_darts_against_libigl_on_a_subdivided_body():
     rows = []
 
     t_igl, L_igl = median_seconds(lambda: igl.cotmatrix(V, F))
-    t_darts, L = median_seconds(lambda: darts.cotmatrix(V, F))
-    t_rust = darts._darts.rust_seconds("cotmatrix", V, F, REPEATS)
+    t_darts, t_rust, L = interleaved(
+        lambda: darts.cotmatrix(V, F), lambda: darts._darts.rust_seconds("cotmatrix", V, F, 1)
+    )
     assert abs(L - L_igl).max() <= 1e-12 * abs(L_igl).max()
     rows.append(("cotmatrix", t_igl, t_darts, t_rust))
 
@@ -53,13 +66,11 @@ def test_darts_against_libigl_on_a_subdivided_body():
         return d
 
     t_igl, data = median_seconds(igl_setup)
-
-    def darts_setup():
-        return darts.ARAP(V, F, 3, b)
-
-    t_darts, arap = median_seconds(darts_setup)
     # The Rust side from the same arrays: the mesh build and the set-up.
-    rows.append(("ARAP precompute", t_igl, t_darts, darts._darts.rust_seconds("arap", V, F, REPEATS, b)))
+    t_darts, t_rust, arap = interleaved(
+        lambda: darts.ARAP(V, F, 3, b), lambda: darts._darts.rust_seconds("arap", V, F, 1, b)
+    )
+    rows.append(("ARAP precompute", t_igl, t_darts, t_rust))
 
     t_igl, U_igl = median_seconds(lambda: igl.arap_solve(bc, data, V.copy()))
     solves = []
