@@ -75,7 +75,8 @@ class Result:
             "iterations": r["iterations"],
             "converged": r["converged"],
             "line_error_max_mm": 100.0 * r["line_error_max"],
-            "max_penetration_mm": 100.0 * r["max_penetration"],
+            "vertices_inside_body": r["vertices_inside_prior"],
+            "max_depth_mm": 100.0 * r["max_depth"],
             "seconds": self.seconds,
         }
 
@@ -263,7 +264,8 @@ SUMMARY_COLUMNS = [
     "iterations",
     "converged",
     "line_error_max_mm",
-    "max_penetration_mm",
+    "vertices_inside_body",
+    "max_depth_mm",
     "seconds",
 ]
 
