@@ -27,6 +27,13 @@ fn folder_with_lines() -> tempfile::TempDir {
     dir
 }
 
+/// `darts fit --category skirt --lines L.json -o <out> <extra>...` in `dir`.
+fn fit_skirt_in(dir: &Path, out: &str, extra: &[&str]) -> Output {
+    let mut args = vec!["fit", "--category", "skirt", "--lines", "L.json", "-o", out];
+    args.extend_from_slice(extra);
+    darts_in(dir, &args)
+}
+
 fn text(o: &Output) -> String {
     format!(
         "{}{}",
@@ -43,18 +50,7 @@ fn the_bundled_library_and_body_are_found_from_any_folder() {
     for c in Category::ALL {
         assert!(text(&list).contains(c.name()), "{}", text(&list));
     }
-    let fit = darts_in(
-        dir.path(),
-        &[
-            "fit",
-            "--category",
-            "skirt",
-            "--lines",
-            "L.json",
-            "-o",
-            "out",
-        ],
-    );
+    let fit = fit_skirt_in(dir.path(), "out", &[]);
     assert!(fit.status.success(), "{}", text(&fit));
     assert!(text(&fit).contains("vertices inside the prior"));
     for f in ["skirt.obj", "skirt.json", "report.json", "fit.png"] {
@@ -65,21 +61,19 @@ fn the_bundled_library_and_body_are_found_from_any_folder() {
 #[test]
 fn a_data_folder_named_by_the_environment_is_used_first() {
     let dir = folder_with_lines();
-    let out = Command::new(env!("CARGO_BIN_EXE_darts"))
-        .args(["templates", "list"])
-        .current_dir(dir.path())
-        .env(darts::io::bundled::DATA_ENV, dir.path())
-        .output()
-        .unwrap();
+    let list = || {
+        Command::new(env!("CARGO_BIN_EXE_darts"))
+            .args(["templates", "list"])
+            .current_dir(dir.path())
+            .env(darts::io::bundled::DATA_ENV, dir.path())
+            .output()
+            .unwrap()
+    };
     // The folder has no templates/, so the lookup goes on to the source tree.
+    let out = list();
     assert!(out.status.success(), "{}", text(&out));
     std::fs::create_dir_all(dir.path().join("templates")).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_darts"))
-        .args(["templates", "list"])
-        .current_dir(dir.path())
-        .env(darts::io::bundled::DATA_ENV, dir.path())
-        .output()
-        .unwrap();
+    let out = list();
     assert!(
         !out.status.success(),
         "an empty library there wins: {}",
@@ -90,40 +84,14 @@ fn a_data_folder_named_by_the_environment_is_used_first() {
 #[test]
 fn fitting_without_a_body_is_asked_for_and_said() {
     let dir = folder_with_lines();
-    let fit = darts_in(
-        dir.path(),
-        &[
-            "fit",
-            "--category",
-            "skirt",
-            "--lines",
-            "L.json",
-            "-o",
-            "out",
-            "--no-prior",
-        ],
-    );
+    let fit = fit_skirt_in(dir.path(), "out", &["--no-prior"]);
     assert!(fit.status.success(), "{}", text(&fit));
     assert!(
         text(&fit).contains("no prior (--no-prior)"),
         "{}",
         text(&fit)
     );
-    let both = darts_in(
-        dir.path(),
-        &[
-            "fit",
-            "--category",
-            "skirt",
-            "--lines",
-            "L.json",
-            "-o",
-            "o2",
-            "--no-prior",
-            "--prior",
-            "x.obj",
-        ],
-    );
+    let both = fit_skirt_in(dir.path(), "o2", &["--no-prior", "--prior", "x.obj"]);
     assert!(!both.status.success());
     assert!(!dir.path().join("o2").exists());
 }
@@ -144,20 +112,7 @@ fn a_prior_in_other_units_or_axes_is_refused_with_both_boxes() {
         ("mm.obj", "times the template's size: other units?"),
         ("zup.obj", "other units, another up axis or origin?"),
     ] {
-        let fit = darts_in(
-            dir.path(),
-            &[
-                "fit",
-                "--category",
-                "skirt",
-                "--lines",
-                "L.json",
-                "-o",
-                "out",
-                "--prior",
-                name,
-            ],
-        );
+        let fit = fit_skirt_in(dir.path(), "out", &["--prior", name]);
         let t = text(&fit);
         assert!(!fit.status.success(), "{name}: {t}");
         assert!(

@@ -116,33 +116,37 @@ def _enum_value(x: Any) -> Any:
     return value if isinstance(value, int) and not isinstance(x, (int, str)) else x
 
 
+def _member_name(x: Any, names: Dict[int, str], unsupported: Dict[int, str], what: str) -> str:
+    """darts' name for a member of one of libigl's enums (or its value, or a name string)."""
+    v = _enum_value(x)
+    if isinstance(v, str):
+        return v.lower().replace("-", "_")
+    if v in unsupported:
+        raise ValueError(unsupported[v])
+    if v not in names:
+        raise ValueError(f"unknown {what} {x!r}")
+    return names[v]
+
+
 def _energy_name(energy: Any) -> str:
-    e = _enum_value(energy)
-    if isinstance(e, str):
-        return e.lower().replace("-", "_")
-    names = {0: "spokes", 1: "spokes_and_rims", 3: "spokes_and_rims"}
-    if e == 2:
-        raise ValueError(
-            "ARAP_ENERGY_TYPE_ELEMENTS (per-triangle rotations) is not in darts: use "
+    return _member_name(
+        energy,
+        {0: "spokes", 1: "spokes_and_rims", 3: "spokes_and_rims"},
+        {
+            2: "ARAP_ENERGY_TYPE_ELEMENTS (per-triangle rotations) is not in darts: use "
             "ARAP_ENERGY_TYPE_SPOKES_AND_RIMS (libigl's default for triangle meshes) or ARAP_ENERGY_TYPE_SPOKES"
-        )
-    if e not in names:
-        raise ValueError(f"unknown ARAP energy {energy!r}")
-    return names[e]
+        },
+        "ARAP energy",
+    )
 
 
 def _mass_name(kind: Any) -> str:
-    k = _enum_value(kind)
-    if isinstance(k, str):
-        return k.lower()
-    if k == 2:
-        raise ValueError(
-            "MASSMATRIX_TYPE_FULL is not in darts: use MASSMATRIX_TYPE_VORONOI (the default) or MASSMATRIX_TYPE_BARYCENTRIC"
-        )
-    names = {0: "barycentric", 1: "voronoi", 3: "voronoi"}
-    if k not in names:
-        raise ValueError(f"unknown mass matrix type {kind!r}")
-    return names[k]
+    return _member_name(
+        kind,
+        {0: "barycentric", 1: "voronoi", 3: "voronoi"},
+        {2: "MASSMATRIX_TYPE_FULL is not in darts: use MASSMATRIX_TYPE_VORONOI (the default) or MASSMATRIX_TYPE_BARYCENTRIC"},
+        "mass matrix type",
+    )
 
 
 def _acceleration(acceleration: Any) -> Tuple[str, int]:

@@ -151,51 +151,36 @@ pub fn rust_seconds(
 ) -> PyResult<f64> {
     let positions = points("V", v)?;
     let tris = triangles("F", f, positions.len())?;
-    if op == "arap" {
-        let b = b.ok_or_else(|| PyValueError::new_err("op \"arap\" needs b"))?;
-        let handles = crate::arrays::vertex_ids("b", b, positions.len())?;
-        let mut times = py
-            .detach(|| -> darts::Result<Vec<f64>> {
-                (0..repeats.max(1))
-                    .map(|_| {
-                        let copy = positions.clone();
-                        let start = std::time::Instant::now();
-                        let mesh = TriMesh::from_triangles(copy, &tris)?;
-                        let arap = darts::arap::Arap::with_handles(
-                            &mesh,
-                            darts::arap::ArapEnergy::SpokesAndRims,
-                            &handles,
-                        )?;
-                        std::hint::black_box(arap);
-                        Ok(start.elapsed().as_secs_f64())
-                    })
-                    .collect()
-            })
-            .py_err(py)?;
-        times.sort_by(f64::total_cmp);
-        return Ok(times[times.len() / 2]);
-    }
-    let mass = match op {
-        "cotmatrix" => false,
-        "massmatrix" => true,
-        other => return Err(PyValueError::new_err(format!("unknown op {other:?}"))),
+    let handles = match (op, b) {
+        ("arap", Some(b)) => crate::arrays::vertex_ids("b", b, positions.len())?,
+        ("arap", None) => return Err(PyValueError::new_err("op \"arap\" needs b")),
+        ("cotmatrix" | "massmatrix", _) => Vec::new(),
+        (other, _) => return Err(PyValueError::new_err(format!("unknown op {other:?}"))),
+    };
+    // One run: the mesh built from a fresh copy of the positions (the copy not timed), then `op`.
+    let run = || -> darts::Result<f64> {
+        let copy = positions.clone();
+        let start = std::time::Instant::now();
+        let mesh = TriMesh::from_triangles(copy, &tris)?;
+        match op {
+            "arap" => {
+                let energy = darts::arap::ArapEnergy::SpokesAndRims;
+                std::hint::black_box(darts::arap::Arap::with_handles(&mesh, energy, &handles)?);
+            }
+            "massmatrix" => {
+                std::hint::black_box(mass_matrix(&mesh, MassKind::Voronoi));
+            }
+            _ => {
+                std::hint::black_box(cotan_laplacian(&mesh));
+            }
+        }
+        Ok(start.elapsed().as_secs_f64())
     };
     let mut times = py
-        .detach(|| -> darts::Result<Vec<f64>> {
+        .detach(|| {
             (0..repeats.max(1))
-                .map(|_| {
-                    let copy = positions.clone();
-                    let start = std::time::Instant::now();
-                    let mesh = TriMesh::from_triangles(copy, &tris)?;
-                    let m = if mass {
-                        mass_matrix(&mesh, MassKind::Voronoi)
-                    } else {
-                        cotan_laplacian(&mesh)
-                    };
-                    std::hint::black_box(m);
-                    Ok(start.elapsed().as_secs_f64())
-                })
-                .collect()
+                .map(|_| run())
+                .collect::<darts::Result<Vec<f64>>>()
         })
         .py_err(py)?;
     times.sort_by(f64::total_cmp);

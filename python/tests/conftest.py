@@ -43,3 +43,28 @@ def bumpy_sheet(n: int = 24, seed: int = 3):
             a, b, c, d = j * n + i, j * n + i + 1, (j + 1) * n + i, (j + 1) * n + i + 1
             F += [[a, b, d], [a, d, c]] if (i + j) % 2 else [[a, b, c], [b, d, c]]
     return np.ascontiguousarray(V), np.array(F, dtype=np.int64)
+
+
+class Ticker:
+    """A Python thread counting loop turns while a block runs (``with Ticker() as t: ...``,
+    then ``t.during``): it cannot turn at all while the block holds the GIL."""
+
+    def __enter__(self):
+        import threading
+
+        self._ticks = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._count)
+        self._thread.start()
+        self._before = self._ticks
+        return self
+
+    def _count(self):
+        while not self._stop.is_set():
+            self._ticks += 1
+
+    def __exit__(self, *exc):
+        self.during = self._ticks - self._before
+        self._stop.set()
+        self._thread.join()
+        return False

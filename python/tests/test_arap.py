@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import darts
-from conftest import REPO, bbox_diagonal
+from conftest import REPO, Ticker, bbox_diagonal
 
 igl = pytest.importorskip("igl")
 
@@ -157,22 +157,9 @@ def long_problem():
 
 def test_a_solve_releases_the_gil():
     arap, bc = long_problem()
-    ticks = [0]
-    stop = threading.Event()
-
-    def count():
-        while not stop.is_set():
-            ticks[0] += 1
-
-    t = threading.Thread(target=count)
-    t.start()
-    try:
-        before = ticks[0]
+    with Ticker() as ticker:
         arap.solve(bc, max_iter=60)
-        during = ticks[0] - before
-    finally:
-        stop.set()
-        t.join()
+    during = ticker.during
     # With the GIL held for the whole solve, the counting thread could not run at all.
     assert during > 1000, during
 

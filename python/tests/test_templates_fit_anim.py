@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import darts
+from conftest import Ticker
 
 
 @pytest.mark.parametrize("category", darts.CATEGORIES)
@@ -83,24 +84,12 @@ def test_ctrl_c_stops_a_long_fit_and_threads_run_meanwhile():
 
     t = darts.Template.load("long-sleeve-dress")
     gt, targets = darts.synthetic_case(t, seed=1)
-    ticks = [0]
-    stop = threading.Event()
-
-    def count():
-        while not stop.is_set():
-            ticks[0] += 1
-
-    counter = threading.Thread(target=count)
-    counter.start()
     timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
     try:
-        before = ticks[0]
-        with pytest.raises(KeyboardInterrupt):
+        with Ticker() as ticker, pytest.raises(KeyboardInterrupt):
             darts.fit(t, targets, iters=10**6, tol=0.0)
-        during = ticks[0] - before
+        during = ticker.during
     finally:
         timer.cancel()
-        stop.set()
-        counter.join()
     assert during > 1000, during  # the fit ran without the GIL
