@@ -1,7 +1,8 @@
 //! Property tests on random meshes: jittered grids (random point sets triangulated on a regular
 //! connectivity, with random heights), their subdivisions and perturbations, and near-degenerate
 //! triangles. The invariants: Laplacian rows sum to zero (relative to the row's magnitude), masses
-//! are positive and add up to the area, and the n-gon triangulation follows its documented rule.
+//! are positive and add up to the area, the n-gon triangulation follows its documented rule, and
+//! ARAP keeps the rest pose and follows rigid motions of its handles exactly.
 
 use darts::math::Vec3;
 use darts::mesh::geometry::face_areas;
@@ -79,8 +80,157 @@ fn jitter(amount: f64) -> impl Strategy<Value = Vec<(f64, f64, f64)>> {
     prop::collection::vec((-amount..amount, -amount..amount, -1.0..1.0f64), 1..64)
 }
 
+/// An `n x m` triangular lattice (rows half a cell apart, nearly equilateral triangles) jittered by
+/// up to `jitter` of a cell in the plane and in height: every angle stays acute for small jitter.
+fn lattice(n: usize, m: usize, jitter: &[(f64, f64, f64)], scale: f64) -> Option<TriMesh> {
+    let h = 3f64.sqrt() / 2.0;
+    let mut positions = Vec::with_capacity(n * m);
+    for j in 0..m {
+        for i in 0..n {
+            let (dx, dy, dz) = jitter[(j * n + i) % jitter.len()];
+            let x = i as f64 + 0.5 * (j % 2) as f64;
+            positions.push(Vec3::new(x + dx, j as f64 * h + dy, dz) * scale);
+        }
+    }
+    let id = |i: usize, j: usize| (j * n + i) as u32;
+    let mut faces = Polygons::new();
+    for j in 0..m - 1 {
+        for i in 0..n - 1 {
+            if j % 2 == 0 {
+                faces.push(&[id(i, j), id(i + 1, j), id(i, j + 1)]);
+                faces.push(&[id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+            } else {
+                faces.push(&[id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+                faces.push(&[id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            }
+        }
+    }
+    build(positions, &faces, BuildOptions::default())
+        .ok()
+        .map(|b| b.mesh)
+}
+
+/// ARAP on `mesh` with its four extreme vertices (smallest and largest x + y, x - y) as handles:
+/// at rest it stays at rest with zero energy, from the rigidly moved mesh it stays there, and from
+/// rest with the handles moved rigidly it reaches the rigid motion. On meshes without obtuse
+/// angles only: a negative cotangent weight makes the energy indefinite, so that even the rest pose
+/// is not its minimum (libigl's ARAP moves it too).
+fn check_arap(mesh: &TriMesh, axis: Vec3, angle: f64, shift: Vec3) -> Result<(), TestCaseError> {
+    use darts::arap::{Acceleration, Arap, ArapEnergy, SolveOptions};
+    let p = mesh.positions.as_slice();
+    let pick = |f: &dyn Fn(&Vec3) -> f64, largest: bool| {
+        let order = |a: &usize, b: &usize| f(&p[*a]).total_cmp(&f(&p[*b]));
+        let it = 0..p.len();
+        if largest {
+            it.max_by(order)
+        } else {
+            it.min_by(order)
+        }
+        .unwrap_or(0)
+    };
+    let mut handles: Vec<usize> = vec![
+        pick(&|q| q.x + q.y, false),
+        pick(&|q| q.x + q.y, true),
+        pick(&|q| q.x - q.y, false),
+        pick(&|q| q.x - q.y, true),
+    ];
+    handles.sort_unstable();
+    handles.dedup();
+    let ids: Vec<VertexId> = handles.iter().map(|&h| VertexId(h as u32)).collect();
+    if !no_obtuse_angle(mesh) {
+        return Ok(());
+    }
+    let diag = darts::mesh::geometry::bounding_box(mesh).diagonal();
+    let rot = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle);
+    let moved = |q: &Vec3| rot * q + shift * diag;
+    for energy in [ArapEnergy::SpokesAndRims, ArapEnergy::Spokes] {
+        let Ok(mut arap) = Arap::with_handles(mesh, energy, &ids) else {
+            return Ok(()); // a component without a handle: refused with a named error
+        };
+        let options = |max_iterations, acceleration| SolveOptions {
+            max_iterations,
+            tolerance: 0.0,
+            acceleration,
+        };
+        let rest_targets: Vec<Vec3> = handles.iter().map(|&h| p[h]).collect();
+        let mut x = p.to_vec();
+        let r = arap
+            .solve(&rest_targets, &mut x, &options(5, Acceleration::None))
+            .unwrap();
+        let off = x
+            .iter()
+            .zip(p)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        prop_assert!(
+            off <= 1e-9 * diag,
+            "{energy:?}: the rest pose moved by {off} (diag {diag})"
+        );
+        // The energy is a difference of terms of size |e|^2: zero up to their round-off.
+        prop_assert!(r.final_energy().abs() <= 1e-12 * diag * diag * p.len() as f64);
+        let want: Vec<Vec3> = p.iter().map(moved).collect();
+        let targets: Vec<Vec3> = handles.iter().map(|&h| want[h]).collect();
+        let mut x = want.clone();
+        arap.solve(&targets, &mut x, &options(5, Acceleration::None))
+            .unwrap();
+        let off = x
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        prop_assert!(
+            off <= 1e-9 * diag,
+            "{energy:?}: the rigid motion moved by {off}"
+        );
+        let mut x = p.to_vec();
+        let acceleration = Acceleration::Anderson { window: 5 };
+        arap.solve(&targets, &mut x, &options(400, acceleration))
+            .unwrap();
+        let off = x
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        prop_assert!(
+            off <= 1e-6 * diag,
+            "{energy:?}: {off} from the rigid motion (diag {diag})"
+        );
+    }
+    Ok(())
+}
+
+/// Whether every angle of every triangle is at most a right angle (every cotangent >= 0).
+fn no_obtuse_angle(mesh: &TriMesh) -> bool {
+    let p = mesh.positions.as_slice();
+    mesh.connectivity.triangles().iter().all(|t| {
+        (0..3).all(|k| {
+            let (a, b, c) = (
+                p[t[k].idx()],
+                p[t[(k + 1) % 3].idx()],
+                p[t[(k + 2) % 3].idx()],
+            );
+            (b - a).dot(&(c - a)) >= 0.0
+        })
+    })
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn arap_keeps_the_rest_pose_and_follows_rigid_motions(
+        n in 3usize..9, m in 3usize..9,
+        j in prop::collection::vec((-0.08..0.08f64, -0.08..0.08f64, -0.15..0.15f64), 1..64),
+        e in -40i32..40,
+        axis in (-1.0..1.0f64, -1.0..1.0f64, 0.1..1.0f64), angle in -1.2..1.2f64,
+        shift in (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64),
+    ) {
+        let mesh = lattice(n, m, &j, 2f64.powi(e));
+        prop_assume!(mesh.as_ref().is_some_and(no_obtuse_angle));
+        if let Some(mesh) = mesh {
+            check_arap(&mesh, Vec3::new(axis.0, axis.1, axis.2), angle, Vec3::new(shift.0, shift.1, shift.2))?;
+        }
+    }
 
     #[test]
     fn random_grids_keep_the_invariants(n in 2usize..12, m in 2usize..12, j in jitter(0.3), e in -60i32..60) {
