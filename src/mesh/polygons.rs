@@ -128,9 +128,10 @@ pub fn triangulate_polygon(
 }
 
 /// The n-gon rule of [`triangulate_polygon`]: the corners on a doubly linked ring, their closing
-/// diagonals' squared lengths in a min-heap (lazy deletion by version), so each cut costs
-/// O(log n). Ties go to the lowest corner index, which is the lowest remaining ring position
-/// since cutting keeps the ring's order.
+/// diagonals' squared lengths in an indexed min-heap ordered by `(length, corner)`, so each cut
+/// costs O(log n) and the heap never holds more than the remaining corners (16 bytes per corner in
+/// all: a million-corner polygon's working set stays in cache). Ties go to the lowest corner
+/// index, which is the lowest remaining ring position since cutting keeps the ring's order.
 fn clip_shortest_diagonals(
     face: &[u32],
     face_id: FaceId,
@@ -138,16 +139,12 @@ fn clip_shortest_diagonals(
     out: &mut Vec<[VertexId; 3]>,
     source: &mut Vec<FaceId>,
 ) {
-    use std::cmp::Reverse;
-    use std::collections::BinaryHeap;
     let n = face.len();
-    let p = |k: usize| positions[face[k] as usize];
-    let mut prev: Vec<usize> = (0..n).map(|i| (i + n - 1) % n).collect();
-    let mut next: Vec<usize> = (0..n).map(|i| (i + 1) % n).collect();
-    let mut version = vec![0u32; n];
-    let mut alive = vec![true; n];
+    let p = |k: u32| positions[face[k as usize] as usize];
+    let mut prev: Vec<u32> = (0..n).map(|i| ((i + n - 1) % n) as u32).collect();
+    let mut next: Vec<u32> = (0..n).map(|i| ((i + 1) % n) as u32).collect();
     // Non-negative lengths order as their bits; NaN counts as infinite (never preferred).
-    let key = |a: usize, b: usize| {
+    let key = |a: u32, b: u32| {
         let len = (p(a) - p(b)).norm_squared();
         if len.is_nan() {
             f64::INFINITY.to_bits()
@@ -155,35 +152,130 @@ fn clip_shortest_diagonals(
             len.to_bits()
         }
     };
-    let mut heap: BinaryHeap<Reverse<(u64, usize, u32)>> = (0..n)
-        .map(|i| Reverse((key(prev[i], next[i]), i, 0)))
-        .collect();
+    let mut heap = CornerHeap::new((0..n).map(|i| key(prev[i], next[i])).collect());
     let mut remaining = n;
     while remaining > 3 {
-        let Some(Reverse((_, i, ver))) = heap.pop() else {
+        let Some(i) = heap.pop() else {
             break;
         };
-        if !alive[i] || ver != version[i] {
-            continue;
-        }
-        let (a, b) = (prev[i], next[i]);
-        out.push([VertexId(face[a]), VertexId(face[i]), VertexId(face[b])]);
+        let (a, b) = (prev[i as usize], next[i as usize]);
+        out.push([
+            VertexId(face[a as usize]),
+            VertexId(face[i as usize]),
+            VertexId(face[b as usize]),
+        ]);
         source.push(face_id);
-        alive[i] = false;
-        next[a] = b;
-        prev[b] = a;
+        next[a as usize] = b;
+        prev[b as usize] = a;
         remaining -= 1;
         for j in [a, b] {
-            version[j] += 1;
-            heap.push(Reverse((key(prev[j], next[j]), j, version[j])));
+            heap.update(j, key(prev[j as usize], next[j as usize]));
         }
     }
-    let first = alive.iter().position(|&x| x).unwrap_or(0);
-    let (second, third) = (next[first], next[next[first]]);
+    let first = heap.lowest_corner().unwrap_or(0);
+    let (second, third) = (next[first as usize], next[next[first as usize] as usize]);
     out.push([
-        VertexId(face[first]),
-        VertexId(face[second]),
-        VertexId(face[third]),
+        VertexId(face[first as usize]),
+        VertexId(face[second as usize]),
+        VertexId(face[third as usize]),
     ]);
     source.push(face_id);
+}
+
+/// A 4-ary min-heap of corners ordered by `(key, corner)`, the keys stored in the heap's entries
+/// (a node's four children share a cache line) and each corner's heap position kept so that its key
+/// can change in place.
+struct CornerHeap {
+    /// `(key, corner)` in heap order.
+    heap: Vec<(u64, u32)>,
+    /// Each corner's position in `heap` (`u32::MAX` once popped).
+    pos: Vec<u32>,
+}
+
+impl CornerHeap {
+    const ARITY: usize = 4;
+
+    /// All corners `0..keys.len()` with their keys, heapified in O(n).
+    fn new(keys: Vec<u64>) -> Self {
+        let n = keys.len();
+        let mut h = Self {
+            heap: keys.into_iter().zip(0u32..).collect(),
+            pos: (0..n as u32).collect(),
+        };
+        for k in (0..n.div_ceil(Self::ARITY)).rev() {
+            h.down(k);
+        }
+        h
+    }
+
+    fn place(&mut self, k: usize, entry: (u64, u32)) {
+        self.heap[k] = entry;
+        self.pos[entry.1 as usize] = k as u32;
+    }
+
+    fn up(&mut self, mut k: usize) {
+        let entry = self.heap[k];
+        while k > 0 {
+            let parent = (k - 1) / Self::ARITY;
+            if entry >= self.heap[parent] {
+                break;
+            }
+            self.place(k, self.heap[parent]);
+            k = parent;
+        }
+        self.place(k, entry);
+    }
+
+    fn down(&mut self, mut k: usize) {
+        let n = self.heap.len();
+        let entry = self.heap[k];
+        loop {
+            let first = Self::ARITY * k + 1;
+            if first >= n {
+                break;
+            }
+            let last = (first + Self::ARITY).min(n);
+            let mut best = first;
+            for c in first + 1..last {
+                if self.heap[c] < self.heap[best] {
+                    best = c;
+                }
+            }
+            if self.heap[best] >= entry {
+                break;
+            }
+            self.place(k, self.heap[best]);
+            k = best;
+        }
+        self.place(k, entry);
+    }
+
+    /// The lowest-numbered corner still in the heap. O(size).
+    fn lowest_corner(&self) -> Option<u32> {
+        self.heap.iter().map(|e| e.1).min()
+    }
+
+    /// Removes and returns the smallest corner.
+    fn pop(&mut self) -> Option<u32> {
+        let top = self.heap.first()?.1;
+        let last = self.heap.pop()?;
+        self.pos[top as usize] = u32::MAX;
+        if !self.heap.is_empty() {
+            self.heap[0] = last;
+            self.down(0);
+        }
+        Some(top)
+    }
+
+    /// Gives corner `c` (still in the heap) the key `key`.
+    fn update(&mut self, c: u32, key: u64) {
+        let k = self.pos[c as usize] as usize;
+        let old = self.heap[k];
+        self.heap[k].0 = key;
+        if (key, c) < old {
+            self.up(k);
+        } else {
+            self.down(k);
+        }
+    }
 }
