@@ -196,9 +196,16 @@ where
     file.sync_all()
 }
 
-/// Removes `.NAME.tmp-PID-N` files beside `path` whose process `PID` is no longer alive.
-/// Best effort: a directory that cannot be listed is left alone.
+/// Removes `.NAME.tmp-PID-N` files beside `path` (NAME its file name) whose process `PID` is no
+/// longer alive. Each folder is listed once per process, on its first write: its dead processes'
+/// temporaries are remembered by target name and removed when that target is next written, so
+/// writing N files into one folder lists it once, not N times. Best effort: a folder that cannot
+/// be listed is left alone.
 fn remove_stale_temporaries(path: &Path) {
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    type ByTarget = HashMap<String, Vec<PathBuf>>;
+    static LISTED: OnceLock<Mutex<HashMap<PathBuf, ByTarget>>> = OnceLock::new();
     let Some(name) = path.file_name().map(|n| n.to_string_lossy().into_owned()) else {
         return;
     };
@@ -206,13 +213,30 @@ fn remove_stale_temporaries(path: &Path) {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
+    let key = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
+    let mut listed = LISTED
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap_or_else(|p| p.into_inner());
+    let stale = listed.entry(key).or_insert_with(|| stale_temporaries(dir));
+    for file in stale.remove(&name).unwrap_or_default() {
+        let _ = std::fs::remove_file(file);
+    }
+}
+
+/// The `.NAME.tmp-PID-N` files of `dir` whose process is not alive (nor this one), by NAME.
+fn stale_temporaries(dir: &Path) -> std::collections::HashMap<String, Vec<PathBuf>> {
+    let mut found: std::collections::HashMap<String, Vec<PathBuf>> = Default::default();
     let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
+        return found;
     };
-    let prefix = format!(".{name}.tmp-");
     for entry in entries.flatten() {
         let file = entry.file_name();
-        let Some(rest) = file.to_str().and_then(|f| f.strip_prefix(&prefix)) else {
+        let Some((target, rest)) = file
+            .to_str()
+            .and_then(|f| f.strip_prefix('.'))
+            .and_then(|f| f.rsplit_once(".tmp-"))
+        else {
             continue;
         };
         let Some((pid, n)) = rest.split_once('-') else {
@@ -222,9 +246,13 @@ fn remove_stale_temporaries(path: &Path) {
             continue;
         };
         if pid != std::process::id() && !process_alive(pid) {
-            let _ = std::fs::remove_file(entry.path());
+            found
+                .entry(target.to_string())
+                .or_default()
+                .push(entry.path());
         }
     }
+    found
 }
 
 /// Whether a process `pid` exists (`kill(pid, 0)` succeeds or is refused for permission).
