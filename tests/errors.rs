@@ -1314,3 +1314,34 @@ fn numeric_options_out_of_range_are_refused_naming_the_option() {
     );
     assert!(listing(dir.path()).is_empty());
 }
+
+#[test]
+fn info_exits_non_zero_on_a_mesh_with_problems_and_reports_them_either_way() {
+    let run = |path: &Path, json: bool| {
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_darts"));
+        cmd.arg("info").arg(path);
+        if json {
+            cmd.arg("--json");
+        }
+        cmd.output().unwrap()
+    };
+    for json in [false, true] {
+        let bad = run(&bad("non_manifold_edge.obj"), json);
+        let stderr = String::from_utf8_lossy(&bad.stderr);
+        assert!(!bad.status.success(), "exit 0 on a non-manifold mesh");
+        assert!(
+            stderr.contains("the mesh has 1 problem (listed above)"),
+            "{stderr}"
+        );
+        assert!(
+            !bad.stdout.is_empty(),
+            "the report is printed before the error"
+        );
+        let good = run(&repo("data/cgal_arap/cactus.off"), json);
+        assert!(
+            good.status.success(),
+            "{}",
+            String::from_utf8_lossy(&good.stderr)
+        );
+    }
+}

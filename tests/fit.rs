@@ -749,3 +749,19 @@ fn a_zero_iteration_cap_reports_the_start_and_leaves_lines_on_their_targets() {
         assert!(result.report.line_error_max < 1e-12, "{solver:?}");
     }
 }
+
+#[test]
+fn a_target_point_far_beyond_the_template_is_an_outlier() {
+    let t = template(Category::Skirt);
+    let mut far = t.lines[1].clone();
+    far.vertices = None;
+    far.points[3] = Vec3::new(0.0, -1e6, 0.0);
+    let e = fit(&t, inputs(&[far], None), &FitOptions::default())
+        .err()
+        .unwrap();
+    assert!(
+        matches!(&e, FitError::TargetOutlier { line, point: 3, .. } if line == "hem"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("an outlier, or other units?"), "{e}");
+}

@@ -130,3 +130,11 @@ def test_anim_errors(tmp_path):
     with pytest.raises(darts.DartsError) as e:
         darts.animate(t, motion=bad)
     assert str(bad) in str(e.value)
+
+
+def test_a_target_point_far_beyond_the_template_is_refused():
+    t = darts.Template.load("skirt")
+    hem = t.lines["hem"].copy()
+    hem[3] = [1e308, 0.0, 0.0]
+    with pytest.raises(darts.FitError, match=r'target line "hem" point 3 at \(1e308, 0e0, 0e0\) .* an outlier, or other units\?'):
+        darts.fit(t, {"waist": t.lines["waist"], "hem": hem}, prior=None)

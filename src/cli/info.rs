@@ -7,8 +7,11 @@ use serde_json::Value;
 
 use darts::io::MeshReport;
 
+/// Prints the report; an error (non-zero exit) when the mesh has problems, after printing them.
 pub fn run(path: &Path, as_json: bool) -> darts::Result<()> {
-    let report = serde_json::to_value(MeshReport::of_file(path)?).unwrap_or_default();
+    let mesh_report = MeshReport::of_file(path)?;
+    let problems = mesh_report.problems.len();
+    let report = serde_json::to_value(mesh_report).unwrap_or_default();
     if as_json {
         println!(
             "{}",
@@ -16,6 +19,16 @@ pub fn run(path: &Path, as_json: bool) -> darts::Result<()> {
         );
     } else {
         print_text(&report);
+    }
+    if problems > 0 {
+        return Err(darts::io::FileError::Invalid {
+            path: path.to_path_buf(),
+            message: format!(
+                "the mesh has {problems} problem{} (listed above)",
+                if problems == 1 { "" } else { "s" }
+            ),
+        }
+        .into());
     }
     Ok(())
 }

@@ -33,6 +33,30 @@ pub enum FitError {
         /// The allowed range.
         why: &'static str,
     },
+    /// A target point far beyond the template's scale (a stray value, other units).
+    #[error(
+        "target line {line:?} point {point} at ({x:e}, {y:e}, {z:e}) is {distance:e} from the \
+         template, beyond {limit} times its bounding-box diagonal ({diagonal:e}): an outlier, or \
+         other units?"
+    )]
+    TargetOutlier {
+        /// The line's name.
+        line: String,
+        /// The point's index on the line.
+        point: usize,
+        /// Its coordinates.
+        x: f64,
+        /// Its coordinates.
+        y: f64,
+        /// Its coordinates.
+        z: f64,
+        /// Its distance from the template's bounding box.
+        distance: f64,
+        /// The template's bounding-box diagonal.
+        diagonal: f64,
+        /// The limit, in diagonals.
+        limit: f64,
+    },
     /// The caller's [`crate::interrupt::Interrupt`] asked to stop.
     #[error("the fit was interrupted")]
     Interrupted,

@@ -40,37 +40,51 @@ pub fn read_target_lines(path: &Path) -> Result<Vec<FeatureLine>, FitError> {
 /// is refused as an outlier ([`check_target_scale`]).
 pub const MAX_TARGET_DISTANCE: f64 = 100.0;
 
-/// Checks that every point of `targets` (read from `path`) lies within [`MAX_TARGET_DISTANCE`]
-/// bounding-box diagonals of `template`'s box: a point far beyond the template's scale (a typo, a
-/// stray `1e308`, other units) would otherwise be absorbed by the fit without a word.
+/// Checks that every point of `targets` lies within [`MAX_TARGET_DISTANCE`] bounding-box
+/// diagonals of `template`'s box: a point far beyond the template's scale (a typo, a stray `1e308`,
+/// other units) would otherwise be absorbed by the fit without a word. [`super::fit`] runs it.
 ///
 /// # Errors
 ///
-/// [`FileError::Invalid`] naming the line, the point's index and position and its distance.
-pub fn check_target_scale(
-    path: &Path,
-    targets: &[FeatureLine],
-    template: &Aabb,
-) -> Result<(), FileError> {
+/// [`FitError::TargetOutlier`] naming the line, the point's index and position and its distance.
+pub fn check_target_distance(targets: &[FeatureLine], template: &Aabb) -> Result<(), FitError> {
     let diagonal = template.diagonal();
     let limit = MAX_TARGET_DISTANCE * diagonal;
     for line in targets {
         for (k, p) in line.points.iter().enumerate() {
+            // Non-finite points are the line validation's to name.
             let d = (p - p.sup(&template.min).inf(&template.max)).norm();
-            if d.is_nan() || d > limit {
-                return Err(FileError::Invalid {
-                    path: path.to_path_buf(),
-                    message: format!(
-                        "target line {:?} point {k} at ({:e}, {:e}, {:e}) is {d:e} from the \
-                         template, beyond {MAX_TARGET_DISTANCE} times its bounding-box diagonal \
-                         ({diagonal:e}): an outlier, or other units?",
-                        line.name, p.x, p.y, p.z
-                    ),
+            if p.iter().all(|c| c.is_finite()) && d > limit {
+                return Err(FitError::TargetOutlier {
+                    line: line.name.clone(),
+                    point: k,
+                    x: p.x,
+                    y: p.y,
+                    z: p.z,
+                    distance: d,
+                    diagonal,
+                    limit: MAX_TARGET_DISTANCE,
                 });
             }
         }
     }
     Ok(())
+}
+
+/// [`check_target_distance`] for targets read from `path`, the error naming the file.
+///
+/// # Errors
+///
+/// [`FileError::Invalid`] with the message of [`FitError::TargetOutlier`].
+pub fn check_target_scale(
+    path: &Path,
+    targets: &[FeatureLine],
+    template: &Aabb,
+) -> Result<(), FileError> {
+    check_target_distance(targets, template).map_err(|e| FileError::Invalid {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
 }
 
 /// How much larger (or smaller) a prior's bounding-box diagonal may be than the template's before

@@ -113,7 +113,9 @@ pub struct Fit {
 /// ([`FitError::NoTargets`], [`FitError::UnknownLine`], [`FitError::DuplicateLine`], a line
 /// error); [`FitError::Arap`] when the ARAP system cannot be set up or solved;
 /// [`FitError::Query`] when a distance query fails; [`FitError::Diverged`] when the energy
-/// becomes non-finite.
+/// becomes non-finite; [`FitError::TargetOutlier`] for a target point beyond
+/// [`super::files::MAX_TARGET_DISTANCE`] template diagonals; [`FitError::Interrupted`] when the
+/// interrupt asks to stop.
 pub fn fit(
     template: &Template,
     inputs: FitInputs<'_>,
@@ -122,6 +124,10 @@ pub fn fit(
     options.check()?;
     let mesh = &template.mesh;
     let n = mesh.n_vertices();
+    super::files::check_target_distance(
+        inputs.targets,
+        &crate::mesh::geometry::bounding_box(mesh),
+    )?;
     let handles = line_handles(template, inputs.targets)?;
     let masses = vertex_masses(mesh, MassKind::Voronoi);
     let mean = masses.as_slice().iter().sum::<f64>() / n as f64;
