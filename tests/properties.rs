@@ -157,11 +157,7 @@ fn check_arap(mesh: &TriMesh, axis: Vec3, angle: f64, shift: Vec3) -> Result<(),
         let r = arap
             .solve(&rest_targets, &mut x, &options(5, Acceleration::None))
             .unwrap();
-        let off = x
-            .iter()
-            .zip(p)
-            .map(|(a, b)| (a - b).norm())
-            .fold(0.0, f64::max);
+        let off = max_distance(&x, p);
         prop_assert!(
             off <= 1e-9 * diag,
             "{energy:?}: the rest pose moved by {off} (diag {diag})"
@@ -173,11 +169,7 @@ fn check_arap(mesh: &TriMesh, axis: Vec3, angle: f64, shift: Vec3) -> Result<(),
         let mut x = want.clone();
         arap.solve(&targets, &mut x, &options(5, Acceleration::None))
             .unwrap();
-        let off = x
-            .iter()
-            .zip(&want)
-            .map(|(a, b)| (a - b).norm())
-            .fold(0.0, f64::max);
+        let off = max_distance(&x, &want);
         prop_assert!(
             off <= 1e-9 * diag,
             "{energy:?}: the rigid motion moved by {off}"
@@ -186,17 +178,21 @@ fn check_arap(mesh: &TriMesh, axis: Vec3, angle: f64, shift: Vec3) -> Result<(),
         let acceleration = Acceleration::Anderson { window: 5 };
         arap.solve(&targets, &mut x, &options(400, acceleration))
             .unwrap();
-        let off = x
-            .iter()
-            .zip(&want)
-            .map(|(a, b)| (a - b).norm())
-            .fold(0.0, f64::max);
+        let off = max_distance(&x, &want);
         prop_assert!(
             off <= 1e-6 * diag,
             "{energy:?}: {off} from the rigid motion (diag {diag})"
         );
     }
     Ok(())
+}
+
+/// The largest distance between corresponding points.
+fn max_distance(a: &[Vec3], b: &[Vec3]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max)
 }
 
 /// Whether every angle of every triangle is at most a right angle (every cotangent >= 0).
