@@ -678,13 +678,15 @@ class Animation:
     reports: List[Dict[str, Any]]
 
 
-_DRESSED: Dict[int, Any] = {}
+_DRESSED: Dict[Any, Any] = {}
 
 
 def _dressed(garment: Union[Template, str]) -> Any:
-    t = Template.load(garment) if isinstance(garment, str) else garment
-    key = id(t._t)
+    """The garment skinned to the bundled body; the last one is kept (by category name, or by
+    the template object, which the cache holds alive so its id stays its own)."""
+    key = garment if isinstance(garment, str) else id(garment._t)
     if key not in _DRESSED:
+        t = Template.load(garment) if isinstance(garment, str) else garment
         mh = data_dir() / "makehuman"
         _DRESSED.clear()
         _DRESSED[key] = (

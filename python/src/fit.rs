@@ -3,7 +3,6 @@
 
 use std::path::PathBuf;
 
-use darts::arap::Acceleration;
 use darts::fit::{fit as fit_template, FitInputs, FitOptions, HandleMode, SilhouetteTerm, Solver};
 use darts::lines::FeatureLine;
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -87,13 +86,7 @@ pub fn fit_options(options: Option<&Bound<'_, PyDict>>) -> PyResult<FitOptions> 
         }
     }
     o.solver = match solver.as_str() {
-        "local-global" | "local_global" => Solver::LocalGlobal {
-            acceleration: if anderson == 0 {
-                Acceleration::None
-            } else {
-                Acceleration::Anderson { window: anderson }
-            },
-        },
+        "local-global" | "local_global" => Solver::local_global(anderson),
         "lbfgs" => Solver::Lbfgs {
             memory: anderson.max(1),
         },

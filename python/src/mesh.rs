@@ -67,15 +67,13 @@ type CscParts<'py> = (
 // The layout `usize_to_i64` relies on.
 const _: () = assert!(std::mem::size_of::<usize>() == 8 && std::mem::align_of::<usize>() == 8);
 
-/// Indices as `i64` in the same allocation (no copy); `None` if one does not fit.
-fn usize_to_i64(v: Vec<usize>) -> Option<Vec<i64>> {
-    if v.iter().any(|&x| x > i64::MAX as usize) {
-        return None;
-    }
+/// A sparse matrix's row indices or column offsets as `i64` in the same allocation (no copy).
+fn usize_to_i64(v: Vec<usize>) -> Vec<i64> {
     let mut v = std::mem::ManuallyDrop::new(v);
-    // SAFETY: `usize` and `i64` have the same size and alignment (asserted above), every value
-    // fits in `i64` (checked), and the original vector is not dropped.
-    Some(unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<i64>(), v.len(), v.capacity()) })
+    // SAFETY: `usize` and `i64` have the same size and alignment (asserted above); every value is
+    // an index into or a length of the matrix's value vector or a dimension, all bounded by
+    // `isize::MAX = i64::MAX` as every allocation is; the original vector is not dropped.
+    unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<i64>(), v.len(), v.capacity()) }
 }
 
 /// The matrix's own arrays handed to numpy (no copy).
@@ -88,9 +86,8 @@ fn csc_parts(py: Python<'_>, m: SparseMatrix) -> PyResult<CscParts<'_>> {
             "internal: a non-compact sparse matrix",
         ));
     }
-    let too_big = || PyValueError::new_err("internal: a sparse index beyond i64");
-    let indptr = usize_to_i64(col_ptr).ok_or_else(too_big)?;
-    let indices = usize_to_i64(row_idx).ok_or_else(too_big)?;
+    let indptr = usize_to_i64(col_ptr);
+    let indices = usize_to_i64(row_idx);
     Ok((
         PyArray1::from_vec(py, values),
         PyArray1::from_vec(py, indices),

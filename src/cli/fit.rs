@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use super::ranges;
-use darts::arap::Acceleration;
 use darts::fit::scanner::ScanOptions;
 use darts::fit::{
     demo_fits, eval_picture, evaluate, fit_files, EvalOptions, Fit, FitFiles, FitOptions,
@@ -121,9 +120,7 @@ impl FitArgs {
             fit_radius: self.fit_radius,
             silhouette_weight: self.silhouette_weight,
             solver: match self.solver {
-                SolverArg::LocalGlobal => Solver::LocalGlobal {
-                    acceleration: anderson_or_plain(self.anderson),
-                },
+                SolverArg::LocalGlobal => Solver::local_global(self.anderson),
                 SolverArg::Lbfgs => Solver::Lbfgs {
                     memory: self.anderson.max(1),
                 },
@@ -289,9 +286,7 @@ impl EvalArgs {
                 solver: if self.lbfgs {
                     Solver::Lbfgs { memory: 10 }
                 } else {
-                    Solver::LocalGlobal {
-                        acceleration: anderson_or_plain(self.anderson),
-                    }
+                    Solver::local_global(self.anderson)
                 },
                 ..FitOptions::default()
             },
@@ -388,14 +383,5 @@ fn stretch_unless(rigid: bool) -> Option<(f64, f64)> {
         None
     } else {
         FitOptions::default().stretch
-    }
-}
-
-/// `--anderson W`: a window of `W`, or plain iterations for 0.
-fn anderson_or_plain(window: usize) -> Acceleration {
-    if window > 0 {
-        Acceleration::Anderson { window }
-    } else {
-        Acceleration::None
     }
 }

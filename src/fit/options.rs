@@ -31,6 +31,20 @@ pub enum Solver {
     },
 }
 
+impl Solver {
+    /// Local/global with Anderson acceleration over a window of `window` iterates, or plain
+    /// iterations for 0 (the command line's `--anderson W`).
+    pub fn local_global(window: usize) -> Self {
+        Solver::LocalGlobal {
+            acceleration: if window > 0 {
+                Acceleration::Anderson { window }
+            } else {
+                Acceleration::None
+            },
+        }
+    }
+}
+
 /// Weights and stopping rules of a fit. Distances are in the template's units (decimetres for the
 /// bundled library).
 #[derive(Clone, Debug, Serialize)]
