@@ -466,6 +466,63 @@ mod nets {
         });
     }
 
+    /// PyTorch checkpoints as bytes: mostly rejected by the archive's checksums.
+    #[test]
+    fn fuzz_scale_checkpoint_pt() {
+        fuzz("scale_checkpoint_pt", &["pt"], |b| {
+            let path = as_file(b, "pt");
+            let _ = ScaleNet::load(&path, None);
+            let _ = ScaleNet::load(&seed_path("scale_tiny.pt"), Some(&path));
+        });
+    }
+
+    /// The entries of a PyTorch checkpoint (the pickle and the tensor storages): each input is one
+    /// mutated entry put back into the seed's archive with valid checksums, so the pickle reader
+    /// and the tensor conversions see it.
+    #[test]
+    fn fuzz_scale_pickle() {
+        let archive = |name: &str| -> Vec<(String, Vec<u8>)> {
+            let bytes = std::fs::read(seed_path(name)).expect("a .pt seed");
+            let mut zip = zip::ZipArchive::new(std::io::Cursor::new(bytes)).expect("a zip");
+            (0..zip.len())
+                .map(|k| {
+                    let mut f = zip.by_index(k).expect("an entry");
+                    let mut data = Vec::new();
+                    std::io::Read::read_to_end(&mut f, &mut data).expect("an entry's bytes");
+                    (f.name().to_string(), data)
+                })
+                .collect()
+        };
+        let entries = archive("scale_tiny.pt");
+        // A seed: the entry's index (one byte) then its bytes.
+        let seeds: Vec<Vec<u8>> = entries
+            .iter()
+            .enumerate()
+            .filter(|(_, (n, _))| n.ends_with("data.pkl") || n.contains("/data/"))
+            .map(|(k, (_, data))| [&[k as u8][..], data].concat())
+            .collect();
+        fuzz_from("scale_pickle", seeds, |b| {
+            let Some((&k, data)) = b.split_first() else {
+                return;
+            };
+            let mut out = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
+            let stored = zip::write::SimpleFileOptions::default()
+                .compression_method(zip::CompressionMethod::Stored);
+            for (j, (name, original)) in entries.iter().enumerate() {
+                let bytes = if j == usize::from(k) % entries.len() {
+                    data
+                } else {
+                    original
+                };
+                out.start_file(name.as_str(), stored)
+                    .expect("an entry starts");
+                std::io::Write::write_all(&mut out, bytes).expect("an entry is written");
+            }
+            let zipped = out.finish().expect("the archive ends").into_inner();
+            let _ = ScaleNet::load(&as_file(&zipped, "pt"), None);
+        });
+    }
+
     #[test]
     fn fuzz_uv_layout() {
         let (body, _) = quad();

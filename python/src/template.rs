@@ -29,13 +29,10 @@ impl PyTemplate {
         Ok(Self { template })
     }
 
-    /// Writes `<category>.obj` and `<category>.json` into `folder` (created when missing).
+    /// Writes `<category>.obj` and `<category>.json` into `folder` (created when missing), both or neither.
     fn save(&self, py: Python<'_>, folder: PathBuf) -> PyResult<()> {
-        py.detach(|| {
-            std::fs::create_dir_all(&folder).map_err(|e| darts::io::FileError::io(&folder, e))?;
-            self.template.save(&folder).map_err(darts::Error::from)
-        })
-        .py_err(py)
+        py.detach(|| self.template.save(&folder).map_err(darts::Error::from))
+            .py_err(py)
     }
 
     /// The category's name (e.g. "skirt").

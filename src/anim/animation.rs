@@ -37,11 +37,14 @@ use serde::Serialize;
 use super::dressed::{pose_frame, Dressed};
 use super::penetration::FrameReport;
 use super::simulation::Simulation;
-use super::{retarget, write_glb, AnimError, Bvh, GlbScene, Motion, RetargetOptions, Rig};
+use super::{glb_bytes, retarget, AnimError, Bvh, GlbScene, Motion, RetargetOptions, Rig};
 use crate::fit::FitOptions;
+use crate::io::atomic::Transaction;
+use crate::io::obj::encode_obj_polygons;
+use crate::io::trimesh_fill;
 use crate::io::FileError;
-use crate::render::{render_panels, save_png, Framing, Scene, View};
-use crate::template::write_json;
+use crate::render::{encode_png, render_panels, Framing, Scene, View};
+use crate::template::stage_json;
 
 /// Parses `A..B` (two unsigned decimal integers, `A < B`) into the half-open range `A..B`.
 ///
@@ -136,15 +139,18 @@ pub fn animate(
     if n == 0 {
         return Err(AnimError::InvalidOption("the motion has no frames".into()).into());
     }
+    // Every file appears at the end, all together, or none does (an error or an interrupt
+    // removes what was staged and the folders made for it).
+    let mut tx = Transaction::new();
     let frames_dir = out.join("frames");
-    std::fs::create_dir_all(&frames_dir).map_err(|e| FileError::io(&frames_dir, e))?;
-    crate::io::write_trimesh(&out.join("body_rest.obj"), &d.body)?;
+    tx.create_dir_all(&frames_dir)?;
+    let body_rest = out.join("body_rest.obj");
+    tx.write(&body_rest, trimesh_fill(&body_rest, &d.body)?)?;
     let polygons = &d.garment.polygons;
-    crate::io::obj::write_obj_polygons(
-        &out.join("garment_rest.obj"),
-        d.garment.mesh.positions.as_slice(),
-        polygons,
-    )?;
+    let rest = d.garment.mesh.positions.as_slice();
+    tx.write(&out.join("garment_rest.obj"), |w| {
+        encode_obj_polygons(w, rest, polygons)
+    })?;
 
     let mut shown = vec![0, n / 2, n - 1];
     shown.dedup();
@@ -155,12 +161,11 @@ pub fn animate(
         let mut frame = pose_frame(d, pose, correct)?;
         frame.report.frame = k;
         frame.report.time = k as f64 * motion.frame_time;
-        crate::io::write_trimesh(&frames_dir.join(format!("body_{k:04}.obj")), &frame.body)?;
-        crate::io::obj::write_obj_polygons(
-            &frames_dir.join(format!("garment_{k:04}.obj")),
-            &frame.garment,
-            polygons,
-        )?;
+        let body_path = frames_dir.join(format!("body_{k:04}.obj"));
+        tx.write(&body_path, trimesh_fill(&body_path, &frame.body)?)?;
+        tx.write(&frames_dir.join(format!("garment_{k:04}.obj")), |w| {
+            encode_obj_polygons(w, &frame.garment, polygons)
+        })?;
         if shown.contains(&k) {
             let garment = d.garment.mesh.with_positions(frame.garment.clone())?;
             let mut scene = Scene::new();
@@ -175,32 +180,35 @@ pub fn animate(
     }
     let seconds = start.elapsed().as_secs_f64();
 
-    write_json(
+    stage_json(
+        &mut tx,
         &out.join("penetration.json"),
         &PenetrationFile {
             frame_time: motion.frame_time,
             frames: &reports,
         },
     )?;
-    write_glb(
-        &out.join("garment.glb"),
-        &GlbScene {
-            name: d.garment.category.name(),
-            mesh: &d.garment.mesh,
-            rig: &d.rig,
-            weights: &d.garment_weights,
-            motion: Some(motion),
-        },
-    )?;
-    write_json(
+    let glb = glb_bytes(&GlbScene {
+        name: d.garment.category.name(),
+        mesh: &d.garment.mesh,
+        rig: &d.rig,
+        weights: &d.garment_weights,
+        motion: Some(motion),
+    })?;
+    tx.write_bytes(&out.join("garment.glb"), &glb)?;
+    stage_json(
+        &mut tx,
         &out.join("simulation.json"),
         &Simulation::new(&d.garment, motion.frame_time, n),
     )?;
     let view = View::front().with_size(360, 720);
-    save_png(
-        &out.join("frames.png"),
-        &render_panels(&pictures, &view, pictures.len(), Framing::Shared),
+    let png = out.join("frames.png");
+    let picture = render_panels(&pictures, &view, pictures.len(), Framing::Shared);
+    tx.write_bytes(
+        &png,
+        &encode_png(&picture).map_err(|e| FileError::io(&png, e))?,
     )?;
+    tx.commit()?;
     Ok(Animation {
         frame_time: motion.frame_time,
         frames: reports,

@@ -5,12 +5,11 @@ use std::path::{Path, PathBuf};
 
 use super::ranges;
 use darts::arap::{Acceleration, Arap, ArapEnergy, SolveOptions};
-use darts::io::atomic::{check_outputs, write_atomic_all, Fill};
+use darts::io::atomic::{check_outputs, Transaction};
 use darts::io::FileError;
-use darts::io::{self, read_handles, write_handles};
+use darts::io::{self, encode_handles, read_handles};
 use darts::math::Vec3;
 use darts::render::{encode_png, render_panels, Framing, Scene, View};
-use std::io::Write;
 
 /// Energy on the command line.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -59,11 +58,31 @@ pub fn run(a: &DeformArgs) -> darts::Result<()> {
     let built = io::read_mesh(&a.mesh, darts::mesh::BuildOptions::default())?;
     let mesh = built.mesh;
     let (handles, targets) = read_handles(&a.handles, mesh.positions.as_slice())?;
+    // The mesh and the picture appear together or not at all.
+    let mut tx = Transaction::new();
+    deform_into(&mut tx, a, &mesh, &handles, &targets)?;
+    tx.commit()?;
+    println!("wrote {}", a.output.display());
+    if let Some(png) = &a.png {
+        println!("wrote {} (handles in red)", png.display());
+    }
+    Ok(())
+}
+
+/// Deforms `mesh` (read from `a.mesh`) to the handle `targets` with the options of `a`, prints
+/// the iterations and stages `a.output` (and `a.png`) in `tx`.
+fn deform_into(
+    tx: &mut Transaction,
+    a: &DeformArgs,
+    mesh: &darts::mesh::TriMesh,
+    handles: &[darts::mesh::VertexId],
+    targets: &[Vec3],
+) -> darts::Result<()> {
     let energy = match a.energy {
         EnergyArg::SpokesAndRims => ArapEnergy::SpokesAndRims,
         EnergyArg::Spokes => ArapEnergy::Spokes,
     };
-    let mut arap = Arap::new(&mesh, energy, &handles, &[])?;
+    let mut arap = Arap::new(mesh, energy, handles, &[])?;
     println!(
         "{}: {} vertices, {} handles, {energy:?}; set-up {:.3} s",
         a.mesh.display(),
@@ -81,7 +100,7 @@ pub fn run(a: &DeformArgs) -> darts::Result<()> {
             (None, None) => Acceleration::None,
         },
     };
-    let report = arap.solve(&targets, &mut x, &opts)?;
+    let report = arap.solve(targets, &mut x, &opts)?;
     for (k, e) in report.energies.iter().enumerate() {
         println!("  iteration {k:4}  energy {e:.12e}");
     }
@@ -96,23 +115,10 @@ pub fn run(a: &DeformArgs) -> darts::Result<()> {
     );
     // Same vertex order and count as the input file (the reader keeps them; no vertex is dropped).
     let deformed = mesh.with_positions(x)?;
-    let picture = match &a.png {
-        Some(png) => Some((
-            png,
-            picture(&mesh, &deformed, &handles).map_err(|e| FileError::io(png, e))?,
-        )),
-        None => None,
-    };
-    // The mesh and the picture appear together or not at all.
-    let mut files: Vec<(&Path, Fill<'_>)> =
-        vec![(&a.output, io::trimesh_fill(&a.output, &deformed)?)];
-    if let Some((png, bytes)) = &picture {
-        files.push((png.as_path(), Box::new(move |w| w.write_all(bytes))));
-    }
-    write_atomic_all(files)?;
-    println!("wrote {}", a.output.display());
-    if let Some((png, _)) = picture {
-        println!("wrote {} (handles in red)", png.display());
+    tx.write(&a.output, io::trimesh_fill(&a.output, &deformed)?)?;
+    if let Some(png) = &a.png {
+        let bytes = picture(mesh, &deformed, handles).map_err(|e| FileError::io(png, e))?;
+        tx.write_bytes(png, &bytes)?;
     }
     Ok(())
 }
@@ -141,18 +147,18 @@ fn picture(
 
 /// `darts demo`: the bundled data end to end: inspect the body, write its Laplacian, and run the
 /// cactus ARAP benchmark, writing everything into `out/demo`.
-pub fn demo(dir: &Path) -> darts::Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| FileError::io(dir, e))?;
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+pub fn demo(tx: &mut Transaction, root: &Path, dir: &Path) -> darts::Result<()> {
+    tx.create_dir_all(dir)?;
     let body = root.join("data/makehuman/body_tpose.obj");
     super::info::run(&body, false)?;
-    super::laplacian::run(
+    super::laplacian::stage(
+        tx,
         &body,
         &dir.join("body_L.mtx"),
         Some(&dir.join("body_M.mtx")),
         super::laplacian::MassArg::Voronoi,
     )?;
-    run(&DeformArgs {
+    let cactus = DeformArgs {
         mesh: root.join("data/cgal_arap/cactus.off"),
         handles: root.join("data/cgal_arap/cactus.sel"),
         energy: EnergyArg::SpokesAndRims,
@@ -162,11 +168,14 @@ pub fn demo(dir: &Path) -> darts::Result<()> {
         lbfgs: None,
         output: dir.join("cactus_deformed.obj"),
         png: Some(dir.join("cactus.png")),
-    })?;
+    };
+    let mesh = io::read_mesh(&cactus.mesh, darts::mesh::BuildOptions::default())?.mesh;
+    let (handles, targets) = read_handles(&cactus.handles, mesh.positions.as_slice())?;
+    deform_into(tx, &cactus, &mesh, &handles, &targets)?;
     // The body: feet pinned, hands raised by 2 dm and brought forward by 1 dm.
     let mesh = io::read_trimesh(&body)?;
     let handles_path = dir.join("body_handles.txt");
-    let handles: Vec<_> = mesh
+    let moved: Vec<_> = mesh
         .positions
         .iter()
         .filter_map(|(i, p)| {
@@ -179,12 +188,12 @@ pub fn demo(dir: &Path) -> darts::Result<()> {
             }
         })
         .collect();
-    write_handles(
+    tx.write_bytes(
         &handles_path,
-        "index x y z: feet fixed, hands raised (decimetres)",
-        &handles,
+        encode_handles("index x y z: feet fixed, hands raised (decimetres)", &moved).as_bytes(),
     )?;
-    run(&DeformArgs {
+    let (handles, targets): (Vec<_>, Vec<_>) = moved.into_iter().unzip();
+    let body_args = DeformArgs {
         mesh: body,
         handles: handles_path,
         energy: EnergyArg::SpokesAndRims,
@@ -194,7 +203,6 @@ pub fn demo(dir: &Path) -> darts::Result<()> {
         lbfgs: Some(3),
         output: dir.join("body_deformed.obj"),
         png: Some(dir.join("body.png")),
-    })?;
-    println!("demo outputs in {}", dir.display());
-    Ok(())
+    };
+    deform_into(tx, &body_args, &mesh, &handles, &targets)
 }

@@ -11,8 +11,9 @@ use darts::fit::{
     demo_fits, eval_picture, evaluate, fit_files, EvalOptions, Fit, FitFiles, FitOptions,
     HandleMode, Solver,
 };
+use darts::io::atomic::Transaction;
 use darts::io::FileError;
-use darts::render::save_png;
+use darts::render::encode_png;
 use darts::template::Category;
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -198,13 +199,13 @@ fn print_fit(category: Category, result: &Fit, output: &Path, with_prior: bool) 
 
 /// The fits of `darts demo` ([`demo_fits`]) with a progress bar; prints each fit's summary and
 /// returns the path of the overview picture.
-pub fn demo(root: &Path, dir: &Path) -> darts::Result<PathBuf> {
+pub fn demo(tx: &mut Transaction, root: &Path, dir: &Path) -> darts::Result<PathBuf> {
     let bar = fit_bar(FitOptions::default().max_iterations);
     let progress = |category: Category, k: usize, e: f64| {
         bar.set_prefix(category.name());
         tick(&bar, k, e);
     };
-    let result = demo_fits(root, dir, Some(&progress));
+    let result = demo_fits(tx, root, dir, Some(&progress));
     bar.finish_and_clear();
     let (fits, overview) = result?;
     for f in &fits {
@@ -307,7 +308,9 @@ impl EvalArgs {
 /// `eval.png` and, with `--save-meshes`, the meshes.
 pub fn eval(args: &EvalArgs) -> darts::Result<()> {
     let body = darts::io::read_trimesh(&args.prior)?;
-    std::fs::create_dir_all(&args.output).map_err(|e| FileError::io(&args.output, e))?;
+    // eval.json, eval.png and the meshes appear together at the end, or none does.
+    let mut tx = Transaction::new();
+    tx.create_dir_all(&args.output)?;
     let bar = ProgressBar::new(Category::ALL.len() as u64);
     let progress = |k: usize, category: Category| {
         bar.set_position(k as u64);
@@ -322,7 +325,7 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
                 let path = args
                     .output
                     .join(format!("{}_{what}.obj", case.row.category));
-                darts::io::write_trimesh(&path, mesh)?;
+                tx.write(&path, darts::io::trimesh_fill(&path, mesh)?)?;
             }
         }
     }
@@ -366,9 +369,11 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
             r.line_hausdorff_mm
         );
     }
-    darts::template::write_json(&args.output.join("eval.json"), &rows)?;
+    darts::template::stage_json(&mut tx, &args.output.join("eval.json"), &rows)?;
     let png = args.output.join("eval.png");
-    save_png(&png, &eval_picture(&body, &cases))?;
+    let picture = encode_png(&eval_picture(&body, &cases)).map_err(|e| FileError::io(&png, e))?;
+    tx.write_bytes(&png, &picture)?;
+    tx.commit()?;
     println!(
         "wrote {} and {}",
         args.output.join("eval.json").display(),

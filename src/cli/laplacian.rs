@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use darts::io::atomic::{check_outputs, write_atomic_all, Fill};
+use darts::io::atomic::{check_outputs, Transaction};
 use darts::io::{self, mtx::encode_matrix_market, ply};
 use darts::mesh::{cotan_laplacian, mass_matrix, MassKind};
 
@@ -20,6 +20,20 @@ pub fn run(mesh: &Path, output: &Path, mass: Option<&Path>, kind: MassArg) -> da
     let mut outputs = vec![("-o/--output", output)];
     outputs.extend(mass.map(|p| ("--mass", p)));
     check_outputs(&outputs)?;
+    let mut tx = Transaction::new();
+    stage(&mut tx, mesh, output, mass, kind)?;
+    tx.commit()?;
+    Ok(())
+}
+
+/// Stages in `tx` what [`run`] writes, and prints it.
+pub fn stage(
+    tx: &mut Transaction,
+    mesh: &Path,
+    output: &Path,
+    mass: Option<&Path>,
+    kind: MassArg,
+) -> darts::Result<()> {
     let m = io::read_trimesh(mesh)?;
     let l = cotan_laplacian(&m);
     let kind = match kind {
@@ -27,12 +41,10 @@ pub fn run(mesh: &Path, output: &Path, mass: Option<&Path>, kind: MassArg) -> da
         MassArg::Barycentric => MassKind::Barycentric,
     };
     let mass_matrix = mass.map(|_| mass_matrix(&m, kind));
-    let mut files: Vec<(&Path, Fill<'_>)> =
-        vec![(output, Box::new(|w| encode_matrix_market(w, &l)))];
+    tx.write(output, |w| encode_matrix_market(w, &l))?;
     if let (Some(path), Some(mm)) = (mass, &mass_matrix) {
-        files.push((path, Box::new(move |w| encode_matrix_market(w, mm))));
+        tx.write(path, |w| encode_matrix_market(w, mm))?;
     }
-    write_atomic_all(files)?;
     println!(
         "wrote {} ({}x{}, {} entries)",
         output.display(),

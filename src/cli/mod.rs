@@ -99,8 +99,11 @@ pub fn run(cli: Cli) -> darts::Result<()> {
         Command::EvalFit(args) => fit::eval(&args),
         Command::Demo { output } => {
             let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-            let overview = fit::demo(root, &output)?;
-            deform::demo(&output.join("arap"))?;
+            // Every output of the demo appears at the end, all together, or none does.
+            let mut tx = darts::io::atomic::Transaction::new();
+            let overview = fit::demo(&mut tx, root, &output)?;
+            deform::demo(&mut tx, root, &output.join("arap"))?;
+            tx.commit()?;
             println!(
                 "demo: fitted garments in {} (overview {})",
                 output.display(),

@@ -82,10 +82,14 @@ pub fn run(action: &TemplatesAction) -> darts::Result<()> {
             let templates = Template::load_all(dir)?;
             let body = darts::io::read_trimesh(body)?;
             let img = render_library(&templates, Some(&body), 3, 360);
+            let bytes =
+                darts::render::encode_png(&img).map_err(|e| darts::io::FileError::io(output, e))?;
+            let mut tx = darts::io::atomic::Transaction::new();
             if let Some(parent) = output.parent() {
-                std::fs::create_dir_all(parent).map_err(|e| darts::io::FileError::io(parent, e))?;
+                tx.create_dir_all(parent)?;
             }
-            darts::render::save_png(output, &img)?;
+            tx.write_bytes(output, &bytes)?;
+            tx.commit()?;
             println!("wrote {}", output.display());
             Ok(())
         }

@@ -4,15 +4,16 @@
 
 use std::path::{Path, PathBuf};
 
-use super::files::write_target_lines;
-use super::from_files::{fit_files, FitFiles};
+use super::files::stage_target_lines;
+use super::from_files::{fit_targets_into, FitFiles};
 use super::picture::fits_picture;
 use super::variations::reshape_line;
 use super::{Fit, FitOptions};
+use crate::io::atomic::Transaction;
 use crate::io::FileError;
 use crate::lines::FeatureLine;
 use crate::math::Vec3;
-use crate::render::save_png;
+use crate::render::encode_png;
 use crate::template::{Category, Template, TemplateError};
 
 /// The demo's garments: folder name and category.
@@ -28,7 +29,7 @@ pub struct DemoFit {
     pub name: &'static str,
     /// The category.
     pub category: Category,
-    /// The folder holding `targets.json` and the outputs of [`fit_files`].
+    /// The folder holding `targets.json` and the outputs of [`super::fit_files`].
     pub output: PathBuf,
     /// The fit.
     pub fit: Fit,
@@ -83,14 +84,16 @@ pub fn demo_targets(t: &Template, library: &Path) -> crate::Result<Vec<FeatureLi
 
 /// Runs the fits of [`DEMO_FITS`] with the bundled data under `root` (`data/templates`,
 /// `data/makehuman/body_apose.obj`) and default [`FitOptions`]: one folder per fit in `dir`
-/// (`targets.json` and the outputs of [`fit_files`]) and the overview `dir/fits.png`. Returns the
+/// (`targets.json` and the outputs of [`super::fit_files`]) and the overview `dir/fits.png`, all
+/// staged in `tx` (committed by the caller). Returns the
 /// fits and the overview's path. `progress` is called with the category, the iteration and the
 /// energy during each fit.
 ///
 /// # Errors
 /// A [`FileError`] when a file cannot be read or written; the errors of [`demo_targets`] and
-/// [`fit_files`].
+/// [`super::fit_files`].
 pub fn demo_fits(
+    tx: &mut Transaction,
     root: &Path,
     dir: &Path,
     progress: Option<&(dyn Fn(Category, usize, f64) + Sync)>,
@@ -104,9 +107,9 @@ pub fn demo_fits(
         let t = Template::load(&library, category)?;
         let lines = demo_targets(&t, &library)?;
         let out = dir.join(name);
-        std::fs::create_dir_all(&out).map_err(|e| FileError::io(&out, e))?;
+        tx.create_dir_all(&out)?;
         let lines_path = out.join("targets.json");
-        write_target_lines(&lines_path, &lines)?;
+        stage_target_lines(tx, &lines_path, &lines)?;
         let files = FitFiles::new(
             category,
             library.clone(),
@@ -119,7 +122,7 @@ pub fn demo_fits(
                 p(category, k, e);
             }
         };
-        let fit = fit_files(&files, &FitOptions::default(), Some(&tick))?;
+        let fit = fit_targets_into(tx, &files, &lines, &FitOptions::default(), Some(&tick))?;
         fits.push(DemoFit {
             name,
             category,
@@ -134,6 +137,10 @@ pub fn demo_fits(
         .map(|(f, lines)| (f.name, &f.fit.template.mesh, lines.as_slice()))
         .collect();
     let overview = dir.join("fits.png");
-    save_png(&overview, &fits_picture(&body, &panels))?;
+    let picture = fits_picture(&body, &panels);
+    tx.write_bytes(
+        &overview,
+        &encode_png(&picture).map_err(|e| FileError::io(&overview, e))?,
+    )?;
     Ok((fits, overview))
 }

@@ -8,12 +8,13 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::{FitError, FitReport};
+use crate::io::atomic::Transaction;
 use crate::io::FileError;
 use crate::lines::FeatureLine;
 use crate::mesh::geometry::{bounding_box, Aabb};
 use crate::mesh::TriMesh;
 use crate::query::SurfaceQuery;
-use crate::template::write_json;
+use crate::template::{stage_json, write_json};
 
 /// The target-line file.
 #[derive(Serialize, Deserialize)]
@@ -166,7 +167,24 @@ pub fn check_prior_frame(
 /// [`FitError::Template`] (holding a [`crate::template::TemplateError::File`]) when the file
 /// cannot be written.
 pub fn write_target_lines(path: &Path, lines: &[FeatureLine]) -> Result<(), FitError> {
-    write_json(
+    let mut tx = Transaction::new();
+    stage_target_lines(&mut tx, path, lines)?;
+    Ok(tx.commit()?)
+}
+
+/// Stages what [`write_target_lines`] writes in `tx`.
+///
+/// # Errors
+///
+/// [`FitError::Template`] (holding a [`crate::template::TemplateError::File`]) when the file
+/// cannot be staged.
+pub fn stage_target_lines(
+    tx: &mut Transaction,
+    path: &Path,
+    lines: &[FeatureLine],
+) -> Result<(), FitError> {
+    stage_json(
+        tx,
         path,
         &TargetLines {
             lines: lines.to_vec(),

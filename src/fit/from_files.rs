@@ -5,16 +5,17 @@
 use std::path::PathBuf;
 
 use super::files::{
-    check_prior_frame, check_target_scale, read_target_lines, write_report, MAX_PRIOR_GAP,
-    MAX_SCAN_GAP,
+    check_prior_frame, check_target_scale, read_target_lines, MAX_PRIOR_GAP, MAX_SCAN_GAP,
 };
 use super::picture::fit_picture;
 use super::{fit, Fit, FitInputs, FitOptions, SilhouetteTerm};
+use crate::io::atomic::Transaction;
 use crate::io::FileError;
+use crate::lines::FeatureLine;
 use crate::mesh::geometry::bounding_box;
 use crate::query::SurfaceQuery;
-use crate::render::save_png;
-use crate::template::{Category, Template};
+use crate::render::encode_png;
+use crate::template::{stage_json, Category, Template};
 
 /// The files of [`fit_files`].
 #[derive(Clone, Debug)]
@@ -61,15 +62,35 @@ impl FitFiles {
 }
 
 /// Reads the inputs named by `files`, fits (the silhouette term with
-/// `options.silhouette_weight`), writes the outputs and returns the fit. `progress` is passed to
-/// the fit ([`FitInputs::progress`]).
+/// `options.silhouette_weight`), writes the outputs (all of them or none) and returns the fit.
+/// `progress` is passed to the fit ([`FitInputs::progress`]).
 ///
 /// # Errors
 /// A [`crate::io::FileError`] when a file cannot be read or written, a
 /// [`super::FitError`] when the silhouette files or the fit are invalid, a
-/// [`crate::template::TemplateError`] when the template cannot be loaded or saved.
+/// [`crate::template::TemplateError`] when the template cannot be loaded or saved. No output
+/// then appears.
 pub fn fit_files(
     files: &FitFiles,
+    options: &FitOptions,
+    progress: Option<&(dyn Fn(usize, f64) + Sync)>,
+) -> crate::Result<Fit> {
+    let targets = read_target_lines(&files.lines)?;
+    let mut tx = Transaction::new();
+    let result = fit_targets_into(&mut tx, files, &targets, options, progress)?;
+    tx.commit()?;
+    Ok(result)
+}
+
+/// As [`fit_files`] with the target lines given (`files.lines` names them in errors), the
+/// outputs staged in `tx` (committed by the caller with its other outputs).
+///
+/// # Errors
+/// As [`fit_files`].
+pub fn fit_targets_into(
+    tx: &mut Transaction,
+    files: &FitFiles,
+    targets: &[FeatureLine],
     options: &FitOptions,
     progress: Option<&(dyn Fn(usize, f64) + Sync)>,
 ) -> crate::Result<Fit> {
@@ -79,8 +100,7 @@ pub fn fit_files(
         options.silhouette_weight,
     )?;
     let template = Template::load(&files.library, files.category)?;
-    let targets = read_target_lines(&files.lines)?;
-    check_target_scale(&files.lines, &targets, &bounding_box(&template.mesh))?;
+    check_target_scale(&files.lines, targets, &bounding_box(&template.mesh))?;
     let prior_mesh = files
         .prior
         .as_deref()
@@ -102,7 +122,7 @@ pub fn fit_files(
     let result = fit(
         &template,
         FitInputs {
-            targets: &targets,
+            targets,
             prior: query.as_ref(),
             scan: scan_query.as_ref(),
             silhouette,
@@ -112,12 +132,13 @@ pub fn fit_files(
         options,
     )?;
     let out = &files.output;
-    std::fs::create_dir_all(out).map_err(|e| FileError::io(out, e))?;
-    result.template.save(out)?;
-    write_report(&out.join("report.json"), &result.report)?;
-    save_png(
-        &out.join("fit.png"),
-        &fit_picture(&template, &result.template, prior_mesh.as_ref(), &targets),
+    result.template.stage(tx, out)?;
+    stage_json(tx, &out.join("report.json"), &result.report)?;
+    let png = out.join("fit.png");
+    let picture = fit_picture(&template, &result.template, prior_mesh.as_ref(), targets);
+    tx.write_bytes(
+        &png,
+        &encode_png(&picture).map_err(|e| FileError::io(&png, e))?,
     )?;
     Ok(result)
 }

@@ -27,59 +27,156 @@ pub fn write_atomic<F>(path: &Path, fill: F) -> Result<(), FileError>
 where
     F: FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
 {
-    remove_stale_temporaries(path);
-    let tmp = temporary_path(path);
-    let _guard = cleanup::register(&tmp);
-    let result = write_synced(&tmp, fill).and_then(|()| std::fs::rename(&tmp, path));
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        FileError::io(path, e)
-    })
+    let mut tx = Transaction::new();
+    tx.write(path, fill)?;
+    tx.commit()
 }
 
 /// The filler of one file of [`write_atomic_all`].
 pub type Fill<'a> = Box<dyn FnOnce(&mut BufWriter<File>) -> std::io::Result<()> + 'a>;
 
-/// Writes several files so that either all of them appear or none does: each is written into its
-/// temporary file (as [`write_atomic`] does) and only when every one is complete are they renamed
-/// over their targets, in order.
+/// Writes several files so that either all of them appear or none does (a [`Transaction`] of
+/// them, committed).
 ///
 /// # Errors
 ///
-/// [`FileError::SameOutput`] before anything is written when two entries name the same file;
-/// [`FileError::Io`] naming the file whose temporary could not be created, written or flushed, or
-/// renamed; every temporary file is then removed and every target is as it was (a target renamed
-/// before the failing one gets its old file back, or is removed when it had none).
+/// As [`Transaction::write`] and [`Transaction::commit`]: every temporary file is then removed
+/// and every target is as it was.
 pub fn write_atomic_all(files: Vec<(&Path, Fill<'_>)>) -> Result<(), FileError> {
-    let names: Vec<String> = (1..=files.len()).map(|k| format!("output {k}")).collect();
-    let outputs: Vec<(&str, &Path)> = names
-        .iter()
-        .zip(&files)
-        .map(|(n, (p, _))| (n.as_str(), *p))
-        .collect();
-    check_distinct(&outputs)?;
-    let mut staged = Vec::with_capacity(files.len());
-    let mut result = Ok(());
+    let mut tx = Transaction::new();
     for (path, fill) in files {
+        tx.write(path, fill)?;
+    }
+    tx.commit()
+}
+
+/// The outputs of one command, appearing all together or not at all.
+///
+/// Each [`write`](Self::write) fills a temporary file beside its target (`.NAME.tmp-PID-N`,
+/// flushed to disk) and [`commit`](Self::commit) renames them all over their targets; a
+/// transaction dropped without a commit (an error, a panic) removes its temporary files and the
+/// folders it created. The temporaries and the new folders are also removed on SIGINT/SIGTERM
+/// (up to 1024 of them; the next write to the same target removes the rest).
+///
+/// Files written through a transaction do not exist at their path until the commit: a command
+/// that reads back one of its own outputs must keep it in memory instead.
+#[derive(Default)]
+pub struct Transaction {
+    staged: Vec<(PathBuf, PathBuf, cleanup::Guard)>,
+    identities: std::collections::HashMap<PathBuf, usize>,
+    created: Vec<(PathBuf, cleanup::Guard)>,
+}
+
+impl Transaction {
+    /// An empty transaction.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Creates `dir` and its missing parents; the ones it creates are removed again when the
+    /// transaction is not committed (if they are still empty).
+    ///
+    /// # Errors
+    ///
+    /// [`FileError::Io`] naming the folder that cannot be created.
+    pub fn create_dir_all(&mut self, dir: &Path) -> Result<(), FileError> {
+        let mut missing = Vec::new();
+        let mut d = Some(dir);
+        while let Some(p) = d.filter(|p| !p.as_os_str().is_empty() && !p.is_dir()) {
+            missing.push(p.to_path_buf());
+            d = p.parent();
+        }
+        for p in missing.into_iter().rev() {
+            match std::fs::create_dir(&p) {
+                Ok(()) => {
+                    let guard = cleanup::register(&p, cleanup::Kind::Folder);
+                    self.created.push((p, guard));
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && p.is_dir() => {}
+                Err(e) => return Err(FileError::io(&p, e)),
+            }
+        }
+        Ok(())
+    }
+
+    /// Stages `path` with the bytes that `fill` writes into a buffered writer. The folder of
+    /// `path` must exist (or be made by [`create_dir_all`](Self::create_dir_all)).
+    ///
+    /// # Errors
+    ///
+    /// [`FileError::SameOutput`] when `path` is a file this transaction already staged;
+    /// [`FileError::Io`] naming `path` when its temporary cannot be created, written (including
+    /// any error `fill` returns) or flushed. The transaction stays usable (to be dropped).
+    pub fn write<F>(&mut self, path: &Path, fill: F) -> Result<(), FileError>
+    where
+        F: FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+    {
+        let identity = file_identity(path);
+        let k = self.staged.len();
+        if let Some(&j) = self.identities.get(&identity) {
+            return Err(FileError::SameOutput {
+                path: path.to_path_buf(),
+                first: format!("output {}", j + 1),
+                second: format!("output {}", k + 1),
+            });
+        }
         remove_stale_temporaries(path);
         let tmp = temporary_path(path);
-        let guard = cleanup::register(&tmp);
-        let written = write_synced(&tmp, fill);
-        staged.push((tmp, path, guard));
-        if let Err(e) = written {
-            result = Err(FileError::io(path, e));
-            break;
+        let guard = cleanup::register(&tmp, cleanup::Kind::File);
+        if let Err(e) = write_synced(&tmp, fill) {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(FileError::io(path, e));
         }
+        self.identities.insert(identity, k);
+        self.staged.push((tmp, path.to_path_buf(), guard));
+        Ok(())
     }
-    if result.is_ok() {
-        result = rename_all(&staged);
+
+    /// Stages `path` with `bytes` ([`write`](Self::write)).
+    ///
+    /// # Errors
+    ///
+    /// As [`write`](Self::write).
+    pub fn write_bytes(&mut self, path: &Path, bytes: &[u8]) -> Result<(), FileError> {
+        self.write(path, |w| std::io::Write::write_all(w, bytes))
     }
-    if result.is_err() {
-        for (tmp, _, _) in &staged {
+
+    /// How many files are staged.
+    pub fn len(&self) -> usize {
+        self.staged.len()
+    }
+
+    /// Whether no file is staged.
+    pub fn is_empty(&self) -> bool {
+        self.staged.is_empty()
+    }
+
+    /// Renames every staged file over its target, in the order staged.
+    ///
+    /// # Errors
+    ///
+    /// [`FileError::Io`] naming the target that could not be replaced: the targets renamed
+    /// before it get their old files back (or are removed when they had none), every temporary
+    /// is removed and the folders the transaction created are removed.
+    pub fn commit(mut self) -> Result<(), FileError> {
+        let result = rename_all(&self.staged);
+        if result.is_ok() {
+            self.staged.clear();
+            self.created.clear();
+        }
+        result
+    }
+}
+
+impl Drop for Transaction {
+    fn drop(&mut self) {
+        for (tmp, _, _) in &self.staged {
             let _ = std::fs::remove_file(tmp);
         }
+        for (dir, _) in self.created.iter().rev() {
+            let _ = std::fs::remove_dir(dir);
+        }
     }
-    result
 }
 
 /// Checks the outputs of one command before any work: no two of them (named by `what`, e.g. the
@@ -142,7 +239,7 @@ fn file_identity(path: &Path) -> PathBuf {
 /// Renames every staged temporary over its target. An existing target file is first moved aside
 /// (to a temporary name); when a rename fails, the targets renamed so far get their old files
 /// back (or are removed when they had none), so that either every target is new or none is.
-fn rename_all<G>(staged: &[(PathBuf, &Path, G)]) -> Result<(), FileError> {
+fn rename_all<G>(staged: &[(PathBuf, PathBuf, G)]) -> Result<(), FileError> {
     let mut done: Vec<(&Path, Option<PathBuf>)> = Vec::with_capacity(staged.len());
     let mut result = Ok(());
     for (tmp, path, _) in staged {
@@ -165,7 +262,7 @@ fn rename_all<G>(staged: &[(PathBuf, &Path, G)]) -> Result<(), FileError> {
             result = Err(FileError::io(path, e));
             break;
         }
-        done.push((path, backup));
+        done.push((path.as_path(), backup));
     }
     for (path, backup) in done.iter().rev() {
         match (result.is_ok(), backup) {
@@ -281,9 +378,9 @@ fn temporary_path(path: &Path) -> PathBuf {
     path.with_file_name(unique)
 }
 
-/// The temporary files being written, in static preallocated slots, and the SIGINT/SIGTERM
-/// handler that unlinks them (async-signal-safe: it only reads the slots and calls `unlink`,
-/// `signal` and `raise`).
+/// The temporary files being written and the folders being created, in static preallocated
+/// slots, and the SIGINT/SIGTERM handler that removes them (async-signal-safe: it only reads the
+/// slots and calls `unlink`, `rmdir`, `signal` and `raise`).
 mod cleanup {
     use std::cell::UnsafeCell;
     use std::os::unix::ffi::OsStrExt;
@@ -291,11 +388,23 @@ mod cleanup {
     use std::sync::atomic::{AtomicU8, Ordering};
     use std::sync::Once;
 
-    const SLOTS: usize = 32;
+    const SLOTS: usize = 1024;
     const PATH_MAX: usize = 4096;
+    /// Passes of `rmdir` over the folder slots: enough for folders nested this deep.
+    const FOLDER_PASSES: usize = 8;
     const FREE: u8 = 0;
     const FILLING: u8 = 1;
-    const ACTIVE: u8 = 2;
+    const ACTIVE_FILE: u8 = 2;
+    const ACTIVE_FOLDER: u8 = 3;
+
+    /// What a slot holds.
+    #[derive(Clone, Copy)]
+    pub enum Kind {
+        /// A temporary file (unlinked).
+        File,
+        /// A folder created by a transaction (removed when empty).
+        Folder,
+    }
 
     struct Slot {
         state: AtomicU8,
@@ -304,7 +413,7 @@ mod cleanup {
     }
 
     // SAFETY: `path` is written only by the one thread that owns the slot (state FILLING) and
-    // read only while the state is ACTIVE (after a release store).
+    // read only while the state is ACTIVE_* (after a release store).
     unsafe impl Sync for Slot {}
 
     #[allow(clippy::declare_interior_mutable_const)]
@@ -316,6 +425,7 @@ mod cleanup {
     static INSTALL: Once = Once::new();
 
     /// Unregisters its slot when the write ends (renamed or removed).
+    #[derive(Default)]
     pub struct Guard(Option<usize>);
 
     impl Drop for Guard {
@@ -326,14 +436,18 @@ mod cleanup {
         }
     }
 
-    /// Registers `tmp` for removal on SIGINT/SIGTERM (silently not when all slots are taken or the
-    /// path is too long: the next write's stale-file sweep still removes it).
-    pub fn register(tmp: &Path) -> Guard {
+    /// Registers `path` for removal on SIGINT/SIGTERM (silently not when all slots are taken or
+    /// the path is too long: the next write's stale-file sweep still removes a file).
+    pub fn register(path: &Path, kind: Kind) -> Guard {
         INSTALL.call_once(install);
-        let bytes = tmp.as_os_str().as_bytes();
+        let bytes = path.as_os_str().as_bytes();
         if bytes.len() >= PATH_MAX || bytes.contains(&0) {
             return Guard(None);
         }
+        let active = match kind {
+            Kind::File => ACTIVE_FILE,
+            Kind::Folder => ACTIVE_FOLDER,
+        };
         for (k, slot) in TABLE.iter().enumerate() {
             if slot
                 .state
@@ -344,7 +458,7 @@ mod cleanup {
                 let buf = unsafe { &mut *slot.path.get() };
                 buf[..bytes.len()].copy_from_slice(bytes);
                 buf[bytes.len()] = 0;
-                slot.state.store(ACTIVE, Ordering::Release);
+                slot.state.store(active, Ordering::Release);
                 return Guard(Some(k));
             }
         }
@@ -353,9 +467,17 @@ mod cleanup {
 
     extern "C" fn on_signal(sig: libc::c_int) {
         for slot in &TABLE {
-            if slot.state.load(Ordering::Acquire) == ACTIVE {
+            if slot.state.load(Ordering::Acquire) == ACTIVE_FILE {
                 // SAFETY: an ACTIVE slot holds a NUL-terminated path; unlink is async-signal-safe.
                 unsafe { libc::unlink(slot.path.get().cast::<libc::c_char>()) };
+            }
+        }
+        for _ in 0..FOLDER_PASSES {
+            for slot in TABLE.iter().rev() {
+                if slot.state.load(Ordering::Acquire) == ACTIVE_FOLDER {
+                    // SAFETY: as above; rmdir is async-signal-safe and fails on a non-empty folder.
+                    unsafe { libc::rmdir(slot.path.get().cast::<libc::c_char>()) };
+                }
             }
         }
         // SAFETY: restoring the default action and re-raising are async-signal-safe.

@@ -96,9 +96,15 @@ pub fn write_handles(
     comment: &str,
     handles: &[(VertexId, Vec3)],
 ) -> Result<(), FileError> {
+    let text = encode_handles(comment, handles);
+    write_atomic(path, |w| std::io::Write::write_all(w, text.as_bytes()))
+}
+
+/// The text [`write_handles`] writes.
+pub fn encode_handles(comment: &str, handles: &[(VertexId, Vec3)]) -> String {
     let mut text = format!("# {comment}\n");
     for (v, t) in handles {
         text.push_str(&format!("{} {} {} {}\n", v.0, t.x, t.y, t.z));
     }
-    write_atomic(path, |w| std::io::Write::write_all(w, text.as_bytes()))
+    text
 }

@@ -21,7 +21,7 @@ mod sel_def;
 pub mod text;
 
 pub use error::FileError;
-pub use handles::{parse_handles, read_handles, write_handles};
+pub use handles::{encode_handles, parse_handles, read_handles, write_handles};
 pub use mesh_report::MeshReport;
 pub use mesh_report::{BoundaryLoop, Bounds, EdgeLengths, MeshStats, Problem};
 pub use sel_def::{parse_sel_def, read_sel_def};

@@ -601,16 +601,18 @@ fn directed_cycles(edges: &[(u32, u32)]) -> Vec<Vec<u32>> {
 
 impl Library {
     /// Writes every template (`<category>.obj` + `.json`) and `body_lines.json` (the 13 lines, in
-    /// name order, with their documentation and surface vertex ids) into `dir`, atomically.
+    /// name order, with their documentation and surface vertex ids) into `dir`, all of them or none.
     ///
     /// # Errors
     ///
     /// [`TemplateError::File`] when `dir` cannot be created or a file cannot be written.
     pub fn save(&self, dir: &std::path::Path) -> Result<(), TemplateError> {
+        let mut tx = crate::io::atomic::Transaction::new();
         for t in &self.templates {
-            t.save(dir)?;
+            t.stage(&mut tx, dir)?;
         }
-        super::garment::write_json(&dir.join("body_lines.json"), &self.body_lines)
+        super::garment::stage_json(&mut tx, &dir.join("body_lines.json"), &self.body_lines)?;
+        Ok(tx.commit()?)
     }
 }
 

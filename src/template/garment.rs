@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::{Category, TemplateError};
-use crate::io::atomic::write_atomic;
+use crate::io::atomic::Transaction;
 use crate::io::FileError;
 use crate::lines::FeatureLine;
 use crate::math::Vec3;
@@ -167,16 +167,30 @@ impl Template {
     }
 
     /// Writes `<dir>/<category>.obj` (the polygons, round-trip precision) and
-    /// `<dir>/<category>.json` (lines, seams, springs, body map), each atomically. The output is a
+    /// `<dir>/<category>.json` (lines, seams, springs, body map), both or neither. The output is a
     /// pure function of the template, so rebuilding an unchanged library is byte-identical.
     ///
     /// # Errors
     ///
     /// [`TemplateError::File`] when `dir` cannot be created or a file cannot be written.
     pub fn save(&self, dir: &Path) -> Result<(), TemplateError> {
-        std::fs::create_dir_all(dir).map_err(|e| FileError::io(dir, e))?;
+        let mut tx = Transaction::new();
+        self.stage(&mut tx, dir)?;
+        Ok(tx.commit()?)
+    }
+
+    /// Stages what [`save`](Self::save) writes in `tx` (creating `dir` through it).
+    ///
+    /// # Errors
+    ///
+    /// [`TemplateError::File`] when `dir` cannot be created or a file cannot be staged.
+    pub fn stage(&self, tx: &mut Transaction, dir: &Path) -> Result<(), TemplateError> {
+        tx.create_dir_all(dir)?;
         let (obj, json) = Self::paths(dir, self.category);
-        crate::io::obj::write_obj_polygons(&obj, self.mesh.positions.as_slice(), &self.polygons)?;
+        let positions = self.mesh.positions.as_slice();
+        tx.write(&obj, |w| {
+            crate::io::obj::encode_obj_polygons(w, positions, &self.polygons)
+        })?;
         let file = TemplateFile {
             category: self.category,
             vertices: self.mesh.n_vertices(),
@@ -186,7 +200,7 @@ impl Template {
             springs: self.springs.clone(),
             body_map: self.body_map.clone(),
         };
-        write_json(&json, &file)
+        stage_json(tx, &json, &file)
     }
 
     /// Reads all nine templates from `dir`, in [`Category::ALL`]'s order.
@@ -279,7 +293,22 @@ impl Template {
 ///
 /// [`TemplateError::File`] when the file cannot be written or the value cannot be serialized.
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), TemplateError> {
-    write_atomic(path, |w| {
+    let mut tx = Transaction::new();
+    stage_json(&mut tx, path, value)?;
+    Ok(tx.commit()?)
+}
+
+/// Stages what [`write_json`] writes in `tx`.
+///
+/// # Errors
+///
+/// [`TemplateError::File`] when the file cannot be staged or the value cannot be serialized.
+pub fn stage_json<T: Serialize>(
+    tx: &mut Transaction,
+    path: &Path,
+    value: &T,
+) -> Result<(), TemplateError> {
+    tx.write(path, |w| {
         serde_json::to_writer_pretty(&mut *w, value).map_err(std::io::Error::other)?;
         w.write_all(b"\n")
     })?;

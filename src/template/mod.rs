@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 
 pub use builder::{build_library, load_body_lines, BodyLine, BodyLines, Library};
 pub use error::TemplateError;
-pub use garment::{cyclic_equal, write_json};
+pub use garment::{cyclic_equal, stage_json, write_json};
 pub use garment::{Seam, Spring, SpringKind, Template};
 
 /// The nine garment categories of the DARTs seed (Fig. 4).

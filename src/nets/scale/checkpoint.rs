@@ -15,7 +15,7 @@ use std::path::Path;
 use candle_core::{DType, Tensor};
 
 use super::model::{ScaleConfig, ScaleNet};
-use super::params::{load_safetensors, save_safetensors, tensor_of_shape, NamedTensors};
+use super::params::{load_safetensors, safetensors_bytes, tensor_of_shape, NamedTensors};
 use crate::nets::NetsError;
 
 /// The up blocks that carry a (conditional) batch norm.
@@ -65,15 +65,21 @@ impl ScaleNet {
     ///
     /// # Errors
     /// [`NetsError::File`] when `path` cannot be written.
-    pub fn save(
-        &self,
-        path: &Path,
-        mut metadata: HashMap<String, String>,
-    ) -> Result<(), NetsError> {
+    pub fn save(&self, path: &Path, metadata: HashMap<String, String>) -> Result<(), NetsError> {
+        let bytes = self.to_bytes(metadata)?;
+        crate::io::atomic::write_atomic(path, |w| std::io::Write::write_all(w, &bytes))?;
+        Ok(())
+    }
+
+    /// The bytes of the file [`save`](Self::save) writes.
+    ///
+    /// # Errors
+    /// [`NetsError::Tensor`] when a tensor cannot be serialized.
+    pub fn to_bytes(&self, mut metadata: HashMap<String, String>) -> Result<Vec<u8>, NetsError> {
         let config =
             serde_json::to_string(&self.config).map_err(|e| NetsError::Invalid(e.to_string()))?;
         metadata.insert(CONFIG_KEY.into(), config);
-        save_safetensors(path, &self.params.tensors(), metadata)
+        safetensors_bytes(&self.params.tensors(), metadata)
     }
 }
 

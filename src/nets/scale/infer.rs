@@ -9,7 +9,6 @@
 //! body's own frame (decimetres, Y up, facing +Z), where the garment templates and the rest body
 //! are. Global translation and orientation of a motion frame are dropped, as in training.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use super::picture::points_picture;
@@ -17,7 +16,7 @@ use super::{PhaseTimes, Sampling, ScaleModel};
 use crate::anim::{
     load_rigged_body, motion_for, skin_positions, Bvh, Pose, Rig, SkinWeights, SkinningMethod,
 };
-use crate::io::atomic::{write_atomic_all, Fill};
+use crate::io::atomic::Transaction;
 use crate::io::ply::encode_oriented_ply;
 use crate::math::Vec3;
 use crate::mesh::TriMesh;
@@ -221,34 +220,32 @@ pub fn infer_positions(
 
 /// Writes `inference` as an oriented PLY at `ply` ([`crate::io::ply::write_oriented_ply`]'s
 /// layout) and, when `png` is given, its picture ([`points_picture`], body absent), both or
-/// neither ([`write_atomic_all`]).
+/// neither (a [`Transaction`]; missing folders are made and removed again on failure).
 ///
 /// # Errors
 /// [`crate::io::FileError::Io`] naming the file that could not be written (neither then
 /// appears).
 pub fn write_inference(inference: &Inference, ply: &Path, png: Option<&Path>) -> crate::Result<()> {
     let p = &inference.patches;
-    let mut files: Vec<(&Path, Fill<'_>)> = vec![(
-        ply,
-        Box::new(|w| {
-            encode_oriented_ply(
-                w,
-                &p.points.points,
-                &p.points.normals,
-                &p.points.colors,
-                &p.triangles,
-            )
-        }),
-    )];
+    let mut tx = Transaction::new();
+    for path in std::iter::once(ply).chain(png) {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            tx.create_dir_all(dir)?;
+        }
+    }
+    tx.write(ply, |w| {
+        encode_oriented_ply(
+            w,
+            &p.points.points,
+            &p.points.normals,
+            &p.points.colors,
+            &p.triangles,
+        )
+    })?;
     if let Some(png) = png {
         let bytes = encode_png(&points_picture(&p.points, None, PICTURE_SIZE, SPLAT_PX))
             .map_err(|e| crate::io::FileError::io(png, e))?;
-        files.push((png, Box::new(move |w| w.write_all(&bytes))));
+        tx.write_bytes(png, &bytes)?;
     }
-    for (path, _) in &files {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|e| crate::io::FileError::io(dir, e))?;
-        }
-    }
-    Ok(write_atomic_all(files)?)
+    Ok(tx.commit()?)
 }

@@ -21,7 +21,9 @@ pub use fast_softplus::{bias_softplus_rows, softplus_f32};
 pub use layers::{BN_EPS, BN_MOMENTUM};
 pub use metrics::{cloud_metrics, CloudMetrics};
 pub use model::{Decoder, ScaleConfig, ScaleNet, ScaleOutput, Unet};
-pub use params::{load_safetensors, save_safetensors, NamedTensors, Params, Role};
+pub use params::{
+    load_safetensors, safetensors_bytes, save_safetensors, NamedTensors, Params, Role,
+};
 pub use predictor::{convention_name, ModelInputs, PhaseTimes, Prediction, Sampling, ScaleModel};
 pub use predictor::{CONVENTION_KEY, RESOLUTION_KEY, UNITS_KEY};
 pub use train::{train, StepLoss, TrainOptions, RNG_KEY, STEP_KEY};

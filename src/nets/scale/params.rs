@@ -168,6 +168,19 @@ pub fn save_safetensors(
     tensors: &BTreeMap<String, Tensor>,
     metadata: HashMap<String, String>,
 ) -> Result<(), NetsError> {
+    let bytes = safetensors_bytes(tensors, metadata)?;
+    crate::io::atomic::write_atomic(path, |w| std::io::Write::write_all(w, &bytes))?;
+    Ok(())
+}
+
+/// The bytes of the safetensors file [`save_safetensors`] writes.
+///
+/// # Errors
+/// [`NetsError::Tensor`] when a tensor cannot be read back or serialized.
+pub fn safetensors_bytes(
+    tensors: &BTreeMap<String, Tensor>,
+    metadata: HashMap<String, String>,
+) -> Result<Vec<u8>, NetsError> {
     let mut raw: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::with_capacity(tensors.len());
     for (k, t) in tensors {
         let v = t.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
@@ -182,10 +195,7 @@ pub fn save_safetensors(
                 .map_err(|e| NetsError::Tensor(e.to_string()))
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let bytes = safetensors::serialize(views, Some(metadata))
-        .map_err(|e| NetsError::Tensor(e.to_string()))?;
-    crate::io::atomic::write_atomic(path, |w| std::io::Write::write_all(w, &bytes))?;
-    Ok(())
+    safetensors::serialize(views, Some(metadata)).map_err(|e| NetsError::Tensor(e.to_string()))
 }
 
 /// Reads every tensor of the safetensors file `path`, with its metadata.

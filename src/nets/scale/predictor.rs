@@ -181,14 +181,24 @@ impl ScaleModel {
     ///
     /// # Errors
     /// [`NetsError::File`] when `path` cannot be written.
-    pub fn save(&self, path: &Path, mut extra: HashMap<String, String>) -> Result<(), NetsError> {
+    pub fn save(&self, path: &Path, extra: HashMap<String, String>) -> Result<(), NetsError> {
+        let bytes = self.to_bytes(extra)?;
+        crate::io::atomic::write_atomic(path, |w| std::io::Write::write_all(w, &bytes))?;
+        Ok(())
+    }
+
+    /// The bytes of the file [`save`](Self::save) writes.
+    ///
+    /// # Errors
+    /// [`NetsError::Tensor`] when a tensor cannot be serialized.
+    pub fn to_bytes(&self, mut extra: HashMap<String, String>) -> Result<Vec<u8>, NetsError> {
         extra.insert(RESOLUTION_KEY.into(), self.raster.resolution().to_string());
         extra.insert(
             CONVENTION_KEY.into(),
             convention_name(self.convention).into(),
         );
         extra.insert(UNITS_KEY.into(), self.meters_per_unit.to_string());
-        self.net.save(path, extra)
+        self.net.to_bytes(extra)
     }
 
     /// The network's inputs for the body at `positions`: the positional map `[1, 3, R, R]`

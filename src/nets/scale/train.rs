@@ -17,7 +17,7 @@ use candle_core::{DType, Device, Tensor, Var, D};
 
 use super::layers::normalize_last;
 use super::metrics::nearest;
-use super::params::{load_safetensors, save_safetensors, tensor_of_shape};
+use super::params::{load_safetensors, safetensors_bytes, tensor_of_shape};
 use super::predictor::{ModelInputs, ScaleModel};
 use crate::math::Vec3;
 use crate::nets::{NetsError, ScaleDataset, Split};
@@ -421,8 +421,15 @@ pub fn train(
             let mut meta = HashMap::new();
             meta.insert(STEP_KEY.to_string(), (step + 1).to_string());
             meta.insert(RNG_KEY.to_string(), rng.state().to_string());
-            save_safetensors(&adam_path(path), &adam.tensors(), HashMap::new())?;
-            model.save(path, meta)?;
+            // The optimizer state and the model appear together: a resumed run never pairs a
+            // model with the moments of another step.
+            let mut tx = crate::io::atomic::Transaction::new();
+            tx.write_bytes(
+                &adam_path(path),
+                &safetensors_bytes(&adam.tensors(), HashMap::new())?,
+            )?;
+            tx.write_bytes(path, &model.to_bytes(meta)?)?;
+            tx.commit()?;
         }
     }
     model.refresh()?;
