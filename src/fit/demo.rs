@@ -4,15 +4,17 @@
 
 use std::path::{Path, PathBuf};
 
+use super::collision::project_out;
 use super::files::stage_target_lines;
 use super::from_files::{fit_targets_into, FitFiles};
 use super::picture::fits_picture;
 use super::variations::reshape_line;
-use super::{Fit, FitOptions};
+use super::{Fit, FitError, FitOptions};
 use crate::io::atomic::Transaction;
 use crate::io::FileError;
 use crate::lines::FeatureLine;
 use crate::math::Vec3;
+use crate::query::SurfaceQuery;
 use crate::render::encode_png;
 use crate::template::{Category, Template, TemplateError};
 
@@ -82,8 +84,34 @@ pub fn demo_targets(t: &Template, library: &Path) -> crate::Result<Vec<FeatureLi
     })
 }
 
+/// `lines` with every point that lies closer to the body than `clearance` (or inside it) moved
+/// along the signed distance's gradient onto the clearance surface: a widened, lowered line must
+/// not sink into the hips, where no garment can follow it.
+///
+/// # Errors
+/// When the body cannot be queried.
+pub fn lift_out_of(
+    body: &SurfaceQuery,
+    mut lines: Vec<FeatureLine>,
+    clearance: f64,
+) -> Result<Vec<FeatureLine>, FitError> {
+    for line in &mut lines {
+        let keep = vec![false; line.points.len()];
+        project_out(
+            body,
+            &mut line.points,
+            &keep,
+            -2.0 * clearance,
+            2.0 * clearance,
+            12,
+        )?;
+    }
+    Ok(lines)
+}
+
 /// Runs the fits of [`DEMO_FITS`] with the bundled data under `root` (`data/templates`,
-/// `data/makehuman/body_apose.obj`) and default [`FitOptions`]: one folder per fit in `dir`
+/// `data/makehuman/body_apose.obj`) and default [`FitOptions`], the targets of [`demo_targets`]
+/// lifted out of the body ([`lift_out_of`]): one folder per fit in `dir`
 /// (`targets.json` and the outputs of [`super::fit_files`]) and the overview `dir/fits.png`, all
 /// staged in `tx` (committed by the caller). Returns the
 /// fits and the overview's path. `progress` is called with the category, the iteration and the
@@ -101,11 +129,13 @@ pub fn demo_fits(
     let library = root.join("data/templates");
     let body_path = root.join("data/makehuman/body_apose.obj");
     let body = crate::io::read_trimesh(&body_path)?;
+    let body_query = SurfaceQuery::new(&body)?;
+    let clearance = FitOptions::default().clearance;
     let mut fits = Vec::with_capacity(DEMO_FITS.len());
     let mut targets = Vec::with_capacity(DEMO_FITS.len());
     for (name, category) in DEMO_FITS {
         let t = Template::load(&library, category)?;
-        let lines = demo_targets(&t, &library)?;
+        let lines = lift_out_of(&body_query, demo_targets(&t, &library)?, clearance)?;
         let out = dir.join(name);
         tx.create_dir_all(&out)?;
         let lines_path = out.join("targets.json");
