@@ -6,6 +6,9 @@
 //! - `DARTS_FUZZ_TIMEOUT_MS` (default 10000): per-input timeout; a slower input aborts the run
 //!   after printing the seed and the iteration that reproduce it.
 //! - `DARTS_FUZZ_SEED` (default: from the clock): the generator seed, printed at the start.
+//! - `DARTS_FUZZ_SAVE_AT=N`: writes input N to `target/fuzz-failures/` before running it (to
+//!   keep an input that a timeout reported with its seed and iteration).
+//! - `DARTS_FUZZ_INPUT=FILE`: runs each selected target once, on FILE, instead of fuzzing.
 //! - Single allocations above 4 GiB are refused (the run aborts): a count read from a file must
 //!   never drive one.
 //!
@@ -194,8 +197,17 @@ fn fuzz(name: &str, exts: &[&str], target: impl Fn(&[u8])) -> u64 {
 /// Runs `target` on mutations of `seeds` for the time budget; returns the executions.
 fn fuzz_from(name: &str, seeds: Vec<Vec<u8>>, target: impl Fn(&[u8])) -> u64 {
     assert!(!seeds.is_empty(), "fuzz {name}: no seed");
+    if let Ok(file) = std::env::var("DARTS_FUZZ_INPUT") {
+        let input = std::fs::read(&file).expect("DARTS_FUZZ_INPUT names a readable file");
+        target(&input);
+        println!("fuzz {name}: {file} ran without a panic");
+        return 1;
+    }
     let budget = Duration::from_secs(env_u64("DARTS_FUZZ_SECONDS", 1));
     let timeout = Duration::from_millis(env_u64("DARTS_FUZZ_TIMEOUT_MS", 10_000));
+    let save_at = std::env::var("DARTS_FUZZ_SAVE_AT")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok());
     let seed = env_u64(
         "DARTS_FUZZ_SEED",
         std::time::SystemTime::now()
@@ -241,15 +253,16 @@ fn fuzz_from(name: &str, seeds: Vec<Vec<u8>>, target: impl Fn(&[u8])) -> u64 {
             .expect("a strategy without filters")
             .current();
         let input = apply(&seeds[k], &muts);
+        if save_at == Some(runs) {
+            let p = save(&input, &format!("{name}-{seed}-{runs}.bin"));
+            println!("fuzz {name}: input {runs} saved to {}", p.display());
+        }
         iteration.store(runs, Ordering::Relaxed);
         started.store(t0.elapsed().as_millis() as u64 + 1, Ordering::Release);
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| target(&input)));
         started.store(0, Ordering::Release);
         if r.is_err() {
-            let dir = root().join("target/fuzz-failures");
-            std::fs::create_dir_all(&dir).unwrap();
-            let p = dir.join(format!("{name}-{seed}-{runs}.bin"));
-            std::fs::write(&p, &input).unwrap();
+            let p = save(&input, &format!("{name}-{seed}-{runs}.bin"));
             panic!(
                 "fuzz {name}: input {runs} panicked; saved to {}",
                 p.display()
@@ -262,6 +275,15 @@ fn fuzz_from(name: &str, seeds: Vec<Vec<u8>>, target: impl Fn(&[u8])) -> u64 {
         start.elapsed().as_secs_f64()
     );
     runs
+}
+
+/// Writes a fuzz input into `target/fuzz-failures/NAME`; returns its path.
+fn save(input: &[u8], name: &str) -> PathBuf {
+    let dir = root().join("target/fuzz-failures");
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, input).unwrap();
+    p
 }
 
 /// Writes `bytes` to a per-thread file with extension `ext` (for readers that take a path).

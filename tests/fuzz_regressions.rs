@@ -458,6 +458,36 @@ fn scale_checkpoint_sizes_are_bounded_by_the_file() {
     }
 }
 
+/// PyTorch checkpoints that made the pickle reader allocate 1.6 GB for a string of 610 bytes
+/// (found by the fuzz campaign), build an object DAG of 2^40 paths, or read a tensor beyond its
+/// storage: each is refused with the file and what is wrong, before any large allocation.
+#[cfg(feature = "nets")]
+#[test]
+fn pytorch_checkpoints_are_read_with_bounded_resources() {
+    use darts::nets::torch_file::read_state_dict;
+    use darts::nets::NetsError;
+    for (name, want) in [
+        (
+            "pt_string_length_1694498821.pt",
+            "opcode 0x58 at byte 6: 1694498821 bytes wanted, 610 remain",
+        ),
+        ("pt_doubling_memo.pt", "no dict under `model_state`"),
+        (
+            "pt_tensor_beyond_storage.pt",
+            "tensor `unet.conv1.weight`: elements 0..3000000000 of a storage of 54 (216 bytes)",
+        ),
+    ] {
+        match read_state_dict(&repro(name), Some("model_state")) {
+            Err(e @ NetsError::BadFile { .. }) => {
+                let msg = e.to_string();
+                assert!(msg.contains(name) && msg.contains(want), "{name}: {msg}");
+            }
+            Err(e) => panic!("{name}: expected a bad-file error, got {e}"),
+            Ok(t) => panic!("{name}: read {} tensors", t.len()),
+        }
+    }
+}
+
 /// A target line with one point at 1e308 used to fit with "line error 0.00 mm": a point beyond
 /// 100 template diagonals is refused, naming the file, the line and the point.
 #[test]

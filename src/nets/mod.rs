@@ -13,6 +13,7 @@ mod frames;
 mod patches;
 mod posmap;
 pub mod scale;
+pub mod torch_file;
 mod upsample;
 mod uv_layout;
 

@@ -104,8 +104,7 @@ fn read_tensors(path: &Path) -> Result<HashMap<String, Tensor>, NetsError> {
                 )
                 .into());
             }
-            candle_core::pickle::read_all_with_key(path, Some("model_state"))
-                .map_err(|e| bad(format!("not a PyTorch checkpoint with `model_state`: {e}")))?
+            crate::nets::torch_file::read_state_dict(path, Some("model_state"))?
                 .into_iter()
                 .collect()
         }
@@ -123,10 +122,6 @@ fn read_tensors(path: &Path) -> Result<HashMap<String, Tensor>, NetsError> {
 
 /// The official latent code `[256]` from its file (`latent_codes.weight`, `[1, 256]`).
 fn read_latent(path: &Path) -> Result<Tensor, NetsError> {
-    let bad = |m: String| NetsError::BadFile {
-        path: path.to_path_buf(),
-        message: m,
-    };
     if !path.is_file() {
         return Err(crate::io::FileError::io(
             path,
@@ -134,12 +129,7 @@ fn read_latent(path: &Path) -> Result<Tensor, NetsError> {
         )
         .into());
     }
-    let tensors =
-        candle_core::pickle::read_all_with_key(path, Some("latent_codes")).map_err(|e| {
-            bad(format!(
-                "not an official latent file with `latent_codes`: {e}"
-            ))
-        })?;
+    let tensors = crate::nets::torch_file::read_state_dict(path, Some("latent_codes"))?;
     let (_, w) = tensors
         .into_iter()
         .find(|(k, _)| k == "weight")
