@@ -12,6 +12,7 @@ mod error;
 mod frames;
 mod patches;
 mod posmap;
+pub mod regress;
 pub mod scale;
 mod upsample;
 mod uv_layout;

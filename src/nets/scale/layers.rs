@@ -20,19 +20,86 @@ pub const BN_MOMENTUM: f64 = 0.1;
 
 /// Every `step`-th entry of axis `dim` from `start`, `count` of them (`start + step * count`
 /// must not exceed the axis).
-fn strided(x: &Tensor, dim: usize, start: usize, count: usize) -> Result<Tensor, NetsError> {
+fn strided(
+    x: &Tensor,
+    dim: usize,
+    start: usize,
+    count: usize,
+    step: usize,
+) -> Result<Tensor, NetsError> {
+    let y = x.narrow(dim, start, step * count)?;
+    if step == 1 {
+        return Ok(y);
+    }
     let mut shape = x.dims().to_vec();
-    let y = x.narrow(dim, start, 2 * count)?;
     shape[dim] = count;
-    shape.insert(dim + 1, 2);
+    shape.insert(dim + 1, step);
     Ok(y.reshape(shape.as_slice())?
         .narrow(dim + 1, 0, 1)?
         .squeeze(dim + 1)?)
 }
 
+/// The `kh x kw` patches of `x` `[B, C, H, W]` at stride `stride` with `padding` zeros on every
+/// side, as `[B, C, kh * kw, OH, OW]` (taps row major), `OH = (H + 2 padding - kh) / stride + 1`
+/// (the same for `OW`). Zero padding: a max pool over it equals PyTorch's (`-inf` padding) only on
+/// non-negative inputs.
+pub fn patches(
+    x: &Tensor,
+    [kh, kw]: [usize; 2],
+    stride: usize,
+    padding: usize,
+) -> Result<Tensor, NetsError> {
+    let (_, _, h, w) = x.dims4()?;
+    if stride == 0 || kh == 0 || kw == 0 || h + 2 * padding < kh || w + 2 * padding < kw {
+        return Err(NetsError::Invalid(format!(
+            "a {kh}x{kw} window at stride {stride} with padding {padding} does not fit a {h}x{w} map"
+        )));
+    }
+    let (oh, ow) = (
+        (h + 2 * padding - kh) / stride + 1,
+        (w + 2 * padding - kw) / stride + 1,
+    );
+    // Extra zeros at the end so that every tap can take `stride * count` entries.
+    let extra = |n: usize, k: usize, o: usize| (k - 1 + stride * o).saturating_sub(n + 2 * padding);
+    let xp = x
+        .pad_with_zeros(2, padding, padding + extra(h, kh, oh))?
+        .pad_with_zeros(3, padding, padding + extra(w, kw, ow))?;
+    let mut taps = Vec::with_capacity(kh * kw);
+    for ky in 0..kh {
+        let rows = strided(&xp, 2, ky, oh, stride)?;
+        for kx in 0..kw {
+            taps.push(strided(&rows, 3, kx, ow, stride)?);
+        }
+    }
+    Ok(Tensor::stack(&taps, 2)?)
+}
+
+/// `conv2d(x, w, stride, padding)` (no bias) for a kernel `w` `[out, in, kh, kw]`, by im2col.
+///
+/// # Errors
+/// [`NetsError::Shape`] when `w`'s input channels differ from `x`'s, [`NetsError::Invalid`]
+/// when the window does not fit the map.
+pub fn conv2d(x: &Tensor, w: &Tensor, stride: usize, padding: usize) -> Result<Tensor, NetsError> {
+    let (b, c, _, _) = x.dims4()?;
+    let (o, ci, kh, kw) = w.dims4()?;
+    if ci != c {
+        return Err(NetsError::Shape {
+            what: "convolution weight".into(),
+            expected: vec![o, c, kh, kw],
+            got: w.dims().to_vec(),
+        });
+    }
+    let cols = patches(x, [kh, kw], stride, padding)?;
+    let (oh, ow) = (cols.dim(3)?, cols.dim(4)?);
+    // [B, C, K, OH, OW] -> [B, C * K, OH * OW], C major as the weight's [in, kh, kw].
+    let cols = cols.reshape((b, c * kh * kw, oh * ow))?;
+    let wm = w.reshape((o, c * kh * kw))?;
+    Ok(wm.broadcast_matmul(&cols)?.reshape((b, o, oh, ow))?)
+}
+
 /// `conv2d(x, w, stride 2, padding 1)` for a 4x4 kernel `w` `[out, in, 4, 4]`, by im2col.
 pub fn conv4x4_stride2(x: &Tensor, w: &Tensor) -> Result<Tensor, NetsError> {
-    let (b, c, h, wd) = x.dims4()?;
+    let (_, c, h, wd) = x.dims4()?;
     let (o, ci, kh, kw) = w.dims4()?;
     if ci != c || kh != 4 || kw != 4 || h % 2 != 0 || wd % 2 != 0 {
         return Err(NetsError::Shape {
@@ -41,20 +108,7 @@ pub fn conv4x4_stride2(x: &Tensor, w: &Tensor) -> Result<Tensor, NetsError> {
             got: w.dims().to_vec(),
         });
     }
-    let (oh, ow) = (h / 2, wd / 2);
-    // One extra zero row and column at the end so every tap can take 2 * oh entries.
-    let xp = x.pad_with_zeros(2, 1, 2)?.pad_with_zeros(3, 1, 2)?;
-    let mut taps = Vec::with_capacity(16);
-    for ky in 0..4 {
-        let rows = strided(&xp, 2, ky, oh)?;
-        for kx in 0..4 {
-            taps.push(strided(&rows, 3, kx, ow)?);
-        }
-    }
-    // [B, C, 16, OH, OW] -> [B, C * 16, OH * OW], C major as the weight's [in, 4, 4].
-    let cols = Tensor::stack(&taps, 2)?.reshape((b, c * 16, oh * ow))?;
-    let wm = w.reshape((o, c * 16))?;
-    Ok(wm.broadcast_matmul(&cols)?.reshape((b, o, oh, ow))?)
+    conv2d(x, w, 2, 1)
 }
 
 /// Shifts axis `dim` by `by` in `{-1, 0, 1}` (`y[i] = x[i - by]`), zero filled.

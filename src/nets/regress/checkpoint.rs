@@ -1,0 +1,72 @@
+//! Saving and loading regressor weights: darts' safetensors files with the [`RegressConfig`] as
+//! JSON in the header (key [`CONFIG_KEY`]).
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use super::config::RegressConfig;
+use super::error::RegressError;
+use super::model::RegressNet;
+use crate::nets::scale::params::{load_safetensors, save_safetensors};
+
+/// Metadata key of the regressor's weights files holding its [`RegressConfig`] as JSON.
+pub const CONFIG_KEY: &str = "darts.regress.config";
+
+impl RegressNet {
+    /// Saves every tensor into the safetensors file `path` (atomically), with the configuration
+    /// and `metadata` in its header.
+    ///
+    /// # Errors
+    /// [`RegressError::Nets`] when `path` cannot be written.
+    pub fn save(
+        &self,
+        path: &Path,
+        mut metadata: HashMap<String, String>,
+    ) -> Result<(), RegressError> {
+        let config =
+            serde_json::to_string(&self.config).map_err(|e| RegressError::Config(e.to_string()))?;
+        metadata.insert(CONFIG_KEY.into(), config);
+        Ok(save_safetensors(path, &self.params.tensors(), metadata)?)
+    }
+
+    /// Loads the network saved in `path`, of the configuration its header names.
+    ///
+    /// # Errors
+    /// [`RegressError::NotRegressWeights`] when the header has no or an unreadable
+    /// configuration, [`RegressError::Config`] when it is out of range, [`RegressError::Nets`]
+    /// when the file cannot be read or a tensor is missing, extra, of another shape (naming it
+    /// and both shapes) or non-finite.
+    pub fn load(path: &Path) -> Result<Self, RegressError> {
+        Self::load_inner(path, None)
+    }
+
+    /// Loads the network saved in `path`, which must be of configuration `expected`.
+    ///
+    /// # Errors
+    /// [`RegressError::ConfigMismatch`] when the file is for another configuration (both named),
+    /// and the errors of [`RegressNet::load`].
+    pub fn load_expecting(path: &Path, expected: &RegressConfig) -> Result<Self, RegressError> {
+        Self::load_inner(path, Some(expected))
+    }
+
+    fn load_inner(path: &Path, expected: Option<&RegressConfig>) -> Result<Self, RegressError> {
+        let (tensors, metadata) = load_safetensors(path)?;
+        let not_ours = |why: String| RegressError::NotRegressWeights {
+            path: path.to_path_buf(),
+            why,
+        };
+        let json = metadata
+            .get(CONFIG_KEY)
+            .ok_or_else(|| not_ours(format!("its header has no `{CONFIG_KEY}`")))?;
+        let config: RegressConfig =
+            serde_json::from_str(json).map_err(|e| not_ours(format!("`{CONFIG_KEY}`: {e}")))?;
+        if let Some(want) = expected {
+            if *want != config {
+                return Err(RegressError::mismatch(path, want, &config));
+            }
+        }
+        let net = RegressNet::new(config, 0)?;
+        net.params.load(&tensors, path)?;
+        Ok(net)
+    }
+}

@@ -1,0 +1,94 @@
+//! The error of the feature-line regressor.
+
+use std::path::PathBuf;
+
+use super::config::RegressConfig;
+use crate::nets::NetsError;
+
+/// Why the regressor could not be built, loaded or run.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RegressError {
+    /// The images are not `[B, channels, height, width]` as the configuration expects.
+    #[error("images: expected [B, {channels}, {height}, {width}], got {got:?}")]
+    Image {
+        /// Channels the network takes.
+        channels: usize,
+        /// Image height it takes, pixels.
+        height: usize,
+        /// Image width it takes, pixels.
+        width: usize,
+        /// The shape given.
+        got: Vec<usize>,
+    },
+    /// Not one camera per image.
+    #[error("expected one camera per image ({images}), got {cameras}")]
+    CameraCount {
+        /// Images in the batch.
+        images: usize,
+        /// Cameras given.
+        cameras: usize,
+    },
+    /// A camera that does not fit its image (its size differs from the image's).
+    #[error("camera {index}: {why}")]
+    Camera {
+        /// The camera's position in the batch.
+        index: usize,
+        /// What is wrong with it.
+        why: String,
+    },
+    /// The template lines are unusable: no line, a line slot out of range or repeated, too few
+    /// points, a non-finite coordinate.
+    #[error("template lines: {0}")]
+    Lines(String),
+    /// A weights file for another configuration than the one asked for.
+    #[error(
+        "{}: the weights are for another configuration ({}), expected {}",
+        path.display(), found, expected
+    )]
+    ConfigMismatch {
+        /// The weights file.
+        path: PathBuf,
+        /// The configuration asked for (JSON).
+        expected: String,
+        /// The configuration the file holds (JSON).
+        found: String,
+    },
+    /// A weights file that is not a regressor's (no configuration in its header), or whose
+    /// configuration cannot be read.
+    #[error("{}: not feature-line regressor weights: {why}", path.display())]
+    NotRegressWeights {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        why: String,
+    },
+    /// A configuration value out of its range (names it).
+    #[error("configuration: {0}")]
+    Config(String),
+    /// A tensor, shape or checkpoint error of the shared network framework.
+    #[error(transparent)]
+    Nets(#[from] NetsError),
+}
+
+impl From<candle_core::Error> for RegressError {
+    fn from(e: candle_core::Error) -> Self {
+        Self::Nets(NetsError::from(e))
+    }
+}
+
+impl RegressError {
+    /// The mismatch of `expected` and the configuration `found` in `path`.
+    pub(crate) fn mismatch(
+        path: &std::path::Path,
+        expected: &RegressConfig,
+        found: &RegressConfig,
+    ) -> Self {
+        let json = |c: &RegressConfig| serde_json::to_string(c).unwrap_or_else(|e| e.to_string());
+        Self::ConfigMismatch {
+            path: path.to_path_buf(),
+            expected: json(expected),
+            found: json(found),
+        }
+    }
+}

@@ -1,0 +1,23 @@
+//! The feature-line regressor of the DARTs seed (sections 2-3.2): from one garment image and its
+//! camera, the garment's category and its template's feature lines moved onto the image, the
+//! handles `darts fit` deforms the template to.
+
+pub mod backbone;
+pub mod checkpoint;
+pub mod config;
+pub mod error;
+pub mod gconv;
+pub mod graph;
+pub mod model;
+pub mod pool;
+pub mod stm;
+
+pub use backbone::{Backbone, Conv, ConvNorm, ResBlock};
+pub use checkpoint::CONFIG_KEY;
+pub use config::{BackboneConfig, BlockKind, RegressConfig};
+pub use error::RegressError;
+pub use gconv::{Crb, CrbOutput, GConv, GResBlock, VertexHead};
+pub use graph::{LineSpan, TemplateLines};
+pub use model::{RegressNet, RegressOutput};
+pub use pool::{pool_features, sample_bilinear, CameraBatch, MIN_DEPTH};
+pub use stm::{GcnStm, ImageStm};
