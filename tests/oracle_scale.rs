@@ -10,6 +10,8 @@
 
 mod common;
 
+use common::relative;
+
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -31,23 +33,6 @@ fn tensors(name: &str) -> HashMap<String, Tensor> {
 fn get<'a>(map: &'a HashMap<String, Tensor>, key: &str) -> &'a Tensor {
     map.get(key)
         .unwrap_or_else(|| panic!("fixture lacks {key}"))
-}
-
-/// `max |a - b| / max |b|`.
-fn relative(a: &Tensor, b: &Tensor) -> f64 {
-    assert_eq!(a.dims(), b.dims(), "shapes differ");
-    let a = a.to_dtype(DType::F64).unwrap();
-    let b = b.to_dtype(DType::F64).unwrap();
-    let max_abs = |t: &Tensor| {
-        t.abs()
-            .unwrap()
-            .max_all()
-            .unwrap()
-            .to_scalar::<f64>()
-            .unwrap()
-    };
-    let (diff, scale) = (max_abs(&(&a - &b).unwrap()), max_abs(&b));
-    diff / scale.max(f64::MIN_POSITIVE)
 }
 
 struct Input {

@@ -87,3 +87,22 @@ pub fn assert_oracle_triangles(name: &str, mesh: &TriMesh, npz: &mut Npz) {
         "{name}: triangles differ from the oracle's"
     );
 }
+
+/// `max |a - b| / max |b|` of two tensors of the same shape (the oracle tests' relative error).
+#[cfg(feature = "nets")]
+pub fn relative(a: &candle_core::Tensor, b: &candle_core::Tensor) -> f64 {
+    use candle_core::DType;
+    assert_eq!(a.dims(), b.dims(), "shapes differ");
+    let a = a.to_dtype(DType::F64).unwrap();
+    let b = b.to_dtype(DType::F64).unwrap();
+    let max_abs = |t: &candle_core::Tensor| {
+        t.abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f64>()
+            .unwrap()
+    };
+    let (diff, scale) = (max_abs(&(&a - &b).unwrap()), max_abs(&b));
+    diff / scale.max(f64::MIN_POSITIVE)
+}

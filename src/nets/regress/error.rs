@@ -37,6 +37,9 @@ pub enum RegressError {
         /// What is wrong with it.
         why: String,
     },
+    /// A camera that could not be read or is invalid (see [`crate::camera::CameraError`]).
+    #[error(transparent)]
+    CameraFile(#[from] crate::camera::CameraError),
     /// The template lines are unusable: no line, a line slot out of range or repeated, too few
     /// points, a non-finite coordinate.
     #[error("template lines: {0}")]
