@@ -404,17 +404,34 @@ fn sorted_of(net: &RegressNet) -> std::collections::BTreeMap<String, Tensor> {
 fn forward_time_of_one_128_image_with_the_small_backbone() {
     let config = RegressConfig::default();
     let net = RegressNet::new(config.clone(), 7).unwrap();
-    let lines = template_lines(config.slots);
     let (x, cams) = (images(1, 3, 128, 128), cameras(&config, 1));
-    net.forward(&x, &cams, &lines, false).unwrap();
-    let runs = 5;
-    let t = std::time::Instant::now();
-    for _ in 0..runs {
+    // The test lines, and four loops of 400 vertices (a template's lines upsampled by ~13).
+    let loops: Vec<FeatureLine> = (0..4)
+        .map(|k| {
+            circle(
+                "loop",
+                400,
+                0.2 + 0.05 * k as f64,
+                0.1 * k as f64 - 0.2,
+                true,
+            )
+        })
+        .collect();
+    let dense: Vec<(usize, &FeatureLine)> = loops.iter().enumerate().collect();
+    for lines in [
+        template_lines(config.slots),
+        TemplateLines::new(&dense, config.slots).unwrap(),
+    ] {
         net.forward(&x, &cams, &lines, false).unwrap();
+        let runs = 5;
+        let t = std::time::Instant::now();
+        for _ in 0..runs {
+            net.forward(&x, &cams, &lines, false).unwrap();
+        }
+        let ms = t.elapsed().as_secs_f64() * 1e3 / runs as f64;
+        println!(
+            "forward of one 128x128 image, small backbone, {} vertices: {ms:.1} ms",
+            lines.n_vertices()
+        );
     }
-    let ms = t.elapsed().as_secs_f64() * 1e3 / runs as f64;
-    println!(
-        "forward of one 128x128 image, small backbone, {} vertices: {ms:.1} ms",
-        lines.n_vertices()
-    );
 }

@@ -117,6 +117,18 @@ def linear(conv, x):
     return F.linear(x, conv.weight.squeeze(-1), conv.bias)
 
 
+def add_downsample(block, cin, out, stride):
+    """torchvision's 1x1 projection of a block's input, when the block changes its shape."""
+    if stride != 1 or cin != out:
+        block.downsample = nn.Sequential(nn.Conv2d(cin, out, 1, stride, bias=False),
+                                         nn.BatchNorm2d(out))
+
+
+def residual(block, x, y):
+    """relu(y + the block's input, projected when it has a downsample)."""
+    return F.relu(y + (block.downsample(x) if hasattr(block, "downsample") else x))
+
+
 class BasicBlock(nn.Module):
     def __init__(self, cin, width, stride):
         super().__init__()
@@ -124,14 +136,10 @@ class BasicBlock(nn.Module):
         self.bn1 = nn.BatchNorm2d(width)
         self.conv2 = nn.Conv2d(width, width, 3, 1, 1, bias=False)
         self.bn2 = nn.BatchNorm2d(width)
-        if stride != 1 or cin != width:
-            self.downsample = nn.Sequential(nn.Conv2d(cin, width, 1, stride, bias=False),
-                                            nn.BatchNorm2d(width))
+        add_downsample(self, cin, width, stride)
 
     def forward(self, x):
-        y = self.bn2(self.conv2(F.relu(self.bn1(self.conv1(x)))))
-        skip = self.downsample(x) if hasattr(self, "downsample") else x
-        return F.relu(y + skip)
+        return residual(self, x, self.bn2(self.conv2(F.relu(self.bn1(self.conv1(x))))))
 
 
 class Bottleneck(nn.Module):
@@ -144,16 +152,12 @@ class Bottleneck(nn.Module):
         self.bn2 = nn.BatchNorm2d(width)
         self.conv3 = nn.Conv2d(width, out, 1, 1, 0, bias=False)
         self.bn3 = nn.BatchNorm2d(out)
-        if stride != 1 or cin != out:
-            self.downsample = nn.Sequential(nn.Conv2d(cin, out, 1, stride, bias=False),
-                                            nn.BatchNorm2d(out))
+        add_downsample(self, cin, out, stride)
 
     def forward(self, x):
         y = F.relu(self.bn1(self.conv1(x)))
         y = F.relu(self.bn2(self.conv2(y)))
-        y = self.bn3(self.conv3(y))
-        skip = self.downsample(x) if hasattr(self, "downsample") else x
-        return F.relu(y + skip)
+        return residual(self, x, self.bn3(self.conv3(y)))
 
 
 class Backbone(nn.Module):

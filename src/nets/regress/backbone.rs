@@ -4,7 +4,7 @@
 use candle_core::{Tensor, Var};
 
 use super::config::{BackboneConfig, BlockKind};
-use crate::nets::scale::layers::{conv2d, patches, Norm};
+use crate::nets::scale::layers::{add_channel_bias, conv2d, optional_bias, patches, Norm};
 use crate::nets::scale::params::{Init, Params, Role};
 use crate::nets::NetsError;
 use crate::rng::SplitMix64;
@@ -42,17 +42,7 @@ impl Conv {
             Init::Uniform(bound),
             rng,
         )?;
-        let bias = bias
-            .then(|| {
-                p.add(
-                    &format!("{name}.bias"),
-                    &[c_out],
-                    Role::Param,
-                    Init::Uniform(bound),
-                    rng,
-                )
-            })
-            .transpose()?;
+        let bias = optional_bias(p, name, c_out, bound, bias, rng)?;
         Ok(Self {
             weight,
             bias,
@@ -66,11 +56,10 @@ impl Conv {
     /// # Errors
     /// [`NetsError::Shape`] when `x` has another channel count.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor, NetsError> {
-        let y = conv2d(x, self.weight.as_tensor(), self.stride, self.padding)?;
-        Ok(match &self.bias {
-            Some(b) => y.broadcast_add(&b.as_tensor().reshape((1, (), 1, 1))?)?,
-            None => y,
-        })
+        add_channel_bias(
+            conv2d(x, self.weight.as_tensor(), self.stride, self.padding)?,
+            self.bias.as_ref(),
+        )
     }
 }
 

@@ -196,6 +196,36 @@ fn kernel(
     )
 }
 
+/// Registers `{name}.bias` `[c]`, uniform in `[-bound, bound]`, when `present`.
+pub(crate) fn optional_bias(
+    p: &mut Params,
+    name: &str,
+    c: usize,
+    bound: f64,
+    present: bool,
+    rng: &mut SplitMix64,
+) -> Result<Option<Var>, NetsError> {
+    present
+        .then(|| {
+            p.add(
+                &format!("{name}.bias"),
+                &[c],
+                Role::Param,
+                Init::Uniform(bound),
+                rng,
+            )
+        })
+        .transpose()
+}
+
+/// `y` `[B, C, H, W]` plus the per-channel `bias` `[C]`, when there is one.
+pub(crate) fn add_channel_bias(y: Tensor, bias: Option<&Var>) -> Result<Tensor, NetsError> {
+    Ok(match bias {
+        Some(b) => y.broadcast_add(&b.as_tensor().reshape((1, (), 1, 1))?)?,
+        None => y,
+    })
+}
+
 /// A 4x4 convolution, stride 2, padding 1, no bias: halves the resolution.
 pub struct Down {
     /// `[out, in, 4, 4]`.
@@ -240,27 +270,16 @@ impl Up {
         // PyTorch computes a transposed convolution's fan-in from the weight's second dimension.
         let bound = 1.0 / ((c_out * 16) as f64).sqrt();
         let weight = kernel(p, name, [c_in, c_out], c_out, rng)?;
-        let bias = bias
-            .then(|| {
-                p.add(
-                    &format!("{name}.bias"),
-                    &[c_out],
-                    Role::Param,
-                    Init::Uniform(bound),
-                    rng,
-                )
-            })
-            .transpose()?;
+        let bias = optional_bias(p, name, c_out, bound, bias, rng)?;
         Ok(Self { weight, bias })
     }
 
     /// `x` `[B, in, H, W]` to `[B, out, 2H, 2W]`.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor, NetsError> {
-        let y = conv_transpose4x4_stride2(x, self.weight.as_tensor())?;
-        Ok(match &self.bias {
-            Some(b) => y.broadcast_add(&b.as_tensor().reshape((1, (), 1, 1))?)?,
-            None => y,
-        })
+        add_channel_bias(
+            conv_transpose4x4_stride2(x, self.weight.as_tensor())?,
+            self.bias.as_ref(),
+        )
     }
 }
 
