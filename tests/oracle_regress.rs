@@ -78,6 +78,7 @@ fn cameras() -> Vec<Camera> {
 
 fn check(what: &str, got: &Tensor, want: &Tensor) {
     let e = relative(got, want);
+    println!("{what}: {e:.1e} relative");
     assert!(e < TOLERANCE, "{what} differs by {e:e} relative");
 }
 
@@ -183,4 +184,79 @@ fn whole_forward_passes_match_pytorch() {
             );
         }
     }
+}
+
+/// Gradients are compared at `1e-4` relative, as SCALE's.
+const GRADIENT_TOLERANCE: f64 = 1e-4;
+
+#[test]
+fn gradients_of_pooling_and_of_a_whole_forward_pass_match_pytorch() {
+    let (x, out) = (
+        tensors("inputs.safetensors"),
+        tensors("outputs.safetensors"),
+    );
+    let cams = CameraBatch::new(&cameras(), 2, (48, 64)).unwrap();
+    let maps: Vec<Tensor> = (0..3)
+        .map(|i| get(&x, &format!("map.{i}")).clone())
+        .collect();
+    let points = candle_core::Var::from_tensor(get(&x, "points")).unwrap();
+    let loss = pool_features(points.as_tensor(), &cams, &maps)
+        .unwrap()
+        .mul(get(&x, "pool_weights"))
+        .unwrap()
+        .sum_all()
+        .unwrap();
+    let g = loss.backward().unwrap();
+    let e = relative(g.get(points.as_tensor()).unwrap(), get(&out, "pool_grad"));
+    assert!(e < GRADIENT_TOLERANCE, "pooling gradient differs by {e:e}");
+    let pool_e = e;
+
+    let net = net("basic");
+    let lines = lines(net.config.slots);
+    let r = net
+        .forward(get(&x, "images"), &cameras(), &lines, false)
+        .unwrap();
+    let mut loss = Tensor::zeros((), candle_core::DType::F32, &candle_core::Device::Cpu).unwrap();
+    for (name, t) in [
+        ("logits", &r.logits),
+        ("stm", &r.stm),
+        ("block.0", &r.blocks[0]),
+        ("block.1", &r.blocks[1]),
+    ] {
+        let term = t
+            .mul(get(&x, &format!("loss.{name}")))
+            .unwrap()
+            .sum_all()
+            .unwrap();
+        loss = (loss + term).unwrap();
+    }
+    let want = get(&out, "loss").to_vec1::<f32>().unwrap()[0];
+    let got = loss.to_scalar::<f32>().unwrap();
+    assert!(
+        (got - want).abs() <= 1e-5 * want.abs().max(1.0),
+        "loss {got} vs {want}"
+    );
+    let store = loss.backward().unwrap();
+    let mut bad = Vec::new();
+    let (mut compared, mut worst) = (0, 0f64);
+    for (name, var, role) in net.params.iter() {
+        if role != darts::nets::scale::Role::Param {
+            continue;
+        }
+        let g = store
+            .get(var.as_tensor())
+            .cloned()
+            .unwrap_or_else(|| var.as_tensor().zeros_like().unwrap());
+        let e = relative(&g, get(&out, &format!("grad.{name}")));
+        if e >= GRADIENT_TOLERANCE {
+            bad.push(format!("{name}: gradient differs by {e:e} relative"));
+        }
+        worst = worst.max(e);
+        compared += 1;
+    }
+    println!(
+        "pooling gradient {pool_e:.1e}, {compared} parameter gradients, worst {worst:.1e} relative"
+    );
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+    assert!(compared > 80, "only {compared} gradients compared");
 }

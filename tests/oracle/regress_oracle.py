@@ -26,6 +26,9 @@ Conventions (also in meta.json):
   align_corners=False); Z = [xyz, samples of every map] (Eq. 2).
 * Crease regression block k: z_k = Z(P) for k = 0, cat(Z(P), h_{k-1}) after; h = relu(G_in z_k),
   GResBlocks; P <- P + translation (GCN-guided STM of each line's slot, or G_coords(h)).
+* Gradients (basic network): `pool_grad` = d sum(pool(points) * pool_weights) / d points, and
+  `grad.<name>` = d loss / d parameter for loss = sum over logits, stm, block.0, block.1 of
+  sum(output * loss.<output>) (eval mode); unused slots' parameters have zero gradients.
 * The reference is computed in float64 from the float32 weights and inputs and saved as float32.
 
 Usage: python regress_oracle.py --out DIR [--seed 0]
@@ -410,6 +413,25 @@ def main():
             outputs["image_stm"] = m64.stm[3](deep)
             outputs["uv"] = project(pts, cams)
             outputs["pool"] = pool(pts, cams, maps)
+        if name != "basic":
+            continue
+        # Gradients: of the pooled features with respect to the vertex positions, and of a whole
+        # forward pass with respect to every parameter, for the loss sum(output * weights).
+        pw = torch.randn(BATCH, n, 3 + 10, generator=gen, dtype=torch.float64).float().double()
+        pts_g = pts.clone().requires_grad_(True)
+        (pool(pts_g, cams, maps) * pw).sum().backward()
+        outputs["pool_grad"] = pts_g.grad
+        inputs["pool_weights"] = pw
+        weights = {k: torch.randn(full[k].shape, generator=gen, dtype=torch.float64).float().double()
+                   for k in ("logits", "stm", "block.0", "block.1")}
+        m64.zero_grad()
+        full = m64(images.double(), cams, template, adj, spans)
+        loss = sum((full[k] * w).sum() for k, w in weights.items())
+        loss.backward()
+        inputs.update({f"loss.{k}": w for k, w in weights.items()})
+        outputs["loss"] = loss.detach().view(1)
+        for pname, p in m64.named_parameters():
+            outputs[f"grad.{pname}"] = p.grad if p.grad is not None else torch.zeros_like(p)
     save_file(f32(inputs), os.path.join(tmp, "inputs.safetensors"))
     save_file(f32(outputs), os.path.join(tmp, "outputs.safetensors"))
     with open(os.path.join(tmp, "lines.json"), "w") as f:
