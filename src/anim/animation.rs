@@ -43,6 +43,7 @@ use crate::io::atomic::Transaction;
 use crate::io::obj::encode_obj_polygons;
 use crate::io::trimesh_fill;
 use crate::io::FileError;
+use crate::math::Vec3;
 use crate::render::{encode_png, render_panels, Framing, Scene, View};
 use crate::template::stage_json;
 
@@ -157,10 +158,24 @@ pub fn animate(
     let mut pictures: Vec<(String, Scene)> = Vec::new();
     let mut reports = Vec::with_capacity(n);
     let start = Instant::now();
+    let mut last_correction: Option<Vec<Vec3>> = None;
     for (k, pose) in motion.poses.iter().enumerate() {
         let mut frame = pose_frame(d, pose, correct)?;
         frame.report.frame = k;
         frame.report.time = k as f64 * motion.frame_time;
+        if correct.is_some() {
+            let correction: Vec<Vec3> = frame
+                .garment
+                .iter()
+                .zip(&frame.skinned)
+                .map(|(x, s)| x - s)
+                .collect();
+            frame.report.jitter = Some(match &last_correction {
+                Some(prev) => mean_change(prev, &correction),
+                None => 0.0,
+            });
+            last_correction = Some(correction);
+        }
         let body_path = frames_dir.join(format!("body_{k:04}.obj"));
         tx.write(&body_path, trimesh_fill(&body_path, &frame.body)?)?;
         tx.write(&frames_dir.join(format!("garment_{k:04}.obj")), |w| {
@@ -214,4 +229,9 @@ pub fn animate(
         frames: reports,
         seconds,
     })
+}
+
+/// The mean over vertices of `|b_i - a_i|`.
+fn mean_change(a: &[Vec3], b: &[Vec3]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (y - x).norm()).sum::<f64>() / a.len().max(1) as f64
 }

@@ -11,6 +11,7 @@ use super::penetration::{FrameReport, Penetration};
 use super::rig::RigJoints;
 use super::{skin_positions, transfer_weights, JointSource, Pose, Rig, SkinWeights};
 use super::{SkinningMethod, TransferOptions};
+use crate::fit::collision::project_out;
 use crate::fit::{fit, FitInputs, FitOptions};
 use crate::math::Vec3;
 use crate::mesh::TriMesh;
@@ -94,7 +95,9 @@ pub struct PosedFrame {
     pub body: TriMesh,
     /// The posed garment (corrected when a correction was asked for).
     pub garment: Vec<Vec3>,
-    /// Penetration figures (`frame` and `time` are 0; the caller sets them).
+    /// The skinned garment, before any correction.
+    pub skinned: Vec<Vec3>,
+    /// Penetration figures (`frame`, `time` and `jitter` are unset; the caller sets them).
     pub report: FrameReport,
 }
 
@@ -115,10 +118,11 @@ pub fn pose_frame(
     };
     let body_positions = skin(d.body.positions.as_slice(), &d.body_weights)?;
     let body = d.body.with_positions(body_positions)?;
-    let mut garment = skin(d.garment.mesh.positions.as_slice(), &d.garment_weights)?;
+    let skinned = skin(d.garment.mesh.positions.as_slice(), &d.garment_weights)?;
+    let mut garment = skinned.clone();
     let query = SurfaceQuery::new(&body)?;
     let before = Penetration::of(&query, &garment)?;
-    let (mut after, mut iterations) = (None, None);
+    let (mut after, mut iterations, mut kept_skinned) = (None, None, false);
     if let Some(options) = correct {
         let posed = d.garment.with_positions(garment)?;
         let result = fit(
@@ -134,18 +138,33 @@ pub fn pose_frame(
             options,
         )?;
         garment = result.template.mesh.positions.as_slice().to_vec();
-        after = Some(Penetration::of(&query, &garment)?);
+        // Never deeper than skinning: what the fit leaves inside the body (its targets, the
+        // posed lines, can lie inside it: a cuff skinned into the forearm) is projected onto
+        // the clearance surface; a frame still deeper than skinned keeps the skinned garment.
+        let none = vec![false; garment.len()];
+        project_out(&query, &mut garment, &none, 0.0, options.clearance, 8)?;
+        let corrected = Penetration::of(&query, &garment)?;
+        if corrected.max > before.max {
+            garment.clone_from(&skinned);
+            kept_skinned = true;
+            after = Some(before);
+        } else {
+            after = Some(corrected);
+        }
         iterations = Some(result.report.iterations);
     }
     Ok(PosedFrame {
         body,
         garment,
+        skinned,
         report: FrameReport {
             frame: 0,
             time: 0.0,
             before,
             after,
             iterations,
+            kept_skinned,
+            jitter: None,
         },
     })
 }

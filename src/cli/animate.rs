@@ -94,16 +94,22 @@ pub fn run(args: &AnimateArgs) -> darts::Result<Animation> {
     Ok(result)
 }
 
-/// Prints the penetration of the first, the last and the worst frame (by depth before).
+/// Prints the penetration of the first, the last and the worst frame skinned and, with a
+/// correction, the worst frame after it; then the correction's largest jitter and the frames that
+/// kept the skinned garment.
 fn print_table(a: &Animation) {
     let (Some(first), Some(last)) = (a.frames.first(), a.frames.last()) else {
         return;
     };
-    let worst = a
-        .frames
-        .iter()
-        .max_by(|x, y| x.before.max.total_cmp(&y.before.max))
-        .unwrap_or(first);
+    let deepest = |depth: &dyn Fn(&FrameReport) -> f64| {
+        a.frames
+            .iter()
+            .max_by(|x, y| depth(x).total_cmp(&depth(y)))
+            .unwrap_or(first)
+    };
+    let worst = deepest(&|r| r.before.max);
+    let corrected = first.after.is_some();
+    let worst_after = deepest(&|r| r.after.map_or(0.0, |p| p.max));
     println!(
         "{:<21} | {:^26} | {:^26}",
         "penetration", "skinned", "corrected"
@@ -121,7 +127,11 @@ fn print_table(a: &Animation) {
         ),
         None => format!("{:>9} {:>9} {:>6}", "-", "-", "-"),
     };
-    for (label, r) in [("first", first), ("last", last), ("worst", worst)] {
+    let mut rows = vec![("first", first), ("last", last), ("worst", worst)];
+    if corrected {
+        rows.push(("worst*", worst_after));
+    }
+    for (label, r) in rows {
         println!(
             "{:<6} {:>6} {:>7.2} | {} | {}",
             label,
@@ -129,6 +139,16 @@ fn print_table(a: &Animation) {
             r.time,
             cells(Some(&r.before)),
             cells(r.after.as_ref())
+        );
+    }
+    if corrected {
+        let jitter = a.frames.iter().filter_map(|r| r.jitter).fold(0.0, f64::max);
+        let kept = a.frames.iter().filter(|r| r.kept_skinned).count();
+        println!(
+            "worst: deepest skinned; worst*: deepest corrected (never deeper than skinned); \
+             largest frame-to-frame change of the correction {:.2} mm; {kept} frames kept the \
+             skinned garment",
+            100.0 * jitter
         );
     }
 }
