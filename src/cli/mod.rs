@@ -7,6 +7,8 @@ mod info;
 mod laplacian;
 mod ranges;
 #[cfg(feature = "nets")]
+mod regress;
+#[cfg(feature = "nets")]
 mod scale;
 mod templates;
 
@@ -72,6 +74,12 @@ enum Command {
         #[command(subcommand)]
         action: scale::ScaleAction,
     },
+    /// The feature-line regressor plug-in: its synthetic dataset.
+    #[cfg(feature = "nets")]
+    Regress {
+        #[command(subcommand)]
+        action: regress::RegressAction,
+    },
     /// Triangulate a mesh (darts' rule) and write it as OBJ, OFF or PLY.
     Convert {
         /// OBJ or OFF file.
@@ -112,6 +120,8 @@ pub fn run(cli: Cli) -> darts::Result<()> {
         Command::Templates { action } => templates::run(&action),
         #[cfg(feature = "nets")]
         Command::Scale { action } => scale::run(&action),
+        #[cfg(feature = "nets")]
+        Command::Regress { action } => regress::run(&action),
         Command::Convert {
             input,
             output,

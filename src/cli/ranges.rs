@@ -63,6 +63,19 @@ pub fn parts(s: &str) -> Result<usize, String> {
     integer_in(s, 1, MAX_PARTS)
 }
 
+/// A dataset's sample count: `1..=`[`darts::nets::regress::dataset::MAX_SAMPLES`].
+#[cfg(feature = "nets")]
+pub fn dataset_count(s: &str) -> Result<usize, String> {
+    integer_in(s, 1, darts::nets::regress::dataset::MAX_SAMPLES)
+}
+
+/// A rendered image's side: `8..=`[`darts::nets::regress::dataset::MAX_SIDE`] pixels.
+#[cfg(feature = "nets")]
+pub fn image_side(s: &str) -> Result<u32, String> {
+    let side = darts::nets::regress::dataset::MAX_SIDE;
+    integer_in(s, 8, side as usize).map(|v| v as u32)
+}
+
 /// A weight, tolerance, distance or noise level: finite and `>= 0`.
 pub fn non_negative(s: &str) -> Result<f64, String> {
     number(s, "finite and >= 0", |v| v >= 0.0)

@@ -82,6 +82,58 @@ pub fn write_atomic_all(files: Vec<(&Path, Fill<'_>)>) -> Result<(), FileError> 
     result
 }
 
+/// Writes a whole folder atomically: `fill` writes into a fresh temporary folder beside `path`
+/// (named like the temporary files, `.NAME.tmp-PID-N`), and only when it returns `Ok` is that
+/// folder renamed to `path`, so readers see the complete new folder or none. An existing `path`
+/// is replaced only when it is a folder and `may_replace(path)` says so (an empty folder always
+/// may be); the old folder is moved aside, then removed once the new one is in place. A
+/// temporary folder left by a dead process (SIGKILL, a crash, SIGINT during the fill) is removed
+/// by the next write of the same target.
+///
+/// # Errors
+///
+/// [`FileError::Io`] naming `path` when it exists and may not be replaced, or when the temporary
+/// folder cannot be created or renamed; any error of `fill`. The temporary folder is then
+/// removed and `path` left as it was.
+pub fn write_atomic_dir<E: From<FileError>>(
+    path: &Path,
+    may_replace: impl Fn(&Path) -> bool,
+    fill: impl FnOnce(&Path) -> Result<(), E>,
+) -> Result<(), E> {
+    let occupied = path.exists()
+        && !(path.is_dir() && std::fs::read_dir(path).is_ok_and(|mut d| d.next().is_none()));
+    if occupied && !(path.is_dir() && may_replace(path)) {
+        let e = std::io::Error::new(
+            std::io::ErrorKind::AlreadyExists,
+            "exists and is not a folder this command may replace",
+        );
+        return Err(FileError::io(path, e).into());
+    }
+    remove_stale_temporaries(path);
+    let tmp = temporary_path(path);
+    std::fs::create_dir(&tmp).map_err(|e| FileError::io(path, e))?;
+    let result = fill(&tmp).and_then(|()| {
+        let old = path.exists().then(|| temporary_path(path));
+        if let Some(old) = &old {
+            std::fs::rename(path, old).map_err(|e| FileError::io(path, e))?;
+        }
+        if let Err(e) = std::fs::rename(&tmp, path) {
+            if let Some(old) = &old {
+                let _ = std::fs::rename(old, path);
+            }
+            return Err(FileError::io(path, e).into());
+        }
+        if let Some(old) = &old {
+            let _ = std::fs::remove_dir_all(old);
+        }
+        Ok(())
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    result
+}
+
 /// Checks the outputs of one command before any work: no two of them (named by `what`, e.g. the
 /// option) are the same file, and the folder of each exists.
 ///
@@ -220,7 +272,8 @@ fn remove_stale_temporaries(path: &Path) {
         .unwrap_or_else(|p| p.into_inner());
     let stale = listed.entry(key).or_insert_with(|| stale_temporaries(dir));
     for file in stale.remove(&name).unwrap_or_default() {
-        let _ = std::fs::remove_file(file);
+        // A folder is a dead process's [`write_atomic_dir`] temporary.
+        let _ = std::fs::remove_file(&file).or_else(|_| std::fs::remove_dir_all(&file));
     }
 }
 

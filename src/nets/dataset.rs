@@ -62,6 +62,8 @@ pub const RIG_PATH: &str = "data/makehuman/rig.cmu_mb.json";
 pub const WEIGHTS_PATH: &str = "data/makehuman/weights.cmu_mb.json";
 /// The motion clip, relative to the repository root.
 pub const MOTION_PATH: &str = "data/motion/01_01.bvh";
+/// The rig's T-pose, relative to the repository root.
+pub const TPOSE_PATH: &str = "data/makehuman/t-pose.cmu_mb.json";
 /// The template library, relative to the repository root.
 pub const LIBRARY_PATH: &str = "data/templates";
 /// The seed of the line variation of the categories the demo does not fit.
@@ -137,8 +139,9 @@ impl DatasetOptions {
     }
 }
 
-/// Whether a frame is for training or for testing.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+/// Whether a frame (or a sample) is for training or for testing; serialized `"train"` / `"test"`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Split {
     /// A training frame.
     Train,

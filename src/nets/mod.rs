@@ -12,6 +12,7 @@ mod error;
 mod frames;
 mod patches;
 mod posmap;
+pub mod regress;
 pub mod scale;
 mod upsample;
 mod uv_layout;
@@ -20,7 +21,7 @@ pub use clothed::{is_covered, sample_clothed, sample_surface, CoverOptions, Orie
 pub use clothed::{GARMENT_COLOR, SKIN_COLOR};
 pub use dataset::{block_split, build_dataset, fitted_garment, normalized_pose, root_bone};
 pub use dataset::{DatasetOptions, ScaleDataset, Split, DATASET_UNITS, GARMENT_SEED};
-pub use dataset::{BODY_PATH, LIBRARY_PATH, MOTION_PATH, RIG_PATH, WEIGHTS_PATH};
+pub use dataset::{BODY_PATH, LIBRARY_PATH, MOTION_PATH, RIG_PATH, TPOSE_PATH, WEIGHTS_PATH};
 pub use dataset_file::DATASET_FORMAT;
 pub use error::NetsError;
 pub use frames::{pixel_frames, FrameConvention};

@@ -17,6 +17,9 @@
 //!
 //! [`render_panels`] does the same for several scenes seen with one [`View`].
 //!
+//! Perspective renders through a pinhole [`crate::camera::Camera`] into a G-buffer (shaded,
+//! albedo, normal map, mask) are [`render_gbuffer`]'s, with their own conventions (see there).
+//!
 //! # Conventions
 //! - **World**: the crate's coordinates, in the caller's units; the bundled body is Y up and looks
 //!   toward +Z.
@@ -50,6 +53,7 @@
 //! pixel. Width and height 0 count as 1. Only [`save_png`] returns an error (a [`FileError`]).
 
 mod font;
+mod pinhole;
 mod raster;
 
 use std::io::Write;
@@ -59,6 +63,8 @@ use image::{ImageEncoder, RgbImage};
 use rayon::prelude::*;
 
 pub use font::{draw_text, text_width, GLYPH_ADVANCE, GLYPH_HEIGHT, GLYPH_WIDTH};
+pub use pinhole::{overlay_projected_lines, render_gbuffer, NEAR};
+pub use pinhole::{GBuffer, GBufferMesh, GBufferScene, PointLight};
 
 use crate::io::atomic::write_atomic;
 use crate::io::FileError;
@@ -717,14 +723,37 @@ pub fn save_png(path: &Path, img: &RgbImage) -> Result<(), FileError> {
 ///
 /// The encoder's error, as an [`std::io::Error`].
 pub fn encode_png(img: &RgbImage) -> std::io::Result<Vec<u8>> {
+    encode_raw_png(
+        img.as_raw(),
+        img.width(),
+        img.height(),
+        image::ExtendedColorType::Rgb8,
+    )
+}
+
+/// Encodes a one-channel picture (a mask) as an 8-bit grayscale PNG in memory.
+///
+/// # Errors
+///
+/// The encoder's error, as an [`std::io::Error`].
+pub fn encode_gray_png(img: &image::GrayImage) -> std::io::Result<Vec<u8>> {
+    encode_raw_png(
+        img.as_raw(),
+        img.width(),
+        img.height(),
+        image::ExtendedColorType::L8,
+    )
+}
+
+fn encode_raw_png(
+    raw: &[u8],
+    width: u32,
+    height: u32,
+    color: image::ExtendedColorType,
+) -> std::io::Result<Vec<u8>> {
     let mut bytes = Vec::new();
     image::codecs::png::PngEncoder::new(&mut bytes)
-        .write_image(
-            img.as_raw(),
-            img.width(),
-            img.height(),
-            image::ExtendedColorType::Rgb8,
-        )
+        .write_image(raw, width, height, color)
         .map_err(std::io::Error::other)?;
     Ok(bytes)
 }

@@ -32,6 +32,56 @@ fn span(lo: f64, hi: f64, n: usize) -> Option<(usize, usize)> {
     (a <= b).then_some((a as usize, b as usize))
 }
 
+/// Rasterizes one triangle into a `width x height` depth buffer with the nearest-wins test: for
+/// every pixel whose centre lies in the triangle (barycentric tolerance 1e-9, so shared edges leave
+/// no pinholes) and whose interpolated depth beats `depth`, writes that depth and calls
+/// `on_pixel(index, [w0, w1, w2])` with the pixel's row-major index and its screen-space
+/// barycentric weights. Edge-on triangles (screen area below 1e-12 px²) and NaN corners draw
+/// nothing.
+pub(super) fn rasterize(
+    width: usize,
+    height: usize,
+    depth: &mut [f64],
+    v: &[ScreenPoint; 3],
+    mut on_pixel: impl FnMut(usize, [f64; 3]),
+) {
+    let [a, b, c] = v;
+    let area = edge(a, b, [c[0], c[1]]);
+    // Also rejects NaN.
+    if area.is_nan() || area.abs() <= 1e-12 {
+        return;
+    }
+    let inv = 1.0 / area;
+    let Some((x0, x1)) = span(a[0].min(b[0]).min(c[0]), a[0].max(b[0]).max(c[0]), width) else {
+        return;
+    };
+    let Some((y0, y1)) = span(a[1].min(b[1]).min(c[1]), a[1].max(b[1]).max(c[1]), height) else {
+        return;
+    };
+    // Tolerance on barycentric coordinates so that shared edges leave no pinholes.
+    const EPS: f64 = -1e-9;
+    for j in y0..=y1 {
+        let py = j as f64 + 0.5;
+        let row = j * width;
+        for i in x0..=x1 {
+            let p = [i as f64 + 0.5, py];
+            let w0 = edge(b, c, p) * inv;
+            let w1 = edge(c, a, p) * inv;
+            let w2 = edge(a, b, p) * inv;
+            if w0 < EPS || w1 < EPS || w2 < EPS {
+                continue;
+            }
+            let z = w0 * a[2] + w1 * b[2] + w2 * c[2];
+            let k = row + i;
+            if z <= depth[k] {
+                continue;
+            }
+            depth[k] = z;
+            on_pixel(k, [w0, w1, w2]);
+        }
+    }
+}
+
 impl Canvas {
     pub fn new(width: usize, height: usize, background: [u8; 3]) -> Self {
         Self {
@@ -46,48 +96,15 @@ impl Canvas {
     /// (`0.0..=255.0` per channel) linearly; edge-on triangles (screen area below 1e-12 px²) are
     /// skipped.
     pub fn fill_triangle(&mut self, v: &[ScreenPoint; 3], rgb: &[[f32; 3]; 3]) {
-        let [a, b, c] = v;
-        let area = edge(a, b, [c[0], c[1]]);
-        // Also rejects NaN.
-        if area.is_nan() || area.abs() <= 1e-12 {
-            return;
-        }
-        let inv = 1.0 / area;
-        let Some((x0, x1)) = span(
-            a[0].min(b[0]).min(c[0]),
-            a[0].max(b[0]).max(c[0]),
-            self.width,
-        ) else {
-            return;
-        };
-        let Some((y0, y1)) = span(
-            a[1].min(b[1]).min(c[1]),
-            a[1].max(b[1]).max(c[1]),
-            self.height,
-        ) else {
-            return;
-        };
         let flat = rgb[0] == rgb[1] && rgb[1] == rgb[2];
-        // Tolerance on barycentric coordinates so that shared edges leave no pinholes.
-        const EPS: f64 = -1e-9;
-        for j in y0..=y1 {
-            let py = j as f64 + 0.5;
-            let row = j * self.width;
-            for i in x0..=x1 {
-                let p = [i as f64 + 0.5, py];
-                let w0 = edge(b, c, p) * inv;
-                let w1 = edge(c, a, p) * inv;
-                let w2 = edge(a, b, p) * inv;
-                if w0 < EPS || w1 < EPS || w2 < EPS {
-                    continue;
-                }
-                let z = w0 * a[2] + w1 * b[2] + w2 * c[2];
-                let k = row + i;
-                if z <= self.depth[k] {
-                    continue;
-                }
-                self.depth[k] = z;
-                let out = &mut self.rgb[3 * k..3 * k + 3];
+        let out_rgb = &mut self.rgb;
+        rasterize(
+            self.width,
+            self.height,
+            &mut self.depth,
+            v,
+            |k, [w0, w1, w2]| {
+                let out = &mut out_rgb[3 * k..3 * k + 3];
                 if flat {
                     for ch in 0..3 {
                         out[ch] = rgb[0][ch].round().clamp(0.0, 255.0) as u8;
@@ -99,8 +116,8 @@ impl Canvas {
                         out[ch] = value.round().clamp(0.0, 255.0) as u8;
                     }
                 }
-            }
-        }
+            },
+        );
     }
 
     /// Draws segments (a one-point segment `(p, p)` is a dot) of `width` pixels with round caps and a
