@@ -422,12 +422,14 @@ fn fuzz_def() {
     });
 }
 
-/// The SCALE readers: dataset files, model checkpoints and UV layouts. Seeds: a tiny dataset and
+/// The SCALE readers: dataset files, model checkpoints and UV layouts; the regressor dataset's
+/// manifest. Seeds: a tiny dataset and
 /// a tiny model (`tests/fuzz_seeds/scale_*_tiny.safetensors`, the model for the quad body of
 /// `uv_quad*.obj`), and the reproducers.
 #[cfg(feature = "nets")]
 mod nets {
     use super::*;
+    use darts::nets::regress::dataset::parse_manifest;
     use darts::nets::scale::{ScaleModel, ScaleNet};
     use darts::nets::{ScaleDataset, UvLayout};
 
@@ -463,6 +465,19 @@ mod nets {
             let path = as_file(b, "safetensors");
             let _ = ScaleNet::load(&path, None);
             let _ = ScaleModel::load(&path, &layout);
+        });
+    }
+
+    /// The regressor dataset's manifest reader; seed: the manifest of a tiny dataset
+    /// (`darts regress data --count 3 --size 16 --warps 2 --held-out 1 --poses a-pose`).
+    #[test]
+    fn fuzz_regress_manifest() {
+        let seed = std::fs::read(seed_path("regress_manifest.json")).expect("the manifest seed");
+        fuzz_from("regress_manifest", vec![seed], |b| {
+            let path = Path::new("manifest.json");
+            if let Ok(m) = parse_manifest(b, path) {
+                assert_eq!(m.samples.len(), m.options.count);
+            }
         });
     }
 

@@ -220,7 +220,7 @@ fn a_nearer_unmasked_mesh_hides_the_masked_one() {
         [0],
         "the body hides the garment"
     );
-    assert_eq!(g.mask.get_pixel(32, 44).0, [255], "the garment around it");
+    assert_eq!(g.mask.get_pixel(32, 36).0, [255], "the garment around it");
 }
 
 #[test]

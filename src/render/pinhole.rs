@@ -2,25 +2,7 @@
 //! colour, the albedo, the camera-space normal and an alpha mask ([`render_gbuffer`]), and
 //! projected polylines drawn over a picture ([`overlay_projected_lines`]).
 //!
-//! # Conventions
-//! - **Camera and pixels** are the [`crate::camera`] module's (OpenCV): camera frame x right,
-//!   y down, z forward; pixel `(i, j)` (column, row, row 0 at the top) has its centre at
-//!   `(u, v) = (i, j)`, and a pixel belongs to a triangle when its centre projects inside it (no
-//!   anti-aliasing: every buffer is exact per pixel centre, so the mask is the set of pixel centres
-//!   the mask meshes cover).
-//! - **Visibility**: z-buffered on `1 / z` (exact for perspective); triangles with a corner at
-//!   `z <= NEAR` ([`NEAR`], in scene units) in front of the camera are skipped (not clipped).
-//!   Triangles are two-sided: a face seen from behind has its normal flipped toward the camera.
-//! - **Normals** are smooth: angle-weighted vertex normals ([`vertex_normals`]) interpolated
-//!   perspective-correctly, renormalised, flipped with the face.
-//! - **Shading** (Lambert, no gamma, no fall-off with distance, no shadows): `albedo * (ambient +
-//!   sum_l intensity_l * max(0, n . l))` per channel, clamped to 255, `l` the unit direction from
-//!   the surface point to light `l`.
-//! - **Normal map**: the camera-space unit normal `n` encoded as `round(127.5 (n + 1))` per axis
-//!   (x, y, z in R, G, B); decode with `n = rgb / 127.5 - 1`. Background pixels are `(0, 0, 0)` in
-//!   the normal map and the albedo, `background` in the shaded image.
-//! - **Mask**: 255 where the nearest surface belongs to a mesh with `in_mask`, else 0. A mesh
-//!   without `in_mask` (e.g. the body) still hides what is behind it.
+//! The conventions are [`render_gbuffer`]'s.
 
 use image::{GrayImage, Rgb, RgbImage};
 
@@ -109,9 +91,28 @@ fn prepare(mesh: &TriMesh, camera: &Camera) -> Prepared {
     }
 }
 
-/// Renders `scene` through `camera` (see the [module conventions](self#conventions)). Never fails:
-/// non-finite or degenerate triangles and triangles behind the camera draw nothing. O(pixels +
-/// covered pixels of all triangles + V).
+/// Renders `scene` through `camera`. Never fails: non-finite or degenerate triangles and
+/// triangles behind the camera draw nothing. O(pixels + covered pixels of all triangles + V).
+///
+/// # Conventions
+/// - **Camera and pixels** are the [`crate::camera`] module's (OpenCV): camera frame x right,
+///   y down, z forward; pixel `(i, j)` (column, row, row 0 at the top) has its centre at
+///   `(u, v) = (i, j)`, and a pixel belongs to a triangle when its centre projects inside it (no
+///   anti-aliasing: every buffer is exact per pixel centre, so the mask is the set of pixel centres
+///   the mask meshes cover).
+/// - **Visibility**: z-buffered on `1 / z` (exact for perspective); triangles with a corner at
+///   `z <= NEAR` ([`NEAR`], in scene units) in front of the camera are skipped (not clipped).
+///   Triangles are two-sided: a face seen from behind has its normal flipped toward the camera.
+/// - **Normals** are smooth: angle-weighted vertex normals ([`vertex_normals`]) interpolated
+///   perspective-correctly, renormalised, flipped with the face.
+/// - **Shading** (Lambert, no gamma, no fall-off with distance, no shadows): `albedo * (ambient +
+///   sum_l intensity_l * max(0, n . l))` per channel, clamped to 255, `l` the unit direction from
+///   the surface point to light `l`.
+/// - **Normal map**: the camera-space unit normal `n` encoded as `round(127.5 (n + 1))` per axis
+///   (x, y, z in R, G, B); decode with `n = rgb / 127.5 - 1`. Background pixels are `(0, 0, 0)` in
+///   the normal map and the albedo, `background` in the shaded image.
+/// - **Mask**: 255 where the nearest surface belongs to a mesh with `in_mask`, else 0. A mesh
+///   without `in_mask` (e.g. the body) still hides what is behind it.
 pub fn render_gbuffer(scene: &GBufferScene<'_>, camera: &Camera) -> GBuffer {
     let (w, h) = (camera.width(), camera.height());
     let (wu, hu) = (w as usize, h as usize);
@@ -137,7 +138,11 @@ pub fn render_gbuffer(scene: &GBufferScene<'_>, camera: &Camera) -> GBuffer {
             .collect();
         for (ti, t) in p.triangles.iter().enumerate() {
             let [a, b, c] = t.map(|v| v as usize);
-            if [a, b, c].iter().any(|&v| !(p.camera_positions[v].z > NEAR)) {
+            // Also skips NaN depths.
+            let in_front = |v: usize| {
+                p.camera_positions[v].z.partial_cmp(&NEAR) == Some(std::cmp::Ordering::Greater)
+            };
+            if ![a, b, c].into_iter().all(in_front) {
                 continue;
             }
             let v = [screen[a], screen[b], screen[c]];

@@ -77,7 +77,7 @@ pub fn render_sample(
     )?;
     let mut meshes = vec![GBufferMesh {
         mesh: &garment.mesh,
-        albedo: view.albedo,
+        albedo: view.record.albedo,
         in_mask: true,
     }];
     if let Some(body) = body {
@@ -89,17 +89,22 @@ pub fn render_sample(
     }
     let scene = GBufferScene {
         meshes,
-        lights: view.lights.clone(),
-        ambient: view.ambient,
+        lights: view.record.lights.clone(),
+        ambient: view.record.ambient,
         background: [0, 0, 0],
     };
     let images = render_gbuffer(&scene, &view.camera);
     Ok((view, images))
 }
 
-fn json_bytes<T: serde::Serialize>(value: &T) -> Result<Vec<u8>, NetsError> {
-    let mut out =
-        serde_json::to_vec_pretty(value).map_err(|e| NetsError::Invalid(e.to_string()))?;
+/// `value` as JSON, pretty (two-space indent) or compact, with a trailing newline.
+fn json_bytes<T: serde::Serialize>(value: &T, pretty: bool) -> Result<Vec<u8>, NetsError> {
+    let bytes = if pretty {
+        serde_json::to_vec_pretty(value)
+    } else {
+        serde_json::to_vec(value)
+    };
+    let mut out = bytes.map_err(|e| NetsError::Invalid(e.to_string()))?;
     out.push(b'\n');
     Ok(out)
 }
@@ -133,11 +138,11 @@ fn write_sample(
     )?;
     write_file(&mask, &encode_gray_png(&images.mask).map_err(io(&mask))?)?;
     let camera = CameraFile::from(view.camera.clone());
-    write_file(&folder.join(CAMERA_FILE), &json_bytes(&camera)?)?;
+    write_file(&folder.join(CAMERA_FILE), &json_bytes(&camera, true)?)?;
     let lines = TargetLines {
         lines: garment.lines.clone(),
     };
-    write_file(&folder.join(LINES_FILE), &json_bytes(&lines)?)?;
+    write_file(&folder.join(LINES_FILE), &json_bytes(&lines, false)?)?;
     Ok(())
 }
 
@@ -210,17 +215,12 @@ pub fn generate(
                     warp: plan.warp,
                     pose: plan.pose,
                     split: warp.split,
-                    azimuth_degrees: view.azimuth_degrees,
-                    elevation_degrees: view.elevation_degrees,
-                    distance: view.distance,
-                    albedo: view.albedo,
-                    ambient: view.ambient,
-                    lights: view.lights,
+                    view: view.record,
                 })
             })
             .collect::<crate::Result<_>>()?;
         manifest.samples = records;
-        write_file(&dir.join(MANIFEST_NAME), &json_bytes(&manifest)?)?;
+        write_file(&dir.join(MANIFEST_NAME), &json_bytes(&manifest, true)?)?;
         Ok(())
     };
     let is_dataset = |p: &Path| p.join(MANIFEST_NAME).is_file();

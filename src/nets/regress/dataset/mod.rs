@@ -46,14 +46,15 @@
 //!   [`RegressDataOptions`]), `width`, `height`, `lines` (each category's line names, in template
 //!   order), `warps` (one [`WarpRecord`] per category and warp: split, seed, factors), `poses` (the
 //!   resolved pose names: `a-pose`, `t-pose`, `clip-NNNN`), `samples` (one [`SampleRecord`] each:
-//!   category, warp, pose index, split, azimuth, elevation, distance, albedo, ambient, lights).
+//!   category, warp, pose index, split, and its [`ViewRecord`]: azimuth, elevation, distance,
+//!   albedo, ambient, lights).
 //! - `samples/NNNNNN/` for sample `NNNNNN` (0-based, six digits): `shaded.png` (RGB, the final
 //!   render), `albedo.png` (RGB), `normal.png` (RGB, the encoded camera-space normal, see
 //!   [`crate::render::render_gbuffer`]), `mask.png` (8-bit gray, 255 on the garment), `camera.json`
 //!   (the [`crate::camera::CameraFile`] form, readable by [`crate::camera::Camera::from_json_file`]
-//!   and `darts fit --camera`) and `lines.json` (the ground-truth lines, world frame, the target-line
-//!   form of [`crate::fit::files::read_target_lines`] and `darts fit --targets`, template vertex ids
-//!   kept).
+//!   and `darts fit --camera`) and `lines.json` (the ground-truth lines, world frame: compact JSON
+//!   of the target-line form of [`crate::fit::files::read_target_lines`] and `darts fit
+//!   --targets`, template vertex ids kept).
 //!
 //! [`RegressDataset::load`] reads the manifest back and checks it (typed [`NetsError`]s naming the
 //! file and the entry; at most [`MAX_SAMPLES`] samples); [`RegressDataset::sample`] reads one
@@ -77,7 +78,7 @@ pub use poses::PoseSpec;
 pub use sheet::contact_sheet;
 pub use store::{parse_manifest, Manifest, RegressDataset, Sample, SampleRecord, WarpRecord};
 pub use store::{DATASET_FORMAT, MANIFEST_NAME, MAX_SAMPLES, MAX_SIDE};
-pub use views::{LightRecord, View};
+pub use views::{View, ViewRecord};
 
 /// What [`generate`] makes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use image::{GrayImage, RgbImage};
 use serde::{Deserialize, Serialize};
 
-use super::views::LightRecord;
+use super::views::ViewRecord;
 use super::RegressDataOptions;
 use crate::camera::Camera;
 use crate::lines::FeatureLine;
@@ -63,18 +63,8 @@ pub struct SampleRecord {
     pub pose: usize,
     /// The split (its warp's).
     pub split: Split,
-    /// The camera's azimuth, degrees (see [`super::View`]).
-    pub azimuth_degrees: f64,
-    /// The camera's elevation, degrees.
-    pub elevation_degrees: f64,
-    /// The camera's distance to its target, world units.
-    pub distance: f64,
-    /// The garment's albedo, sRGB.
-    pub albedo: [u8; 3],
-    /// The ambient term.
-    pub ambient: f64,
-    /// The point lights (world).
-    pub lights: Vec<LightRecord>,
+    /// The camera's placement, the lights and the albedo.
+    pub view: ViewRecord,
 }
 
 /// `manifest.json`.
@@ -182,20 +172,21 @@ pub fn parse_manifest(bytes: &[u8], path: &Path) -> Result<Manifest, NetsError> 
             let why = format!("{:?}, its warp is {warp_split:?}", s.split);
             return Err(bad(path, item("split"), why));
         }
+        let v = &s.view;
+        let lights = v
+            .lights
+            .iter()
+            .flat_map(|l| l.position.iter().chain([&l.intensity]));
         let finite = [
-            s.azimuth_degrees,
-            s.elevation_degrees,
-            s.distance,
-            s.ambient,
+            v.azimuth_degrees,
+            v.elevation_degrees,
+            v.distance,
+            v.ambient,
         ]
         .iter()
-        .chain(
-            s.lights
-                .iter()
-                .flat_map(|l| l.position.iter().chain([&l.intensity])),
-        )
+        .chain(lights)
         .all(|x| x.is_finite());
-        if !finite || s.lights.len() > 16 {
+        if !finite || v.lights.len() > 16 {
             return Err(bad(
                 path,
                 item("view"),
@@ -253,26 +244,34 @@ fn read_png(path: &Path, width: u32, height: u32) -> Result<image::DynamicImage,
     Ok(img)
 }
 
-fn rgb(path: &Path, w: u32, h: u32) -> Result<RgbImage, NetsError> {
-    match read_png(path, w, h)? {
-        image::DynamicImage::ImageRgb8(i) => Ok(i),
-        other => Err(bad(
+/// The decoded PNG at `path` as the image type `pick` accepts (`want` names it in the error).
+fn decoded<T>(
+    path: &Path,
+    (w, h): (u32, u32),
+    want: &str,
+    pick: impl FnOnce(image::DynamicImage) -> Result<T, image::DynamicImage>,
+) -> Result<T, NetsError> {
+    pick(read_png(path, w, h)?).map_err(|other| {
+        bad(
             path,
             "image",
-            format!("{:?}, expected RGB8", other.color()),
-        )),
-    }
+            format!("{:?}, expected {want}", other.color()),
+        )
+    })
 }
 
-fn gray(path: &Path, w: u32, h: u32) -> Result<GrayImage, NetsError> {
-    match read_png(path, w, h)? {
+fn rgb(path: &Path, size: (u32, u32)) -> Result<RgbImage, NetsError> {
+    decoded(path, size, "RGB8", |i| match i {
+        image::DynamicImage::ImageRgb8(i) => Ok(i),
+        other => Err(other),
+    })
+}
+
+fn gray(path: &Path, size: (u32, u32)) -> Result<GrayImage, NetsError> {
+    decoded(path, size, "L8", |i| match i {
         image::DynamicImage::ImageLuma8(i) => Ok(i),
-        other => Err(bad(
-            path,
-            "image",
-            format!("{:?}, expected L8", other.color()),
-        )),
-    }
+        other => Err(other),
+    })
 }
 
 impl RegressDataset {
@@ -351,10 +350,10 @@ impl RegressDataset {
         }
         let [shaded, albedo, normals, mask] = IMAGE_FILES.map(|f| dir.join(f));
         let images = GBuffer {
-            shaded: rgb(&shaded, w, h)?,
-            albedo: rgb(&albedo, w, h)?,
-            normals: rgb(&normals, w, h)?,
-            mask: gray(&mask, w, h)?,
+            shaded: rgb(&shaded, (w, h))?,
+            albedo: rgb(&albedo, (w, h))?,
+            normals: rgb(&normals, (w, h))?,
+            mask: gray(&mask, (w, h))?,
         };
         Ok(Sample {
             index: k,

@@ -1,6 +1,8 @@
 //! A sample's random viewpoint, lights and albedo ([`View::draw`]; the distributions are in the
 //! [module docs of the dataset](super)).
 
+use serde::{Deserialize, Serialize};
+
 use crate::camera::Camera;
 use crate::math::Vec3;
 use crate::mesh::geometry::Aabb;
@@ -10,14 +12,10 @@ use crate::rng::SplitMix64;
 /// Horizontal (and vertical: square pixels, square images) field of view, degrees.
 pub const FIELD_OF_VIEW_DEGREES: f64 = 40.0;
 
-/// One light of a sample, as the manifest records it.
-pub type LightRecord = PointLight;
-
-/// A sample's camera placement, lights and albedo.
-#[derive(Clone, Debug, PartialEq)]
-pub struct View {
-    /// The camera.
-    pub camera: Camera,
+/// A sample's viewpoint, lights and albedo, as the manifest records them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ViewRecord {
     /// Azimuth about +Y, degrees in `[0, 360)`; 0 in front of the body (+Z), 90 on +X.
     pub azimuth_degrees: f64,
     /// Elevation above the XZ plane, degrees.
@@ -28,8 +26,17 @@ pub struct View {
     pub albedo: [u8; 3],
     /// The ambient term.
     pub ambient: f64,
-    /// The point lights.
+    /// The point lights (world).
     pub lights: Vec<PointLight>,
+}
+
+/// A sample's camera and the rest of its view.
+#[derive(Clone, Debug, PartialEq)]
+pub struct View {
+    /// The camera.
+    pub camera: Camera,
+    /// Where it is and the lights and albedo.
+    pub record: ViewRecord,
 }
 
 /// A colour from hue (turns), saturation and value in `[0, 1]`.
@@ -133,12 +140,14 @@ impl View {
         let albedo = hsv(rng.unit(), rng.range(0.2, 0.8), rng.range(0.5, 0.95));
         Ok(Self {
             camera,
-            azimuth_degrees,
-            elevation_degrees,
-            distance,
-            albedo,
-            ambient,
-            lights,
+            record: ViewRecord {
+                azimuth_degrees,
+                elevation_degrees,
+                distance,
+                albedo,
+                ambient,
+                lights,
+            },
         })
     }
 }
