@@ -1,10 +1,11 @@
 //! The feature-line regressor of the DARTs seed (sections 2-3.2): from one garment image and its
 //! camera, the garment's category and its template's feature lines moved onto the image, the
-//! handles `darts fit` deforms the template to.
+//! handles `darts fit` deforms the template to. [`dataset`]: its synthetic training data.
 
 pub mod backbone;
 pub mod checkpoint;
 pub mod config;
+pub mod dataset;
 pub mod error;
 pub mod gconv;
 pub mod graph;
