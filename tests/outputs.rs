@@ -178,8 +178,9 @@ fn a_library_build_that_cannot_write_one_file_writes_no_template() {
     assert_eq!(listing(&out), ["body_lines.json"]);
 }
 
-/// SIGINT while frames are being written: the run stops and removes what it staged, including
-/// the output folder it created.
+/// SIGINT while frames are being written: the run stops and removes what it staged (more files
+/// than the handler has slots: it lists the folders that hold them), including the output folder
+/// it created.
 #[test]
 fn an_interrupted_animation_leaves_no_file_and_no_folder() {
     let dir = tempfile::tempdir().unwrap();
@@ -190,10 +191,11 @@ fn an_interrupted_animation_leaves_no_file_and_no_folder() {
             "--garment",
             repo("data/templates"),
             "--category",
-            "long-sleeve-upper",
+            "skirt",
             "--motion",
             repo("data/motion/01_01.bvh"),
-            "--correct",
+            "--fps",
+            "10",
             "-o",
             out
         ])
@@ -202,15 +204,15 @@ fn an_interrupted_animation_leaves_no_file_and_no_folder() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .expect("the darts binary runs");
-    // Wait until some frame is staged (or the run ends, which fails the test below).
+    // Wait until 300 of the 550 frame files are staged (or the run ends, which fails the test).
     let frames = out.join("frames");
-    let staged = |p: &Path| listing(p).iter().any(|n| n.contains(".tmp-"));
-    while child.try_wait().unwrap().is_none() && !staged(&frames) {
-        std::thread::sleep(std::time::Duration::from_millis(20));
+    let staged = |p: &Path| listing(p).iter().filter(|n| n.contains(".tmp-")).count();
+    while child.try_wait().unwrap().is_none() && staged(&frames) < 300 {
+        std::thread::sleep(std::time::Duration::from_millis(10));
     }
     assert!(
         child.try_wait().unwrap().is_none(),
-        "the animation ended before a frame was staged"
+        "the animation ended before 300 frame files were staged"
     );
     // SAFETY: a plain kill(2) of the child we spawned.
     let r = unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
@@ -219,9 +221,9 @@ fn an_interrupted_animation_leaves_no_file_and_no_folder() {
     assert!(!status.success());
     assert!(
         !out.exists(),
-        "left after the interrupt: {:?} / frames: {:?}",
+        "left after the interrupt: {:?} / frames: {} entries",
         listing(&out),
-        listing(&frames)
+        listing(&frames).len()
     );
     assert!(listing(dir.path()).is_empty(), "{:?}", listing(dir.path()));
 }

@@ -56,15 +56,17 @@ pub fn write_atomic_all(files: Vec<(&Path, Fill<'_>)>) -> Result<(), FileError> 
 /// flushed to disk) and [`commit`](Self::commit) renames them all over their targets; a
 /// transaction dropped without a commit (an error, a panic) removes its temporary files and the
 /// folders it created. The temporaries and the new folders are also removed on SIGINT/SIGTERM
-/// (up to 1024 of them; the next write to the same target removes the rest).
+/// (however many there are: the handler lists the folders that hold them).
 ///
 /// Files written through a transaction do not exist at their path until the commit: a command
 /// that reads back one of its own outputs must keep it in memory instead.
 #[derive(Default)]
 pub struct Transaction {
-    staged: Vec<(PathBuf, PathBuf, cleanup::Guard)>,
+    staged: Vec<(PathBuf, PathBuf)>,
     identities: std::collections::HashMap<PathBuf, usize>,
     created: Vec<(PathBuf, cleanup::Guard)>,
+    /// The folders holding this transaction's temporaries, registered for the signal handler.
+    staging: std::collections::HashMap<PathBuf, cleanup::Guard>,
 }
 
 impl Transaction {
@@ -121,14 +123,22 @@ impl Transaction {
             });
         }
         remove_stale_temporaries(path);
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        let dir = std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf());
+        if !self.staging.contains_key(&dir) {
+            let guard = cleanup::register(&dir, cleanup::Kind::Staging);
+            self.staging.insert(dir, guard);
+        }
         let tmp = temporary_path(path);
-        let guard = cleanup::register(&tmp, cleanup::Kind::File);
         if let Err(e) = write_synced(&tmp, fill) {
             let _ = std::fs::remove_file(&tmp);
             return Err(FileError::io(path, e));
         }
         self.identities.insert(identity, k);
-        self.staged.push((tmp, path.to_path_buf(), guard));
+        self.staged.push((tmp, path.to_path_buf()));
         Ok(())
     }
 
@@ -170,7 +180,7 @@ impl Transaction {
 
 impl Drop for Transaction {
     fn drop(&mut self) {
-        for (tmp, _, _) in &self.staged {
+        for (tmp, _) in &self.staged {
             let _ = std::fs::remove_file(tmp);
         }
         for (dir, _) in self.created.iter().rev() {
@@ -291,12 +301,13 @@ fn file_identity(path: &Path) -> PathBuf {
 /// Renames every staged temporary over its target. An existing target file is first moved aside
 /// (to a temporary name); when a rename fails, the targets renamed so far get their old files
 /// back (or are removed when they had none), so that either every target is new or none is.
-fn rename_all<G>(staged: &[(PathBuf, PathBuf, G)]) -> Result<(), FileError> {
+fn rename_all(staged: &[(PathBuf, PathBuf)]) -> Result<(), FileError> {
     let mut done: Vec<(&Path, Option<PathBuf>)> = Vec::with_capacity(staged.len());
     let mut result = Ok(());
-    for (tmp, path, _) in staged {
+    for (tmp, path) in staged {
         let backup = if path.is_file() {
-            let b = temporary_path(path);
+            // Not a `.tmp-` name: an interrupt while it is aside must not unlink the old file.
+            let b = backup_path(path);
             match std::fs::rename(path, &b) {
                 Ok(()) => Some(b),
                 Err(e) => {
@@ -418,6 +429,16 @@ fn process_alive(pid: u32) -> bool {
     r == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
 }
 
+/// `.NAME.old-PID-N` beside `path`: where a target's old file waits while a commit renames.
+fn backup_path(path: &Path) -> PathBuf {
+    let tmp = temporary_path(path);
+    let name = tmp
+        .file_name()
+        .map(|n| n.to_string_lossy().replacen(".tmp-", ".old-", 1))
+        .unwrap_or_else(|| ".out.old".into());
+    tmp.with_file_name(name)
+}
+
 fn temporary_path(path: &Path) -> PathBuf {
     let name = path
         .file_name()
@@ -431,30 +452,34 @@ fn temporary_path(path: &Path) -> PathBuf {
     path.with_file_name(unique)
 }
 
-/// The temporary files being written and the folders being created, in static preallocated
-/// slots, and the SIGINT/SIGTERM handler that removes them (async-signal-safe: it only reads the
-/// slots and calls `unlink`, `rmdir`, `signal` and `raise`).
+/// The folders holding temporary files being written and the folders being created, in static
+/// preallocated slots, and the SIGINT/SIGTERM handler that removes them. The handler is
+/// async-signal-safe: it only reads the slots and makes system calls (`open`, `getdents64`,
+/// `unlinkat`, `rmdir`, `signal`, `raise`); in each staging folder it unlinks the entries named
+/// like this process's temporaries (`.NAME.tmp-PID-N`), however many.
 mod cleanup {
     use std::cell::UnsafeCell;
     use std::os::unix::ffi::OsStrExt;
     use std::path::Path;
     use std::sync::atomic::{AtomicU8, Ordering};
-    use std::sync::Once;
+    use std::sync::{Once, OnceLock};
 
-    const SLOTS: usize = 1024;
+    const SLOTS: usize = 256;
     const PATH_MAX: usize = 4096;
     /// Passes of `rmdir` over the folder slots: enough for folders nested this deep.
     const FOLDER_PASSES: usize = 8;
+    /// Listings of one staging folder (entries unlinked during a listing may hide others).
+    const LISTING_PASSES: usize = 64;
     const FREE: u8 = 0;
     const FILLING: u8 = 1;
-    const ACTIVE_FILE: u8 = 2;
+    const ACTIVE_STAGING: u8 = 2;
     const ACTIVE_FOLDER: u8 = 3;
 
     /// What a slot holds.
     #[derive(Clone, Copy)]
     pub enum Kind {
-        /// A temporary file (unlinked).
-        File,
+        /// A folder where this process writes temporary files (they are unlinked).
+        Staging,
         /// A folder created by a transaction (removed when empty).
         Folder,
     }
@@ -476,8 +501,10 @@ mod cleanup {
     };
     static TABLE: [Slot; SLOTS] = [EMPTY; SLOTS];
     static INSTALL: Once = Once::new();
+    /// `.tmp-PID-`: what this process's temporary names hold.
+    static NEEDLE: OnceLock<Vec<u8>> = OnceLock::new();
 
-    /// Unregisters its slot when the write ends (renamed or removed).
+    /// Unregisters its slot when dropped.
     #[derive(Default)]
     pub struct Guard(Option<usize>);
 
@@ -489,8 +516,8 @@ mod cleanup {
         }
     }
 
-    /// Registers `path` for removal on SIGINT/SIGTERM (silently not when all slots are taken or
-    /// the path is too long: the next write's stale-file sweep still removes a file).
+    /// Registers `path` for the handler (silently not when all slots are taken or the path is
+    /// too long: the next write's stale-file sweep still removes the temporaries).
     pub fn register(path: &Path, kind: Kind) -> Guard {
         INSTALL.call_once(install);
         let bytes = path.as_os_str().as_bytes();
@@ -498,7 +525,7 @@ mod cleanup {
             return Guard(None);
         }
         let active = match kind {
-            Kind::File => ACTIVE_FILE,
+            Kind::Staging => ACTIVE_STAGING,
             Kind::Folder => ACTIVE_FOLDER,
         };
         for (k, slot) in TABLE.iter().enumerate() {
@@ -518,11 +545,67 @@ mod cleanup {
         Guard(None)
     }
 
+    /// Whether `name` is one of this process's temporaries: `.` ... `.tmp-PID-` digits.
+    fn is_ours(name: &[u8], needle: &[u8]) -> bool {
+        if name.first() != Some(&b'.') || name.len() <= needle.len() {
+            return false;
+        }
+        (0..=name.len() - needle.len()).any(|i| {
+            name[i..i + needle.len()] == *needle
+                && name.len() > i + needle.len()
+                && name[i + needle.len()..].iter().all(u8::is_ascii_digit)
+        })
+    }
+
+    /// Unlinks this process's temporaries in the folder `dir` (NUL-terminated).
+    ///
+    /// # Safety
+    /// `dir` points to a NUL-terminated path. Async-signal-safe: system calls and a stack buffer.
+    unsafe fn remove_ours(dir: *const libc::c_char, needle: &[u8]) {
+        let fd = libc::open(dir, libc::O_RDONLY | libc::O_DIRECTORY | libc::O_CLOEXEC);
+        if fd < 0 {
+            return;
+        }
+        let mut buf = [0u8; 8192];
+        for _ in 0..LISTING_PASSES {
+            libc::lseek(fd, 0, libc::SEEK_SET);
+            let mut removed = 0;
+            loop {
+                let n = libc::syscall(libc::SYS_getdents64, fd, buf.as_mut_ptr(), buf.len());
+                if n <= 0 {
+                    break;
+                }
+                let n = n as usize;
+                let mut at = 0;
+                // linux_dirent64: d_ino u64, d_off i64, d_reclen u16, d_type u8, d_name.
+                while at + 19 < n {
+                    let reclen = usize::from(u16::from_ne_bytes([buf[at + 16], buf[at + 17]]));
+                    if reclen == 0 || at + reclen > n {
+                        break;
+                    }
+                    let name = &buf[at + 19..at + reclen];
+                    let len = name.iter().position(|&b| b == 0).unwrap_or(name.len());
+                    if len < name.len() && is_ours(&name[..len], needle) {
+                        libc::unlinkat(fd, name.as_ptr().cast::<libc::c_char>(), 0);
+                        removed += 1;
+                    }
+                    at += reclen;
+                }
+            }
+            if removed == 0 {
+                break;
+            }
+        }
+        libc::close(fd);
+    }
+
     extern "C" fn on_signal(sig: libc::c_int) {
-        for slot in &TABLE {
-            if slot.state.load(Ordering::Acquire) == ACTIVE_FILE {
-                // SAFETY: an ACTIVE slot holds a NUL-terminated path; unlink is async-signal-safe.
-                unsafe { libc::unlink(slot.path.get().cast::<libc::c_char>()) };
+        if let Some(needle) = NEEDLE.get() {
+            for slot in &TABLE {
+                if slot.state.load(Ordering::Acquire) == ACTIVE_STAGING {
+                    // SAFETY: an ACTIVE slot holds a NUL-terminated path.
+                    unsafe { remove_ours(slot.path.get().cast::<libc::c_char>(), needle) };
+                }
             }
         }
         for _ in 0..FOLDER_PASSES {
@@ -542,6 +625,7 @@ mod cleanup {
 
     /// Installs the handler for SIGINT and SIGTERM where their action is still the default.
     fn install() {
+        let _ = NEEDLE.set(format!(".tmp-{}-", std::process::id()).into_bytes());
         for sig in [libc::SIGINT, libc::SIGTERM] {
             // SAFETY: plain sigaction calls with zeroed, then filled, structures.
             unsafe {
