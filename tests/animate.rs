@@ -159,9 +159,18 @@ fn five_frame_animation_writes_a_loadable_glb_and_the_reports() {
     };
     let result = animate(&d, &motion, Some(&correct), out.path(), None).unwrap();
     assert_eq!(result.frames.len(), 5);
-    for r in &result.frames {
+    for (k, r) in result.frames.iter().enumerate() {
         let after = r.after.expect("corrected");
         assert!(after.max.is_finite() && r.before.max.is_finite());
+        // The correction never leaves a frame deeper inside the body than skinning did.
+        assert!(
+            after.max <= r.before.max,
+            "frame {k}: {} dm corrected vs {} dm skinned",
+            after.max,
+            r.before.max
+        );
+        let jitter = r.jitter.expect("a correction reports its jitter");
+        assert!(jitter.is_finite() && (k > 0 || jitter == 0.0), "{jitter}");
     }
 
     let (doc, _, _) = gltf::import(out.path().join("garment.glb")).expect("valid glb");

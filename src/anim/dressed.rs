@@ -122,7 +122,7 @@ pub fn pose_frame(
     let mut garment = skinned.clone();
     let query = SurfaceQuery::new(&body)?;
     let before = Penetration::of(&query, &garment)?;
-    let (mut after, mut iterations, mut kept_skinned) = (None, None, false);
+    let (mut after, mut iterations, mut kept_skinned) = (None, None, 0);
     if let Some(options) = correct {
         let posed = d.garment.with_positions(garment)?;
         let result = fit(
@@ -140,17 +140,25 @@ pub fn pose_frame(
         garment = result.template.mesh.positions.as_slice().to_vec();
         // Never deeper than skinning: what the fit leaves inside the body (its targets, the
         // posed lines, can lie inside it: a cuff skinned into the forearm) is projected onto
-        // the clearance surface; a frame still deeper than skinned keeps the skinned garment.
+        // the clearance surface; a vertex still deeper than it was skinned keeps its skinned
+        // position, so no vertex (and no frame) ends deeper than skinning left it.
         let none = vec![false; garment.len()];
         project_out(&query, &mut garment, &none, 0.0, options.clearance, 8)?;
-        let corrected = Penetration::of(&query, &garment)?;
-        if corrected.max > before.max {
-            garment.clone_from(&skinned);
-            kept_skinned = true;
-            after = Some(before);
-        } else {
-            after = Some(corrected);
+        let depth = |x: &[Vec3]| -> crate::Result<Vec<f64>> {
+            Ok(query
+                .signed_distances(x)?
+                .iter()
+                .map(|s| (-s.signed_distance).max(0.0))
+                .collect())
+        };
+        let (was, is) = (depth(&skinned)?, depth(&garment)?);
+        for (i, (w, d)) in was.iter().zip(&is).enumerate() {
+            if d > w {
+                garment[i] = skinned[i];
+                kept_skinned += 1;
+            }
         }
+        after = Some(Penetration::of(&query, &garment)?);
         iterations = Some(result.report.iterations);
     }
     Ok(PosedFrame {

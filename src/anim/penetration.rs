@@ -49,9 +49,9 @@ pub struct FrameReport {
     pub after: Option<Penetration>,
     /// Iterations of the correction.
     pub iterations: Option<usize>,
-    /// The correction left the garment deeper than skinning did even after its projection, so
-    /// the frame keeps the skinned garment (`after` is then `before`).
-    pub kept_skinned: bool,
+    /// Vertices the correction left deeper inside the body than skinning did (even after its
+    /// projection); they keep their skinned positions.
+    pub kept_skinned: usize,
     /// How much the correction's displacement changed since the previous frame: the mean over
     /// vertices of `|(x_k - s_k) - (x_{k-1} - s_{k-1})|` (dm), with `x` corrected and `s` skinned
     /// positions; 0 at the first frame, `None` without a correction.

@@ -143,11 +143,12 @@ fn print_table(a: &Animation) {
     }
     if corrected {
         let jitter = a.frames.iter().filter_map(|r| r.jitter).fold(0.0, f64::max);
-        let kept = a.frames.iter().filter(|r| r.kept_skinned).count();
+        let kept: usize = a.frames.iter().map(|r| r.kept_skinned).sum();
+        let frames = a.frames.iter().filter(|r| r.kept_skinned > 0).count();
         println!(
-            "worst: deepest skinned; worst*: deepest corrected (never deeper than skinned); \
-             largest frame-to-frame change of the correction {:.2} mm; {kept} frames kept the \
-             skinned garment",
+            "worst: deepest skinned; worst*: deepest corrected (no vertex deeper than skinned); \
+             largest frame-to-frame change of the correction {:.2} mm; {kept} vertices in \
+             {frames} frames kept their skinned positions",
             100.0 * jitter
         );
     }

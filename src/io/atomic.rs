@@ -128,9 +128,9 @@ impl Transaction {
             _ => Path::new("."),
         };
         let dir = std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf());
-        if !self.staging.contains_key(&dir) {
-            let guard = cleanup::register(&dir, cleanup::Kind::Staging);
-            self.staging.insert(dir, guard);
+        if let std::collections::hash_map::Entry::Vacant(e) = self.staging.entry(dir) {
+            let guard = cleanup::register(e.key(), cleanup::Kind::Staging);
+            e.insert(guard);
         }
         let tmp = temporary_path(path);
         if let Err(e) = write_synced(&tmp, fill) {
