@@ -10,7 +10,7 @@ mod common;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
-use common::repo;
+use common::{cli_args, darts_cli, listing, repo};
 use darts::io::FileError;
 use darts::io::{read_mesh, read_mesh_file};
 use darts::math::Vec3;
@@ -1112,34 +1112,6 @@ fn diagnose_does_not_panic_on_an_unreferenced_vertex() {
         }));
         assert!(diagnosed.is_ok(), "{}: diagnose panicked", path.display());
     }
-}
-
-/// Runs the built `darts` with `args`; returns whether it succeeded and its stderr.
-fn darts_cli(args: &[&std::ffi::OsStr]) -> (bool, String) {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_darts"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the darts binary runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-/// The names in `dir`, sorted (temporary files included).
-fn listing(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
-}
-
-/// `args` as OS strings, with paths.
-macro_rules! cli_args {
-    ($($a:expr),* $(,)?) => { &[$(std::ffi::OsStr::new(&$a)),*] };
 }
 
 /// The cactus mesh and its `.sel`, and an empty temporary folder for the outputs.

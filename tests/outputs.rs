@@ -2,43 +2,30 @@
 //! cannot be written, a rename that fails, an interrupt) leaves no output, no temporary file and
 //! no folder the command made, and old outputs are kept.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 use std::process::Command;
+
+use common::{cli_args as args, darts_cli, listing, repo};
 
 use darts::io::atomic::Transaction;
 use darts::io::FileError;
 
-fn repo(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+/// `out` with a folder (holding a file) at `name`, where a command wants to write the file `name`:
+/// its final rename fails.
+fn blocked(out: &Path, name: &str) {
+    std::fs::create_dir_all(out.join(name)).unwrap();
+    std::fs::write(out.join(name).join("keep"), b"").unwrap();
 }
 
-/// The names in `dir` (hidden ones too), sorted; empty when `dir` does not exist.
-fn listing(dir: &Path) -> Vec<String> {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return Vec::new();
-    };
-    let mut names: Vec<String> = entries
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
-}
-
-/// Runs the darts binary from the repository; (success, stderr).
-fn darts(args: &[&std::ffi::OsStr]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_darts"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the darts binary runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-macro_rules! args {
-    ($($a:expr),* $(,)?) => { &[$(std::ffi::OsStr::new(&$a)),*] };
+/// Runs darts with `args` on an `out` [`blocked`] at `name`: it fails naming `name` and leaves
+/// nothing in `out` but the blocking folder.
+fn fails_leaving_nothing(out: &Path, name: &str, args: &[&std::ffi::OsStr]) {
+    blocked(out, name);
+    let (ok, err) = darts_cli(args);
+    assert!(!ok && err.contains(name), "{err}");
+    assert_eq!(listing(out), [name]);
 }
 
 #[test]
@@ -113,69 +100,69 @@ fn one_file_staged_twice_is_refused() {
 fn a_fit_whose_picture_cannot_be_written_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("fit");
-    std::fs::create_dir_all(out.join("fit.png")).unwrap();
-    std::fs::write(out.join("fit.png/keep"), b"").unwrap();
     // The skirt's own lines as the targets.
     let skirt =
         darts::template::Template::load(&repo("data/templates"), darts::template::Category::Skirt)
             .unwrap();
     let lines = dir.path().join("targets.json");
     darts::fit::files::write_target_lines(&lines, &skirt.lines).unwrap();
-    let (ok, err) = darts(args![
-        "fit",
-        "--category",
-        "skirt",
-        "--lines",
-        lines,
-        "--iters",
-        "2",
-        "-o",
-        out
-    ]);
-    assert!(!ok && err.contains("fit.png"), "{err}");
-    assert_eq!(listing(&out), ["fit.png"]);
+    fails_leaving_nothing(
+        &out,
+        "fit.png",
+        args![
+            "fit",
+            "--category",
+            "skirt",
+            "--lines",
+            lines,
+            "--iters",
+            "2",
+            "-o",
+            out
+        ],
+    );
 }
 
 #[test]
 fn an_animation_whose_overview_cannot_be_written_writes_no_frame() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("anim");
-    std::fs::create_dir_all(out.join("frames.png")).unwrap();
-    std::fs::write(out.join("frames.png/keep"), b"").unwrap();
-    let (ok, err) = darts(args![
-        "animate",
-        "--garment",
-        repo("data/templates"),
-        "--category",
-        "skirt",
-        "--motion",
-        repo("data/motion/01_01.bvh"),
-        "--frames",
-        "0..3",
-        "-o",
-        out
-    ]);
-    assert!(!ok && err.contains("frames.png"), "{err}");
     // Neither the frames nor their folder: the folder was made by the failed run.
-    assert_eq!(listing(&out), ["frames.png"]);
+    fails_leaving_nothing(
+        &out,
+        "frames.png",
+        args![
+            "animate",
+            "--garment",
+            repo("data/templates"),
+            "--category",
+            "skirt",
+            "--motion",
+            repo("data/motion/01_01.bvh"),
+            "--frames",
+            "0..3",
+            "-o",
+            out
+        ],
+    );
 }
 
 #[test]
 fn a_library_build_that_cannot_write_one_file_writes_no_template() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("lib");
-    std::fs::create_dir_all(out.join("body_lines.json")).unwrap();
-    std::fs::write(out.join("body_lines.json/keep"), b"").unwrap();
-    let (ok, err) = darts(args![
-        "templates",
-        "build",
-        "--spec",
-        repo("data/templates/spec.json"),
-        "-o",
-        out
-    ]);
-    assert!(!ok && err.contains("body_lines.json"), "{err}");
-    assert_eq!(listing(&out), ["body_lines.json"]);
+    fails_leaving_nothing(
+        &out,
+        "body_lines.json",
+        args![
+            "templates",
+            "build",
+            "--spec",
+            repo("data/templates/spec.json"),
+            "-o",
+            out
+        ],
+    );
 }
 
 /// SIGINT while frames are being written: the run stops and removes what it staged (more files

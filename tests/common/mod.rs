@@ -106,3 +106,36 @@ pub fn relative(a: &candle_core::Tensor, b: &candle_core::Tensor) -> f64 {
     let (diff, scale) = (max_abs(&(&a - &b).unwrap()), max_abs(&b));
     diff / scale.max(f64::MIN_POSITIVE)
 }
+
+/// Runs the built `darts` from the repository with `args`; whether it succeeded, and its stderr.
+pub fn darts_cli(args: &[&std::ffi::OsStr]) -> (bool, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_darts"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the darts binary runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// The names in `dir` (hidden and temporary ones too), sorted; empty when `dir` does not exist.
+pub fn listing(dir: &Path) -> Vec<String> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut names: Vec<String> = entries
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+/// `args` as OS strings, with paths.
+#[allow(unused_macros)]
+macro_rules! cli_args {
+    ($($a:expr),* $(,)?) => { &[$(std::ffi::OsStr::new(&$a)),*] };
+}
+#[allow(unused_imports)]
+pub(crate) use cli_args;
