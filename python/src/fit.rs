@@ -1,10 +1,12 @@
 //! `darts.fit`: a template fitted to target lines over a body prior, with the options of
 //! `darts fit` by the same names.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
+use darts::fit::files::{check_prior_frame, check_target_scale, MAX_PRIOR_GAP, MAX_SCAN_GAP};
 use darts::fit::{fit as fit_template, FitInputs, FitOptions, HandleMode, SilhouetteTerm, Solver};
 use darts::lines::FeatureLine;
+use darts::mesh::geometry::bounding_box;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
@@ -149,6 +151,17 @@ pub fn fit(
             camera.as_deref(),
             options.silhouette_weight,
         )?;
+        // As `darts fit`: targets, prior and scan in the template's units and frame.
+        let mesh = &template.template.mesh;
+        check_target_scale(Path::new("targets"), &targets, &bounding_box(mesh))?;
+        for (name, surface, gap) in [
+            ("prior", prior, MAX_PRIOR_GAP),
+            ("scan", scan, MAX_SCAN_GAP),
+        ] {
+            if let Some(s) = surface {
+                check_prior_frame(Path::new(name), &s.query, &bounding_box(&s.mesh), mesh, gap)?;
+            }
+        }
         let fitted = fit_template(
             &template.template,
             FitInputs {

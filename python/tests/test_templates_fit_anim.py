@@ -46,6 +46,16 @@ def test_a_fit_follows_its_target_lines_outside_the_body():
     assert not np.array_equal(rigid.V, r.V)
 
 
+def test_a_prior_in_other_units_or_axes_is_refused_as_on_the_command_line():
+    t = darts.Template.load("skirt")
+    V, F = darts.read_triangle_mesh(str(darts.data_dir() / "makehuman" / "body_apose.obj"))
+    for bad in (V / 10.0, np.ascontiguousarray(V[:, [0, 2, 1]])):  # other units; Z up
+        with pytest.raises(darts.errors.FileError, match="prior"):
+            darts.fit(t, {"waist": t.lines["waist"]}, prior=(bad, F), iters=2)
+    with pytest.raises(darts.errors.FileError, match="targets"):
+        darts.fit(t, {"waist": t.lines["waist"] * 1e5}, iters=2)
+
+
 def test_a_fit_from_a_lines_file_equals_the_fit_from_arrays(tmp_path):
     t = darts.Template.load("short-sleeve-upper")
     gt, targets = darts.synthetic_case(t, seed=5)
