@@ -135,7 +135,13 @@ pub fn fit_targets_into(
     result.template.stage(tx, out)?;
     stage_json(tx, &out.join("report.json"), &result.report)?;
     let png = out.join("fit.png");
-    let picture = fit_picture(&template, &result.template, prior_mesh.as_ref(), targets);
+    let picture = fit_picture(
+        &template,
+        &result.template,
+        prior_mesh.as_ref(),
+        scan_mesh.as_ref(),
+        targets,
+    );
     tx.write_bytes(
         &png,
         &encode_png(&picture).map_err(|e| FileError::io(&png, e))?,

@@ -18,20 +18,39 @@ const TRUTH: [u8; 3] = [230, 150, 80];
 /// Colour of target lines.
 const TARGET: [u8; 3] = [220, 30, 30];
 
-/// Template (left), fit from the front and from the side, over the prior, with target lines in red
-/// and the fitted lines in black (`fit.png` of `darts fit`).
+/// Colour of scan points.
+const SCAN: [u8; 3] = [40, 150, 70];
+/// At most this many scan points are drawn (evenly strided).
+const MAX_SCAN_POINTS: usize = 20_000;
+
+/// Template (left), fit from the front and from the side, over the prior, with target lines in red,
+/// the fitted lines in black and, on the fitted panels, the scan's points in green (`fit.png` of
+/// `darts fit`).
 pub fn fit_picture(
     before: &Template,
     after: &Template,
     prior: Option<&TriMesh>,
+    scan: Option<&TriMesh>,
     targets: &[FeatureLine],
 ) -> RgbImage {
+    let scan_points: Vec<_> = scan.map_or_else(Vec::new, |m| {
+        let stride = m.n_vertices().div_ceil(MAX_SCAN_POINTS).max(1);
+        m.positions
+            .as_slice()
+            .iter()
+            .step_by(stride)
+            .copied()
+            .collect()
+    });
     let scene = |t: &Template| {
         let mut s = Scene::new();
         if let Some(p) = prior {
             s.add_mesh(p, BODY);
         }
         s.add_mesh(&t.mesh, GARMENT);
+        if !std::ptr::eq(t, before) && !scan_points.is_empty() {
+            s.add_points(&scan_points, SCAN, 1.5);
+        }
         for l in &t.lines {
             s.add_polyline(&l.points, true, [0, 0, 0], 2.5);
         }
