@@ -5,6 +5,7 @@
 //! The network is built on candle (CPU autograd, conv and transposed conv, batch norm, Adam,
 //! safetensors); this whole module is the `nets` cargo feature (on by default).
 
+pub(crate) mod adam;
 mod clothed;
 mod dataset;
 pub mod dataset_file;

@@ -7,7 +7,7 @@ use std::path::Path;
 use super::config::RegressConfig;
 use super::error::RegressError;
 use super::model::RegressNet;
-use crate::nets::scale::params::{load_safetensors, save_safetensors};
+use crate::nets::scale::params::{load_safetensors, safetensors_bytes};
 
 /// Metadata key of the regressor's weights files holding its [`RegressConfig`] as JSON.
 pub const CONFIG_KEY: &str = "darts.regress.config";
@@ -18,15 +18,40 @@ impl RegressNet {
     ///
     /// # Errors
     /// [`RegressError::Nets`] when `path` cannot be written.
-    pub fn save(
-        &self,
-        path: &Path,
-        mut metadata: HashMap<String, String>,
-    ) -> Result<(), RegressError> {
+    pub fn save(&self, path: &Path, metadata: HashMap<String, String>) -> Result<(), RegressError> {
+        let bytes = self.to_bytes(metadata)?;
+        crate::io::atomic::write_atomic(path, |w| std::io::Write::write_all(w, &bytes))
+            .map_err(|e| RegressError::Nets(e.into()))
+    }
+
+    /// The bytes of the file [`RegressNet::save`] writes (for writing it inside a
+    /// [`crate::io::atomic::Transaction`] with other files).
+    ///
+    /// # Errors
+    /// [`RegressError::Nets`] when a tensor cannot be serialized.
+    pub fn to_bytes(&self, mut metadata: HashMap<String, String>) -> Result<Vec<u8>, RegressError> {
         let config =
             serde_json::to_string(&self.config).map_err(|e| RegressError::Config(e.to_string()))?;
         metadata.insert(CONFIG_KEY.into(), config);
-        Ok(save_safetensors(path, &self.params.tensors(), metadata)?)
+        Ok(safetensors_bytes(&self.params.tensors(), metadata)?)
+    }
+
+    /// Loads into this network the tensors of `tensors` read from `path` with header
+    /// `metadata`, which must name this network's configuration.
+    ///
+    /// # Errors
+    /// As [`RegressNet::load_expecting`].
+    pub(crate) fn restore(
+        &self,
+        tensors: &HashMap<String, candle_core::Tensor>,
+        metadata: &HashMap<String, String>,
+        path: &Path,
+    ) -> Result<(), RegressError> {
+        let config = config_of(metadata, path)?;
+        if config != self.config {
+            return Err(RegressError::mismatch(path, &self.config, &config));
+        }
+        Ok(self.params.load(tensors, path)?)
     }
 
     /// Loads the network saved in `path`, of the configuration its header names.
@@ -51,15 +76,7 @@ impl RegressNet {
 
     fn load_inner(path: &Path, expected: Option<&RegressConfig>) -> Result<Self, RegressError> {
         let (tensors, metadata) = load_safetensors(path)?;
-        let not_ours = |why: String| RegressError::NotRegressWeights {
-            path: path.to_path_buf(),
-            why,
-        };
-        let json = metadata
-            .get(CONFIG_KEY)
-            .ok_or_else(|| not_ours(format!("its header has no `{CONFIG_KEY}`")))?;
-        let config: RegressConfig =
-            serde_json::from_str(json).map_err(|e| not_ours(format!("`{CONFIG_KEY}`: {e}")))?;
+        let config = config_of(&metadata, path)?;
         if let Some(want) = expected {
             if *want != config {
                 return Err(RegressError::mismatch(path, want, &config));
@@ -69,4 +86,19 @@ impl RegressNet {
         net.params.load(&tensors, path)?;
         Ok(net)
     }
+}
+
+/// The configuration in the header `metadata` of `path`.
+fn config_of(
+    metadata: &HashMap<String, String>,
+    path: &Path,
+) -> Result<RegressConfig, RegressError> {
+    let not_ours = |why: String| RegressError::NotRegressWeights {
+        path: path.to_path_buf(),
+        why,
+    };
+    let json = metadata
+        .get(CONFIG_KEY)
+        .ok_or_else(|| not_ours(format!("its header has no `{CONFIG_KEY}`")))?;
+    serde_json::from_str(json).map_err(|e| not_ours(format!("`{CONFIG_KEY}`: {e}")))
 }

@@ -69,6 +69,33 @@ pub enum RegressError {
     /// A configuration value out of its range (names it).
     #[error("configuration: {0}")]
     Config(String),
+    /// A training or evaluation loss that cannot be computed (a line loss rejecting its line,
+    /// targets that do not fit the batch); names the term.
+    #[error("loss: {0}")]
+    Loss(String),
+    /// No sample to train or evaluate on.
+    #[error("no sample given")]
+    NoSamples,
+    /// A sample whose category has no template lines (or is outside the classifier's range).
+    #[error("sample {sample}: category {category} has no template lines")]
+    NoTemplate {
+        /// The sample's position.
+        sample: usize,
+        /// Its category.
+        category: usize,
+    },
+    /// A sample that cannot be used: an image of another shape or with a non-finite or
+    /// out-of-range value, ground-truth lines that do not match its template's.
+    #[error("sample {sample}: {why}")]
+    Sample {
+        /// The sample's position.
+        sample: usize,
+        /// What is wrong with it.
+        why: String,
+    },
+    /// A training option out of its range (names it), or a checkpoint of another run.
+    #[error("training: {0}")]
+    Train(String),
     /// A tensor, shape or checkpoint error of the shared network framework.
     #[error(transparent)]
     Nets(#[from] NetsError),

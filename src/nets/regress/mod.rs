@@ -6,18 +6,28 @@ pub mod backbone;
 pub mod checkpoint;
 pub mod config;
 pub mod error;
+pub mod eval;
 pub mod gconv;
 pub mod graph;
+pub mod loss;
 pub mod model;
 pub mod pool;
+pub mod sample;
 pub mod stm;
+pub mod train;
 
 pub use backbone::{Backbone, Conv, ConvNorm, ResBlock};
 pub use checkpoint::CONFIG_KEY;
 pub use config::{BackboneConfig, BlockKind, RegressConfig};
 pub use error::RegressError;
+pub use eval::{evaluate, CategoryAccuracy, RegressEval, SlotChamfer};
 pub use gconv::{Crb, CrbOutput, GConv, GResBlock, VertexHead};
 pub use graph::{LineSpan, TemplateLines};
+pub use loss::{
+    line_losses, regress_loss, LineLosses, LineTerm, LossTerms, LossWeights, WeightedTerm,
+};
 pub use model::{RegressNet, RegressOutput};
 pub use pool::{pool_features, sample_bilinear, CameraBatch, MIN_DEPTH};
+pub use sample::{TemplatesByCategory, TrainSample};
 pub use stm::{GcnStm, ImageStm};
+pub use train::{train, RegressTrainOptions, StepLoss, SEED_KEY, STEP_KEY};

@@ -13,13 +13,14 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use candle_core::{DType, Device, Tensor, Var, D};
+use candle_core::{DType, Device, Tensor, D};
 
 use super::layers::normalize_last;
 use super::metrics::nearest;
-use super::params::{load_safetensors, safetensors_bytes, tensor_of_shape};
+use super::params::{load_safetensors, safetensors_bytes};
 use super::predictor::{ModelInputs, ScaleModel};
 use crate::math::Vec3;
+use crate::nets::adam::{adam_path, Adam};
 use crate::nets::{NetsError, ScaleDataset, Split};
 use crate::rng::SplitMix64;
 
@@ -131,73 +132,6 @@ pub struct StepLoss {
     pub normal: f64,
 }
 
-/// Adam (Kingma and Ba), the moments kept by parameter name so that they are saved and resumed.
-struct Adam {
-    lr: f64,
-    t: usize,
-    moments: Vec<(String, Var, Tensor, Tensor)>,
-}
-
-const BETA1: f64 = 0.9;
-const BETA2: f64 = 0.999;
-const ADAM_EPS: f64 = 1e-8;
-
-impl Adam {
-    fn new(model: &ScaleModel, lr: f64) -> Result<Self, NetsError> {
-        let mut moments = Vec::new();
-        for (name, var, role) in model.net.params.iter() {
-            if role == super::Role::Param {
-                let z = var.as_tensor().zeros_like()?;
-                moments.push((name.to_string(), var.clone(), z.clone(), z));
-            }
-        }
-        Ok(Self { lr, t: 0, moments })
-    }
-
-    fn step(&mut self, grads: &candle_core::backprop::GradStore) -> Result<(), NetsError> {
-        self.t += 1;
-        let c1 = 1.0 - BETA1.powi(self.t as i32);
-        let c2 = 1.0 - BETA2.powi(self.t as i32);
-        for (_, var, m, v) in &mut self.moments {
-            let Some(g) = grads.get(var.as_tensor()) else {
-                continue;
-            };
-            *m = ((&*m * BETA1)? + (g * (1.0 - BETA1))?)?;
-            *v = ((&*v * BETA2)? + (g.sqr()? * (1.0 - BETA2))?)?;
-            let update = ((&*m / c1)? / ((&*v / c2)?.sqrt()? + ADAM_EPS)?)?;
-            let next = (var.as_tensor().detach() - (update * self.lr)?)?;
-            var.set(&next)?;
-        }
-        Ok(())
-    }
-
-    fn tensors(&self) -> std::collections::BTreeMap<String, Tensor> {
-        let mut out = std::collections::BTreeMap::new();
-        for (name, _, m, v) in &self.moments {
-            out.insert(format!("m.{name}"), m.clone());
-            out.insert(format!("v.{name}"), v.clone());
-        }
-        out
-    }
-
-    fn restore(
-        &mut self,
-        t: &HashMap<String, Tensor>,
-        steps: usize,
-        path: &Path,
-    ) -> Result<(), NetsError> {
-        for (name, var, m, v) in &mut self.moments {
-            for (prefix, slot) in [("m", &mut *m), ("v", &mut *v)] {
-                let key = format!("{prefix}.{name}");
-                let x = tensor_of_shape(t, &key, var.dims(), path)?;
-                *slot = x.to_dtype(DType::F32)?;
-            }
-        }
-        self.t = steps;
-        Ok(())
-    }
-}
-
 /// A frame ready for training: the network's inputs and the ground truth in metres.
 struct Frame {
     inputs: ModelInputs,
@@ -267,16 +201,6 @@ pub const STEP_KEY: &str = "darts.scale.step";
 /// Metadata key of a checkpoint's generator state.
 pub const RNG_KEY: &str = "darts.scale.rng";
 
-/// The optimizer file beside a checkpoint.
-fn adam_path(checkpoint: &Path) -> std::path::PathBuf {
-    let mut name = checkpoint
-        .file_name()
-        .map(|n| n.to_os_string())
-        .unwrap_or_default();
-    name.push(".adam");
-    checkpoint.with_file_name(name)
-}
-
 /// Trains `model` on the training frames of `data`. When `checkpoint` names an existing file of
 /// an earlier run with the same options, training resumes from it; checkpoints are written there
 /// every [`TrainOptions::checkpoint_every`] steps and at the end (the model file and, beside it,
@@ -304,7 +228,7 @@ pub fn train(
         .iter()
         .map(|&k| prepare(model, data, k))
         .collect::<Result<Vec<_>, _>>()?;
-    let mut adam = Adam::new(model, options.learning_rate)?;
+    let mut adam = Adam::new(&model.net.params, options.learning_rate)?;
     let mut rng = SplitMix64::new(options.seed);
     let mut start = 0;
     if let Some(path) = checkpoint.filter(|p| p.is_file()) {
