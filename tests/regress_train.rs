@@ -21,22 +21,24 @@ use darts::rng::SplitMix64;
 
 const SIDE: usize = 32;
 
+/// Two categories, four slots, a narrow backbone and one GResNet block in each of two CRBs.
 fn tiny_config() -> RegressConfig {
+    let backbone = BackboneConfig {
+        widths: vec![8, 8, 16, 16],
+        stem: 8,
+        ..BackboneConfig::small()
+    };
     RegressConfig {
-        height: SIDE,
-        width: SIDE,
-        backbone: BackboneConfig {
-            widths: vec![8, 8, 16, 16],
-            stem: 8,
-            ..BackboneConfig::small()
-        },
         categories: 2,
         slots: 4,
-        stm_channels: 8,
-        stm_hidden: 16,
-        hidden: 16,
         gres_blocks: 1,
         crbs: 2,
+        height: SIDE,
+        width: SIDE,
+        hidden: 16,
+        stm_hidden: 16,
+        stm_channels: 8,
+        backbone,
         ..RegressConfig::default()
     }
 }
@@ -68,15 +70,16 @@ fn templates() -> Vec<Vec<(usize, FeatureLine)>> {
     vec![template(Vec3::zeros()), template(Vec3::new(0.0, 0.1, 0.0))]
 }
 
-fn camera() -> Camera {
+/// A camera 2.5 in front of the origin looking at it, for `side` x `side` images.
+fn camera(side: usize) -> Camera {
     Camera::look_at(
         Vec3::new(0.0, 0.0, -2.5),
         Vec3::zeros(),
         Vec3::new(0.0, 1.0, 0.0),
-        1.2 * SIDE as f64,
-        1.2 * SIDE as f64,
-        SIDE as u32,
-        SIDE as u32,
+        1.2 * side as f64,
+        1.2 * side as f64,
+        side as u32,
+        side as u32,
     )
     .unwrap()
 }
@@ -102,7 +105,7 @@ fn disc_image(side: usize, u: f64, v: f64, color: [f32; 3]) -> Tensor {
 fn samples(n: usize, seed: u64) -> Vec<TrainSample> {
     let mut rng = SplitMix64::new(seed);
     let templates = templates();
-    let cam = camera();
+    let cam = camera(SIDE);
     (0..n)
         .map(|i| {
             let category = i % 2;
@@ -454,16 +457,7 @@ fn bad_samples_give_typed_errors() {
 fn throughput_of_the_default_network() {
     let config = RegressConfig::default();
     let side = config.height;
-    let cam = Camera::look_at(
-        Vec3::new(0.0, 0.0, -2.5),
-        Vec3::zeros(),
-        Vec3::new(0.0, 1.0, 0.0),
-        1.2 * side as f64,
-        1.2 * side as f64,
-        side as u32,
-        side as u32,
-    )
-    .unwrap();
+    let cam = camera(side);
     let lines: Vec<(usize, FeatureLine)> = [
         (0, 42, 0.15, 0.4),
         (1, 20, 0.08, 0.2),

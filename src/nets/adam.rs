@@ -89,3 +89,24 @@ pub(crate) fn adam_path(checkpoint: &Path) -> std::path::PathBuf {
     name.push(".adam");
     checkpoint.with_file_name(name)
 }
+
+/// Checks the options every training shares: `batch` in `1..=256`, `learning_rate` in `(0, 1)`
+/// and every named loss weight finite and non-negative; the message names the bad one.
+pub(crate) fn check_common_options(
+    batch: usize,
+    learning_rate: f64,
+    weights: &[(&str, f64)],
+) -> Result<(), String> {
+    if batch == 0 || batch > 256 {
+        return Err(format!("batch {batch} is not in 1..=256"));
+    }
+    if !(learning_rate.is_finite() && learning_rate > 0.0 && learning_rate < 1.0) {
+        return Err(format!("learning rate {learning_rate} is not in (0, 1)"));
+    }
+    for (n, w) in weights {
+        if !(w.is_finite() && *w >= 0.0) {
+            return Err(format!("{n} = {w} is not a finite non-negative weight"));
+        }
+    }
+    Ok(())
+}

@@ -14,7 +14,7 @@ use super::sample::{
     batch_of, by_category, check_samples, template_graph, upsampled_points, TemplatesByCategory,
     TrainSample,
 };
-use crate::nets::adam::{adam_path, Adam};
+use crate::nets::adam::{adam_path, check_common_options, Adam};
 use crate::nets::scale::params::{load_safetensors, safetensors_bytes};
 use crate::rng::SplitMix64;
 
@@ -67,34 +67,24 @@ impl RegressTrainOptions {
     /// # Errors
     /// [`RegressError::Train`] naming the option out of range.
     pub fn check(&self) -> Result<(), RegressError> {
-        let bad = |m: String| Err(RegressError::Train(m));
-        if self.batch == 0 || self.batch > 256 {
-            return bad(format!("batch {} is not in 1..=256", self.batch));
-        }
-        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0 && self.learning_rate < 1.0)
-        {
-            return bad(format!(
-                "learning rate {} is not in (0, 1)",
-                self.learning_rate
-            ));
-        }
+        let w = &self.weights;
+        check_common_options(
+            self.batch,
+            self.learning_rate,
+            &[
+                ("lambda_edge", w.lambda_edge),
+                ("w_ce", w.w_ce),
+                ("w_circ", w.w_circ),
+                ("w_class", w.w_class),
+            ],
+        )
+        .map_err(RegressError::Train)?;
         if self.upsample_min == 0 || self.upsample_min > self.upsample_max || self.upsample_max > 64
         {
-            return bad(format!(
+            return Err(RegressError::Train(format!(
                 "upsampling {}..={} is not a range within 1..=64",
                 self.upsample_min, self.upsample_max
-            ));
-        }
-        let w = &self.weights;
-        for (n, v) in [
-            ("lambda_edge", w.lambda_edge),
-            ("w_ce", w.w_ce),
-            ("w_circ", w.w_circ),
-            ("w_class", w.w_class),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return bad(format!("{n} = {v} is not a finite non-negative weight"));
-            }
+            )));
         }
         Ok(())
     }

@@ -20,7 +20,7 @@ use super::metrics::nearest;
 use super::params::{load_safetensors, safetensors_bytes};
 use super::predictor::{ModelInputs, ScaleModel};
 use crate::math::Vec3;
-use crate::nets::adam::{adam_path, Adam};
+use crate::nets::adam::{adam_path, check_common_options, Adam};
 use crate::nets::{NetsError, ScaleDataset, Split};
 use crate::rng::SplitMix64;
 
@@ -80,32 +80,23 @@ impl TrainOptions {
     /// [`NetsError::Invalid`] naming the option out of range.
     pub fn check(&self) -> Result<(), NetsError> {
         let bad = |m: String| Err(NetsError::Invalid(m));
-        if self.batch == 0 || self.batch > 256 {
-            return bad(format!("batch {} is not in 1..=256", self.batch));
-        }
+        check_common_options(
+            self.batch,
+            self.learning_rate,
+            &[
+                ("w_s2m", self.w_s2m),
+                ("w_m2s", self.w_m2s),
+                ("w_rgl", self.w_rgl),
+                ("w_normal", self.w_normal),
+                ("w_color", self.w_color),
+            ],
+        )
+        .map_err(NetsError::Invalid)?;
         if self.points_per_patch == 0 || self.points_per_patch > 1024 {
             return bad(format!(
                 "points per patch {} is not in 1..=1024",
                 self.points_per_patch
             ));
-        }
-        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0 && self.learning_rate < 1.0)
-        {
-            return bad(format!(
-                "learning rate {} is not in (0, 1)",
-                self.learning_rate
-            ));
-        }
-        for (n, w) in [
-            ("w_s2m", self.w_s2m),
-            ("w_m2s", self.w_m2s),
-            ("w_rgl", self.w_rgl),
-            ("w_normal", self.w_normal),
-            ("w_color", self.w_color),
-        ] {
-            if !(w.is_finite() && w >= 0.0) {
-                return bad(format!("{n} = {w} is not a finite non-negative weight"));
-            }
         }
         if !(0.0..=1.0).contains(&self.late_terms_from) {
             return bad(format!(
