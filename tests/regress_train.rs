@@ -486,6 +486,24 @@ fn throughput_of_the_default_network() {
         })
         .collect();
     let mut net = RegressNet::new(config, 1).unwrap();
+    // Where the time goes: one forward pass of a batch of 8 in training mode, and its backward.
+    let images = Tensor::stack(&data[..8].iter().map(|s| &s.image).collect::<Vec<_>>(), 0).unwrap();
+    let cams = vec![cam.clone(); 8];
+    let graph_lines: Vec<(usize, FeatureLine)> =
+        lines.iter().map(|(s, l)| (*s, l.upsample(13))).collect();
+    let refs: Vec<(usize, &FeatureLine)> = graph_lines.iter().map(|(s, l)| (*s, l)).collect();
+    let graph = darts::nets::regress::TemplateLines::new(&refs, net.config.slots).unwrap();
+    let t = std::time::Instant::now();
+    let out = net.forward(&images, &cams, &graph, true).unwrap();
+    let forward = t.elapsed().as_secs_f64();
+    let t = std::time::Instant::now();
+    let sum = (out.prediction().sum_all().unwrap() + out.logits.sum_all().unwrap()).unwrap();
+    sum.backward().unwrap();
+    eprintln!(
+        "{} line vertices: forward {forward:.2} s, backward {:.2} s",
+        graph.n_vertices(),
+        t.elapsed().as_secs_f64()
+    );
     let steps = 4;
     let options = RegressTrainOptions {
         max_steps: Some(steps),
