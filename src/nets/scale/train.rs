@@ -13,13 +13,14 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use candle_core::{DType, Device, Tensor, Var, D};
+use candle_core::{DType, Device, Tensor, D};
 
 use super::layers::normalize_last;
 use super::metrics::nearest;
-use super::params::{load_safetensors, safetensors_bytes, tensor_of_shape};
+use super::params::{load_safetensors, safetensors_bytes};
 use super::predictor::{ModelInputs, ScaleModel};
 use crate::math::Vec3;
+use crate::nets::adam::{adam_path, check_common_options, Adam};
 use crate::nets::{NetsError, ScaleDataset, Split};
 use crate::rng::SplitMix64;
 
@@ -79,32 +80,23 @@ impl TrainOptions {
     /// [`NetsError::Invalid`] naming the option out of range.
     pub fn check(&self) -> Result<(), NetsError> {
         let bad = |m: String| Err(NetsError::Invalid(m));
-        if self.batch == 0 || self.batch > 256 {
-            return bad(format!("batch {} is not in 1..=256", self.batch));
-        }
+        check_common_options(
+            self.batch,
+            self.learning_rate,
+            &[
+                ("w_s2m", self.w_s2m),
+                ("w_m2s", self.w_m2s),
+                ("w_rgl", self.w_rgl),
+                ("w_normal", self.w_normal),
+                ("w_color", self.w_color),
+            ],
+        )
+        .map_err(NetsError::Invalid)?;
         if self.points_per_patch == 0 || self.points_per_patch > 1024 {
             return bad(format!(
                 "points per patch {} is not in 1..=1024",
                 self.points_per_patch
             ));
-        }
-        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0 && self.learning_rate < 1.0)
-        {
-            return bad(format!(
-                "learning rate {} is not in (0, 1)",
-                self.learning_rate
-            ));
-        }
-        for (n, w) in [
-            ("w_s2m", self.w_s2m),
-            ("w_m2s", self.w_m2s),
-            ("w_rgl", self.w_rgl),
-            ("w_normal", self.w_normal),
-            ("w_color", self.w_color),
-        ] {
-            if !(w.is_finite() && w >= 0.0) {
-                return bad(format!("{n} = {w} is not a finite non-negative weight"));
-            }
         }
         if !(0.0..=1.0).contains(&self.late_terms_from) {
             return bad(format!(
@@ -129,73 +121,6 @@ pub struct StepLoss {
     pub m2s: f64,
     /// Normal term.
     pub normal: f64,
-}
-
-/// Adam (Kingma and Ba), the moments kept by parameter name so that they are saved and resumed.
-struct Adam {
-    lr: f64,
-    t: usize,
-    moments: Vec<(String, Var, Tensor, Tensor)>,
-}
-
-const BETA1: f64 = 0.9;
-const BETA2: f64 = 0.999;
-const ADAM_EPS: f64 = 1e-8;
-
-impl Adam {
-    fn new(model: &ScaleModel, lr: f64) -> Result<Self, NetsError> {
-        let mut moments = Vec::new();
-        for (name, var, role) in model.net.params.iter() {
-            if role == super::Role::Param {
-                let z = var.as_tensor().zeros_like()?;
-                moments.push((name.to_string(), var.clone(), z.clone(), z));
-            }
-        }
-        Ok(Self { lr, t: 0, moments })
-    }
-
-    fn step(&mut self, grads: &candle_core::backprop::GradStore) -> Result<(), NetsError> {
-        self.t += 1;
-        let c1 = 1.0 - BETA1.powi(self.t as i32);
-        let c2 = 1.0 - BETA2.powi(self.t as i32);
-        for (_, var, m, v) in &mut self.moments {
-            let Some(g) = grads.get(var.as_tensor()) else {
-                continue;
-            };
-            *m = ((&*m * BETA1)? + (g * (1.0 - BETA1))?)?;
-            *v = ((&*v * BETA2)? + (g.sqr()? * (1.0 - BETA2))?)?;
-            let update = ((&*m / c1)? / ((&*v / c2)?.sqrt()? + ADAM_EPS)?)?;
-            let next = (var.as_tensor().detach() - (update * self.lr)?)?;
-            var.set(&next)?;
-        }
-        Ok(())
-    }
-
-    fn tensors(&self) -> std::collections::BTreeMap<String, Tensor> {
-        let mut out = std::collections::BTreeMap::new();
-        for (name, _, m, v) in &self.moments {
-            out.insert(format!("m.{name}"), m.clone());
-            out.insert(format!("v.{name}"), v.clone());
-        }
-        out
-    }
-
-    fn restore(
-        &mut self,
-        t: &HashMap<String, Tensor>,
-        steps: usize,
-        path: &Path,
-    ) -> Result<(), NetsError> {
-        for (name, var, m, v) in &mut self.moments {
-            for (prefix, slot) in [("m", &mut *m), ("v", &mut *v)] {
-                let key = format!("{prefix}.{name}");
-                let x = tensor_of_shape(t, &key, var.dims(), path)?;
-                *slot = x.to_dtype(DType::F32)?;
-            }
-        }
-        self.t = steps;
-        Ok(())
-    }
 }
 
 /// A frame ready for training: the network's inputs and the ground truth in metres.
@@ -267,16 +192,6 @@ pub const STEP_KEY: &str = "darts.scale.step";
 /// Metadata key of a checkpoint's generator state.
 pub const RNG_KEY: &str = "darts.scale.rng";
 
-/// The optimizer file beside a checkpoint.
-fn adam_path(checkpoint: &Path) -> std::path::PathBuf {
-    let mut name = checkpoint
-        .file_name()
-        .map(|n| n.to_os_string())
-        .unwrap_or_default();
-    name.push(".adam");
-    checkpoint.with_file_name(name)
-}
-
 /// Trains `model` on the training frames of `data`. When `checkpoint` names an existing file of
 /// an earlier run with the same options, training resumes from it; checkpoints are written there
 /// every [`TrainOptions::checkpoint_every`] steps and at the end (the model file and, beside it,
@@ -304,7 +219,7 @@ pub fn train(
         .iter()
         .map(|&k| prepare(model, data, k))
         .collect::<Result<Vec<_>, _>>()?;
-    let mut adam = Adam::new(model, options.learning_rate)?;
+    let mut adam = Adam::new(&model.net.params, options.learning_rate)?;
     let mut rng = SplitMix64::new(options.seed);
     let mut start = 0;
     if let Some(path) = checkpoint.filter(|p| p.is_file()) {
