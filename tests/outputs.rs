@@ -214,3 +214,43 @@ fn an_interrupted_animation_leaves_no_file_and_no_folder() {
     );
     assert!(listing(dir.path()).is_empty(), "{:?}", listing(dir.path()));
 }
+
+/// SIGINT while the regressor's dataset folder is being filled: its temporary folder goes, with
+/// every sample written so far.
+#[cfg(feature = "nets")]
+#[test]
+fn an_interrupted_dataset_leaves_no_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("data");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_darts"))
+        .args(args![
+            "regress", "data", "-o", out, "--count", "2000", "--size", "32"
+        ])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("the darts binary runs");
+    // Wait until 20 samples are in the temporary folder (or the run ends, which fails the test).
+    let samples = || -> usize {
+        listing(dir.path())
+            .iter()
+            .filter(|n| n.contains(".tmp-"))
+            .map(|n| listing(&dir.path().join(n).join("samples")).len())
+            .sum()
+    };
+    while child.try_wait().unwrap().is_none() && samples() < 20 {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the dataset was complete before 20 samples were seen"
+    );
+    // SAFETY: a plain kill(2) of the child we spawned.
+    assert_eq!(
+        unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) },
+        0
+    );
+    assert!(!child.wait().unwrap().success());
+    assert!(listing(dir.path()).is_empty(), "{:?}", listing(dir.path()));
+}
