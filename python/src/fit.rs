@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use darts::fit::files::{check_prior_frame, check_target_scale, MAX_PRIOR_GAP, MAX_SCAN_GAP};
+use darts::fit::files::{check_prior_frame, MAX_PRIOR_GAP, MAX_SCAN_GAP};
 use darts::fit::{fit as fit_template, FitInputs, FitOptions, HandleMode, SilhouetteTerm, Solver};
 use darts::lines::FeatureLine;
 use darts::mesh::geometry::bounding_box;
@@ -151,9 +151,9 @@ pub fn fit(
             camera.as_deref(),
             options.silhouette_weight,
         )?;
-        // As `darts fit`: targets, prior and scan in the template's units and frame.
+        // As `darts fit`: prior and scan in the template's units and frame (the fit itself
+        // refuses target points far beyond the template).
         let mesh = &template.template.mesh;
-        check_target_scale(Path::new("targets"), &targets, &bounding_box(mesh))?;
         for (name, surface, gap) in [
             ("prior", prior, MAX_PRIOR_GAP),
             ("scan", scan, MAX_SCAN_GAP),

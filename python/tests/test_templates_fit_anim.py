@@ -52,7 +52,7 @@ def test_a_prior_in_other_units_or_axes_is_refused_as_on_the_command_line():
     for bad in (V / 10.0, np.ascontiguousarray(V[:, [0, 2, 1]])):  # other units; Z up
         with pytest.raises(darts.errors.FileError, match="prior"):
             darts.fit(t, {"waist": t.lines["waist"]}, prior=(bad, F), iters=2)
-    with pytest.raises(darts.errors.FileError, match="targets"):
+    with pytest.raises(darts.errors.FitError, match="an outlier, or other units"):
         darts.fit(t, {"waist": t.lines["waist"] * 1e5}, iters=2)
 
 
