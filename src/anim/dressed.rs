@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use super::penetration::{FrameReport, Penetration};
+use super::penetration::{depths, FrameReport, Penetration};
 use super::rig::RigJoints;
 use super::{skin_positions, transfer_weights, JointSource, Pose, Rig, SkinWeights};
 use super::{SkinningMethod, TransferOptions};
@@ -121,7 +121,8 @@ pub fn pose_frame(
     let skinned = skin(d.garment.mesh.positions.as_slice(), &d.garment_weights)?;
     let mut garment = skinned.clone();
     let query = SurfaceQuery::new(&body)?;
-    let before = Penetration::of(&query, &garment)?;
+    let skinned_depths = depths(&query, &skinned)?;
+    let before = Penetration::from_depths(&skinned_depths);
     let (mut after, mut iterations, mut kept_skinned) = (None, None, 0);
     if let Some(options) = correct {
         let posed = d.garment.with_positions(garment)?;
@@ -144,21 +145,15 @@ pub fn pose_frame(
         // position, so no vertex (and no frame) ends deeper than skinning left it.
         let none = vec![false; garment.len()];
         project_out(&query, &mut garment, &none, 0.0, options.clearance, 8)?;
-        let depth = |x: &[Vec3]| -> crate::Result<Vec<f64>> {
-            Ok(query
-                .signed_distances(x)?
-                .iter()
-                .map(|s| (-s.signed_distance).max(0.0))
-                .collect())
-        };
-        let (was, is) = (depth(&skinned)?, depth(&garment)?);
-        for (i, (w, d)) in was.iter().zip(&is).enumerate() {
-            if d > w {
+        let mut corrected = depths(&query, &garment)?;
+        for (i, (d, &was)) in corrected.iter_mut().zip(&skinned_depths).enumerate() {
+            if *d > was {
                 garment[i] = skinned[i];
+                *d = was;
                 kept_skinned += 1;
             }
         }
-        after = Some(Penetration::of(&query, &garment)?);
+        after = Some(Penetration::from_depths(&corrected));
         iterations = Some(result.report.iterations);
     }
     Ok(PosedFrame {

@@ -46,7 +46,7 @@ pub use dressed::{load_rigged_body, pose_frame, Dressed, PosedFrame};
 pub use error::{AnimError, BvhError, BvhErrorKind};
 pub use gltf::GLTF_METRES_PER_BODY_UNIT;
 pub use gltf::{glb_bytes, write_glb, GlbScene};
-pub use penetration::{FrameReport, Penetration};
+pub use penetration::{depths, FrameReport, Penetration};
 pub use pose::{euler_xyz, Pose};
 pub use retarget::{retarget, Motion, RetargetOptions};
 pub use rig::{blender_axes, blender_to_body, body_to_blender, RigJoints, BODY_UNITS_PER_METRE};

@@ -23,17 +23,29 @@ impl Penetration {
     /// A [`crate::query::QueryError`] when the signed distances cannot be computed (e.g. a
     /// non-finite point).
     pub fn of(body: &SurfaceQuery, points: &[Vec3]) -> crate::Result<Self> {
-        let depths: Vec<f64> = body
-            .signed_distances(points)?
-            .iter()
-            .map(|s| (-s.signed_distance).max(0.0))
-            .collect();
-        Ok(Self {
+        Ok(Self::from_depths(&depths(body, points)?))
+    }
+
+    /// The figures of per-point depths `max(0, -signed_distance)` ([`depths`]).
+    pub fn from_depths(depths: &[f64]) -> Self {
+        Self {
             max: depths.iter().copied().fold(0.0, f64::max),
             mean: depths.iter().sum::<f64>() / depths.len().max(1) as f64,
             inside: depths.iter().filter(|&&d| d > 0.0).count(),
-        })
+        }
     }
+}
+
+/// Per point of `points`, its depth inside the surface of `body`: `max(0, -signed_distance)`.
+///
+/// # Errors
+/// As [`Penetration::of`].
+pub fn depths(body: &SurfaceQuery, points: &[Vec3]) -> crate::Result<Vec<f64>> {
+    Ok(body
+        .signed_distances(points)?
+        .iter()
+        .map(|s| (-s.signed_distance).max(0.0))
+        .collect())
 }
 
 /// What happened at one output frame.

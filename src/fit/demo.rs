@@ -84,27 +84,20 @@ pub fn demo_targets(t: &Template, library: &Path) -> crate::Result<Vec<FeatureLi
     })
 }
 
-/// `lines` with every point that lies closer to the body than `clearance` (or inside it) moved
-/// along the signed distance's gradient onto the clearance surface: a widened, lowered line must
-/// not sink into the hips, where no garment can follow it.
+/// `lines` with every point that lies closer to the body than `level` (or inside it) moved along
+/// the signed distance's gradient onto the surface at `level`: a widened, lowered line must not
+/// sink into the hips, where no garment can follow it.
 ///
 /// # Errors
 /// When the body cannot be queried.
 pub fn lift_out_of(
     body: &SurfaceQuery,
     mut lines: Vec<FeatureLine>,
-    clearance: f64,
+    level: f64,
 ) -> Result<Vec<FeatureLine>, FitError> {
     for line in &mut lines {
         let keep = vec![false; line.points.len()];
-        project_out(
-            body,
-            &mut line.points,
-            &keep,
-            -2.0 * clearance,
-            2.0 * clearance,
-            12,
-        )?;
+        project_out(body, &mut line.points, &keep, -level, level, 12)?;
     }
     Ok(lines)
 }
@@ -135,7 +128,7 @@ pub fn demo_fits(
     let mut targets = Vec::with_capacity(DEMO_FITS.len());
     for (name, category) in DEMO_FITS {
         let t = Template::load(&library, category)?;
-        let lines = lift_out_of(&body_query, demo_targets(&t, &library)?, clearance)?;
+        let lines = lift_out_of(&body_query, demo_targets(&t, &library)?, 2.0 * clearance)?;
         let out = dir.join(name);
         tx.create_dir_all(&out)?;
         let lines_path = out.join("targets.json");
