@@ -194,8 +194,8 @@ impl Drop for Transaction {
 /// folder renamed to `path`, so readers see the complete new folder or none. An existing `path`
 /// is replaced only when it is a folder and `may_replace(path)` says so (an empty folder always
 /// may be); the old folder is moved aside, then removed once the new one is in place. A
-/// SIGINT or SIGTERM during the fill removes the temporary folder with everything in it; one left
-/// by a dead process (SIGKILL, a crash) is removed by the next write of the same target.
+/// temporary folder left by a dead process (SIGKILL, a crash, SIGINT during the fill) is removed
+/// by the next write of the same target.
 ///
 /// # Errors
 ///
@@ -219,8 +219,6 @@ pub fn write_atomic_dir<E: From<FileError>>(
     remove_stale_temporaries(path);
     let tmp = temporary_path(path);
     std::fs::create_dir(&tmp).map_err(|e| FileError::io(path, e))?;
-    let absolute = std::path::absolute(&tmp).unwrap_or_else(|_| tmp.clone());
-    let _guard = cleanup::register(&absolute, cleanup::Kind::Tree);
     let result = fill(&tmp).and_then(|()| {
         let old = path.exists().then(|| temporary_path(path));
         if let Some(old) = &old {
@@ -476,9 +474,6 @@ mod cleanup {
     const FILLING: u8 = 1;
     const ACTIVE_STAGING: u8 = 2;
     const ACTIVE_FOLDER: u8 = 3;
-    const ACTIVE_TREE: u8 = 4;
-    /// Nesting the handler follows inside a [`Kind::Tree`] folder.
-    const TREE_DEPTH: usize = 8;
 
     /// What a slot holds.
     #[derive(Clone, Copy)]
@@ -487,8 +482,6 @@ mod cleanup {
         Staging,
         /// A folder created by a transaction (removed when empty).
         Folder,
-        /// A temporary folder removed with everything in it.
-        Tree,
     }
 
     struct Slot {
@@ -534,7 +527,6 @@ mod cleanup {
         let active = match kind {
             Kind::Staging => ACTIVE_STAGING,
             Kind::Folder => ACTIVE_FOLDER,
-            Kind::Tree => ACTIVE_TREE,
         };
         for (k, slot) in TABLE.iter().enumerate() {
             if slot
@@ -574,21 +566,7 @@ mod cleanup {
         if fd < 0 {
             return;
         }
-        for_each_entry(fd, |name, _| {
-            is_ours(&name[..name.len() - 1], needle)
-                && libc::unlinkat(fd, name.as_ptr().cast::<libc::c_char>(), 0) == 0
-        });
-        libc::close(fd);
-    }
-
-    /// The `linux_dirent64` records of `fd`'s listing, each as (name with its NUL, type), passed
-    /// to `each` (which returns whether it removed the entry), listing again until a pass
-    /// removes nothing.
-    ///
-    /// # Safety
-    /// `fd` is an open folder. Async-signal-safe: system calls and a stack buffer.
-    unsafe fn for_each_entry(fd: libc::c_int, mut each: impl FnMut(&[u8], u8) -> bool) {
-        let mut buf = [0u8; 4096];
+        let mut buf = [0u8; 8192];
         for _ in 0..LISTING_PASSES {
             libc::lseek(fd, 0, libc::SEEK_SET);
             let mut removed = 0;
@@ -605,13 +583,11 @@ mod cleanup {
                     if reclen == 0 || at + reclen > n {
                         break;
                     }
-                    let kind = buf[at + 18];
                     let name = &buf[at + 19..at + reclen];
-                    if let Some(len) = name.iter().position(|&b| b == 0) {
-                        let dots = &name[..len] == b"." || &name[..len] == b"..";
-                        if !dots && each(&name[..=len], kind) {
-                            removed += 1;
-                        }
+                    let len = name.iter().position(|&b| b == 0).unwrap_or(name.len());
+                    if len < name.len() && is_ours(&name[..len], needle) {
+                        libc::unlinkat(fd, name.as_ptr().cast::<libc::c_char>(), 0);
+                        removed += 1;
                     }
                     at += reclen;
                 }
@@ -620,44 +596,10 @@ mod cleanup {
                 break;
             }
         }
-    }
-
-    /// Removes `name` (NUL-terminated, relative to the folder `parent`) and, when it is a folder,
-    /// everything in it down to `depth` levels; returns whether it is gone.
-    ///
-    /// # Safety
-    /// As [`for_each_entry`].
-    unsafe fn remove_tree(parent: libc::c_int, name: *const libc::c_char, depth: usize) -> bool {
-        if libc::unlinkat(parent, name, 0) == 0 {
-            return true;
-        }
-        let flags = libc::O_RDONLY | libc::O_DIRECTORY | libc::O_CLOEXEC | libc::O_NOFOLLOW;
-        let fd = libc::openat(parent, name, flags);
-        if fd < 0 {
-            return false;
-        }
-        if depth > 0 {
-            for_each_entry(fd, |entry, _| {
-                remove_tree(fd, entry.as_ptr().cast::<libc::c_char>(), depth - 1)
-            });
-        }
         libc::close(fd);
-        libc::unlinkat(parent, name, libc::AT_REMOVEDIR) == 0
     }
 
     extern "C" fn on_signal(sig: libc::c_int) {
-        for slot in &TABLE {
-            if slot.state.load(Ordering::Acquire) == ACTIVE_TREE {
-                // SAFETY: an ACTIVE slot holds a NUL-terminated (absolute) path.
-                unsafe {
-                    remove_tree(
-                        libc::AT_FDCWD,
-                        slot.path.get().cast::<libc::c_char>(),
-                        TREE_DEPTH,
-                    )
-                };
-            }
-        }
         if let Some(needle) = NEEDLE.get() {
             for slot in &TABLE {
                 if slot.state.load(Ordering::Acquire) == ACTIVE_STAGING {
