@@ -11,13 +11,18 @@ trap 'rm -rf "$work"' EXIT
 "$darts" templates render -o "$work/templates.png"
 "$darts" demo -o "$work/demo" > /dev/null
 "$darts" eval-fit -o "$work/eval" > /dev/null
-"$darts" animate --garment data/templates --category long-sleeve-upper \
+"$darts" animate --library data/templates --category long-sleeve-upper \
   --motion data/motion/01_01.bvh --frames 0..20 --correct -o "$work/animate" > /dev/null
 "$darts" scale infer --weights data/scale/skirt.safetensors --pose 600 \
   -o "$work/scale_points.ply" --png "$work/scale_points.png" > /dev/null
 "$darts" scale infer --weights data/scale/skirt.safetensors -o "$work/scale_rest.ply" > /dev/null
 "$darts" fit --category skirt --lines "$work/demo/flared-skirt/targets.json" \
   --prior data/makehuman/body_apose.obj --scan "$work/scale_rest.ply" -o "$work/scale_fit" > /dev/null
+"$darts" reconstruct data/regress/image.png --camera data/regress/camera.json \
+  -o "$work/reconstruct" > /dev/null
+"$darts" regress data -o "$work/regress" --count 54 --size 64 --warps 3 --held-out 2 --seed 99 \
+  --sheet 1 > /dev/null
+"$darts" regress eval --data "$work/regress" --png "$work/regress_lines.png" > /dev/null
 
 cp "$work/templates.png" docs/templates.png
 cp "$work/demo/fits.png" docs/demo_fits.png
@@ -26,4 +31,6 @@ cp "$work/eval/eval.png" docs/eval_fit.png
 cp "$work/animate/frames.png" docs/animate_frames.png
 cp "$work/scale_points.png" docs/scale_points.png
 cp "$work/scale_fit/fit.png" docs/scale_fit.png
-echo "docs/: templates.png demo_fits.png demo_body.png eval_fit.png animate_frames.png scale_points.png scale_fit.png regenerated"
+cp "$work/reconstruct/reconstruct.png" docs/reconstruct.png
+cp "$work/regress_lines.png" docs/regress_lines.png
+echo "docs/: templates.png demo_fits.png demo_body.png eval_fit.png animate_frames.png scale_points.png scale_fit.png reconstruct.png regress_lines.png regenerated"

@@ -40,4 +40,9 @@ pub enum Error {
     #[cfg(feature = "nets")]
     #[error(transparent)]
     Nets(#[from] crate::nets::NetsError),
+    /// The feature-line regressor could not be built, loaded, trained or run (see
+    /// [`crate::nets::regress::RegressError`]).
+    #[cfg(feature = "nets")]
+    #[error(transparent)]
+    Regress(#[from] crate::nets::regress::RegressError),
 }

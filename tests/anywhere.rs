@@ -126,3 +126,34 @@ fn a_prior_in_other_units_or_axes_is_refused_with_both_boxes() {
         assert!(!dir.path().join("out").exists(), "{name}: nothing written");
     }
 }
+
+#[test]
+fn every_command_taking_a_template_folder_calls_it_library_and_accepts_the_old_names() {
+    let dir = tempfile::tempdir().unwrap();
+    for cmd in [
+        &["fit"][..],
+        &["eval-fit"],
+        &["animate"],
+        &["templates", "render"],
+        &["templates", "list"],
+        &["templates", "add-collar"],
+    ] {
+        let mut args = cmd.to_vec();
+        args.push("--help");
+        let help = text(&darts_in(dir.path(), &args));
+        assert!(help.contains("--library <LIBRARY>"), "{cmd:?}: {help}");
+    }
+    // The bundled library from an empty folder, by default, by the new name and by the old one.
+    let library = repo("data/templates");
+    for extra in [
+        &[][..],
+        &["--library", library.to_str().unwrap()],
+        &["--dir", library.to_str().unwrap()],
+    ] {
+        let mut args = vec!["templates", "list"];
+        args.extend_from_slice(extra);
+        let o = darts_in(dir.path(), &args);
+        assert!(o.status.success(), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains("long-sleeve-dress"), "{args:?}");
+    }
+}

@@ -16,9 +16,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 /// `darts animate` options.
 #[derive(clap::Args, Debug, Clone)]
 pub struct AnimateArgs {
-    /// Folder holding `<category>.obj/.json` (the template library or a `darts fit` output).
-    #[arg(long)]
-    pub garment: PathBuf,
+    /// Folder holding `<category>.obj/.json`: the template library or a `darts fit` output
+    /// (`--garment` is an older name).
+    #[arg(long, alias = "garment", default_value = "data/templates", value_parser = super::bundled_path)]
+    pub library: PathBuf,
     /// Garment category (e.g. long-sleeve-upper, long-pants, skirt).
     #[arg(long)]
     pub category: String,
@@ -54,7 +55,7 @@ pub struct AnimateArgs {
 /// Runs `darts animate` (see the module docs) and prints a penetration table.
 pub fn run(args: &AnimateArgs) -> darts::Result<Animation> {
     let category = Category::from_str(&args.category)?;
-    let garment = Template::load(&args.garment, category)?;
+    let garment = Template::load(&args.library, category)?;
     let d = Dressed::load(&args.body, &args.rig, &args.weights, garment)?;
     let clip = Bvh::from_file(&args.motion)?;
     let motion = motion_for(&clip, &args.motion, &d.rig, args.frames.clone(), args.fps)?;

@@ -7,6 +7,8 @@ mod info;
 mod laplacian;
 mod ranges;
 #[cfg(feature = "nets")]
+mod reconstruct;
+#[cfg(feature = "nets")]
 mod regress;
 #[cfg(feature = "nets")]
 mod scale;
@@ -74,12 +76,16 @@ enum Command {
         #[command(subcommand)]
         action: scale::ScaleAction,
     },
-    /// The feature-line regressor plug-in: its synthetic dataset.
+    /// The feature-line regressor plug-in: its synthetic dataset, training, evaluation, prediction.
     #[cfg(feature = "nets")]
     Regress {
         #[command(subcommand)]
         action: regress::RegressAction,
     },
+    /// One garment image and its camera to a fitted template: classify, regress the feature
+    /// lines, fit the template to them over the body, matched to the silhouette.
+    #[cfg(feature = "nets")]
+    Reconstruct(reconstruct::ReconstructArgs),
     /// Triangulate a mesh (darts' rule) and write it as OBJ, OFF or PLY.
     Convert {
         /// OBJ or OFF file.
@@ -125,6 +131,8 @@ pub fn run(cli: Cli) -> darts::Result<()> {
         Command::Scale { action } => scale::run(&action),
         #[cfg(feature = "nets")]
         Command::Regress { action } => regress::run(&action),
+        #[cfg(feature = "nets")]
+        Command::Reconstruct(args) => reconstruct::run(&args),
         Command::Convert {
             input,
             output,

@@ -63,6 +63,16 @@ pub fn parts(s: &str) -> Result<usize, String> {
     integer_in(s, 1, MAX_PARTS)
 }
 
+/// A count where 0 means none or off: `0..=`[`MAX_PARTS`].
+pub fn parts_or_none(s: &str) -> Result<usize, String> {
+    integer_in(s, 0, MAX_PARTS)
+}
+
+/// A line upsampling factor: `1..=64`.
+pub fn upsampling(s: &str) -> Result<usize, String> {
+    integer_in(s, 1, 64)
+}
+
 /// A dataset's sample count: `1..=`[`darts::nets::regress::dataset::MAX_SAMPLES`].
 #[cfg(feature = "nets")]
 pub fn dataset_count(s: &str) -> Result<usize, String> {

@@ -22,9 +22,9 @@ pub enum TemplatesAction {
     },
     /// Render all templates with their feature lines (black) and seams (red) into one PNG.
     Render {
-        /// The library folder.
-        #[arg(long, default_value = "data/templates", value_parser = super::bundled_path)]
-        dir: PathBuf,
+        /// Template library folder (`--dir` is an older name).
+        #[arg(long, alias = "dir", default_value = "data/templates", value_parser = super::bundled_path)]
+        library: PathBuf,
         /// The body drawn underneath.
         #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
         body: PathBuf,
@@ -34,9 +34,9 @@ pub enum TemplatesAction {
     },
     /// Grow a collar strip from a template's neck line (the old neck becomes the seam `collar`).
     AddCollar {
-        /// The template folder (a library, or a folder written by `darts fit`).
-        #[arg(long, default_value = "data/templates", value_parser = super::bundled_path)]
-        dir: PathBuf,
+        /// Template library folder, or a folder written by `darts fit` (`--dir` is an older name).
+        #[arg(long, alias = "dir", default_value = "data/templates", value_parser = super::bundled_path)]
+        library: PathBuf,
         /// Garment category (one with a neck line, e.g. long-sleeve-upper).
         #[arg(long)]
         category: String,
@@ -55,9 +55,9 @@ pub enum TemplatesAction {
     },
     /// Print each template's vertex count and its lines' lengths.
     List {
-        /// The library folder.
-        #[arg(long, default_value = "data/templates", value_parser = super::bundled_path)]
-        dir: PathBuf,
+        /// Template library folder (`--dir` is an older name).
+        #[arg(long, alias = "dir", default_value = "data/templates", value_parser = super::bundled_path)]
+        library: PathBuf,
     },
 }
 
@@ -78,8 +78,12 @@ pub fn run(action: &TemplatesAction) -> darts::Result<()> {
             );
             Ok(())
         }
-        TemplatesAction::Render { dir, body, output } => {
-            let templates = Template::load_all(dir)?;
+        TemplatesAction::Render {
+            library,
+            body,
+            output,
+        } => {
+            let templates = Template::load_all(library)?;
             let body = darts::io::read_trimesh(body)?;
             let img = render_library(&templates, Some(&body), 3, 360);
             let bytes =
@@ -94,14 +98,14 @@ pub fn run(action: &TemplatesAction) -> darts::Result<()> {
             Ok(())
         }
         TemplatesAction::AddCollar {
-            dir,
+            library,
             category,
             height,
             rows,
             flare,
             output,
         } => {
-            let template = Template::load(dir, Category::from_str(category)?)?;
+            let template = Template::load(library, Category::from_str(category)?)?;
             let options = CollarOptions {
                 height: *height,
                 rows: *rows,
@@ -120,8 +124,8 @@ pub fn run(action: &TemplatesAction) -> darts::Result<()> {
             );
             Ok(())
         }
-        TemplatesAction::List { dir } => {
-            for t in Template::load_all(dir)? {
+        TemplatesAction::List { library } => {
+            for t in Template::load_all(library)? {
                 print_template(&t);
             }
             Ok(())

@@ -745,6 +745,20 @@ pub fn encode_gray_png(img: &image::GrayImage) -> std::io::Result<Vec<u8>> {
     )
 }
 
+/// Encodes an RGBA picture as an 8-bit RGBA PNG in memory.
+///
+/// # Errors
+///
+/// The encoder's error, as an [`std::io::Error`].
+pub fn encode_rgba_png(img: &image::RgbaImage) -> std::io::Result<Vec<u8>> {
+    encode_raw_png(
+        img.as_raw(),
+        img.width(),
+        img.height(),
+        image::ExtendedColorType::Rgba8,
+    )
+}
+
 fn encode_raw_png(
     raw: &[u8],
     width: u32,

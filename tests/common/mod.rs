@@ -139,3 +139,21 @@ macro_rules! cli_args {
 }
 #[allow(unused_imports)]
 pub(crate) use cli_args;
+
+/// The share of pixels of `a` and `b` that differ by more than 24 in some channel (images of
+/// different sizes differ everywhere).
+pub fn differing_share(a: &Path, b: &Path) -> f64 {
+    let (a, b) = (
+        image::open(a).unwrap().to_rgb8(),
+        image::open(b).unwrap().to_rgb8(),
+    );
+    if a.dimensions() != b.dimensions() {
+        return 1.0;
+    }
+    let differ = a
+        .pixels()
+        .zip(b.pixels())
+        .filter(|(p, q)| p.0.iter().zip(q.0).any(|(x, y)| x.abs_diff(y) > 24))
+        .count();
+    differ as f64 / (a.width() * a.height()) as f64
+}

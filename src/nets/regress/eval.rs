@@ -27,6 +27,12 @@ pub struct SlotChamfer {
     pub stm: f64,
     /// The final prediction (the last crease regression block).
     pub prediction: f64,
+    /// The mean circularity loss (Eq. 4, [`crate::lines::circularity_loss`]) of the predicted
+    /// lines (NaN when none could be measured).
+    pub circularity: f64,
+    /// Predicted lines that do not wind exactly once about their centroid (the spiraling of the
+    /// seed's Fig. 6), or whose plane is degenerate.
+    pub not_single_loops: usize,
 }
 
 /// The classifier's accuracy on one category.
@@ -61,6 +67,10 @@ pub struct RegressEval {
     pub stm: f64,
     /// The prediction over all lines.
     pub prediction: f64,
+    /// The mean circularity loss of the predicted lines over all lines.
+    pub circularity: f64,
+    /// Predicted lines that do not wind exactly once, over all lines.
+    pub not_single_loops: usize,
     /// Per category present in the samples, ascending.
     pub categories: Vec<CategoryAccuracy>,
 }
@@ -128,8 +138,21 @@ pub fn evaluate(
                         template: 0.0,
                         stm: 0.0,
                         prediction: 0.0,
+                        circularity: 0.0,
+                        not_single_loops: 0,
                     });
                     e.lines += 1;
+                    match crate::lines::circularity_loss(&p[r.clone()]) {
+                        Ok(c) if (c.winding() - 1.0).abs() < 0.5 => e.circularity += c.value,
+                        Ok(c) => {
+                            e.circularity += c.value;
+                            e.not_single_loops += 1;
+                        }
+                        Err(_) => {
+                            e.circularity = f64::NAN;
+                            e.not_single_loops += 1;
+                        }
+                    }
                     e.template += dist(&base[r.clone()], &truth.points)?;
                     e.stm += dist(&s[r.clone()], &truth.points)?;
                     e.prediction += dist(&p[r], &truth.points)?;
@@ -140,6 +163,8 @@ pub fn evaluate(
     let lines: usize = slots.values().map(|s| s.lines).sum();
     let sum = |f: fn(&SlotChamfer) -> f64| slots.values().map(f).sum::<f64>() / lines as f64;
     let (template, stm, prediction) = (sum(|s| s.template), sum(|s| s.stm), sum(|s| s.prediction));
+    let circularity = sum(|s| s.circularity);
+    let not_single_loops = slots.values().map(|s| s.not_single_loops).sum();
     let slots = slots
         .into_values()
         .map(|mut s| {
@@ -147,6 +172,7 @@ pub fn evaluate(
             s.template /= k;
             s.stm /= k;
             s.prediction /= k;
+            s.circularity /= k;
             s
         })
         .collect();
@@ -156,6 +182,8 @@ pub fn evaluate(
         template,
         stm,
         prediction,
+        circularity,
+        not_single_loops,
         categories: accuracy.into_values().collect(),
     })
 }

@@ -171,7 +171,10 @@ pub struct LossWeights {
     pub w_ce: f64,
     /// `w_circ`, the circularity weight (seed: 1 for the first five epochs, then 0).
     pub w_circ: f64,
-    /// The weight of the classifier's cross-entropy (the seed does not state one: 1).
+    /// The weight of the classifier's cross-entropy. The seed does not state one; darts uses 20:
+    /// the chamfer terms are squared decimetres summed over the STM, every block and every line,
+    /// weighted 5, and with weight 1 the shared backbone barely learns to tell categories apart
+    /// (33% held-out accuracy after 300 steps with 20, 14% with 1, on 64 x 64 images).
     pub w_class: f64,
 }
 
@@ -181,7 +184,7 @@ impl Default for LossWeights {
             lambda_edge: 0.2,
             w_ce: 5.0,
             w_circ: 1.0,
-            w_class: 1.0,
+            w_class: 20.0,
         }
     }
 }

@@ -187,6 +187,20 @@ impl RegressNet {
         let b = self.check_images(images)?;
         let cams = CameraBatch::new(cameras, b, (self.config.height, self.config.width))?;
         let features = self.backbone.forward(images, train)?;
+        self.forward_features(features, &cams, lines)
+    }
+
+    /// [`RegressNet::forward`] from the backbone's feature maps of the images (for a second set
+    /// of lines on the same images without running the backbone again).
+    ///
+    /// # Errors
+    /// As [`RegressNet::forward`].
+    pub fn forward_features(
+        &self,
+        features: Vec<Tensor>,
+        cams: &CameraBatch,
+        lines: &TemplateLines,
+    ) -> Result<RegressOutput, RegressError> {
         let deepest = features
             .last()
             .ok_or_else(|| RegressError::Config("the backbone has no stage".into()))?;
@@ -196,7 +210,7 @@ impl RegressNet {
         let mut hidden: Option<Tensor> = None;
         let mut blocks = Vec::with_capacity(self.crbs.len());
         for crb in &self.crbs {
-            let z = pool_features(&points, &cams, &features)?;
+            let z = pool_features(&points, cams, &features)?;
             let z = match &hidden {
                 Some(h) => Tensor::cat(&[&z, h], D::Minus1)?,
                 None => z,

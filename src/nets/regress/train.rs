@@ -10,6 +10,7 @@ use std::path::Path;
 use super::error::RegressError;
 use super::loss::{regress_loss, LossTerms, LossWeights};
 use super::model::RegressNet;
+use super::pool::CameraBatch;
 use super::sample::{
     batch_of, by_category, check_samples, template_graph, upsampled_points, TemplatesByCategory,
     TrainSample,
@@ -17,6 +18,7 @@ use super::sample::{
 use crate::nets::adam::{adam_path, check_common_options, Adam};
 use crate::nets::scale::params::{load_safetensors, safetensors_bytes};
 use crate::rng::SplitMix64;
+use candle_core::Tensor;
 
 /// Options of [`train`].
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -194,11 +196,31 @@ pub fn train(
         let mut factors = stream(options.seed, 2, step);
         let mut loss = None;
         let mut terms = LossTerms::default();
+        // The backbone runs once on the whole step's batch: its batch norms then see every
+        // category of the batch (normalizing within one category's group would remove what tells
+        // the categories apart); each group then moves its template's lines.
+        let (images, cameras) = batch_of(&checked, picks)?;
+        let features = net.backbone.forward(&images, true)?;
         for (category, group) in by_category(&checked, picks) {
             let factor = options.upsample_min + factors.below(span) as usize;
             let lines = template_graph(&templates[category], factor, net.config.slots)?;
-            let (images, cameras) = batch_of(&checked, &group)?;
-            let out = net.forward(&images, &cameras, &lines, true)?;
+            let rows: Vec<u32> = group
+                .iter()
+                .filter_map(|i| picks.iter().position(|p| p == i))
+                .map(|r| r as u32)
+                .collect();
+            let index = Tensor::new(rows.as_slice(), images.device())?;
+            let group_features = features
+                .iter()
+                .map(|f| f.index_select(&index, 0))
+                .collect::<Result<Vec<_>, _>>()?;
+            let group_cameras: Vec<_> = rows.iter().map(|&r| cameras[r as usize].clone()).collect();
+            let cams = CameraBatch::new(
+                &group_cameras,
+                group.len(),
+                (net.config.height, net.config.width),
+            )?;
+            let out = net.forward_features(group_features, &cams, &lines)?;
             let targets: Vec<Vec<_>> = group
                 .iter()
                 .map(|&i| {

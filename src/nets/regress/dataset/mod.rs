@@ -76,7 +76,9 @@ pub use garments::{warped_garment, Garments, PosedGarment, WARP_FACTOR_RANGE};
 pub use generate::{generate, plan_sample, render_sample, PlannedSample};
 pub use poses::PoseSpec;
 pub use sheet::contact_sheet;
-pub use store::{parse_manifest, Manifest, RegressDataset, Sample, SampleRecord, WarpRecord};
+pub use store::{
+    parse_manifest, ExportedSample, Manifest, RegressDataset, Sample, SampleRecord, WarpRecord,
+};
 pub use store::{DATASET_FORMAT, MANIFEST_NAME, MAX_SAMPLES, MAX_SIDE};
 pub use views::{View, ViewRecord};
 

@@ -364,3 +364,63 @@ impl RegressDataset {
         })
     }
 }
+
+/// What [`RegressDataset::stage_export`] writes as `sample.json`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ExportedSample {
+    /// The dataset sample it was.
+    pub sample: usize,
+    /// Its pose's name.
+    pub pose: String,
+    /// Its record (category, warp, split, view).
+    pub record: SampleRecord,
+}
+
+impl Sample {
+    /// The shaded render with the mask as its alpha channel (RGBA): the image form
+    /// `darts reconstruct` reads, garment and silhouette in one file.
+    pub fn rgba(&self) -> image::RgbaImage {
+        let GBuffer { shaded, mask, .. } = &self.images;
+        image::RgbaImage::from_fn(shaded.width(), shaded.height(), |x, y| {
+            let [r, g, b] = shaded.get_pixel(x, y).0;
+            image::Rgba([r, g, b, mask.get_pixel(x, y).0[0]])
+        })
+    }
+}
+
+impl RegressDataset {
+    /// Stages sample `k` as an input of `darts reconstruct` in the folder `dir`: `image.png`
+    /// ([`Sample::rgba`]), `camera.json`, `lines.json` (its ground-truth lines, the dataset's
+    /// frame) and `sample.json` ([`ExportedSample`]).
+    ///
+    /// # Errors
+    /// The errors of [`RegressDataset::sample`] and of staging the files.
+    pub fn stage_export(
+        &self,
+        k: usize,
+        tx: &mut crate::io::atomic::Transaction,
+        dir: &Path,
+    ) -> crate::Result<()> {
+        let s = self.sample(k)?;
+        tx.create_dir_all(dir)?;
+        let image_path = dir.join("image.png");
+        let png = crate::render::encode_rgba_png(&s.rgba())
+            .map_err(|e| crate::io::FileError::io(&image_path, e))?;
+        tx.write_bytes(&image_path, &png)?;
+        crate::template::stage_json(tx, &dir.join(CAMERA_FILE), &s.camera)?;
+        crate::fit::files::stage_target_lines(tx, &dir.join(LINES_FILE), &s.lines)?;
+        let pose = self
+            .manifest
+            .poses
+            .get(s.record.pose)
+            .cloned()
+            .unwrap_or_default();
+        let exported = ExportedSample {
+            sample: k,
+            pose,
+            record: s.record,
+        };
+        crate::template::stage_json(tx, &dir.join("sample.json"), &exported)?;
+        Ok(())
+    }
+}
