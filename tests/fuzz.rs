@@ -490,6 +490,36 @@ mod nets {
         });
     }
 
+    /// Regressor weights: a tiny network's safetensors file (made here, seeded), its header (the
+    /// configuration JSON that sizes the network) and its tensors mutated.
+    #[test]
+    fn fuzz_regress_weights() {
+        use darts::nets::regress::{BackboneConfig, RegressConfig, RegressNet};
+        let config = RegressConfig {
+            height: 16,
+            width: 16,
+            backbone: BackboneConfig {
+                stem: 4,
+                widths: vec![4, 8],
+                depths: vec![1, 1],
+                ..BackboneConfig::small()
+            },
+            slots: 4,
+            stm_channels: 4,
+            stm_hidden: 8,
+            hidden: 8,
+            gres_blocks: 1,
+            crbs: 1,
+            ..RegressConfig::default()
+        };
+        let seed = RegressNet::new(config, 3)
+            .and_then(|n| n.to_bytes(Default::default()))
+            .expect("the tiny regressor serializes");
+        fuzz_from("regress_weights", vec![seed], |b| {
+            let _ = RegressNet::load(&as_file(b, "safetensors"));
+        });
+    }
+
     /// PyTorch checkpoints as bytes: mostly rejected by the archive's checksums.
     #[test]
     fn fuzz_scale_checkpoint_pt() {

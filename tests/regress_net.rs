@@ -435,3 +435,39 @@ fn forward_time_of_one_128_image_with_the_small_backbone() {
         );
     }
 }
+
+#[test]
+fn a_weights_file_whose_configuration_outgrows_its_tensors_is_refused_before_allocating() {
+    // The header asks for a network of about 68 billion parameters; the file holds one tensor.
+    let huge = RegressConfig {
+        hidden: 4096,
+        stm_hidden: 4096,
+        gres_blocks: 32,
+        crbs: 16,
+        ..RegressConfig::default()
+    };
+    huge.check().expect("every size is within its own range");
+    let mut tensors = std::collections::BTreeMap::new();
+    tensors.insert(
+        "classifier.bias".to_string(),
+        candle_core::Tensor::zeros(9, candle_core::DType::F32, &candle_core::Device::Cpu).unwrap(),
+    );
+    let mut meta = std::collections::HashMap::new();
+    meta.insert(
+        darts::nets::regress::CONFIG_KEY.to_string(),
+        serde_json::to_string(&huge).unwrap(),
+    );
+    let bytes = darts::nets::scale::safetensors_bytes(&tensors, meta).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("huge.safetensors");
+    std::fs::write(&path, bytes).unwrap();
+    // Refused at the first tensor the file lacks, before the network is allocated.
+    match RegressNet::load(&path) {
+        Err(RegressError::Nets(NetsError::MissingKey { path: p, key })) => {
+            assert_eq!(p, path);
+            assert_eq!(key, "backbone.conv1.weight");
+        }
+        Err(e) => panic!("another error: {e}"),
+        Ok(_) => panic!("a 68-billion-parameter network was built"),
+    }
+}

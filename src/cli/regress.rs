@@ -370,6 +370,9 @@ pub struct EvalArgs {
     /// Images drawn into --png (spread over the split).
     #[arg(long, default_value_t = 8, value_parser = ranges::parts)]
     pub show: usize,
+    /// Draw these dataset samples into --png instead (comma-separated indices).
+    #[arg(long, value_delimiter = ',')]
+    pub samples: Vec<usize>,
     /// The repository root holding data/ (templates, rig).
     #[arg(long, default_value = ".", value_parser = super::bundled_path)]
     pub root: PathBuf,
@@ -425,9 +428,21 @@ fn run_eval(args: &EvalArgs) -> darts::Result<()> {
         "{:<16} {:>6} {:>9.4} {:>9.4} {:>11.4} {:>11.4}",
         "all", eval.lines, eval.template, eval.stm, eval.prediction, eval.circularity
     );
+    let picks = data.indices(args.split.into());
+    let loops: Vec<String> = eval
+        .loops
+        .iter()
+        .map(|&(i, slot, w)| {
+            let line = LINE_SLOTS.get(slot).copied().unwrap_or("?");
+            format!("sample {} {line} ({w:.2} turns)", picks[i])
+        })
+        .collect();
     println!(
-        "predicted lines not winding once: {} of {}",
-        eval.not_single_loops, eval.lines
+        "predicted lines not winding once: {} of {}{}{}",
+        eval.not_single_loops,
+        eval.lines,
+        if loops.is_empty() { "" } else { ": " },
+        loops.join(", ")
     );
     println!(
         "{:<20} {:>8} {:>8} {:>9}",
@@ -452,11 +467,16 @@ fn run_eval(args: &EvalArgs) -> darts::Result<()> {
         darts::template::stage_json(&mut tx, path, &eval)?;
     }
     if let Some(path) = &args.png {
-        let picks = data.indices(args.split.into());
         let n = args.show.min(picks.len());
-        let panels = (0..n)
-            .map(|i| {
-                let s = data.sample(picks[i * picks.len() / n])?;
+        let shown: Vec<usize> = if args.samples.is_empty() {
+            (0..n).map(|i| picks[i * picks.len() / n]).collect()
+        } else {
+            args.samples.clone()
+        };
+        let panels = shown
+            .iter()
+            .map(|&k| {
+                let s = data.sample(k)?;
                 let c = s.record.category;
                 let image = image_tensor(&s.images.shaded)?;
                 let p = predict(&net, &image, &s.camera, &templates, Some(c))?;
@@ -580,6 +600,9 @@ pub struct EvalReconstructArgs {
     pub per_category: usize,
     #[command(flatten)]
     pub stop: super::fit::StopArgs,
+    /// Soft line handles with this weight (default: hard handles, as `darts reconstruct`).
+    #[arg(long, value_parser = ranges::positive)]
+    pub handle_weight: Option<f64>,
     /// Write the rows as JSON here too.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
@@ -592,6 +615,9 @@ fn run_eval_reconstruct(args: &EvalReconstructArgs) -> darts::Result<()> {
     let net = RegressNet::load(&args.weights)?;
     let data = RegressDataset::load(&args.data)?;
     let options = darts::fit::FitOptions {
+        handles: args
+            .handle_weight
+            .map_or(darts::fit::HandleMode::Hard, darts::fit::HandleMode::Soft),
         max_iterations: args.stop.iters,
         tolerance: args.stop.tol,
         ..darts::fit::FitOptions::default()

@@ -7,7 +7,7 @@ use std::path::Path;
 use super::config::RegressConfig;
 use super::error::RegressError;
 use super::model::RegressNet;
-use crate::nets::scale::params::{load_safetensors, safetensors_bytes};
+use crate::nets::scale::params::{load_safetensors, safetensors_bytes, Params};
 
 /// Metadata key of the regressor's weights files holding its [`RegressConfig`] as JSON.
 pub const CONFIG_KEY: &str = "darts.regress.config";
@@ -82,7 +82,10 @@ impl RegressNet {
                 return Err(RegressError::mismatch(path, want, &config));
             }
         }
-        let net = RegressNet::new(config, 0)?;
+        // The configuration comes from the file: every tensor the network it describes registers
+        // must be one of the file's, of the same shape (nothing larger than the file is
+        // allocated).
+        let net = RegressNet::build(config, 0, Params::matching(&tensors, path))?;
         net.params.load(&tensors, path)?;
         Ok(net)
     }

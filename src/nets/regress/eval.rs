@@ -71,6 +71,9 @@ pub struct RegressEval {
     pub circularity: f64,
     /// Predicted lines that do not wind exactly once, over all lines.
     pub not_single_loops: usize,
+    /// Which they are: `(sample, slot, winding)`, the sample's position in the samples given,
+    /// the winding number NaN where the line's plane is degenerate.
+    pub loops: Vec<(usize, usize, f64)>,
     /// Per category present in the samples, ascending.
     pub categories: Vec<CategoryAccuracy>,
 }
@@ -112,6 +115,7 @@ pub fn evaluate(
     };
     let mut slots: std::collections::BTreeMap<usize, SlotChamfer> = Default::default();
     let mut accuracy: std::collections::BTreeMap<usize, CategoryAccuracy> = Default::default();
+    let mut loops = Vec::new();
     for (category, group) in by_category(&checked, &all) {
         let lines = template_graph(&templates[category], upsample, net.config.slots)?;
         let base = points_of(&lines.points)?;
@@ -147,10 +151,12 @@ pub fn evaluate(
                         Ok(c) => {
                             e.circularity += c.value;
                             e.not_single_loops += 1;
+                            loops.push((i, span.slot, c.winding()));
                         }
                         Err(_) => {
                             e.circularity = f64::NAN;
                             e.not_single_loops += 1;
+                            loops.push((i, span.slot, f64::NAN));
                         }
                     }
                     e.template += dist(&base[r.clone()], &truth.points)?;
@@ -184,6 +190,7 @@ pub fn evaluate(
         prediction,
         circularity,
         not_single_loops,
+        loops,
         categories: accuracy.into_values().collect(),
     })
 }

@@ -42,6 +42,10 @@ impl RegressOutput {
     }
 }
 
+/// The most parameter and statistic elements a regressor may have (2 GB of f32; ResNet-50's
+/// configuration has about 30M).
+pub const MAX_PARAMETERS: usize = 1 << 29;
+
 /// The feature-line regressor: its sizes, named tensors and layers.
 pub struct RegressNet {
     /// The sizes.
@@ -64,11 +68,25 @@ impl RegressNet {
     /// last layers at zero).
     ///
     /// # Errors
-    /// [`RegressError::Config`] when the configuration is unusable.
+    /// [`RegressError::Config`] when the configuration is unusable; [`RegressError::Nets`] when
+    /// it has more than [`MAX_PARAMETERS`] elements.
     pub fn new(config: RegressConfig, seed: u64) -> Result<Self, RegressError> {
+        Self::build(config, seed, Params::with_budget(MAX_PARAMETERS))
+    }
+
+    /// The network of `config` with its tensors registered in `p` (empty: with a budget, or
+    /// matching a file's tensors).
+    ///
+    /// # Errors
+    /// [`RegressError::Config`] when the configuration is unusable; [`RegressError::Nets`] when
+    /// `p` refuses a tensor.
+    pub(crate) fn build(
+        config: RegressConfig,
+        seed: u64,
+        mut p: Params,
+    ) -> Result<Self, RegressError> {
         config.check()?;
         let mut rng = SplitMix64::new(seed);
-        let mut p = Params::default();
         let c = &config;
         let backbone = Backbone::new(&mut p, "backbone", &c.backbone, c.channels, &mut rng)?;
         let channels = c.backbone.channels();
@@ -101,6 +119,7 @@ impl RegressNet {
                 )
             })
             .collect::<Result<Vec<_>, _>>()?;
+        p.end_matching();
         Ok(Self {
             config,
             params: p,

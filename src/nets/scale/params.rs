@@ -25,11 +25,46 @@ pub enum Role {
 #[derive(Clone, Default)]
 pub struct Params {
     entries: BTreeMap<String, (Var, Role)>,
+    /// Elements that may still be allocated (none: no limit).
+    budget: Option<usize>,
+    /// The tensors of a file every added tensor must match, and the file.
+    expected: Option<(NamedTensors, std::path::PathBuf)>,
 }
 
 impl Params {
+    /// No tensor yet, and at most `elements` elements in all: a network whose sizes come from a
+    /// file is refused before it allocates more than the file can hold.
+    pub fn with_budget(elements: usize) -> Self {
+        Self {
+            budget: Some(elements),
+            ..Self::default()
+        }
+    }
+
+    /// No tensor yet; every tensor added must be one of `tensors` (read from `path`), of the same
+    /// shape: a network whose sizes come from a file's header is refused at the first tensor the
+    /// file does not hold, before it allocates more than the file holds. [`Params::load`] then
+    /// copies the values; [`Params::end_matching`] lets go of the file's tensors.
+    pub fn matching(tensors: &NamedTensors, path: &Path) -> Self {
+        Self {
+            expected: Some((tensors.clone(), path.to_path_buf())),
+            ..Self::default()
+        }
+    }
+
+    /// Ends the matching of [`Params::matching`] (tensors added later are not checked).
+    pub fn end_matching(&mut self) {
+        self.expected = None;
+    }
+
     /// Registers `name` with `shape`, filled by `init` (uniform in `[-bound, bound]` from `rng`, or
     /// a constant).
+    ///
+    /// # Errors
+    /// [`NetsError::Invalid`] when the shape's element count overflows or exceeds what is left of
+    /// the budget ([`Params::with_budget`]); [`NetsError::MissingKey`] / [`NetsError::KeyShape`]
+    /// when matching a file ([`Params::matching`]) that lacks `name` or holds it in another shape.
+    /// Nothing is allocated then.
     pub(crate) fn add(
         &mut self,
         name: &str,
@@ -38,7 +73,23 @@ impl Params {
         init: Init,
         rng: &mut SplitMix64,
     ) -> Result<Var, NetsError> {
-        let n: usize = shape.iter().product();
+        let n = shape
+            .iter()
+            .try_fold(1usize, |a, &d| a.checked_mul(d))
+            .filter(|&n| self.budget.is_none_or(|b| n <= b))
+            .ok_or_else(|| {
+                NetsError::Invalid(format!(
+                    "tensor `{name}` of shape {shape:?} exceeds the {} elements left of the \
+                     network's budget",
+                    self.budget.unwrap_or(usize::MAX)
+                ))
+            })?;
+        if let Some(b) = &mut self.budget {
+            *b -= n;
+        }
+        if let Some((tensors, path)) = &self.expected {
+            tensor_of_shape(tensors, name, shape, path)?;
+        }
         let values: Vec<f32> = match init {
             Init::Uniform(bound) => (0..n).map(|_| rng.range(-bound, bound) as f32).collect(),
             Init::Constant(c) => vec![c as f32; n],
