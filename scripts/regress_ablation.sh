@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The feature-line regressor's ablations at small scale (the DARTs seed's Table 1 and its
+# The feature-line regressor's ablations at small scale (the DARTs paper's Table 1 and its
 # circularity study), every run on the same seeded dataset with the same budget:
 #   N_y = 1, 2, 3 crease regression blocks (N_x = 3), with and without the GCN-guided STM;
 #   N_y = 3 with the GCN-guided STM and the circularity loss off throughout.
@@ -7,6 +7,7 @@
 # epoch) and is evaluated on the held-out split. Prints a Markdown table; keeps every run's
 # weights, evaluation and picture in OUT (default out/regress_ablation).
 # Usage: scripts/regress_ablation.sh [DATASET_DIR]   (made with the seed 2021 when not given)
+# DARTS=BINARY runs that binary instead of building target/release/darts.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ -n "${DARTS:-}" ] || cargo build --release --quiet

@@ -108,6 +108,23 @@ fn small() -> &'static Small {
     })
 }
 
+/// Sample `k` of the small dataset exported into the folder `name` (`darts regress export`).
+fn export(sm: &Small, k: usize, name: &str) -> PathBuf {
+    let ex = sm.work.join(name);
+    let k = k.to_string();
+    ok(&[
+        "regress",
+        "export",
+        "--data",
+        s(&sm.data),
+        "--sample",
+        &k,
+        "-o",
+        s(&ex),
+    ]);
+    ex
+}
+
 fn euclidean_chamfer(a: &[darts::math::Vec3], b: &[darts::math::Vec3]) -> f64 {
     let options = ChamferOptions {
         distance: ChamferDistance::Euclidean,
@@ -167,20 +184,23 @@ fn training_writes_resumable_checkpoints_and_reports_its_throughput() {
     adam_to.push(".adam");
     std::fs::copy(&adam_from, &adam_to).unwrap();
     let log = sm.work.join("resumed.json");
-    let out = ok(&[
-        "regress",
-        "train",
-        "--data",
-        s(&sm.data),
-        "--weights",
-        s(&copy),
-        "--max-steps",
-        "6",
-        "--batch",
-        "4",
-        "--log",
-        s(&log),
-    ]);
+    let train_to_step_6 = |extra: &[&str]| {
+        let mut args = vec![
+            "regress",
+            "train",
+            "--data",
+            s(&sm.data),
+            "--weights",
+            s(&copy),
+            "--max-steps",
+            "6",
+            "--batch",
+            "4",
+        ];
+        args.extend_from_slice(extra);
+        ok(&args)
+    };
+    let out = train_to_step_6(&["--log", s(&log)]);
     assert!(
         out.contains("steps 5..=6 of 6"),
         "resumed after step 4: {out}"
@@ -192,18 +212,7 @@ fn training_writes_resumable_checkpoints_and_reports_its_throughput() {
     assert_eq!(steps.len(), 2);
     assert_eq!(steps[0]["step"], 5);
     assert!(steps[1]["terms"]["total"].as_f64().unwrap().is_finite());
-    let again = ok(&[
-        "regress",
-        "train",
-        "--data",
-        s(&sm.data),
-        "--weights",
-        s(&copy),
-        "--max-steps",
-        "6",
-        "--batch",
-        "4",
-    ]);
+    let again = train_to_step_6(&[]);
     assert!(again.contains("nothing to do"), "{again}");
 }
 
@@ -250,17 +259,7 @@ fn eval_reports_template_stm_and_prediction_per_line_and_accuracy_per_category()
 #[test]
 fn predict_and_reconstruct_run_on_an_exported_sample() {
     let sm = small();
-    let ex = sm.work.join("export");
-    ok(&[
-        "regress",
-        "export",
-        "--data",
-        s(&sm.data),
-        "--sample",
-        "8",
-        "-o",
-        s(&ex),
-    ]);
+    let ex = export(sm, 8, "export");
     let sample: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(ex.join("sample.json")).unwrap()).unwrap();
     let category = sample["record"]["category"].as_str().unwrap().to_string();
@@ -326,36 +325,28 @@ fn predict_and_reconstruct_run_on_an_exported_sample() {
 #[test]
 fn bad_input_gives_clear_errors() {
     let sm = small();
-    let ex = sm.work.join("export-bad");
-    ok(&[
-        "regress",
-        "export",
-        "--data",
-        s(&sm.data),
-        "--sample",
-        "0",
-        "-o",
-        s(&ex),
-    ]);
+    let ex = export(sm, 0, "export-bad");
     let camera = ex.join("camera.json");
     let image = ex.join("image.png");
-    let w = s(&sm.weights);
     let out = sm.work.join("bad-out.json");
+    let predict = |image: &Path, camera: &Path, weights: &Path| {
+        fails(&[
+            "regress",
+            "predict",
+            "--image",
+            s(image),
+            "--camera",
+            s(camera),
+            "--weights",
+            s(weights),
+            "-o",
+            s(&out),
+        ])
+    };
     // An image of another size than the network's.
     let big = sm.work.join("big.png");
     image::RgbImage::new(40, 40).save(&big).unwrap();
-    let e = fails(&[
-        "regress",
-        "predict",
-        "--image",
-        s(&big),
-        "--camera",
-        s(&camera),
-        "--weights",
-        w,
-        "-o",
-        s(&out),
-    ]);
+    let e = predict(&big, &camera, &sm.weights);
     assert!(
         e.contains("big.png") && e.contains("40 x 40") && e.contains("32 x 32"),
         "{e}"
@@ -363,33 +354,14 @@ fn bad_input_gives_clear_errors() {
     // An image with other channels.
     let gray = sm.work.join("gray.png");
     image::GrayImage::new(32, 32).save(&gray).unwrap();
-    let e = fails(&[
-        "regress",
-        "predict",
-        "--image",
-        s(&gray),
-        "--camera",
-        s(&camera),
-        "--weights",
-        w,
-        "-o",
-        s(&out),
-    ]);
+    let e = predict(&gray, &camera, &sm.weights);
     assert!(e.contains("gray.png") && e.contains("RGB"), "{e}");
     // A missing camera.
-    let e = fails(&[
-        "regress",
-        "predict",
-        "--image",
-        s(&image),
-        "--camera",
-        "no-such-camera.json",
-        "--weights",
-        w,
-        "-o",
-        s(&out),
-    ]);
+    let e = predict(&image, Path::new("no-such-camera.json"), &sm.weights);
     assert!(e.contains("no-such-camera.json"), "{e}");
+    // Weights that are not a regressor's.
+    let e = predict(&image, &camera, &repo("data/scale/skirt.safetensors"));
+    assert!(e.contains("not feature-line regressor weights"), "{e}");
     // An unknown category.
     let e = fails(&[
         "reconstruct",
@@ -397,7 +369,7 @@ fn bad_input_gives_clear_errors() {
         "--camera",
         s(&camera),
         "--weights",
-        w,
+        s(&sm.weights),
         "--category",
         "cape",
         "-o",
@@ -407,20 +379,6 @@ fn bad_input_gives_clear_errors() {
         e.contains("cape") && e.contains("long-sleeve-dress"),
         "lists the known: {e}"
     );
-    // Weights that are not a regressor's.
-    let e = fails(&[
-        "regress",
-        "predict",
-        "--image",
-        s(&image),
-        "--camera",
-        s(&camera),
-        "--weights",
-        s(&repo("data/scale/skirt.safetensors")),
-        "-o",
-        s(&out),
-    ]);
-    assert!(e.contains("not feature-line regressor weights"), "{e}");
     // Resuming weights of another configuration.
     let e = fails(&[
         "regress",
@@ -428,7 +386,7 @@ fn bad_input_gives_clear_errors() {
         "--data",
         s(&sm.data),
         "--weights",
-        w,
+        s(&sm.weights),
         "--max-steps",
         "5",
         "--batch",

@@ -45,6 +45,6 @@ pub enum ArapEnergy {
     /// meshes in 3D.
     #[default]
     SpokesAndRims,
-    /// The edges at the vertex (Sorkine & Alexa 2007; Eq. 6 of the DARTs seed).
+    /// The edges at the vertex (Sorkine & Alexa 2007; Eq. 6 of the DARTs paper).
     Spokes,
 }

@@ -12,7 +12,7 @@ const NEWTON_STOP: f64 = 1e-7;
 /// deformed edge), so that `R e_j ~ e'_j`.
 ///
 /// From the SVD `S = U Σ V^T`, `R = V U^T`; when `det(R) < 0` the column of `U` of the smallest
-/// singular value is negated (Sorkine & Alexa 2007, as the DARTs seed describes), which gives the
+/// singular value is negated (Sorkine & Alexa 2007, as the DARTs paper describes), which gives the
 /// proper rotation closest to the reflection. Double precision throughout. A zero covariance (a cell
 /// whose edges all vanish) gives the identity.
 #[inline]

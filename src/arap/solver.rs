@@ -41,7 +41,7 @@ pub(super) struct Run<'a, 'h> {
 
 /// A prefactored ARAP deformation problem.
 ///
-/// **Energy** (Eq. 6 of the DARTs seed, with cotangent weights): `E(x) = min_R sum_i sum_{(j,k) in
+/// **Energy** (Eq. 6 of the DARTs paper, with cotangent weights): `E(x) = min_R sum_i sum_{(j,k) in
 /// cell i} w_jk |(x_j - x_k) - R_i (p_j - p_k)|^2 + sum_s w_s |x_s - t_s|^2`. For
 /// [`ArapEnergy::Spokes`] cell `i` holds the edges at vertex `i` with `w_ij = 1/2 (cot a + cot b)`;
 /// for [`ArapEnergy::SpokesAndRims`] it holds every edge of every face around `i`, each with the half

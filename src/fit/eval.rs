@@ -163,7 +163,7 @@ pub fn evaluate(
 /// A synthetic ground truth for `t` and its target lines: the template warped by
 /// [`ground_truth_warps`] (without the RBF bumps unless `rbf`), pushed outside the body to
 /// `clearance`, and its lines randomly upsampled (another point count, no vertex ids) as the
-/// DARTs seed augments them. Deterministic in `seed`.
+/// DARTs paper augments them. Deterministic in `seed`.
 ///
 /// # Errors
 /// A [`crate::query::QueryError`] when the body cannot be queried, a

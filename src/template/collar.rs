@@ -1,4 +1,4 @@
-//! A collar: a strip of quads grown from a template's `neck` line (the DARTs seed, Fig. 8).
+//! A collar: a strip of quads grown from a template's `neck` line (the DARTs paper, Fig. 8).
 //!
 //! **Construction.** Let `v_0 .. v_{n-1}` be the neck loop (in boundary direction, as every
 //! feature line: `v_k -> v_{k+1}` is an edge of a template face) and `c` its centroid. Row

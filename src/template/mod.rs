@@ -1,4 +1,4 @@
-//! The garment template library: the nine animation-ready templates of the DARTs seed (Fig. 4),
+//! The garment template library: the nine animation-ready templates of the DARTs paper (Fig. 4),
 //! cut from the body along its 13 feature lines, with seams, spring constraints and a map back to
 //! the body surface.
 //!
@@ -37,7 +37,7 @@ pub use error::TemplateError;
 pub use garment::{cyclic_equal, stage_json, write_json};
 pub use garment::{Seam, Spring, SpringKind, Template};
 
-/// The nine garment categories of the DARTs seed (Fig. 4).
+/// The nine garment categories of the DARTs paper (Fig. 4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Category {
@@ -62,7 +62,7 @@ pub enum Category {
 }
 
 impl Category {
-    /// All nine, in the seed's order.
+    /// All nine, in the paper's order.
     pub const ALL: [Category; 9] = [
         Category::LongSleeveDress,
         Category::ShortSleeveDress,

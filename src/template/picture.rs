@@ -1,5 +1,5 @@
 //! The library picture: every template over a faint body, its feature lines in black and its seams
-//! in red (like Fig. 4 of the DARTs seed).
+//! in red (like Fig. 4 of the DARTs paper).
 
 use super::Template;
 use crate::mesh::TriMesh;

@@ -1,6 +1,6 @@
 //! The sizes of the feature-line regressor: its backbone (a small ResNet by default, ResNet-50's
 //! layout as [`BackboneConfig::resnet50`]), the image it takes, the spatial transformers and the
-//! crease regression blocks (seed section 3.2: `N_y` blocks of `N_x` GResNet blocks).
+//! crease regression blocks (paper section 3.2: `N_y` blocks of `N_x` GResNet blocks).
 
 use serde::{Deserialize, Serialize};
 
@@ -61,7 +61,7 @@ impl BackboneConfig {
         }
     }
 
-    /// ResNet-50 as in the seed: 7x7 stem of 64, max pool, bottleneck stages of 3, 4, 6, 3 blocks
+    /// ResNet-50 as in the paper: 7x7 stem of 64, max pool, bottleneck stages of 3, 4, 6, 3 blocks
     /// (256, 512, 1024, 2048 channels at 1/4 .. 1/32 of the image).
     pub fn resnet50() -> Self {
         Self {
@@ -129,9 +129,9 @@ pub struct RegressConfig {
     pub channels: usize,
     /// The backbone.
     pub backbone: BackboneConfig,
-    /// Garment categories of the classifier (9 in the seed).
+    /// Garment categories of the classifier (9 in the paper).
     pub categories: usize,
-    /// Feature-line slots, one image-guided STM each (`N_f = 13` in the seed).
+    /// Feature-line slots, one image-guided STM each (`N_f = 13` in the paper).
     pub slots: usize,
     /// Channels of the image-guided STMs' two 3x3 stride-2 convolutions.
     pub stm_channels: usize,
@@ -139,12 +139,12 @@ pub struct RegressConfig {
     pub stm_hidden: usize,
     /// Width of the graph convolutions (Pixel2Mesh: 192).
     pub hidden: usize,
-    /// GResNet blocks per crease regression block (`N_x`, 6 in the seed).
+    /// GResNet blocks per crease regression block (`N_x`, 6 in the paper).
     pub gres_blocks: usize,
-    /// Crease regression blocks (`N_y`, 3 in the seed).
+    /// Crease regression blocks (`N_y`, 3 in the paper).
     pub crbs: usize,
     /// Whether each block moves the vertices by a GCN-guided STM (per-vertex MLP, one per slot);
-    /// without it (the seed's Table 1 ablation), by a graph convolution to 3 values.
+    /// without it (the paper's Table 1 ablation), by a graph convolution to 3 values.
     pub gcn_stm: bool,
 }
 
@@ -171,7 +171,7 @@ impl Default for RegressConfig {
 }
 
 impl RegressConfig {
-    /// The seed's network: ResNet-50 on 224x224 images, graph convolutions of 192 (Pixel2Mesh's
+    /// The paper's network: ResNet-50 on 224x224 images, graph convolutions of 192 (Pixel2Mesh's
     /// PyTorch width), `N_x = 6`, `N_y = 3`.
     pub fn seed() -> Self {
         Self {

@@ -1,4 +1,4 @@
-//! What the regressor reads from a dataset folder or an image file: the line slots (the seed's 13
+//! What the regressor reads from a dataset folder or an image file: the line slots (the paper's 13
 //! feature lines), every category's template lines in the dataset's world frame, images as
 //! tensors, and [`TrainSample`]s made from [`Sample`]s.
 
@@ -15,7 +15,7 @@ use crate::math::Vec3;
 use crate::nets::{root_bone, NetsError, Split, BODY_PATH, LIBRARY_PATH, RIG_PATH, WEIGHTS_PATH};
 use crate::template::{Category, Template};
 
-/// The line slots of the regressor, one image-guided STM each: the seed's 13 feature lines, in
+/// The line slots of the regressor, one image-guided STM each: the paper's 13 feature lines, in
 /// the order of the template library's `spec.json`.
 pub const LINE_SLOTS: [&str; 13] = [
     "neck",

@@ -31,7 +31,7 @@ pub struct SlotChamfer {
     /// lines (NaN when none could be measured).
     pub circularity: f64,
     /// Predicted lines that do not wind exactly once about their centroid (the spiraling of the
-    /// seed's Fig. 6), or whose plane is degenerate.
+    /// paper's Fig. 6), or whose plane is degenerate.
     pub not_single_loops: usize,
 }
 

@@ -1,5 +1,5 @@
 //! Pixel2Mesh's graph convolution on the line graph, its GResNet block, and the crease regression
-//! block (seed section 3): a graph convolution into the hidden width, `N_x` GResNet blocks, then
+//! block (paper section 3): a graph convolution into the hidden width, `N_x` GResNet blocks, then
 //! the per-vertex translation (GCN-guided STM, or a graph convolution to 3 values without it).
 
 use candle_core::{Tensor, Var};

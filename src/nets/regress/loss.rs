@@ -165,13 +165,13 @@ pub fn line_losses(points: &Tensor, terms: &[WeightedTerm]) -> Result<LineLosses
 /// The weights of the objective (Eq. 3-5).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LossWeights {
-    /// `λ`, the edge term's weight inside Eq. 3 (seed: 0.2).
+    /// `λ`, the edge term's weight inside Eq. 3 (paper: 0.2).
     pub lambda_edge: f64,
-    /// `w_ce`, the weight of Eq. 3's chamfer-and-edge sum in Eq. 5 (seed: 5).
+    /// `w_ce`, the weight of Eq. 3's chamfer-and-edge sum in Eq. 5 (paper: 5).
     pub w_ce: f64,
-    /// `w_circ`, the circularity weight (seed: 1 for the first five epochs, then 0).
+    /// `w_circ`, the circularity weight (paper: 1 for the first five epochs, then 0).
     pub w_circ: f64,
-    /// The weight of the classifier's cross-entropy. The seed does not state one; darts uses 20:
+    /// The weight of the classifier's cross-entropy. The paper does not state one; darts uses 20:
     /// the chamfer terms are squared decimetres summed over the STM, every block and every line,
     /// weighted 5, and with weight 1 the shared backbone barely learns to tell categories apart
     /// (33% held-out accuracy after 300 steps with 20, 14% with 1, on 64 x 64 images).

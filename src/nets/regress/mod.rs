@@ -1,4 +1,4 @@
-//! The feature-line regressor of the DARTs seed (sections 2-3.2): from one garment image and its
+//! The feature-line regressor of the DARTs paper (sections 2-3.2): from one garment image and its
 //! camera, the garment's category and its template's feature lines moved onto the image, the
 //! handles `darts fit` deforms the template to. [`dataset`]: its synthetic training data.
 

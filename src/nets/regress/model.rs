@@ -1,4 +1,4 @@
-//! The feature-line regression network of the DARTs seed (section 3, Fig. 1): backbone, garment
+//! The feature-line regression network of the DARTs paper (section 3, Fig. 1): backbone, garment
 //! classifier, one image-guided STM per line slot, then `N_y` crease regression blocks, each
 //! pooling the image features at the current vertices (Eq. 2), running its graph convolutions and
 //! moving the vertices by its GCN-guided STM.

@@ -1,4 +1,4 @@
-//! `darts reconstruct`: one garment image and its camera to a fitted template (DARTs seed,
+//! `darts reconstruct`: one garment image and its camera to a fitted template (DARTs paper,
 //! Fig. 1): classify the garment, load that template, regress its feature lines ([`predict`]),
 //! then fit the template to them over the body prior, matched to the image's silhouette
 //! ([`crate::fit::fit`]).

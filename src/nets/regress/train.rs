@@ -24,7 +24,7 @@ use candle_core::Tensor;
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RegressTrainOptions {
-    /// Passes over the samples (seed: 30).
+    /// Passes over the samples (paper: 30).
     pub epochs: usize,
     /// Stop after this many steps in all, if given (a step is one batch).
     pub max_steps: Option<usize>,
@@ -34,11 +34,11 @@ pub struct RegressTrainOptions {
     pub learning_rate: f64,
     /// Seed of the shuffles and the upsampling factors.
     pub seed: u64,
-    /// The epochs `0..circularity_epochs` use `weights.w_circ`, the later ones 0 (seed: 5).
+    /// The epochs `0..circularity_epochs` use `weights.w_circ`, the later ones 0 (paper: 5).
     pub circularity_epochs: usize,
-    /// Smallest random upsampling factor of the lines (seed: 8).
+    /// Smallest random upsampling factor of the lines (paper: 8).
     pub upsample_min: usize,
-    /// Largest random upsampling factor of the lines (seed: 18).
+    /// Largest random upsampling factor of the lines (paper: 18).
     pub upsample_max: usize,
     /// The loss weights (`w_circ` is the weight of the circularity epochs).
     pub weights: LossWeights,

@@ -1,4 +1,4 @@
-//! The regressor's synthetic dataset (DARTs seed section 1, scaled to a CPU): ground-truth
+//! The regressor's synthetic dataset (DARTs paper section 1, scaled to a CPU): ground-truth
 //! garments rendered from random viewpoints with random point lights, each image saved with its
 //! camera, its category and its ground-truth feature lines ([`generate`], [`RegressDataset`]).
 //!
