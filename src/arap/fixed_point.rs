@@ -65,7 +65,7 @@ impl Arap {
                 e = self.evaluate(positions, run.handle_targets, run.hook.as_deref_mut())?;
             }
             report.times.local += t.elapsed();
-            if report.record(e, run.options.tolerance) {
+            if report.record(e, run.options.tolerance, run.stop.as_deref_mut()) {
                 break;
             }
             self.check_interrupt(report.iterations)?;

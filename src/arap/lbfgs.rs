@@ -167,7 +167,7 @@ impl Arap {
                 report.times.local += t.elapsed();
                 break e;
             };
-            if report.record(e, run.options.tolerance) {
+            if report.record(e, run.options.tolerance, run.stop.as_deref_mut()) {
                 break;
             }
             self.check_interrupt(report.iterations)?;

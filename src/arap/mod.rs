@@ -29,12 +29,13 @@ mod lbfgs;
 mod options;
 mod roles;
 mod rotation;
+mod solve;
 mod solver;
 mod system;
 
 pub use deform::{deform, ArapOptions, Deformation};
 pub use error::ArapError;
-pub use options::{Acceleration, PhaseTimes, SoftUpdate, SolveOptions, SolveReport};
+pub use options::{Acceleration, PhaseTimes, SoftUpdate, SolveOptions, SolveReport, StopRule};
 pub use rotation::{fit_rotation, fit_rotation_warm, fit_rotations_warm, LANES};
 pub use solver::{rest_positions, Arap};
 

@@ -103,7 +103,8 @@ pub struct PhaseTimes {
 pub struct SolveReport {
     /// Local/global iterations run.
     pub iterations: usize,
-    /// True when the relative energy change reached the tolerance.
+    /// True when the relative energy change reached the tolerance, or the caller's stopping rule
+    /// ([`Arap::solve_until`](super::Arap::solve_until)) ended the solve.
     pub converged: bool,
     /// Energy of the initial guess (handles written) and after each iteration; the last entry is the
     /// energy of the returned positions. Includes the soft-target term.
@@ -122,11 +123,22 @@ impl SolveReport {
         self.energies.last().copied().unwrap_or(0.0)
     }
 
-    /// Counts an iteration that ended at energy `e`; returns whether the stopping rule is met.
-    pub(super) fn record(&mut self, e: f64, tolerance: f64) -> bool {
+    /// Counts an iteration that ended at energy `e`; returns whether the tolerance or the
+    /// caller's stopping rule `stop` (asked with the energies including `e`) is met.
+    pub(super) fn record(
+        &mut self,
+        e: f64,
+        tolerance: f64,
+        stop: Option<&mut (dyn FnMut(&[f64]) -> bool + '_)>,
+    ) -> bool {
         self.converged = relative_change_small(self.final_energy(), e, tolerance);
         self.iterations += 1;
         self.energies.push(e);
+        if !self.converged {
+            if let Some(stop) = stop {
+                self.converged = stop(&self.energies);
+            }
+        }
         self.converged
     }
 }
@@ -134,6 +146,11 @@ impl SolveReport {
 /// Re-chooses soft targets (and optionally soft weights) from the current positions; see
 /// [`Arap::solve_with`](super::Arap::solve_with).
 pub type SoftUpdate<'a> = &'a mut dyn FnMut(&[Vec3], &mut [Vec3], &mut [f64]) -> f64;
+
+/// A caller's stopping rule, asked after every iteration with the energies so far (index 0: the
+/// start, as in [`SolveReport::energies`]); `true` ends the solve as converged. See
+/// [`Arap::solve_until`](super::Arap::solve_until).
+pub type StopRule<'a> = &'a mut dyn FnMut(&[f64]) -> bool;
 
 fn relative_change_small(previous: f64, current: f64, tol: f64) -> bool {
     tol > 0.0 && (previous - current).abs() <= tol * previous.abs().max(current.abs())

@@ -13,6 +13,7 @@ use super::rotation::{fit_rotations_warm, LANES};
 use super::system::{reduced_analysis, AssembledSystem, System, FREE_NONE};
 use super::{
     Acceleration, ArapEnergy, ArapError, PhaseTimes, SoftUpdate, SolveOptions, SolveReport,
+    StopRule,
 };
 use crate::interrupt::Interrupt;
 use crate::math::Vec3;
@@ -32,11 +33,13 @@ pub(super) struct Hook<'a> {
     weights: Vec<f64>,
 }
 
-/// What every iteration of one solve reads: the handle targets, the options and the hook.
+/// What every iteration of one solve reads: the handle targets, the options, the hook and the
+/// caller's stopping rule.
 pub(super) struct Run<'a, 'h> {
     pub(super) handle_targets: &'a [Vec3],
     pub(super) options: &'a SolveOptions,
     pub(super) hook: Option<&'a mut Hook<'h>>,
+    pub(super) stop: Option<&'a mut dyn FnMut(&[f64]) -> bool>,
 }
 
 /// A prefactored ARAP deformation problem.
@@ -394,72 +397,14 @@ impl Arap {
         self.soft.iter().map(|&(_, w)| w).collect()
     }
 
-    /// Deforms `positions` (in: the initial guess, out: the result; one per vertex) so that handle `k`
-    /// sits at `handle_targets[k]`, minimizing the energy.
-    ///
-    /// ```
-    /// use darts::arap::{rest_positions, Arap, ArapEnergy, SolveOptions};
-    /// use darts::math::Vec3;
-    /// use darts::mesh::{TriMesh, VertexId};
-    /// // A strip of four unit squares along x: its left end fixed, its right end lifted further
-    /// // and further, each solve reusing the one factorization.
-    /// let p: Vec<Vec3> = (0..10).map(|k| Vec3::new((k / 2) as f64, (k % 2) as f64, 0.0)).collect();
-    /// let faces: Vec<[u32; 3]> = (0..4).flat_map(|i| [[2 * i, 2 * i + 2, 2 * i + 3], [2 * i, 2 * i + 3, 2 * i + 1]]).collect();
-    /// let mesh = TriMesh::from_triangles(p.clone(), &faces).unwrap();
-    /// let handles = [0, 1, 8, 9].map(VertexId);
-    /// let mut arap = Arap::with_handles(&mesh, ArapEnergy::SpokesAndRims, &handles).unwrap();
-    /// let mut last_energy = 0.0;
-    /// for lift in [0.5, 1.0, 1.5] {
-    ///     let up = Vec3::new(0.0, 0.0, lift);
-    ///     let targets = [p[0], p[1], p[8] + up, p[9] + up];
-    ///     let mut x = rest_positions(&mesh);
-    ///     let report = arap.solve(&targets, &mut x, &SolveOptions::default()).unwrap();
-    ///     assert_eq!(x[8], targets[2]); // handles sit exactly at their targets
-    ///     assert!(x[4].z > 0.0 && x[4].z < lift); // the middle follows part of the way
-    ///     assert!(report.final_energy() > last_energy); // bending further costs more
-    ///     last_energy = report.final_energy();
-    /// }
-    /// ```
-    ///
-    /// # Errors
-    ///
-    /// [`ArapError::LengthMismatch`] unless there is one target per handle and one position per
-    /// vertex, [`ArapError::NonFinite`] for a non-finite target or position,
-    /// [`ArapError::InvalidOption`] for a negative or NaN tolerance or an Anderson window or
-    /// L-BFGS memory outside `1..=`[`Acceleration::MAX_HISTORY`], [`ArapError::Interrupted`] when
-    /// the interrupt set with [`Arap::set_interrupt`] asks to stop.
-    pub fn solve(
-        &mut self,
-        handle_targets: &[Vec3],
-        positions: &mut [Vec3],
-        options: &SolveOptions,
-    ) -> Result<SolveReport, ArapError> {
-        self.solve_with(handle_targets, positions, options, None)
-    }
-
-    /// [`Arap::solve`] with the soft targets re-chosen before every energy evaluation: `update`
-    /// receives the current positions (caller's vertex order), the soft targets and the soft
-    /// weights (in the order given to [`Arap::new`]) to overwrite, and returns an energy added to
-    /// the reported energy. Changed weights cost one numeric refactorization
-    /// ([`Arap::set_soft_weights`]); unchanged ones cost nothing.
-    ///
-    /// This is how terms that depend on the positions enter the prefactored system (closest points
-    /// on a prior, silhouettes, ...): the caller linearises them into soft targets, which only moves
-    /// right-hand sides, and returns the difference between the true value of its terms and the soft
-    /// energy `sum_s w_s |x_s - t_s|^2` at these positions, so that the reported energies (and the
-    /// Anderson safeguard, which keeps an extrapolated step only if the energy does not rise) see
-    /// the true objective. O(V) extra per evaluation, besides what `update` does.
-    ///
-    /// # Errors
-    ///
-    /// As [`Arap::solve`], and as [`Arap::set_soft_weights`] and [`Arap::set_soft_targets`] for
-    /// what `update` writes; [`ArapError::InvalidOption`] when it returns a non-finite energy.
-    pub fn solve_with(
+    /// [`Arap::solve_until`] with the stopping rule optional (the body of every solve).
+    pub(super) fn run_solve(
         &mut self,
         handle_targets: &[Vec3],
         positions: &mut [Vec3],
         options: &SolveOptions,
         update: Option<SoftUpdate<'_>>,
+        stop: Option<StopRule<'_>>,
     ) -> Result<SolveReport, ArapError> {
         check_points("handle target", handle_targets, self.internal_handles.len())?;
         check_points("initial position", positions, self.mesh.n_vertices())?;
@@ -483,7 +428,7 @@ impl Arap {
             targets: vec![Vec3::zeros(); self.soft.len()],
             weights: vec![0.0; self.soft.len()],
         });
-        let report = self.iterate(handle_targets, &mut work, options, hook.as_mut());
+        let report = self.iterate(handle_targets, &mut work, options, hook.as_mut(), stop);
         for (w, &o) in work.iter().zip(&self.order) {
             positions[o as usize] = *w;
         }
@@ -498,6 +443,7 @@ impl Arap {
         positions: &mut [Vec3],
         options: &SolveOptions,
         mut hook: Option<&mut Hook<'_>>,
+        stop: Option<StopRule<'_>>,
     ) -> Result<SolveReport, ArapError> {
         for (k, h) in self.internal_handles.iter().enumerate() {
             positions[h.idx()] = handle_targets[k];
@@ -524,6 +470,7 @@ impl Arap {
             handle_targets,
             options,
             hook,
+            stop: stop.map(|s| s as &mut dyn FnMut(&[f64]) -> bool),
         };
         match options.acceleration {
             Acceleration::Lbfgs { memory } => {

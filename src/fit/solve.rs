@@ -565,9 +565,6 @@ fn power_of_two_above(x: f64) -> f64 {
 /// small enough not to hold it back, large enough to keep the system well conditioned.
 const WEIGHT_FLOOR: f64 = 1e-6;
 
-/// Iterations per call of the ARAP solve in [`local_global`] (at least a window).
-const CHUNK: usize = 50;
-
 /// Local/global: every non-handle vertex is a soft vertex with a constant weight `W_i`; before each
 /// energy evaluation its target is set to `x_i - G_i / (2 W_i)` with `G` the gradient of the added
 /// terms, so the global step minimises a quadratic model of them that matches their gradient.
@@ -630,46 +627,33 @@ fn local_global(
             }
         }
     };
-    // The solve runs in chunks of at least a window, so the windowed rule is checked between them
-    // (each chunk restarts the acceleration's history from the positions reached).
+    // One solve, the windowed rule asked after every iteration: the acceleration keeps its
+    // history over the whole fit.
     let t = Instant::now();
-    let chunk = options.window.max(CHUNK);
-    let mut energies: Vec<f64> = Vec::new();
-    let mut converged = false;
-    let mut iterations = 0;
-    // At least one call, so that a zero cap still reports the starting energy.
-    loop {
-        let result = arap.solve_with(
-            hard_targets,
-            x,
-            &SolveOptions {
-                max_iterations: chunk.min(options.max_iterations - iterations),
-                tolerance: 0.0,
-                acceleration,
-            },
-            Some(&mut update),
-        );
-        if let Some(e) = failure.borrow_mut().take() {
-            return Err(e);
-        }
-        let report = result.map_err(|e| match e {
-            ArapError::Interrupted { .. } => FitError::Interrupted,
-            e => FitError::Arap(e),
-        })?;
-        let skip = usize::from(!energies.is_empty());
-        energies.extend_from_slice(&report.energies[skip..]);
-        iterations += report.iterations;
-        let k = energies.len() - 1;
-        if options.tolerance > 0.0
-            && k >= options.window
-            && window_decrease(&energies, options.window).abs() <= options.tolerance
-        {
-            converged = true;
-            break;
-        }
-        if iterations >= options.max_iterations || report.iterations == 0 {
-            break;
-        }
+    let (tolerance, window) = (options.tolerance, options.window);
+    let mut stop = |energies: &[f64]| {
+        tolerance > 0.0
+            && energies.len() > window
+            && window_decrease(energies, window).abs() <= tolerance
+    };
+    let result = arap.solve_until(
+        hard_targets,
+        x,
+        &SolveOptions {
+            max_iterations: options.max_iterations,
+            tolerance: 0.0,
+            acceleration,
+        },
+        Some(&mut update),
+        &mut stop,
+    );
+    if let Some(e) = failure.borrow_mut().take() {
+        return Err(e);
     }
+    let report = result.map_err(|e| match e {
+        ArapError::Interrupted { .. } => FitError::Interrupted,
+        e => FitError::Arap(e),
+    })?;
+    let (energies, iterations, converged) = (report.energies, report.iterations, report.converged);
     Ok((energies, iterations, converged, setup, t.elapsed()))
 }
