@@ -125,12 +125,7 @@ impl SolveReport {
 
     /// Counts an iteration that ended at energy `e`; returns whether the tolerance or the
     /// caller's stopping rule `stop` (asked with the energies including `e`) is met.
-    pub(super) fn record(
-        &mut self,
-        e: f64,
-        tolerance: f64,
-        stop: Option<&mut (dyn FnMut(&[f64]) -> bool + '_)>,
-    ) -> bool {
+    pub(super) fn record(&mut self, e: f64, tolerance: f64, stop: Option<&mut Stop<'_>>) -> bool {
         self.converged = relative_change_small(self.final_energy(), e, tolerance);
         self.iterations += 1;
         self.energies.push(e);
@@ -151,6 +146,9 @@ pub type SoftUpdate<'a> = &'a mut dyn FnMut(&[Vec3], &mut [Vec3], &mut [f64]) ->
 /// start, as in [`SolveReport::energies`]); `true` ends the solve as converged. See
 /// [`Arap::solve_until`](super::Arap::solve_until).
 pub type StopRule<'a> = &'a mut dyn FnMut(&[f64]) -> bool;
+
+/// The function behind a [`StopRule`], with its own lifetime (so it can be reborrowed shorter).
+pub(super) type Stop<'s> = dyn FnMut(&[f64]) -> bool + 's;
 
 fn relative_change_small(previous: f64, current: f64, tol: f64) -> bool {
     tol > 0.0 && (previous - current).abs() <= tol * previous.abs().max(current.abs())

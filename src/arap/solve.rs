@@ -37,7 +37,7 @@ impl Arap {
     /// [`ArapError::LengthMismatch`] unless there is one target per handle and one position per
     /// vertex, [`ArapError::NonFinite`] for a non-finite target or position,
     /// [`ArapError::InvalidOption`] for a negative or NaN tolerance or an Anderson window or
-    /// L-BFGS memory outside `1..=`[`Acceleration::MAX_HISTORY`], [`ArapError::Interrupted`] when
+    /// L-BFGS memory outside `1..=`[`Acceleration::MAX_HISTORY`](super::Acceleration::MAX_HISTORY), [`ArapError::Interrupted`] when
     /// the interrupt set with [`Arap::set_interrupt`] asks to stop.
     pub fn solve(
         &mut self,

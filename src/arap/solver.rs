@@ -6,6 +6,7 @@ use nalgebra::Matrix3;
 use rayon::prelude::*;
 
 use super::cells::Cells;
+use super::options::Stop;
 use super::roles::{
     check_anchored, internal_ids, locality_order, reordered, roles, Numbering, VertexRole,
 };
@@ -39,7 +40,7 @@ pub(super) struct Run<'a, 'h> {
     pub(super) handle_targets: &'a [Vec3],
     pub(super) options: &'a SolveOptions,
     pub(super) hook: Option<&'a mut Hook<'h>>,
-    pub(super) stop: Option<&'a mut dyn FnMut(&[f64]) -> bool>,
+    pub(super) stop: Option<&'a mut Stop<'a>>,
 }
 
 /// A prefactored ARAP deformation problem.
@@ -470,7 +471,7 @@ impl Arap {
             handle_targets,
             options,
             hook,
-            stop: stop.map(|s| s as &mut dyn FnMut(&[f64]) -> bool),
+            stop: stop.map(|s| s as &mut Stop<'_>),
         };
         match options.acceleration {
             Acceleration::Lbfgs { memory } => {
