@@ -4,11 +4,35 @@ use std::path::PathBuf;
 
 use darts::fit::{FitOptions, HandleMode};
 use darts::io::atomic::Transaction;
-use darts::nets::regress::{reconstruct, stage_reconstruction, ReconstructInputs};
+use darts::nets::regress::{
+    reconstruct, reconstruct_options, stage_reconstruction, ReconstructInputs,
+    RECONSTRUCT_ITERATIONS,
+};
 
-use super::fit::StopArgs;
 use super::ranges;
 use super::regress::load_inputs;
+
+/// When the fit of `darts reconstruct` (and `darts regress eval-reconstruct`) stops.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ReconstructStopArgs {
+    /// Iteration cap of the fit.
+    #[arg(long, default_value_t = RECONSTRUCT_ITERATIONS, value_parser = ranges::iterations)]
+    pub iters: usize,
+    /// Stop when the energy decreased by less than this, relatively, over the fit's window.
+    #[arg(long, default_value_t = FitOptions::default().tolerance, value_parser = ranges::non_negative)]
+    pub tol: f64,
+}
+
+impl ReconstructStopArgs {
+    /// The fit options: [`reconstruct_options`] with this cap and tolerance.
+    pub fn options(&self) -> FitOptions {
+        FitOptions {
+            max_iterations: self.iters,
+            tolerance: self.tol,
+            ..reconstruct_options()
+        }
+    }
+}
 
 /// `darts reconstruct` options.
 #[derive(clap::Args, Debug, Clone)]
@@ -29,7 +53,7 @@ pub struct ReconstructArgs {
     #[arg(long)]
     pub category: Option<String>,
     #[command(flatten)]
-    pub stop: StopArgs,
+    pub stop: ReconstructStopArgs,
     /// Soft line handles with this weight (default: hard handles on the predicted lines).
     #[arg(long, value_parser = ranges::positive)]
     pub handle_weight: Option<f64>,
@@ -66,9 +90,7 @@ pub fn run(args: &ReconstructArgs) -> darts::Result<()> {
             .handle_weight
             .map_or(HandleMode::Hard, HandleMode::Soft),
         silhouette_weight: args.silhouette_weight,
-        max_iterations: args.stop.iters,
-        tolerance: args.stop.tol,
-        ..FitOptions::default()
+        ..args.stop.options()
     };
     let inputs = ReconstructInputs {
         image: &l.image,

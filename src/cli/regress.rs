@@ -599,7 +599,7 @@ pub struct EvalReconstructArgs {
     #[arg(long, default_value_t = 3, value_parser = ranges::parts)]
     pub per_category: usize,
     #[command(flatten)]
-    pub stop: super::fit::StopArgs,
+    pub stop: super::reconstruct::ReconstructStopArgs,
     /// Soft line handles with this weight (default: hard handles, as `darts reconstruct`).
     #[arg(long, value_parser = ranges::positive)]
     pub handle_weight: Option<f64>,
@@ -618,9 +618,7 @@ fn run_eval_reconstruct(args: &EvalReconstructArgs) -> darts::Result<()> {
         handles: args
             .handle_weight
             .map_or(darts::fit::HandleMode::Hard, darts::fit::HandleMode::Soft),
-        max_iterations: args.stop.iters,
-        tolerance: args.stop.tol,
-        ..darts::fit::FitOptions::default()
+        ..args.stop.options()
     };
     let b = bar(
         0,

@@ -29,6 +29,20 @@ use crate::render::{compose_panels, encode_png};
 use crate::render::{render_gbuffer, GBufferMesh, GBufferScene, PointLight};
 use crate::template::{stage_json, Category, Template};
 
+/// The fit's iteration cap in [`reconstruct`] (the plain fit's is 600). With the silhouette and
+/// hard handles on predicted lines the fit rarely meets its stopping rule; on 27 held-out images
+/// (`darts regress eval-reconstruct`) stopping at 200 iterations gave a garment nearer the truth
+/// than 600 (9.8 mm against 10.9 mm mean surface chamfer) in a third of the time.
+pub const RECONSTRUCT_ITERATIONS: usize = 200;
+
+/// The fit options of [`reconstruct`]: the defaults with [`RECONSTRUCT_ITERATIONS`].
+pub fn reconstruct_options() -> FitOptions {
+    FitOptions {
+        max_iterations: RECONSTRUCT_ITERATIONS,
+        ..FitOptions::default()
+    }
+}
+
 /// What [`reconstruct`] takes besides the network.
 #[derive(Clone, Copy, Debug)]
 pub struct ReconstructInputs<'a> {
