@@ -5,8 +5,9 @@
 #   data/regress/image.png, camera.json, lines.json, sample.json
 #                                     held-out test sample 459 (a long-sleeve dress in the A-pose)
 # Everything is seeded (dataset 2021, training 2024): the dataset is byte-identical on every
-# machine; the weights are identical for the same thread count and agree to floating-point
-# summation order otherwise.
+# machine, and two runs of the training give identical tensors (checked on this machine with 2
+# threads and with 1; the header may list its metadata in another order). Another CPU may round
+# differently.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --quiet
