@@ -37,9 +37,8 @@ pub struct DemoFit {
     pub fit: Fit,
 }
 
-/// The demo's target lines for template `t` of the library folder `library`: skirts get a hem
-/// 1.6 times as wide and 1.5 dm lower (an A-line flare: at 1.3 times the hem is barely wider
-/// than the thighs under the skirt, which then comes out barrel-shaped); the long-sleeve upper a wider, lower neck and waist and wrists widened and raised
+/// The demo's target lines for template `t` of the library folder `library`: skirts get a wider,
+/// lower hem; the long-sleeve upper a wider, lower neck and waist and wrists widened and raised
 /// towards the short-sleeve lines of the body (three-quarter sleeves); other categories widened
 /// ankles.
 ///
@@ -57,7 +56,7 @@ pub fn demo_targets(t: &Template, library: &Path) -> crate::Result<Vec<FeatureLi
     Ok(match category {
         Category::Skirt => vec![
             line("waist")?,
-            reshape_line(&line("hem")?, up, 1.6, Vec3::new(0.0, -1.5, 0.0)),
+            reshape_line(&line("hem")?, up, 1.3, Vec3::new(0.0, -1.5, 0.0)),
         ],
         Category::LongSleeveUpper => {
             let lines = crate::template::load_body_lines(library)?;
