@@ -439,7 +439,7 @@ fn run_eval(args: &EvalArgs) -> darts::Result<()> {
         .collect();
     println!(
         "predicted lines not winding once: {} of {}{}{}",
-        eval.not_single_loops,
+        eval.loops.len(),
         eval.lines,
         if loops.is_empty() { "" } else { ": " },
         loops.join(", ")

@@ -10,11 +10,11 @@
 use std::path::Path;
 use std::time::Instant;
 
-use super::data::{category_index, image_tensor, RegressTemplates};
+use super::data::{image_tensor, RegressTemplates};
 use super::dataset::{Garments, RegressDataset};
 use super::model::RegressNet;
 use super::predict::predict;
-use super::reconstruct::camera_in_library_frame;
+use super::reconstruct::{camera_in_library_frame, lines_in_library_frame};
 use crate::camera::Mask;
 use crate::fit::synthetic::surface_chamfer;
 use crate::fit::{fit, FitInputs, FitOptions, SilhouetteTerm};
@@ -100,10 +100,8 @@ pub fn reconstruct_benchmark(
     let (truth, _) = garments.pose(&needed, false)?;
     let body = crate::io::read_trimesh(&root.join(BODY_PATH))?;
     let query = SurfaceQuery::new(&body)?;
-    let shift = |l: &FeatureLine| FeatureLine {
-        points: l.points.iter().map(|p| p + origin).collect(),
-        ..l.clone()
-    };
+    // Each category's template, loaded once.
+    let mut library: std::collections::BTreeMap<Category, Template> = Default::default();
     let mut rows = Vec::with_capacity(picks.len());
     for (done, (&k, key)) in picks.iter().zip(&needed).enumerate() {
         let sample = data.sample(k)?;
@@ -117,7 +115,13 @@ pub fn reconstruct_benchmark(
                 .map(|p| p + origin)
                 .collect::<Vec<Vec3>>(),
         )?;
-        let template = Template::load(&root.join(LIBRARY_PATH), category)?;
+        let template = match library.entry(category) {
+            std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::btree_map::Entry::Vacant(e) => {
+                e.insert(Template::load(&root.join(LIBRARY_PATH), category)?)
+            }
+        };
+        let template = &*template;
         let camera = camera_in_library_frame(&sample.camera, origin)?;
         let mask = Mask::new(
             sample.images.mask.width(),
@@ -128,7 +132,7 @@ pub fn reconstruct_benchmark(
             let start = Instant::now();
             let silhouette = SilhouetteTerm::new(&mask, camera.clone(), options.silhouette_weight)?;
             let fitted = fit(
-                &template,
+                template,
                 FitInputs {
                     targets,
                     prior: Some(&query),
@@ -152,8 +156,8 @@ pub fn reconstruct_benchmark(
             Some(category),
         )?;
         let predict_seconds = start.elapsed().as_secs_f64();
-        let predicted: Vec<FeatureLine> = p.lines.iter().map(shift).collect();
-        let truth_lines: Vec<FeatureLine> = sample.lines.iter().map(shift).collect();
+        let predicted = lines_in_library_frame(&p.lines, origin);
+        let truth_lines = lines_in_library_frame(&sample.lines, origin);
         let (predicted_mm, fit_seconds) = run(&predicted)?;
         let (truth_mm, _) = run(&truth_lines)?;
         let (no_lines_mm, _) = run(&template.lines)?;
@@ -161,7 +165,7 @@ pub fn reconstruct_benchmark(
         rows.push(ReconstructRow {
             sample: k,
             category,
-            classified: category_index(p.classified) == category_index(category),
+            classified: p.classified == category,
             template_mm: MM_PER_DM * t,
             no_lines_mm,
             predicted_mm,

@@ -69,9 +69,8 @@ pub struct RegressEval {
     pub prediction: f64,
     /// The mean circularity loss of the predicted lines over all lines.
     pub circularity: f64,
-    /// Predicted lines that do not wind exactly once, over all lines.
-    pub not_single_loops: usize,
-    /// Which they are: `(sample, slot, winding)`, the sample's position in the samples given,
+    /// The predicted lines that do not wind exactly once (their count is `loops.len()`):
+    /// `(sample, slot, winding)`, the sample's position in the samples given,
     /// the winding number NaN where the line's plane is degenerate.
     pub loops: Vec<(usize, usize, f64)>,
     /// Per category present in the samples, ascending.
@@ -170,7 +169,6 @@ pub fn evaluate(
     let sum = |f: fn(&SlotChamfer) -> f64| slots.values().map(f).sum::<f64>() / lines as f64;
     let (template, stm, prediction) = (sum(|s| s.template), sum(|s| s.stm), sum(|s| s.prediction));
     let circularity = sum(|s| s.circularity);
-    let not_single_loops = slots.values().map(|s| s.not_single_loops).sum();
     let slots = slots
         .into_values()
         .map(|mut s| {
@@ -189,7 +187,6 @@ pub fn evaluate(
         stm,
         prediction,
         circularity,
-        not_single_loops,
         loops,
         categories: accuracy.into_values().collect(),
     })

@@ -42,8 +42,8 @@ pub use picture::{lines_picture, LinesPanel};
 pub use pool::{pool_features, sample_bilinear, CameraBatch, MIN_DEPTH};
 pub use predict::{predict, read_image, LinePrediction};
 pub use reconstruct::{
-    camera_in_library_frame, reconstruct, reconstruct_options, stage_reconstruction,
-    ReconstructInputs, Reconstruction, RECONSTRUCT_ITERATIONS,
+    camera_in_library_frame, lines_in_library_frame, reconstruct, reconstruct_options,
+    stage_reconstruction, ReconstructInputs, Reconstruction, RECONSTRUCT_ITERATIONS,
 };
 pub use sample::{TemplatesByCategory, TrainSample};
 pub use stm::{GcnStm, ImageStm};

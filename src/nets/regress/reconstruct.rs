@@ -98,6 +98,17 @@ pub fn camera_in_library_frame(
     Camera::new(*camera.intrinsics(), r, camera.translation() - r * origin)
 }
 
+/// `lines` (dataset frame) in the library frame: every point `origin` further.
+pub fn lines_in_library_frame(lines: &[FeatureLine], origin: Vec3) -> Vec<FeatureLine> {
+    lines
+        .iter()
+        .map(|l| FeatureLine {
+            points: l.points.iter().map(|p| p + origin).collect(),
+            ..l.clone()
+        })
+        .collect()
+}
+
 /// Predicts the lines of `inputs.image` with `net`, then fits their category's template of the
 /// library under `root` to them over the bundled body ([`BODY_PATH`]) with `options`, the
 /// silhouette term on when a mask is given.
@@ -124,14 +135,7 @@ pub fn reconstruct(
     )?;
     let predict_seconds = start.elapsed().as_secs_f64();
     let origin = templates.origin;
-    let lines: Vec<FeatureLine> = prediction
-        .lines
-        .iter()
-        .map(|l| FeatureLine {
-            points: l.points.iter().map(|p| p + origin).collect(),
-            ..l.clone()
-        })
-        .collect();
+    let lines = lines_in_library_frame(&prediction.lines, origin);
     let camera = camera_in_library_frame(inputs.camera, origin)?;
     let silhouette = inputs
         .mask
