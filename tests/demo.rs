@@ -99,10 +99,9 @@ fn every_demo_garment_meets_its_target_lines() {
     }
 }
 
-/// Known failure: today's fit makes the skirt barrel-shaped (hem radius 2.107 dm against 2.096 dm
-/// at mid-thigh), not the A-line the demo asks for; `cargo test --test demo -- --ignored` runs it.
+/// The flared skirt is an A-line: its hem is at least 10% wider than the skirt at mid-thigh (not
+/// barrel-shaped, bulging over the thighs).
 #[test]
-#[ignore = "known failure: the fit makes the flared skirt barrel-shaped"]
 fn the_flared_skirt_widens_from_the_thigh_to_the_hem() {
     let t = &fit_of(Category::Skirt).fit.template;
     let hem = line_points(t, "hem");

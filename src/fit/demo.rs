@@ -37,15 +37,32 @@ pub struct DemoFit {
     pub fit: Fit,
 }
 
-/// The demo's target lines for template `t` of the library folder `library`: skirts get a wider,
-/// lower hem; the long-sleeve upper a wider, lower neck and waist and wrists widened and raised
-/// towards the short-sleeve lines of the body (three-quarter sleeves); other categories widened
-/// ankles.
+/// How much wider the demo's skirt hem is than the template's: an A-line flare (at 1.3 the hem is
+/// barely wider than the thighs under the skirt, which then comes out barrel-shaped).
+pub const DEMO_HEM_WIDENING: f64 = 1.6;
+
+/// The demo's target lines for template `t` of the library folder `library`:
+/// [`loosened_targets`] with the skirt's hem [`DEMO_HEM_WIDENING`] times as wide.
 ///
 /// # Errors
-/// A [`TemplateError::Invalid`] when `t` lacks a line the demo reshapes; the errors of
-/// [`crate::template::load_body_lines`] for the long-sleeve upper.
+/// The errors of [`loosened_targets`].
 pub fn demo_targets(t: &Template, library: &Path) -> crate::Result<Vec<FeatureLine>> {
+    loosened_targets(t, library, DEMO_HEM_WIDENING)
+}
+
+/// Loosened target lines for template `t` of the library folder `library`: skirts get a hem
+/// `hem_widening` times as wide and 1.5 dm lower; the long-sleeve upper a wider, lower neck and
+/// waist and wrists widened and raised towards the short-sleeve lines of the body (three-quarter
+/// sleeves); other categories widened ankles.
+///
+/// # Errors
+/// A [`TemplateError::Invalid`] when `t` lacks a line this reshapes; the errors of
+/// [`crate::template::load_body_lines`] for the long-sleeve upper.
+pub fn loosened_targets(
+    t: &Template,
+    library: &Path,
+    hem_widening: f64,
+) -> crate::Result<Vec<FeatureLine>> {
     let up = Vec3::y();
     let category = t.category;
     let line = |n: &str| {
@@ -56,7 +73,7 @@ pub fn demo_targets(t: &Template, library: &Path) -> crate::Result<Vec<FeatureLi
     Ok(match category {
         Category::Skirt => vec![
             line("waist")?,
-            reshape_line(&line("hem")?, up, 1.3, Vec3::new(0.0, -1.5, 0.0)),
+            reshape_line(&line("hem")?, up, hem_widening, Vec3::new(0.0, -1.5, 0.0)),
         ],
         Category::LongSleeveUpper => {
             let lines = crate::template::load_body_lines(library)?;

@@ -3,9 +3,10 @@
 //! sampled to oriented, colored points ([`build_dataset`], [`ScaleDataset`]).
 //!
 //! **The garment** ([`fitted_garment`]) is the category's library template fitted (ARAP, the body as
-//! prior, default [`FitOptions`]) to loosened target lines, so it stands off the body: the demo's
-//! targets ([`crate::fit::demo_targets`]) for the demo's categories (skirt, long-sleeve upper, long
-//! pants), a seeded [`line_variation`] of the template's own lines (default
+//! prior, default [`FitOptions`]) to loosened target lines, so it stands off the body:
+//! [`crate::fit::loosened_targets`] for the demo's categories (skirt, long-sleeve upper, long
+//! pants; the skirt's hem [`SKIRT_HEM_WIDENING`] times as wide, its own constant so that a change
+//! of the demo does not change SCALE's data), a seeded [`line_variation`] of the template's own lines (default
 //! [`VariationOptions`], seed [`GARMENT_SEED`]) for the others.
 //!
 //! **Frames.** Source frames `frames.start, frames.start + stride, ...` (< `frames.end`) of the clip
@@ -46,7 +47,7 @@ use super::clothed::{sample_clothed, CoverOptions, OrientedPoints};
 use super::NetsError;
 use crate::anim::{motion_for, pose_frame, Bvh, Dressed, Pose, Rig};
 use crate::fit::variations::{line_variation, VariationOptions};
-use crate::fit::{demo_targets, fit, FitInputs, FitOptions, DEMO_FITS};
+use crate::fit::{fit, loosened_targets, FitInputs, FitOptions, DEMO_FITS};
 use crate::math::Vec3;
 use crate::mesh::TriMesh;
 use crate::query::SurfaceQuery;
@@ -68,6 +69,9 @@ pub const TPOSE_PATH: &str = "data/makehuman/t-pose.cmu_mb.json";
 pub const LIBRARY_PATH: &str = "data/templates";
 /// The seed of the line variation of the categories the demo does not fit.
 pub const GARMENT_SEED: u64 = 2021;
+/// How much wider the skirt's hem target is than the template's, for SCALE's skirt (the shipped
+/// model's data).
+pub const SKIRT_HEM_WIDENING: f64 = 1.3;
 
 /// What [`build_dataset`] makes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -191,7 +195,7 @@ pub fn normalized_pose(pose: &Pose, rig: &Rig) -> Pose {
 /// target lines (see the module docs), so that it stands off the body.
 ///
 /// # Errors
-/// The errors of [`Template::load`], [`demo_targets`], [`line_variation`] and [`fit`].
+/// The errors of [`Template::load`], [`loosened_targets`], [`line_variation`] and [`fit`].
 pub fn fitted_garment(
     library: &Path,
     body: &TriMesh,
@@ -200,7 +204,7 @@ pub fn fitted_garment(
     let template = Template::load(library, category)?;
     let query = SurfaceQuery::new(body)?;
     let targets = if DEMO_FITS.iter().any(|&(_, c)| c == category) {
-        demo_targets(&template, library)?
+        loosened_targets(&template, library, SKIRT_HEM_WIDENING)?
     } else {
         line_variation(
             &template,
