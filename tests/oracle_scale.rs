@@ -131,16 +131,22 @@ fn folded_fast_decoder_matches_pytorch() {
             .unwrap();
     let patch = Tensor::cat(&[&per_pixel, &uv], 1).unwrap();
     let rows: Vec<u32> = (0..b * k * m).map(|i| (i / m) as u32).collect();
-    let rows = Tensor::from_vec(rows, b * k * m, &candle_core::Device::Cpu).unwrap();
-    let pq =
-        x.pq.unsqueeze(0)
+    let pq_m: Vec<[f32; 2]> =
+        x.pq.to_vec2::<f32>()
             .unwrap()
-            .broadcast_as((b * k, m, 2))
-            .unwrap()
-            .reshape((b * k * m, 2))
-            .unwrap();
+            .into_iter()
+            .map(|r| [r[0], r[1]])
+            .collect();
+    let pq: Vec<[f32; 2]> = (0..b * k).flat_map(|_| pq_m.iter().copied()).collect();
     let fast = FastDecoder::new(&net.decoder).unwrap();
-    let (res, nrm, col) = fast.forward(&patch, &rows, &pq).unwrap();
+    let out = fast.forward(&patch, &rows, &pq).unwrap();
+    let dev = candle_core::Device::Cpu;
+    let tensor = |v: Vec<f32>| Tensor::from_vec(v, (b * k * m, 3), &dev).unwrap();
+    let (res, nrm, col) = (
+        tensor(out.residuals),
+        tensor(out.normals),
+        out.colors.map(tensor),
+    );
     let reference = tensors("eval_darts.safetensors");
     let shape = (b, k, m, 3);
     for (name, got) in [

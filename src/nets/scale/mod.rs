@@ -9,6 +9,7 @@ pub mod infer;
 pub(crate) mod layers;
 mod metrics;
 mod model;
+pub mod packed_gemm;
 pub(crate) mod params;
 pub mod picture;
 mod predictor;
@@ -16,8 +17,8 @@ mod train;
 
 pub use checkpoint::CONFIG_KEY;
 pub use eval::{evaluate, EvalTable};
-pub use fast_decoder::FastDecoder;
-pub use fast_softplus::{bias_softplus_rows, softplus_f32};
+pub use fast_decoder::{DecodedPoints, FastDecoder, BLOCK_ROWS};
+pub use fast_softplus::{softplus_f32, softplus_in_place};
 pub use layers::{BN_EPS, BN_MOMENTUM};
 pub use metrics::{cloud_metrics, CloudMetrics};
 pub use model::{Decoder, ScaleConfig, ScaleNet, ScaleOutput, Unet};

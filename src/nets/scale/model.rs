@@ -279,6 +279,11 @@ pub struct Decoder {
 }
 
 impl Decoder {
+    /// The width of a patch row of [`Decoder::forward`]: the patch's feature and its `(u, v)`.
+    pub fn patch_width(&self) -> usize {
+        self.trunk[0].linear.weight.dims()[1] - 2
+    }
+
     fn new(p: &mut Params, c: &ScaleConfig, rng: &mut SplitMix64) -> Result<Self, NetsError> {
         let (i, h) = (c.mlp_input(), c.hidden);
         let sizes = [(i, h), (h, h), (h, h), (h, h), (i + h, h)];

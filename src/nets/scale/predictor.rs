@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use candle_core::{Device, Tensor};
 
-use super::fast_decoder::FastDecoder;
+use super::fast_decoder::{DecodedPoints, FastDecoder};
 use super::model::ScaleNet;
 use super::params::load_safetensors;
 use crate::math::Vec3;
@@ -131,6 +131,11 @@ impl ScaleModel {
             meters_per_unit,
             fast,
         })
+    }
+
+    /// The decoder prepared for inference (folded from the network's current weights).
+    pub fn decoder(&self) -> &FastDecoder {
+        &self.fast
     }
 
     /// Re-folds the decoder after the network's weights changed (training).
@@ -314,7 +319,7 @@ impl ScaleModel {
     ) -> Result<(OrientedPoints, Vec<u32>), NetsError> {
         let n: usize = counts.iter().sum();
         let mut rows = Vec::with_capacity(n);
-        let mut pq = Vec::with_capacity(2 * n);
+        let mut pq = Vec::with_capacity(n);
         let mut cache: HashMap<usize, Vec<[f32; 2]>> = HashMap::new();
         for (k, &c) in counts.iter().enumerate() {
             let samples = cache.entry(c).or_insert_with(|| {
@@ -327,18 +332,14 @@ impl ScaleModel {
             });
             for s in samples.iter() {
                 rows.push(k as u32);
-                pq.extend_from_slice(s);
+                pq.push(*s);
             }
         }
-        let dev = Device::Cpu;
-        let rows_t = Tensor::from_vec(rows.clone(), n, &dev)?;
-        let pq = Tensor::from_vec(pq, (n, 2), &dev)?;
-        let (res, nrm, col) = self.fast.forward(patch, &rows_t, &pq)?;
-        let res = res.flatten_all()?.to_vec1::<f32>()?;
-        let nrm = nrm.flatten_all()?.to_vec1::<f32>()?;
-        let col = col
-            .map(|c| c.flatten_all().and_then(|c| c.to_vec1::<f32>()))
-            .transpose()?;
+        let DecodedPoints {
+            residuals: res,
+            normals: nrm,
+            colors: col,
+        } = self.fast.forward(patch, &rows, &pq)?;
         let unit = 1.0 / self.meters_per_unit;
         let mut out = OrientedPoints {
             points: Vec::with_capacity(n),
