@@ -58,6 +58,7 @@ fn main() -> darts::Result<()> {
                 silhouette: None,
                 progress: None,
                 interrupt: None,
+                initial: None,
             },
             &options,
         )?;

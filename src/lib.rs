@@ -136,7 +136,7 @@
 //!     let r = *p - c;
 //!     *p = c + darts::math::Vec3::new(1.2 * r.x, r.y, 1.2 * r.z);
 //! }
-//! let inputs = FitInputs { targets: &targets, prior: Some(&body), scan: None, silhouette: None, progress: None, interrupt: None };
+//! let inputs = FitInputs { targets: &targets, prior: Some(&body), scan: None, silhouette: None, progress: None, interrupt: None, initial: None };
 //! let result = fit(&skirt, inputs, &FitOptions::default())?;
 //! assert!(result.report.line_error_max < 0.01); // decimetres: under 1 mm
 //! # Ok(()) }

@@ -27,6 +27,7 @@ fn inputs<'a>(targets: &'a [FeatureLine], prior: Option<&'a SurfaceQuery>) -> Fi
         silhouette: None,
         progress: None,
         interrupt: None,
+        initial: None,
     }
 }
 
@@ -553,6 +554,7 @@ fn a_silhouette_pulls_the_outline_toward_the_mask() {
                 silhouette,
                 progress: None,
                 interrupt: None,
+                initial: None,
             },
             &options,
         )

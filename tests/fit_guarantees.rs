@@ -35,6 +35,7 @@ fn run(
             silhouette: None,
             progress: None,
             interrupt: None,
+            initial: None,
         },
         options,
     )

@@ -340,6 +340,7 @@ fn huge_acceleration_histories_are_refused() {
             silhouette: None,
             progress: None,
             interrupt: None,
+            initial: None,
         };
         match darts::fit::fit(&skirt, inputs, &options) {
             Err(FitError::BadOption { name, value, .. }) => {

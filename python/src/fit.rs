@@ -171,6 +171,7 @@ pub fn fit(
                 silhouette,
                 progress: None,
                 interrupt: Some(&interrupt),
+                initial: None,
             },
             &options,
         )?;

@@ -57,6 +57,20 @@ pub enum FitError {
         /// The limit, in diagonals.
         limit: f64,
     },
+    /// [`super::FitInputs::initial`] does not hold one position per template vertex.
+    #[error("the fit's initial positions number {got}, the template has {expected} vertices")]
+    InitialLength {
+        /// The template's vertex count.
+        expected: usize,
+        /// The count of initial positions.
+        got: usize,
+    },
+    /// [`super::FitInputs::initial`] has a NaN or infinite coordinate.
+    #[error("the fit's initial position of vertex {vertex} is not finite")]
+    InitialNotFinite {
+        /// The first such vertex.
+        vertex: usize,
+    },
     /// The caller's [`crate::interrupt::Interrupt`] asked to stop.
     #[error("the fit was interrupted")]
     Interrupted,

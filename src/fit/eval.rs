@@ -226,6 +226,7 @@ fn evaluate_template(
                 silhouette: None,
                 progress: None,
                 interrupt: None,
+                initial: None,
             },
             &options.fit,
         )?;

@@ -128,6 +128,7 @@ pub fn fit_targets_into(
             silhouette,
             progress,
             interrupt: None,
+            initial: None,
         },
         options,
     )?;

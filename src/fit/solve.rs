@@ -41,6 +41,11 @@ pub struct FitInputs<'a> {
     /// Asked after every iteration; when it answers `true` the fit stops with
     /// [`FitError::Interrupted`].
     pub interrupt: Option<&'a Interrupt>,
+    /// Where the solve starts (one position per template vertex), if given: a warm start, e.g.
+    /// from a previous solution. Hard line vertices are still placed on their targets; the ARAP
+    /// rest shape stays the template's. `None`: the template moved by the rigid motion that best
+    /// takes its line vertices to their targets.
+    pub initial: Option<&'a [Vec3]>,
 }
 
 /// What a solve reports to and asks of its caller while it runs.
@@ -115,7 +120,8 @@ pub struct Fit {
 /// [`FitError::Query`] when a distance query fails; [`FitError::Diverged`] when the energy
 /// becomes non-finite; [`FitError::TargetOutlier`] for a target point beyond
 /// [`super::files::MAX_TARGET_DISTANCE`] template diagonals; [`FitError::Interrupted`] when the
-/// interrupt asks to stop.
+/// interrupt asks to stop; [`FitError::InitialLength`] and [`FitError::InitialNotFinite`] for
+/// [`FitInputs::initial`] positions of the wrong count or with a non-finite coordinate.
 pub fn fit(
     template: &Template,
     inputs: FitInputs<'_>,
@@ -124,6 +130,9 @@ pub fn fit(
     options.check()?;
     let mesh = &template.mesh;
     let n = mesh.n_vertices();
+    if let Some(initial) = inputs.initial {
+        check_initial(initial, n)?;
+    }
     super::files::check_target_distance(
         inputs.targets,
         &crate::mesh::geometry::bounding_box(mesh),
@@ -186,21 +195,26 @@ pub fn fit(
     } else {
         Vec::new()
     };
-    // Start from the template moved by the rigid motion that best takes its line vertices to their
-    // targets (Kabsch): rigid target motions are then solved exactly, and every fit starts aligned.
-    let rigid = best_rigid_motion(
-        &handles
-            .iter()
-            .map(|&(v, _)| mesh.positions.as_slice()[v])
-            .collect::<Vec<_>>(),
-        &handles.iter().map(|&(_, t)| t).collect::<Vec<_>>(),
-    );
-    let mut x: Vec<Vec3> = mesh
-        .positions
-        .as_slice()
-        .iter()
-        .map(|p| rigid.0 * p + rigid.1)
-        .collect();
+    // Start from the caller's initial positions, else from the template moved by the rigid motion
+    // that best takes its line vertices to their targets (Kabsch): rigid target motions are then
+    // solved exactly, and every fit starts aligned.
+    let mut x: Vec<Vec3> = match inputs.initial {
+        Some(initial) => initial.to_vec(),
+        None => {
+            let rigid = best_rigid_motion(
+                &handles
+                    .iter()
+                    .map(|&(v, _)| mesh.positions.as_slice()[v])
+                    .collect::<Vec<_>>(),
+                &handles.iter().map(|&(_, t)| t).collect::<Vec<_>>(),
+            );
+            mesh.positions
+                .as_slice()
+                .iter()
+                .map(|p| rigid.0 * p + rigid.1)
+                .collect()
+        }
+    };
     for (&v, &t) in hard_ids.iter().zip(&hard_targets) {
         x[v.idx()] = t;
     }
@@ -445,6 +459,23 @@ pub fn line_handles(
         }
     }
     Ok(out)
+}
+
+/// Checks [`FitInputs::initial`]: one finite position per template vertex (`n`).
+fn check_initial(initial: &[Vec3], n: usize) -> Result<(), FitError> {
+    if initial.len() != n {
+        return Err(FitError::InitialLength {
+            expected: n,
+            got: initial.len(),
+        });
+    }
+    match initial
+        .iter()
+        .position(|p| !p.iter().all(|c| c.is_finite()))
+    {
+        Some(vertex) => Err(FitError::InitialNotFinite { vertex }),
+        None => Ok(()),
+    }
 }
 
 type Outcome = (Vec<f64>, usize, bool, Duration, Duration);

@@ -219,6 +219,7 @@ pub fn fitted_garment(
             silhouette: None,
             progress: None,
             interrupt: None,
+            initial: None,
         },
         &FitOptions::default(),
     )?;

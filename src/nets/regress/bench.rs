@@ -140,6 +140,7 @@ pub fn reconstruct_benchmark(
                     silhouette: Some(silhouette),
                     progress: None,
                     interrupt: None,
+                    initial: None,
                 },
                 options,
             )?;

@@ -154,6 +154,7 @@ pub fn reconstruct(
             silhouette,
             progress,
             interrupt: None,
+            initial: None,
         },
         options,
     )?;
