@@ -5,8 +5,10 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use darts::anim::{animate, motion_for, parse_frame_range, pose_frame, Bvh, Dressed, Motion, Pose};
-use darts::fit::FitOptions;
+use darts::anim::{animate, animate_from, motion_for, parse_frame_range, pose_frame};
+use darts::anim::{pose_frame_warm, AnimError, Bvh, CorrectionStart, Dressed, Motion, Pose};
+use darts::fit::{fit, FitError, FitInputs, FitOptions};
+use darts::math::Vec3;
 use darts::template::collar::{add_collar, CollarOptions};
 use darts::template::{Category, Template, TemplateError};
 
@@ -222,4 +224,107 @@ fn bad_frame_ranges_give_clear_errors() {
     let msg = err.to_string();
     assert!(msg.contains(&format!("{n} frames")), "{msg}");
     assert!(motion_for(&clip, &path, &dressed().rig, Some(n - 2..n), None).is_ok());
+}
+
+/// The mean over frames 1.. of the correction's frame-to-frame change.
+fn mean_jitter(a: &darts::anim::Animation) -> f64 {
+    let n = a.frames.len().saturating_sub(1).max(1) as f64;
+    a.frames.iter().filter_map(|r| r.jitter).sum::<f64>() / n
+}
+
+#[test]
+fn warm_start_never_deepens_a_frame_and_lowers_the_jitter() {
+    let d = dressed();
+    let clip_path = data("motion/01_01.bvh");
+    let clip = Bvh::from_file(&clip_path).unwrap();
+    // What `darts animate --frames 100..130 --fps 10 --correct --correct-iters 10` runs (and
+    // with `--cold`).
+    let frames = Some(parse_frame_range("100..130").unwrap());
+    let motion = motion_for(&clip, &clip_path, &d.rig, frames, Some(10.0)).unwrap();
+    let correct = FitOptions {
+        max_iterations: 10,
+        ..FitOptions::default()
+    };
+    let run = |start| {
+        let out = tempfile::tempdir().unwrap();
+        let a = animate_from(d, &motion, Some(&correct), start, out.path(), None).unwrap();
+        let file: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.path().join("penetration.json")).unwrap(),
+        )
+        .unwrap();
+        (a, file["correction_start"].clone())
+    };
+    let (warm, warm_json) = run(CorrectionStart::Warm);
+    let (cold, cold_json) = run(CorrectionStart::Cold);
+    assert_eq!(warm.correction_start, Some(CorrectionStart::Warm));
+    assert_eq!(cold.correction_start, Some(CorrectionStart::Cold));
+    assert_eq!(warm_json, "warm");
+    assert_eq!(cold_json, "cold");
+    assert!(warm.frames.len() >= 3, "{} frames", warm.frames.len());
+    for r in &warm.frames {
+        let after = r.after.expect("corrected");
+        assert!(
+            after.max <= r.before.max,
+            "frame {}: {} dm corrected vs {} dm skinned",
+            r.frame,
+            after.max,
+            r.before.max
+        );
+    }
+    let (w, c) = (mean_jitter(&warm), mean_jitter(&cold));
+    assert!(w < c, "mean jitter warm {w} dm, cold {c} dm");
+}
+
+#[test]
+fn bad_warm_starts_are_typed_errors() {
+    let d = dressed();
+    let pose = Pose::rest(d.rig.len());
+    let correct = FitOptions {
+        max_iterations: 2,
+        ..FitOptions::default()
+    };
+    let n = d.garment.mesh.n_vertices();
+    let short = vec![Vec3::zeros(); n - 1];
+    let err = pose_frame_warm(d, &pose, Some(&correct), Some(&short))
+        .err()
+        .expect("a short warm start is refused");
+    assert!(
+        matches!(
+            err,
+            darts::Error::Anim(AnimError::LengthMismatch { expected, got, .. })
+                if expected == n && got == n - 1
+        ),
+        "{err:?}"
+    );
+
+    // The fit's own check of its initial positions.
+    let t = &d.garment;
+    let inputs = |initial| FitInputs {
+        targets: &t.lines,
+        prior: None,
+        scan: None,
+        silhouette: None,
+        progress: None,
+        interrupt: None,
+        initial,
+    };
+    let err = fit(t, inputs(Some(&short)), &correct)
+        .err()
+        .expect("a short initial is refused");
+    assert!(
+        matches!(err, FitError::InitialLength { expected, got } if expected == n && got == n - 1),
+        "{err:?}"
+    );
+    let mut nan = t.mesh.positions.as_slice().to_vec();
+    nan[7].y = f64::NAN;
+    let err = fit(t, inputs(Some(&nan)), &correct)
+        .err()
+        .expect("a non-finite initial is refused");
+    assert!(
+        matches!(err, FitError::InitialNotFinite { vertex: 7 }),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("vertex 7"), "{err}");
+    // The template's own positions as the start are the template's start: the fit runs.
+    fit(t, inputs(Some(t.mesh.positions.as_slice())), &correct).expect("a valid initial");
 }

@@ -8,7 +8,9 @@
 //! poses the body and the garment by linear blend skinning ([`super::pose_frame`]). With a
 //! correction, an ARAP pass ([`crate::fit::fit`]) on the posed garment, with its own posed feature
 //! lines as hard targets and the posed body as prior, pushes out what skinning collapsed into the
-//! body.
+//! body. By default ([`CorrectionStart::Warm`]) each frame's pass starts from the previous frame's
+//! correction carried along by the skinning rotations ([`super::pose_frame_warm`]), so the
+//! correction moves with the garment rather than being found afresh every frame.
 //!
 //! **Units and frame.** Body frame throughout: decimetres, Y up, the character looking towards +Z;
 //! times in seconds. The glTF is in metres (the glTF unit).
@@ -20,7 +22,8 @@
 //! - `body_rest.obj`, `garment_rest.obj`: the rest (bind) shapes.
 //! - `garment.glb`: the skinned garment (LBS weights, 4 influences), the skeleton and the animation
 //!   (uncorrected: the correction is not a skinning transform).
-//! - `penetration.json`: `{"frame_time", "frames": [FrameReport...]}`, each with the penetration
+//! - `penetration.json`: `{"frame_time", "correction_start", "frames": [FrameReport...]}`
+//!   (`correction_start`: `"warm"`, `"cold"`, or `null` without a correction), each with the penetration
 //!   of the garment vertices into the posed body before (and after, with a correction) the
 //!   correction: `max` and `mean` of `max(0, -signed_distance)` over all garment vertices (dm) and
 //!   `inside`, the count of vertices with a negative signed distance ([`FrameReport`]).
@@ -34,7 +37,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use super::dressed::{pose_frame, Dressed};
+use super::dressed::{pose_frame_warm, Dressed};
 use super::penetration::FrameReport;
 use super::simulation::Simulation;
 use super::{glb_bytes, retarget, AnimError, Bvh, GlbScene, Motion, RetargetOptions, Rig};
@@ -104,10 +107,24 @@ pub fn motion_for(
     )
 }
 
+/// Where each frame's correction starts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CorrectionStart {
+    /// From the skinned garment plus the previous frame's correction, carried into the new pose by
+    /// each vertex's blended skinning rotation ([`super::pose_frame_warm`]); the first frame
+    /// starts cold.
+    #[default]
+    Warm,
+    /// From the skinned garment at every frame.
+    Cold,
+}
+
 /// `penetration.json`.
 #[derive(Serialize)]
 struct PenetrationFile<'a> {
     frame_time: f64,
+    correction_start: Option<CorrectionStart>,
     frames: &'a [FrameReport],
 }
 
@@ -120,19 +137,36 @@ pub struct Animation {
     pub frames: Vec<FrameReport>,
     /// Wall time of the frame loop, seconds.
     pub seconds: f64,
+    /// Where each frame's correction started (`None` without a correction).
+    pub correction_start: Option<CorrectionStart>,
 }
 
-/// Poses `d` at every pose of `motion` (with the correction pass when `correct` is given) and
-/// writes every output file of the module docs into `out`. `progress`, when given, is called
-/// after each frame with its report.
+/// Poses `d` at every pose of `motion` (with the correction pass when `correct` is given, warm
+/// started: [`CorrectionStart::Warm`]) and writes every output file of the module docs into
+/// `out`. `progress`, when given, is called after each frame with its report.
 ///
 /// # Errors
-/// An [`AnimError::InvalidOption`] when the motion has no frames; a [`FileError`] when a file
-/// cannot be written; the errors of [`pose_frame`].
+/// As [`animate_from`].
 pub fn animate(
     d: &Dressed,
     motion: &Motion,
     correct: Option<&FitOptions>,
+    out: &Path,
+    progress: Option<&dyn Fn(&FrameReport)>,
+) -> crate::Result<Animation> {
+    animate_from(d, motion, correct, CorrectionStart::Warm, out, progress)
+}
+
+/// As [`animate`], each frame's correction started as `start` says.
+///
+/// # Errors
+/// An [`AnimError::InvalidOption`] when the motion has no frames; a [`FileError`] when a file
+/// cannot be written; the errors of [`pose_frame_warm`].
+pub fn animate_from(
+    d: &Dressed,
+    motion: &Motion,
+    correct: Option<&FitOptions>,
+    start: CorrectionStart,
     out: &Path,
     progress: Option<&dyn Fn(&FrameReport)>,
 ) -> crate::Result<Animation> {
@@ -157,10 +191,14 @@ pub fn animate(
     shown.dedup();
     let mut pictures: Vec<(String, Scene)> = Vec::new();
     let mut reports = Vec::with_capacity(n);
-    let start = Instant::now();
+    let clock = Instant::now();
     let mut last_correction: Option<Vec<Vec3>> = None;
+    let mut warm: Option<Vec<Vec3>> = None;
     for (k, pose) in motion.poses.iter().enumerate() {
-        let mut frame = pose_frame(d, pose, correct)?;
+        let mut frame = pose_frame_warm(d, pose, correct, warm.as_deref())?;
+        if start == CorrectionStart::Warm {
+            warm = frame.rest_correction.take();
+        }
         frame.report.frame = k;
         frame.report.time = k as f64 * motion.frame_time;
         if correct.is_some() {
@@ -193,13 +231,15 @@ pub fn animate(
         }
         reports.push(frame.report);
     }
-    let seconds = start.elapsed().as_secs_f64();
+    let seconds = clock.elapsed().as_secs_f64();
+    let correction_start = correct.map(|_| start);
 
     stage_json(
         &mut tx,
         &out.join("penetration.json"),
         &PenetrationFile {
             frame_time: motion.frame_time,
+            correction_start,
             frames: &reports,
         },
     )?;
@@ -228,6 +268,7 @@ pub fn animate(
         frame_time: motion.frame_time,
         frames: reports,
         seconds,
+        correction_start,
     })
 }
 

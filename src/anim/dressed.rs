@@ -9,7 +9,8 @@ use std::path::Path;
 
 use super::penetration::{depths, FrameReport, Penetration};
 use super::rig::RigJoints;
-use super::{skin_positions, transfer_weights, JointSource, Pose, Rig, SkinWeights};
+use super::{blended_rotations, skin_positions, transfer_weights, AnimError, JointSource};
+use super::{Pose, Rig, SkinWeights};
 use super::{SkinningMethod, TransferOptions};
 use crate::fit::collision::project_out;
 use crate::fit::{fit, FitInputs, FitOptions};
@@ -97,20 +98,46 @@ pub struct PosedFrame {
     pub garment: Vec<Vec3>,
     /// The skinned garment, before any correction.
     pub skinned: Vec<Vec3>,
+    /// With a correction, its displacement `garment - skinned` per vertex carried back into the
+    /// rest pose by the inverse of the vertex's blended skinning rotation
+    /// ([`super::blended_rotations`]): what warm-starts the next frame's correction
+    /// ([`pose_frame_warm`]). `None` without a correction.
+    pub rest_correction: Option<Vec<Vec3>>,
     /// Penetration figures (`frame`, `time` and `jitter` are unset; the caller sets them).
     pub report: FrameReport,
 }
 
 /// Poses body and garment with `pose` (linear blend skinning) and, when `correct` is given, runs
-/// the correction pass with those options (see the module docs).
+/// the correction pass with those options (see the module docs), started from the skinned garment
+/// (a cold start; [`pose_frame_warm`] with `None`).
 ///
 /// # Errors
-/// An [`super::AnimError`] when the pose does not fit the rig, a [`crate::query::QueryError`]
-/// when the posed body cannot be queried, a [`crate::fit::FitError`] when the correction fails.
+/// As [`pose_frame_warm`].
 pub fn pose_frame(
     d: &Dressed,
     pose: &Pose,
     correct: Option<&FitOptions>,
+) -> crate::Result<PosedFrame> {
+    pose_frame_warm(d, pose, correct, None)
+}
+
+/// As [`pose_frame`], the correction's fit started from `warm` when it is given: the previous
+/// frame's [`PosedFrame::rest_correction`], carried into this pose by each vertex's blended
+/// skinning rotation and added to the skinned garment, so that the correction moves with the
+/// garment instead of starting over every frame. The fit's rest shape stays the skinned template
+/// (the fit's [`FitInputs::initial`]); `warm` is ignored without `correct`. Whatever the start, no
+/// vertex ends deeper inside the body than skinning left it.
+///
+/// # Errors
+/// An [`super::AnimError`] when the pose does not fit the rig or `warm` does not hold one offset
+/// per garment vertex ([`super::AnimError::LengthMismatch`]), a [`crate::query::QueryError`] when
+/// the posed body cannot be queried, a [`crate::fit::FitError`] when the correction fails (e.g.
+/// [`crate::fit::FitError::InitialNotFinite`] for a non-finite `warm`).
+pub fn pose_frame_warm(
+    d: &Dressed,
+    pose: &Pose,
+    correct: Option<&FitOptions>,
+    warm: Option<&[Vec3]>,
 ) -> crate::Result<PosedFrame> {
     let transforms = pose.skinning_transforms(&d.rig)?;
     let skin = |positions: &[Vec3], w: &SkinWeights| {
@@ -124,7 +151,26 @@ pub fn pose_frame(
     let skinned_depths = depths(&query, &skinned)?;
     let before = Penetration::from_depths(&skinned_depths);
     let (mut after, mut iterations, mut kept_skinned) = (None, None, 0);
+    let mut rest_correction = None;
     if let Some(options) = correct {
+        let rotations = blended_rotations(&d.garment_weights, &transforms)?;
+        let initial = warm
+            .map(|w| {
+                if w.len() != skinned.len() {
+                    return Err(AnimError::LengthMismatch {
+                        what: "warm-start corrections (garment vertices)",
+                        expected: skinned.len(),
+                        got: w.len(),
+                    });
+                }
+                Ok(skinned
+                    .iter()
+                    .zip(&rotations)
+                    .zip(w)
+                    .map(|((s, r), c)| s + r * c)
+                    .collect::<Vec<Vec3>>())
+            })
+            .transpose()?;
         let posed = d.garment.with_positions(garment)?;
         let result = fit(
             &posed,
@@ -135,6 +181,7 @@ pub fn pose_frame(
                 silhouette: None,
                 progress: None,
                 interrupt: None,
+                initial: initial.as_deref(),
             },
             options,
         )?;
@@ -155,11 +202,20 @@ pub fn pose_frame(
         }
         after = Some(Penetration::from_depths(&corrected));
         iterations = Some(result.report.iterations);
+        rest_correction = Some(
+            garment
+                .iter()
+                .zip(&skinned)
+                .zip(&rotations)
+                .map(|((x, s), r)| r.transpose() * (x - s))
+                .collect(),
+        );
     }
     Ok(PosedFrame {
         body,
         garment,
         skinned,
+        rest_correction,
         report: FrameReport {
             frame: 0,
             time: 0.0,

@@ -43,34 +43,15 @@ pub fn skin_positions(
             got: weights.n_vertices(),
         });
     }
-    if transforms.len() != weights.n_bones() {
-        return Err(AnimError::LengthMismatch {
-            what: "bone transforms",
-            expected: weights.n_bones(),
-            got: transforms.len(),
-        });
-    }
+    check_bones(weights, transforms)?;
     let out: Vec<Vec3> = match method {
         SkinningMethod::Linear => {
-            let mats: Vec<(Matrix3<f64>, Vec3)> = transforms
-                .iter()
-                .map(|t| {
-                    (
-                        t.rotation.to_rotation_matrix().into_inner(),
-                        t.translation.vector,
-                    )
-                })
-                .collect();
+            let mats = bone_matrices(transforms);
             positions
                 .par_iter()
                 .enumerate()
                 .map(|(v, p)| {
-                    let mut m = Matrix3::zeros();
-                    let mut t = Vec3::zeros();
-                    for (b, w) in weights.influences(v) {
-                        m += mats[b].0 * w;
-                        t += mats[b].1 * w;
-                    }
+                    let (m, t) = linear_blend(&mats, weights, v);
                     m * p + t
                 })
                 .collect()
@@ -115,6 +96,66 @@ pub fn skin_positions(
         return Err(AnimError::NonFinite(format!("skinned vertex {v}")));
     }
     Ok(out)
+}
+
+/// Per vertex of `weights`, the rotation of its linear blend skinning transform: the rotation
+/// nearest to `sum_b w_b R(b)` (its polar factor, [`crate::arap::fit_rotation`]), with `R(b)` the
+/// rotations of `transforms`. It carries a vector attached to the vertex (e.g. an offset from its
+/// skinned position) from the rest pose into the pose. Parallel over vertices; O(V * influences).
+///
+/// # Errors
+///
+/// [`AnimError::LengthMismatch`] unless `weights` has one bone per transform.
+pub fn blended_rotations(
+    weights: &SkinWeights,
+    transforms: &[Isometry3<f64>],
+) -> Result<Vec<Matrix3<f64>>, AnimError> {
+    check_bones(weights, transforms)?;
+    let mats = bone_matrices(transforms);
+    Ok((0..weights.n_vertices())
+        .into_par_iter()
+        .map(|v| crate::arap::fit_rotation(&linear_blend(&mats, weights, v).0.transpose()))
+        .collect())
+}
+
+/// [`AnimError::LengthMismatch`] unless `weights` has one bone per transform.
+fn check_bones(weights: &SkinWeights, transforms: &[Isometry3<f64>]) -> Result<(), AnimError> {
+    if transforms.len() != weights.n_bones() {
+        return Err(AnimError::LengthMismatch {
+            what: "bone transforms",
+            expected: weights.n_bones(),
+            got: transforms.len(),
+        });
+    }
+    Ok(())
+}
+
+/// Per bone, the rotation matrix and translation of its skinning transform.
+fn bone_matrices(transforms: &[Isometry3<f64>]) -> Vec<(Matrix3<f64>, Vec3)> {
+    transforms
+        .iter()
+        .map(|t| {
+            (
+                t.rotation.to_rotation_matrix().into_inner(),
+                t.translation.vector,
+            )
+        })
+        .collect()
+}
+
+/// The linear blend `sum_b w_b (R(b), t(b))` of vertex `v`'s bone transforms.
+fn linear_blend(
+    mats: &[(Matrix3<f64>, Vec3)],
+    weights: &SkinWeights,
+    v: usize,
+) -> (Matrix3<f64>, Vec3) {
+    let mut m = Matrix3::zeros();
+    let mut t = Vec3::zeros();
+    for (b, w) in weights.influences(v) {
+        m += mats[b].0 * w;
+        t += mats[b].1 * w;
+    }
+    (m, t)
 }
 
 /// Poses `mesh` (its rest shape, body frame) with `rig`, `weights` and `pose`. O(B + V * influences).

@@ -7,7 +7,8 @@ use std::str::FromStr;
 
 use super::ranges;
 use darts::anim::{
-    animate, motion_for, parse_frame_range, Animation, Bvh, Dressed, FrameReport, Penetration,
+    animate_from, motion_for, parse_frame_range, Animation, Bvh, CorrectionStart, Dressed,
+    FrameReport, Penetration,
 };
 use darts::fit::FitOptions;
 use darts::template::{Category, Template};
@@ -35,6 +36,10 @@ pub struct AnimateArgs {
     /// Push the garment out of the body every frame with an ARAP pass (body as prior).
     #[arg(long)]
     pub correct: bool,
+    /// Start each frame's correction from the skinned garment (a cold start) instead of from the
+    /// previous frame's correction carried by the skinning rotations (a warm start, the default).
+    #[arg(long, requires = "correct")]
+    pub cold: bool,
     /// Iteration cap of each correction pass.
     #[arg(long, default_value_t = 40, value_parser = ranges::iterations)]
     pub correct_iters: usize,
@@ -74,10 +79,16 @@ pub fn run(args: &AnimateArgs) -> darts::Result<Animation> {
         bar.set_message(format!("max depth {:.3} dm", r.before.max));
         bar.inc(1);
     };
-    let result = animate(
+    let start = if args.cold {
+        CorrectionStart::Cold
+    } else {
+        CorrectionStart::Warm
+    };
+    let result = animate_from(
         &d,
         &motion,
         args.correct.then_some(&options),
+        start,
         &args.output,
         Some(&tick),
     );
@@ -96,8 +107,8 @@ pub fn run(args: &AnimateArgs) -> darts::Result<Animation> {
 }
 
 /// Prints the penetration of the first, the last and the worst frame skinned and, with a
-/// correction, the worst frame after it; then the correction's largest jitter and the frames that
-/// kept the skinned garment.
+/// correction, the worst frame after it; then how the correction started, its mean and largest
+/// jitter, its mean iterations and the frames that kept the skinned garment.
 fn print_table(a: &Animation) {
     let (Some(first), Some(last)) = (a.frames.first(), a.frames.last()) else {
         return;
@@ -143,13 +154,24 @@ fn print_table(a: &Animation) {
         );
     }
     if corrected {
-        let jitter = a.frames.iter().filter_map(|r| r.jitter).fold(0.0, f64::max);
+        let n = a.frames.len() as f64;
+        let jitters = a.frames.iter().filter_map(|r| r.jitter);
+        let jitter = jitters.clone().fold(0.0, f64::max);
+        // Frame 0 has no previous frame: the mean is over the changes between frames.
+        let mean_jitter = jitters.sum::<f64>() / (n - 1.0).max(1.0);
+        let iterations = a.frames.iter().filter_map(|r| r.iterations).sum::<usize>() as f64 / n;
         let kept: usize = a.frames.iter().map(|r| r.kept_skinned).sum();
         let frames = a.frames.iter().filter(|r| r.kept_skinned > 0).count();
+        let start = match a.correction_start {
+            Some(CorrectionStart::Cold) => "cold start (from the skinned garment)",
+            _ => "warm start (from the previous frame's correction)",
+        };
         println!(
-            "worst: deepest skinned; worst*: deepest corrected (no vertex deeper than skinned); \
-             largest frame-to-frame change of the correction {:.2} mm; {kept} vertices in \
-             {frames} frames kept their skinned positions",
+            "worst: deepest skinned; worst*: deepest corrected (no vertex deeper than skinned)\n\
+             correction: {start}, {iterations:.1} iterations per frame; frame-to-frame change \
+             of the correction {:.3} mm mean, {:.2} mm largest; {kept} vertices in {frames} \
+             frames kept their skinned positions",
+            100.0 * mean_jitter,
             100.0 * jitter
         );
     }
