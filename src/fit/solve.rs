@@ -195,26 +195,25 @@ pub fn fit(
     } else {
         Vec::new()
     };
-    // Start from the caller's initial positions, else from the template moved by the rigid motion
-    // that best takes its line vertices to their targets (Kabsch): rigid target motions are then
-    // solved exactly, and every fit starts aligned.
-    let mut x: Vec<Vec3> = match inputs.initial {
-        Some(initial) => initial.to_vec(),
-        None => {
-            let rigid = best_rigid_motion(
-                &handles
-                    .iter()
-                    .map(|&(v, _)| mesh.positions.as_slice()[v])
-                    .collect::<Vec<_>>(),
-                &handles.iter().map(|&(_, t)| t).collect::<Vec<_>>(),
-            );
-            mesh.positions
-                .as_slice()
-                .iter()
-                .map(|p| rigid.0 * p + rigid.1)
-                .collect()
-        }
-    };
+    // Start from the template moved by the rigid motion that best takes its line vertices to their
+    // targets (Kabsch): rigid target motions are then solved exactly, and every fit starts aligned.
+    let rigid = best_rigid_motion(
+        &handles
+            .iter()
+            .map(|&(v, _)| mesh.positions.as_slice()[v])
+            .collect::<Vec<_>>(),
+        &handles.iter().map(|&(_, t)| t).collect::<Vec<_>>(),
+    );
+    let mut x: Vec<Vec3> = mesh
+        .positions
+        .as_slice()
+        .iter()
+        .map(|p| rigid.0 * p + rigid.1)
+        .collect();
+    // Unless the caller gives where to start (checked above).
+    if let Some(initial) = inputs.initial {
+        x.copy_from_slice(initial);
+    }
     for (&v, &t) in hard_ids.iter().zip(&hard_targets) {
         x[v.idx()] = t;
     }
