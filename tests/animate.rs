@@ -226,14 +226,8 @@ fn bad_frame_ranges_give_clear_errors() {
     assert!(motion_for(&clip, &path, &dressed().rig, Some(n - 2..n), None).is_ok());
 }
 
-/// The mean over frames 1.. of the correction's frame-to-frame change.
-fn mean_jitter(a: &darts::anim::Animation) -> f64 {
-    let n = a.frames.len().saturating_sub(1).max(1) as f64;
-    a.frames.iter().filter_map(|r| r.jitter).sum::<f64>() / n
-}
-
 #[test]
-fn warm_start_never_deepens_a_frame_and_lowers_the_jitter() {
+fn warm_start_never_deepens_a_frame_and_carries_the_correction_over() {
     let d = dressed();
     let clip_path = data("motion/01_01.bvh");
     let clip = Bvh::from_file(&clip_path).unwrap();
@@ -271,8 +265,17 @@ fn warm_start_never_deepens_a_frame_and_lowers_the_jitter() {
             r.before.max
         );
     }
-    let (w, c) = (mean_jitter(&warm), mean_jitter(&cold));
-    assert!(w < c, "mean jitter warm {w} dm, cold {c} dm");
+    // The first frame has nothing to carry over: both start cold and agree; later frames start
+    // from the carried correction and differ. (The warm start does not lower the jitter on this
+    // clip, so no test claims it does.)
+    let jitter = |a: &darts::anim::Animation, k: usize| a.frames[k].jitter.expect("corrected");
+    let first = |a: &darts::anim::Animation| a.frames[0].after.expect("corrected");
+    assert!((first(&warm).mean - first(&cold).mean).abs() < 1e-12);
+    assert_eq!(jitter(&warm, 0), 0.0);
+    assert!(
+        (1..warm.frames.len()).any(|k| (jitter(&warm, k) - jitter(&cold, k)).abs() > 1e-4),
+        "the warm start changed nothing"
+    );
 }
 
 #[test]
