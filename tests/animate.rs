@@ -232,7 +232,7 @@ fn warm_start_never_deepens_a_frame_and_carries_the_correction_over() {
     let clip_path = data("motion/01_01.bvh");
     let clip = Bvh::from_file(&clip_path).unwrap();
     // What `darts animate --frames 100..130 --fps 10 --correct --correct-iters 10` runs (and
-    // with `--cold`).
+    // with `--warm`).
     let frames = Some(parse_frame_range("100..130").unwrap());
     let motion = motion_for(&clip, &clip_path, &d.rig, frames, Some(10.0)).unwrap();
     let correct = FitOptions {

@@ -8,9 +8,12 @@
 //! poses the body and the garment by linear blend skinning ([`super::pose_frame`]). With a
 //! correction, an ARAP pass ([`crate::fit::fit`]) on the posed garment, with its own posed feature
 //! lines as hard targets and the posed body as prior, pushes out what skinning collapsed into the
-//! body. By default ([`CorrectionStart::Warm`]) each frame's pass starts from the previous frame's
-//! correction carried along by the skinning rotations ([`super::pose_frame_warm`]), so the
-//! correction moves with the garment rather than being found afresh every frame.
+//! body. By default ([`CorrectionStart::Cold`]) each frame's pass starts from the skinned garment;
+//! [`CorrectionStart::Warm`] starts it from the previous frame's correction carried along by the
+//! skinning rotations ([`super::pose_frame_warm`]). Warm is not the default because, measured on
+//! the bundled clip at the default 40 iterations, the carried correction accumulates from frame
+//! to frame (the pass stops at its cap and does not pull it back) and the mean frame-to-frame
+//! jitter doubles (2.49 against 1.20 mm, long-sleeve upper, frames 0..240 at 10 fps).
 //!
 //! **Units and frame.** Body frame throughout: decimetres, Y up, the character looking towards +Z;
 //! times in seconds. The glTF is in metres (the glTF unit).
@@ -114,9 +117,9 @@ pub enum CorrectionStart {
     /// From the skinned garment plus the previous frame's correction, carried into the new pose by
     /// each vertex's blended skinning rotation ([`super::pose_frame_warm`]); the first frame
     /// starts cold.
-    #[default]
     Warm,
     /// From the skinned garment at every frame.
+    #[default]
     Cold,
 }
 
@@ -141,8 +144,8 @@ pub struct Animation {
     pub correction_start: Option<CorrectionStart>,
 }
 
-/// Poses `d` at every pose of `motion` (with the correction pass when `correct` is given, warm
-/// started: [`CorrectionStart::Warm`]) and writes every output file of the module docs into
+/// Poses `d` at every pose of `motion` (with the correction pass when `correct` is given, started
+/// from the skinned garment: [`CorrectionStart::Cold`]) and writes every output file of the module docs into
 /// `out`. `progress`, when given, is called after each frame with its report.
 ///
 /// # Errors
@@ -154,7 +157,7 @@ pub fn animate(
     out: &Path,
     progress: Option<&dyn Fn(&FrameReport)>,
 ) -> crate::Result<Animation> {
-    animate_from(d, motion, correct, CorrectionStart::Warm, out, progress)
+    animate_from(d, motion, correct, CorrectionStart::Cold, out, progress)
 }
 
 /// As [`animate`], each frame's correction started as `start` says.

@@ -36,10 +36,11 @@ pub struct AnimateArgs {
     /// Push the garment out of the body every frame with an ARAP pass (body as prior).
     #[arg(long)]
     pub correct: bool,
-    /// Start each frame's correction from the skinned garment (a cold start) instead of from the
-    /// previous frame's correction carried by the skinning rotations (a warm start, the default).
+    /// Start each frame's correction from the previous frame's correction carried by the skinning
+    /// rotations (a warm start) instead of from the skinned garment (a cold start, the default:
+    /// on the bundled clip a warm start accumulates the correction and doubles the jitter).
     #[arg(long, requires = "correct")]
-    pub cold: bool,
+    pub warm: bool,
     /// Iteration cap of each correction pass.
     #[arg(long, default_value_t = 40, value_parser = ranges::iterations)]
     pub correct_iters: usize,
@@ -79,10 +80,10 @@ pub fn run(args: &AnimateArgs) -> darts::Result<Animation> {
         bar.set_message(format!("max depth {:.3} dm", r.before.max));
         bar.inc(1);
     };
-    let start = if args.cold {
-        CorrectionStart::Cold
-    } else {
+    let start = if args.warm {
         CorrectionStart::Warm
+    } else {
+        CorrectionStart::Cold
     };
     let result = animate_from(
         &d,
