@@ -1,4 +1,4 @@
-//! SCALE inference benchmark: darts (candle, folded decoder) against PyTorch eager on the same
+//! SCALE inference benchmark: darts (candle UNet, packed decoder) against PyTorch eager on the same
 //! sizes, in one run, with the ratio.
 //!
 //! darts: the bundled body at the rest pose (or `--frame` of the bundled clip), K = 637 valid
