@@ -34,6 +34,14 @@ fn assert_product(got: &[f32], want: &[f64], scale: &[f64], tol: f64, what: &str
     }
 }
 
+/// The shipped skirt model (trained batch-norm statistics).
+fn shipped_model() -> ScaleModel {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let body = ScaleBody::load(&BodyFiles::bundled(root)).expect("bundled body");
+    ScaleModel::load(&root.join("data/scale/skirt.safetensors"), &body.layout)
+        .expect("shipped model")
+}
+
 #[test]
 fn packed_products_match_a_double_precision_product_on_every_tile_edge() {
     let mut seed = 1;
@@ -89,10 +97,7 @@ fn packed_products_match_a_double_precision_product_on_every_tile_edge() {
 
 #[test]
 fn the_inference_decoder_gives_the_networks_values_in_evaluation_mode() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let body = ScaleBody::load(&BodyFiles::bundled(root)).expect("bundled body");
-    let model = ScaleModel::load(&root.join("data/scale/skirt.safetensors"), &body.layout)
-        .expect("shipped model");
+    let model = shipped_model();
     let decoder = &model.net.decoder;
     let width = decoder.patch_width();
     // More patches than one block of rows, and a point count that leaves a partial last block.
@@ -146,10 +151,7 @@ fn the_inference_decoder_gives_the_networks_values_in_evaluation_mode() {
 
 #[test]
 fn the_inference_decoder_refuses_rows_of_a_patch_that_does_not_exist() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let body = ScaleBody::load(&BodyFiles::bundled(root)).expect("bundled body");
-    let model = ScaleModel::load(&root.join("data/scale/skirt.safetensors"), &body.layout)
-        .expect("shipped model");
+    let model = shipped_model();
     let width = model.net.decoder.patch_width();
     let patch = Tensor::zeros((4, width), candle_core::DType::F32, &Device::Cpu).expect("zeros");
     let err = model
