@@ -235,19 +235,17 @@ impl FastDecoder {
         let pp1 = self.l1.per_patch(&patch, n_patch);
         let pp5 = self.l5.per_patch(&patch, n_patch);
         let n = pq.len();
-        let has_color = self.heads.len() > 2;
         let mut out = DecodedPoints {
             residuals: vec![0f32; 3 * n],
             normals: vec![0f32; 3 * n],
-            colors: has_color.then(|| vec![0f32; 3 * n]),
+            colors: (self.heads.len() > 2).then(|| vec![0f32; 3 * n]),
         };
         let hidden = self.l5.patch.w.n();
-        let mut no_colors = Vec::new();
-        let colors = out.colors.as_mut().unwrap_or(&mut no_colors);
-        let color_chunks: Vec<&mut [f32]> = if has_color {
-            colors.chunks_mut(3 * BLOCK_ROWS).collect()
-        } else {
-            (0..n.div_ceil(BLOCK_ROWS)).map(|_| &mut [][..]).collect()
+        // Without the color head each block gets an empty color slice, which the zip with the
+        // two heads in `block` never reaches.
+        let color_chunks: Vec<&mut [f32]> = match out.colors.as_mut() {
+            Some(c) => c.chunks_mut(3 * BLOCK_ROWS).collect(),
+            None => (0..n.div_ceil(BLOCK_ROWS)).map(|_| &mut [][..]).collect(),
         };
         out.residuals
             .par_chunks_mut(3 * BLOCK_ROWS)
@@ -275,8 +273,8 @@ impl FastDecoder {
         Ok(out)
     }
 
-    /// Decodes one block of rows into the heads' outputs (`[rows, 3]` each; a head without an
-    /// output slice is skipped).
+    /// Decodes one block of rows into the heads' outputs (`[rows, 3]` each, in the heads' order:
+    /// residuals, normals, colors when the network has them).
     fn block(
         &self,
         s: &mut Scratch,
@@ -307,9 +305,6 @@ impl FastDecoder {
         );
         softplus_in_place(&mut s.a[..used]);
         for (head, out) in self.heads.iter().zip(outs) {
-            if out.is_empty() {
-                continue;
-            }
             head.h6.hidden(&s.a, rows, &mut s.b);
             head.h7.hidden(&s.b, rows, &mut s.c);
             let k = head.out.w.k();
