@@ -43,42 +43,61 @@ fn run(
     .report
 }
 
+/// Fits `category` to its seeded fresh targets (lines outside the body) with the default
+/// options, and checks the fit converged within the cap, outside the body, on its lines.
+fn assert_fresh_fit_converges_outside_on_its_lines(
+    body: &SurfaceQuery,
+    category: Category,
+    seed: u64,
+) {
+    let tolerance = FitOptions::default().penetration_tolerance.unwrap();
+    let t = template(category);
+    let v = line_variation(&t, body, seed, &VariationOptions::default()).unwrap();
+    for line in &v.targets {
+        assert!(line_clearance(line, body).unwrap() >= 0.05, "{}", line.name);
+    }
+    let r = run(&t, &v.targets, body, &FitOptions::default());
+    assert!(
+        r.converged,
+        "{category} (seed {seed}): {} iterations, window decrease {:e}",
+        r.iterations, r.window_decrease
+    );
+    assert!(r.window_decrease.abs() <= FitOptions::default().tolerance);
+    assert!(
+        r.lines_inside_prior.is_empty(),
+        "{:?}",
+        r.lines_inside_prior
+    );
+    assert!(
+        r.max_depth <= tolerance,
+        "{category}: depth {}",
+        r.max_depth
+    );
+    assert!(r.line_error_max < 0.01, "{category}: {}", r.line_error_max);
+}
+
 #[test]
 fn fresh_targets_converge_outside_the_body_on_their_lines() {
     let body = body();
-    let tolerance = FitOptions::default().penetration_tolerance.unwrap();
     for (category, seed) in [
         (Category::ShortPants, 3),
         (Category::NoSleeveUpper, 5),
         (Category::ShortSleeveUpper, 7),
     ] {
-        let t = template(category);
-        let v = line_variation(&t, &body, seed, &VariationOptions::default()).unwrap();
-        for line in &v.targets {
-            assert!(
-                line_clearance(line, &body).unwrap() >= 0.05,
-                "{}",
-                line.name
-            );
-        }
-        let r = run(&t, &v.targets, &body, &FitOptions::default());
-        assert!(
-            r.converged,
-            "{category}: {} iterations, window decrease {:e}",
-            r.iterations, r.window_decrease
-        );
-        assert!(r.window_decrease.abs() <= FitOptions::default().tolerance);
-        assert!(
-            r.lines_inside_prior.is_empty(),
-            "{:?}",
-            r.lines_inside_prior
-        );
-        assert!(
-            r.max_depth <= tolerance,
-            "{category}: depth {}",
-            r.max_depth
-        );
-        assert!(r.line_error_max < 0.01, "{category}: {}", r.line_error_max);
+        assert_fresh_fit_converges_outside_on_its_lines(&body, category, seed);
+    }
+}
+
+/// The two dress targets of `fit_variations 1` that stopped at the iteration cap while every
+/// refactorization (a soft weight doubling as the contact set grows) cleared Anderson's history.
+#[test]
+fn dresses_whose_contact_set_grows_for_long_converge_within_the_cap() {
+    let body = body();
+    for (category, seed) in [
+        (Category::LongSleeveDress, 1000),
+        (Category::NoSleeveDress, 1021),
+    ] {
+        assert_fresh_fit_converges_outside_on_its_lines(&body, category, seed);
     }
 }
 

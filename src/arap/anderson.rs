@@ -95,13 +95,25 @@ impl Anderson {
         }
     }
 
-    /// Forgets the history and the radius (the global matrix `A` changed).
-    pub fn clear(&mut self) {
-        self.stored = 0;
-        self.next = 0;
-        self.started = false;
+    /// Keeps the history across a change of the global matrix (to `A'`, applied by `a_mul`):
+    /// `A' dX` and the Gram entries are recomputed in the new inner product; the differences
+    /// themselves, secants of the old map, stay as approximations of the new one (the energy
+    /// safeguard rejects what they mislead). O(m) products with `A'` and one pass over the
+    /// history, against the `m` plain iterations that forgetting the history would cost.
+    pub fn rebase(&mut self, mut a_mul: impl FnMut(&[Vec3], &mut [Vec3])) {
+        let k = self.stored;
         self.radius = f64::INFINITY;
-        self.extrapolated = false;
+        for j in 0..k {
+            a_mul(&self.dx[j], &mut self.adx[j]);
+        }
+        let dot = |a: &[Vec3], b: &[Vec3]| -> f64 { a.iter().zip(b).map(|(u, v)| u.dot(v)).sum() };
+        for i in 0..k {
+            for j in 0..k {
+                self.xx[(i, j)] = dot(&self.adx[i], &self.dx[j]);
+                self.xf[(i, j)] = dot(&self.adx[i], &self.df[j]);
+            }
+            self.r[i] = dot(&self.adx[i], &self.prev_f);
+        }
     }
 
     /// Given the current iterate `x` and `g = G(x)`, overwrites `x` with the next iterate: the
@@ -309,6 +321,43 @@ mod tests {
 
     fn identity(v: &[Vec3], out: &mut [Vec3]) {
         out.copy_from_slice(v);
+    }
+
+    /// A history rebased into a new matrix's inner product holds what a history built with that
+    /// matrix from the start holds: `A dX`, `dX^T A dX`, `dX^T A dF` and `dX^T A f`.
+    #[test]
+    fn a_rebased_history_equals_one_built_in_the_new_inner_product() {
+        let dim = 7;
+        let diag: Vec<f64> = (0..dim).map(|i| 1.0 + 0.5 * i as f64).collect();
+        let scaled = |v: &[Vec3], out: &mut [Vec3]| {
+            for ((o, p), d) in out.iter_mut().zip(v).zip(&diag) {
+                *o = p * *d;
+            }
+        };
+        let point = |k: usize, i: usize| {
+            let t = (k * dim + i) as f64;
+            Vec3::new((0.7 * t).sin(), (1.3 * t).cos(), (0.1 * t * t).sin())
+        };
+        let (mut old, mut new) = (Anderson::new(4, dim), Anderson::new(4, dim));
+        for k in 0..6 {
+            let x: Vec<Vec3> = (0..dim).map(|i| point(k, i)).collect();
+            let g: Vec<Vec3> = (0..dim).map(|i| point(k + 50, i) * 0.3).collect();
+            old.step(&mut x.clone(), &g, identity);
+            new.step(&mut x.clone(), &g, scaled);
+        }
+        old.rebase(scaled);
+        assert_eq!(old.stored, 4);
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + b.abs());
+        for i in 0..old.stored {
+            for (a, b) in old.adx[i].iter().zip(&new.adx[i]) {
+                assert!((a - b).norm() <= 1e-15, "A dx of slot {i}");
+            }
+            for j in 0..old.stored {
+                assert!(close(old.xx[(i, j)], new.xx[(i, j)]), "xx({i}, {j})");
+                assert!(close(old.xf[(i, j)], new.xf[(i, j)]), "xf({i}, {j})");
+            }
+            assert!(close(old.r[i], new.r[i]), "r({i})");
+        }
     }
 
     /// On a saddle (one negative curvature) the contracting coordinates converge as with Newton's

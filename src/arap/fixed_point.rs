@@ -38,12 +38,13 @@ impl Arap {
                 // positions now hold G(x); extrapolate from the history.
                 let ta = Instant::now();
                 self.gather_free(positions, g);
-                if generation != self.system.generation {
-                    // Soft weights changed by the hook: the history used the old matrix.
-                    generation = self.system.generation;
-                    aa.clear();
-                }
                 let lower = &self.system.lower;
+                if generation != self.system.generation {
+                    // Soft weights changed by the hook: the history is carried into the new
+                    // matrix's inner product.
+                    generation = self.system.generation;
+                    aa.rebase(|v, av| symmetric_lower_mul_points(lower, v, av, &mut spill));
+                }
                 aa.step(x, g, |v, av| {
                     symmetric_lower_mul_points(lower, v, av, &mut spill);
                 });
