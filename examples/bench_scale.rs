@@ -144,13 +144,19 @@ fn main() -> Result<(), Box<dyn Error>> {
                 ),
                 ""
             );
+            // PyTorch decodes K x ceil(TOTAL / K) points (a few more than darts' TOTAL): its MLP
+            // and total times are compared per point.
+            let per_point = TOTAL as f64 / get("points");
             println!(
                 "{:<22} {:>10} {:>10.2} {:>10.2} {:>10.2}",
                 "ratio torch/darts",
                 "",
                 tu / unet,
-                tm / mlp,
-                tt / total
+                tm * per_point / mlp,
+                tt * per_point / total
+            );
+            println!(
+                "(MLP and total ratios per point: torch's times scaled by {TOTAL} / its points)"
             );
         }
     }

@@ -26,6 +26,9 @@
 //! 4. The next iterate is `G(x) + (dX + dF) c`, with the residual's part outside `span(dX)` taken
 //!    by the plain step.
 //!
+//! When the global matrix changes (a soft weight grew), [`Anderson::rebase`] keeps the differences,
+//! recomputes `A dX` and the Gram entries in the new inner product and resets the trust radius.
+//!
 //! Cost per step: one product with `A` (for `A dX` of the newest difference), one fused pass over
 //! the history for the new Gram entries, and `O(m^3)` for the Ritz problem; the Gram matrices of
 //! older differences are kept. Memory: `3 m + 2` point vectors.

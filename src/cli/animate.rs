@@ -38,7 +38,8 @@ pub struct AnimateArgs {
     pub correct: bool,
     /// Start each frame's correction from the previous frame's correction carried by the skinning
     /// rotations (a warm start) instead of from the skinned garment (a cold start, the default:
-    /// on the bundled clip a warm start accumulates the correction and doubles the jitter).
+    /// on the bundled clip a warm start accumulates the correction and more than doubles the
+    /// jitter).
     #[arg(long, requires = "correct")]
     pub warm: bool,
     /// Iteration cap of each correction pass.
