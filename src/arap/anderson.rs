@@ -112,8 +112,13 @@ impl Anderson {
         let dot = |a: &[Vec3], b: &[Vec3]| -> f64 { a.iter().zip(b).map(|(u, v)| u.dot(v)).sum() };
         for i in 0..k {
             for j in 0..k {
-                self.xx[(i, j)] = dot(&self.adx[i], &self.dx[j]);
                 self.xf[(i, j)] = dot(&self.adx[i], &self.df[j]);
+            }
+            // `dX^T A' dX` is symmetric: each pair once, mirrored (as `update_grams` keeps it).
+            for j in 0..=i {
+                let v = dot(&self.adx[i], &self.dx[j]);
+                self.xx[(i, j)] = v;
+                self.xx[(j, i)] = v;
             }
             self.r[i] = dot(&self.adx[i], &self.prev_f);
         }
