@@ -95,6 +95,46 @@ fn packed_products_match_a_double_precision_product_on_every_tile_edge() {
     }
 }
 
+/// The inference UNet (folded batch norms, packed products, pixel-major maps) gives the network's
+/// own UNet features in evaluation mode, to 1e-5 of the largest feature: on the body's positional
+/// map and on a seeded map with every pixel set; a map it cannot take is refused by shape.
+#[test]
+fn the_inference_unet_gives_the_networks_features_in_evaluation_mode() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let body = ScaleBody::load(&BodyFiles::bundled(root)).expect("bundled body");
+    let model = shipped_model();
+    let rest = model
+        .inputs(body.body.positions.as_slice())
+        .expect("inputs of the rest body")
+        .posmap;
+    let r = rest.dim(2).expect("a square map");
+    let seeded =
+        Tensor::from_vec(values(5, 3 * r * r), (1, 3, r, r), &Device::Cpu).expect("a seeded map");
+    for (what, posmap) in [("body", &rest), ("seeded", &seeded)] {
+        let flat = |t: Tensor| {
+            t.flatten_all()
+                .and_then(|t| t.to_vec1::<f32>())
+                .expect("values")
+        };
+        let want = flat(model.net.unet.forward(posmap, false).expect("network UNet"));
+        let got = flat(model.features(posmap).expect("inference UNet"));
+        assert_eq!(got.len(), want.len(), "{what}");
+        let scale = want.iter().fold(0f32, |a, v| a.max(v.abs()));
+        assert!(scale > 0.0, "{what}: all features zero");
+        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert!(
+                (g - w).abs() <= 1e-5 * scale,
+                "{what} feature {i}: {g} against the network's {w}"
+            );
+        }
+    }
+    let odd = Tensor::zeros((1, 3, 48, 48), candle_core::DType::F32, &Device::Cpu).expect("map");
+    assert!(matches!(
+        model.features(&odd),
+        Err(darts::nets::NetsError::Shape { .. })
+    ));
+}
+
 #[test]
 fn the_inference_decoder_gives_the_networks_values_in_evaluation_mode() {
     let model = shipped_model();

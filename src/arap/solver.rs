@@ -318,8 +318,9 @@ impl Arap {
     }
 
     /// Changes the soft weights (one per soft vertex, in the order given to [`Arap::new`], each
-    /// finite and > 0). Only the diagonal changes, so this is a numeric refactorization with the
-    /// symbolic analysis reused: O(nnz(L factor)), no allocation.
+    /// finite and > 0). Only the diagonal changes: weights that grow are rank-one updates of the
+    /// factor along their elimination-tree paths, when that is cheaper than a numeric
+    /// refactorization with the symbolic analysis reused (O(nnz(L factor))); no allocation.
     ///
     /// # Errors
     ///
@@ -350,7 +351,19 @@ impl Arap {
                 vals[pos] = base + w / kappa;
             }
         }
-        sys.factor.refactor(&sys.lower)?;
+        // Each changed diagonal entry, by unknown (its column: the one whose range holds its
+        // position), with its change: from the weights the factor holds to the new ones.
+        let col_ptr = sys.lower.symbolic().col_ptr();
+        let changes = sys
+            .soft_diag
+            .iter()
+            .zip(weights.iter().zip(&self.soft))
+            .filter(|(_, (&w, s))| w != s.1)
+            .map(|(&(pos, _), (&w, s))| {
+                let column = col_ptr.partition_point(|&p| p <= pos) - 1;
+                (column, (w - s.1) / kappa)
+            });
+        sys.factor.add_to_diagonal(&sys.lower, changes)?;
         sys.generation += 1;
         for (s, &w) in self.soft.iter_mut().zip(weights) {
             s.1 = w;
@@ -485,42 +498,50 @@ impl Arap {
         Ok(report)
     }
 
-    /// Lets the hook (if any) re-choose the soft targets for `positions`, then fits the rotations;
-    /// returns the energy (plus the hook's correction).
+    /// Lets the hook (if any) re-choose the soft targets for `positions` while the rotations are
+    /// fitted on another thread (they depend on the positions alone); returns the energy (plus the
+    /// hook's correction).
     pub(super) fn evaluate(
         &mut self,
         positions: &[Vec3],
         handle_targets: &[Vec3],
         hook: Option<&mut Hook<'_>>,
     ) -> Result<f64, ArapError> {
-        let mut extra = 0.0;
-        if let Some(h) = hook {
-            for (p, &o) in positions.iter().zip(&self.order) {
-                h.caller[o as usize] = *p;
-            }
-            // Soft targets in the caller's order of `soft` (internal ids map back through `order`,
-            // and the soft list keeps the caller's order).
-            h.targets.copy_from_slice(&self.soft_targets);
-            for (w, s) in h.weights.iter_mut().zip(&self.soft) {
-                *w = s.1;
-            }
-            extra = (h.update)(&h.caller, &mut h.targets, &mut h.weights);
-            if h.weights.iter().zip(&self.soft).any(|(w, s)| *w != s.1) {
-                let weights = std::mem::take(&mut h.weights);
-                let result = self.set_soft_weights(&weights);
-                h.weights = weights;
-                result?;
-            }
-            check_points("soft target", &h.targets, self.soft.len())?;
-            if !extra.is_finite() {
-                return Err(ArapError::InvalidOption(format!(
-                    "the soft-target update returned a non-finite energy {extra}"
-                )));
-            }
-            self.soft_targets.copy_from_slice(&h.targets);
-            self.prepare_constant(handle_targets);
+        let Some(h) = hook else {
+            return Ok(self.local_step(positions));
+        };
+        for (p, &o) in positions.iter().zip(&self.order) {
+            h.caller[o as usize] = *p;
         }
-        Ok(self.local_step(positions) + extra)
+        // Soft targets in the caller's order of `soft` (internal ids map back through `order`,
+        // and the soft list keeps the caller's order).
+        h.targets.copy_from_slice(&self.soft_targets);
+        for (w, s) in h.weights.iter_mut().zip(&self.soft) {
+            *w = s.1;
+        }
+        let (cells, rotations, scales) = (&self.cells, &mut self.rotations, &mut self.scales);
+        let range = self.scale_range;
+        let mut sums = [0.0; 3];
+        // The hook need not be `Send`: it runs here, the local step is the spawned task.
+        let extra = rayon::in_place_scope(|scope| {
+            scope.spawn(|_| sums = fit_rotations(cells, rotations, scales, range, positions));
+            (h.update)(&h.caller, &mut h.targets, &mut h.weights)
+        });
+        if h.weights.iter().zip(&self.soft).any(|(w, s)| *w != s.1) {
+            let weights = std::mem::take(&mut h.weights);
+            let result = self.set_soft_weights(&weights);
+            h.weights = weights;
+            result?;
+        }
+        check_points("soft target", &h.targets, self.soft.len())?;
+        if !extra.is_finite() {
+            return Err(ArapError::InvalidOption(format!(
+                "the soft-target update returned a non-finite energy {extra}"
+            )));
+        }
+        self.soft_targets.copy_from_slice(&h.targets);
+        self.prepare_constant(handle_targets);
+        Ok(self.local_energy(positions, sums) + extra)
     }
 
     /// The energy at `positions` (caller's order; handles are taken where `positions` puts them)
@@ -597,29 +618,23 @@ impl Arap {
 
     /// Fits the rotations to `positions` and returns the energy `E(positions)` with them.
     fn local_step(&mut self, positions: &[Vec3]) -> f64 {
+        let sums = fit_rotations(
+            &self.cells,
+            &mut self.rotations,
+            &mut self.scales,
+            self.scale_range,
+            positions,
+        );
+        self.local_energy(positions, sums)
+    }
+
+    /// The energy at `positions` from the local step's sums ([`fit_rotations`], just run for
+    /// them): the cells' energy (with their scales when a range is set) and the soft terms.
+    fn local_energy(&mut self, positions: &[Vec3], [dirichlet, trace, scaling]: [f64; 3]) -> f64 {
         let cells = &self.cells;
         let kappa = cells.kappa();
-        let [dirichlet, trace] = ordered_sum(&mut self.rotations, |base, rs, sum| {
-            // The rotations of up to LANES cells fitted together; a short group pads with zero
-            // covariances (identity, no steps).
-            let mut s = [Matrix3::zeros(); LANES];
-            let mut d = [0.0; LANES];
-            for l in 0..rs.len() {
-                (s[l], d[l]) = cells.covariance(positions, base + l);
-            }
-            let guess = std::array::from_fn(|l| rs.get(l).copied().unwrap_or_default());
-            let fitted = fit_rotations_warm(&s, &guess);
-            for (l, r) in rs.iter_mut().enumerate() {
-                *r = fitted[l];
-                sum[0] += d[l];
-                sum[1] += (fitted[l] * s[l]).trace();
-            }
-        });
         self.energy_scale = kappa * (dirichlet.abs() + cells.rest_dirichlet.abs());
-        let mut arap = kappa * (dirichlet + cells.rest_dirichlet) - 2.0 * trace;
-        if let Some(range) = self.scale_range {
-            arap += self.fit_scales(positions, range);
-        }
+        let arap = kappa * (dirichlet + cells.rest_dirichlet) - 2.0 * trace + scaling;
         let soft: f64 = self
             .soft
             .iter()
@@ -629,24 +644,6 @@ impl Arap {
         // Not clamped: with negative cotangent weights (obtuse triangles) the spokes energy can be
         // truly negative.
         arap + soft
-    }
-
-    /// As-similar-as-possible: each cell's optimal uniform scale for its fitted rotation,
-    /// `s_i = tr(R_i S_i) / D_i` clamped to `range` (`D_i` the cell's rest Dirichlet energy), and
-    /// the change of energy from scale 1: `sum_i (s_i^2 - 1) D_i - 2 (s_i - 1) tr(R_i S_i)`.
-    fn fit_scales(&mut self, positions: &[Vec3], range: (f64, f64)) -> f64 {
-        let (cells, rotations) = (&self.cells, &self.rotations);
-        let [change] = ordered_sum(&mut self.scales, |base, scales, sum| {
-            for (i, scale) in (base..).zip(scales) {
-                let (s, _) = cells.covariance(positions, i);
-                let tr = (rotations[i] * s).trace();
-                let d = cells.rest_cell[i];
-                let best = if d > 0.0 { tr / d } else { 1.0 };
-                *scale = best.clamp(range.0, range.1);
-                sum[0] += (*scale * *scale - 1.0) * d - 2.0 * (*scale - 1.0) * tr;
-            }
-        });
-        change
     }
 
     /// The part of the right-hand side that does not depend on the rotations, per free vertex:
@@ -692,24 +689,69 @@ impl Arap {
     }
 }
 
-/// Elements per parallel task in [`ordered_sum`] (a multiple of [`LANES`]).
-const SUM_CHUNK: usize = 4096;
+/// The local step: each cell's rotation fitted to `positions` (warm-started from `rotations`,
+/// which it overwrites) and, with a scale `range` (as-similar-as-possible), its optimal uniform
+/// scale for that rotation, `s_i = tr(R_i S_i) / D_i` clamped to the range (`D_i` the cell's rest
+/// Dirichlet energy), written into `scales`. Returns the sums the energy is made of:
+/// `[sum_i D_i(x), sum_i tr(R_i S_i), sum_i (s_i^2 - 1) D_i - 2 (s_i - 1) tr(R_i S_i)]` (`D_i(x)`
+/// the cell's Dirichlet energy at `positions`, `S_i` its covariance; the last is the change of
+/// energy from scale 1, zero without a range).
+fn fit_rotations(
+    cells: &Cells,
+    rotations: &mut [Matrix3<f64>],
+    scales: &mut [f64],
+    range: Option<(f64, f64)>,
+    positions: &[Vec3],
+) -> [f64; 3] {
+    ordered_sum(rotations, scales, |base, rs, ss, sum| {
+        // The rotations of up to LANES cells fitted together; a short group pads with zero
+        // covariances (identity, no steps).
+        let mut s = [Matrix3::zeros(); LANES];
+        let mut d = [0.0; LANES];
+        for l in 0..rs.len() {
+            (s[l], d[l]) = cells.covariance(positions, base + l);
+        }
+        let guess = std::array::from_fn(|l| rs.get(l).copied().unwrap_or_default());
+        let fitted = fit_rotations_warm(&s, &guess);
+        for (l, (r, scale)) in rs.iter_mut().zip(ss.iter_mut()).enumerate() {
+            *r = fitted[l];
+            let tr = (fitted[l] * s[l]).trace();
+            sum[0] += d[l];
+            sum[1] += tr;
+            if let Some((lo, hi)) = range {
+                let rest = cells.rest_cell[base + l];
+                let best = if rest > 0.0 { tr / rest } else { 1.0 };
+                *scale = best.clamp(lo, hi);
+                sum[2] += (*scale * *scale - 1.0) * rest - 2.0 * (*scale - 1.0) * tr;
+            }
+        }
+    })
+}
 
-/// Calls `f(i, &mut items[i..i + g], &mut sum)` for consecutive groups of `g = LANES` elements (the
-/// last one shorter) in parallel, `f` adding each element's terms into `sum` in element order, and
-/// adds the per-chunk sums in a fixed order (fixed chunks, partial sums added in chunk order), so
-/// results are bitwise reproducible whatever the thread scheduling.
-fn ordered_sum<T: Send, const K: usize>(
-    items: &mut [T],
-    f: impl Fn(usize, &mut [T], &mut [f64; K]) + Sync,
+/// Elements per parallel task in [`ordered_sum`] (a multiple of [`LANES`]): small enough that a
+/// garment of a few thousand vertices is fitted on both threads.
+const SUM_CHUNK: usize = 1024;
+
+/// Calls `f(i, &mut a[i..i + g], &mut b[i..i + g], &mut sum)` for consecutive groups of `g = LANES`
+/// elements (the last one shorter) of two slices of one length, in parallel, `f` adding each
+/// element's terms into `sum` in element order, and adds the per-chunk sums in a fixed order (fixed
+/// chunks, partial sums added in chunk order), so results are bitwise reproducible whatever the
+/// thread scheduling.
+fn ordered_sum<A: Send, B: Send, const K: usize>(
+    a: &mut [A],
+    b: &mut [B],
+    f: impl Fn(usize, &mut [A], &mut [B], &mut [f64; K]) + Sync,
 ) -> [f64; K] {
-    let partial: Vec<[f64; K]> = items
+    debug_assert_eq!(a.len(), b.len());
+    let partial: Vec<[f64; K]> = a
         .par_chunks_mut(SUM_CHUNK)
+        .zip(b.par_chunks_mut(SUM_CHUNK))
         .enumerate()
-        .map(|(c, chunk)| {
+        .map(|(c, (chunk_a, chunk_b))| {
             let mut sum = [0.0; K];
-            for (g, group) in chunk.chunks_mut(LANES).enumerate() {
-                f(c * SUM_CHUNK + g * LANES, group, &mut sum);
+            let groups = chunk_a.chunks_mut(LANES).zip(chunk_b.chunks_mut(LANES));
+            for (g, (group_a, group_b)) in groups.enumerate() {
+                f(c * SUM_CHUNK + g * LANES, group_a, group_b, &mut sum);
             }
             sum
         })

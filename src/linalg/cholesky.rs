@@ -16,6 +16,7 @@ use faer::{Conj, MatMut, Par, Side};
 
 use super::CholeskyError;
 
+use super::diagonal_update::DiagonalUpdater;
 use super::point_solve::PointSolver;
 use super::supernodal_llt::SupernodalLlt;
 use super::SparseMatrix;
@@ -45,6 +46,11 @@ pub struct Cholesky {
     points: PointSolver,
     /// darts' numeric factorization of a supernodal factor (a simplicial one uses faer's).
     numeric: Option<SupernodalLlt>,
+    /// Rank-one updates of a simplicial factor whose diagonal grows.
+    updater: Option<DiagonalUpdater>,
+    /// Whether `values` hold the factor of the last matrix given (false after a failed
+    /// refactorization, so the next change refactors rather than updates).
+    valid: bool,
     scratch: MemBuffer,
     /// Second scratch, for solving a second block of columns on another thread.
     scratch2: MemBuffer,
@@ -87,6 +93,7 @@ pub struct CholeskyAnalysis {
     symbolic: SymbolicCholesky<usize>,
     points: PointSolver,
     numeric: Option<SupernodalLlt>,
+    updater: Option<DiagonalUpdater>,
     rhs_cols: usize,
 }
 
@@ -156,18 +163,19 @@ impl CholeskyAnalysis {
         rhs_cols: usize,
     ) -> Result<Self, CholeskyError> {
         let points = PointSolver::new(&symbolic);
-        let numeric = match symbolic.raw() {
+        let perm = symbolic.perm();
+        let inv = perm.as_ref().map(|p| p.arrays().1);
+        let (numeric, updater) = match symbolic.raw() {
             SymbolicCholeskyRaw::Supernodal(_) => {
-                let perm = symbolic.perm();
-                let inv = perm.as_ref().map(|p| p.arrays().1);
-                Some(SupernodalLlt::new(points.layout(), lower, inv)?)
+                (Some(SupernodalLlt::new(points.layout(), lower, inv)?), None)
             }
-            SymbolicCholeskyRaw::Simplicial(_) => None,
+            SymbolicCholeskyRaw::Simplicial(sp) => (None, DiagonalUpdater::new(sp, inv)),
         };
         Ok(Self {
             symbolic,
             points,
             numeric,
+            updater,
             rhs_cols,
         })
     }
@@ -194,6 +202,8 @@ impl CholeskyAnalysis {
             values: vec![0.0; symbolic.len_val()],
             points: self.points,
             numeric: self.numeric,
+            updater: self.updater,
+            valid: false,
             symbolic,
             scratch: MemBuffer::new(req),
             scratch2: MemBuffer::new(solve_req),
@@ -223,8 +233,11 @@ impl Cholesky {
     /// then invalid until a successful refactorization), [`CholeskyError::Pattern`] when `lower`
     /// does not have the analysed pattern.
     pub fn refactor(&mut self, lower: &SparseMatrix) -> Result<(), CholeskyError> {
+        self.valid = false;
         if let Some(numeric) = &mut self.numeric {
-            return numeric.factor(self.points.layout(), lower.val(), &mut self.values);
+            numeric.factor(self.points.layout(), lower.val(), &mut self.values)?;
+            self.valid = true;
+            return Ok(());
         }
         self.symbolic
             .factorize_numeric_llt::<f64>(
@@ -237,6 +250,42 @@ impl Cholesky {
                 Default::default(),
             )
             .map_err(|_| CholeskyError::NotPositiveDefinite)?;
+        self.points.fill(&self.symbolic, &self.values);
+        if let Some(u) = &mut self.updater {
+            u.refactored();
+        }
+        self.valid = true;
+        Ok(())
+    }
+
+    /// Adds `d` to the diagonal entry of unknown `i` for each `(i, d)` of `changes`, with `lower`
+    /// already holding the new values. A valid simplicial factor whose diagonal only grows (every `d >=
+    /// 0`) is updated by one rank-one update per change, along the elimination-tree path of its
+    /// column (`linalg::diagonal_update`), when that is less work than a refactorization; otherwise
+    /// (and always for a supernodal factor) `lower` is refactored. No allocation.
+    ///
+    /// # Errors
+    ///
+    /// As [`Cholesky::refactor`] when it refactors; updates do not fail.
+    pub fn add_to_diagonal<I>(
+        &mut self,
+        lower: &SparseMatrix,
+        changes: I,
+    ) -> Result<(), CholeskyError>
+    where
+        I: Iterator<Item = (usize, f64)> + Clone,
+    {
+        let (Some(updater), SymbolicCholeskyRaw::Simplicial(sp), true) =
+            (&mut self.updater, self.symbolic.raw(), self.valid)
+        else {
+            return self.refactor(lower);
+        };
+        if !updater.worth_updating(changes.clone()) {
+            return self.refactor(lower);
+        }
+        for (i, d) in changes {
+            updater.add(sp, &mut self.values, i, d);
+        }
         self.points.fill(&self.symbolic, &self.values);
         Ok(())
     }
@@ -273,7 +322,9 @@ impl Cholesky {
     /// Heap bytes of what [`Cholesky::solve_points`] and darts' numeric factorization keep
     /// besides the factor's values and faer's symbolic structure.
     pub fn point_solve_bytes(&self) -> usize {
-        self.points.heap_bytes() + self.numeric.as_ref().map_or(0, SupernodalLlt::heap_bytes)
+        self.points.heap_bytes()
+            + self.numeric.as_ref().map_or(0, SupernodalLlt::heap_bytes)
+            + self.updater.as_ref().map_or(0, DiagonalUpdater::heap_bytes)
     }
 
     /// Whether the numeric factorization is darts' supernodal one split over two threads (large
@@ -289,6 +340,12 @@ impl Cholesky {
     #[cfg(test)]
     fn point_solve_is_split(&self) -> bool {
         self.points.is_split()
+    }
+
+    /// Rank-one updates since the last refactorization (`None` for a factor that is not updated).
+    #[cfg(test)]
+    fn updates_since_refactor(&self) -> Option<usize> {
+        self.updater.as_ref().map(DiagonalUpdater::since_refactor)
     }
 
     /// Whether faer chose the supernodal factorization (else simplicial).
@@ -315,8 +372,20 @@ mod tests {
 
     use super::Cholesky;
     use crate::linalg::triplets;
+    use crate::math::Vec3;
     use crate::mesh::cotan_laplacian;
     use crate::mesh::subdivide::upsample;
+
+    /// The lower triangle of `-L + 0.1 I` for `mesh`'s cotangent Laplacian `L`.
+    fn shifted_lower(mesh: &crate::mesh::TriMesh) -> SparseColMat<usize, f64> {
+        let l = cotan_laplacian(mesh);
+        let n = l.nrows();
+        let entries: Vec<_> = triplets(&l)
+            .filter(|&(i, j, _)| i >= j)
+            .map(|(i, j, v)| Triplet::new(i, j, if i == j { 0.1 - v } else { -v }))
+            .collect();
+        SparseColMat::try_new_from_triplets(n, n, &entries).expect("in range")
+    }
 
     /// The factor of the twice-upsampled body (`-L + 0.1 I`, the system of the integration test
     /// comparing darts' supernodal factorization with faer's) is supernodal, and both its numeric
@@ -327,16 +396,86 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/makehuman/body_apose.obj");
         let body = crate::io::read_trimesh(&path).expect("the bundled body is a valid mesh");
         let mesh = upsample(&body, 2).expect("the body upsamples");
-        let l = cotan_laplacian(&mesh);
-        let n = l.nrows();
-        let entries: Vec<_> = triplets(&l)
-            .filter(|&(i, j, _)| i >= j)
-            .map(|(i, j, v)| Triplet::new(i, j, if i == j { 0.1 - v } else { -v }))
-            .collect();
-        let lower = SparseColMat::try_new_from_triplets(n, n, &entries).expect("in range");
+        let lower = shifted_lower(&mesh);
         let chol = Cholesky::new(&lower, 3).expect("-L + 0.1 I is positive definite");
         assert!(chol.is_supernodal());
         assert!(chol.factorization_is_split());
         assert!(chol.point_solve_is_split());
+    }
+
+    /// `-L + 0.1 I` of a garment template (lower triangle) and the positions of its diagonal
+    /// entries in the values.
+    fn garment_system() -> (SparseColMat<usize, f64>, Vec<usize>) {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/templates/short-pants.obj");
+        let mesh = crate::io::read_trimesh(&path).expect("the bundled template is a valid mesh");
+        let lower = shifted_lower(&mesh);
+        let n = lower.nrows();
+        let (cp, ri) = (lower.symbolic().col_ptr(), lower.symbolic().row_idx());
+        let diag = (0..n)
+            .map(|j| {
+                (cp[j]..cp[j + 1])
+                    .find(|&q| ri[q] == j)
+                    .expect("a diagonal entry")
+            })
+            .collect();
+        (lower, diag)
+    }
+
+    /// The largest coordinate difference of two solves of `b` relative to the largest coordinate.
+    fn solve_difference(a: &mut Cholesky, b: &mut Cholesky, rhs: &[Vec3]) -> f64 {
+        let (mut x, mut y) = (rhs.to_vec(), rhs.to_vec());
+        a.solve_points(&mut x);
+        b.solve_points(&mut y);
+        let scale = y.iter().map(|p| p.amax()).fold(0.0, f64::max);
+        x.iter()
+            .zip(&y)
+            .map(|(p, q)| (p - q).amax())
+            .fold(0.0, f64::max)
+            / scale
+    }
+
+    /// Growing diagonal entries are folded into a simplicial factor by rank-one updates, and the
+    /// updated factor solves as a fresh factorization of the grown matrix does (1e-12 relative,
+    /// over rounds of growth); a shrinking entry refactors, also correctly.
+    #[test]
+    fn a_factor_updated_for_a_growing_diagonal_solves_as_a_fresh_one() {
+        let (mut lower, diag) = garment_system();
+        let n = lower.nrows();
+        let mut chol = Cholesky::new(&lower, 3).expect("-L + 0.1 I is positive definite");
+        assert!(
+            !chol.is_supernodal(),
+            "a garment template's factor is simplicial"
+        );
+        let rhs: Vec<Vec3> = (0..n)
+            .map(|i| Vec3::new((i as f64).sin(), (0.3 * i as f64).cos(), 1.0))
+            .collect();
+        let mut updates = 0;
+        for round in 0..6 {
+            // A few vertices spread over the mesh gain weights of very different sizes.
+            let changes: Vec<(usize, f64)> = (0..5)
+                .map(|k| ((round * 131 + k * 97) % n, 10f64.powi(k as i32 - 2)))
+                .collect();
+            for &(i, d) in &changes {
+                lower.val_mut()[diag[i]] += d;
+            }
+            chol.add_to_diagonal(&lower, changes.iter().copied())
+                .expect("updates do not fail");
+            updates += changes.len();
+            assert_eq!(chol.updates_since_refactor(), Some(updates));
+            let mut fresh = Cholesky::new(&lower, 3).expect("still positive definite");
+            let diff = solve_difference(&mut chol, &mut fresh, &rhs);
+            assert!(diff < 1e-12, "round {round}: relative difference {diff:e}");
+        }
+        let shrink = [(diag.len() / 2, -0.05)];
+        lower.val_mut()[diag[shrink[0].0]] += shrink[0].1;
+        chol.add_to_diagonal(&lower, shrink.iter().copied())
+            .expect("still positive definite");
+        assert_eq!(
+            chol.updates_since_refactor(),
+            Some(0),
+            "a shrinking entry refactors"
+        );
+        let mut fresh = Cholesky::new(&lower, 3).expect("still positive definite");
+        assert!(solve_difference(&mut chol, &mut fresh, &rhs) < 1e-12);
     }
 }

@@ -1,6 +1,7 @@
 //! Sparse linear algebra: the one sparse matrix type of the library and its conversions.
 
 pub mod cholesky;
+mod diagonal_update;
 mod error;
 pub(crate) mod lbfgs;
 mod point_solve;

@@ -114,16 +114,20 @@ pub fn line_targets(template: &FeatureLine, target: &FeatureLine) -> Result<Vec<
     let curve = ArcCurve::new(target)?;
     let a = &template.points;
     let s = ArcCurve::new(template)?.params();
+    // The parameters swept in order, each lookup starting from the previous one's segment.
     let place = |reversed: bool, phi: f64| -> Vec<Vec3> {
+        let mut hint = 0;
         s.iter()
-            .map(|&sk| curve.at(if reversed { phi - sk } else { phi + sk }))
+            .map(|&sk| curve.at_near(if reversed { phi - sk } else { phi + sk }, &mut hint))
             .collect()
     };
     let cost = |reversed: bool, phi: f64| -> f64 {
+        let mut hint = 0;
         s.iter()
             .zip(a)
             .map(|(&sk, ak)| {
-                (ak - curve.at(if reversed { phi - sk } else { phi + sk })).norm_squared()
+                let u = if reversed { phi - sk } else { phi + sk };
+                (ak - curve.at_near(u, &mut hint)).norm_squared()
             })
             .sum()
     };
@@ -217,21 +221,78 @@ impl<'a> ArcCurve<'a> {
     }
 
     /// The point at parameter `u`. O(log n).
+    #[cfg(test)]
     fn at(&self, u: f64) -> Vec3 {
+        self.at_near(u, &mut 0)
+    }
+
+    /// The point at parameter `u` (as [`ArcCurve::at`]) starting from the segment `hint` (updated to the segment found): O(1)
+    /// when `u` lies in it or a neighbour, as along a sweep of sorted parameters, else O(log n).
+    /// The same point as [`ArcCurve::at`] whatever the hint.
+    fn at_near(&self, u: f64, hint: &mut usize) -> Vec3 {
         let u = if self.closed {
             u.rem_euclid(1.0)
         } else {
             u.clamp(0.0, 1.0)
         };
         let n = self.points.len();
-        let k = self
-            .cumulative
-            .partition_point(|&c| c <= u)
-            .clamp(1, self.cumulative.len() - 1)
-            - 1;
+        let c = &self.cumulative;
+        // The segment `k` that `at` finds: the last with `c[k] <= u`, within `0..=c.len() - 2`.
+        let holds = |k: usize| c[k] <= u && (u < c[k + 1] || k + 2 == c.len());
+        let k = [*hint, *hint + 1, hint.wrapping_sub(1)]
+            .into_iter()
+            .find(|&k| k < c.len() - 1 && holds(k))
+            .unwrap_or_else(|| c.partition_point(|&x| x <= u).clamp(1, c.len() - 1) - 1);
+        *hint = k;
         let (c0, c1) = (self.cumulative[k], self.cumulative[k + 1]);
         let t = if c1 > c0 { (u - c0) / (c1 - c0) } else { 0.0 };
         let (p, q) = (self.points[k], self.points[(k + 1) % n]);
         p + (q - p) * t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ArcCurve;
+    use crate::lines::FeatureLine;
+    use crate::math::Vec3;
+
+    /// A lookup started from any segment finds the point the binary search finds, bit for bit,
+    /// on open and closed curves with repeated points (zero-length segments), at the ends and
+    /// beyond them.
+    #[test]
+    fn a_hinted_lookup_finds_the_point_of_the_binary_search() {
+        let points = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(1.0, 2.0, 0.0),
+            Vec3::new(0.5, 2.5, 1.0),
+            Vec3::new(0.0, 1.0, 0.0),
+        ];
+        for closed in [false, true] {
+            let line = FeatureLine {
+                name: "test".into(),
+                points: points.clone(),
+                closed,
+                vertices: None,
+            };
+            let curve = ArcCurve::new(&line).expect("the line has length");
+            let mut us: Vec<f64> = (-40..=80).map(|k| k as f64 / 37.0).collect();
+            us.extend(curve.params());
+            us.extend([0.0, 1.0, -1e-17, 1.0 + 1e-16]);
+            for &u in &us {
+                let exact = curve.at(u);
+                for start in 0..curve.cumulative.len() + 2 {
+                    let mut hint = start;
+                    let near = curve.at_near(u, &mut hint);
+                    assert_eq!(near, exact, "u = {u}, closed = {closed}, hint = {start}");
+                    assert!(
+                        hint + 1 < curve.cumulative.len(),
+                        "segment {hint} out of range"
+                    );
+                }
+            }
+        }
     }
 }

@@ -5,6 +5,7 @@ mod checkpoint;
 mod eval;
 mod fast_decoder;
 mod fast_softplus;
+mod fast_unet;
 pub mod infer;
 pub(crate) mod layers;
 mod metrics;

@@ -65,9 +65,9 @@ impl ScaleConfig {
 }
 
 /// One up block: ReLU, transposed convolution, batch norm with affine (none on the last).
-struct UpBlock {
-    up: Up,
-    norm: Option<Norm>,
+pub(crate) struct UpBlock {
+    pub(crate) up: Up,
+    pub(crate) norm: Option<Norm>,
 }
 
 impl UpBlock {
@@ -106,9 +106,9 @@ impl UpBlock {
 
 /// The UNet of S1.1 (official `UnetCond5DS`): five down blocks, five up blocks with skips.
 pub struct Unet {
-    down: [Down; 5],
-    down_norm: [Norm; 3],
-    up: [UpBlock; 5],
+    pub(crate) down: [Down; 5],
+    pub(crate) down_norm: [Norm; 3],
+    pub(crate) up: [UpBlock; 5],
 }
 
 impl Unet {

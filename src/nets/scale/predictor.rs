@@ -13,6 +13,7 @@ use std::time::Instant;
 use candle_core::{Device, Tensor};
 
 use super::fast_decoder::{DecodedPoints, FastDecoder};
+use super::fast_unet::FastUnet;
 use super::model::ScaleNet;
 use super::params::load_safetensors;
 use crate::math::Vec3;
@@ -97,6 +98,7 @@ pub struct ScaleModel {
     /// Metres per body unit (0.1 for decimetres).
     pub meters_per_unit: f64,
     fast: FastDecoder,
+    fast_unet: FastUnet,
 }
 
 /// The name of a frame convention in model files.
@@ -124,12 +126,14 @@ impl ScaleModel {
             )));
         }
         let fast = FastDecoder::new(&net.decoder)?;
+        let fast_unet = FastUnet::new(&net.unet)?;
         Ok(Self {
             net,
             raster,
             convention,
             meters_per_unit,
             fast,
+            fast_unet,
         })
     }
 
@@ -138,12 +142,23 @@ impl ScaleModel {
         &self.fast
     }
 
-    /// Re-folds the decoder after the network's weights changed (training).
+    /// The UNet's features `[1, F, R, R]` of one positional map `[1, 3, R, R]` (as
+    /// [`ScaleModel::inputs`] makes it), by the inference UNet: the network's `unet` in evaluation
+    /// mode, folded and without a tensor library's per-operation overhead.
+    ///
+    /// # Errors
+    /// [`NetsError::Shape`] for another input shape (a batch, a side that is not a multiple of 32).
+    pub fn features(&self, posmap: &Tensor) -> Result<Tensor, NetsError> {
+        self.fast_unet.forward(posmap)
+    }
+
+    /// Re-folds the decoder and the UNet after the network's weights changed (training).
     ///
     /// # Errors
     /// [`NetsError::Tensor`] when a tensor cannot be read.
     pub fn refresh(&mut self) -> Result<(), NetsError> {
         self.fast = FastDecoder::new(&self.net.decoder)?;
+        self.fast_unet = FastUnet::new(&self.net.unet)?;
         Ok(())
     }
 
@@ -262,7 +277,7 @@ impl ScaleModel {
         let t0 = Instant::now();
         let x = self.inputs(positions)?;
         let t1 = Instant::now();
-        let features = self.net.unet.forward(&x.posmap, false)?;
+        let features = self.features(&x.posmap)?;
         let t2 = Instant::now();
         let (k, f) = (x.base.len(), features.dim(1)?);
         let r = self.raster.resolution();
