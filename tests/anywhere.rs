@@ -58,6 +58,52 @@ fn the_bundled_library_and_body_are_found_from_any_folder() {
     }
 }
 
+/// SCALE's training data are built from the bundled body, rig, clip and templates from any
+/// folder, as the other commands' defaults are found.
+#[test]
+fn scale_data_finds_the_bundled_body_and_clip_from_any_folder() {
+    let dir = folder_with_lines();
+    let data = darts_in(
+        dir.path(),
+        &[
+            "scale",
+            "data",
+            "--garment",
+            "skirt",
+            "--frames",
+            "0..24",
+            "--points",
+            "512",
+            "-o",
+            "frames.safetensors",
+        ],
+    );
+    assert!(data.status.success(), "{}", text(&data));
+    assert!(dir.path().join("frames.safetensors").is_file());
+}
+
+/// `darts reconstruct` finds its templates, body and rig (its `--root`) and the shipped regressor
+/// from any folder.
+#[test]
+fn reconstruct_finds_the_bundled_templates_and_model_from_any_folder() {
+    let dir = folder_with_lines();
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/regress");
+    let (image, camera) = (repo.join("image.png"), repo.join("camera.json"));
+    let run = darts_in(
+        dir.path(),
+        &[
+            "reconstruct",
+            image.to_str().expect("a UTF-8 path"),
+            "--camera",
+            camera.to_str().expect("a UTF-8 path"),
+            "-o",
+            "out",
+        ],
+    );
+    assert!(run.status.success(), "{}", text(&run));
+    assert!(dir.path().join("out/reconstruct.png").is_file());
+}
+
 #[test]
 fn a_data_folder_named_by_the_environment_is_used_first() {
     let dir = folder_with_lines();

@@ -141,6 +141,23 @@ pub fn run(cli: Cli) -> darts::Result<()> {
     }
 }
 
+/// Parses a `--root` option (a folder holding `data/`): the folder given when its `data/` has the
+/// bundled body; for the default `.` without one, the parent of the first data folder named
+/// `data` that has it ([`darts::io::bundled::data_roots`]: the installation's, the source
+/// tree's); otherwise the folder given, whose missing files the errors then name.
+fn root_path(s: &str) -> Result<PathBuf, std::convert::Infallible> {
+    let given = PathBuf::from(s);
+    let body = std::path::Path::new(darts::io::bundled::BODY_FILE);
+    if s != "." || given.join("data").join(body).exists() {
+        return Ok(given);
+    }
+    Ok(darts::io::bundled::data_roots()
+        .into_iter()
+        .filter(|r| r.join(body).exists() && r.file_name() == Some("data".as_ref()))
+        .find_map(|r| r.parent().map(std::path::Path::to_path_buf))
+        .unwrap_or(given))
+}
+
 /// Parses a path option whose default lies under `data/`: found from any working folder
 /// ([`darts::io::bundled::resolve`]: `$DARTS_DATA`, beside the executable, the source tree).
 fn bundled_path(s: &str) -> Result<PathBuf, std::convert::Infallible> {

@@ -64,8 +64,9 @@ pub struct ReconstructArgs {
     /// `reconstruct.png`.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// The repository root holding data/ (templates, body, rig).
-    #[arg(long, default_value = ".", value_parser = super::bundled_path)]
+    /// The folder holding data/ (templates, body, rig); by default the working folder, else the
+    /// one of the installation or the source tree (whichever data/ has the bundled body).
+    #[arg(long, default_value = ".", value_parser = super::root_path)]
     pub root: PathBuf,
 }
 

@@ -72,8 +72,9 @@ pub struct DataArgs {
     /// Samples on the contact sheet.
     #[arg(long, default_value_t = 6, value_parser = ranges::parts)]
     pub sheet: usize,
-    /// The repository root holding data/ (body, rig, weights, clip, templates).
-    #[arg(long, default_value = ".")]
+    /// The folder holding data/ (body, rig, weights, clip, templates); by default the working
+    /// folder when its data/ has the body, else the installation's or the source tree's.
+    #[arg(long, default_value = ".", value_parser = super::root_path)]
     pub root: PathBuf,
 }
 
@@ -235,8 +236,9 @@ pub struct TrainArgs {
     /// Write every step's losses to this JSON file at the end.
     #[arg(long)]
     pub log: Option<PathBuf>,
-    /// The repository root holding data/ (templates, rig).
-    #[arg(long, default_value = ".", value_parser = super::bundled_path)]
+    /// The folder holding data/ (templates, rig); by default the working folder, else the one
+    /// of the installation or the source tree (whichever data/ has the bundled body).
+    #[arg(long, default_value = ".", value_parser = super::root_path)]
     pub root: PathBuf,
 }
 
@@ -373,8 +375,9 @@ pub struct EvalArgs {
     /// Draw these dataset samples into --png instead (comma-separated indices).
     #[arg(long, value_delimiter = ',')]
     pub samples: Vec<usize>,
-    /// The repository root holding data/ (templates, rig).
-    #[arg(long, default_value = ".", value_parser = super::bundled_path)]
+    /// The folder holding data/ (templates, rig); by default the working folder, else the one
+    /// of the installation or the source tree (whichever data/ has the bundled body).
+    #[arg(long, default_value = ".", value_parser = super::root_path)]
     pub root: PathBuf,
 }
 
@@ -516,8 +519,9 @@ pub struct PredictArgs {
     /// Output lines JSON (the form `darts fit --lines` reads), dataset frame.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// The repository root holding data/ (templates, rig).
-    #[arg(long, default_value = ".", value_parser = super::bundled_path)]
+    /// The folder holding data/ (templates, rig); by default the working folder, else the one
+    /// of the installation or the source tree (whichever data/ has the bundled body).
+    #[arg(long, default_value = ".", value_parser = super::root_path)]
     pub root: PathBuf,
 }
 
@@ -606,8 +610,9 @@ pub struct EvalReconstructArgs {
     /// Write the rows as JSON here too.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// The repository root holding data/ (templates, body, rig).
-    #[arg(long, default_value = ".", value_parser = super::bundled_path)]
+    /// The folder holding data/ (templates, body, rig); by default the working folder, else the
+    /// one of the installation or the source tree (whichever data/ has the bundled body).
+    #[arg(long, default_value = ".", value_parser = super::root_path)]
     pub root: PathBuf,
 }
 

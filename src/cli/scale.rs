@@ -81,8 +81,9 @@ pub struct DataArgs {
     /// Source frames `A..B` (half-open); default: the whole clip.
     #[arg(long, value_parser = parse_frame_range)]
     pub frames: Option<Range<usize>>,
-    /// The repository root holding data/ (body, rig, weights, clip, templates).
-    #[arg(long, default_value = ".")]
+    /// The folder holding data/ (body, rig, weights, clip, templates); by default the working
+    /// folder when its data/ has the body, else the installation's or the source tree's.
+    #[arg(long, default_value = ".", value_parser = super::root_path)]
     pub root: PathBuf,
     /// Output dataset (safetensors).
     #[arg(short, long)]

@@ -11,6 +11,9 @@
 
 use std::path::{Component, Path, PathBuf};
 
+/// The bundled body, relative to a data folder (the file that says a folder is one).
+pub const BODY_FILE: &str = "makehuman/body_apose.obj";
+
 /// The environment variable naming a data folder (the repository's `data/` or a copy of it).
 pub const DATA_ENV: &str = "DARTS_DATA";
 
