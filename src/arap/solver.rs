@@ -351,18 +351,14 @@ impl Arap {
                 vals[pos] = base + w / kappa;
             }
         }
-        // Each changed diagonal entry, by unknown (its column: the one whose range holds its
-        // position), with its change: from the weights the factor holds to the new ones.
-        let col_ptr = sys.lower.symbolic().col_ptr();
-        let changes = sys
-            .soft_diag
+        // Each changed diagonal entry, by unknown (a soft vertex's free index), with its change:
+        // from the weights the factor holds to the new ones.
+        let free_of = &sys.free_of;
+        let changes = weights
             .iter()
-            .zip(weights.iter().zip(&self.soft))
-            .filter(|(_, (&w, s))| w != s.1)
-            .map(|(&(pos, _), (&w, s))| {
-                let column = col_ptr.partition_point(|&p| p <= pos) - 1;
-                (column, (w - s.1) / kappa)
-            });
+            .zip(&self.soft)
+            .filter(|(&w, s)| w != s.1)
+            .map(|(&w, &(v, old))| (free_of[v.idx()] as usize, (w - old) / kappa));
         sys.factor.add_to_diagonal(&sys.lower, changes)?;
         sys.generation += 1;
         for (s, &w) in self.soft.iter_mut().zip(weights) {

@@ -283,10 +283,11 @@ impl Cholesky {
         if !updater.worth_updating(changes.clone()) {
             return self.refactor(lower);
         }
+        let mirror = self.points.simplicial_values_mut();
+        debug_assert_eq!(mirror.len(), self.values.len());
         for (i, d) in changes {
-            updater.add(sp, &mut self.values, i, d);
+            updater.add(sp, &mut self.values, mirror, i, d);
         }
-        self.points.fill(&self.symbolic, &self.values);
         Ok(())
     }
 

@@ -21,8 +21,6 @@ const FLOPS_PER_UPDATED_ENTRY: usize = 4;
 pub(crate) struct DiagonalUpdater {
     /// Elimination-tree parent of each column (`usize::MAX` at a root).
     parent: Vec<usize>,
-    /// Position of each column's diagonal entry in the factor's values.
-    diag: Vec<usize>,
     /// Entries of the columns on the path from each column to its root (its update's work).
     path_entries: Vec<usize>,
     /// `inv[i]`: the column of the matrix's unknown `i` in the factor (its elimination position).
@@ -37,8 +35,9 @@ pub(crate) struct DiagonalUpdater {
 
 impl DiagonalUpdater {
     /// The elimination tree and work estimates of `symbolic`, with `inv` its permutation's inverse
-    /// (`None` for the identity). `None` when a column has no stored diagonal (faer stores it
-    /// first; without it nothing is updated and every change refactors).
+    /// (`None` for the identity). `None` unless every column stores its diagonal first (faer's
+    /// layout, which the point solves' copy of the values then shares entry for entry; otherwise
+    /// nothing is updated and every change refactors).
     pub fn new(
         symbolic: &SymbolicSimplicialCholesky<usize>,
         inv: Option<&[usize]>,
@@ -46,11 +45,12 @@ impl DiagonalUpdater {
         let n = symbolic.nrows();
         let (cp, ri) = (symbolic.col_ptr(), symbolic.row_idx());
         let mut parent = vec![usize::MAX; n];
-        let mut diag = vec![0; n];
         let mut refactor_work = 0usize;
         for j in 0..n {
             let range = cp[j]..cp[j + 1];
-            diag[j] = range.clone().find(|&q| ri[q] == j)?;
+            if ri.get(cp[j]) != Some(&j) || range.is_empty() {
+                return None;
+            }
             parent[j] = ri[range.clone()]
                 .iter()
                 .copied()
@@ -70,7 +70,6 @@ impl DiagonalUpdater {
         }
         Some(Self {
             parent,
-            diag,
             path_entries,
             inv: inv.map_or_else(|| (0..n).collect(), <[usize]>::to_vec),
             w: vec![0.0; n],
@@ -81,8 +80,7 @@ impl DiagonalUpdater {
 
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
-        (self.parent.len() + self.diag.len() + self.path_entries.len() + self.inv.len())
-            * size_of::<usize>()
+        (self.parent.len() + self.path_entries.len() + self.inv.len()) * size_of::<usize>()
             + self.w.len() * size_of::<f64>()
     }
 
@@ -118,13 +116,15 @@ impl DiagonalUpdater {
             && self.since_refactor + count <= self.inv.len()
     }
 
-    /// Updates the factor's `values` (faer's simplicial layout, `symbolic`'s) from `L L^T = A` to
-    /// `L L^T = A + d e_i e_i^T` for unknown `i` and `d > 0` (`d <= 0` does nothing). O(entries on
-    /// the path from `i`'s column to its root); no allocation.
+    /// Updates the factor's `values` (faer's simplicial layout, `symbolic`'s, the diagonal first
+    /// in each column) from `L L^T = A` to `L L^T = A + d e_i e_i^T` for unknown `i` and `d > 0`
+    /// (`d <= 0` does nothing), writing each new entry into `mirror` too (the point solves' copy,
+    /// the same layout). O(entries on the path from `i`'s column to its root); no allocation.
     pub fn add(
         &mut self,
         symbolic: &SymbolicSimplicialCholesky<usize>,
         values: &mut [f64],
+        mirror: &mut [f64],
         i: usize,
         d: f64,
     ) {
@@ -138,16 +138,16 @@ impl DiagonalUpdater {
         while j != usize::MAX {
             let wj = std::mem::take(&mut w[j]);
             if wj != 0.0 {
-                let q = self.diag[j];
+                let q = cp[j];
                 let l = values[q];
                 let r = l.hypot(wj);
                 let (c, s) = (r / l, wj / l);
-                values[q] = r;
-                for q in (cp[j]..cp[j + 1]).filter(|&q| q != self.diag[j]) {
+                (values[q], mirror[q]) = (r, r);
+                for q in cp[j] + 1..cp[j + 1] {
                     let row = ri[q];
                     let lij = (values[q] + s * w[row]) / c;
                     w[row] = c * w[row] - s * lij;
-                    values[q] = lij;
+                    (values[q], mirror[q]) = (lij, lij);
                 }
             }
             j = self.parent[j];

@@ -104,6 +104,13 @@ impl PointSolver {
         }
     }
 
+    /// The copy of a simplicial factor's values the solves read (empty when supernodal): the
+    /// diagonal first in each column, then the other rows in faer's order, so faer's own layout
+    /// entry for entry when faer stores each column's diagonal first.
+    pub fn simplicial_values_mut(&mut self) -> &mut [f64] {
+        &mut self.val
+    }
+
     /// Solves `A X = B` in place, `b` one point per row; `values` the factor's (faer's layout).
     pub fn solve(&mut self, values: &[f64], b: &mut [Vec3]) {
         debug_assert_eq!(b.len(), self.work.len());

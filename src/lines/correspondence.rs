@@ -114,21 +114,19 @@ pub fn line_targets(template: &FeatureLine, target: &FeatureLine) -> Result<Vec<
     let curve = ArcCurve::new(target)?;
     let a = &template.points;
     let s = ArcCurve::new(template)?.params();
-    // The parameters swept in order, each lookup starting from the previous one's segment.
-    let place = |reversed: bool, phi: f64| -> Vec<Vec3> {
+    // The target's points at the template's parameters shifted by `phi` (reversed or not), swept
+    // in order, each lookup starting from the previous one's segment.
+    let (curve, s) = (&curve, &s);
+    let placed = move |reversed: bool, phi: f64| {
         let mut hint = 0;
         s.iter()
-            .map(|&sk| curve.at_near(if reversed { phi - sk } else { phi + sk }, &mut hint))
-            .collect()
+            .map(move |&sk| curve.at_near(if reversed { phi - sk } else { phi + sk }, &mut hint))
     };
+    let place = |reversed: bool, phi: f64| -> Vec<Vec3> { placed(reversed, phi).collect() };
     let cost = |reversed: bool, phi: f64| -> f64 {
-        let mut hint = 0;
-        s.iter()
+        placed(reversed, phi)
             .zip(a)
-            .map(|(&sk, ak)| {
-                let u = if reversed { phi - sk } else { phi + sk };
-                (ak - curve.at_near(u, &mut hint)).norm_squared()
-            })
+            .map(|(p, ak)| (ak - p).norm_squared())
             .sum()
     };
     if !template.closed {

@@ -158,22 +158,19 @@ impl FastUnet {
         };
         // Down: a1 = leaky(d1), a2..a4 = leaky(bn(d_k)), d5 (not activated).
         let mut size = h;
+        // Each activated down output is the next block's input and, later, a skip.
         let mut skips: Vec<(Vec<f32>, usize)> = Vec::with_capacity(4);
-        let mut input = x;
-        for (k, conv) in self.down.iter().enumerate() {
-            let mut y = conv.forward(&input, size);
+        for (k, conv) in self.down[..4].iter().enumerate() {
+            let mut y = conv.forward(skips.last().map_or(&x, |(a, _)| a), size);
             size /= 2;
-            if k == 4 {
-                input = y;
-                break;
-            }
             if k >= 1 {
                 affine(&mut y, &self.down_norm[k - 1]);
             }
             leaky(&mut y);
-            skips.push((y.clone(), conv.c_out));
-            input = y;
+            skips.push((y, conv.c_out));
         }
+        let mut input = self.down[4].forward(skips.last().map_or(&x, |(a, _)| a), size);
+        size /= 2;
         // Up: u_k = cat(bn(up_k(relu(u_{k-1}))), a_{5-k}); the last without norm or skip.
         let mut channels = self.down[4].c_out;
         for (k, conv) in self.up.iter().enumerate() {
