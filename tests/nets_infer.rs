@@ -14,7 +14,7 @@ use darts::math::Vec3;
 use darts::nets::scale::infer::{
     infer, infer_positions, write_inference, BodyFiles, PoseChoice, ScaleBody,
 };
-use darts::nets::scale::{Sampling, ScaleConfig, ScaleModel, ScaleNet};
+use darts::nets::scale::{Basis, Sampling, ScaleConfig, ScaleModel, ScaleNet};
 use darts::nets::{FrameConvention, NetsError, PatchSource, SampledScale, UvRaster};
 use darts::template::{Category, Template};
 
@@ -76,6 +76,129 @@ fn grid_sampling_gives_sixteen_points_per_patch_with_unit_normals_and_triangles(
     let seam = m.patches(&rest_positions()).unwrap();
     assert_eq!(seam.points.len(), k() * 16);
     assert_eq!(seam.triangles.len(), k() * 18);
+}
+
+#[test]
+fn the_surface_basis_starts_each_point_on_the_body_under_its_own_uv() {
+    // The same network with both bases, so the same residuals r: a pixel-basis point is
+    // `t_k + T_k r` (its pixel's point and frame), a surface-basis one `s + T_s r` with `s` the
+    // body point under its (p, q) in the pixel's UV square and `T_s` the frame of the face there.
+    let (pixel, path) = model();
+    let mut surface = ScaleModel::load(path, &body().layout).unwrap();
+    assert_eq!(
+        surface.basis,
+        Basis::Pixel,
+        "the file was saved with the pixel basis"
+    );
+    surface.basis = Basis::Surface;
+    let saved = temp_dir("surface").join("surface.safetensors");
+    surface.save(&saved, HashMap::new()).unwrap();
+    let mut surface = ScaleModel::load(&saved, &body().layout).unwrap();
+    assert_eq!(
+        surface.basis,
+        Basis::Surface,
+        "the basis is kept in the file"
+    );
+    let x = rest_positions();
+    let a = pixel.predict(&x, Sampling::Grid(4)).unwrap();
+    let b = surface.predict(&x, Sampling::Grid(4)).unwrap();
+    let base = pixel.raster.posmap(&x).unwrap().points;
+    let grid = darts::nets::regular_grid(4);
+    let pixel_frames =
+        darts::nets::pixel_frames(&pixel.raster, &x, FrameConvention::UnitEdges).unwrap();
+    let mut spread = Vec::new();
+    assert_eq!(base.len(), k());
+    for (k, pixel_point) in base.iter().enumerate() {
+        let places: Vec<_> = grid
+            .iter()
+            .map(|&pq| surface.raster.surface_point(k, pq))
+            .collect();
+        let faces: Vec<_> = places.iter().map(|p| p.0).collect();
+        let frames =
+            darts::nets::face_frames(&surface.raster, &x, &faces, FrameConvention::UnitEdges)
+                .unwrap();
+        let on_body: Vec<Vec3> = places
+            .iter()
+            .map(|&(face, bary)| {
+                let [i, j, l] = body().layout.triangles()[face.idx()];
+                x[i.idx()] * bary[0] + x[j.idx()] * bary[1] + x[l.idx()] * bary[2]
+            })
+            .collect();
+        let to_local = pixel_frames[k].try_inverse().unwrap();
+        for (m, t) in on_body.iter().enumerate() {
+            let i = 16 * k + m;
+            let r = to_local * (a.points.points[i] - pixel_point);
+            let expected = t + frames[m] * r;
+            assert!(
+                (b.points.points[i] - expected).norm() < 1e-6,
+                "patch {k} point {m}: {:?} vs {expected:?}",
+                b.points.points[i]
+            );
+        }
+        spread.push((on_body[0] - on_body[15]).norm());
+    }
+    // With the residual output zeroed, the untrained network predicts the basis itself: the
+    // undressed body's surface under the patches' grids.
+    surface.net.start_at_body().unwrap();
+    surface.refresh().unwrap();
+    let c = surface.predict(&x, Sampling::Grid(4)).unwrap();
+    for (i, (p, q)) in c.points.points.iter().zip(&b.points.points).enumerate() {
+        let (k, m) = (i / 16, i % 16);
+        let (face, bary) = surface.raster.surface_point(k, grid[m]);
+        let [u, v, w] = body().layout.triangles()[face.idx()];
+        let t = x[u.idx()] * bary[0] + x[v.idx()] * bary[1] + x[w.idx()] * bary[2];
+        assert!(
+            (p - t).norm() < 1e-12,
+            "point {i} is {:e} off the body",
+            (p - t).norm()
+        );
+        assert!(
+            (q - t).norm() > 0.0,
+            "the seeded residuals did move point {i}"
+        );
+        // Its normal is the body face's there: the frame's third axis.
+        let n = darts::nets::face_frames(&surface.raster, &x, &[face], FrameConvention::UnitEdges)
+            .unwrap()[0]
+            .column(2)
+            .into_owned();
+        assert!(
+            (c.points.normals[i] - n).norm() < 1e-6,
+            "normal of point {i}"
+        );
+    }
+    // Every sampling starts each point on the body under its own place: uniform (two counts,
+    // located once per model and reused) and adaptive (counts by area, located per point).
+    for sampling in [
+        Sampling::Uniform(1000),
+        Sampling::Uniform(1000),
+        Sampling::Adaptive(999),
+    ] {
+        let p = surface.predict(&x, sampling).unwrap();
+        let mut seen = vec![0usize; k()];
+        for i in 0..p.points.len() {
+            seen[p.patch_of_point[i] as usize] += 1;
+        }
+        let mut i = 0;
+        for (k, &count) in seen.iter().enumerate() {
+            for pq in darts::nets::patch_samples(count) {
+                let (face, bary) = surface.raster.surface_point(k, pq);
+                let [u, v, w] = body().layout.triangles()[face.idx()];
+                let t = x[u.idx()] * bary[0] + x[v.idx()] * bary[1] + x[w.idx()] * bary[2];
+                assert!(
+                    (p.points.points[i] - t).norm() < 1e-12,
+                    "{sampling:?} point {i}"
+                );
+                i += 1;
+            }
+        }
+        assert_eq!(i, p.points.len());
+    }
+    // A patch's basis spans about a pixel of the layout on the body: about 1 cm to 10 cm for
+    // the 32 x 32 map of a 1.7 m body (decimetres).
+    spread.sort_by(f64::total_cmp);
+    let median = spread[spread.len() / 2];
+    assert!((0.1..1.0).contains(&median), "median diagonal {median} dm");
+    assert!(Basis::from_name("corner").is_err());
 }
 
 #[test]

@@ -562,3 +562,148 @@ proptest! {
         prop_assert_eq!(adaptive_counts(&areas, total).unwrap(), counts, "deterministic");
     }
 }
+
+// ---------------------------------------------------------------- points inside a patch
+
+#[test]
+fn a_patch_point_at_its_centre_is_the_pixels_own_face_and_point() {
+    for r in [32, 64] {
+        let ras = raster(r);
+        for (k, px) in ras.pixels().iter().enumerate() {
+            assert_eq!(
+                ras.surface_point(k, [0.5, 0.5]),
+                (px.face, px.bary),
+                "{px:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn patch_uvs_run_down_the_rows_then_along_the_columns_over_the_pixel() {
+    let ras = raster(32);
+    let (k, px) = (100, ras.pixels()[100]);
+    let [u0, v0] = ras.patch_uv(k, [0.0, 0.0]);
+    let [u1, v1] = ras.patch_uv(k, [1.0, 1.0]);
+    assert_eq!([u0, v0], [px.col as f64 / 32.0, 1.0 - px.row as f64 / 32.0]);
+    assert_eq!(
+        [u1, v1],
+        [(px.col + 1) as f64 / 32.0, 1.0 - (px.row + 1) as f64 / 32.0]
+    );
+    // p moves down (v decreases) and leaves u alone; q moves along u.
+    let [u, v] = ras.patch_uv(k, [0.25, 0.0]);
+    assert_eq!((u, v), (u0, v0 - 0.25 / 32.0));
+    let [u, v] = ras.patch_uv(k, [0.0, 0.75]);
+    assert_eq!((u, v), (u0 + 0.75 / 32.0, v0));
+}
+
+/// The squared UV distance from `p` to the triangle `t` and whether `p` is inside, by brute force
+/// (the point is inside when it is on the same side of all three edges).
+fn uv_distance2(t: &[[f64; 2]; 3], p: [f64; 2]) -> f64 {
+    let cross = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
+        (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    };
+    let s = [
+        cross(t[0], t[1], p),
+        cross(t[1], t[2], p),
+        cross(t[2], t[0], p),
+    ];
+    let area = cross(t[0], t[1], t[2]);
+    if area != 0.0 && (s.iter().all(|&x| x >= 0.0) || s.iter().all(|&x| x <= 0.0)) {
+        return 0.0;
+    }
+    (0..3)
+        .map(|i| {
+            let (a, b) = (t[i], t[(i + 1) % 3]);
+            let d = [b[0] - a[0], b[1] - a[1]];
+            let l2 = d[0] * d[0] + d[1] * d[1];
+            let s = if l2 > 0.0 {
+                (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p[0] - a[0] - s * d[0]).powi(2) + (p[1] - a[1] - s * d[1]).powi(2)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn patch_points_are_found_in_their_uv_triangle_or_at_the_nearest_uv_point() {
+    // Every 7th patch at 32, at its corners, edge midpoints and an inner point: the located
+    // barycentrics give back the query's UV when a triangle holds it; otherwise the located
+    // point is as near as the nearest of all faces (brute force).
+    let ras = raster(32);
+    let tris = layout().corner_uvs();
+    let (mut inside, mut outside) = (0, 0);
+    for k in (0..ras.n_patches()).step_by(7) {
+        for pq in [
+            [0.0, 0.0],
+            [1.0, 1.0],
+            [0.0, 1.0],
+            [1.0, 0.0],
+            [0.5, 0.0],
+            [0.2, 0.7],
+        ] {
+            let uv = ras.patch_uv(k, pq);
+            let (face, bary) = ras.surface_point(k, pq);
+            assert!(bary.iter().all(|&b| (0.0..=1.0).contains(&b)));
+            assert!((bary.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            let t = layout().face_uv(face);
+            let at = [0, 1].map(|a| (0..3).map(|c| bary[c] * t[c][a]).sum::<f64>());
+            let got = (at[0] - uv[0]).powi(2) + (at[1] - uv[1]).powi(2);
+            let best = tris
+                .iter()
+                .map(|t| uv_distance2(t, uv))
+                .fold(f64::INFINITY, f64::min);
+            if best == 0.0 {
+                inside += 1;
+                assert!(got < 1e-24, "patch {k} {pq:?}: {got:e} off its own UV");
+                let first = tris
+                    .iter()
+                    .position(|t| uv_distance2(t, uv) == 0.0)
+                    .unwrap();
+                assert_eq!(
+                    face.idx(),
+                    first,
+                    "the lowest face holding patch {k} {pq:?}"
+                );
+            } else {
+                outside += 1;
+                assert!(
+                    (got.sqrt() - best.sqrt()).abs() < 1e-12,
+                    "patch {k} {pq:?}: {} vs nearest {}",
+                    got.sqrt(),
+                    best.sqrt()
+                );
+            }
+        }
+    }
+    // The pixel squares at the islands' borders reach past them: both cases are exercised.
+    assert!(
+        inside > 300 && outside > 20,
+        "{inside} inside, {outside} outside"
+    );
+}
+
+#[test]
+fn the_locator_takes_points_off_the_layout_to_its_nearest_uv_point() {
+    // The quad's layout covers [0.1, 0.9]^2; face 0 is (0, 1, 3), face 1 is (1, 2, 3).
+    let l = quad_layout(&format!("{QUAD_V}{QUAD_VT}f 1/1 2/2 3/3 4/4\n")).unwrap();
+    let at = UvLocator::new(&l);
+    let (f, b) = at.locate([0.0, 0.0]).unwrap();
+    assert_eq!((f.idx(), b), (0, [1.0, 0.0, 0.0]), "the corner (0.1, 0.1)");
+    let (f, b) = at.locate([0.5, 0.0]).unwrap();
+    assert_eq!(f.idx(), 0);
+    assert!((b[0] - 0.5).abs() < 1e-12 && (b[1] - 0.5).abs() < 1e-12 && b[2] == 0.0);
+    let (f, b) = at.locate([1.0, 0.5]).unwrap();
+    assert_eq!(f.idx(), 1, "the right edge belongs to face 1");
+    assert!(b[2] < 1e-12 && (b[0] - 0.5).abs() < 1e-12);
+    // Inside, the triangle that holds the point.
+    assert_eq!(at.locate([0.3, 0.3]).unwrap().0.idx(), 0);
+    assert_eq!(at.locate([0.7, 0.7]).unwrap().0.idx(), 1);
+    assert!(at.locate([f64::NAN, 0.5]).is_none());
+    assert!(
+        at.locate([1e300, -1e300]).is_some(),
+        "far points still land on the layout"
+    );
+}

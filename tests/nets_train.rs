@@ -6,10 +6,10 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 use darts::nets::scale::{
-    cloud_metrics, train, Sampling, ScaleConfig, ScaleModel, ScaleNet, TrainOptions,
+    cloud_metrics, train, Basis, Sampling, ScaleConfig, ScaleModel, ScaleNet, TrainOptions,
 };
 use darts::nets::{
-    build_dataset, sample_surface, DatasetOptions, FrameConvention, NetsError, ScaleDataset,
+    build_dataset, sample_surface, DatasetOptions, FrameConvention, NetsError, ScaleDataset, Split,
     UvLayout, UvRaster,
 };
 use darts::template::Category;
@@ -89,6 +89,84 @@ fn a_few_seeded_steps_lower_the_loss_and_repeat_exactly() {
     let lb = train(&mut b, dataset(), &options(12), None, None).unwrap();
     let totals = |l: &[darts::nets::scale::StepLoss]| l.iter().map(|s| s.total).collect::<Vec<_>>();
     assert_eq!(totals(&la), totals(&lb), "seeded training is deterministic");
+}
+
+#[test]
+fn started_at_the_body_the_surface_basis_begins_near_the_truth_and_training_goes_below_it() {
+    let mut pixel = small_model();
+    let lp = train(&mut pixel, dataset(), &options(1), None, None).unwrap();
+    let mut surface = small_model();
+    surface.basis = Basis::Surface;
+    surface.net.start_at_body().unwrap();
+    surface.refresh().unwrap();
+    let o = TrainOptions {
+        warmup_steps: 5,
+        final_learning_rate: 0.1,
+        ..options(24)
+    };
+    let ls = train(&mut surface, dataset(), &o, None, None).unwrap();
+    let chamfer = |s: &darts::nets::scale::StepLoss| s.s2m + s.m2s;
+    // The first step measures before any update: the body's own surface against a network's
+    // random residuals gathered at the pixels.
+    assert!(
+        chamfer(&ls[0]) < 0.1 * chamfer(&lp[0]),
+        "first step: surface {:e} vs pixel {:e}",
+        chamfer(&ls[0]),
+        chamfer(&lp[0])
+    );
+    let last = chamfer(&ls[ls.len() - 1]);
+    assert!(
+        last < 0.7 * chamfer(&ls[0]),
+        "{:e} -> {last:e}",
+        chamfer(&ls[0])
+    );
+}
+
+#[test]
+fn a_model_started_at_the_body_first_measures_each_training_frame_s_own_body() {
+    // Training frames 1 and 3 (not a prefix of the frames): the first step's loss comes before
+    // any update, from the surface basis of the body of the frame it is measured against, so its
+    // model-to-scan term is about the undressed body's of those frames (sampled densely here:
+    // 0.57 of it, the patch grids being spread as the UV layout is; each frame measured
+    // against another frame's body gives 1.75 of it).
+    let mut data = dataset().clone();
+    data.split = vec![Split::Test, Split::Train, Split::Test, Split::Train];
+    let mut m = small_model();
+    m.basis = Basis::Surface;
+    m.net.start_at_body().unwrap();
+    m.refresh().unwrap();
+    let first = train(&mut m, &data, &options(1), None, None).unwrap()[0];
+    let body_m2s = [1, 3]
+        .iter()
+        .map(|&i| {
+            let mesh = data.body_mesh(i).unwrap();
+            let sampled = sample_surface(&mesh, 4096, 3).unwrap();
+            cloud_metrics(&sampled, &data.truth[i], 0.1).unwrap().m2s
+        })
+        .sum::<f64>()
+        / 2.0;
+    assert!(
+        first.m2s < 1.2 * body_m2s && first.m2s > 0.25 * body_m2s,
+        "first step m2s {:e} vs the bodies' {body_m2s:e}",
+        first.m2s
+    );
+}
+
+#[test]
+fn a_checkpoint_of_the_other_basis_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("ckpt.safetensors");
+    let mut pixel = small_model();
+    train(&mut pixel, dataset(), &options(2), Some(&ckpt), None).unwrap();
+    let mut surface = small_model();
+    surface.basis = Basis::Surface;
+    match train(&mut surface, dataset(), &options(4), Some(&ckpt), None) {
+        Err(NetsError::BadFile { path, message }) => {
+            assert_eq!(path, ckpt);
+            assert!(message.contains("pixel basis"), "{message}");
+        }
+        other => panic!("expected a refusal, got {:?}", other.map(|l| l.len())),
+    }
 }
 
 #[test]
@@ -189,4 +267,33 @@ fn bad_training_options_are_refused_by_name() {
         model.predict(&nan_body, Sampling::Grid(4)),
         Err(NetsError::NonFinitePosition { .. })
     ));
+}
+
+#[test]
+fn the_learning_rate_warms_up_then_follows_a_half_cosine_to_its_final_fraction() {
+    let o = TrainOptions {
+        steps: 111,
+        learning_rate: 1e-3,
+        warmup_steps: 10,
+        final_learning_rate: 0.05,
+        ..TrainOptions::default()
+    };
+    let lr: Vec<f64> = (0..o.steps).map(|s| o.learning_rate_at(s)).collect();
+    assert!((lr[0] - 1e-4).abs() < 1e-18, "warmup starts at lr / warmup");
+    assert!((lr[9] - 1e-3).abs() < 1e-18 && (lr[10] - 1e-3).abs() < 1e-18);
+    assert!(
+        (lr[60] - 1e-3 * (0.05 + 0.95 * 0.5)).abs() < 1e-15,
+        "halfway"
+    );
+    assert!((lr[110] - 5e-5).abs() < 1e-15, "the last step");
+    assert!(lr[..10].windows(2).all(|w| w[0] < w[1]));
+    assert!(lr[10..].windows(2).all(|w| w[0] > w[1]));
+    // The defaults are S1.2's constant rate.
+    let d = TrainOptions::default();
+    assert!((0..d.steps).all(|s| d.learning_rate_at(s) == d.learning_rate));
+    let bad = TrainOptions {
+        final_learning_rate: 0.0,
+        ..TrainOptions::default()
+    };
+    assert!(matches!(bad.check(), Err(NetsError::Invalid(m)) if m.contains("final learning rate")));
 }

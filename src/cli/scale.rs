@@ -8,11 +8,9 @@ use std::path::PathBuf;
 use darts::anim::parse_frame_range;
 use darts::nets::scale::infer::{infer, write_inference, BodyFiles, PoseChoice, ScaleBody};
 use darts::nets::scale::{
-    evaluate, train, Sampling, ScaleConfig, ScaleModel, ScaleNet, StepLoss, TrainOptions,
+    evaluate, train, untrained_model, Basis, Sampling, ScaleModel, StepLoss, TrainOptions,
 };
-use darts::nets::{
-    build_dataset, DatasetOptions, FrameConvention, ScaleDataset, UvLayout, UvRaster,
-};
+use darts::nets::{build_dataset, DatasetOptions, ScaleDataset, UvLayout, UvRaster};
 use darts::template::Category;
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -209,6 +207,17 @@ pub struct TrainArgs {
     /// UV map resolution (a power of two, 32..=512).
     #[arg(long, default_value_t = 32)]
     pub resolution: usize,
+    /// Where a patch's points start: `surface` (each at the body point under its own (p, q) in
+    /// the pixel's UV square) or `pixel` (all at the pixel's body point, as the official code).
+    #[arg(long, default_value = "surface", value_parser = parse_basis)]
+    pub basis: Basis,
+    /// Steps of linear learning-rate warmup.
+    #[arg(long, default_value_t = 15)]
+    pub warmup: usize,
+    /// The last step's learning rate as a fraction of --lr (a half cosine after the warmup; 1
+    /// keeps it constant).
+    #[arg(long, default_value_t = 0.05)]
+    pub lr_end: f64,
     /// The body with its UV layout.
     #[arg(long, default_value = "data/makehuman/body_apose_uv.obj", value_parser = super::bundled_path)]
     pub uv: PathBuf,
@@ -240,6 +249,10 @@ pub struct EvalArgs {
     pub json: Option<PathBuf>,
 }
 
+fn parse_basis(s: &str) -> Result<Basis, String> {
+    Basis::from_name(s).map_err(|e| e.to_string())
+}
+
 fn layout(uv: &std::path::Path, body: &std::path::Path) -> darts::Result<UvLayout> {
     let body = darts::io::read_trimesh(body)?;
     Ok(UvLayout::from_obj(uv, &body)?)
@@ -248,13 +261,14 @@ fn layout(uv: &std::path::Path, body: &std::path::Path) -> darts::Result<UvLayou
 fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
     let data = ScaleDataset::load(&a.data)?;
     let raster = UvRaster::new(&layout(&a.uv, &a.body)?, a.resolution)?;
-    let net = ScaleNet::new(ScaleConfig::default(), a.init_seed)?;
-    let mut model = ScaleModel::new(net, raster, FrameConvention::UnitEdges, 0.1)?;
+    let mut model = untrained_model(raster, a.basis, a.init_seed)?;
     let options = TrainOptions {
         steps: a.steps,
         batch: a.batch,
         points_per_patch: a.points_per_patch,
         learning_rate: a.lr,
+        warmup_steps: a.warmup,
+        final_learning_rate: a.lr_end,
         seed: a.seed,
         ..TrainOptions::default()
     };

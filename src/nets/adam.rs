@@ -33,6 +33,11 @@ impl Adam {
         Ok(Self { lr, t: 0, moments })
     }
 
+    /// Sets the learning rate of the next steps (a schedule).
+    pub(crate) fn set_learning_rate(&mut self, lr: f64) {
+        self.lr = lr;
+    }
+
     pub(crate) fn step(
         &mut self,
         grads: &candle_core::backprop::GradStore,

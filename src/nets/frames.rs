@@ -44,6 +44,29 @@ fn face_axes(
     Ok((e1, e2, n.normalize()))
 }
 
+/// The frame of the convention on a face with axes `(e1, e2, n)` ([`face_axes`]), `scale` the
+/// official convention's normal length.
+fn frame_of(axes: &(Vec3, Vec3, Vec3), convention: FrameConvention, scale: f64) -> Matrix3<f64> {
+    let (e1, e2, n) = axes;
+    match convention {
+        FrameConvention::Official => Matrix3::from_columns(&[*e1, *e2, *n * scale]),
+        // e1 x e2 is n scaled by a positive factor, so normalize(e1 x e2) = n.
+        _ => Matrix3::from_columns(&[e1.normalize(), e2.normalize(), *n]),
+    }
+}
+
+/// The official convention's normal length: the mean over the valid pixels' faces of the mean of
+/// their two edge lengths (0 without pixels).
+fn official_scale(axes: &[(Vec3, Vec3, Vec3)]) -> f64 {
+    if axes.is_empty() {
+        return 0.0;
+    }
+    axes.iter()
+        .map(|(u, v, _)| 0.5 * (u.norm() + v.norm()))
+        .sum::<f64>()
+        / axes.len() as f64
+}
+
 /// One local frame per valid pixel of `raster` (in [`UvRaster::pixels`] order), for the body at
 /// `positions`.
 ///
@@ -56,33 +79,44 @@ pub fn pixel_frames(
     positions: &[Vec3],
     convention: FrameConvention,
 ) -> Result<Vec<Matrix3<f64>>, NetsError> {
+    let faces: Vec<FaceId> = raster.pixels().iter().map(|px| px.face).collect();
+    face_frames(raster, positions, &faces, convention)
+}
+
+/// The local frame of each of `faces` of the layout's body at `positions`, as a pixel on that
+/// face gets it ([`pixel_frames`]; the official convention's normal length is still the pixels'
+/// mean, so a face has one frame whichever pixel or point it is under).
+///
+/// # Errors
+///
+/// As [`pixel_frames`], [`NetsError::DegenerateFace`] naming the first degenerate face of the
+/// pixels or of `faces`.
+pub fn face_frames(
+    raster: &UvRaster,
+    positions: &[Vec3],
+    faces: &[FaceId],
+    convention: FrameConvention,
+) -> Result<Vec<Matrix3<f64>>, NetsError> {
     check_body_positions(positions, raster.n_vertices())?;
-    let axes = raster
-        .pixels()
-        .iter()
-        .map(|px| face_axes(raster, positions, px.face))
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(match convention {
-        FrameConvention::UnitEdges => axes
-            .iter()
-            .map(|(e1, e2, n)| {
-                let (e1, e2) = (e1.normalize(), e2.normalize());
-                // e1 x e2 is n scaled by a positive factor, so normalize(e1 x e2) = n.
-                Matrix3::from_columns(&[e1, e2, *n])
-            })
-            .collect(),
+    let scale = match convention {
         FrameConvention::Official => {
-            let s = if axes.is_empty() {
-                0.0
-            } else {
-                axes.iter()
-                    .map(|(u, v, _)| 0.5 * (u.norm() + v.norm()))
-                    .sum::<f64>()
-                    / axes.len() as f64
-            };
-            axes.iter()
-                .map(|(u, v, n)| Matrix3::from_columns(&[*u, *v, *n * s]))
-                .collect()
+            let pixels = raster
+                .pixels()
+                .iter()
+                .map(|px| face_axes(raster, positions, px.face))
+                .collect::<Result<Vec<_>, _>>()?;
+            official_scale(&pixels)
         }
-    })
+        _ => 0.0,
+    };
+    faces
+        .iter()
+        .map(|&f| {
+            Ok(frame_of(
+                &face_axes(raster, positions, f)?,
+                convention,
+                scale,
+            ))
+        })
+        .collect()
 }

@@ -18,6 +18,7 @@ pub mod scale;
 pub mod torch_file;
 mod upsample;
 mod uv_layout;
+mod uv_locator;
 
 pub use clothed::{is_covered, sample_clothed, sample_surface, CoverOptions, OrientedPoints};
 pub use clothed::{GARMENT_COLOR, SKIN_COLOR};
@@ -26,8 +27,9 @@ pub use dataset::{DatasetOptions, ScaleDataset, Split, DATASET_UNITS, GARMENT_SE
 pub use dataset::{BODY_PATH, LIBRARY_PATH, MOTION_PATH, RIG_PATH, TPOSE_PATH, WEIGHTS_PATH};
 pub use dataset_file::DATASET_FORMAT;
 pub use error::NetsError;
-pub use frames::{pixel_frames, FrameConvention};
+pub use frames::{face_frames, pixel_frames, FrameConvention};
 pub use patches::{PatchSource, Patches, SampledScale};
 pub use posmap::{PosMap, UvPixel, UvRaster, MAX_RESOLUTION, MIN_RESOLUTION};
 pub use upsample::{adaptive_counts, patch_areas, patch_samples, regular_grid};
 pub use uv_layout::{UvLayout, POSITION_TOLERANCE};
+pub use uv_locator::UvLocator;

@@ -12,6 +12,7 @@
 //! of the body with them. The network's per-patch coordinates ([`UvRaster::uv_coords`]) follow the
 //! official SCALE code instead: `(row, col) / (R - 1)`, row first.
 
+use super::uv_locator::UvLocator;
 use super::{NetsError, UvLayout};
 use crate::math::{first_non_finite, Vec3};
 use crate::mesh::{FaceId, VertexId};
@@ -53,6 +54,7 @@ pub struct UvRaster {
     pixels: Vec<UvPixel>,
     triangles: Vec<[VertexId; 3]>,
     n_vertices: usize,
+    locator: UvLocator,
 }
 
 /// Barycentric coordinates of `p` in the triangle `t`, or `None` when `p` is outside it or the
@@ -158,6 +160,7 @@ impl UvRaster {
             pixels,
             triangles: layout.triangles().to_vec(),
             n_vertices: layout.n_vertices(),
+            locator: UvLocator::new(layout),
         })
     }
 
@@ -206,6 +209,47 @@ impl UvRaster {
             .collect()
     }
 
+    /// The UV point at position `(p, q)` of patch `k`'s pixel square: `p` runs down the image rows
+    /// and `q` along the columns (row first, as [`UvRaster::uv_coords`]), `(0.5, 0.5)` is the pixel
+    /// centre and `[0, 1]^2` the whole pixel, so `u = (col + q) / R`, `v = 1 - (row + p) / R`.
+    ///
+    /// # Panics
+    ///
+    /// When `k` is not a valid pixel's index.
+    pub fn patch_uv(&self, k: usize, pq: [f32; 2]) -> [f64; 2] {
+        let px = &self.pixels[k];
+        let r = self.resolution as f64;
+        [
+            (px.col as f64 + f64::from(pq[1])) / r,
+            1.0 - (px.row as f64 + f64::from(pq[0])) / r,
+        ]
+    }
+
+    /// The body face and barycentric coordinates under position `pq` of patch `k` (see
+    /// [`UvRaster::patch_uv`]): the face whose UV triangle holds that point, as a pixel centre's
+    /// face is found, or where no triangle does (the square reaches past a UV island's border) the
+    /// nearest point of the layout in UV. At the centre it is the pixel's own face and point.
+    ///
+    /// # Panics
+    ///
+    /// When `k` is not a valid pixel's index.
+    pub fn surface_point(&self, k: usize, pq: [f32; 2]) -> (FaceId, [f64; 3]) {
+        let px = &self.pixels[k];
+        self.locator
+            .locate(self.patch_uv(k, pq))
+            .unwrap_or((px.face, px.bary))
+    }
+
+    /// The body point at `(face, bary)` for the body at `positions` (one per layout vertex).
+    ///
+    /// # Panics
+    ///
+    /// When `face` is not a layout face or `positions` is shorter than the layout's vertices.
+    pub fn interpolate(&self, positions: &[Vec3], (face, bary): (FaceId, [f64; 3])) -> Vec3 {
+        let [a, b, c] = self.triangles[face.idx()];
+        positions[a.idx()] * bary[0] + positions[b.idx()] * bary[1] + positions[c.idx()] * bary[2]
+    }
+
     /// The positional map of the body at `positions` (one per body vertex, as the layout's body).
     ///
     /// # Errors
@@ -220,10 +264,7 @@ impl UvRaster {
             .pixels
             .iter()
             .map(|px| {
-                let [a, b, c] = self.triangles[px.face.idx()];
-                let p = positions[a.idx()] * px.bary[0]
-                    + positions[b.idx()] * px.bary[1]
-                    + positions[c.idx()] * px.bary[2];
+                let p = self.interpolate(positions, (px.face, px.bary));
                 image[px.row * r + px.col] = [p.x as f32, p.y as f32, p.z as f32];
                 p
             })

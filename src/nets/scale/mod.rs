@@ -26,6 +26,8 @@ pub use model::{Decoder, ScaleConfig, ScaleNet, ScaleOutput, Unet};
 pub use params::{
     load_safetensors, safetensors_bytes, save_safetensors, NamedTensors, Params, Role,
 };
-pub use predictor::{convention_name, ModelInputs, PhaseTimes, Prediction, Sampling, ScaleModel};
-pub use predictor::{CONVENTION_KEY, RESOLUTION_KEY, UNITS_KEY};
-pub use train::{train, StepLoss, TrainOptions, RNG_KEY, STEP_KEY};
+pub use predictor::{
+    convention_name, Basis, ModelInputs, PhaseTimes, Prediction, Sampling, ScaleModel,
+};
+pub use predictor::{BASIS_KEY, CONVENTION_KEY, RESOLUTION_KEY, UNITS_KEY};
+pub use train::{train, untrained_model, StepLoss, TrainOptions, RNG_KEY, STEP_KEY};

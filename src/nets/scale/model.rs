@@ -384,6 +384,26 @@ pub struct ScaleNet {
 }
 
 impl ScaleNet {
+    /// Makes the untrained network predict the body itself: the residual head's last linear
+    /// (`map2Dto3D.conv8`) set to zero, so no point moves off its basis, and the normal head's
+    /// (`map2Dto3D.conv8_n`) to the constant local `(0, 0, 1)`, the frame's third axis, the
+    /// body triangle's normal. With [`Basis::Surface`](super::Basis::Surface) training then
+    /// starts from the undressed body instead of from residuals of tens of centimetres and random
+    /// normals. The other layers keep their initialization; the two set layers get their
+    /// gradients from the first step and the layers before them from the second.
+    ///
+    /// # Errors
+    /// [`NetsError::Tensor`] when a tensor cannot be set.
+    pub fn start_at_body(&self) -> Result<(), NetsError> {
+        let (res, nrm) = (&self.decoder.residual.out, &self.decoder.normal.out);
+        for v in [&res.weight, &res.bias, &nrm.weight] {
+            v.set(&v.as_tensor().zeros_like()?)?;
+        }
+        let up = Tensor::new(&[0f32, 0.0, 1.0], nrm.bias.device())?;
+        nrm.bias.set(&up.to_dtype(nrm.bias.dtype())?)?;
+        Ok(())
+    }
+
     /// A network with PyTorch's default initialization drawn from `seed` (uniform in
     /// `±1/sqrt(fan_in)`; batch norm at identity).
     ///

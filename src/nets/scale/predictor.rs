@@ -8,6 +8,7 @@
 
 use std::collections::HashMap;
 use std::path::Path;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use candle_core::{Device, Tensor};
@@ -17,9 +18,10 @@ use super::fast_unet::FastUnet;
 use super::model::ScaleNet;
 use super::params::load_safetensors;
 use crate::math::Vec3;
+use crate::mesh::FaceId;
 use crate::nets::{
-    adaptive_counts, patch_areas, patch_samples, pixel_frames, regular_grid, FrameConvention,
-    NetsError, OrientedPoints, UvLayout, UvRaster,
+    adaptive_counts, face_frames, patch_areas, patch_samples, pixel_frames, regular_grid,
+    FrameConvention, NetsError, OrientedPoints, UvLayout, UvRaster,
 };
 
 /// Metadata keys of a model file besides the network's config.
@@ -28,6 +30,49 @@ pub const RESOLUTION_KEY: &str = "darts.scale.resolution";
 pub const CONVENTION_KEY: &str = "darts.scale.frames";
 /// Metres per body unit key.
 pub const UNITS_KEY: &str = "darts.scale.meters_per_unit";
+/// Basis key (`pixel` or `surface`); a file without it has the pixel basis.
+pub const BASIS_KEY: &str = "darts.scale.basis";
+
+/// Where the points of a patch sit before their residuals move them (the basis points `t` of the
+/// SCALE paper's Eq. 5: `x = t + T r`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Basis {
+    /// Every point of patch `k` at its pixel's body point `t_k`, as the paper and the official
+    /// code: the decoder spreads the points over the patch itself. Official checkpoints use it.
+    #[default]
+    Pixel,
+    /// Each point at the body point under its own `(p, q)` in its pixel's UV square
+    /// ([`UvRaster::surface_point`]), in the frame of the body face there: the patch starts as
+    /// the piece of body surface it stands for, so a zero residual is the undressed body, a local
+    /// normal `(0, 0, 1)` the body's face normal, and the decoder learns the clothing's offset
+    /// from it (the per-point basis of SCALE's successor, POP).
+    Surface,
+}
+
+impl Basis {
+    /// The name in model files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Basis::Pixel => "pixel",
+            Basis::Surface => "surface",
+        }
+    }
+
+    /// The basis named `name` ([`Basis::name`]).
+    ///
+    /// # Errors
+    /// [`NetsError::Invalid`] for another name.
+    pub fn from_name(name: &str) -> Result<Self, NetsError> {
+        match name {
+            "pixel" => Ok(Basis::Pixel),
+            "surface" => Ok(Basis::Surface),
+            other => Err(NetsError::Invalid(format!(
+                "unknown basis `{other}` (pixel or surface)"
+            ))),
+        }
+    }
+}
 
 /// How many points each patch gets.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -97,6 +142,10 @@ pub struct ScaleModel {
     pub convention: FrameConvention,
     /// Metres per body unit (0.1 for decimetres).
     pub meters_per_unit: f64,
+    /// Where a patch's points start ([`Basis::Pixel`] unless set).
+    pub basis: Basis,
+    /// The surface points of every patch's samples, by count per patch, located on first use.
+    located: Mutex<HashMap<usize, SurfacePlaces>>,
     fast: FastDecoder,
     fast_unet: FastUnet,
 }
@@ -132,6 +181,8 @@ impl ScaleModel {
             raster,
             convention,
             meters_per_unit,
+            basis: Basis::Pixel,
+            located: Mutex::default(),
             fast,
             fast_unet,
         })
@@ -152,13 +203,15 @@ impl ScaleModel {
         self.fast_unet.forward(posmap)
     }
 
-    /// Re-folds the decoder and the UNet after the network's weights changed (training).
+    /// Re-folds the decoder and the UNet after the network's weights changed (training), and
+    /// forgets the grid's located surface points (call it after changing `raster` too).
     ///
     /// # Errors
     /// [`NetsError::Tensor`] when a tensor cannot be read.
     pub fn refresh(&mut self) -> Result<(), NetsError> {
         self.fast = FastDecoder::new(&self.net.decoder)?;
         self.fast_unet = FastUnet::new(&self.net.unet)?;
+        self.located = Mutex::default();
         Ok(())
     }
 
@@ -192,9 +245,15 @@ impl ScaleModel {
         let mpu: f64 = get(UNITS_KEY)?
             .parse()
             .map_err(|_| bad(format!("bad `{UNITS_KEY}`")))?;
+        let basis = match meta.get(BASIS_KEY) {
+            None => Basis::Pixel,
+            Some(name) => Basis::from_name(name).map_err(|e| bad(e.to_string()))?,
+        };
         let net = ScaleNet::from_tensors(tensors, None, path)?;
         let raster = UvRaster::new(layout, resolution)?;
-        Self::new(net, raster, convention, mpu)
+        let mut model = Self::new(net, raster, convention, mpu)?;
+        model.basis = basis;
+        Ok(model)
     }
 
     /// Saves the network with the raster's resolution, the convention, the units and `extra`.
@@ -218,6 +277,7 @@ impl ScaleModel {
             convention_name(self.convention).into(),
         );
         extra.insert(UNITS_KEY.into(), self.meters_per_unit.to_string());
+        extra.insert(BASIS_KEY.into(), self.basis.name().into());
         self.net.to_bytes(extra)
     }
 
@@ -249,12 +309,7 @@ impl ScaleModel {
         let pixels = Tensor::from_vec(flat, k, &dev)?;
         let uv: Vec<f32> = self.raster.uv_coords().into_iter().flatten().collect();
         let uv = Tensor::from_vec(uv, (k, 2), &dev)?;
-        // Frames in metres: the official frame's edges are lengths and scale with the units; the
-        // seed's unit frame does not.
-        let to_m = match self.convention {
-            FrameConvention::Official => self.meters_per_unit,
-            _ => 1.0,
-        };
+        let to_m = self.frame_units();
         let frames = pixel_frames(&self.raster, positions, self.convention)?
             .into_iter()
             .map(|t| t * to_m)
@@ -290,7 +345,7 @@ impl ScaleModel {
             Sampling::Grid(g) if g >= 1 => vec![g * g; k],
             Sampling::Uniform(total) | Sampling::Adaptive(total) if total >= 1 && k > 0 => {
                 if let Sampling::Adaptive(_) = sampling {
-                    let (first, _) = self.decode(&patch, &x, &vec![16; k], true)?;
+                    let (first, _) = self.decode(positions, &patch, &x, &vec![16; k], true)?;
                     adaptive_counts(&patch_areas(&first.points, 4)?, total)?
                 } else {
                     (0..k)
@@ -304,8 +359,13 @@ impl ScaleModel {
                 )))
             }
         };
-        let (decoded, patch_of_point) =
-            self.decode(&patch, &x, &counts, matches!(sampling, Sampling::Grid(_)))?;
+        let (decoded, patch_of_point) = self.decode(
+            positions,
+            &patch,
+            &x,
+            &counts,
+            matches!(sampling, Sampling::Grid(_)),
+        )?;
         let t3 = Instant::now();
         Ok(Prediction {
             points: decoded,
@@ -327,6 +387,7 @@ impl ScaleModel {
     /// each point.
     fn decode(
         &self,
+        positions: &[Vec3],
         patch: &Tensor,
         x: &ModelInputs,
         counts: &[usize],
@@ -355,6 +416,7 @@ impl ScaleModel {
             normals: nrm,
             colors: col,
         } = self.fast.forward(patch, &rows, &pq)?;
+        let bases = self.point_bases(positions, &x.base, (&rows, &pq, counts))?;
         let unit = 1.0 / self.meters_per_unit;
         let mut out = OrientedPoints {
             points: Vec::with_capacity(n),
@@ -362,7 +424,10 @@ impl ScaleModel {
             colors: Vec::with_capacity(n),
         };
         for (i, &k) in rows.iter().enumerate() {
-            let t = &x.frames[k as usize];
+            let t = bases
+                .frames
+                .as_ref()
+                .map_or(&x.frames[k as usize], |f| &f[i]);
             let r = Vec3::new(
                 f64::from(res[3 * i]),
                 f64::from(res[3 * i + 1]),
@@ -373,7 +438,7 @@ impl ScaleModel {
                 f64::from(nrm[3 * i + 1]),
                 f64::from(nrm[3 * i + 2]),
             );
-            out.points.push(x.base[k as usize] + t * r * unit);
+            out.points.push(bases.points[i] + t * r * unit);
             let normal = (t * nv).try_normalize(0.0).unwrap_or_else(Vec3::zeros);
             out.normals.push(normal);
             out.colors.push(match &col {
@@ -386,6 +451,94 @@ impl ScaleModel {
             });
         }
         Ok((out, rows))
+    }
+}
+
+/// The body face and barycentric coordinates of each sample of every patch, shared by predictions.
+type SurfacePlaces = Arc<Vec<(FaceId, [f64; 3])>>;
+
+/// Where each decoded point starts and the frame its residual and normal are in.
+struct PointBases {
+    /// Body units.
+    points: Vec<Vec3>,
+    /// Per point (the surface basis), or `None`: the pixels' frames ([`ModelInputs::frames`]).
+    frames: Option<Vec<nalgebra::Matrix3<f64>>>,
+}
+
+impl ScaleModel {
+    /// The basis of each decoded point, `rows[i]` its patch and `pq[i]` its place, patch after
+    /// patch with `counts[k]` points on patch `k` at [`patch_samples`]`(counts[k])`, for the body at
+    /// `positions` whose pixel points are `base`. When at most two counts occur (grid and uniform
+    /// sampling), the surface points of each count are located once per model.
+    fn point_bases(
+        &self,
+        positions: &[Vec3],
+        base: &[Vec3],
+        (rows, pq, counts): (&[u32], &[[f32; 2]], &[usize]),
+    ) -> Result<PointBases, NetsError> {
+        if self.basis == Basis::Pixel {
+            return Ok(PointBases {
+                points: rows.iter().map(|&k| base[k as usize]).collect(),
+                frames: None,
+            });
+        }
+        let distinct: std::collections::BTreeSet<usize> = counts.iter().copied().collect();
+        let places: Vec<(FaceId, [f64; 3])> = if distinct.len() <= 2 {
+            let tables: HashMap<usize, SurfacePlaces> =
+                distinct.into_iter().map(|c| (c, self.located(c))).collect();
+            counts
+                .iter()
+                .enumerate()
+                .flat_map(|(k, c)| tables[c][k * c..(k + 1) * c].iter().copied())
+                .collect()
+        } else {
+            rows.iter()
+                .zip(pq)
+                .map(|(&k, &s)| self.raster.surface_point(k as usize, s))
+                .collect()
+        };
+        let faces: Vec<FaceId> = places.iter().map(|&(f, _)| f).collect();
+        let to_m = self.frame_units();
+        let frames = face_frames(&self.raster, positions, &faces, self.convention)?
+            .into_iter()
+            .map(|t| t * to_m)
+            .collect();
+        Ok(PointBases {
+            points: places
+                .iter()
+                .map(|&at| self.raster.interpolate(positions, at))
+                .collect(),
+            frames: Some(frames),
+        })
+    }
+
+    /// The surface points of [`patch_samples`]`(count)` on every patch, patch after patch, located
+    /// on first use and kept.
+    fn located(&self, count: usize) -> SurfacePlaces {
+        // A poisoned lock only means another thread panicked while locating: the map holds
+        // complete entries only, so it is still sound to use.
+        let mut cache = self.located.lock().unwrap_or_else(|e| e.into_inner());
+        cache
+            .entry(count)
+            .or_insert_with(|| {
+                let samples = patch_samples(count);
+                Arc::new(
+                    (0..self.raster.n_patches())
+                        .flat_map(|k| samples.iter().map(move |&s| (k, s)))
+                        .map(|(k, s)| self.raster.surface_point(k, s))
+                        .collect(),
+                )
+            })
+            .clone()
+    }
+
+    /// The factor that makes the convention's frames metres: the official frame's edges are
+    /// lengths and scale with the units; the seed's unit frame does not.
+    pub(crate) fn frame_units(&self) -> f64 {
+        match self.convention {
+            FrameConvention::Official => self.meters_per_unit,
+            _ => 1.0,
+        }
     }
 }
 

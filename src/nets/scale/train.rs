@@ -1,7 +1,11 @@
 //! Training SCALE on a [`ScaleDataset`] (S1.2 scaled to a small CPU): Adam, the chamfer terms
 //! (`s2m`, point-to-plane `m2s`) and the residual regularizer from the start, the normal and
 //! color terms added once the points have roughly settled, seeded batches, and checkpoints that
-//! resume exactly (weights, running statistics, Adam's moments, the step and the generator).
+//! resume exactly (weights, running statistics, Adam's moments, the step and the generator). The
+//! learning rate is S1.2's constant by default; [`TrainOptions::warmup_steps`] and
+//! [`TrainOptions::final_learning_rate`] give it a linear warmup and a half-cosine decay, which a
+//! model started at the body ([`untrained_model`] with [`Basis::Surface`]) needs: millimetres
+//! matter there, and Adam's steps at a constant 3e-4 move the points by more.
 //!
 //! Loss (official code's weights; lengths in metres):
 //! `w_s2m s2m + w_m2s m2s + w_rgl mean |T r|^2 + w_normal L_n + w_color L_c`, with `L_n` the
@@ -17,11 +21,13 @@ use candle_core::{DType, Device, Tensor, D};
 
 use super::layers::normalize_last;
 use super::metrics::nearest;
+use super::model::{ScaleConfig, ScaleNet};
 use super::params::{load_safetensors, safetensors_bytes};
-use super::predictor::{ModelInputs, ScaleModel};
+use super::predictor::{Basis, ModelInputs, ScaleModel, BASIS_KEY};
 use crate::math::Vec3;
+use crate::mesh::FaceId;
 use crate::nets::adam::{adam_path, check_common_options, Adam};
-use crate::nets::{NetsError, ScaleDataset, Split};
+use crate::nets::{face_frames, FrameConvention, NetsError, ScaleDataset, Split, UvRaster};
 use crate::rng::SplitMix64;
 
 /// Options of [`train`].
@@ -35,6 +41,13 @@ pub struct TrainOptions {
     pub points_per_patch: usize,
     /// Adam's learning rate (S1.2: 3e-4).
     pub learning_rate: f64,
+    /// Steps over which the learning rate rises linearly from `learning_rate / warmup_steps` to
+    /// `learning_rate` (0: none). Adam's first steps move every weight by about the learning
+    /// rate whatever its gradient, which at 3e-4 throws the points centimetres off.
+    pub warmup_steps: usize,
+    /// The learning rate at the last step as a fraction of `learning_rate`: after the warmup it
+    /// follows a half cosine down to it (1: constant, as S1.2).
+    pub final_learning_rate: f64,
     /// Weight of `s2m` (m²).
     pub w_s2m: f64,
     /// Weight of `m2s` (m²).
@@ -61,6 +74,8 @@ impl Default for TrainOptions {
             batch: 4,
             points_per_patch: 4,
             learning_rate: 3e-4,
+            warmup_steps: 0,
+            final_learning_rate: 1.0,
             w_s2m: 1e4,
             w_m2s: 1e4,
             w_rgl: 1e2,
@@ -98,6 +113,12 @@ impl TrainOptions {
                 self.points_per_patch
             ));
         }
+        if !(self.final_learning_rate > 0.0 && self.final_learning_rate <= 1.0) {
+            return bad(format!(
+                "final learning rate fraction {} is not in (0, 1]",
+                self.final_learning_rate
+            ));
+        }
         if !(0.0..=1.0).contains(&self.late_terms_from) {
             return bad(format!(
                 "late_terms_from {} is not in [0, 1]",
@@ -105,6 +126,24 @@ impl TrainOptions {
             ));
         }
         Ok(())
+    }
+}
+
+impl TrainOptions {
+    /// The learning rate of step `step` (0-based) of the schedule: the warmup, then the half
+    /// cosine from `learning_rate` to `final_learning_rate * learning_rate` at the last step.
+    pub fn learning_rate_at(&self, step: usize) -> f64 {
+        let lr = self.learning_rate;
+        if step < self.warmup_steps {
+            return lr * (step + 1) as f64 / self.warmup_steps as f64;
+        }
+        let span = self.steps.saturating_sub(self.warmup_steps + 1);
+        if span == 0 {
+            return lr;
+        }
+        let t = (step - self.warmup_steps) as f64 / span as f64;
+        let end = self.final_learning_rate;
+        lr * (end + (1.0 - end) * 0.5 * (1.0 + (std::f64::consts::PI * t.min(1.0)).cos()))
     }
 }
 
@@ -132,6 +171,8 @@ struct Frame {
     truth_points: Tensor,
     truth_normals: Tensor,
     truth_colors: Tensor,
+    /// The frame's index in the dataset.
+    index: usize,
 }
 
 fn prepare(model: &ScaleModel, data: &ScaleDataset, k: usize) -> Result<Frame, NetsError> {
@@ -168,6 +209,7 @@ fn prepare(model: &ScaleModel, data: &ScaleDataset, k: usize) -> Result<Frame, N
         truth,
         truth_normals: flat3(&t.normals, 1.0)?,
         truth_colors: Tensor::from_vec(colors, (t.len(), 3), &dev)?,
+        index: k,
         inputs,
     })
 }
@@ -185,6 +227,28 @@ fn index_tensor(idx: &[usize]) -> Result<Tensor, NetsError> {
         idx.len(),
         &Device::Cpu,
     )?)
+}
+
+/// A model to train on the datasets of [`crate::nets::build_dataset`] (decimetres, the seed's unit
+/// frames): the default network sizes with PyTorch's initialization drawn from `init_seed`, on
+/// `raster`, with `basis`. With [`Basis::Surface`] the network starts by predicting the body
+/// itself, points and normals ([`ScaleNet::start_at_body`]), so training starts from the undressed
+/// body.
+///
+/// # Errors
+/// [`NetsError::Tensor`] when a tensor cannot be made.
+pub fn untrained_model(
+    raster: UvRaster,
+    basis: Basis,
+    init_seed: u64,
+) -> Result<ScaleModel, NetsError> {
+    let net = ScaleNet::new(ScaleConfig::default(), init_seed)?;
+    if basis == Basis::Surface {
+        net.start_at_body()?;
+    }
+    let mut model = ScaleModel::new(net, raster, FrameConvention::UnitEdges, 0.1)?;
+    model.basis = basis;
+    Ok(model)
 }
 
 /// Metadata key of a checkpoint's step.
@@ -232,6 +296,16 @@ pub fn train(
             path: path.to_path_buf(),
             message: format!("checkpoint metadata lacks a valid `{k}`"),
         };
+        let basis = meta.get(BASIS_KEY).map_or("pixel", String::as_str);
+        if basis != model.basis.name() {
+            return Err(NetsError::BadFile {
+                path: path.to_path_buf(),
+                message: format!(
+                    "the checkpoint was trained with the {basis} basis, this run asks for {}",
+                    model.basis.name()
+                ),
+            });
+        }
         start = meta
             .get(STEP_KEY)
             .and_then(|s| s.parse().ok())
@@ -249,12 +323,23 @@ pub fn train(
     let uv = frames[0].inputs.uv.clone();
     let mut losses = Vec::with_capacity(options.steps.saturating_sub(start));
     for step in start..options.steps {
+        adam.set_learning_rate(options.learning_rate_at(step));
         let late = step as f64 >= options.late_terms_from * options.steps as f64;
         let picks: Vec<usize> = (0..options.batch)
             .map(|_| rng.below(frames.len() as u64) as usize)
             .collect();
         let m = options.points_per_patch;
         let pq: Vec<f32> = (0..2 * m).map(|_| rng.unit() as f32).collect();
+        let raster = &model.raster;
+        let surface: Vec<_> = match model.basis {
+            Basis::Surface => (0..k)
+                .flat_map(|patch| {
+                    pq.chunks_exact(2)
+                        .map(move |c| raster.surface_point(patch, [c[0], c[1]]))
+                })
+                .collect(),
+            _ => Vec::new(),
+        };
         let pq = Tensor::from_vec(pq, (m, 2), &Device::Cpu)?;
         let posmap = Tensor::cat(
             &picks
@@ -265,13 +350,36 @@ pub fn train(
         )?;
         let out = model.net.forward(&posmap, &pixels, &uv, &pq, true)?;
         let b = picks.len();
-        let t = Tensor::cat(
-            &picks.iter().map(|&i| &frames[i].frames).collect::<Vec<_>>(),
-            0,
-        )?; // [B*K, 3, 3]
-        let tt = t.transpose(1, 2)?.contiguous()?;
+        let per_point = !surface.is_empty();
+        let tt = if per_point {
+            // Each point in the frame of its own face, [B*K*M, 3, 3], transposed.
+            let faces: Vec<FaceId> = surface.iter().map(|&(f, _)| f).collect();
+            let to_m = model.frame_units();
+            let mut all = Vec::with_capacity(b * k * m * 9);
+            for &i in &picks {
+                let body = &data.bodies[frames[i].index];
+                for t in face_frames(&model.raster, body, &faces, model.convention)? {
+                    let t = t * to_m;
+                    all.extend((0..3).flat_map(|r| (0..3).map(move |c| t[(c, r)] as f32)));
+                }
+            }
+            Tensor::from_vec(all, (b * k * m, 3, 3), &Device::Cpu)?
+        } else {
+            // [B*K, 3, 3]: the pixel's frame for all its points.
+            let t = Tensor::cat(
+                &picks.iter().map(|&i| &frames[i].frames).collect::<Vec<_>>(),
+                0,
+            )?;
+            t.transpose(1, 2)?.contiguous()?
+        };
         let local = |x: &Tensor| -> Result<Tensor, NetsError> {
-            Ok(x.reshape((b * k, m, 3))?.matmul(&tt)?)
+            Ok(if per_point {
+                x.reshape((b * k * m, 1, 3))?
+                    .matmul(&tt)?
+                    .reshape((b * k, m, 3))?
+            } else {
+                x.reshape((b * k, m, 3))?.matmul(&tt)?
+            })
         };
         let offsets = local(&out.residuals)?; // [B*K, M, 3], metres
         let normals = normalize_last(&local(&out.normals)?)?;
@@ -279,9 +387,22 @@ pub fn train(
         let mut loss = (offsets.sqr()?.mean_all()? * options.w_rgl)?;
         for (j, &i) in picks.iter().enumerate() {
             let f = &frames[i];
+            let basis = if surface.is_empty() {
+                f.base_m.unsqueeze(1)? // [K, 1, 3]: the pixel's point for all its points
+            } else {
+                let s = model.meters_per_unit;
+                let b: Vec<f32> = surface
+                    .iter()
+                    .flat_map(|&at| {
+                        let p = model.raster.interpolate(&data.bodies[f.index], at) * s;
+                        [p.x as f32, p.y as f32, p.z as f32]
+                    })
+                    .collect();
+                Tensor::from_vec(b, (k, m, 3), &Device::Cpu)?
+            };
             let pred = offsets
                 .narrow(0, j * k, k)?
-                .broadcast_add(&f.base_m.unsqueeze(1)?)?
+                .broadcast_add(&basis)?
                 .reshape((k * m, 3))?;
             let pred_n = normals.narrow(0, j * k, k)?.reshape((k * m, 3))?;
             let pred_v = to_points(&pred)?;

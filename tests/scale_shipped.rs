@@ -1,0 +1,46 @@
+//! The shipped SCALE model as its users meet it: on held-out frames of the clip (the dataset's
+//! test blocks, never trained on), rebuilt here the way `darts scale data` builds them, its
+//! prediction is nearer the clothed body than the undressed body is, on both of the papers'
+//! measures.
+#![cfg(feature = "nets")]
+
+use std::path::Path;
+
+use darts::nets::scale::infer::{BodyFiles, ScaleBody};
+use darts::nets::scale::{evaluate, ScaleModel};
+use darts::nets::{build_dataset, DatasetOptions, Split};
+use darts::template::Category;
+
+#[test]
+fn the_shipped_skirt_model_beats_the_undressed_body_on_held_out_frames() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let body = ScaleBody::load(&BodyFiles::bundled(root)).expect("bundled body");
+    let model = ScaleModel::load(&root.join("data/scale/skirt.safetensors"), &body.layout)
+        .expect("shipped model");
+    // Frames 552, 684 and 816: the first test block (552-816) of `darts scale data`'s split,
+    // sampled as it samples them (8,192 points, the default dataset options otherwise).
+    let options = DatasetOptions {
+        category: Category::Skirt,
+        frames: 552..817,
+        stride: 132,
+        points: 8192,
+        ..DatasetOptions::default()
+    };
+    let mut data = build_dataset(root, &options, None).expect("the held-out frames build");
+    assert_eq!(data.frames, vec![552, 684, 816]);
+    data.split = vec![Split::Test; 3];
+    let t = evaluate(&model, &data, 0, 1).unwrap();
+    eprintln!("{}", t.markdown());
+    assert!(
+        t.scale.chamfer < t.body.chamfer,
+        "Chamfer {:e} vs the body's {:e}",
+        t.scale.chamfer,
+        t.body.chamfer
+    );
+    assert!(
+        t.scale.normal < t.body.normal,
+        "normal difference {} vs the body's {}",
+        t.scale.normal,
+        t.body.normal
+    );
+}
