@@ -204,7 +204,7 @@ impl ScaleModel {
     }
 
     /// Re-folds the decoder and the UNet after the network's weights changed (training), and
-    /// forgets the grid's located surface points (call it after changing `raster` too).
+    /// forgets the located surface points of the patches (call it after changing `raster` too).
     ///
     /// # Errors
     /// [`NetsError::Tensor`] when a tensor cannot be read.
