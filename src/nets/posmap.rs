@@ -59,7 +59,7 @@ pub struct UvRaster {
 
 /// Barycentric coordinates of `p` in the triangle `t`, or `None` when `p` is outside it or the
 /// triangle has no area. Points on an edge are inside.
-fn barycentric(t: &[[f64; 2]; 3], p: [f64; 2]) -> Option<[f64; 3]> {
+pub(super) fn barycentric(t: &[[f64; 2]; 3], p: [f64; 2]) -> Option<[f64; 3]> {
     let cross = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
         (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
     };

@@ -6,6 +6,7 @@
 //! contains (off the charts, between islands) the nearest point of the nearest triangle in UV, so
 //! every query has an answer on the body.
 
+use super::posmap::barycentric;
 use super::UvLayout;
 use crate::mesh::FaceId;
 
@@ -23,24 +24,12 @@ pub struct UvLocator {
     faces: Vec<u32>,
 }
 
-fn cross(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
-    (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-}
-
 /// The barycentric coordinates of the point of triangle `t` nearest to `p` in the plane, and the
-/// squared distance to it (0 inside). Degenerate triangles are measured by their edges.
+/// squared distance to it (0 inside, as [`barycentric`] decides it). Degenerate triangles are
+/// measured by their edges.
 fn nearest_on_triangle(t: &[[f64; 2]; 3], p: [f64; 2]) -> ([f64; 3], f64) {
-    let area = cross(t[0], t[1], t[2]);
-    if area != 0.0 && area.is_finite() {
-        let l = [
-            cross(p, t[1], t[2]) / area,
-            cross(t[0], p, t[2]) / area,
-            cross(t[0], t[1], p) / area,
-        ];
-        if l.iter().all(|&x| x >= 0.0) {
-            let s = l[0] + l[1] + l[2];
-            return (l.map(|x| (x / s).min(1.0)), 0.0);
-        }
+    if let Some(l) = barycentric(t, p) {
+        return (l, 0.0);
     }
     let mut best = ([1.0, 0.0, 0.0], f64::INFINITY);
     for (i, j) in [(0, 1), (1, 2), (2, 0)] {

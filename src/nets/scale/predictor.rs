@@ -20,8 +20,8 @@ use super::params::load_safetensors;
 use crate::math::Vec3;
 use crate::mesh::FaceId;
 use crate::nets::{
-    adaptive_counts, face_frames, patch_areas, patch_samples, pixel_frames, regular_grid,
-    FrameConvention, NetsError, OrientedPoints, UvLayout, UvRaster,
+    adaptive_counts, face_frames, patch_areas, patch_samples, pixel_frames, FrameConvention,
+    NetsError, OrientedPoints, UvLayout, UvRaster,
 };
 
 /// Metadata keys of a model file besides the network's config.
@@ -345,7 +345,7 @@ impl ScaleModel {
             Sampling::Grid(g) if g >= 1 => vec![g * g; k],
             Sampling::Uniform(total) | Sampling::Adaptive(total) if total >= 1 && k > 0 => {
                 if let Sampling::Adaptive(_) = sampling {
-                    let (first, _) = self.decode(positions, &patch, &x, &vec![16; k], true)?;
+                    let (first, _) = self.decode(positions, &patch, &x, &vec![16; k])?;
                     adaptive_counts(&patch_areas(&first.points, 4)?, total)?
                 } else {
                     (0..k)
@@ -359,13 +359,7 @@ impl ScaleModel {
                 )))
             }
         };
-        let (decoded, patch_of_point) = self.decode(
-            positions,
-            &patch,
-            &x,
-            &counts,
-            matches!(sampling, Sampling::Grid(_)),
-        )?;
+        let (decoded, patch_of_point) = self.decode(positions, &patch, &x, &counts)?;
         let t3 = Instant::now();
         Ok(Prediction {
             points: decoded,
@@ -382,30 +376,22 @@ impl ScaleModel {
         })
     }
 
-    /// Decodes `counts[k]` points on patch `k` (a regular grid when `grid` and the count is a
-    /// square, else [`patch_samples`]) and moves them to body space; also returns the patch of
-    /// each point.
+    /// Decodes `counts[k]` points on patch `k` at [`patch_samples`]`(counts[k])` (the regular
+    /// grid for a square count) and moves them to body space; also returns the patch of each
+    /// point.
     fn decode(
         &self,
         positions: &[Vec3],
         patch: &Tensor,
         x: &ModelInputs,
         counts: &[usize],
-        grid: bool,
     ) -> Result<(OrientedPoints, Vec<u32>), NetsError> {
         let n: usize = counts.iter().sum();
         let mut rows = Vec::with_capacity(n);
         let mut pq = Vec::with_capacity(n);
         let mut cache: HashMap<usize, Vec<[f32; 2]>> = HashMap::new();
         for (k, &c) in counts.iter().enumerate() {
-            let samples = cache.entry(c).or_insert_with(|| {
-                let g = (c as f64).sqrt().round() as usize;
-                if grid && g * g == c {
-                    regular_grid(g)
-                } else {
-                    patch_samples(c)
-                }
-            });
+            let samples = cache.entry(c).or_insert_with(|| patch_samples(c));
             for s in samples.iter() {
                 rows.push(k as u32);
                 pq.push(*s);
