@@ -485,6 +485,105 @@ fn patch_areas_sum_the_grid_triangles() {
 }
 
 #[test]
+fn grid_triangles_across_two_labels_are_no_area_of_the_patch() {
+    let grid = regular_grid(4);
+    // One patch, the unit square: its left half (columns 0-1) on label 0, the rest on label 1.
+    let points: Vec<Vec3> = grid
+        .iter()
+        .map(|g| Vec3::new(g[1] as f64, g[0] as f64, 0.0))
+        .collect();
+    let one = vec![5u32; 16];
+    let split: Vec<u32> = (0..16).map(|i| u32::from(i % 4 >= 2)).collect();
+    let all = patch_areas(&points, 4).unwrap()[0];
+    assert_eq!(patch_areas_within_labels(&points, 4, &one).unwrap()[0], all);
+    // The grid has its end points (three columns of cells): the middle column joins the two
+    // labels, so two of three remain (f32 grid coordinates: 1e-6).
+    let got = patch_areas_within_labels(&points, 4, &split).unwrap()[0];
+    assert!((all - 1.0).abs() < 1e-6, "{all}");
+    assert!((got - 2.0 / 3.0).abs() < 1e-6, "{got} of {all}");
+    assert!(matches!(
+        patch_areas_within_labels(&points, 4, &one[..15]),
+        Err(NetsError::Shape { .. })
+    ));
+}
+
+#[test]
+fn charts_join_faces_across_edges_whose_uvs_agree() {
+    // The quad's two faces share the edge 1-3: one chart when its UVs agree on both sides...
+    let joined = UvLayout::from_corner_uvs(
+        vec![
+            [[0.1, 0.1], [0.9, 0.1], [0.1, 0.9]],
+            [[0.9, 0.1], [0.9, 0.9], [0.1, 0.9]],
+        ],
+        &quad(),
+    )
+    .unwrap();
+    assert_eq!(joined.charts(), vec![0, 0]);
+    // ... and two when the second face sits elsewhere in UV (a seam along 1-3).
+    let seam = UvLayout::from_corner_uvs(
+        vec![
+            [[0.1, 0.1], [0.4, 0.1], [0.1, 0.4]],
+            [[0.6, 0.6], [0.9, 0.9], [0.6, 0.9]],
+        ],
+        &quad(),
+    )
+    .unwrap();
+    assert_eq!(seam.charts(), vec![0, 1]);
+    let ras = UvRaster::new(&seam, 32).unwrap();
+    assert_eq!((ras.chart(FaceId(0)), ras.chart(FaceId(1))), (0, 1));
+}
+
+#[test]
+fn the_bundled_layout_is_a_few_charts_each_joined_across_its_shared_uv_edges() {
+    let charts = layout().charts();
+    assert_eq!(charts.len(), body().n_faces());
+    let n = *charts.iter().max().unwrap() as usize + 1;
+    assert!((2..200).contains(&n), "{n} charts");
+    // Numbered by their lowest face: the first face of each new chart comes in order.
+    let mut seen = 0;
+    for &c in &charts {
+        assert!(c as usize <= seen);
+        if c as usize == seen {
+            seen += 1;
+        }
+    }
+    // Every body edge whose two faces give its ends the same UVs joins one chart.
+    let tri = layout().triangles();
+    let uv = layout().corner_uvs();
+    type Side = (usize, [[f64; 2]; 2]);
+    let mut sides: std::collections::HashMap<(u32, u32), Vec<Side>> = Default::default();
+    for (f, t) in tri.iter().enumerate() {
+        for c in 0..3 {
+            let d = (c + 1) % 3;
+            let (a, b) = (t[c].0, t[d].0);
+            let ends = if a < b {
+                [uv[f][c], uv[f][d]]
+            } else {
+                [uv[f][d], uv[f][c]]
+            };
+            sides
+                .entry((a.min(b), a.max(b)))
+                .or_default()
+                .push((f, ends));
+        }
+    }
+    let (mut joined, mut seams) = (0, 0);
+    for faces in sides.values().filter(|s| s.len() == 2) {
+        let ((f, e), (g, h)) = (faces[0], faces[1]);
+        if e == h {
+            assert_eq!(charts[f], charts[g], "faces {f} and {g}");
+            joined += 1;
+        } else {
+            seams += 1;
+        }
+    }
+    assert!(
+        joined > 10 * seams && seams > 0,
+        "{joined} joined, {seams} seams"
+    );
+}
+
+#[test]
 fn adaptive_counts_refuse_bad_areas() {
     for (areas, index) in [
         (vec![1.0, f64::NAN], 1),

@@ -297,3 +297,68 @@ fn the_learning_rate_warms_up_then_follows_a_half_cosine_to_its_final_fraction()
     };
     assert!(matches!(bad.check(), Err(NetsError::Invalid(m)) if m.contains("final learning rate")));
 }
+
+/// Runs `darts scale train` for one step on the small dataset with `extra` options and reads
+/// back its loss curve (the CSV of `--losses`).
+fn one_cli_step(dir: &Path, name: &str, extra: &[&str]) -> Vec<Vec<f64>> {
+    let data = dir.join("data.safetensors");
+    if !data.exists() {
+        dataset().save(&data).unwrap();
+    }
+    let csv = dir.join(format!("{name}.csv"));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_darts"))
+        .current_dir(root())
+        .args(["scale", "train", "--steps", "1", "--batch", "1", "--data"])
+        .arg(&data)
+        .arg("--losses")
+        .arg(&csv)
+        .arg("-o")
+        .arg(dir.join(format!("{name}.safetensors")))
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("step,total,s2m,m2s,normal"));
+    lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+#[test]
+fn the_train_command_writes_its_loss_curve_and_weighs_the_normal_term_as_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let off = one_cli_step(dir.path(), "off", &["--late-from", "0", "--w-normal", "0"]);
+    let on = one_cli_step(dir.path(), "on", &["--late-from", "0", "--w-normal", "2"]);
+    let late = one_cli_step(dir.path(), "late", &["--late-from", "1", "--w-normal", "2"]);
+    let late_off = one_cli_step(
+        dir.path(),
+        "late-off",
+        &["--late-from", "1", "--w-normal", "0"],
+    );
+    for rows in [&off, &on, &late, &late_off] {
+        assert_eq!(rows.len(), 1, "one row per step");
+        assert_eq!(rows[0][0], 1.0);
+        assert!(rows[0].iter().all(|v| v.is_finite()), "{rows:?}");
+    }
+    // The same seeds give the same first step; only the normal term's weight differs.
+    let (normal, gap) = (on[0][4], on[0][1] - off[0][1]);
+    assert!(
+        normal > 0.01,
+        "a network started at the body still has a normal error"
+    );
+    assert!(
+        (gap - 2.0 * normal).abs() < 1e-4 * on[0][1],
+        "total {} - {} is not 2 x normal {normal}",
+        on[0][1],
+        off[0][1]
+    );
+    // Never on: neither the normal nor the color term counts, whatever the normal's weight.
+    assert_eq!(late[0][1], late_off[0][1]);
+    assert!(late[0][1] < off[0][1], "the color term is off too");
+}

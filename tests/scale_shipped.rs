@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use darts::nets::scale::infer::{BodyFiles, ScaleBody};
-use darts::nets::scale::{evaluate, ScaleModel};
+use darts::nets::scale::{evaluate, Sampling, ScaleModel};
 use darts::nets::{build_dataset, DatasetOptions, Split};
 use darts::template::Category;
 
@@ -29,18 +29,30 @@ fn the_shipped_skirt_model_beats_the_undressed_body_on_held_out_frames() {
     let mut data = build_dataset(root, &options, None).expect("the held-out frames build");
     assert_eq!(data.frames, vec![552, 684, 816]);
     data.split = vec![Split::Test; 3];
-    let t = evaluate(&model, &data, 0, 1).unwrap();
-    eprintln!("{}", t.markdown());
+    // The official 4 x 4 grid per patch on both measures, and the same count spread by patch
+    // area (S1.5) on Chamfer: this model's leg patches stretch 20-30 cm over the skirt, and its
+    // points between the trained samples of those patches are no smooth sheet, so their normals
+    // are not yet the body's equal there (see the README).
+    let k = model.raster.n_patches();
+    let [grid, adaptive] = [Sampling::Grid(4), Sampling::Adaptive(16 * k)].map(|sampling| {
+        let t = evaluate(&model, &data, 0, sampling, 1).unwrap();
+        eprintln!("{sampling:?}\n{}", t.markdown());
+        assert!(
+            t.scale.chamfer < t.body.chamfer,
+            "{sampling:?}: Chamfer {:e} vs the body's {:e}",
+            t.scale.chamfer,
+            t.body.chamfer
+        );
+        t
+    });
     assert!(
-        t.scale.chamfer < t.body.chamfer,
-        "Chamfer {:e} vs the body's {:e}",
-        t.scale.chamfer,
-        t.body.chamfer
-    );
-    assert!(
-        t.scale.normal < t.body.normal,
+        grid.scale.normal < grid.body.normal,
         "normal difference {} vs the body's {}",
-        t.scale.normal,
-        t.body.normal
+        grid.scale.normal,
+        grid.body.normal
+    );
+    assert_eq!(
+        adaptive.body.chamfer, grid.body.chamfer,
+        "one body baseline"
     );
 }

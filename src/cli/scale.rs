@@ -218,6 +218,15 @@ pub struct TrainArgs {
     /// keeps it constant).
     #[arg(long, default_value_t = 0.05)]
     pub lr_end: f64,
+    /// Weight of the normal term once it is on.
+    #[arg(long, default_value_t = TrainOptions::default().w_normal)]
+    pub w_normal: f64,
+    /// Fraction of the steps after which the normal and color terms are on (1: never).
+    #[arg(long, default_value_t = TrainOptions::default().late_terms_from)]
+    pub late_from: f64,
+    /// Also write every step's loss and terms here (CSV: step, total, s2m, m2s, normal).
+    #[arg(long)]
+    pub losses: Option<PathBuf>,
     /// The body with its UV layout.
     #[arg(long, default_value = "data/makehuman/body_apose_uv.obj", value_parser = super::bundled_path)]
     pub uv: PathBuf,
@@ -238,6 +247,9 @@ pub struct EvalArgs {
     /// At most this many test frames (spread evenly; 0 = all).
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
+    /// The model's points: grid:G per patch, uniform:N or adaptive:N in all.
+    #[arg(long, default_value = "grid:4", value_parser = parse_sampling)]
+    pub sampling: Sampling,
     /// The body with its UV layout.
     #[arg(long, default_value = "data/makehuman/body_apose_uv.obj", value_parser = super::bundled_path)]
     pub uv: PathBuf,
@@ -269,6 +281,8 @@ fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
         learning_rate: a.lr,
         warmup_steps: a.warmup,
         final_learning_rate: a.lr_end,
+        w_normal: a.w_normal,
+        late_terms_from: a.late_from,
         seed: a.seed,
         ..TrainOptions::default()
     };
@@ -290,6 +304,13 @@ fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
     };
     let losses = train(&mut model, &data, &options, Some(&a.output), Some(&tick))?;
     bar.finish();
+    if let Some(p) = &a.losses {
+        let mut text = String::from("step,total,s2m,m2s,normal\n");
+        for l in &losses {
+            text += &format!("{},{},{},{},{}\n", l.step, l.total, l.s2m, l.m2s, l.normal);
+        }
+        darts::io::atomic::write_atomic(p, |w| std::io::Write::write_all(w, text.as_bytes()))?;
+    }
     match (losses.first(), losses.last()) {
         (Some(f), Some(l)) => println!(
             "{}: steps {}..{}: loss {:.4} -> {:.4}; model in {}",
@@ -313,7 +334,7 @@ fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
 fn eval_cmd(a: &EvalArgs) -> darts::Result<()> {
     let data = ScaleDataset::load(&a.data)?;
     let model = ScaleModel::load(&a.weights, &layout(&a.uv, &a.body)?)?;
-    let table = evaluate(&model, &data, a.frames, 1)?;
+    let table = evaluate(&model, &data, a.frames, a.sampling, 1)?;
     print!("{}", table.markdown());
     println!("({} test frames: {:?})", table.frames.len(), table.frames);
     if let Some(p) = &a.json {

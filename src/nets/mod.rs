@@ -30,6 +30,8 @@ pub use error::NetsError;
 pub use frames::{face_frames, pixel_frames, FrameConvention};
 pub use patches::{PatchSource, Patches, SampledScale};
 pub use posmap::{PosMap, UvPixel, UvRaster, MAX_RESOLUTION, MIN_RESOLUTION};
-pub use upsample::{adaptive_counts, patch_areas, patch_samples, regular_grid};
+pub use upsample::{
+    adaptive_counts, patch_areas, patch_areas_within_labels, patch_samples, regular_grid,
+};
 pub use uv_layout::{UvLayout, POSITION_TOLERANCE};
 pub use uv_locator::UvLocator;

@@ -55,6 +55,7 @@ pub struct UvRaster {
     triangles: Vec<[VertexId; 3]>,
     n_vertices: usize,
     locator: UvLocator,
+    face_chart: Vec<u32>,
 }
 
 /// Barycentric coordinates of `p` in the triangle `t`, or `None` when `p` is outside it or the
@@ -161,7 +162,17 @@ impl UvRaster {
             triangles: layout.triangles().to_vec(),
             n_vertices: layout.n_vertices(),
             locator: UvLocator::new(layout),
+            face_chart: layout.charts(),
         })
+    }
+
+    /// The chart (UV island, [`UvLayout::charts`]) of `face`.
+    ///
+    /// # Panics
+    ///
+    /// When `face` is not a face of the layout's body.
+    pub fn chart(&self, face: FaceId) -> u32 {
+        self.face_chart[face.idx()]
     }
 
     /// The image side `R`.

@@ -29,6 +29,34 @@ pub fn regular_grid(g: usize) -> Vec<[f32; 2]> {
 /// [`NetsError::Invalid`] when `grid < 2` or a point has a NaN or infinite coordinate;
 /// [`NetsError::Shape`] when `points` is not a whole number of patches.
 pub fn patch_areas(points: &[Vec3], grid: usize) -> Result<Vec<f64>, NetsError> {
+    areas_of(points, grid, None)
+}
+
+/// [`patch_areas`] counting only the grid triangles whose three corners carry the same label
+/// in `labels` (one per point): with points that start on the body under their own UV, a label is
+/// the chart of the face under the point ([`crate::nets::UvRaster::chart`]), and a triangle
+/// whose corners sit on two charts spans a seam of the layout, joining distant places of the body,
+/// so its area is no area of the patch.
+///
+/// # Errors
+///
+/// Those of [`patch_areas`]; [`NetsError::Shape`] when `labels` is not one per point.
+pub fn patch_areas_within_labels(
+    points: &[Vec3],
+    grid: usize,
+    labels: &[u32],
+) -> Result<Vec<f64>, NetsError> {
+    if labels.len() != points.len() {
+        return Err(NetsError::Shape {
+            what: "point labels (one per patch point)".into(),
+            expected: vec![points.len()],
+            got: vec![labels.len()],
+        });
+    }
+    areas_of(points, grid, Some(labels))
+}
+
+fn areas_of(points: &[Vec3], grid: usize, labels: Option<&[u32]>) -> Result<Vec<f64>, NetsError> {
     if grid < 2 {
         return Err(NetsError::Invalid(format!(
             "patch grid {grid}: at least 2 x 2 points are needed for an area"
@@ -49,11 +77,23 @@ pub fn patch_areas(points: &[Vec3], grid: usize) -> Result<Vec<f64>, NetsError> 
             "patch point {i} has a non-finite coordinate on axis {axis}"
         )));
     }
-    let tri = |a: &Vec3, b: &Vec3, c: &Vec3| 0.5 * (b - a).cross(&(c - a)).norm();
     Ok(points
         .chunks_exact(per)
-        .map(|patch| {
-            let at = |i: usize, j: usize| &patch[i * grid + j];
+        .enumerate()
+        .map(|(k, patch)| {
+            let at = |i: usize, j: usize| i * grid + j;
+            let tri = |a: usize, b: usize, c: usize| {
+                let same = labels.is_none_or(|l| {
+                    let l = &l[k * per..(k + 1) * per];
+                    l[a] == l[b] && l[b] == l[c]
+                });
+                let (a, b, c) = (&patch[a], &patch[b], &patch[c]);
+                if same {
+                    0.5 * (b - a).cross(&(c - a)).norm()
+                } else {
+                    0.0
+                }
+            };
             let mut area = 0.0;
             for i in 0..grid - 1 {
                 for j in 0..grid - 1 {

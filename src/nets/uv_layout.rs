@@ -131,6 +131,60 @@ impl UvLayout {
     pub fn triangles(&self) -> &[[VertexId; 3]] {
         &self.triangles
     }
+
+    /// The chart (UV island) of every face, in face order: two faces are in one chart when a
+    /// chain of faces joins them, each sharing a body edge with the next whose two ends have the
+    /// same UVs on both sides. Charts are numbered by their lowest face, from 0. Across a chart's
+    /// border the UV square of a patch maps to distant places of the body. O(F log F).
+    pub fn charts(&self) -> Vec<u32> {
+        let n = self.triangles.len();
+        let mut parent: Vec<usize> = (0..n).collect();
+        fn root(parent: &mut [usize], mut i: usize) -> usize {
+            while parent[i] != i {
+                parent[i] = parent[parent[i]];
+                i = parent[i];
+            }
+            i
+        }
+        // Each undirected edge's first face and the UVs of its two ends there.
+        type EdgeSide = (usize, [[f64; 2]; 2]);
+        let mut first: HashMap<(u32, u32), EdgeSide> = HashMap::new();
+        for (f, t) in self.triangles.iter().enumerate() {
+            for c in 0..3 {
+                let (a, b) = (c, (c + 1) % 3);
+                let (va, vb) = (t[a].0, t[b].0);
+                // The edge's ends in a fixed order, so both sides compare like with like.
+                let (key, uv) = if va < vb {
+                    ((va, vb), [self.corner_uv[f][a], self.corner_uv[f][b]])
+                } else {
+                    ((vb, va), [self.corner_uv[f][b], self.corner_uv[f][a]])
+                };
+                match first.get(&key) {
+                    Some(&(g, other)) if other == uv => {
+                        let (rf, rg) = (root(&mut parent, f), root(&mut parent, g));
+                        // The lower root wins, so a chart's root is its lowest face.
+                        parent[rf.max(rg)] = rf.min(rg);
+                    }
+                    Some(_) => {}
+                    None => {
+                        first.insert(key, (f, uv));
+                    }
+                }
+            }
+        }
+        let mut label = vec![u32::MAX; n];
+        let mut next = 0u32;
+        let mut out = Vec::with_capacity(n);
+        for f in 0..n {
+            let r = root(&mut parent, f);
+            if label[r] == u32::MAX {
+                label[r] = next;
+                next += 1;
+            }
+            out.push(label[r]);
+        }
+        out
+    }
 }
 
 /// The file's vertices are the body's: same count, positions within the tolerance.

@@ -45,7 +45,7 @@ impl EvalTable {
 }
 
 /// Measures `model` on the test frames of `data` (at most `max_frames` of them, spread evenly;
-/// 0 = all); the body baseline is sampled with `seed`.
+/// 0 = all), its points drawn by `sampling`; the body baseline is sampled with `seed`.
 ///
 /// # Errors
 /// [`NetsError::Invalid`] when the dataset has no test frame; the errors of
@@ -54,6 +54,7 @@ pub fn evaluate(
     model: &ScaleModel,
     data: &ScaleDataset,
     max_frames: usize,
+    sampling: Sampling,
     seed: u64,
 ) -> Result<EvalTable, NetsError> {
     let mut test = data.indices(Split::Test);
@@ -70,7 +71,7 @@ pub fn evaluate(
     let (mut s, mut b, mut k) = (Vec::new(), Vec::new(), Vec::new());
     for &i in &test {
         let truth = &data.truth[i];
-        let p = model.predict(&data.bodies[i], Sampling::Grid(4))?;
+        let p = model.predict(&data.bodies[i], sampling)?;
         s.push(cloud_metrics(&p.points, truth, mpu)?);
         let mesh = data
             .body_mesh(i)

@@ -20,8 +20,8 @@ use super::params::load_safetensors;
 use crate::math::Vec3;
 use crate::mesh::FaceId;
 use crate::nets::{
-    adaptive_counts, face_frames, patch_areas, patch_samples, pixel_frames, FrameConvention,
-    NetsError, OrientedPoints, UvLayout, UvRaster,
+    adaptive_counts, face_frames, patch_areas, patch_areas_within_labels, patch_samples,
+    pixel_frames, FrameConvention, NetsError, OrientedPoints, UvLayout, UvRaster,
 };
 
 /// Metadata keys of a model file besides the network's config.
@@ -346,7 +346,20 @@ impl ScaleModel {
             Sampling::Uniform(total) | Sampling::Adaptive(total) if total >= 1 && k > 0 => {
                 if let Sampling::Adaptive(_) = sampling {
                     let (first, _) = self.decode(positions, &patch, &x, &vec![16; k])?;
-                    adaptive_counts(&patch_areas(&first.points, 4)?, total)?
+                    let areas = match self.basis {
+                        Basis::Pixel => patch_areas(&first.points, 4)?,
+                        // A grid cell across a seam of the layout joins distant places of the
+                        // body: only cells within one chart are the patch's.
+                        Basis::Surface => {
+                            let charts: Vec<u32> = self
+                                .located(16)
+                                .iter()
+                                .map(|&(f, _)| self.raster.chart(f))
+                                .collect();
+                            patch_areas_within_labels(&first.points, 4, &charts)?
+                        }
+                    };
+                    adaptive_counts(&areas, total)?
                 } else {
                     (0..k)
                         .map(|i| total / k + usize::from(i < total % k))
