@@ -362,3 +362,35 @@ fn the_train_command_writes_its_loss_curve_and_weighs_the_normal_term_as_asked()
     assert_eq!(late[0][1], late_off[0][1]);
     assert!(late[0][1] < off[0][1], "the color term is off too");
 }
+
+#[test]
+fn the_tangential_term_weighs_the_residual_s_part_in_the_face_plane() {
+    // One step of a random network in both bases: the first step's total is measured before any
+    // update, so the totals differ by the weighted term alone.
+    for basis in [Basis::Pixel, Basis::Surface] {
+        let first_total = |w_rgl: f64, w_tangent: f64| {
+            let mut m = small_model();
+            m.basis = basis;
+            m.refresh().unwrap();
+            let o = TrainOptions {
+                w_rgl,
+                w_tangent,
+                ..options(1)
+            };
+            train(&mut m, dataset(), &o, None, None).unwrap()[0].total
+        };
+        let none = first_total(0.0, 0.0);
+        let whole = first_total(1e2, 0.0) - none;
+        let tangent = first_total(0.0, 1e2) - none;
+        let tangent2 = first_total(0.0, 2e2) - none;
+        // |T r|^2 = |T (x, y, 0)|^2 + |T (0, 0, z)|^2: the normal is orthogonal to the plane.
+        assert!(
+            tangent > 0.0 && tangent < whole,
+            "{basis:?}: tangential {tangent:e}, whole {whole:e}"
+        );
+        assert!(
+            (tangent2 - 2.0 * tangent).abs() < 1e-3 * tangent2,
+            "{basis:?}: linear in its weight ({tangent:e}, {tangent2:e})"
+        );
+    }
+}

@@ -218,6 +218,13 @@ pub struct TrainArgs {
     /// keeps it constant).
     #[arg(long, default_value_t = 0.05)]
     pub lr_end: f64,
+    /// Weight of the residual length term `|T r|^2` (m²).
+    #[arg(long, default_value_t = TrainOptions::default().w_rgl)]
+    pub w_rgl: f64,
+    /// Weight of the residual's tangential part `|T (x, y, 0)|^2` (m²): restrains points from
+    /// sliding along the surface, which the point-to-plane m2s does not.
+    #[arg(long, default_value_t = TrainOptions::default().w_tangent)]
+    pub w_tangent: f64,
     /// Weight of the normal term once it is on.
     #[arg(long, default_value_t = TrainOptions::default().w_normal)]
     pub w_normal: f64,
@@ -281,6 +288,8 @@ fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
         learning_rate: a.lr,
         warmup_steps: a.warmup,
         final_learning_rate: a.lr_end,
+        w_rgl: a.w_rgl,
+        w_tangent: a.w_tangent,
         w_normal: a.w_normal,
         late_terms_from: a.late_from,
         seed: a.seed,

@@ -8,7 +8,11 @@
 //! matter there, and Adam's steps at a constant 3e-4 move the points by more.
 //!
 //! Loss (official code's weights; lengths in metres):
-//! `w_s2m s2m + w_m2s m2s + w_rgl mean |T r|^2 + w_normal L_n + w_color L_c`, with `L_n` the
+//! `w_s2m s2m + w_m2s m2s + w_rgl mean |T r|^2 + w_tangent mean |T r_t|^2 + w_normal L_n +
+//! w_color L_c`, with `r_t` the residual's tangential part (its local `x, y`: in either frame
+//! convention `T (x, y, 0)` lies in the face's plane and `T (0, 0, z)` along its normal; darts'
+//! addition, 0 by default, for the surface basis, where the point-to-plane `m2s` leaves a point free
+//! to slide along the surface), `L_n` the
 //! mean absolute difference between each predicted unit normal and its nearest ground-truth
 //! point's normal, `L_c` the same for colors. Each step draws `points_per_patch` `(p, q)` in
 //! `[0, 1]^2`, shared by the patches of the step (the decoder is continuous in `(p, q)`, so the
@@ -54,6 +58,9 @@ pub struct TrainOptions {
     pub w_m2s: f64,
     /// Weight of the residual length term (m²).
     pub w_rgl: f64,
+    /// Weight of the tangential residual term (m²; 0 in S1.2).
+    #[serde(default)]
+    pub w_tangent: f64,
     /// Weight of the normal term once it is on.
     pub w_normal: f64,
     /// Weight of the color term once it is on.
@@ -79,6 +86,7 @@ impl Default for TrainOptions {
             w_s2m: 1e4,
             w_m2s: 1e4,
             w_rgl: 1e2,
+            w_tangent: 0.0,
             w_normal: 1.0,
             w_color: 1.0,
             late_terms_from: 0.25,
@@ -102,6 +110,7 @@ impl TrainOptions {
                 ("w_s2m", self.w_s2m),
                 ("w_m2s", self.w_m2s),
                 ("w_rgl", self.w_rgl),
+                ("w_tangent", self.w_tangent),
                 ("w_normal", self.w_normal),
                 ("w_color", self.w_color),
             ],
@@ -385,6 +394,12 @@ pub fn train(
         let normals = normalize_last(&local(&out.normals)?)?;
         let mut terms = [0f64; 3];
         let mut loss = (offsets.sqr()?.mean_all()? * options.w_rgl)?;
+        if options.w_tangent > 0.0 {
+            let plane = Tensor::from_vec(vec![1f32, 1.0, 0.0], (1, 3), &Device::Cpu)?;
+            let in_plane = out.residuals.reshape(((), 3))?.broadcast_mul(&plane)?;
+            let tangent = local(&in_plane)?;
+            loss = (loss + (tangent.sqr()?.mean_all()? * options.w_tangent)?)?;
+        }
         for (j, &i) in picks.iter().enumerate() {
             let f = &frames[i];
             let basis = if surface.is_empty() {
