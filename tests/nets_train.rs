@@ -2,8 +2,12 @@
 //! and resume from a checkpoint to the same losses as an uninterrupted run; the trained model's
 //! evaluation measures; bad options are refused by name.
 
+mod common;
+
 use std::path::Path;
 use std::sync::OnceLock;
+
+use common::{cli_args, darts_cli};
 
 use darts::nets::scale::{
     cloud_metrics, train, Basis, Sampling, ScaleConfig, ScaleModel, ScaleNet, TrainOptions,
@@ -306,22 +310,13 @@ fn one_cli_step(dir: &Path, name: &str, extra: &[&str]) -> Vec<Vec<f64>> {
         dataset().save(&data).unwrap();
     }
     let csv = dir.join(format!("{name}.csv"));
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_darts"))
-        .current_dir(root())
-        .args(["scale", "train", "--steps", "1", "--batch", "1", "--data"])
-        .arg(&data)
-        .arg("--losses")
-        .arg(&csv)
-        .arg("-o")
-        .arg(dir.join(format!("{name}.safetensors")))
-        .args(extra)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (model, steps) = (dir.join(format!("{name}.safetensors")), "1");
+    let mut args =
+        cli_args!["scale", "train", "--steps", steps, "--batch", "1", "--data", data].to_vec();
+    args.extend(cli_args!["--losses", csv, "-o", model]);
+    args.extend(extra.iter().map(std::ffi::OsStr::new));
+    let (ok, err) = darts_cli(&args);
+    assert!(ok, "{err}");
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("step,total,s2m,m2s,normal"));
