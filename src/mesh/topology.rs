@@ -55,9 +55,13 @@ impl Components {
     }
 }
 
-/// Labels the connected components by union-find over the edges. O(E α(V)).
-pub fn connected_components(mesh: &HalfedgeMesh) -> Components {
-    let n = mesh.n_vertices();
+/// Labels the classes of `0..n` that the pairs join, by union-find: each element's class,
+/// `0..count`, numbered by their smallest element, and `count`. O(P α(n)).
+///
+/// # Panics
+///
+/// When a pair holds an element not below `n`.
+pub fn union_labels(n: usize, pairs: impl IntoIterator<Item = (u32, u32)>) -> (Vec<u32>, usize) {
     let mut parent: Vec<u32> = (0..n as u32).collect();
     fn find(parent: &mut [u32], mut x: u32) -> u32 {
         while parent[x as usize] != x {
@@ -67,19 +71,19 @@ pub fn connected_components(mesh: &HalfedgeMesh) -> Components {
         }
         x
     }
-    for e in mesh.edges() {
-        let [a, b] = mesh.edge_vertices(e);
-        let ra = find(&mut parent, a.0);
-        let rb = find(&mut parent, b.0);
+    for (a, b) in pairs {
+        let ra = find(&mut parent, a);
+        let rb = find(&mut parent, b);
         if ra != rb {
+            // The lower root wins, so a class's root is its smallest element.
             let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
             parent[hi as usize] = lo;
         }
     }
     let mut label = vec![u32::MAX; n];
-    let mut comp = vec![0u32; n];
+    let mut out = vec![0u32; n];
     let mut count = 0u32;
-    for (v, slot) in comp.iter_mut().enumerate() {
+    for (v, slot) in out.iter_mut().enumerate() {
         let r = find(&mut parent, v as u32) as usize;
         if label[r] == u32::MAX {
             label[r] = count;
@@ -87,9 +91,21 @@ pub fn connected_components(mesh: &HalfedgeMesh) -> Components {
         }
         *slot = label[r];
     }
+    (out, count as usize)
+}
+
+/// Labels the connected components by union-find over the edges. O(E α(V)).
+pub fn connected_components(mesh: &HalfedgeMesh) -> Components {
+    let (comp, count) = union_labels(
+        mesh.n_vertices(),
+        mesh.edges().map(|e| {
+            let [a, b] = mesh.edge_vertices(e);
+            (a.0, b.0)
+        }),
+    );
     Components {
         vertex_component: VertexData::new(comp),
-        count: count as usize,
+        count,
     }
 }
 

@@ -12,6 +12,7 @@ use std::path::Path;
 
 use super::NetsError;
 use crate::io::{read_mesh_file, MeshFile};
+use crate::mesh::topology::union_labels;
 use crate::mesh::{triangulate_polygon, FaceId, TriMesh, VertexId};
 
 /// Relative tolerance on the file's vertex positions: `|p_file - p_body| <= POSITION_TOLERANCE * d`
@@ -137,18 +138,10 @@ impl UvLayout {
     /// same UVs on both sides. Charts are numbered by their lowest face, from 0. Across a chart's
     /// border the UV square of a patch maps to distant places of the body. O(F log F).
     pub fn charts(&self) -> Vec<u32> {
-        let n = self.triangles.len();
-        let mut parent: Vec<usize> = (0..n).collect();
-        fn root(parent: &mut [usize], mut i: usize) -> usize {
-            while parent[i] != i {
-                parent[i] = parent[parent[i]];
-                i = parent[i];
-            }
-            i
-        }
         // Each undirected edge's first face and the UVs of its two ends there.
-        type EdgeSide = (usize, [[f64; 2]; 2]);
+        type EdgeSide = (u32, [[f64; 2]; 2]);
         let mut first: HashMap<(u32, u32), EdgeSide> = HashMap::new();
+        let mut joins = Vec::new();
         for (f, t) in self.triangles.iter().enumerate() {
             for c in 0..3 {
                 let (a, b) = (c, (c + 1) % 3);
@@ -160,30 +153,15 @@ impl UvLayout {
                     ((vb, va), [self.corner_uv[f][b], self.corner_uv[f][a]])
                 };
                 match first.get(&key) {
-                    Some(&(g, other)) if other == uv => {
-                        let (rf, rg) = (root(&mut parent, f), root(&mut parent, g));
-                        // The lower root wins, so a chart's root is its lowest face.
-                        parent[rf.max(rg)] = rf.min(rg);
-                    }
+                    Some(&(g, other)) if other == uv => joins.push((f as u32, g)),
                     Some(_) => {}
                     None => {
-                        first.insert(key, (f, uv));
+                        first.insert(key, (f as u32, uv));
                     }
                 }
             }
         }
-        let mut label = vec![u32::MAX; n];
-        let mut next = 0u32;
-        let mut out = Vec::with_capacity(n);
-        for f in 0..n {
-            let r = root(&mut parent, f);
-            if label[r] == u32::MAX {
-                label[r] = next;
-                next += 1;
-            }
-            out.push(label[r]);
-        }
-        out
+        union_labels(self.triangles.len(), joins).0
     }
 }
 
