@@ -165,7 +165,14 @@ fn the_surface_basis_starts_each_point_on_the_body_under_its_own_uv() {
             (c.points.normals[i] - n).norm() < 1e-6,
             "normal of point {i}"
         );
+        // `start` is that undressed body at the samples, for the trained network as well: the
+        // seeded prediction `b` starts where the zeroed one lands.
+        for start in [&c.start, &b.start] {
+            assert!((start.points[i] - t).norm() < 1e-12, "start of point {i}");
+            assert!((start.normals[i] - n).norm() < 1e-6, "start normal {i}");
+        }
     }
+    assert_eq!(c.start.len(), c.points.len());
     // Every sampling starts each point on the body under its own place: uniform (two counts,
     // located once per model and reused) and adaptive (counts by area, located per point).
     for sampling in [

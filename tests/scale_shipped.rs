@@ -4,6 +4,9 @@
 //! measures.
 #![cfg(feature = "nets")]
 
+mod common;
+
+use std::ffi::OsStr;
 use std::path::Path;
 
 use darts::nets::scale::infer::{BodyFiles, ScaleBody};
@@ -54,5 +57,34 @@ fn the_shipped_skirt_model_beats_the_undressed_body_on_held_out_frames() {
     assert_eq!(
         adaptive.body.chamfer, grid.body.chamfer,
         "one body baseline"
+    );
+}
+
+#[test]
+fn the_readme_picture_of_the_shipped_model_is_its_current_prediction() {
+    // The command of `scripts/docs_pictures.sh` that draws `docs/scale_points.png`: frame 600,
+    // a test frame of the skirt's dataset.
+    let dir = std::env::temp_dir().join(format!("darts-scale-picture-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (ply, png) = (dir.join("points.ply"), dir.join("points.png"));
+    let (ok, stderr) = common::darts_cli(&[
+        OsStr::new("scale"),
+        OsStr::new("infer"),
+        OsStr::new("--weights"),
+        OsStr::new("data/scale/skirt.safetensors"),
+        OsStr::new("--pose"),
+        OsStr::new("600"),
+        OsStr::new("-o"),
+        ply.as_os_str(),
+        OsStr::new("--png"),
+        png.as_os_str(),
+    ]);
+    assert!(ok, "{stderr}");
+    let share = common::differing_share(&png, &common::repo("docs/scale_points.png"));
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(
+        share < 0.01,
+        "docs/scale_points.png is stale ({:.2}% of its pixels differ): run scripts/docs_pictures.sh",
+        100.0 * share
     );
 }

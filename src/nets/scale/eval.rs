@@ -1,7 +1,8 @@
 //! The evaluation table of SCALE (main paper Tab. 2, supplementary Tab. S1-S3) on the test frames
 //! of a dataset: the model's prediction (4 x 4 grid per patch), the undressed body sampled as the
-//! ground truth is (same count), and the skinned garment without pose correction (the same
-//! sampler), each against the ground truth, as [`super::CloudMetrics`].
+//! ground truth is (same count), the undressed body at the prediction's own samples (where its
+//! points start: what the network adds to it), and the skinned garment without pose correction
+//! (the ground truth's sampler), each against the ground truth, as [`super::CloudMetrics`].
 
 use super::metrics::{cloud_metrics, CloudMetrics};
 use super::predictor::{Sampling, ScaleModel};
@@ -16,8 +17,10 @@ pub struct EvalTable {
     pub frames: Vec<usize>,
     /// SCALE's prediction.
     pub scale: CloudMetrics,
-    /// The undressed body.
+    /// The undressed body, sampled as the ground truth is.
     pub body: CloudMetrics,
+    /// The undressed body at the prediction's samples ([`super::Prediction::start`]).
+    pub body_at_samples: CloudMetrics,
     /// The skinned garment without pose correction.
     pub skinned: CloudMetrics,
 }
@@ -39,6 +42,10 @@ impl EvalTable {
         );
         s += &row("SCALE (darts)", &self.scale);
         s += &row("undressed body", &self.body);
+        s += &row(
+            "undressed body at the model's samples",
+            &self.body_at_samples,
+        );
         s += &row("skinned garment, no correction", &self.skinned);
         s
     }
@@ -68,11 +75,12 @@ pub fn evaluate(
             .collect();
     }
     let mpu = model.meters_per_unit;
-    let (mut s, mut b, mut k) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut s, mut b, mut a, mut k) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for &i in &test {
         let truth = &data.truth[i];
         let p = model.predict(&data.bodies[i], sampling)?;
         s.push(cloud_metrics(&p.points, truth, mpu)?);
+        a.push(cloud_metrics(&p.start, truth, mpu)?);
         let mesh = data
             .body_mesh(i)
             .map_err(|e| NetsError::Invalid(e.to_string()))?;
@@ -88,6 +96,7 @@ pub fn evaluate(
         frames: test.iter().map(|&i| data.frames[i]).collect(),
         scale: CloudMetrics::mean(&s),
         body: CloudMetrics::mean(&b),
+        body_at_samples: CloudMetrics::mean(&a),
         skinned: CloudMetrics::mean(&k),
     })
 }

@@ -101,6 +101,10 @@ pub struct PhaseTimes {
 pub struct Prediction {
     /// Points, unit normals and colors in the body's space.
     pub points: OrientedPoints,
+    /// Where each point starts: the undressed body at the point's sample (its basis point) with
+    /// its frame's normal, what a zero residual and a local normal of `(0, 0, 1)` would give;
+    /// colors gray. In the surface basis this is the body sampled exactly as the prediction is.
+    pub start: OrientedPoints,
     /// The patch (valid pixel) of each point.
     pub patch_of_point: Vec<u32>,
     /// For [`Sampling::Grid`], the grid side (points of a patch are its grid, p major).
@@ -345,7 +349,7 @@ impl ScaleModel {
             Sampling::Grid(g) if g >= 1 => vec![g * g; k],
             Sampling::Uniform(total) | Sampling::Adaptive(total) if total >= 1 && k > 0 => {
                 if let Sampling::Adaptive(_) = sampling {
-                    let (first, _) = self.decode(positions, &patch, &x, &vec![16; k])?;
+                    let (first, _, _) = self.decode(positions, &patch, &x, &vec![16; k])?;
                     let areas = match self.basis {
                         Basis::Pixel => patch_areas(&first.points, 4)?,
                         // A grid cell across a seam of the layout joins distant places of the
@@ -372,10 +376,11 @@ impl ScaleModel {
                 )))
             }
         };
-        let (decoded, patch_of_point) = self.decode(positions, &patch, &x, &counts)?;
+        let (decoded, start, patch_of_point) = self.decode(positions, &patch, &x, &counts)?;
         let t3 = Instant::now();
         Ok(Prediction {
             points: decoded,
+            start,
             patch_of_point,
             grid: match sampling {
                 Sampling::Grid(g) => Some(g),
@@ -398,7 +403,7 @@ impl ScaleModel {
         patch: &Tensor,
         x: &ModelInputs,
         counts: &[usize],
-    ) -> Result<(OrientedPoints, Vec<u32>), NetsError> {
+    ) -> Result<(OrientedPoints, OrientedPoints, Vec<u32>), NetsError> {
         let n: usize = counts.iter().sum();
         let mut rows = Vec::with_capacity(n);
         let mut pq = Vec::with_capacity(n);
@@ -422,6 +427,11 @@ impl ScaleModel {
             normals: Vec::with_capacity(n),
             colors: Vec::with_capacity(n),
         };
+        let mut start = OrientedPoints {
+            points: bases.points.clone(),
+            normals: Vec::with_capacity(n),
+            colors: vec![[0.5; 3]; n],
+        };
         for (i, &k) in rows.iter().enumerate() {
             let t = bases
                 .frames
@@ -438,6 +448,12 @@ impl ScaleModel {
                 f64::from(nrm[3 * i + 2]),
             );
             out.points.push(bases.points[i] + t * r * unit);
+            start.normals.push(
+                t.column(2)
+                    .into_owned()
+                    .try_normalize(0.0)
+                    .unwrap_or_else(Vec3::zeros),
+            );
             let normal = (t * nv).try_normalize(0.0).unwrap_or_else(Vec3::zeros);
             out.normals.push(normal);
             out.colors.push(match &col {
@@ -449,7 +465,7 @@ impl ScaleModel {
                 ],
             });
         }
-        Ok((out, rows))
+        Ok((out, start, rows))
     }
 }
 
