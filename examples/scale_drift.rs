@@ -18,7 +18,7 @@ use std::path::PathBuf;
 
 use clap::Parser;
 use darts::lines::nearest_indices;
-use darts::nets::scale::{untrained_model, Basis, Sampling, ScaleModel};
+use darts::nets::scale::{Basis, Sampling, ScaleModel};
 use darts::nets::{ScaleDataset, Split, UvLayout, SKIN_COLOR};
 
 #[derive(Parser, Debug)]
@@ -59,7 +59,6 @@ fn main() -> Result<(), Box<dyn Error>> {
     if model.basis != Basis::Surface {
         return Err(format!("{} is not a surface-basis model", a.weights.display()).into());
     }
-    let start = untrained_model(model.raster.clone(), Basis::Surface, 0)?;
     let data = ScaleDataset::load(&a.data)?;
     let test = data.indices(Split::Test);
     let mm = model.meters_per_unit * 1e3;
@@ -67,8 +66,8 @@ fn main() -> Result<(), Box<dyn Error>> {
     let diff = |a: &darts::math::Vec3, b: &darts::math::Vec3| (a - b).abs().sum() / 3.0;
     for &i in test.iter().step_by(a.every.max(1)) {
         let truth = &data.truth[i];
-        let p = model.predict(&data.bodies[i], Sampling::Grid(4))?.points;
-        let s = start.predict(&data.bodies[i], Sampling::Grid(4))?.points;
+        let prediction = model.predict(&data.bodies[i], Sampling::Grid(4))?;
+        let (p, s) = (&prediction.points, &prediction.start);
         let from_start = nearest_indices(&s.points, &truth.points)?;
         let from_pred = nearest_indices(&p.points, &truth.points)?;
         for k in 0..p.len() {

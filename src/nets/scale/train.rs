@@ -11,8 +11,8 @@
 //! `w_s2m s2m + w_m2s m2s + w_rgl mean |T r|^2 + w_tangent mean |T r_t|^2 + w_normal L_n +
 //! w_color L_c`, with `r_t` the residual's tangential part (its local `x, y`: in either frame
 //! convention `T (x, y, 0)` lies in the face's plane and `T (0, 0, z)` along its normal; darts'
-//! addition, 0 by default, for the surface basis, where the point-to-plane `m2s` leaves a point free
-//! to slide along the surface), `L_n` the
+//! addition, 1e4 by default and 0 in S1.2, for the surface basis, where the point-to-plane `m2s`
+//! leaves a point free to slide along the surface), `L_n` the
 //! mean absolute difference between each predicted unit normal and its nearest ground-truth
 //! point's normal, `L_c` the same for colors. Each step draws `points_per_patch` `(p, q)` in
 //! `[0, 1]^2`, shared by the patches of the step (the decoder is continuous in `(p, q)`, so the
@@ -58,7 +58,9 @@ pub struct TrainOptions {
     pub w_m2s: f64,
     /// Weight of the residual length term (m²).
     pub w_rgl: f64,
-    /// Weight of the tangential residual term (m²; 0 in S1.2).
+    /// Weight of the tangential residual term (m²; 0 in S1.2, and for a checkpoint whose options
+    /// predate it). 1e4 by default: without it the points on bare skin slide millimetres along
+    /// the body, which the point-to-plane `m2s` does not see and the normals suffer from.
     #[serde(default)]
     pub w_tangent: f64,
     /// Weight of the normal term once it is on.
@@ -86,7 +88,7 @@ impl Default for TrainOptions {
             w_s2m: 1e4,
             w_m2s: 1e4,
             w_rgl: 1e2,
-            w_tangent: 0.0,
+            w_tangent: 1e4,
             w_normal: 1.0,
             w_color: 1.0,
             late_terms_from: 0.25,
