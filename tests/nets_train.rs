@@ -356,6 +356,9 @@ fn the_train_command_writes_its_loss_curve_and_weighs_the_normal_term_as_asked()
     // Never on: neither the normal nor the color term counts, whatever the normal's weight.
     assert_eq!(late[0][1], late_off[0][1]);
     assert!(late[0][1] < off[0][1], "the color term is off too");
+    // Run again, the finished run trains nothing and keeps the curve of the run that trained.
+    let again = one_cli_step(dir.path(), "on", &["--late-from", "0", "--w-normal", "2"]);
+    assert_eq!(again, on, "the loss curve of the finished run is kept");
 }
 
 #[test]

@@ -231,7 +231,9 @@ pub struct TrainArgs {
     /// Fraction of the steps after which the normal and color terms are on (1: never).
     #[arg(long, default_value_t = TrainOptions::default().late_terms_from)]
     pub late_from: f64,
-    /// Also write every step's loss and terms here (CSV: step, total, s2m, m2s, normal).
+    /// Also write every step's loss and terms here (CSV: step, total, s2m, m2s, normal): the steps
+    /// this run trains (a resumed run's from its checkpoint on; none, and the file is left alone,
+    /// when the model is already trained to `--steps`).
     #[arg(long)]
     pub losses: Option<PathBuf>,
     /// The body with its UV layout.
@@ -313,7 +315,8 @@ fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
     };
     let losses = train(&mut model, &data, &options, Some(&a.output), Some(&tick))?;
     bar.finish();
-    if let Some(p) = &a.losses {
+    // A run already at its last step trains nothing: the curve of the run that did is kept.
+    if let Some(p) = a.losses.as_ref().filter(|_| !losses.is_empty()) {
         let mut text = String::from("step,total,s2m,m2s,normal\n");
         for l in &losses {
             text += &format!("{},{},{},{},{}\n", l.step, l.total, l.s2m, l.m2s, l.normal);
