@@ -395,8 +395,8 @@ impl ScaleModel {
     }
 
     /// Decodes `counts[k]` points on patch `k` at [`patch_samples`]`(counts[k])` (the regular
-    /// grid for a square count) and moves them to body space; also returns the patch of each
-    /// point.
+    /// grid for a square count) and moves them to body space; also returns where each point
+    /// starts ([`Prediction::start`]) and the patch of each point.
     fn decode(
         &self,
         positions: &[Vec3],
