@@ -6,7 +6,6 @@
 
 mod common;
 
-use std::ffi::OsStr;
 use std::path::Path;
 
 use darts::nets::scale::infer::{BodyFiles, ScaleBody};
@@ -64,24 +63,23 @@ fn the_shipped_skirt_model_beats_the_undressed_body_on_held_out_frames() {
 fn the_readme_picture_of_the_shipped_model_is_its_current_prediction() {
     // The command of `scripts/docs_pictures.sh` that draws `docs/scale_points.png`: frame 600,
     // a test frame of the skirt's dataset.
-    let dir = std::env::temp_dir().join(format!("darts-scale-picture-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let (ply, png) = (dir.join("points.ply"), dir.join("points.png"));
-    let (ok, stderr) = common::darts_cli(&[
-        OsStr::new("scale"),
-        OsStr::new("infer"),
-        OsStr::new("--weights"),
-        OsStr::new("data/scale/skirt.safetensors"),
-        OsStr::new("--pose"),
-        OsStr::new("600"),
-        OsStr::new("-o"),
-        ply.as_os_str(),
-        OsStr::new("--png"),
-        png.as_os_str(),
+    let dir = tempfile::tempdir().unwrap();
+    let (ply, png) = (dir.path().join("points.ply"), dir.path().join("points.png"));
+    let weights = "data/scale/skirt.safetensors";
+    let (ok, stderr) = common::darts_cli(common::cli_args![
+        "scale",
+        "infer",
+        "--weights",
+        weights,
+        "--pose",
+        "600",
+        "-o",
+        ply,
+        "--png",
+        png
     ]);
     assert!(ok, "{stderr}");
     let share = common::differing_share(&png, &common::repo("docs/scale_points.png"));
-    std::fs::remove_dir_all(&dir).ok();
     assert!(
         share < 0.01,
         "docs/scale_points.png is stale ({:.2}% of its pixels differ): run scripts/docs_pictures.sh",

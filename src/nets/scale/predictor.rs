@@ -427,11 +427,7 @@ impl ScaleModel {
             normals: Vec::with_capacity(n),
             colors: Vec::with_capacity(n),
         };
-        let mut start = OrientedPoints {
-            points: bases.points.clone(),
-            normals: Vec::with_capacity(n),
-            colors: vec![[0.5; 3]; n],
-        };
+        let mut start_normals = Vec::with_capacity(n);
         for (i, &k) in rows.iter().enumerate() {
             let t = bases
                 .frames
@@ -448,7 +444,7 @@ impl ScaleModel {
                 f64::from(nrm[3 * i + 2]),
             );
             out.points.push(bases.points[i] + t * r * unit);
-            start.normals.push(
+            start_normals.push(
                 t.column(2)
                     .into_owned()
                     .try_normalize(0.0)
@@ -465,6 +461,12 @@ impl ScaleModel {
                 ],
             });
         }
+        // The basis points are the start's own: moved, not copied.
+        let start = OrientedPoints {
+            points: bases.points,
+            normals: start_normals,
+            colors: vec![[0.5; 3]; n],
+        };
         Ok((out, start, rows))
     }
 }
