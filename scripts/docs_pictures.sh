@@ -13,6 +13,8 @@ trap 'rm -rf "$work"' EXIT
 "$darts" eval-fit -o "$work/eval" > /dev/null
 "$darts" animate --library data/templates --category long-sleeve-upper \
   --motion data/motion/01_01.bvh --frames 0..20 --correct -o "$work/animate" > /dev/null
+"$darts" animate --category skirt --motion data/motion/01_01.bvh --fps 24 --frames 1..121 \
+  --simulate -o "$work/simulate" > /dev/null
 "$darts" scale infer --weights data/scale/skirt.safetensors --pose 600 \
   -o "$work/scale_points.ply" --png "$work/scale_points.png" > /dev/null
 "$darts" scale infer --weights data/scale/skirt.safetensors -o "$work/scale_rest.ply" > /dev/null
@@ -29,8 +31,9 @@ cp "$work/demo/fits.png" docs/demo_fits.png
 cp "$work/demo/arap/body.png" docs/demo_body.png
 cp "$work/eval/eval.png" docs/eval_fit.png
 cp "$work/animate/frames.png" docs/animate_frames.png
+cp "$work/simulate/frames.png" docs/sim_skirt.png
 cp "$work/scale_points.png" docs/scale_points.png
 cp "$work/scale_fit/fit.png" docs/scale_fit.png
 cp "$work/reconstruct/reconstruct.png" docs/reconstruct.png
 cp "$work/regress_lines.png" docs/regress_lines.png
-echo "docs/: templates.png demo_fits.png demo_body.png eval_fit.png animate_frames.png scale_points.png scale_fit.png reconstruct.png regress_lines.png regenerated"
+echo "docs/: templates.png demo_fits.png demo_body.png eval_fit.png animate_frames.png sim_skirt.png scale_points.png scale_fit.png reconstruct.png regress_lines.png regenerated"

@@ -33,6 +33,9 @@ pub enum Error {
     /// A garment fit could not be set up or run (see [`crate::fit::FitError`]).
     #[error(transparent)]
     Fit(#[from] crate::fit::FitError),
+    /// A cloth simulation could not be set up or stepped (see [`crate::sim::SimError`]).
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
     /// A file could not be read, parsed or written (see [`crate::io::FileError`]).
     #[error(transparent)]
     File(#[from] crate::io::FileError),

@@ -186,6 +186,7 @@ pub mod nets;
 pub mod query;
 pub mod render;
 pub mod rng;
+pub mod sim;
 pub mod template;
 
 pub use error::{Error, Result};

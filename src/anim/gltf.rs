@@ -330,6 +330,12 @@ pub fn glb_bytes(scene: &GlbScene<'_>) -> Result<Vec<u8>, AnimError> {
         doc["animations"] = json!([{"name": "motion", "samplers": samplers, "channels": channels}]);
     }
 
+    assemble(doc, bin)
+}
+
+/// The GLB container of `doc` and its binary chunk: the buffer, views and accessors set in `doc`,
+/// both chunks padded to 4 bytes.
+fn assemble(mut doc: Value, mut bin: Bin) -> Result<Vec<u8>, AnimError> {
     while bin.data.len() % 4 != 0 {
         bin.data.push(0);
     }
@@ -357,6 +363,112 @@ pub fn glb_bytes(scene: &GlbScene<'_>) -> Result<Vec<u8>, AnimError> {
     out.extend_from_slice(b"BIN\0");
     out.extend_from_slice(&bin.data);
     Ok(out)
+}
+
+/// The GLB of a mesh whose frames are morph targets: the base mesh is `frames[0]` (body units,
+/// written in metres), target `k - 1` is `frames[k] - frames[0]` (a POSITION displacement), and
+/// an animation on the node's `weights` sets target `k - 1` to 1 (the others 0) at `k *
+/// frame_time` seconds, LINEAR between keys, so a reader that plays it moves the vertices exactly
+/// through the frames (Blender imports the targets as shape keys with keyframes). `triangles`
+/// index the positions.
+///
+/// # Errors
+///
+/// [`AnimError::LengthMismatch`] when a frame does not have the first frame's vertex count or a
+/// triangle index is out of range, [`AnimError::InvalidOption`] for no frames or a file over 4
+/// GiB, [`AnimError::NonFinite`] for a position or time not finite in `f32`.
+pub fn morph_glb_bytes(
+    name: &str,
+    frames: &[Vec<crate::math::Vec3>],
+    triangles: &[[u32; 3]],
+    frame_time: f64,
+) -> Result<Vec<u8>, AnimError> {
+    let Some(base) = frames.first() else {
+        return Err(AnimError::InvalidOption(
+            "a morph-target glTF needs a frame".into(),
+        ));
+    };
+    let n = base.len();
+    if let Some(bad) = frames.iter().find(|f| f.len() != n) {
+        return Err(AnimError::LengthMismatch {
+            what: "morph-target frame vertices",
+            expected: n,
+            got: bad.len(),
+        });
+    }
+    if let Some(&i) = triangles.iter().flatten().find(|&&i| i as usize >= n) {
+        return Err(AnimError::LengthMismatch {
+            what: "triangle index (vertices)",
+            expected: n,
+            got: i as usize,
+        });
+    }
+    let s = GLTF_METRES_PER_BODY_UNIT;
+    let mut bin = Bin::default();
+    let mut pos = Vec::with_capacity(3 * n);
+    for p in base {
+        for k in 0..3 {
+            pos.push(finite_f32(p[k] * s, "vertex position")?);
+        }
+    }
+    let pos_acc = bin.add_f32(&pos, 3, "VEC3", Some(ARRAY_BUFFER), true);
+    let indices: Vec<u8> = triangles
+        .iter()
+        .flatten()
+        .flat_map(|i| i.to_le_bytes())
+        .collect();
+    let idx_acc = bin.add(
+        &indices,
+        Some(ELEMENT_ARRAY_BUFFER),
+        UNSIGNED_INT,
+        3 * triangles.len(),
+        "SCALAR",
+        None,
+    );
+    let mut targets = Vec::with_capacity(frames.len().saturating_sub(1));
+    for frame in &frames[1..] {
+        let mut d = Vec::with_capacity(3 * n);
+        for (p, q) in frame.iter().zip(base) {
+            for k in 0..3 {
+                // The displacement of the f32 positions, so base + target is the frame's f32.
+                let a = finite_f32(q[k] * s, "vertex position")?;
+                let b = finite_f32(p[k] * s, "vertex position")?;
+                d.push(b - a);
+            }
+        }
+        targets.push(json!({"POSITION": bin.add_f32(&d, 3, "VEC3", Some(ARRAY_BUFFER), true)}));
+    }
+    let t = targets.len();
+    let names: Vec<String> = (1..frames.len()).map(|k| format!("frame_{k:04}")).collect();
+    let mut primitive = json!({"attributes": {"POSITION": pos_acc}, "indices": idx_acc, "mode": 4});
+    let mut mesh = json!({"name": name, "primitives": [], "extras": {"targetNames": names}});
+    let mut doc = json!({
+        "asset": {"version": "2.0", "generator": "darts"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"name": name, "mesh": 0}],
+    });
+    if t > 0 {
+        primitive["targets"] = json!(targets);
+        mesh["weights"] = json!(vec![0.0; t]);
+        let times: Vec<f32> = (0..frames.len())
+            .map(|k| finite_f32(k as f64 * frame_time, "key time"))
+            .collect::<Result<_, _>>()?;
+        let mut weights = vec![0f32; frames.len() * t];
+        for k in 1..frames.len() {
+            weights[k * t + (k - 1)] = 1.0;
+        }
+        let input = bin.add_f32(&times, 1, "SCALAR", None, true);
+        let output = bin.add_f32(&weights, 1, "SCALAR", None, false);
+        doc["animations"] = json!([{
+            "name": "frames",
+            "samplers": [{"input": input, "output": output, "interpolation": "LINEAR"}],
+            "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
+        }]);
+    }
+    mesh["primitives"] = json!([primitive]);
+    doc["meshes"] = json!([mesh]);
+    assemble(doc, bin)
 }
 
 /// Writes [`glb_bytes`] to `path` atomically.

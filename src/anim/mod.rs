@@ -35,6 +35,7 @@ mod penetration;
 mod pose;
 mod retarget;
 mod rig;
+mod simulated;
 mod simulation;
 mod skinning;
 mod transfer;
@@ -46,13 +47,17 @@ pub use bvh::{Bvh, BvhJoint, Channel};
 pub use dressed::{load_rigged_body, pose_frame, pose_frame_warm, Dressed, PosedFrame};
 pub use error::{AnimError, BvhError, BvhErrorKind};
 pub use gltf::GLTF_METRES_PER_BODY_UNIT;
-pub use gltf::{glb_bytes, write_glb, GlbScene};
+pub use gltf::{glb_bytes, morph_glb_bytes, write_glb, GlbScene};
 pub use penetration::{depths, FrameReport, Penetration};
 pub use pose::{euler_xyz, Pose};
 pub use retarget::{retarget, Motion, RetargetOptions};
 pub use rig::{blender_axes, blender_to_body, body_to_blender, RigJoints, BODY_UNITS_PER_METRE};
 pub use rig::{vec_roll_to_mat3, Bone, JointSource, Rig};
-pub use simulation::{CollisionBody, Pinned, Simulation};
+pub use simulated::{animate_simulated, read_simulation, simulate_file, simulate_inputs};
+pub use simulated::{
+    SimFrameReport, SimOptionsReport, SimReport, SimSummary, Simulated, SimulationInputs,
+};
+pub use simulation::{frame_path, CollisionBody, Pinned, Simulation, SimulationFile};
 pub use skinning::{blended_rotations, pose_mesh, skin_positions, SkinningMethod};
 pub use transfer::{transfer_weights, SmoothingWeights, TransferOptions};
 pub use weights::{SkinWeights, WeightsReport};

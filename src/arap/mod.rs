@@ -20,6 +20,7 @@
 //! for repeated solves with moved handles.
 
 mod anderson;
+pub(crate) use anderson::Anderson;
 mod cells;
 mod deform;
 mod error;

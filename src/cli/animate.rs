@@ -7,8 +7,8 @@ use std::str::FromStr;
 
 use super::ranges;
 use darts::anim::{
-    animate_from, motion_for, parse_frame_range, Animation, Bvh, CorrectionStart, Dressed,
-    FrameReport, Penetration,
+    animate_from, animate_simulated, motion_for, parse_frame_range, Animation, Bvh,
+    CorrectionStart, Dressed, FrameReport, Penetration,
 };
 use darts::fit::FitOptions;
 use darts::template::{Category, Template};
@@ -42,6 +42,12 @@ pub struct AnimateArgs {
     /// jitter).
     #[arg(long, requires = "correct")]
     pub warm: bool,
+    /// Simulate the cloth (projective dynamics) with the skinned garment driving its pins and
+    /// giving its first frame: the frames written are the simulated ones (see `darts simulate`).
+    #[arg(long, conflicts_with = "correct")]
+    pub simulate: bool,
+    #[command(flatten)]
+    pub sim: super::simulate::SimArgs,
     /// Iteration cap of each correction pass.
     #[arg(long, default_value_t = 40, value_parser = ranges::iterations)]
     pub correct_iters: usize,
@@ -60,12 +66,28 @@ pub struct AnimateArgs {
 }
 
 /// Runs `darts animate` (see the module docs) and prints a penetration table.
-pub fn run(args: &AnimateArgs) -> darts::Result<Animation> {
+pub fn run(args: &AnimateArgs) -> darts::Result<Option<Animation>> {
     let category = Category::from_str(&args.category)?;
     let garment = Template::load(&args.library, category)?;
     let d = Dressed::load(&args.body, &args.rig, &args.weights, garment)?;
     let clip = Bvh::from_file(&args.motion)?;
     let motion = motion_for(&clip, &args.motion, &d.rig, args.frames.clone(), args.fps)?;
+    if args.simulate {
+        let bar = super::simulate::progress_bar(motion.poses.len(), d.garment.category.name());
+        let progress = |_: usize, s: &darts::sim::FrameStats| super::simulate::tick(&bar, s);
+        let result = animate_simulated(
+            &d,
+            &motion,
+            &args.sim.options(),
+            Some(args.sim.material.name()),
+            &args.output,
+            Some(&progress),
+        );
+        bar.finish_and_clear();
+        let result = result?;
+        super::simulate::print_summary(category.name(), &result.report, &args.output);
+        return Ok(None);
+    }
     let options = FitOptions {
         max_iterations: args.correct_iters,
         ..FitOptions::default()
@@ -105,7 +127,7 @@ pub fn run(args: &AnimateArgs) -> darts::Result<Animation> {
         1000.0 * result.seconds / result.frames.len() as f64,
         args.output.display()
     );
-    Ok(result)
+    Ok(Some(result))
 }
 
 /// Prints the penetration of the first, the last and the worst frame skinned and, with a

@@ -12,6 +12,7 @@ mod reconstruct;
 mod regress;
 #[cfg(feature = "nets")]
 mod scale;
+mod simulate;
 mod templates;
 
 use std::path::PathBuf;
@@ -65,6 +66,9 @@ enum Command {
     /// Animate a garment with a BVH clip: skinned OBJ frames, a glTF, a simulation set-up, and an
     /// optional per-frame ARAP pass that pushes the garment out of the body.
     Animate(animate::AnimateArgs),
+    /// Simulate a garment over a clip (projective dynamics cloth): `simulation.json` from
+    /// `darts animate` in, OBJ frames, a point cache, a glTF, a report and a picture out.
+    Simulate(simulate::SimulateArgs),
     /// Build, render or list the garment template library.
     Templates {
         #[command(subcommand)]
@@ -126,6 +130,7 @@ pub fn run(cli: Cli) -> darts::Result<()> {
             Ok(())
         }
         Command::Animate(args) => animate::run(&args).map(|_| ()),
+        Command::Simulate(args) => simulate::run(&args).map(|_| ()),
         Command::Templates { action } => templates::run(&action),
         #[cfg(feature = "nets")]
         Command::Scale { action } => scale::run(&action),

@@ -100,3 +100,8 @@ pub fn positive(s: &str) -> Result<f64, String> {
 pub fn elevation(s: &str) -> Result<f64, String> {
     number(s, "finite, in [-90, 90] degrees", |v| v.abs() <= 90.0)
 }
+
+/// Substeps per frame: 1 to 1000.
+pub fn substeps(s: &str) -> Result<usize, String> {
+    integer_in(s, 1, 1000)
+}

@@ -16,6 +16,7 @@ mod mesh_report;
 pub mod mtx;
 pub mod obj;
 pub mod off;
+pub mod pc2;
 pub mod ply;
 mod sel_def;
 pub mod text;
