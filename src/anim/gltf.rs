@@ -119,6 +119,25 @@ impl Bin {
     }
 }
 
+impl Bin {
+    /// Appends `u32` triangle indices as an element-array accessor; returns its index.
+    fn add_indices(&mut self, triangles: &[[u32; 3]]) -> usize {
+        let bytes: Vec<u8> = triangles
+            .iter()
+            .flatten()
+            .flat_map(|i| i.to_le_bytes())
+            .collect();
+        self.add(
+            &bytes,
+            Some(ELEMENT_ARRAY_BUFFER),
+            UNSIGNED_INT,
+            3 * triangles.len(),
+            "SCALAR",
+            None,
+        )
+    }
+}
+
 /// Scales a rigid transform's translation from body units to metres.
 fn to_metres(t: &Isometry3<f64>) -> Isometry3<f64> {
     Isometry3::from_parts(
@@ -202,20 +221,7 @@ pub fn glb_bytes(scene: &GlbScene<'_>) -> Result<Vec<u8>, AnimError> {
         bin.add(&bytes, Some(ARRAY_BUFFER), UNSIGNED_SHORT, n, "VEC4", None)
     };
     let wts_acc = bin.add_f32(&wts, 4, "VEC4", Some(ARRAY_BUFFER), false);
-    let indices: Vec<u8> = mesh
-        .triangle_indices()
-        .iter()
-        .flatten()
-        .flat_map(|i| i.to_le_bytes())
-        .collect();
-    let idx_acc = bin.add(
-        &indices,
-        Some(ELEMENT_ARRAY_BUFFER),
-        UNSIGNED_INT,
-        3 * mesh.n_faces(),
-        "SCALAR",
-        None,
-    );
+    let idx_acc = bin.add_indices(&mesh.triangle_indices());
 
     // Skeleton: node b = bone b, with its rest transform relative to its parent.
     let rest_local: Vec<Isometry3<f64>> = rig
@@ -412,19 +418,7 @@ pub fn morph_glb_bytes(
         }
     }
     let pos_acc = bin.add_f32(&pos, 3, "VEC3", Some(ARRAY_BUFFER), true);
-    let indices: Vec<u8> = triangles
-        .iter()
-        .flatten()
-        .flat_map(|i| i.to_le_bytes())
-        .collect();
-    let idx_acc = bin.add(
-        &indices,
-        Some(ELEMENT_ARRAY_BUFFER),
-        UNSIGNED_INT,
-        3 * triangles.len(),
-        "SCALAR",
-        None,
-    );
+    let idx_acc = bin.add_indices(triangles);
     let mut targets = Vec::with_capacity(frames.len().saturating_sub(1));
     for frame in &frames[1..] {
         let mut d = Vec::with_capacity(3 * n);

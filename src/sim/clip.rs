@@ -72,19 +72,7 @@ pub fn simulate_clip(
         }
         Ok(pinned.iter().map(|&p| frame[p]).collect())
     };
-    let mut start = FrameStats {
-        iterations: 0,
-        energy: 0.0,
-        energy_rose: false,
-        worst_stretch: 0.0,
-        inside: 0,
-        max_depth: 0.0,
-        pushed: 0,
-        pushed_depth: 0.0,
-        contacts: 0,
-        self_contacts: 0,
-        seconds: 0.0,
-    };
+    let mut start = FrameStats::default();
     if let (Some(c), Some((_, bodies))) = (&collision, clip.body) {
         start.contacts = cloth.push_out(c, &bodies[0])?;
     }

@@ -75,7 +75,7 @@ struct Track {
 }
 
 /// What one frame's substeps did.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct FrameStats {
     /// Local/global iterations over the frame's substeps.
     pub iterations: usize,
@@ -455,19 +455,7 @@ impl Cloth {
         let pins_from: Vec<Vec3> = self.pinned.iter().map(|&p| self.x[p as usize]).collect();
         let pins_to: Vec<Vec3> = pins_to.iter().map(|p| p * mpu).collect();
         let substeps = self.opt.substeps;
-        let mut stats = FrameStats {
-            iterations: 0,
-            energy: 0.0,
-            energy_rose: false,
-            worst_stretch: 0.0,
-            inside: 0,
-            max_depth: 0.0,
-            pushed: 0,
-            pushed_depth: 0.0,
-            contacts: 0,
-            self_contacts: 0,
-            seconds: 0.0,
-        };
+        let mut stats = FrameStats::default();
         let mut prev_body: Option<TriMesh> = None;
         for k in 0..substeps {
             let alpha = (k + 1) as f64 / substeps as f64;
