@@ -190,3 +190,14 @@ fn a_long_sleeve_top_with_a_collar_sewn_on_stays_outside_the_body() {
         "the collar's seam holds the garment"
     );
 }
+
+#[test]
+fn no_category_explodes_or_sinks_into_the_body_over_half_a_second_of_the_clip() {
+    for category in Category::ALL {
+        let d = dressed(Template::load(&data("templates"), category).expect("template"));
+        let dir = tempfile::tempdir().expect("temp dir");
+        let report = simulate(&d, 1..61, dir.path());
+        assert_eq!(report.frames.len(), 12, "{category}");
+        assert_clean(category.name(), &report, 1.5 * stretch_limit());
+    }
+}

@@ -42,6 +42,7 @@ from .errors import (
     LinesError,
     MeshError,
     QueryError,
+    SimError,
     TemplateError,
 )
 
@@ -731,6 +732,71 @@ def animate(
     return Animation(bodies, garments, json.loads(reports))
 
 
+@dataclass
+class Simulation:
+    """What :func:`simulate` returns."""
+
+    #: (T, nb, 3) posed body positions per frame (decimetres).
+    bodies: np.ndarray
+    #: (T, ng, 3) simulated garment positions per frame (decimetres).
+    garments: np.ndarray
+    #: ``report.json`` of ``darts simulate``: ``summary`` and per-frame ``frames`` (iterations,
+    #: energy, worst stretch, vertices inside the body, depths in mm, contacts, ms).
+    report: Dict[str, Any]
+
+
+#: The cloth material presets of :func:`simulate`.
+MATERIALS = ("cotton", "silk", "denim", "jersey")
+
+
+def simulate(
+    garment: Union[Template, str],
+    motion: Optional[PathLike] = None,
+    frames: Optional[Tuple[int, Optional[int]]] = None,
+    fps: Optional[float] = None,
+    material: str = "cotton",
+    substeps: int = 4,
+    iterations: int = 30,
+) -> Simulation:
+    """Simulates ``garment`` as cloth on the bundled body over frames of a BVH clip: the body
+    and the skinned garment are posed per frame, the skinned garment drives the pinned waist
+    (or neck) and gives the first frame, and projective dynamics moves the rest (the command
+    line's ``darts animate --simulate``, in memory).
+
+    Parameters
+    ----------
+    garment : Template or str
+        A (fitted) template or a category name.
+    motion : path, optional
+        A BVH clip (the bundled CMU clip 01_01 by default).
+    frames : (start, stop), optional
+        Source frames ``start..stop`` of the clip (all by default).
+    fps : float, optional
+        Output frame rate (the clip's by default).
+    material : str
+        One of :data:`MATERIALS`.
+    substeps, iterations : int
+        Implicit Euler steps per frame; local/global iterations per step at most.
+
+    Returns
+    -------
+    Simulation
+        ``garments`` has shape ``(T, n, 3)``.
+    """
+    m = motion if motion is not None else data_dir() / "motion" / "01_01.bvh"
+    start, stop = frames if frames is not None else (0, None)
+    bodies, garments, report = _dressed(garment).simulate(
+        os.fspath(m),
+        int(start),
+        stop,
+        None if fps is None else float(fps),
+        str(material),
+        int(substeps),
+        int(iterations),
+    )
+    return Simulation(bodies, garments, json.loads(report))
+
+
 def pose(
     garment: Union[Template, str], frame: int = 0, motion: Optional[PathLike] = None, correct: bool = False
 ) -> Tuple[np.ndarray, np.ndarray]:
@@ -758,9 +824,12 @@ __all__ = [
     "FitError",
     "FitResult",
     "LinesError",
+    "MATERIALS",
     "MassMatrixType",
     "MeshError",
     "QueryError",
+    "SimError",
+    "Simulation",
     "Surface",
     "Template",
     "TemplateError",
@@ -775,6 +844,7 @@ __all__ = [
     "massmatrix",
     "pose",
     "read_target_lines",
+    "simulate",
     "synthetic_case",
     "read_triangle_mesh",
     "write_triangle_mesh",

@@ -87,5 +87,15 @@ class Dressed:
     def animate(
         self, motion: str, start: int, stop: Optional[int], correct: bool
     ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], str]: ...
+    def simulate(
+        self,
+        motion: str,
+        start: int,
+        stop: Optional[int],
+        fps: Optional[float],
+        material: str,
+        substeps: int,
+        iterations: int,
+    ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], str]: ...
     @property
     def n_body_vertices(self) -> int: ...

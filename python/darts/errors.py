@@ -46,6 +46,10 @@ class CameraError(DartsError):
     """A camera, mask or distance field is invalid."""
 
 
+class SimError(DartsError):
+    """A cloth simulation could not be set up or stepped (bad options, pins, bodies)."""
+
+
 __all__ = [
     "DartsError",
     "MeshError",
@@ -57,4 +61,5 @@ __all__ = [
     "LinesError",
     "QueryError",
     "CameraError",
+    "SimError",
 ]

@@ -2,8 +2,9 @@
 
 use std::path::PathBuf;
 
-use darts::anim::{motion_for, pose_frame, Bvh, Dressed};
+use darts::anim::{motion_for, pose_frame, Bvh, Dressed, SimReport, SimulationInputs};
 use darts::fit::FitOptions;
+use darts::sim::{MaterialName, SimOptions};
 use numpy::ndarray::Array3;
 use numpy::PyArray3;
 use pyo3::prelude::*;
@@ -88,6 +89,52 @@ impl PyDressed {
         });
         let (bodies, garments, reports) = signals.finish(result.py_err(py))?;
         Ok((stack(py, &bodies), stack(py, &garments), reports))
+    }
+
+    /// Poses body and garment at frames `start..stop` of a BVH clip at `fps` (the clip's when
+    /// `None`) by skinning, then simulates the cloth (`darts::sim`, material preset `material`,
+    /// `substeps` per frame, at most `iterations` per substep) with the skinned garment driving
+    /// its pins; returns `(bodies (T, nb, 3), garments (T, ng, 3), report JSON)`.
+    #[pyo3(signature = (motion, start, stop, fps, material, substeps, iterations))]
+    #[allow(clippy::too_many_arguments)]
+    fn simulate<'py>(
+        &self,
+        py: Python<'py>,
+        motion: PathBuf,
+        start: usize,
+        stop: Option<usize>,
+        fps: Option<f64>,
+        material: &str,
+        substeps: usize,
+        iterations: usize,
+    ) -> PyResult<Frames<'py>> {
+        let material: MaterialName = material
+            .parse()
+            .map_err(pyo3::exceptions::PyValueError::new_err)?;
+        let options = SimOptions {
+            material: material.material(),
+            substeps,
+            max_iterations: iterations,
+            ..SimOptions::default()
+        };
+        let signals = crate::signals::Signals::new();
+        let interrupt = signals.interrupt();
+        let d = &self.dressed;
+        let result = py.detach(|| -> darts::Result<_> {
+            let clip = Bvh::from_file(&motion)?;
+            let stop = stop.unwrap_or(clip.n_frames());
+            let m = motion_for(&clip, &motion, &d.rig, Some(start..stop), fps)?;
+            let inputs = SimulationInputs::of_dressed(d, &m)?;
+            let frames = inputs.simulate(&options, Some(&interrupt), None)?;
+            let report = SimReport::new(&frames, m.frame_time, &options, Some(material.name()));
+            let report = serde_json::to_string(&report)
+                .map_err(|e| darts::anim::AnimError::InvalidOption(format!("the report: {e}")))?;
+            let bodies = inputs.body.map(|(_, b)| b).unwrap_or_default();
+            let garments: Vec<_> = frames.into_iter().map(|f| f.positions).collect();
+            Ok((bodies, garments, report))
+        });
+        let (bodies, garments, report) = signals.finish(result.py_err(py))?;
+        Ok((stack(py, &bodies), stack(py, &garments), report))
     }
 
     /// Body vertex count.

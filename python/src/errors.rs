@@ -20,6 +20,7 @@ fn class_name(e: &darts::Error) -> &'static str {
         E::Fit(darts::fit::FitError::File(_)) => "FileError",
         E::Fit(_) => "FitError",
         E::File(_) => "FileError",
+        E::Sim(_) => "SimError",
         _ => "DartsError",
     }
 }

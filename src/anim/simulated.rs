@@ -211,6 +211,63 @@ pub struct SimulationInputs {
     pub name: String,
 }
 
+impl SimulationInputs {
+    /// Simulates these inputs with `options` (in memory; [`simulate_inputs`] also writes them).
+    ///
+    /// # Errors
+    /// The errors of [`simulate_clip`].
+    pub fn simulate(
+        &self,
+        options: &SimOptions,
+        interrupt: Option<&crate::interrupt::Interrupt>,
+        progress: Option<FrameProgress<'_>>,
+    ) -> Result<Vec<SimFrame>, SimError> {
+        let triangles = self.rest.triangle_indices();
+        let clip = Clip {
+            cloth: ClothSpec {
+                rest: self.rest.positions.as_slice(),
+                triangles: &triangles,
+                springs: &self.springs,
+                pinned: &self.pinned,
+            },
+            frame_time: self.frame_time,
+            drivers: &self.drivers,
+            body: self.body.as_ref().map(|(m, f)| (m, f.as_slice())),
+            interrupt,
+        };
+        simulate_clip(&clip, options, progress)
+    }
+
+    /// The inputs of `d` posed by skinning at every pose of `motion`: the skinned garment drives
+    /// the pins and starts the cloth, the posed body collides (the set-up of
+    /// [`animate_simulated`], in memory).
+    ///
+    /// # Errors
+    /// The errors of [`pose_frame`]; an [`crate::anim::AnimError`] for a motion without frames.
+    pub fn of_dressed(d: &Dressed, motion: &Motion) -> crate::Result<Self> {
+        if motion.poses.is_empty() {
+            return Err(super::AnimError::InvalidOption("the motion has no frames".into()).into());
+        }
+        let mut drivers = Vec::with_capacity(motion.poses.len());
+        let mut bodies = Vec::with_capacity(motion.poses.len());
+        for pose in &motion.poses {
+            let frame = pose_frame(d, pose, None)?;
+            bodies.push(frame.body.positions.into_inner());
+            drivers.push(frame.skinned);
+        }
+        Ok(Self {
+            rest: d.garment.mesh.clone(),
+            polygons: d.garment.polygons.clone(),
+            springs: d.garment.springs.clone(),
+            pinned: super::Pinned::of(&d.garment).vertices,
+            frame_time: motion.frame_time,
+            drivers,
+            body: Some((d.body.clone(), bodies)),
+            name: d.garment.category.name().to_string(),
+        })
+    }
+}
+
 /// What [`simulate_inputs`] and the pipelines return.
 pub struct Simulated {
     /// The frames.
@@ -231,19 +288,8 @@ pub fn simulate_inputs(
     out: &Path,
     progress: Option<FrameProgress<'_>>,
 ) -> crate::Result<Simulated> {
+    let frames = inputs.simulate(options, None, progress)?;
     let triangles = inputs.rest.triangle_indices();
-    let clip = Clip {
-        cloth: ClothSpec {
-            rest: inputs.rest.positions.as_slice(),
-            triangles: &triangles,
-            springs: &inputs.springs,
-            pinned: &inputs.pinned,
-        },
-        frame_time: inputs.frame_time,
-        drivers: &inputs.drivers,
-        body: inputs.body.as_ref().map(|(m, f)| (m, f.as_slice())),
-    };
-    let frames = simulate_clip(&clip, options, progress)?;
     let report = SimReport::new(&frames, inputs.frame_time, options, material);
     let frames_dir = out.join("frames");
     tx.create_dir_all(&frames_dir)?;
@@ -307,26 +353,20 @@ pub fn animate_simulated(
     out: &Path,
     progress: Option<FrameProgress<'_>>,
 ) -> crate::Result<Simulated> {
+    let inputs = SimulationInputs::of_dressed(d, motion)?;
     let n = motion.poses.len();
-    if n == 0 {
-        return Err(super::AnimError::InvalidOption("the motion has no frames".into()).into());
-    }
     let mut tx = Transaction::new();
     let frames_dir = out.join("frames");
     tx.create_dir_all(&frames_dir)?;
-    let mut drivers = Vec::with_capacity(n);
-    let mut bodies = Vec::with_capacity(n);
     let polygons = &d.garment.polygons;
-    for (k, pose) in motion.poses.iter().enumerate() {
-        let frame = pose_frame(d, pose, None)?;
+    let bodies = inputs.body.as_ref().map_or(&[][..], |(_, b)| b.as_slice());
+    for (k, (skinned, body)) in inputs.drivers.iter().zip(bodies).enumerate() {
         let body_path = frames_dir.join(format!("body_{k:04}.obj"));
-        tx.write(&body_path, trimesh_fill(&body_path, &frame.body)?)?;
-        let skinned = &frame.skinned;
+        let posed = d.body.with_positions(body.clone())?;
+        tx.write(&body_path, trimesh_fill(&body_path, &posed)?)?;
         tx.write(&frames_dir.join(format!("skinned_{k:04}.obj")), |w| {
             encode_obj_polygons(w, skinned, polygons)
         })?;
-        bodies.push(frame.body.positions.as_slice().to_vec());
-        drivers.push(frame.skinned);
     }
     let body_rest = out.join("body_rest.obj");
     tx.write(&body_rest, trimesh_fill(&body_rest, &d.body)?)?;
@@ -349,16 +389,6 @@ pub fn animate_simulated(
         "frames/skinned_{frame:04}.obj",
     );
     stage_json(&mut tx, &out.join("simulation.json"), &setup)?;
-    let inputs = SimulationInputs {
-        rest: d.garment.mesh.clone(),
-        polygons: d.garment.polygons.clone(),
-        springs: d.garment.springs.clone(),
-        pinned: setup.pinned.vertices.clone(),
-        frame_time: motion.frame_time,
-        drivers,
-        body: Some((d.body.clone(), bodies)),
-        name: d.garment.category.name().to_string(),
-    };
     let result = simulate_inputs(&inputs, options, material, &mut tx, out, progress)?;
     tx.commit()?;
     Ok(result)

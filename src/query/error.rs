@@ -26,4 +26,16 @@ pub enum QueryError {
     /// The mesh has no triangle, so there is no surface to query.
     #[error("the mesh has no triangle")]
     EmptyMesh,
+    /// A refit was given a mesh of other counts than the query's.
+    #[error("refit with {got_vertices} vertices and {got_faces} faces; the query has {vertices} and {faces}")]
+    RefitMismatch {
+        /// The query's vertices.
+        vertices: usize,
+        /// The query's faces.
+        faces: usize,
+        /// The mesh's vertices.
+        got_vertices: usize,
+        /// The mesh's faces.
+        got_faces: usize,
+    },
 }

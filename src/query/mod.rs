@@ -96,6 +96,40 @@ impl SurfaceQuery {
         })
     }
 
+    /// Moves the surface to `mesh`'s positions, `mesh` having the connectivity this query was
+    /// built for (the same mesh in another pose): parry's tree is refitted in place (its structure
+    /// kept), the pseudonormals recomputed. O(V + F), against O(F log F) for [`SurfaceQuery::new`];
+    /// queries stay exact, and slow down only as far as the pose loosens the tree's boxes.
+    ///
+    /// # Errors
+    ///
+    /// [`QueryError::RefitMismatch`] when `mesh` does not have the vertex and face counts of the
+    /// query's mesh (the query is then unchanged).
+    pub fn refit(&mut self, mesh: &TriMesh) -> Result<(), QueryError> {
+        let (vertices, faces) = (self.bvh.vertices().len(), self.triangles.len());
+        if mesh.n_faces() != faces || mesh.n_vertices() != vertices {
+            return Err(QueryError::RefitMismatch {
+                vertices,
+                faces,
+                got_vertices: mesh.n_vertices(),
+                got_faces: mesh.n_faces(),
+            });
+        }
+        let vertices: Vec<parry3d_f64::math::Vector> = mesh
+            .positions
+            .as_slice()
+            .iter()
+            .map(|p| to_parry(*p))
+            .collect();
+        self.bvh.set_vertices(&vertices);
+        for (t, c) in self.triangles.iter_mut().zip(&self.corners) {
+            *t = c.map(|v| mesh.positions.as_slice()[v as usize]);
+        }
+        self.pseudonormals.recompute(mesh);
+        self.on_surface = 1e-12 * geometry::bounding_box(mesh).diagonal();
+        Ok(())
+    }
+
     /// Number of triangles.
     pub fn n_faces(&self) -> usize {
         self.triangles.len()

@@ -45,21 +45,20 @@ pub(super) struct Pseudonormals {
     edge: Vec<[Vec3; 3]>,
     /// Per vertex, the normalized sum of its faces' normals weighted by the corner angle.
     vertex: Vec<Vec3>,
+    /// Per face, the face across each of its edges in parry's order (`None` on a boundary).
+    across: Vec<[Option<u32>; 3]>,
+    /// Per face, its corner vertices.
+    corners: Vec<[u32; 3]>,
 }
 
 impl Pseudonormals {
     /// Computes all pseudonormals. O(V + F).
     pub(super) fn new(mesh: &TriMesh) -> Self {
         let c = &mesh.connectivity;
-        // A darts TriMesh has no zero-area face, so every face normal is well defined.
-        let face: Vec<Vec3> = c
-            .faces()
-            .map(|f| triangle_area_vector(&mesh.face_points(f)).normalize())
-            .collect();
-        let edge = c
+        // For each face, the face across each of its edges (parry's corner-pair order).
+        let across: Vec<[Option<u32>; 3]> = c
             .faces()
             .map(|f| {
-                let n = face[f.idx()];
                 let v = c.face_vertices(f);
                 let halfedges = c.face_halfedges(f);
                 [(0, 1), (1, 2), (0, 2)].map(|(i, j)| {
@@ -70,29 +69,67 @@ impl Pseudonormals {
                             ends == (v[i], v[j]) || ends == (v[j], v[i])
                         })
                         .expect("the three half-edges of a face run along its three corner pairs");
-                    let across = c.face(h.twin()).map_or(n, |g| face[g.idx()]);
-                    // Two faces folded flat onto each other have opposite normals; keep this one's.
-                    (n + across).try_normalize(1e-12).unwrap_or(n)
+                    c.face(h.twin()).map(|g| g.0)
                 })
             })
             .collect();
-        let mut sum = vec![Vec3::zeros(); mesh.n_vertices()];
-        let mut any = vec![Vec3::zeros(); mesh.n_vertices()];
-        for f in c.faces() {
-            let angles = triangle_angles(&mesh.face_points(f));
-            for (k, v) in c.face_vertices(f).into_iter().enumerate() {
-                sum[v.idx()] += face[f.idx()] * angles[k];
-                any[v.idx()] = face[f.idx()];
+        let n = mesh.n_faces();
+        let corners = mesh.triangle_indices();
+        let mut this = Self {
+            corners,
+            face: vec![Vec3::zeros(); n],
+            edge: vec![[Vec3::zeros(); 3]; n],
+            vertex: vec![Vec3::zeros(); mesh.n_vertices()],
+            across,
+        };
+        this.recompute(mesh);
+        this
+    }
+
+    /// Recomputes every pseudonormal for `mesh`'s positions (the connectivity they were made
+    /// for). O(V + F).
+    pub(super) fn recompute(&mut self, mesh: &TriMesh) {
+        let p = mesh.positions.as_slice();
+        let corners = &self.corners;
+        // Per face in parallel (each writes its own slot): the unit normal (a face posed flat
+        // keeps its last one rather than becoming NaN) and the corner angles.
+        let angles: Vec<[f64; 3]> = self
+            .face
+            .par_iter_mut()
+            .zip(corners.par_iter())
+            .map(|(n, c)| {
+                let t = c.map(|v| p[v as usize]);
+                if let Some(u) = triangle_area_vector(&t).try_normalize(1e-300) {
+                    *n = u;
+                }
+                triangle_angles(&t)
+            })
+            .collect();
+        let face = &self.face;
+        self.edge
+            .par_iter_mut()
+            .zip(self.across.par_iter())
+            .zip(face.par_iter())
+            .for_each(|((e, across), n)| {
+                for k in 0..3 {
+                    let other = across[k].map_or(*n, |g| face[g as usize]);
+                    // Two faces folded flat onto each other have opposite normals; keep this one's.
+                    e[k] = (n + other).try_normalize(1e-12).unwrap_or(*n);
+                }
+            });
+        let mut any = vec![Vec3::zeros(); self.vertex.len()];
+        self.vertex.iter_mut().for_each(|v| *v = Vec3::zeros());
+        for ((c, a), n) in corners.iter().zip(&angles).zip(face) {
+            for k in 0..3 {
+                self.vertex[c[k] as usize] += n * a[k];
+                any[c[k] as usize] = *n;
             }
         }
         // Every vertex of a TriMesh has a face; a cancelling sum (a pinched cone) falls back to
         // one of its face normals.
-        let vertex = sum
-            .iter()
-            .zip(&any)
-            .map(|(s, a)| s.try_normalize(1e-12).unwrap_or(*a))
-            .collect();
-        Self { face, edge, vertex }
+        for (v, a) in self.vertex.iter_mut().zip(&any) {
+            *v = v.try_normalize(1e-12).unwrap_or(*a);
+        }
     }
 }
 

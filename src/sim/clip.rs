@@ -2,6 +2,7 @@
 //! stepped from frame to frame.
 
 use super::{Cloth, ClothSpec, CollisionBody, FrameStats, SimError, SimOptions};
+use crate::interrupt::Interrupt;
 use crate::math::Vec3;
 use crate::mesh::TriMesh;
 
@@ -18,6 +19,8 @@ pub struct Clip<'a> {
     /// The body (any pose: its triangles are what counts) and its vertices per frame, one pose per
     /// driver frame; `None`: no collision body.
     pub body: Option<(&'a TriMesh, &'a [Vec<Vec3>])>,
+    /// Asked once per frame: a stop request ends the simulation with [`SimError::Interrupted`].
+    pub interrupt: Option<&'a Interrupt>,
 }
 
 /// Called after each simulated frame with its index and figures.
@@ -39,7 +42,8 @@ pub struct SimFrame {
 /// every frame with its index and figures. Deterministic: the same inputs give the same bytes.
 ///
 /// # Errors
-/// [`SimError::InvalidOption`] for no frames or bad options, [`SimError::LengthMismatch`] when a
+/// [`SimError::Interrupted`] when the interrupt is requested, [`SimError::InvalidOption`] for no
+/// frames or bad options, [`SimError::LengthMismatch`] when a
 /// driver or body frame does not fit, and the errors of [`Cloth::new`] and [`Cloth::step_frame`].
 pub fn simulate_clip(
     clip: &Clip<'_>,
@@ -103,6 +107,9 @@ pub fn simulate_clip(
         stats: start,
     });
     for f in 1..clip.drivers.len() {
+        if clip.interrupt.is_some_and(Interrupt::requested) {
+            return Err(SimError::Interrupted);
+        }
         let pins = pins_of(&clip.drivers[f])?;
         let body = match (&collision, clip.body) {
             (Some(c), Some((_, bodies))) => {

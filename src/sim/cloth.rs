@@ -17,6 +17,8 @@
 
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use super::body::CollisionBody;
 use super::elements::{interior_hinges, project_strain, Hinge, Link, Strain};
 use super::self_contact::SelfContact;
@@ -26,7 +28,7 @@ use crate::arap::Anderson;
 use crate::linalg::symmetric_lower_mul_points;
 use crate::math::Vec3;
 use crate::mesh::{FaceId, SurfacePoint, TriMesh, VertexId};
-use crate::query::SurfaceQuery;
+use crate::query::{Signed, SurfaceQuery};
 use crate::template::Spring;
 
 /// What a cloth is made of, positions in body units.
@@ -59,6 +61,15 @@ impl<'a> ClothSpec<'a> {
     }
 }
 
+/// Elements per task of the local step's parallel passes.
+const ELEMENT_CHUNK: usize = 1024;
+
+/// Vertices nearer the body than this many clearances plus [`TRACK_EXTRA`] keep a tracked body
+/// point for the tunnelling check.
+const TRACK_CLEARANCES: f64 = 3.0;
+/// See [`TRACK_CLEARANCES`], metres.
+const TRACK_EXTRA: f64 = 0.01;
+
 /// A contact half-space of one substep: keep `n · (x - c) >= clearance`.
 #[derive(Clone, Copy, Debug)]
 struct Plane {
@@ -72,6 +83,15 @@ struct Track {
     point: SurfacePoint,
     /// Its signed distance then (metres).
     distance: f64,
+}
+
+/// The posed collision body of a substep, the one before it, and its query.
+struct BodyState {
+    mesh: TriMesh,
+    prev: TriMesh,
+    query: SurfaceQuery,
+    /// Faces of the collision body it was made for.
+    faces: usize,
 }
 
 /// What one frame's substeps did.
@@ -135,6 +155,16 @@ pub struct Cloth {
     track: Vec<Option<Track>>,
     /// Free vertices the last substep left inside the body (pushed out), and the deepest (m).
     pushed: (usize, f64),
+    /// The collision body of the last substep, kept for the next one's refit.
+    body: Option<BodyState>,
+    /// Per vertex, where it was and how far from the body (unsigned, m) at its last body query,
+    /// and the body's accumulated travel then: `dist - |x - pos| - (travel - then)` bounds its
+    /// distance now from below, so far vertices are not queried.
+    q_pos: Vec<Vec3>,
+    q_dist: Vec<f64>,
+    q_travel: Vec<f64>,
+    /// The body's accumulated largest vertex displacement over the substeps, m.
+    body_travel: f64,
     // Scratch.
     b: Vec<Vec3>,
     s: Vec<Vec3>,
@@ -313,6 +343,11 @@ impl Cloth {
             v: vec![Vec3::zeros(); n],
             track: vec![None; n],
             pushed: (0, 0.0),
+            body: None,
+            q_pos: vec![Vec3::zeros(); n],
+            q_dist: vec![0.0; n],
+            q_travel: vec![0.0; n],
+            body_travel: 0.0,
             b: vec![Vec3::zeros(); n],
             s: rest,
             x_n: vec![Vec3::zeros(); n],
@@ -435,6 +470,54 @@ impl Cloth {
         collision.posed(positions)
     }
 
+    /// The collision body at substep `k` of the frame from `from` to `to` (all body vertices, body
+    /// units), with the body of the substep before: the last substep's body, refitted to the new
+    /// pose (one tree built per cloth, not per substep), or built when there is none yet.
+    fn moved_body(
+        &mut self,
+        collision: &CollisionBody,
+        from: &[Vec3],
+        to: &[Vec3],
+        k: usize,
+    ) -> Result<BodyState, SimError> {
+        let substeps = self.opt.substeps as f64;
+        let mpu = self.opt.metres_per_unit;
+        let (a, b) = (collision.gather(from)?, collision.gather(to)?);
+        let at = |alpha: f64| -> Vec<Vec3> {
+            a.iter()
+                .zip(&b)
+                .map(|(p, q)| (p + (q - p) * alpha) * mpu)
+                .collect()
+        };
+        let positions = at((k + 1) as f64 / substeps);
+        match self.body.take() {
+            Some(mut state) if state.faces == collision.n_faces() => {
+                std::mem::swap(&mut state.prev, &mut state.mesh);
+                let moved = positions
+                    .iter()
+                    .zip(state.prev.positions.as_slice())
+                    .map(|(p, q)| (p - q).norm())
+                    .fold(0.0, f64::max);
+                self.body_travel += moved;
+                state.mesh.positions = crate::mesh::VertexData::new(positions);
+                state.query.refit(&state.mesh)?;
+                Ok(state)
+            }
+            _ => {
+                // A new body: every vertex is queried afresh.
+                self.q_dist.iter_mut().for_each(|d| *d = 0.0);
+                let (mesh, query) = collision.posed(positions)?;
+                let (prev, _) = collision.posed(at(k as f64 / substeps))?;
+                Ok(BodyState {
+                    mesh,
+                    prev,
+                    query,
+                    faces: collision.n_faces(),
+                })
+            }
+        }
+    }
+
     /// Steps one frame: `substeps` implicit Euler steps with the pinned vertices moving linearly
     /// from where they are to `pins_to` (in [`Cloth::pinned`] order, body units) and the body from
     /// `body_from` to `body_to` (all its vertices, body units; `collision` gives its triangles).
@@ -456,25 +539,21 @@ impl Cloth {
         let pins_to: Vec<Vec3> = pins_to.iter().map(|p| p * mpu).collect();
         let substeps = self.opt.substeps;
         let mut stats = FrameStats::default();
-        let mut prev_body: Option<TriMesh> = None;
         for k in 0..substeps {
             let alpha = (k + 1) as f64 / substeps as f64;
             for (j, &p) in self.pinned.iter().enumerate() {
                 self.x[p as usize] = pins_from[j] + (pins_to[j] - pins_from[j]) * alpha;
             }
-            let body = match collision {
-                Some((c, from, to)) => {
-                    if prev_body.is_none() {
-                        prev_body = Some(
-                            self.body_query(c, to, Some(from), k as f64 / substeps as f64)?
-                                .0,
-                        );
-                    }
-                    Some(self.body_query(c, to, Some(from), alpha)?)
+            let mut body = match collision {
+                Some((c, from, to)) => Some(self.moved_body(c, from, to, k)?),
+                None => {
+                    self.body = None;
+                    None
                 }
-                None => None,
             };
-            let (iterations, energy, rose) = self.advance(body.as_ref(), prev_body.as_ref())?;
+            let pair = body.as_ref().map(|b| (&b.mesh, &b.query));
+            let prev = body.as_ref().map(|b| &b.prev);
+            let (iterations, energy, rose) = self.advance(pair, prev)?;
             stats.iterations += iterations;
             stats.energy = energy;
             stats.energy_rose |= rose;
@@ -482,13 +561,13 @@ impl Cloth {
             if let Some(sc) = &mut self.self_contact {
                 stats.self_contacts += sc.separate(&mut self.x, &mut self.v, &self.slot, self.h);
             }
-            if let Some((mesh, query)) = body {
-                let (inside, depth) = self.finish_contacts(&query, prev_body.as_ref(), &mesh)?;
+            if let Some(b) = body.take() {
+                let (inside, depth) = self.finish_contacts(&b.query, Some(&b.prev), &b.mesh)?;
                 stats.inside = inside;
                 stats.max_depth = depth;
                 stats.pushed += self.pushed.0;
                 stats.pushed_depth = stats.pushed_depth.max(self.pushed.1);
-                prev_body = Some(mesh);
+                self.body = Some(b);
             }
             if let Some(i) = self.x.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
                 return Err(SimError::NotFinite {
@@ -515,7 +594,7 @@ impl Cloth {
     /// iterations, the final energy and whether the energy ever rose.
     fn advance(
         &mut self,
-        body: Option<&(TriMesh, SurfaceQuery)>,
+        body: Option<(&TriMesh, &SurfaceQuery)>,
         prev_body: Option<&TriMesh>,
     ) -> Result<(usize, f64, bool), SimError> {
         let h = self.h;
@@ -611,28 +690,46 @@ impl Cloth {
         }
         let damp = m.damping / h;
         let (lo, hi) = (m.min_strain, m.max_strain);
-        for ((el, t), fp) in self
+        // Elements in fixed chunks on the thread pool; the chunks' energies are added in chunk
+        // order, so the sum does not depend on the scheduling.
+        let strain_energy: Vec<f64> = self
             .strains
-            .iter()
-            .zip(self.t_strain.iter_mut())
-            .zip(&self.f_prev)
-        {
-            let f = el.gradient(x);
-            let (proj, d2) = project_strain(f, lo, hi);
-            *t = proj;
-            e += 0.5 * el.weight * d2;
-            if damp > 0.0 {
-                e += 0.5
-                    * damp
-                    * el.weight
-                    * ((f[0] - fp[0]).norm_squared() + (f[1] - fp[1]).norm_squared());
-            }
-        }
-        for (hg, p) in self.hinges.iter().zip(self.p_hinge.iter_mut()) {
-            let (proj, d2) = hg.project(hg.apply(x));
-            *p = proj;
-            e += 0.5 * hg.weight * d2;
-        }
+            .par_chunks(ELEMENT_CHUNK)
+            .zip(self.t_strain.par_chunks_mut(ELEMENT_CHUNK))
+            .zip(self.f_prev.par_chunks(ELEMENT_CHUNK))
+            .map(|((els, ts), fps)| {
+                let mut e = 0.0;
+                for ((el, t), fp) in els.iter().zip(ts).zip(fps) {
+                    let f = el.gradient(x);
+                    let (proj, d2) = project_strain(f, lo, hi);
+                    *t = proj;
+                    e += 0.5 * el.weight * d2;
+                    if damp > 0.0 {
+                        e += 0.5
+                            * damp
+                            * el.weight
+                            * ((f[0] - fp[0]).norm_squared() + (f[1] - fp[1]).norm_squared());
+                    }
+                }
+                e
+            })
+            .collect();
+        e += strain_energy.iter().sum::<f64>();
+        let bending_energy: Vec<f64> = self
+            .hinges
+            .par_chunks(ELEMENT_CHUNK)
+            .zip(self.p_hinge.par_chunks_mut(ELEMENT_CHUNK))
+            .map(|(hs, ps)| {
+                let mut e = 0.0;
+                for (hg, p) in hs.iter().zip(ps) {
+                    let (proj, d2) = hg.project(hg.apply(x));
+                    *p = proj;
+                    e += 0.5 * hg.weight * d2;
+                }
+                e
+            })
+            .collect();
+        e += bending_energy.iter().sum::<f64>();
         for (l, p) in self.links.iter().zip(self.p_link.iter_mut()) {
             let (proj, d2) = l.project(x[l.a as usize] - x[l.b as usize]);
             *p = proj;
@@ -693,11 +790,44 @@ impl Cloth {
         self.system.factor.solve_points(out);
     }
 
+    /// The signed distance to the body of every vertex that can be within `reach(i)` of it (the
+    /// others, farther by the bound kept in `q_dist`, are `None`), hinted by the tracks; records
+    /// the queried vertices' bounds.
+    fn query_near(
+        &mut self,
+        query: &SurfaceQuery,
+        reach: impl Fn(usize) -> f64,
+    ) -> Result<Vec<Option<Signed>>, SimError> {
+        let n = self.x.len();
+        let near: Vec<usize> = (0..n)
+            .filter(|&i| {
+                let bound = self.q_dist[i]
+                    - (self.x[i] - self.q_pos[i]).norm()
+                    - (self.body_travel - self.q_travel[i]);
+                bound <= reach(i)
+            })
+            .collect();
+        let points: Vec<Vec3> = near.iter().map(|&i| self.x[i]).collect();
+        let hints: Vec<Option<FaceId>> = near
+            .iter()
+            .map(|&i| self.track[i].map(|t| t.point.face))
+            .collect();
+        let signed = query.signed_distances_hinted(&points, &hints)?;
+        let mut out = vec![None; n];
+        for (&i, sd) in near.iter().zip(signed) {
+            self.q_pos[i] = self.x[i];
+            self.q_dist[i] = sd.signed_distance.abs();
+            self.q_travel[i] = self.body_travel;
+            out[i] = Some(sd);
+        }
+        Ok(out)
+    }
+
     /// Chooses this substep's contact half-spaces from the predicted positions and sets their
     /// weights in the global matrix.
     fn find_contacts(
         &mut self,
-        body: Option<&(TriMesh, SurfaceQuery)>,
+        body: Option<(&TriMesh, &SurfaceQuery)>,
         prev_body: Option<&TriMesh>,
     ) -> Result<(), SimError> {
         let mut weights = vec![0.0; self.free.len()];
@@ -707,13 +837,15 @@ impl Cloth {
             return self.system.set_contacts(&weights);
         };
         let _ = prev_body;
-        let hints: Vec<Option<FaceId>> =
-            self.track.iter().map(|t| t.map(|t| t.point.face)).collect();
-        let signed = query.signed_distances_hinted(&self.x, &hints)?;
         let clearance = self.opt.clearance;
         let h2 = self.h * self.h;
+        // The margin below plus what the bound may be off by.
+        let signed = {
+            let (x, x_n) = (self.x.clone(), self.x_n.clone());
+            self.query_near(query, |i| 3.0 * clearance + (x[i] - x_n[i]).norm())?
+        };
         for (i, sd) in signed.iter().enumerate() {
-            let Slot::Free(k) = self.slot[i] else {
+            let (Slot::Free(k), Some(sd)) = (self.slot[i], sd) else {
                 continue;
             };
             let travel = (self.x[i] - self.x_n[i]).norm();
@@ -763,15 +895,18 @@ impl Cloth {
         prev_body: Option<&TriMesh>,
         mesh: &TriMesh,
     ) -> Result<(usize, f64), SimError> {
-        let hints: Vec<Option<FaceId>> =
-            self.track.iter().map(|t| t.map(|t| t.point.face)).collect();
-        let signed = query.signed_distances_hinted(&self.x, &hints)?;
         let clearance = self.opt.clearance;
+        let signed = self.query_near(query, |_| TRACK_CLEARANCES * clearance + TRACK_EXTRA)?;
         let mu = self.opt.material.friction;
         let h = self.h;
         let (mut inside, mut depth) = (0, 0.0f64);
         let (mut pushed, mut pushed_depth) = (0, 0.0f64);
         for (i, sd) in signed.iter().enumerate() {
+            let Some(sd) = sd else {
+                // Farther than the tracking range: no contact, no track.
+                self.track[i] = None;
+                continue;
+            };
             let free = matches!(self.slot[i], Slot::Free(_));
             let mut d = sd.signed_distance;
             if free && d < 0.0 {
@@ -786,7 +921,7 @@ impl Cloth {
                 inside += 1;
                 depth = depth.max(-d);
             }
-            self.track[i] = (d < 10.0 * clearance + 0.02).then_some(Track {
+            self.track[i] = (d < TRACK_CLEARANCES * clearance + TRACK_EXTRA).then_some(Track {
                 point: sd.closest.point,
                 distance: d,
             });

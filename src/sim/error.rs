@@ -50,6 +50,9 @@ pub enum SimError {
     /// A body frame is not a valid mesh.
     #[error("collision body: {0}")]
     Body(#[from] MeshError),
+    /// The caller asked to stop ([`crate::interrupt::Interrupt`]).
+    #[error("interrupted")]
+    Interrupted,
     /// A body query failed.
     #[error("collision body query: {0}")]
     Query(#[from] QueryError),
