@@ -13,7 +13,7 @@ trap 'rm -rf "$work"' EXIT
 "$darts" eval-fit -o "$work/eval" > /dev/null
 "$darts" animate --library data/templates --category long-sleeve-upper \
   --motion data/motion/01_01.bvh --frames 0..20 --correct -o "$work/animate" > /dev/null
-"$darts" animate --category skirt --motion data/motion/01_01.bvh --fps 24 --frames 1..121 \
+"$darts" animate --category skirt --motion data/motion/01_01.bvh --fps 24 --frames 1..241 \
   --simulate -o "$work/simulate" > /dev/null
 "$darts" scale infer --weights data/scale/skirt.safetensors --pose 600 \
   -o "$work/scale_points.ply" --png "$work/scale_points.png" > /dev/null

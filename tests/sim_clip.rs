@@ -94,10 +94,11 @@ fn a_skirt_over_the_clip_stays_outside_the_body_reruns_to_the_same_bytes_and_rea
     let d = dressed(Template::load(&data("templates"), Category::Skirt).expect("template"));
     let dir = tempfile::tempdir().expect("temp dir");
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
-    let report = simulate(&d, 1..121, &a);
-    assert_eq!(report.frames.len(), 24);
+    // Two seconds: the character stands, then jumps (the picture's last frame).
+    let report = simulate(&d, 1..241, &a);
+    assert_eq!(report.frames.len(), 48);
     assert_clean("skirt", &report, stretch_limit());
-    simulate(&d, 1..121, &b);
+    simulate(&d, 1..241, &b);
     let files = common::listing(&a);
     assert_eq!(files, common::listing(&b));
     for f in files.iter().filter(|f| !f.ends_with("report.json")) {
@@ -110,8 +111,8 @@ fn a_skirt_over_the_clip_stays_outside_the_body_reruns_to_the_same_bytes_and_rea
     }
 
     // The skirt moves on its own: it is not the skinned garment.
-    let last = obj_positions(&a.join("frames/garment_0023.obj"));
-    let skinned = obj_positions(&a.join("frames/skinned_0023.obj"));
+    let last = obj_positions(&a.join("frames/garment_0047.obj"));
+    let skinned = obj_positions(&a.join("frames/skinned_0047.obj"));
     let apart = last
         .iter()
         .zip(&skinned)
@@ -124,7 +125,7 @@ fn a_skirt_over_the_clip_stays_outside_the_body_reruns_to_the_same_bytes_and_rea
 
     // The point cache and the glTF read back to the OBJ frames.
     let cache = read_pc2(&a.join("garment.pc2")).expect("pc2");
-    assert_eq!(cache.frames.len(), 24);
+    assert_eq!(cache.frames.len(), 48);
     let glb = gltf::Gltf::open(a.join("garment.glb")).expect("glb");
     let blob = glb.blob.clone().expect("binary chunk");
     let mesh = glb.meshes().next().expect("mesh");
@@ -135,7 +136,7 @@ fn a_skirt_over_the_clip_stays_outside_the_body_reruns_to_the_same_bytes_and_rea
         .read_morph_targets()
         .map(|(p, _, _)| p.expect("position target").collect())
         .collect();
-    assert_eq!(targets.len(), 23);
+    assert_eq!(targets.len(), 47);
     let anim = glb.animations().next().expect("animation");
     let channel = anim.channels().next().expect("weights channel");
     assert_eq!(
@@ -148,10 +149,10 @@ fn a_skirt_over_the_clip_stays_outside_the_body_reruns_to_the_same_bytes_and_rea
         gltf::animation::util::ReadOutputs::MorphTargetWeights(w) => w.into_f32().collect(),
         _ => panic!("not morph weights"),
     };
-    assert_eq!(times.len(), 24);
-    for k in 0..24 {
+    assert_eq!(times.len(), 48);
+    for k in 0..48 {
         let obj = obj_positions(&a.join(format!("frames/garment_{k:04}.obj")));
-        let w = &weights[k * 23..(k + 1) * 23];
+        let w = &weights[k * 47..(k + 1) * 47];
         for (i, p) in obj.iter().enumerate() {
             let mut g = Vec3::new(base[i][0] as f64, base[i][1] as f64, base[i][2] as f64);
             for (t, wt) in targets.iter().zip(w) {

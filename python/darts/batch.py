@@ -1,6 +1,10 @@
-"""Batch garment fitting: a list of jobs fitted serially or as Ray tasks, with the same results.
+"""Batch garment fitting and cloth simulation: a list of jobs run serially or as Ray tasks, with
+the same results.
 
-A job is a category, target lines and a prior (and fit options). Each job's fitted template,
+A fit job (:class:`Job`) is a category, target lines and a prior (and fit options); a simulation
+job (:class:`SimJob`) is a category and a stretch of the bundled clip (and simulator options),
+whose ``garments.npy`` (T, n, 3) and ``report.json`` are its output. One batch holds jobs of one
+kind. Each job's fitted template,
 ``report.json`` and nothing else is written under ``out/<job name>/``; the batch writes
 ``summary.csv`` and ``summary.md`` (one row per job) beside them. Each job's files appear complete
 or not at all.
@@ -14,6 +18,7 @@ Run it from the command line::
     python -m darts.batch --synthetic 4 --out fits/            # 9 categories x 4 warps, serial
     python -m darts.batch --synthetic 4 --out fits/ --ray --workers 2
     python -m darts.batch --jobs jobs.json --out fits/ --ray --address auto   # an existing cluster
+    python -m darts.batch --simulate skirt,long-pants --frames 1..121 --out sims/ --ray
 
 ``jobs.json`` is a list of ``{"name", "category", "lines" (a target-lines file), "prior"
 ("body", a mesh path or null), "options" ({option: value})}``.
@@ -30,7 +35,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -57,8 +62,30 @@ class Job:
 
 
 @dataclass
+class SimJob:
+    """One simulation: ``category``'s template as cloth over source frames ``frames`` of the
+    bundled clip (:func:`darts.simulate`)."""
+
+    #: Unique name; the output folder ``out/<name>/``.
+    name: str
+    #: Garment category (see :data:`darts.CATEGORIES`).
+    category: str
+    #: Source frames ``(start, stop)`` of the clip.
+    frames: Tuple[int, Optional[int]] = (1, 121)
+    #: Output frame rate.
+    fps: Optional[float] = 24.0
+    #: One of :data:`darts.MATERIALS`.
+    material: str = "cotton"
+    #: Implicit Euler steps per frame.
+    substeps: int = 4
+    #: Iterations per step at most.
+    iterations: int = 30
+
+
+@dataclass
 class Result:
-    """What a job gave: the fitted positions, the report, and the summary row."""
+    """What a job gave: the fitted (or simulated, ``(T, n, 3)``) positions, the report, and the
+    summary row."""
 
     name: str
     category: str
@@ -68,6 +95,19 @@ class Result:
 
     def row(self) -> Dict[str, Any]:
         r = self.report
+        if "summary" in r:
+            s = r["summary"]
+            return {
+                "job": self.name,
+                "category": self.category,
+                "vertices": int(self.V.shape[1]),
+                "frames": s["frames"],
+                "median_ms": s["median_ms"],
+                "worst_stretch": s["worst_stretch"],
+                "max_inside": s["max_inside"],
+                "max_depth_mm": s["max_depth_mm"],
+                "seconds": self.seconds,
+            }
         return {
             "job": self.name,
             "category": self.category,
@@ -151,19 +191,39 @@ def _write_atomic_json(path: Path, value: Any) -> None:
         raise
 
 
-def run_job(job: Job, out: Optional[os.PathLike] = None) -> Result:
-    """Fits one job (in this process) and, with ``out``, writes ``out/<name>/``: the fitted
-    template and ``report.json`` (into a temporary folder renamed at the end, so a job's folder
-    is complete or absent)."""
+def run_job(job: Union[Job, SimJob], out: Optional[os.PathLike] = None) -> Result:
+    """Runs one job (in this process) and, with ``out``, writes ``out/<name>/``: a fit's template
+    and ``report.json``, a simulation's ``garments.npy`` and ``report.json`` (into a temporary
+    folder renamed at the end, so a job's folder is complete or absent)."""
     start = time.perf_counter()
-    result = darts.fit(_template(job.category), job.targets, prior=_prior(job.prior), **job.options)
+    if isinstance(job, SimJob):
+        s = darts.simulate(
+            job.category,
+            frames=job.frames,
+            fps=job.fps,
+            material=job.material,
+            substeps=job.substeps,
+            iterations=job.iterations,
+        )
+        V, report = s.garments, s.report
+
+        def save(tmp: Path) -> None:
+            np.save(tmp / "garments.npy", V)
+
+    else:
+        result = darts.fit(_template(job.category), job.targets, prior=_prior(job.prior), **job.options)
+        V, report = result.V, result.report
+
+        def save(tmp: Path) -> None:
+            result.template.save(tmp)
+
     seconds = time.perf_counter() - start
     if out is not None:
         final = Path(out) / job.name
         tmp = Path(tempfile.mkdtemp(dir=out, prefix=f".{job.name}.tmp-"))
         try:
-            result.template.save(tmp)
-            _write_atomic_json(tmp / "report.json", result.report)
+            save(tmp)
+            _write_atomic_json(tmp / "report.json", report)
             if final.exists():
                 old = Path(tempfile.mkdtemp(dir=out, prefix=f".{job.name}.old-"))
                 os.replace(final, old / "x")
@@ -174,7 +234,7 @@ def run_job(job: Job, out: Optional[os.PathLike] = None) -> Result:
         except BaseException:
             _remove_tree(tmp)
             raise
-    return Result(job.name, job.category, result.V, result.report, seconds)
+    return Result(job.name, job.category, V, report, seconds)
 
 
 def _remove_tree(p: Path) -> None:
@@ -195,10 +255,12 @@ def _chunks(jobs: Sequence[Job]) -> List[List[Job]]:
     return [group[i : i + CHUNK] for group in by_category.values() for i in range(0, len(group), CHUNK)]
 
 
-def _prepare(out: Optional[os.PathLike], jobs: Sequence[Job]) -> Optional[str]:
+def _prepare(out: Optional[os.PathLike], jobs: Sequence[Union[Job, SimJob]]) -> Optional[str]:
     names = [j.name for j in jobs]
     if len(set(names)) != len(names):
         raise ValueError("job names must be unique")
+    if len({type(j) for j in jobs}) > 1:
+        raise ValueError("a batch holds fit jobs or simulation jobs, not both")
     if out is None:
         return None
     Path(out).mkdir(parents=True, exist_ok=True)
@@ -270,12 +332,18 @@ SUMMARY_COLUMNS = [
 ]
 
 
+def _columns(results: Sequence[Result]) -> List[str]:
+    """The summary's columns: a fit's, or a simulation's."""
+    return list(results[0].row()) if results else SUMMARY_COLUMNS
+
+
 def summary_markdown(results: Sequence[Result]) -> str:
     """The summary as a markdown table (mm assume the bundled decimetre templates)."""
-    lines = ["| " + " | ".join(SUMMARY_COLUMNS) + " |", "|" + "---|" * len(SUMMARY_COLUMNS)]
+    columns = _columns(results)
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     for r in results:
         row = r.row()
-        cells = [f"{v:.3f}" if isinstance(v, float) else str(v) for v in (row[c] for c in SUMMARY_COLUMNS)]
+        cells = [f"{v:.3f}" if isinstance(v, float) else str(v) for v in (row[c] for c in columns)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -285,7 +353,7 @@ def write_summary(results: Sequence[Result], out: os.PathLike) -> None:
     out = Path(out)
     fd, tmp = tempfile.mkstemp(dir=out, prefix=".summary.csv.tmp-")
     with os.fdopen(fd, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=SUMMARY_COLUMNS)
+        w = csv.DictWriter(f, fieldnames=_columns(results))
         w.writeheader()
         for r in results:
             w.writerow(r.row())
@@ -301,6 +369,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--jobs", type=Path, help="a JSON list of jobs")
     src.add_argument("--synthetic", type=int, metavar="N", help="N synthetic warps per category")
+    src.add_argument("--simulate", metavar="CATS", help="simulate these categories (comma-separated) over --frames")
+    p.add_argument("--frames", default="1..121", help="source frames A..B of the bundled clip (--simulate)")
+    p.add_argument("--material", default="cotton", help="cloth material (--simulate)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--ray", action="store_true", help="run the jobs as Ray tasks")
     p.add_argument("--address", help="Ray cluster address (default: a local instance)")
@@ -311,7 +382,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if a.workers is not None and a.workers < 1:
         p.error("--workers must be >= 1")
     try:
-        jobs = load_jobs(a.jobs) if a.jobs else synthetic_jobs(a.synthetic)
+        if a.simulate is not None:
+            start_s, _, stop_s = a.frames.partition("..")
+            frames = (int(start_s), int(stop_s))
+            jobs = [SimJob(c, c, frames, 24.0, a.material) for c in a.simulate.split(",") if c]
+        elif a.jobs:
+            jobs = load_jobs(a.jobs)
+        else:
+            jobs = synthetic_jobs(a.synthetic)
         start = time.perf_counter()
         results = run_ray(jobs, a.out, a.address, a.workers) if a.ray else run_serial(jobs, a.out)
         wall = time.perf_counter() - start
@@ -319,7 +397,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 1
     sys.stdout.write(summary_markdown(results))
-    print(f"{len(results)} fits in {wall:.2f} s wall ({'Ray' if a.ray else 'serial'}); summary in {a.out}/summary.md")
+    what = "simulations" if a.simulate is not None else "fits"
+    print(f"{len(results)} {what} in {wall:.2f} s wall ({'Ray' if a.ray else 'serial'}); summary in {a.out}/summary.md")
     return 0
 
 

@@ -62,3 +62,20 @@ def test_a_job_list_file_runs_from_the_command_line(tmp_path, jobs):
     assert (tmp_path / "out" / "a" / "skirt.obj").exists()
     (tmp_path / "bad.json").write_text(json.dumps([{"name": "a", "category": "skirt"}]))
     assert batch.main(["--jobs", str(tmp_path / "bad.json"), "--out", str(tmp_path / "o2")]) == 1
+
+
+def test_simulation_jobs_on_ray_give_the_serial_frames_exactly(tmp_path, local_ray):
+    sims = [batch.SimJob(c, c, frames=(1, 26)) for c in ["skirt", "long-pants"]]
+    serial = batch.run_serial(sims, tmp_path / "serial")
+    on_ray = batch.run_ray(sims, tmp_path / "ray")
+    for a, b in zip(serial, on_ray):
+        assert a.V.shape == (5, len(darts.Template.load(a.category).V), 3)
+        assert np.array_equal(a.V, b.V), a.name
+        saved = np.load(tmp_path / "ray" / a.name / "garments.npy")
+        assert np.array_equal(saved, a.V)
+        assert a.report["summary"]["max_depth_mm"] <= 1.0
+    rows = list(csv.DictReader(open(tmp_path / "ray" / "summary.csv")))
+    assert [r["job"] for r in rows] == ["skirt", "long-pants"]
+    assert "median_ms" in rows[0]
+    with pytest.raises(ValueError, match="not both"):
+        batch.run_serial([sims[0], batch.Job("f", "skirt", {})])
