@@ -461,3 +461,70 @@ fn rays_hit_the_first_surface_at_the_right_distance_or_miss() {
         Err(QueryError::NonFinitePoint { index: 1, .. })
     ));
 }
+
+#[test]
+fn a_refitted_query_answers_as_a_new_one_for_the_moved_mesh() {
+    let b = body();
+    let mut rng = SplitMix64::new(5);
+    // A smooth, large deformation: a twist about Y and a bulge.
+    let moved: Vec<Vec3> = b
+        .positions
+        .as_slice()
+        .iter()
+        .map(|p| {
+            let a = 0.08 * p.y;
+            let (s, c) = a.sin_cos();
+            Vec3::new(c * p.x - s * p.z, p.y * 1.05, s * p.x + c * p.z) * (1.0 + 0.02 * p.y.sin())
+        })
+        .collect();
+    let posed = b.with_positions(moved).expect("pose");
+    let mut refitted = SurfaceQuery::new(&b).expect("query");
+    refitted.refit(&posed).expect("same counts");
+    let fresh = SurfaceQuery::new(&posed).expect("query");
+    let points = points_around(&posed, 4000, 0.3, &mut rng);
+    let a = refitted.signed_distances(&points).expect("refitted");
+    let f = fresh.signed_distances(&points).expect("fresh");
+    for (i, (x, y)) in a.iter().zip(&f).enumerate() {
+        assert!(
+            (x.signed_distance - y.signed_distance).abs() < 1e-12,
+            "point {i}: {} vs {}",
+            x.signed_distance,
+            y.signed_distance
+        );
+        assert!(
+            (x.normal - y.normal).norm() < 1e-9,
+            "point {i}: normals differ"
+        );
+    }
+    // Near the surface too, and with hints (the faces nearest in the rest pose).
+    let normals = vertex_normals(&posed, NormalWeighting::Area);
+    let near: Vec<Vec3> = posed
+        .positions
+        .as_slice()
+        .iter()
+        .zip(normals.as_slice())
+        .enumerate()
+        .map(|(i, (p, n))| p + n * (0.01 * ((i % 7) as f64 - 3.0)))
+        .collect();
+    let hints: Vec<_> = SurfaceQuery::new(&b)
+        .expect("query")
+        .closest_points(&near)
+        .expect("rest")
+        .iter()
+        .map(|c| Some(c.point.face))
+        .collect();
+    let a = refitted
+        .signed_distances_hinted(&near, &hints)
+        .expect("refitted");
+    let f = fresh.signed_distances(&near).expect("fresh");
+    for (i, (x, y)) in a.iter().zip(&f).enumerate() {
+        assert!(
+            (x.signed_distance - y.signed_distance).abs() < 1e-12,
+            "near point {i}: {} vs {}",
+            x.signed_distance,
+            y.signed_distance
+        );
+    }
+    let e = refitted.refit(&cube()).expect_err("other counts");
+    assert!(matches!(e, QueryError::RefitMismatch { .. }), "{e}");
+}

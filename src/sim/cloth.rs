@@ -70,6 +70,9 @@ const TRACK_CLEARANCES: f64 = 3.0;
 /// See [`TRACK_CLEARANCES`], metres.
 const TRACK_EXTRA: f64 = 0.01;
 
+/// Times a vertex pushed out of the body and still inside it is pushed again, at most.
+const PUSH_PASSES: usize = 3;
+
 /// A contact half-space of one substep: keep `n · (x - c) >= clearance`.
 #[derive(Clone, Copy, Debug)]
 struct Plane {
@@ -901,6 +904,7 @@ impl Cloth {
         let h = self.h;
         let (mut inside, mut depth) = (0, 0.0f64);
         let (mut pushed, mut pushed_depth) = (0, 0.0f64);
+        let mut moved = Vec::new();
         for (i, sd) in signed.iter().enumerate() {
             let Some(sd) = sd else {
                 // Farther than the tracking range: no contact, no track.
@@ -915,6 +919,7 @@ impl Cloth {
                 self.v[i] += (self.x[i] - before) / h;
                 pushed += 1;
                 pushed_depth = pushed_depth.max(-d);
+                moved.push(i);
                 d = clearance;
             }
             if d < 0.0 {
@@ -948,6 +953,32 @@ impl Cloth {
                     self.v[i] = vb + pl.n * vn.max(0.0) + vt * keep;
                 }
             }
+        }
+        // A vertex pushed out of one part of the body can land in another (between a hand and a
+        // hip): the pushed vertices are asked again, pushed again along their new normal, and
+        // what no push frees is counted inside.
+        for pass in 0..=PUSH_PASSES {
+            if moved.is_empty() {
+                break;
+            }
+            let points: Vec<Vec3> = moved.iter().map(|&i| self.x[i]).collect();
+            let again = query.signed_distances(&points)?;
+            let mut still = Vec::new();
+            for (&i, sd) in moved.iter().zip(&again) {
+                if sd.signed_distance >= 0.0 {
+                    continue;
+                }
+                if pass == PUSH_PASSES {
+                    inside += 1;
+                    depth = depth.max(-sd.signed_distance);
+                } else {
+                    let before = self.x[i];
+                    self.x[i] = sd.closest.position + sd.normal * clearance;
+                    self.v[i] += (self.x[i] - before) / h;
+                    still.push(i);
+                }
+            }
+            moved = still;
         }
         self.pushed = (pushed, pushed_depth);
         Ok((inside, depth))
