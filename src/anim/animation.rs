@@ -182,13 +182,8 @@ pub fn animate_from(
     let mut tx = Transaction::new();
     let frames_dir = out.join("frames");
     tx.create_dir_all(&frames_dir)?;
-    let body_rest = out.join("body_rest.obj");
-    tx.write(&body_rest, trimesh_fill(&body_rest, &d.body)?)?;
+    stage_rest_shapes(&mut tx, d, out)?;
     let polygons = &d.garment.polygons;
-    let rest = d.garment.mesh.positions.as_slice();
-    tx.write(&out.join("garment_rest.obj"), |w| {
-        encode_obj_polygons(w, rest, polygons)
-    })?;
 
     let mut shown = vec![0, n / 2, n - 1];
     shown.dedup();
@@ -246,14 +241,7 @@ pub fn animate_from(
             frames: &reports,
         },
     )?;
-    let glb = glb_bytes(&GlbScene {
-        name: d.garment.category.name(),
-        mesh: &d.garment.mesh,
-        rig: &d.rig,
-        weights: &d.garment_weights,
-        motion: Some(motion),
-    })?;
-    tx.write_bytes(&out.join("garment.glb"), &glb)?;
+    tx.write_bytes(&out.join("garment.glb"), &skinned_glb(d, motion)?)?;
     stage_json(
         &mut tx,
         &out.join("simulation.json"),
@@ -272,6 +260,38 @@ pub fn animate_from(
         frames: reports,
         seconds,
         correction_start,
+    })
+}
+
+/// Stages `body_rest.obj` and `garment_rest.obj` (the rest, bind, shapes) in `out`.
+///
+/// # Errors
+/// A [`FileError`] when a file cannot be staged.
+pub(crate) fn stage_rest_shapes(
+    tx: &mut Transaction,
+    d: &Dressed,
+    out: &Path,
+) -> crate::Result<()> {
+    let body_rest = out.join("body_rest.obj");
+    tx.write(&body_rest, trimesh_fill(&body_rest, &d.body)?)?;
+    let (rest, polygons) = (d.garment.mesh.positions.as_slice(), &d.garment.polygons);
+    tx.write(&out.join("garment_rest.obj"), |w| {
+        encode_obj_polygons(w, rest, polygons)
+    })?;
+    Ok(())
+}
+
+/// The skinned garment of `d` with its skeleton and `motion` as a GLB ([`glb_bytes`]).
+///
+/// # Errors
+/// The errors of [`glb_bytes`].
+pub(crate) fn skinned_glb(d: &Dressed, motion: &Motion) -> Result<Vec<u8>, AnimError> {
+    glb_bytes(&GlbScene {
+        name: d.garment.category.name(),
+        mesh: &d.garment.mesh,
+        rig: &d.rig,
+        weights: &d.garment_weights,
+        motion: Some(motion),
     })
 }
 

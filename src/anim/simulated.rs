@@ -22,9 +22,10 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use super::animation::{skinned_glb, stage_rest_shapes};
 use super::dressed::pose_frame;
 use super::simulation::{frame_path, Simulation, SimulationFile};
-use super::{glb_bytes, morph_glb_bytes, Dressed, GlbScene, Motion};
+use super::{morph_glb_bytes, Dressed, Motion};
 use crate::io::atomic::Transaction;
 use crate::io::obj::encode_obj_polygons;
 use crate::io::pc2::encode_pc2;
@@ -368,20 +369,8 @@ pub fn animate_simulated(
             encode_obj_polygons(w, skinned, polygons)
         })?;
     }
-    let body_rest = out.join("body_rest.obj");
-    tx.write(&body_rest, trimesh_fill(&body_rest, &d.body)?)?;
-    let rest = d.garment.mesh.positions.as_slice();
-    tx.write(&out.join("garment_rest.obj"), |w| {
-        encode_obj_polygons(w, rest, polygons)
-    })?;
-    let skinned_glb = glb_bytes(&GlbScene {
-        name: d.garment.category.name(),
-        mesh: &d.garment.mesh,
-        rig: &d.rig,
-        weights: &d.garment_weights,
-        motion: Some(motion),
-    })?;
-    tx.write_bytes(&out.join("garment_skinned.glb"), &skinned_glb)?;
+    stage_rest_shapes(&mut tx, d, out)?;
+    tx.write_bytes(&out.join("garment_skinned.glb"), &skinned_glb(d, motion)?)?;
     let setup = Simulation::with_garment_frames(
         &d.garment,
         motion.frame_time,

@@ -331,8 +331,8 @@ impl Cloth {
                 links: &links,
             },
         )?;
-        let self_contact = (options.thickness > 0.0)
-            .then(|| SelfContact::new(&rest, spec.triangles, options.thickness));
+        let self_contact =
+            (options.thickness > 0.0).then(|| SelfContact::new(&rest, options.thickness));
         Ok(Self {
             h,
             t_strain: vec![[Vec3::zeros(); 2]; strains.len()],

@@ -21,7 +21,7 @@ pub(crate) struct SelfContact {
 
 impl SelfContact {
     /// For a garment with `rest` positions (metres) and `thickness` (metres, > 0).
-    pub fn new(rest: &[Vec3], _triangles: &[[u32; 3]], thickness: f64) -> Self {
+    pub fn new(rest: &[Vec3], thickness: f64) -> Self {
         Self {
             rest: rest.to_vec(),
             thickness,
