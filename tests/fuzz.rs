@@ -346,6 +346,24 @@ fn fuzz_matrix_market() {
 }
 
 #[test]
+fn fuzz_point_cache() {
+    use darts::math::Vec3;
+    let frames = vec![
+        vec![Vec3::new(0.0, 1.0, 2.0), Vec3::new(3.0, 4.0, 5.0)],
+        vec![Vec3::new(-1.0, 0.5, 2.5), Vec3::new(1e3, -4.0, 0.0)],
+    ];
+    let mut seed = Vec::new();
+    darts::io::pc2::encode_pc2(&mut seed, &frames, 0.0).expect("a valid cache");
+    fuzz_from("pc2", vec![seed], |b| {
+        if let Ok(cache) = darts::io::pc2::parse_pc2(Path::new("fuzz.pc2"), b) {
+            let points = cache.frames.first().map_or(0, Vec::len);
+            assert!(cache.frames.iter().all(|f| f.len() == points));
+            assert_eq!(b.len(), 32 + 12 * points * cache.frames.len());
+        }
+    });
+}
+
+#[test]
 fn fuzz_bvh() {
     fuzz("bvh", &["bvh"], |b| {
         if let Ok(text) = std::str::from_utf8(b) {
