@@ -541,3 +541,23 @@ fn a_target_point_far_beyond_the_template_is_refused() {
     assert!(darts::fit::files::check_target_scale(&repro(name), &clean, &bounds).is_ok());
     assert!(darts::fit::files::check_target_scale(&repro(name), &lines, &bounds).is_err());
 }
+
+#[test]
+fn point_cache_counts_are_bounded_by_the_file() {
+    // 2^31 - 1 samples of no points: the length check alone cannot bound them (found by the
+    // fuzzer: it allocated 27 GB); 2^30 samples of 2^30 points in a 32-byte file.
+    for (name, want) in [
+        ("pc2_samples_of_no_points.pc2", "samples of no points"),
+        (
+            "pc2_counts_beyond_the_file.pc2",
+            "which is not the file's 32 bytes",
+        ),
+    ] {
+        match darts::io::pc2::read_pc2(&repro(name)) {
+            Err(FileError::Parse { message, .. }) => {
+                assert!(message.contains(want), "{name}: {message}")
+            }
+            other => panic!("{name}: expected a parse error, got {other:?}"),
+        }
+    }
+}

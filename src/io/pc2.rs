@@ -75,8 +75,8 @@ pub fn encode_pc2(
 /// against the file's length before anything is allocated.
 ///
 /// # Errors
-/// [`FileError::Parse`] for a bad magic, version, negative count, or a length that does not match
-/// the header.
+/// [`FileError::Parse`] for a bad magic, version, negative count, samples of no points, or a length
+/// that does not match the header.
 pub fn parse_pc2(path: &Path, bytes: &[u8]) -> Result<PointCache, FileError> {
     // A binary file has no lines: errors name line 0.
     let bad = |message: String| FileError::parse(path, 0, message);
@@ -99,6 +99,10 @@ pub fn parse_pc2(path: &Path, bytes: &[u8]) -> Result<PointCache, FileError> {
             "negative .pc2 counts: {points} points, {samples} samples"
         )));
     };
+    if points == 0 && samples > 0 {
+        // No points: the length check below cannot bound the sample count.
+        return Err(bad(format!("{samples} samples of no points")));
+    }
     let expected = points
         .checked_mul(samples)
         .and_then(|n| n.checked_mul(12))
