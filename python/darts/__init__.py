@@ -702,6 +702,14 @@ def _dressed(garment: Union[Template, str]) -> Any:
     return _DRESSED[key][1]
 
 
+def _clip(motion: Optional[PathLike], frames: Optional[Tuple[int, Optional[int]]]) -> Tuple[str, int, Optional[int]]:
+    """The clip's path (the bundled CMU 01_01 by default) and the frame range ``start, stop``
+    (all frames by default)."""
+    m = motion if motion is not None else data_dir() / "motion" / "01_01.bvh"
+    start, stop = frames if frames is not None else (0, None)
+    return os.fspath(m), int(start), stop
+
+
 def animate(
     garment: Union[Template, str],
     motion: Optional[PathLike] = None,
@@ -726,9 +734,8 @@ def animate(
     -------
     Animation
     """
-    m = motion if motion is not None else data_dir() / "motion" / "01_01.bvh"
-    start, stop = frames if frames is not None else (0, None)
-    bodies, garments, reports = _dressed(garment).animate(os.fspath(m), int(start), stop, bool(correct))
+    m, start, stop = _clip(motion, frames)
+    bodies, garments, reports = _dressed(garment).animate(m, start, stop, bool(correct))
     return Animation(bodies, garments, json.loads(reports))
 
 
@@ -783,11 +790,10 @@ def simulate(
     Simulation
         ``garments`` has shape ``(T, n, 3)``.
     """
-    m = motion if motion is not None else data_dir() / "motion" / "01_01.bvh"
-    start, stop = frames if frames is not None else (0, None)
+    m, start, stop = _clip(motion, frames)
     bodies, garments, report = _dressed(garment).simulate(
-        os.fspath(m),
-        int(start),
+        m,
+        start,
         stop,
         None if fps is None else float(fps),
         str(material),

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use darts::anim::{motion_for, pose_frame, Bvh, Dressed, SimReport, SimulationInputs};
+use darts::anim::{motion_for, pose_frame, Bvh, Dressed, Motion, SimReport, SimulationInputs};
 use darts::fit::FitOptions;
 use darts::sim::{MaterialName, SimOptions};
 use numpy::ndarray::Array3;
@@ -31,6 +31,20 @@ fn stack<'py>(py: Python<'py>, frames: &[Vec<darts::math::Vec3>]) -> Bound<'py, 
     let a = Array3::from_shape_vec((frames.len(), n, 3), flat)
         .expect("every frame has the same vertex count");
     PyArray3::from_owned_array(py, a)
+}
+
+/// Frames `start..stop` (to the clip's end when `None`) of the BVH clip at `path`, retargeted onto
+/// `d`'s rig at `fps` (the clip's when `None`).
+fn clip_motion(
+    d: &Dressed,
+    path: &std::path::Path,
+    start: usize,
+    stop: Option<usize>,
+    fps: Option<f64>,
+) -> darts::Result<Motion> {
+    let clip = Bvh::from_file(path)?;
+    let stop = stop.unwrap_or(clip.n_frames());
+    Ok(motion_for(&clip, path, &d.rig, Some(start..stop), fps)?)
 }
 
 #[pymethods]
@@ -67,9 +81,7 @@ impl PyDressed {
         let interrupt = signals.interrupt();
         let d = &self.dressed;
         let result = py.detach(|| -> darts::Result<_> {
-            let clip = Bvh::from_file(&motion)?;
-            let stop = stop.unwrap_or(clip.n_frames());
-            let m = motion_for(&clip, &motion, &d.rig, Some(start..stop), None)?;
+            let m = clip_motion(d, &motion, start, stop, None)?;
             let options = FitOptions::default();
             let (mut bodies, mut garments, mut reports) = (Vec::new(), Vec::new(), Vec::new());
             for (k, pose) in m.poses.iter().enumerate() {
@@ -121,9 +133,7 @@ impl PyDressed {
         let interrupt = signals.interrupt();
         let d = &self.dressed;
         let result = py.detach(|| -> darts::Result<_> {
-            let clip = Bvh::from_file(&motion)?;
-            let stop = stop.unwrap_or(clip.n_frames());
-            let m = motion_for(&clip, &motion, &d.rig, Some(start..stop), fps)?;
+            let m = clip_motion(d, &motion, start, stop, fps)?;
             let inputs = SimulationInputs::of_dressed(d, &m)?;
             let frames = inputs.simulate(&options, Some(&interrupt), None)?;
             let report = SimReport::new(&frames, m.frame_time, &options, Some(material.name()));

@@ -90,6 +90,29 @@ pub fn load_rigged_body(
     Ok((body, rig, weights))
 }
 
+/// The body's and the garment's vertices posed by linear blend skinning with `pose` (no query,
+/// no correction: what [`pose_frame`] starts from).
+///
+/// # Errors
+/// An [`super::AnimError`] when the pose does not fit the rig.
+pub fn skin_frame(d: &Dressed, pose: &Pose) -> crate::Result<(Vec<Vec3>, Vec<Vec3>)> {
+    skin_with(d, &pose.skinning_transforms(&d.rig)?)
+}
+
+/// [`skin_frame`] with the pose's skinning transforms.
+fn skin_with(
+    d: &Dressed,
+    transforms: &[nalgebra::Isometry3<f64>],
+) -> crate::Result<(Vec<Vec3>, Vec<Vec3>)> {
+    let skin = |positions: &[Vec3], w: &SkinWeights| {
+        skin_positions(positions, w, transforms, SkinningMethod::Linear)
+    };
+    Ok((
+        skin(d.body.positions.as_slice(), &d.body_weights)?,
+        skin(d.garment.mesh.positions.as_slice(), &d.garment_weights)?,
+    ))
+}
+
 /// One posed frame.
 pub struct PosedFrame {
     /// The posed body.
@@ -140,12 +163,8 @@ pub fn pose_frame_warm(
     warm: Option<&[Vec3]>,
 ) -> crate::Result<PosedFrame> {
     let transforms = pose.skinning_transforms(&d.rig)?;
-    let skin = |positions: &[Vec3], w: &SkinWeights| {
-        skin_positions(positions, w, &transforms, SkinningMethod::Linear)
-    };
-    let body_positions = skin(d.body.positions.as_slice(), &d.body_weights)?;
+    let (body_positions, skinned) = skin_with(d, &transforms)?;
     let body = d.body.with_positions(body_positions)?;
-    let skinned = skin(d.garment.mesh.positions.as_slice(), &d.garment_weights)?;
     let mut garment = skinned.clone();
     let query = SurfaceQuery::new(&body)?;
     let skinned_depths = depths(&query, &skinned)?;

@@ -383,23 +383,23 @@ fn assemble(mut doc: Value, mut bin: Bin) -> Result<Vec<u8>, AnimError> {
 /// [`AnimError::LengthMismatch`] when a frame does not have the first frame's vertex count or a
 /// triangle index is out of range, [`AnimError::InvalidOption`] for no frames or a file over 4
 /// GiB, [`AnimError::NonFinite`] for a position or time not finite in `f32`.
-pub fn morph_glb_bytes(
+pub fn morph_glb_bytes<F: AsRef<[crate::math::Vec3]>>(
     name: &str,
-    frames: &[Vec<crate::math::Vec3>],
+    frames: &[F],
     triangles: &[[u32; 3]],
     frame_time: f64,
 ) -> Result<Vec<u8>, AnimError> {
-    let Some(base) = frames.first() else {
+    let Some(base) = frames.first().map(AsRef::as_ref) else {
         return Err(AnimError::InvalidOption(
             "a morph-target glTF needs a frame".into(),
         ));
     };
     let n = base.len();
-    if let Some(bad) = frames.iter().find(|f| f.len() != n) {
+    if let Some(bad) = frames.iter().find(|f| f.as_ref().len() != n) {
         return Err(AnimError::LengthMismatch {
             what: "morph-target frame vertices",
             expected: n,
-            got: bad.len(),
+            got: bad.as_ref().len(),
         });
     }
     if let Some(&i) = triangles.iter().flatten().find(|&&i| i as usize >= n) {
@@ -422,7 +422,7 @@ pub fn morph_glb_bytes(
     let mut targets = Vec::with_capacity(frames.len().saturating_sub(1));
     for frame in &frames[1..] {
         let mut d = Vec::with_capacity(3 * n);
-        for (p, q) in frame.iter().zip(base) {
+        for (p, q) in frame.as_ref().iter().zip(base) {
             for k in 0..3 {
                 // The displacement of the f32 positions, so base + target is the frame's f32.
                 let a = finite_f32(q[k] * s, "vertex position")?;

@@ -44,7 +44,7 @@ mod weights;
 pub use animation::{animate, animate_from, motion_for, parse_frame_range};
 pub use animation::{Animation, CorrectionStart};
 pub use bvh::{Bvh, BvhJoint, Channel};
-pub use dressed::{load_rigged_body, pose_frame, pose_frame_warm, Dressed, PosedFrame};
+pub use dressed::{load_rigged_body, pose_frame, pose_frame_warm, skin_frame, Dressed, PosedFrame};
 pub use error::{AnimError, BvhError, BvhErrorKind};
 pub use gltf::GLTF_METRES_PER_BODY_UNIT;
 pub use gltf::{glb_bytes, morph_glb_bytes, write_glb, GlbScene};

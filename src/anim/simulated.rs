@@ -23,13 +23,13 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::animation::{skinned_glb, stage_rest_shapes};
-use super::dressed::pose_frame;
+use super::dressed::skin_frame;
 use super::simulation::{frame_path, Simulation, SimulationFile};
 use super::{morph_glb_bytes, Dressed, Motion};
 use crate::io::atomic::Transaction;
 use crate::io::obj::encode_obj_polygons;
 use crate::io::pc2::encode_pc2;
-use crate::io::{read_mesh_file, trimesh_fill, FileError};
+use crate::io::{read_mesh_file, FileError};
 use crate::math::Vec3;
 use crate::mesh::{BuildOptions, Polygons, TriMesh, VertexId};
 use crate::render::{encode_png, render_panels, Framing, Scene, View};
@@ -244,7 +244,7 @@ impl SimulationInputs {
     /// [`animate_simulated`], in memory).
     ///
     /// # Errors
-    /// The errors of [`pose_frame`]; an [`crate::anim::AnimError`] for a motion without frames.
+    /// The errors of [`skin_frame`]; an [`crate::anim::AnimError`] for a motion without frames.
     pub fn of_dressed(d: &Dressed, motion: &Motion) -> crate::Result<Self> {
         if motion.poses.is_empty() {
             return Err(super::AnimError::InvalidOption("the motion has no frames".into()).into());
@@ -252,9 +252,9 @@ impl SimulationInputs {
         let mut drivers = Vec::with_capacity(motion.poses.len());
         let mut bodies = Vec::with_capacity(motion.poses.len());
         for pose in &motion.poses {
-            let frame = pose_frame(d, pose, None)?;
-            bodies.push(frame.body.positions.into_inner());
-            drivers.push(frame.skinned);
+            let (body, garment) = skin_frame(d, pose)?;
+            bodies.push(body);
+            drivers.push(garment);
         }
         Ok(Self {
             rest: d.garment.mesh.clone(),
@@ -300,7 +300,7 @@ pub fn simulate_inputs(
             encode_obj_polygons(w, positions, &inputs.polygons)
         })?;
     }
-    let all: Vec<Vec<Vec3>> = frames.iter().map(|f| f.positions.clone()).collect();
+    let all: Vec<&[Vec3]> = frames.iter().map(|f| f.positions.as_slice()).collect();
     tx.write(&out.join("garment.pc2"), |w| encode_pc2(w, &all, 0.0))?;
     let glb = morph_glb_bytes(&inputs.name, &all, &triangles, inputs.frame_time)?;
     tx.write_bytes(&out.join("garment.glb"), &glb)?;
@@ -344,7 +344,7 @@ fn frames_picture(
 /// the module docs into `out`.
 ///
 /// # Errors
-/// The errors of [`pose_frame`] and [`simulate_inputs`]; an [`crate::anim::AnimError`] for a
+/// The errors of [`skin_frame`] and [`simulate_inputs`]; an [`crate::anim::AnimError`] for a
 /// motion without frames.
 pub fn animate_simulated(
     d: &Dressed,
@@ -361,10 +361,11 @@ pub fn animate_simulated(
     tx.create_dir_all(&frames_dir)?;
     let polygons = &d.garment.polygons;
     let bodies = inputs.body.as_ref().map_or(&[][..], |(_, b)| b.as_slice());
+    let body_polygons = Polygons::from_triangles(&d.body.triangle_indices());
     for (k, (skinned, body)) in inputs.drivers.iter().zip(bodies).enumerate() {
-        let body_path = frames_dir.join(format!("body_{k:04}.obj"));
-        let posed = d.body.with_positions(body.clone())?;
-        tx.write(&body_path, trimesh_fill(&body_path, &posed)?)?;
+        tx.write(&frames_dir.join(format!("body_{k:04}.obj")), |w| {
+            encode_obj_polygons(w, body, &body_polygons)
+        })?;
         tx.write(&frames_dir.join(format!("skinned_{k:04}.obj")), |w| {
             encode_obj_polygons(w, skinned, polygons)
         })?;

@@ -29,14 +29,14 @@ pub struct PointCache {
 /// # Errors
 /// An I/O error; [`std::io::ErrorKind::InvalidInput`] when the frames differ in length, a count
 /// exceeds `i32`, or a coordinate is not finite in `f32`.
-pub fn encode_pc2(
+pub fn encode_pc2<F: AsRef<[Vec3]>>(
     w: &mut dyn Write,
-    frames: &[Vec<Vec3>],
+    frames: &[F],
     start_frame: f32,
 ) -> std::io::Result<()> {
     let invalid = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, m);
-    let points = frames.first().map_or(0, Vec::len);
-    if frames.iter().any(|f| f.len() != points) {
+    let points = frames.first().map_or(0, |f| f.as_ref().len());
+    if frames.iter().any(|f| f.as_ref().len() != points) {
         return Err(invalid(
             "every point-cache sample must have the same points".into(),
         ));
@@ -55,7 +55,7 @@ pub fn encode_pc2(
     let mut buf = Vec::with_capacity(12 * points);
     for (s, frame) in frames.iter().enumerate() {
         buf.clear();
-        for (p, q) in frame.iter().enumerate() {
+        for (p, q) in frame.as_ref().iter().enumerate() {
             for k in 0..3 {
                 let x = q[k] as f32;
                 if !x.is_finite() {

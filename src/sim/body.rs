@@ -24,11 +24,11 @@ impl CollisionBody {
         self.mesh.n_faces()
     }
 
-    /// The collision vertices of a posed body (all its vertices, body units).
+    /// `body` (a posed body's vertices, body units) once its count is checked.
     ///
     /// # Errors
     /// [`SimError::LengthMismatch`] when `body` does not have the body's vertex count.
-    pub(crate) fn gather(&self, body: &[Vec3]) -> Result<Vec<Vec3>, SimError> {
+    pub(crate) fn check<'a>(&self, body: &'a [Vec3]) -> Result<&'a [Vec3], SimError> {
         if body.len() != self.mesh.n_vertices() {
             return Err(SimError::LengthMismatch {
                 what: "posed body vertices",
@@ -36,7 +36,7 @@ impl CollisionBody {
                 got: body.len(),
             });
         }
-        Ok(body.to_vec())
+        Ok(body)
     }
 
     /// The collision mesh at `positions` (collision vertices) and its query.

@@ -67,10 +67,11 @@ pub fn simulate_clip(
     let collision = clip.body.map(|(mesh, _)| CollisionBody::whole(mesh));
     let pinned: Vec<usize> = cloth.pinned().map(|v| v.idx()).collect();
     let pins_of = |frame: &[Vec3]| -> Result<Vec<Vec3>, SimError> {
-        if frame.len() != cloth_len(clip) {
+        let expected = clip.cloth.rest.len();
+        if frame.len() != expected {
             return Err(SimError::LengthMismatch {
                 what: "driver positions (one per garment vertex)",
-                expected: cloth_len(clip),
+                expected,
                 got: frame.len(),
             });
         }
@@ -83,13 +84,14 @@ pub fn simulate_clip(
     // Settling: the driver's first frame can be far from a rest state (skinning stretches edges
     // several times their length); the cloth relaxes with the body and pins held at frame 0,
     // then starts at rest.
+    // The collision body moving from frame `a`'s pose to frame `b`'s.
+    let body_between = |a: usize, b: usize| match (&collision, clip.body) {
+        (Some(c), Some((_, bodies))) => Some((c, bodies[a].as_slice(), bodies[b].as_slice())),
+        _ => None,
+    };
     let pins0 = pins_of(first)?;
     for _ in 0..options.settle_frames {
-        let body = match (&collision, clip.body) {
-            (Some(c), Some((_, bodies))) => Some((c, bodies[0].as_slice(), bodies[0].as_slice())),
-            _ => None,
-        };
-        let s = cloth.step_frame(body, &pins0)?;
+        let s = cloth.step_frame(body_between(0, 0), &pins0)?;
         start.iterations += s.iterations;
         start.energy_rose |= s.energy_rose;
         start.inside = s.inside;
@@ -97,7 +99,6 @@ pub fn simulate_clip(
     }
     cloth.stop();
     start.worst_stretch = cloth.worst_stretch();
-    pins_of(first)?;
     if let Some(p) = progress {
         p(0, &start);
     }
@@ -111,13 +112,7 @@ pub fn simulate_clip(
             return Err(SimError::Interrupted);
         }
         let pins = pins_of(&clip.drivers[f])?;
-        let body = match (&collision, clip.body) {
-            (Some(c), Some((_, bodies))) => {
-                Some((c, bodies[f - 1].as_slice(), bodies[f].as_slice()))
-            }
-            _ => None,
-        };
-        let stats = cloth.step_frame(body, &pins)?;
+        let stats = cloth.step_frame(body_between(f - 1, f), &pins)?;
         if let Some(p) = progress {
             p(f, &stats);
         }
@@ -127,8 +122,4 @@ pub fn simulate_clip(
         });
     }
     Ok(frames)
-}
-
-fn cloth_len(clip: &Clip<'_>) -> usize {
-    clip.cloth.rest.len()
 }

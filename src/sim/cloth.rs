@@ -26,7 +26,7 @@ use super::system::{Slot, System, Terms};
 use super::{SimError, SimOptions};
 use crate::arap::Anderson;
 use crate::linalg::symmetric_lower_mul_points;
-use crate::math::Vec3;
+use crate::math::{first_non_finite, Vec3};
 use crate::mesh::{FaceId, SurfacePoint, TriMesh, VertexId};
 use crate::query::{Signed, SurfaceQuery};
 use crate::template::Spring;
@@ -198,11 +198,7 @@ impl Cloth {
         }
         let mpu = options.metres_per_unit;
         let n = spec.rest.len();
-        if let Some(index) = spec
-            .rest
-            .iter()
-            .position(|p| !p.iter().all(|c| c.is_finite()))
-        {
+        if let Some((index, _)) = first_non_finite(spec.rest) {
             return Err(SimError::NotFinite {
                 what: "rest positions",
                 index,
@@ -226,12 +222,10 @@ impl Cloth {
             }
         }
         let mut slot = vec![Slot::Free(0); n];
-        let mut pinned = Vec::new();
+        let mut pinned = Vec::with_capacity(spec.pinned.len());
         for &p in spec.pinned {
             check("pinned vertex", p.idx())?;
-            if slot[p.idx()] == Slot::Free(0) && !pinned.contains(&p.0) {
-                pinned.push(p.0);
-            }
+            pinned.push(p.0);
         }
         pinned.sort_unstable();
         pinned.dedup();
@@ -315,11 +309,18 @@ impl Cloth {
         for e in &mut edges {
             e.2 = (rest[e.0 as usize] - rest[e.1 as usize]).norm();
         }
-        let inertia: Vec<f64> = free.iter().map(|&i| mass[i as usize] / (h * h)).collect();
-        let mut inertia_all = vec![0.0; n];
-        for (k, &i) in free.iter().enumerate() {
-            inertia_all[i as usize] = inertia[k];
-        }
+        // Pinned vertices are not unknowns: no inertia row.
+        let inertia_all: Vec<f64> = mass
+            .iter()
+            .zip(&slot)
+            .map(|(m, s)| {
+                if let Slot::Free(_) = s {
+                    m / (h * h)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         let system = System::new(
             &slot,
             free.len(),
@@ -438,39 +439,26 @@ impl Cloth {
         collision: &CollisionBody,
         body: &[Vec3],
     ) -> Result<usize, SimError> {
-        let (_, query) = self.body_query(collision, body, None, 1.0)?;
+        let (_, query) = self.body_query(collision, body)?;
         let signed = query.signed_distances(&self.x)?;
         let mut moved = 0;
         for (i, sd) in signed.iter().enumerate() {
             if matches!(self.slot[i], Slot::Free(_)) && sd.signed_distance < self.opt.clearance {
-                self.x[i] = sd.closest.position + sd.normal * self.opt.clearance;
+                self.x[i] = self.on_clearance(sd);
                 moved += 1;
             }
         }
         Ok(moved)
     }
 
-    /// The collision body at `alpha` between `from` (or `to` alone) and `to`, in metres.
+    /// The collision body at `pose` (body units), in metres, and its query.
     fn body_query(
         &self,
         collision: &CollisionBody,
-        to: &[Vec3],
-        from: Option<&[Vec3]>,
-        alpha: f64,
+        pose: &[Vec3],
     ) -> Result<(TriMesh, SurfaceQuery), SimError> {
         let mpu = self.opt.metres_per_unit;
-        let b = collision.gather(to)?;
-        let positions: Vec<Vec3> = match from {
-            Some(from) => {
-                let a = collision.gather(from)?;
-                a.iter()
-                    .zip(&b)
-                    .map(|(p, q)| (p + (q - p) * alpha) * mpu)
-                    .collect()
-            }
-            None => b.iter().map(|p| p * mpu).collect(),
-        };
-        collision.posed(positions)
+        collision.posed(collision.check(pose)?.iter().map(|p| p * mpu).collect())
     }
 
     /// The collision body at substep `k` of the frame from `from` to `to` (all body vertices, body
@@ -485,10 +473,10 @@ impl Cloth {
     ) -> Result<BodyState, SimError> {
         let substeps = self.opt.substeps as f64;
         let mpu = self.opt.metres_per_unit;
-        let (a, b) = (collision.gather(from)?, collision.gather(to)?);
+        let (a, b) = (collision.check(from)?, collision.check(to)?);
         let at = |alpha: f64| -> Vec<Vec3> {
             a.iter()
-                .zip(&b)
+                .zip(b)
                 .map(|(p, q)| (p + (q - p) * alpha) * mpu)
                 .collect()
         };
@@ -555,8 +543,7 @@ impl Cloth {
                 }
             };
             let pair = body.as_ref().map(|b| (&b.mesh, &b.query));
-            let prev = body.as_ref().map(|b| &b.prev);
-            let (iterations, energy, rose) = self.advance(pair, prev)?;
+            let (iterations, energy, rose) = self.advance(pair)?;
             stats.iterations += iterations;
             stats.energy = energy;
             stats.energy_rose |= rose;
@@ -565,17 +552,17 @@ impl Cloth {
                 stats.self_contacts += sc.separate(&mut self.x, &mut self.v, &self.slot, self.h);
             }
             if let Some(b) = body.take() {
-                let (inside, depth) = self.finish_contacts(&b.query, Some(&b.prev), &b.mesh)?;
+                let (inside, depth) = self.finish_contacts(&b.query, &b.prev, &b.mesh)?;
                 stats.inside = inside;
                 stats.max_depth = depth;
                 stats.pushed += self.pushed.0;
                 stats.pushed_depth = stats.pushed_depth.max(self.pushed.1);
                 self.body = Some(b);
             }
-            if let Some(i) = self.x.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+            if let Some((index, _)) = first_non_finite(&self.x) {
                 return Err(SimError::NotFinite {
                     what: "cloth positions",
-                    index: i,
+                    index,
                 });
             }
         }
@@ -598,7 +585,6 @@ impl Cloth {
     fn advance(
         &mut self,
         body: Option<(&TriMesh, &SurfaceQuery)>,
-        prev_body: Option<&TriMesh>,
     ) -> Result<(usize, f64, bool), SimError> {
         let h = self.h;
         let g = self.opt.gravity;
@@ -620,7 +606,7 @@ impl Cloth {
         for &i in &self.free {
             self.x[i as usize] = self.s[i as usize];
         }
-        self.find_contacts(body, prev_body)?;
+        self.find_contacts(body)?;
         let nu = self.free.len();
         let mut xf: Vec<Vec3> = self.free.iter().map(|&i| self.x[i as usize]).collect();
         let mut gf = vec![Vec3::zeros(); nu];
@@ -672,6 +658,17 @@ impl Cloth {
             self.v[i] = (self.x[i] - self.x_n[i]) * inv_h;
         }
         Ok((iterations, e, rose))
+    }
+
+    /// The point at the clearance outside the body above `sd`'s closest point.
+    fn on_clearance(&self, sd: &Signed) -> Vec3 {
+        sd.closest.position + sd.normal * self.opt.clearance
+    }
+
+    /// Moves vertex `i` to `p` after a substep, its velocity changed by the move over the substep.
+    fn push_to(&mut self, i: usize, p: Vec3) {
+        self.v[i] += (p - self.x[i]) / self.h;
+        self.x[i] = p;
     }
 
     /// Writes the free unknowns `xf` into the positions.
@@ -799,7 +796,7 @@ impl Cloth {
     fn query_near(
         &mut self,
         query: &SurfaceQuery,
-        reach: impl Fn(usize) -> f64,
+        reach: impl Fn(&Self, usize) -> f64,
     ) -> Result<Vec<Option<Signed>>, SimError> {
         let n = self.x.len();
         let near: Vec<usize> = (0..n)
@@ -807,7 +804,7 @@ impl Cloth {
                 let bound = self.q_dist[i]
                     - (self.x[i] - self.q_pos[i]).norm()
                     - (self.body_travel - self.q_travel[i]);
-                bound <= reach(i)
+                bound <= reach(self, i)
             })
             .collect();
         let points: Vec<Vec3> = near.iter().map(|&i| self.x[i]).collect();
@@ -828,25 +825,17 @@ impl Cloth {
 
     /// Chooses this substep's contact half-spaces from the predicted positions and sets their
     /// weights in the global matrix.
-    fn find_contacts(
-        &mut self,
-        body: Option<(&TriMesh, &SurfaceQuery)>,
-        prev_body: Option<&TriMesh>,
-    ) -> Result<(), SimError> {
+    fn find_contacts(&mut self, body: Option<(&TriMesh, &SurfaceQuery)>) -> Result<(), SimError> {
         let mut weights = vec![0.0; self.free.len()];
         self.planes.iter_mut().for_each(|p| *p = None);
         self.w_contact.iter_mut().for_each(|w| *w = 0.0);
         let Some((mesh, query)) = body else {
             return self.system.set_contacts(&weights);
         };
-        let _ = prev_body;
         let clearance = self.opt.clearance;
         let h2 = self.h * self.h;
         // The margin below plus what the bound may be off by.
-        let signed = {
-            let (x, x_n) = (self.x.clone(), self.x_n.clone());
-            self.query_near(query, |i| 3.0 * clearance + (x[i] - x_n[i]).norm())?
-        };
+        let signed = self.query_near(query, |c, i| 3.0 * clearance + (c.x[i] - c.x_n[i]).norm())?;
         for (i, sd) in signed.iter().enumerate() {
             let (Slot::Free(k), Some(sd)) = (self.slot[i], sd) else {
                 continue;
@@ -895,11 +884,11 @@ impl Cloth {
     fn finish_contacts(
         &mut self,
         query: &SurfaceQuery,
-        prev_body: Option<&TriMesh>,
+        prev_body: &TriMesh,
         mesh: &TriMesh,
     ) -> Result<(usize, f64), SimError> {
         let clearance = self.opt.clearance;
-        let signed = self.query_near(query, |_| TRACK_CLEARANCES * clearance + TRACK_EXTRA)?;
+        let signed = self.query_near(query, |_, _| TRACK_CLEARANCES * clearance + TRACK_EXTRA)?;
         let mu = self.opt.material.friction;
         let h = self.h;
         let (mut inside, mut depth) = (0, 0.0f64);
@@ -914,9 +903,7 @@ impl Cloth {
             let free = matches!(self.slot[i], Slot::Free(_));
             let mut d = sd.signed_distance;
             if free && d < 0.0 {
-                let before = self.x[i];
-                self.x[i] = sd.closest.position + sd.normal * clearance;
-                self.v[i] += (self.x[i] - before) / h;
+                self.push_to(i, self.on_clearance(sd));
                 pushed += 1;
                 pushed_depth = pushed_depth.max(-d);
                 moved.push(i);
@@ -934,19 +921,15 @@ impl Cloth {
             // impulse allows (Coulomb), for vertices touching their contact plane.
             if let (true, Some(pl)) = (free, self.planes[i]) {
                 if pl.n.dot(&(self.x[i] - pl.c)) <= clearance * 1.5 {
-                    let vb = match prev_body {
-                        Some(prev) => {
-                            (sd.closest.point.position(mesh) - sd.closest.point.position(prev)) / h
-                        }
-                        None => Vec3::zeros(),
-                    };
+                    let at = sd.closest.point;
+                    let vb = (at.position(mesh) - at.position(prev_body)) / h;
                     let rel = self.v[i] - vb;
                     let vn = pl.n.dot(&rel);
                     let vt = rel - pl.n * vn;
-                    let pushed = pl.n.dot(&(self.x[i] - self.s[i])).max(0.0) / h;
+                    let normal_dv = pl.n.dot(&(self.x[i] - self.s[i])).max(0.0) / h;
                     let t = vt.norm();
                     let keep = if t > 0.0 {
-                        (1.0 - mu * pushed / t).max(0.0)
+                        (1.0 - mu * normal_dv / t).max(0.0)
                     } else {
                         0.0
                     };
@@ -972,9 +955,7 @@ impl Cloth {
                     inside += 1;
                     depth = depth.max(-sd.signed_distance);
                 } else {
-                    let before = self.x[i];
-                    self.x[i] = sd.closest.position + sd.normal * clearance;
-                    self.v[i] += (self.x[i] - before) / h;
+                    self.push_to(i, self.on_clearance(sd));
                     still.push(i);
                 }
             }
@@ -994,7 +975,7 @@ fn check_points(what: &'static str, p: &[Vec3], expected: usize) -> Result<(), S
             got: p.len(),
         });
     }
-    if let Some(index) = p.iter().position(|q| !q.iter().all(|c| c.is_finite())) {
+    if let Some((index, _)) = first_non_finite(p) {
         return Err(SimError::NotFinite { what, index });
     }
     Ok(())
