@@ -19,7 +19,8 @@ use std::path::PathBuf;
 use clap::Parser;
 use darts::lines::nearest_indices;
 use darts::nets::scale::{Basis, Sampling, ScaleModel};
-use darts::nets::{ScaleDataset, Split, UvLayout, SKIN_COLOR};
+use darts::nets::scale::{ScaleDataset, UvLayout, SKIN_COLOR};
+use darts::nets::shared::Split;
 
 #[derive(Parser, Debug)]
 struct Args {

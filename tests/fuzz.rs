@@ -471,7 +471,7 @@ mod nets {
     use super::*;
     use darts::nets::regress::dataset::parse_manifest;
     use darts::nets::scale::{ScaleModel, ScaleNet};
-    use darts::nets::{ScaleDataset, UvLayout};
+    use darts::nets::scale::{ScaleDataset, UvLayout};
 
     const UV_SEEDS: [&str; 3] = [
         "uv_quad.obj",

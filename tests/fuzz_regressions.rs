@@ -465,7 +465,7 @@ fn scale_checkpoint_sizes_are_bounded_by_the_file() {
 #[cfg(feature = "nets")]
 #[test]
 fn pytorch_checkpoints_are_read_with_bounded_resources() {
-    use darts::nets::torch_file::read_state_dict;
+    use darts::nets::shared::read_state_dict;
     use darts::nets::NetsError;
     for (name, want) in [
         (

@@ -11,11 +11,11 @@ use std::time::Instant;
 use darts::anim::{motion_for, pose_frame, Bvh, Dressed, Rig};
 use darts::math::Vec3;
 use darts::mesh::TriMesh;
-use darts::nets::{
-    block_split, build_dataset, fitted_garment, normalized_pose, root_bone, sample_clothed,
-    sample_surface, CoverOptions, DatasetOptions, NetsError, OrientedPoints, ScaleDataset, Split,
-    BODY_PATH, GARMENT_COLOR, LIBRARY_PATH, MOTION_PATH, RIG_PATH, SKIN_COLOR, WEIGHTS_PATH,
-};
+use darts::nets::shared::{block_split, Split};
+use darts::nets::scale::{build_dataset, fitted_garment, sample_clothed, sample_surface, CoverOptions, DatasetOptions, OrientedPoints, ScaleDataset, GARMENT_COLOR, SKIN_COLOR};
+use darts::anim::{normalized_pose, root_bone};
+use darts::nets::NetsError;
+use darts::io::bundled::{BODY_PATH, LIBRARY_PATH, MOTION_PATH, RIG_PATH, WEIGHTS_PATH};
 use darts::query::SurfaceQuery;
 use darts::template::Category;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};

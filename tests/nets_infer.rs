@@ -15,7 +15,8 @@ use darts::nets::scale::infer::{
     infer, infer_positions, write_inference, BodyFiles, PoseChoice, ScaleBody,
 };
 use darts::nets::scale::{Basis, Sampling, ScaleConfig, ScaleModel, ScaleNet};
-use darts::nets::{FrameConvention, NetsError, PatchSource, SampledScale, UvRaster};
+use darts::nets::scale::{FrameConvention, PatchSource, SampledScale, UvRaster};
+use darts::nets::NetsError;
 use darts::template::{Category, Template};
 
 fn root() -> &'static Path {
@@ -103,9 +104,9 @@ fn the_surface_basis_starts_each_point_on_the_body_under_its_own_uv() {
     let a = pixel.predict(&x, Sampling::Grid(4)).unwrap();
     let b = surface.predict(&x, Sampling::Grid(4)).unwrap();
     let base = pixel.raster.posmap(&x).unwrap().points;
-    let grid = darts::nets::regular_grid(4);
+    let grid = darts::nets::scale::regular_grid(4);
     let pixel_frames =
-        darts::nets::pixel_frames(&pixel.raster, &x, FrameConvention::UnitEdges).unwrap();
+        darts::nets::scale::pixel_frames(&pixel.raster, &x, FrameConvention::UnitEdges).unwrap();
     let mut spread = Vec::new();
     assert_eq!(base.len(), k());
     for (k, pixel_point) in base.iter().enumerate() {
@@ -115,7 +116,7 @@ fn the_surface_basis_starts_each_point_on_the_body_under_its_own_uv() {
             .collect();
         let faces: Vec<_> = places.iter().map(|p| p.0).collect();
         let frames =
-            darts::nets::face_frames(&surface.raster, &x, &faces, FrameConvention::UnitEdges)
+            darts::nets::scale::face_frames(&surface.raster, &x, &faces, FrameConvention::UnitEdges)
                 .unwrap();
         let on_body: Vec<Vec3> = places
             .iter()
@@ -157,7 +158,7 @@ fn the_surface_basis_starts_each_point_on_the_body_under_its_own_uv() {
             "the seeded residuals did move point {i}"
         );
         // Its normal is the body face's there: the frame's third axis.
-        let n = darts::nets::face_frames(&surface.raster, &x, &[face], FrameConvention::UnitEdges)
+        let n = darts::nets::scale::face_frames(&surface.raster, &x, &[face], FrameConvention::UnitEdges)
             .unwrap()[0]
             .column(2)
             .into_owned();
@@ -187,7 +188,7 @@ fn the_surface_basis_starts_each_point_on_the_body_under_its_own_uv() {
         }
         let mut i = 0;
         for (k, &count) in seen.iter().enumerate() {
-            for pq in darts::nets::patch_samples(count) {
+            for pq in darts::nets::scale::patch_samples(count) {
                 let (face, bary) = surface.raster.surface_point(k, pq);
                 let [u, v, w] = body().layout.triangles()[face.idx()];
                 let t = x[u.idx()] * bary[0] + x[v.idx()] * bary[1] + x[w.idx()] * bary[2];

@@ -9,7 +9,8 @@ use std::sync::OnceLock;
 use darts::io::FileError;
 use darts::math::Vec3;
 use darts::mesh::{FaceId, TriMesh, VertexId};
-use darts::nets::*;
+use darts::nets::scale::*;
+use darts::nets::NetsError;
 use nalgebra::{Matrix3, Rotation3};
 use proptest::prelude::*;
 

@@ -17,7 +17,7 @@ use darts::camera::Camera;
 use darts::lines::FeatureLine;
 use darts::math::Vec3;
 use darts::nets::regress::{pool_features, CameraBatch, RegressNet, TemplateLines, VertexHead};
-use darts::nets::scale::load_safetensors;
+use darts::nets::shared::load_safetensors;
 
 const TOLERANCE: f64 = 1e-5;
 
@@ -240,7 +240,7 @@ fn gradients_of_pooling_and_of_a_whole_forward_pass_match_pytorch() {
     let mut bad = Vec::new();
     let (mut compared, mut worst) = (0, 0f64);
     for (name, var, role) in net.params.iter() {
-        if role != darts::nets::scale::Role::Param {
+        if role != darts::nets::shared::Role::Param {
             continue;
         }
         let g = store

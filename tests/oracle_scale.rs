@@ -16,7 +16,8 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use candle_core::{DType, Tensor};
-use darts::nets::scale::{load_safetensors, FastDecoder, ScaleNet};
+use darts::nets::shared::load_safetensors;
+use darts::nets::scale::{FastDecoder, ScaleNet};
 use darts::nets::NetsError;
 
 fn dir() -> PathBuf {
@@ -214,7 +215,7 @@ fn one_training_step_has_pytorchs_loss_gradients_and_running_statistics() {
     let mut checked = 0;
     let mut bad = Vec::new();
     for (name, var, role) in net.params.iter() {
-        if role != darts::nets::scale::Role::Param {
+        if role != darts::nets::shared::Role::Param {
             continue;
         }
         let reference = get(&grads, name);
@@ -249,7 +250,7 @@ fn one_training_step_has_pytorchs_loss_gradients_and_running_statistics() {
 
     let after = tensors("after_step_running.safetensors");
     for (name, var, role) in net.params.iter() {
-        if role == darts::nets::scale::Role::Buffer {
+        if role == darts::nets::shared::Role::Buffer {
             let e = relative(var.as_tensor(), get(&after, name));
             assert!(
                 e < 1e-5,
@@ -286,7 +287,7 @@ fn write_modified(name: &str, edit: impl FnOnce(&mut HashMap<String, Tensor>)) -
     edit(&mut t);
     let out = std::env::temp_dir().join(format!("darts-scale-bad-{}-{name}", std::process::id()));
     let sorted: std::collections::BTreeMap<String, Tensor> = t.into_iter().collect();
-    darts::nets::scale::save_safetensors(&out, &sorted, HashMap::new()).unwrap();
+    darts::nets::shared::save_safetensors(&out, &sorted, HashMap::new()).unwrap();
     out
 }
 

@@ -362,13 +362,13 @@ fn weights_for_another_configuration_are_a_typed_error() {
     );
 
     // A header that claims another configuration than its tensors: the tensor is named.
-    let (tensors, mut meta) = darts::nets::scale::load_safetensors(&path).unwrap();
+    let (tensors, mut meta) = darts::nets::shared::load_safetensors(&path).unwrap();
     meta.insert(
         darts::nets::regress::CONFIG_KEY.into(),
         serde_json::to_string(&want).unwrap(),
     );
     let sorted = tensors.into_iter().collect();
-    darts::nets::scale::save_safetensors(&path, &sorted, meta).unwrap();
+    darts::nets::shared::save_safetensors(&path, &sorted, meta).unwrap();
     let e = RegressNet::load(&path).err().unwrap();
     assert!(
         matches!(&e, RegressError::Nets(NetsError::KeyShape { key, .. }) if key.starts_with("crb.")),
@@ -376,7 +376,7 @@ fn weights_for_another_configuration_are_a_typed_error() {
     );
 
     // Weights without a regressor configuration (e.g. another network's).
-    darts::nets::scale::save_safetensors(&path, &sorted_of(&net), HashMap::new()).unwrap();
+    darts::nets::shared::save_safetensors(&path, &sorted_of(&net), HashMap::new()).unwrap();
     let e = RegressNet::load(&path).err().unwrap();
     assert!(matches!(e, RegressError::NotRegressWeights { .. }), "{e}");
     let mut meta = HashMap::new();
@@ -384,7 +384,7 @@ fn weights_for_another_configuration_are_a_typed_error() {
         darts::nets::regress::CONFIG_KEY.to_string(),
         "{\"height\": 1".to_string(),
     );
-    darts::nets::scale::save_safetensors(&path, &sorted_of(&net), meta).unwrap();
+    darts::nets::shared::save_safetensors(&path, &sorted_of(&net), meta).unwrap();
     assert!(matches!(
         RegressNet::load(&path),
         Err(RegressError::NotRegressWeights { .. })
@@ -457,7 +457,7 @@ fn a_weights_file_whose_configuration_outgrows_its_tensors_is_refused_before_all
         darts::nets::regress::CONFIG_KEY.to_string(),
         serde_json::to_string(&huge).unwrap(),
     );
-    let bytes = darts::nets::scale::safetensors_bytes(&tensors, meta).unwrap();
+    let bytes = darts::nets::shared::safetensors_bytes(&tensors, meta).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("huge.safetensors");
     std::fs::write(&path, bytes).unwrap();

@@ -10,7 +10,8 @@ use std::path::Path;
 
 use darts::nets::scale::infer::{BodyFiles, ScaleBody};
 use darts::nets::scale::{evaluate, Sampling, ScaleModel};
-use darts::nets::{build_dataset, DatasetOptions, Split};
+use darts::nets::scale::{build_dataset, DatasetOptions};
+use darts::nets::shared::Split;
 use darts::template::Category;
 
 #[test]

@@ -49,7 +49,7 @@ pub use error::{AnimError, BvhError, BvhErrorKind};
 pub use gltf::GLTF_METRES_PER_BODY_UNIT;
 pub use gltf::{glb_bytes, morph_glb_bytes, write_glb, GlbScene};
 pub use penetration::{depths, FrameReport, Penetration};
-pub use pose::{euler_xyz, Pose};
+pub use pose::{euler_xyz, normalized_pose, root_bone, Pose};
 pub use retarget::{retarget, Motion, RetargetOptions};
 pub use rig::{blender_axes, blender_to_body, body_to_blender, RigJoints, BODY_UNITS_PER_METRE};
 pub use rig::{vec_roll_to_mat3, Bone, JointSource, Rig};

@@ -156,3 +156,25 @@ impl Pose {
             .collect())
     }
 }
+
+/// The index of the rig's root bone: its first parentless bone (`None` for an empty rig).
+pub fn root_bone(rig: &Rig) -> Option<usize> {
+    rig.bones.iter().position(|b| b.parent.is_none())
+}
+
+/// `pose` without global translation and orientation: every parentless bone of `rig` at its rest
+/// (identity rotation, zero translation); the other bones unchanged (SCALE's pose normalization, S1.3: the root bone carries the clip's whole global translation and orientation, so this removes both).
+pub fn normalized_pose(pose: &Pose, rig: &Rig) -> Pose {
+    let mut out = pose.clone();
+    for (b, bone) in rig.bones.iter().enumerate() {
+        if bone.parent.is_none() {
+            if let Some(r) = out.rotations.get_mut(b) {
+                *r = UnitQuaternion::identity();
+            }
+            if let Some(t) = out.translations.get_mut(b) {
+                *t = Vec3::zeros();
+            }
+        }
+    }
+    out
+}

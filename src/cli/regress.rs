@@ -15,7 +15,7 @@ use darts::nets::regress::{
     read_image, reconstruct_benchmark, train, LinesPanel, LossWeights, RegressConfig, RegressError,
     RegressNet, RegressTemplates, RegressTrainOptions, LINE_SLOTS,
 };
-use darts::nets::Split;
+use darts::nets::shared::Split;
 use darts::template::Category;
 use indicatif::{ProgressBar, ProgressStyle};
 

@@ -1,16 +1,14 @@
 //! `darts scale`: the command line of the SCALE plug-in ([`darts::nets::scale`]): inference on
 //! the bundled body ([`darts::nets::scale::infer`]) and the training data
-//! ([`darts::nets::build_dataset`]).
+//! ([`darts::nets::scale::build_dataset`]).
 
 use std::ops::Range;
 use std::path::PathBuf;
 
 use darts::anim::parse_frame_range;
 use darts::nets::scale::infer::{infer, write_inference, BodyFiles, PoseChoice, ScaleBody};
-use darts::nets::scale::{
-    evaluate, train, untrained_model, Basis, Sampling, ScaleModel, StepLoss, TrainOptions,
-};
-use darts::nets::{build_dataset, DatasetOptions, ScaleDataset, UvLayout, UvRaster};
+use darts::nets::scale::{evaluate, train, untrained_model, Basis, Sampling, ScaleModel, StepLoss, TrainOptions};
+use darts::nets::scale::{build_dataset, DatasetOptions, ScaleDataset, UvLayout, UvRaster};
 use darts::template::Category;
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -169,8 +167,8 @@ fn run_data(args: &DataArgs) -> darts::Result<()> {
     println!(
         "scale data: {} frames ({} train, {} test) of {} points, {category}; wrote {}",
         data.len(),
-        data.indices(darts::nets::Split::Train).len(),
-        data.indices(darts::nets::Split::Test).len(),
+        data.indices(darts::nets::shared::Split::Train).len(),
+        data.indices(darts::nets::shared::Split::Test).len(),
         options.points,
         args.output.display()
     );

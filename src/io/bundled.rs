@@ -14,6 +14,18 @@ use std::path::{Component, Path, PathBuf};
 /// The bundled body, relative to a data folder (the file that says a folder is one).
 pub const BODY_FILE: &str = "makehuman/body_apose.obj";
 
+/// The rest body, relative to the repository root (its bundled data, found by [`resolve`]).
+pub const BODY_PATH: &str = "data/makehuman/body_apose.obj";
+/// The rig, relative to the repository root (its bundled data, found by [`resolve`]).
+pub const RIG_PATH: &str = "data/makehuman/rig.cmu_mb.json";
+/// The body's skin weights, relative to the repository root (its bundled data, found by [`resolve`]).
+pub const WEIGHTS_PATH: &str = "data/makehuman/weights.cmu_mb.json";
+/// The motion clip, relative to the repository root (its bundled data, found by [`resolve`]).
+pub const MOTION_PATH: &str = "data/motion/01_01.bvh";
+/// The rig's T-pose, relative to the repository root (its bundled data, found by [`resolve`]).
+pub const TPOSE_PATH: &str = "data/makehuman/t-pose.cmu_mb.json";
+/// The template library, relative to the repository root (its bundled data, found by [`resolve`]).
+pub const LIBRARY_PATH: &str = "data/templates";
 /// The environment variable naming a data folder (the repository's `data/` or a copy of it).
 pub const DATA_ENV: &str = "DARTS_DATA";
 

@@ -1,37 +1,18 @@
-//! Learned plug-ins: the SCALE decoder, which supplies *patches* (an oriented, colored point set of
-//! the clothed body for a pose), and what it needs from the body (the UV positional map, the
-//! per-pixel local frames, adaptive upsampling) and from the library (posed, dressed training data).
+//! Learned plug-ins, one module each, on what both share:
+//! - [`scale`]: the SCALE decoder, which supplies *patches* (an oriented, colored point set of the
+//!   clothed body for a pose), with what it needs from the body (the UV positional map, per-pixel
+//!   local frames, adaptive upsampling) and its posed, dressed training data;
+//! - [`regress`]: the DARTs feature-line regressor, which supplies *handles* (a garment image's
+//!   category and feature lines) for the fit;
+//! - [`shared`]: parameters and their safetensors files, layers, Adam, the train/test split, the
+//!   PyTorch checkpoint reader.
 //!
-//! The network is built on candle (CPU autograd, conv and transposed conv, batch norm, Adam,
+//! The networks are built on candle (CPU autograd, conv and transposed conv, batch norm,
 //! safetensors); this whole module is the `nets` cargo feature (on by default).
 
-pub(crate) mod adam;
-mod clothed;
-mod dataset;
-pub mod dataset_file;
 mod error;
-mod frames;
-mod patches;
-mod posmap;
 pub mod regress;
 pub mod scale;
-pub mod torch_file;
-mod upsample;
-mod uv_layout;
-mod uv_locator;
+pub mod shared;
 
-pub use clothed::{is_covered, sample_clothed, sample_surface, CoverOptions, OrientedPoints};
-pub use clothed::{GARMENT_COLOR, SKIN_COLOR};
-pub use dataset::{block_split, build_dataset, fitted_garment, normalized_pose, root_bone};
-pub use dataset::{DatasetOptions, ScaleDataset, Split, DATASET_UNITS, GARMENT_SEED};
-pub use dataset::{BODY_PATH, LIBRARY_PATH, MOTION_PATH, RIG_PATH, TPOSE_PATH, WEIGHTS_PATH};
-pub use dataset_file::DATASET_FORMAT;
 pub use error::NetsError;
-pub use frames::{face_frames, pixel_frames, FrameConvention};
-pub use patches::{PatchSource, Patches, SampledScale};
-pub use posmap::{PosMap, UvPixel, UvRaster, MAX_RESOLUTION, MIN_RESOLUTION};
-pub use upsample::{
-    adaptive_counts, patch_areas, patch_areas_within_labels, patch_samples, regular_grid,
-};
-pub use uv_layout::{UvLayout, POSITION_TOLERANCE};
-pub use uv_locator::UvLocator;

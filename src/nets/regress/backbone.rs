@@ -4,8 +4,8 @@
 use candle_core::{Tensor, Var};
 
 use super::config::{BackboneConfig, BlockKind};
-use crate::nets::scale::layers::{add_channel_bias, conv2d, optional_bias, patches, Norm};
-use crate::nets::scale::params::{Init, Params, Role};
+use crate::nets::shared::layers::{add_channel_bias, conv2d, optional_bias, patches, Norm};
+use crate::nets::shared::{Init, Params, Role};
 use crate::nets::NetsError;
 use crate::rng::SplitMix64;
 

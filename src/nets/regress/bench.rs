@@ -10,7 +10,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use super::data::{image_tensor, RegressTemplates};
+use super::training_set::{image_tensor, RegressTemplates};
 use super::dataset::{Garments, RegressDataset};
 use super::model::RegressNet;
 use super::predict::predict;
@@ -20,7 +20,9 @@ use crate::fit::synthetic::surface_chamfer;
 use crate::fit::{fit, FitInputs, FitOptions, SilhouetteTerm};
 use crate::lines::FeatureLine;
 use crate::math::Vec3;
-use crate::nets::{NetsError, Split, BODY_PATH, LIBRARY_PATH};
+use crate::nets::NetsError;
+use crate::nets::shared::Split;
+use crate::io::bundled::{BODY_PATH, LIBRARY_PATH};
 use crate::query::SurfaceQuery;
 use crate::template::{Category, Template};
 

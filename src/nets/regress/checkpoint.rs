@@ -7,7 +7,7 @@ use std::path::Path;
 use super::config::RegressConfig;
 use super::error::RegressError;
 use super::model::RegressNet;
-use crate::nets::scale::params::{load_safetensors, safetensors_bytes, Params};
+use crate::nets::shared::{load_safetensors, safetensors_bytes, Params};
 
 /// Metadata key of the regressor's weights files holding its [`RegressConfig`] as JSON.
 pub const CONFIG_KEY: &str = "darts.regress.config";
@@ -19,9 +19,10 @@ impl RegressNet {
     /// # Errors
     /// [`RegressError::Nets`] when `path` cannot be written.
     pub fn save(&self, path: &Path, metadata: HashMap<String, String>) -> Result<(), RegressError> {
-        let bytes = self.to_bytes(metadata)?;
-        crate::io::atomic::write_atomic(path, |w| std::io::Write::write_all(w, &bytes))
-            .map_err(|e| RegressError::Nets(e.into()))
+        Ok(crate::nets::shared::checkpoint::write_model_file(
+            path,
+            &self.to_bytes(metadata)?,
+        )?)
     }
 
     /// The bytes of the file [`RegressNet::save`] writes (for writing it inside a
@@ -49,7 +50,7 @@ impl RegressNet {
     ) -> Result<(), RegressError> {
         let config = config_of(metadata, path)?;
         if config != self.config {
-            return Err(RegressError::mismatch(path, &self.config, &config));
+            return Err(mismatch(path, &self.config, &config));
         }
         Ok(self.params.load(tensors, path)?)
     }
@@ -79,7 +80,7 @@ impl RegressNet {
         let config = config_of(&metadata, path)?;
         if let Some(want) = expected {
             if *want != config {
-                return Err(RegressError::mismatch(path, want, &config));
+                return Err(mismatch(path, want, &config));
             }
         }
         // The configuration comes from the file: every tensor the network it describes registers
@@ -104,4 +105,18 @@ fn config_of(
         .get(CONFIG_KEY)
         .ok_or_else(|| not_ours(format!("its header has no `{CONFIG_KEY}`")))?;
     serde_json::from_str(json).map_err(|e| not_ours(format!("`{CONFIG_KEY}`: {e}")))
+}
+
+/// The mismatch of `expected` and the configuration `found` in `path`.
+fn mismatch(
+    path: &std::path::Path,
+    expected: &RegressConfig,
+    found: &RegressConfig,
+) -> RegressError {
+    let json = |c: &RegressConfig| serde_json::to_string(c).unwrap_or_else(|e| e.to_string());
+    RegressError::ConfigMismatch {
+        path: path.to_path_buf(),
+        expected: json(expected),
+        found: json(found),
+    }
 }

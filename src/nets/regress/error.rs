@@ -2,7 +2,6 @@
 
 use std::path::PathBuf;
 
-use super::config::RegressConfig;
 use crate::nets::NetsError;
 
 /// Why the regressor could not be built, loaded or run.
@@ -104,21 +103,5 @@ pub enum RegressError {
 impl From<candle_core::Error> for RegressError {
     fn from(e: candle_core::Error) -> Self {
         Self::Nets(NetsError::from(e))
-    }
-}
-
-impl RegressError {
-    /// The mismatch of `expected` and the configuration `found` in `path`.
-    pub(crate) fn mismatch(
-        path: &std::path::Path,
-        expected: &RegressConfig,
-        found: &RegressConfig,
-    ) -> Self {
-        let json = |c: &RegressConfig| serde_json::to_string(c).unwrap_or_else(|e| e.to_string());
-        Self::ConfigMismatch {
-            path: path.to_path_buf(),
-            expected: json(expected),
-            found: json(found),
-        }
     }
 }

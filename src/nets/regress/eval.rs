@@ -9,8 +9,8 @@ use candle_core::{DType, Tensor};
 
 use super::error::RegressError;
 use super::model::RegressNet;
-use super::sample::{batch_of, by_category, check_samples, template_graph};
-use super::sample::{TemplatesByCategory, TrainSample};
+use super::training_set::{batch_of, by_category, check_samples, template_graph};
+use super::training_set::{TemplatesByCategory, TrainSample};
 use crate::lines::{chamfer, ChamferDistance, ChamferOptions};
 use crate::math::Vec3;
 

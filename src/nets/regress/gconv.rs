@@ -6,7 +6,7 @@ use candle_core::{Tensor, Var};
 
 use super::graph::TemplateLines;
 use super::stm::GcnStm;
-use crate::nets::scale::params::{Init, Params, Role};
+use crate::nets::shared::{Init, Params, Role};
 use crate::nets::NetsError;
 use crate::rng::SplitMix64;
 

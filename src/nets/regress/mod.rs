@@ -2,31 +2,30 @@
 //! camera, the garment's category and its template's feature lines moved onto the image, the
 //! handles `darts fit` deforms the template to. [`dataset`]: its synthetic training data.
 
-pub mod backbone;
-pub mod bench;
-pub mod checkpoint;
-pub mod config;
-pub mod data;
+mod backbone;
+mod bench;
+mod checkpoint;
+mod config;
 pub mod dataset;
-pub mod error;
-pub mod eval;
-pub mod gconv;
-pub mod graph;
-pub mod loss;
-pub mod model;
-pub mod picture;
-pub mod pool;
-pub mod predict;
-pub mod reconstruct;
-pub mod sample;
-pub mod stm;
-pub mod train;
+mod error;
+mod eval;
+mod gconv;
+mod graph;
+mod loss;
+mod model;
+mod picture;
+mod pool;
+mod predict;
+mod reconstruct;
+mod stm;
+mod training_set;
+mod train;
 
 pub use backbone::{Backbone, Conv, ConvNorm, ResBlock};
 pub use bench::{reconstruct_benchmark, ReconstructRow};
 pub use checkpoint::CONFIG_KEY;
 pub use config::{BackboneConfig, BlockKind, RegressConfig};
-pub use data::{
+pub use training_set::{
     category_index, category_of, dataset_origin, image_tensor, load_split, slot_of, template_slots,
     train_sample, RegressTemplates, LINE_SLOTS,
 };
@@ -45,6 +44,6 @@ pub use reconstruct::{
     camera_in_library_frame, lines_in_library_frame, reconstruct, reconstruct_options,
     stage_reconstruction, ReconstructInputs, Reconstruction, RECONSTRUCT_ITERATIONS,
 };
-pub use sample::{TemplatesByCategory, TrainSample};
+pub use training_set::{TemplatesByCategory, TrainSample};
 pub use stm::{GcnStm, ImageStm};
 pub use train::{train, RegressTrainOptions, StepLoss, SEED_KEY, STEP_KEY};

@@ -17,8 +17,8 @@ use super::graph::TemplateLines;
 use super::pool::{pool_features, CameraBatch};
 use super::stm::ImageStm;
 use crate::camera::Camera;
-use crate::nets::scale::layers::Linear;
-use crate::nets::scale::params::Params;
+use crate::nets::shared::layers::Linear;
+use crate::nets::shared::Params;
 use crate::rng::SplitMix64;
 
 /// What the network computes for a batch of images and one set of template lines.

@@ -7,11 +7,11 @@ use std::path::Path;
 use candle_core::{DType, Tensor};
 use image::RgbImage;
 
-use super::data::{category_of, RegressTemplates};
+use super::training_set::{category_of, RegressTemplates};
 use super::error::RegressError;
 use super::model::RegressNet;
 use super::pool::CameraBatch;
-use super::sample::template_graph;
+use super::training_set::template_graph;
 use crate::camera::{Camera, Mask};
 use crate::lines::FeatureLine;
 use crate::math::Vec3;

@@ -7,8 +7,8 @@
 use candle_core::Tensor;
 
 use super::backbone::Conv;
-use crate::nets::scale::layers::Linear;
-use crate::nets::scale::params::Params;
+use crate::nets::shared::layers::Linear;
+use crate::nets::shared::Params;
 use crate::nets::NetsError;
 use crate::rng::SplitMix64;
 

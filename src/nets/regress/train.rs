@@ -11,12 +11,12 @@ use super::error::RegressError;
 use super::loss::{regress_loss, LossTerms, LossWeights};
 use super::model::RegressNet;
 use super::pool::CameraBatch;
-use super::sample::{
+use super::training_set::{
     batch_of, by_category, check_samples, template_graph, upsampled_points, TemplatesByCategory,
     TrainSample,
 };
-use crate::nets::adam::{adam_path, check_common_options, Adam};
-use crate::nets::scale::params::{load_safetensors, safetensors_bytes};
+use crate::nets::shared::adam::{check_common_options, Adam};
+use crate::nets::shared::checkpoint::{write_checkpoint, Checkpoint};
 use crate::rng::SplitMix64;
 use candle_core::Tensor;
 
@@ -279,15 +279,7 @@ fn save_checkpoint(
     let mut meta = HashMap::new();
     meta.insert(STEP_KEY.to_string(), step.to_string());
     meta.insert(SEED_KEY.to_string(), seed.to_string());
-    let moments = safetensors_bytes(&adam.tensors(), HashMap::new())?;
-    let model = net.to_bytes(meta)?;
-    // The optimizer state and the model appear together: a resumed run never pairs a model with
-    // the moments of another step.
-    let mut tx = crate::io::atomic::Transaction::new();
-    let file = |e: crate::io::FileError| RegressError::Nets(e.into());
-    tx.write_bytes(&adam_path(path), &moments).map_err(file)?;
-    tx.write_bytes(path, &model).map_err(file)?;
-    tx.commit().map_err(file)
+    Ok(write_checkpoint(path, &net.to_bytes(meta)?, adam)?)
 }
 
 /// Loads the checkpoint `path` into `net` and `adam`; returns its step.
@@ -297,29 +289,16 @@ fn resume(
     seed: u64,
     path: &Path,
 ) -> Result<usize, RegressError> {
-    let (tensors, meta) = load_safetensors(path)?;
-    net.restore(&tensors, &meta, path)?;
-    let bad = |k: &str| {
-        RegressError::Train(format!(
-            "{}: the checkpoint's header lacks a valid `{k}`",
-            path.display()
-        ))
-    };
-    let step: usize = meta
-        .get(STEP_KEY)
-        .and_then(|s| s.parse().ok())
-        .ok_or_else(|| bad(STEP_KEY))?;
-    let saved: u64 = meta
-        .get(SEED_KEY)
-        .and_then(|s| s.parse().ok())
-        .ok_or_else(|| bad(SEED_KEY))?;
-    if saved != seed {
+    let saved = Checkpoint::read(path)?;
+    net.restore(&saved.tensors, &saved.metadata, path)?;
+    let step: usize = saved.value(STEP_KEY)?;
+    let run_seed: u64 = saved.value(SEED_KEY)?;
+    if run_seed != seed {
         return Err(RegressError::Train(format!(
-            "{}: the checkpoint is of a run with seed {saved}, not {seed}",
+            "{}: the checkpoint is of a run with seed {run_seed}, not {seed}",
             path.display()
         )));
     }
-    let apath = adam_path(path);
-    adam.restore(&load_safetensors(&apath)?.0, step, &apath)?;
+    saved.restore_adam(adam, step)?;
     Ok(step)
 }

@@ -15,7 +15,7 @@ use std::path::Path;
 use candle_core::{DType, Tensor};
 
 use super::model::{ScaleConfig, ScaleNet};
-use super::params::{load_safetensors, safetensors_bytes, tensor_of_shape, NamedTensors};
+use crate::nets::shared::{load_safetensors, safetensors_bytes, tensor_of_shape, NamedTensors};
 use crate::nets::NetsError;
 
 /// The up blocks that carry a (conditional) batch norm.
@@ -66,9 +66,10 @@ impl ScaleNet {
     /// # Errors
     /// [`NetsError::File`] when `path` cannot be written.
     pub fn save(&self, path: &Path, metadata: HashMap<String, String>) -> Result<(), NetsError> {
-        let bytes = self.to_bytes(metadata)?;
-        crate::io::atomic::write_atomic(path, |w| std::io::Write::write_all(w, &bytes))?;
-        Ok(())
+        Ok(crate::nets::shared::checkpoint::write_model_file(
+            path,
+            &self.to_bytes(metadata)?,
+        )?)
     }
 
     /// The bytes of the file [`save`](Self::save) writes.
@@ -104,7 +105,7 @@ fn read_tensors(path: &Path) -> Result<HashMap<String, Tensor>, NetsError> {
                 )
                 .into());
             }
-            crate::nets::torch_file::read_state_dict(path, Some("model_state"))?
+            crate::nets::shared::read_state_dict(path, Some("model_state"))?
                 .into_iter()
                 .collect()
         }
@@ -129,7 +130,7 @@ fn read_latent(path: &Path) -> Result<Tensor, NetsError> {
         )
         .into());
     }
-    let tensors = crate::nets::torch_file::read_state_dict(path, Some("latent_codes"))?;
+    let tensors = crate::nets::shared::read_state_dict(path, Some("latent_codes"))?;
     let (_, w) = tensors
         .into_iter()
         .find(|(k, _)| k == "weight")

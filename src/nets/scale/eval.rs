@@ -6,7 +6,9 @@
 
 use super::metrics::{cloud_metrics, CloudMetrics};
 use super::predictor::{Sampling, ScaleModel};
-use crate::nets::{sample_surface, NetsError, ScaleDataset, Split};
+use crate::nets::scale::{sample_surface, ScaleDataset};
+use crate::nets::NetsError;
+use crate::nets::shared::Split;
 
 /// The measures of one garment's test frames.
 #[derive(Clone, Debug, serde::Serialize)]

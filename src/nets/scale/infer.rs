@@ -20,8 +20,10 @@ use crate::io::atomic::Transaction;
 use crate::io::ply::encode_oriented_ply;
 use crate::math::Vec3;
 use crate::mesh::TriMesh;
-use crate::nets::{normalized_pose, root_bone, NetsError, Patches, UvLayout};
-use crate::nets::{BODY_PATH, RIG_PATH, WEIGHTS_PATH};
+use crate::anim::{normalized_pose, root_bone};
+use crate::nets::NetsError;
+use crate::nets::scale::{Patches, UvLayout};
+use crate::io::bundled::{BODY_PATH, RIG_PATH, WEIGHTS_PATH};
 use crate::render::encode_png;
 
 /// The body's UV layout, relative to the repository root.

@@ -9,8 +9,8 @@
 
 use candle_core::{Tensor, D};
 
-use super::layers::{leaky, softplus, Down, Linear, Norm, Up};
-use super::params::Params;
+use crate::nets::shared::layers::{leaky, softplus, Down, Linear, Norm, Up};
+use crate::nets::shared::Params;
 use crate::nets::NetsError;
 use crate::rng::SplitMix64;
 

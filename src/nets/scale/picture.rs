@@ -9,7 +9,7 @@ use image::RgbImage;
 
 use crate::math::Vec3;
 use crate::mesh::TriMesh;
-use crate::nets::OrientedPoints;
+use crate::nets::scale::OrientedPoints;
 use crate::render::{compose_panels, Projection, Scene, View};
 
 /// The base color of splats (sRGB).

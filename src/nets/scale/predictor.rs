@@ -13,16 +13,14 @@ use std::time::Instant;
 
 use candle_core::{Device, Tensor};
 
-use super::fast_decoder::{DecodedPoints, FastDecoder};
-use super::fast_unet::FastUnet;
+use super::fast::decoder::{DecodedPoints, FastDecoder};
+use super::fast::unet::FastUnet;
 use super::model::ScaleNet;
-use super::params::load_safetensors;
+use crate::nets::shared::load_safetensors;
 use crate::math::Vec3;
 use crate::mesh::FaceId;
-use crate::nets::{
-    adaptive_counts, face_frames, patch_areas, patch_areas_within_labels, patch_samples,
-    pixel_frames, FrameConvention, NetsError, OrientedPoints, UvLayout, UvRaster,
-};
+use crate::nets::scale::{adaptive_counts, face_frames, patch_areas, patch_areas_within_labels, patch_samples, pixel_frames, FrameConvention, OrientedPoints, UvLayout, UvRaster};
+use crate::nets::NetsError;
 
 /// Metadata keys of a model file besides the network's config.
 pub const RESOLUTION_KEY: &str = "darts.scale.resolution";
@@ -265,9 +263,10 @@ impl ScaleModel {
     /// # Errors
     /// [`NetsError::File`] when `path` cannot be written.
     pub fn save(&self, path: &Path, extra: HashMap<String, String>) -> Result<(), NetsError> {
-        let bytes = self.to_bytes(extra)?;
-        crate::io::atomic::write_atomic(path, |w| std::io::Write::write_all(w, &bytes))?;
-        Ok(())
+        Ok(crate::nets::shared::checkpoint::write_model_file(
+            path,
+            &self.to_bytes(extra)?,
+        )?)
     }
 
     /// The bytes of the file [`save`](Self::save) writes.

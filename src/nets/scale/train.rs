@@ -23,15 +23,17 @@ use std::path::Path;
 
 use candle_core::{DType, Device, Tensor, D};
 
-use super::layers::normalize_last;
+use crate::nets::shared::layers::normalize_last;
 use super::metrics::nearest;
 use super::model::{ScaleConfig, ScaleNet};
-use super::params::{load_safetensors, safetensors_bytes};
 use super::predictor::{Basis, ModelInputs, ScaleModel, BASIS_KEY};
 use crate::math::Vec3;
 use crate::mesh::FaceId;
-use crate::nets::adam::{adam_path, check_common_options, Adam};
-use crate::nets::{face_frames, FrameConvention, NetsError, ScaleDataset, Split, UvRaster};
+use crate::nets::shared::adam::{check_common_options, Adam};
+use crate::nets::shared::checkpoint::{write_checkpoint, Checkpoint};
+use crate::nets::scale::{face_frames, FrameConvention, ScaleDataset, UvRaster};
+use crate::nets::NetsError;
+use crate::nets::shared::Split;
 use crate::rng::SplitMix64;
 
 /// Options of [`train`].
@@ -298,16 +300,12 @@ pub fn train(
     let mut rng = SplitMix64::new(options.seed);
     let mut start = 0;
     if let Some(path) = checkpoint.filter(|p| p.is_file()) {
-        let (tensors, meta) = load_safetensors(path)?;
+        let saved = Checkpoint::read(path)?;
         model
             .net
             .params
-            .load(&tensors.into_iter().collect(), path)?;
-        let bad = |k: &str| NetsError::BadFile {
-            path: path.to_path_buf(),
-            message: format!("checkpoint metadata lacks a valid `{k}`"),
-        };
-        let basis = meta.get(BASIS_KEY).map_or("pixel", String::as_str);
+            .load(&saved.tensors, path)?;
+        let basis = saved.metadata.get(BASIS_KEY).map_or("pixel", String::as_str);
         if basis != model.basis.name() {
             return Err(NetsError::BadFile {
                 path: path.to_path_buf(),
@@ -317,17 +315,9 @@ pub fn train(
                 ),
             });
         }
-        start = meta
-            .get(STEP_KEY)
-            .and_then(|s| s.parse().ok())
-            .ok_or_else(|| bad(STEP_KEY))?;
-        let state: u64 = meta
-            .get(RNG_KEY)
-            .and_then(|s| s.parse().ok())
-            .ok_or_else(|| bad(RNG_KEY))?;
-        rng = SplitMix64::new(state);
-        let apath = adam_path(path);
-        adam.restore(&load_safetensors(&apath)?.0, start, &apath)?;
+        start = saved.value(STEP_KEY)?;
+        rng = SplitMix64::new(saved.value(RNG_KEY)?);
+        saved.restore_adam(&mut adam, start)?;
     }
     let k = model.raster.n_patches();
     let pixels = frames[0].inputs.pixels.clone();
@@ -474,15 +464,7 @@ pub fn train(
             let mut meta = HashMap::new();
             meta.insert(STEP_KEY.to_string(), (step + 1).to_string());
             meta.insert(RNG_KEY.to_string(), rng.state().to_string());
-            // The optimizer state and the model appear together: a resumed run never pairs a
-            // model with the moments of another step.
-            let mut tx = crate::io::atomic::Transaction::new();
-            tx.write_bytes(
-                &adam_path(path),
-                &safetensors_bytes(&adam.tensors(), HashMap::new())?,
-            )?;
-            tx.write_bytes(path, &model.to_bytes(meta)?)?;
-            tx.commit()?;
+            write_checkpoint(path, &model.to_bytes(meta)?, &adam)?;
         }
     }
     model.refresh()?;

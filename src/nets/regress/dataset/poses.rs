@@ -5,7 +5,8 @@ use std::path::Path;
 use std::str::FromStr;
 
 use crate::anim::{motion_for, Bvh, Pose, Rig};
-use crate::nets::{normalized_pose, MOTION_PATH, TPOSE_PATH};
+use crate::anim::normalized_pose;
+use crate::io::bundled::{MOTION_PATH, TPOSE_PATH};
 
 /// One entry of [`super::RegressDataOptions::poses`]; written and parsed as `a-pose`, `t-pose`
 /// or `clip:N`.

@@ -35,8 +35,8 @@ pub fn contact_sheet(data: &RegressDataset, indices: &[usize]) -> Result<RgbImag
             .get(s.record.pose)
             .map_or("", String::as_str);
         let split = match s.record.split {
-            crate::nets::Split::Train => "train",
-            crate::nets::Split::Test => "test",
+            crate::nets::shared::Split::Train => "train",
+            crate::nets::shared::Split::Test => "test",
         };
         panels.push((format!("{k} {}", s.record.category.name()), shaded));
         panels.push((format!("{pose} {split}"), s.images.albedo));

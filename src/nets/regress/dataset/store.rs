@@ -13,7 +13,8 @@ use super::views::ViewRecord;
 use super::RegressDataOptions;
 use crate::camera::Camera;
 use crate::lines::FeatureLine;
-use crate::nets::{NetsError, Split};
+use crate::nets::NetsError;
+use crate::nets::shared::Split;
 use crate::render::GBuffer;
 use crate::template::Category;
 

@@ -43,9 +43,11 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::clothed::{sample_clothed, CoverOptions, OrientedPoints};
-use super::NetsError;
-use crate::anim::{motion_for, pose_frame, Bvh, Dressed, Pose, Rig};
+use crate::nets::scale::{sample_clothed, CoverOptions, OrientedPoints};
+use crate::nets::NetsError;
+use crate::anim::{motion_for, normalized_pose, pose_frame, root_bone, Bvh, Dressed};
+use crate::io::bundled::{BODY_PATH, LIBRARY_PATH, MOTION_PATH, RIG_PATH, WEIGHTS_PATH};
+use crate::nets::shared::{block_split, Split};
 use crate::fit::variations::{line_variation, VariationOptions};
 use crate::fit::{fit, loosened_targets, FitInputs, FitOptions, DEMO_FITS};
 use crate::math::Vec3;
@@ -55,18 +57,6 @@ use crate::template::{Category, Template};
 
 /// The units of every position of a dataset.
 pub const DATASET_UNITS: &str = "decimetres";
-/// The rest body, relative to the repository root.
-pub const BODY_PATH: &str = "data/makehuman/body_apose.obj";
-/// The rig, relative to the repository root.
-pub const RIG_PATH: &str = "data/makehuman/rig.cmu_mb.json";
-/// The body's skin weights, relative to the repository root.
-pub const WEIGHTS_PATH: &str = "data/makehuman/weights.cmu_mb.json";
-/// The motion clip, relative to the repository root.
-pub const MOTION_PATH: &str = "data/motion/01_01.bvh";
-/// The rig's T-pose, relative to the repository root.
-pub const TPOSE_PATH: &str = "data/makehuman/t-pose.cmu_mb.json";
-/// The template library, relative to the repository root.
-pub const LIBRARY_PATH: &str = "data/templates";
 /// The seed of the line variation of the categories the demo does not fit.
 pub const GARMENT_SEED: u64 = 2021;
 /// How much wider the skirt's hem target is than the template's, for SCALE's skirt (the shipped
@@ -141,54 +131,6 @@ impl DatasetOptions {
         }
         Ok(())
     }
-}
-
-/// Whether a frame (or a sample) is for training or for testing; serialized `"train"` / `"test"`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Split {
-    /// A training frame.
-    Train,
-    /// A test frame.
-    Test,
-}
-
-/// The split of `n` frames in order: `blocks` contiguous blocks, block `b` (0-based) test when
-/// `(b + 1) % test_every == 0` (see the module docs). `blocks` and `test_every` of 0 count as 1.
-pub fn block_split(n: usize, blocks: usize, test_every: usize) -> Vec<Split> {
-    let (blocks, every) = (blocks.max(1), test_every.max(1));
-    (0..n)
-        .map(|k| {
-            let b = k * blocks / n.max(1);
-            if (b + 1) % every == 0 {
-                Split::Test
-            } else {
-                Split::Train
-            }
-        })
-        .collect()
-}
-
-/// The index of the rig's root bone: its first parentless bone (`None` for an empty rig).
-pub fn root_bone(rig: &Rig) -> Option<usize> {
-    rig.bones.iter().position(|b| b.parent.is_none())
-}
-
-/// `pose` without global translation and orientation: every parentless bone of `rig` at its rest
-/// (identity rotation, zero translation); the other bones unchanged (see the module docs).
-pub fn normalized_pose(pose: &Pose, rig: &Rig) -> Pose {
-    let mut out = pose.clone();
-    for (b, bone) in rig.bones.iter().enumerate() {
-        if bone.parent.is_none() {
-            if let Some(r) = out.rotations.get_mut(b) {
-                *r = nalgebra::UnitQuaternion::identity();
-            }
-            if let Some(t) = out.translations.get_mut(b) {
-                *t = Vec3::zeros();
-            }
-        }
-    }
-    out
 }
 
 /// The library template of `category` (from `library`) fitted over the rest `body` to loosened

@@ -7,7 +7,7 @@
 
 use candle_core::{Device, Tensor};
 
-use super::model::Unet;
+use crate::nets::scale::model::Unet;
 use super::packed_gemm::{matmul, PackedWeights, Start};
 use crate::nets::NetsError;
 

@@ -1,14 +1,13 @@
-//! SCALE's inference decoder: the packed products against a double-precision product on every
+//! Unit tests of SCALE's inference twin: the packed products against a double-precision product on every
 //! edge of the tiling, and the folded, blocked decoder against the network's own decoder in
 //! evaluation mode (the shipped model, whose batch norms carry trained statistics).
-#![cfg(feature = "nets")]
-
 use std::path::Path;
 
 use candle_core::{Device, Tensor};
-use darts::nets::scale::infer::{BodyFiles, ScaleBody};
-use darts::nets::scale::packed_gemm::{matmul, PackedWeights, Start};
-use darts::nets::scale::{ScaleModel, BLOCK_ROWS};
+use super::decoder::BLOCK_ROWS;
+use super::packed_gemm::{matmul, PackedWeights, Start};
+use crate::nets::scale::infer::{BodyFiles, ScaleBody};
+use crate::nets::scale::ScaleModel;
 
 /// A seeded value in `[-1, 1)`.
 fn value(seed: u64, i: usize) -> f32 {
@@ -131,7 +130,7 @@ fn the_inference_unet_gives_the_networks_features_in_evaluation_mode() {
     let odd = Tensor::zeros((1, 3, 48, 48), candle_core::DType::F32, &Device::Cpu).expect("map");
     assert!(matches!(
         model.features(&odd),
-        Err(darts::nets::NetsError::Shape { .. })
+        Err(crate::nets::NetsError::Shape { .. })
     ));
 }
 
@@ -203,5 +202,5 @@ fn the_inference_decoder_refuses_rows_of_a_patch_that_does_not_exist() {
         .decoder()
         .forward(&patch, &[0, 1], &[[0.0; 2]; 3])
         .expect_err("two rows, three points");
-    assert!(matches!(err, darts::nets::NetsError::Shape { .. }), "{err}");
+    assert!(matches!(err, crate::nets::NetsError::Shape { .. }), "{err}");
 }

@@ -10,7 +10,7 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use super::NetsError;
+use crate::nets::NetsError;
 use crate::io::{read_mesh_file, MeshFile};
 use crate::mesh::topology::union_labels;
 use crate::mesh::{triangulate_polygon, FaceId, TriMesh, VertexId};

@@ -12,8 +12,9 @@
 //! of the body with them. The network's per-patch coordinates ([`UvRaster::uv_coords`]) follow the
 //! official SCALE code instead: `(row, col) / (R - 1)`, row first.
 
-use super::uv_locator::UvLocator;
-use super::{NetsError, UvLayout};
+use crate::nets::scale::uv::locator::{barycentric, UvLocator};
+use crate::nets::NetsError;
+use crate::nets::scale::UvLayout;
 use crate::math::{first_non_finite, Vec3};
 use crate::mesh::{FaceId, VertexId};
 
@@ -56,29 +57,6 @@ pub struct UvRaster {
     n_vertices: usize,
     locator: UvLocator,
     face_chart: Vec<u32>,
-}
-
-/// Barycentric coordinates of `p` in the triangle `t`, or `None` when `p` is outside it or the
-/// triangle has no area. Points on an edge are inside.
-pub(super) fn barycentric(t: &[[f64; 2]; 3], p: [f64; 2]) -> Option<[f64; 3]> {
-    let cross = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
-        (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-    };
-    let area = cross(t[0], t[1], t[2]);
-    if area == 0.0 || !area.is_finite() {
-        return None;
-    }
-    // The sub-triangle opposite each corner, signed like the whole (UV islands may be mirrored).
-    let l = [
-        cross(p, t[1], t[2]) / area,
-        cross(t[0], p, t[2]) / area,
-        cross(t[0], t[1], p) / area,
-    ];
-    if l.iter().any(|&x| x < 0.0 || x.is_nan()) {
-        return None;
-    }
-    let sum = l[0] + l[1] + l[2];
-    Some(l.map(|x| (x / sum).min(1.0)))
 }
 
 /// The pixel indices `i < r` whose centre coordinate `(i + 0.5) / r` lies in `[lo, hi]`.

@@ -7,8 +7,8 @@ use std::path::Path;
 
 use candle_core::{DType, Tensor, Var};
 
-use super::scale::params::{tensor_of_shape, Params, Role};
-use super::NetsError;
+use super::params::{tensor_of_shape, Params, Role};
+use crate::nets::NetsError;
 
 /// Adam (Kingma and Ba), the moments kept by parameter name so that they are saved and resumed.
 pub(crate) struct Adam {
@@ -83,16 +83,6 @@ impl Adam {
         self.t = steps;
         Ok(())
     }
-}
-
-/// The optimizer file beside a checkpoint.
-pub(crate) fn adam_path(checkpoint: &Path) -> std::path::PathBuf {
-    let mut name = checkpoint
-        .file_name()
-        .map(|n| n.to_os_string())
-        .unwrap_or_default();
-    name.push(".adam");
-    checkpoint.with_file_name(name)
 }
 
 /// Checks the options every training shares: `batch` in `1..=256`, `learning_rate` in `(0, 1)`

@@ -67,8 +67,9 @@ fn softplus<const FMA: bool>(x: f32) -> f32 {
 
 /// `softplus(x) = max(x, 0) + log(1 + exp(-|x|))` (products and sums rounded apart; the AVX2
 /// path of [`softplus_in_place`] fuses them).
+#[cfg(test)]
 #[inline(always)]
-pub fn softplus_f32(x: f32) -> f32 {
+fn softplus_f32(x: f32) -> f32 {
     softplus::<false>(x)
 }
 

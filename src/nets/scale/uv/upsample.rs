@@ -4,7 +4,7 @@
 //!
 //! Patch positions `(p, q)` are in `[0, 1]^2`; `p` is the major index of a grid.
 
-use super::NetsError;
+use crate::nets::NetsError;
 use crate::math::{first_non_finite, Vec3};
 
 /// The `g x g` regular grid of `[0, 1]^2` with its end points, `p` major: index `i * g + j` is

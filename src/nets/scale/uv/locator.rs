@@ -6,8 +6,7 @@
 //! contains (off the charts, between islands) the nearest point of the nearest triangle in UV, so
 //! every query has an answer on the body.
 
-use super::posmap::barycentric;
-use super::UvLayout;
+use crate::nets::scale::UvLayout;
 use crate::mesh::FaceId;
 
 /// Buckets per side of the grid.
@@ -22,6 +21,29 @@ pub struct UvLocator {
     /// Faces of bucket `b` are `faces[starts[b]..starts[b + 1]]`, ascending.
     starts: Vec<u32>,
     faces: Vec<u32>,
+}
+
+/// Barycentric coordinates of `p` in the triangle `t`, or `None` when `p` is outside it or the
+/// triangle has no area. Points on an edge are inside.
+pub(super) fn barycentric(t: &[[f64; 2]; 3], p: [f64; 2]) -> Option<[f64; 3]> {
+    let cross = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
+        (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    };
+    let area = cross(t[0], t[1], t[2]);
+    if area == 0.0 || !area.is_finite() {
+        return None;
+    }
+    // The sub-triangle opposite each corner, signed like the whole (UV islands may be mirrored).
+    let l = [
+        cross(p, t[1], t[2]) / area,
+        cross(t[0], p, t[2]) / area,
+        cross(t[0], t[1], p) / area,
+    ];
+    if l.iter().any(|&x| x < 0.0 || x.is_nan()) {
+        return None;
+    }
+    let sum = l[0] + l[1] + l[2];
+    Some(l.map(|x| (x / sum).min(1.0)))
 }
 
 /// The barycentric coordinates of the point of triangle `t` nearest to `p` in the plane, and the

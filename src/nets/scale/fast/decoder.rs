@@ -8,9 +8,9 @@
 use candle_core::Tensor;
 use rayon::prelude::*;
 
-use super::fast_softplus::softplus_in_place;
-use super::layers::{Linear, Norm};
-use super::model::{Decoder, Hidden};
+use super::softplus::softplus_in_place;
+use crate::nets::shared::layers::{Linear, Norm};
+use crate::nets::scale::model::{Decoder, Hidden};
 use super::packed_gemm::{matmul, PackedWeights, Start};
 use crate::nets::NetsError;
 
@@ -179,7 +179,7 @@ impl FastDecoder {
         let width = d.patch_width();
         let l5 = &d.trunk[4];
         let hidden = l5.linear.weight.dims()[0];
-        let head = |h: &super::model::Head| -> Result<FoldedHead, NetsError> {
+        let head = |h: &crate::nets::scale::model::Head| -> Result<FoldedHead, NetsError> {
             Ok(FoldedHead {
                 h6: Folded::whole(&h.hidden[0])?,
                 h7: Folded::whole(&h.hidden[1])?,

@@ -15,7 +15,7 @@ use std::path::Path;
 
 use candle_core::{DType, Device, Tensor};
 
-use super::NetsError;
+use crate::nets::NetsError;
 
 /// Tensors of the dict under `key` of the root dict of the checkpoint `path` (the root dict itself
 /// when `key` is `None`), by name; entries that are not tensors are skipped.

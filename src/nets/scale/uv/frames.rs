@@ -7,8 +7,9 @@
 
 use nalgebra::Matrix3;
 
-use super::posmap::check_body_positions;
-use super::{NetsError, UvRaster};
+use crate::nets::scale::uv::posmap::check_body_positions;
+use crate::nets::NetsError;
+use crate::nets::scale::UvRaster;
 use crate::math::Vec3;
 use crate::mesh::FaceId;
 

@@ -31,7 +31,7 @@
 
 use rayon::prelude::*;
 
-use super::NetsError;
+use crate::nets::NetsError;
 use crate::math::Vec3;
 use crate::mesh::geometry::triangle_unit_normal;
 use crate::mesh::{FaceId, TriMesh};

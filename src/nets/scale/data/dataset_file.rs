@@ -23,8 +23,10 @@ use std::str::FromStr;
 
 use safetensors::tensor::{Dtype, SafeTensors, View};
 
-use super::dataset::{DatasetOptions, ScaleDataset, Split, DATASET_UNITS};
-use super::{NetsError, OrientedPoints};
+use crate::nets::scale::{DatasetOptions, ScaleDataset, DATASET_UNITS};
+use crate::nets::shared::Split;
+use crate::nets::NetsError;
+use crate::nets::scale::OrientedPoints;
 use crate::io::FileError;
 use crate::math::Vec3;
 use crate::template::Category;
