@@ -24,10 +24,10 @@ use std::time::Instant;
 
 use clap::Parser;
 use darts::anim::Pose;
-use darts::nets::scale::infer::{BodyFiles, PoseChoice, ScaleBody};
-use darts::nets::scale::{PhaseTimes, Sampling, ScaleConfig, ScaleModel, ScaleNet};
-use darts::nets::scale::{FrameConvention, UvRaster};
 use darts::io::bundled::MOTION_PATH;
+use darts::nets::scale::infer::{BodyFiles, PoseChoice, ScaleBody};
+use darts::nets::scale::{FrameConvention, UvRaster};
+use darts::nets::scale::{PhaseTimes, Sampling, ScaleConfig, ScaleModel, ScaleNet};
 use serde_json::Value;
 
 /// Total points of SCALE's default (798 patches x 16).

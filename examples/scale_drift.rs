@@ -19,8 +19,9 @@ use std::path::PathBuf;
 use clap::Parser;
 use darts::lines::nearest_indices;
 use darts::nets::scale::{Basis, Sampling, ScaleModel};
-use darts::nets::scale::{ScaleDataset, UvLayout, SKIN_COLOR};
+use darts::nets::scale::{ScaleDataset, UvLayout};
 use darts::nets::shared::Split;
+use darts::nets::shared::SKIN_COLOR;
 
 #[derive(Parser, Debug)]
 struct Args {

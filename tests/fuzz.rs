@@ -470,8 +470,8 @@ fn fuzz_def() {
 mod nets {
     use super::*;
     use darts::nets::regress::dataset::parse_manifest;
-    use darts::nets::scale::{ScaleModel, ScaleNet};
     use darts::nets::scale::{ScaleDataset, UvLayout};
+    use darts::nets::scale::{ScaleModel, ScaleNet};
 
     const UV_SEEDS: [&str; 3] = [
         "uv_quad.obj",

@@ -16,8 +16,8 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use candle_core::{DType, Tensor};
-use darts::nets::shared::load_safetensors;
 use darts::nets::scale::{FastDecoder, ScaleNet};
+use darts::nets::shared::load_safetensors;
 use darts::nets::NetsError;
 
 fn dir() -> PathBuf {

@@ -15,8 +15,8 @@ use darts::nets::regress::dataset::{
     generate, plan_sample, render_sample, Garments, PoseSpec, RegressDataOptions, RegressDataset,
     MANIFEST_NAME,
 };
-use darts::nets::NetsError;
 use darts::nets::shared::Split;
+use darts::nets::NetsError;
 use darts::render::{render_gbuffer, GBufferMesh, GBufferScene, PointLight};
 use darts::template::Category;
 

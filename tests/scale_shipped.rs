@@ -9,8 +9,8 @@ mod common;
 use std::path::Path;
 
 use darts::nets::scale::infer::{BodyFiles, ScaleBody};
-use darts::nets::scale::{evaluate, Sampling, ScaleModel};
 use darts::nets::scale::{build_dataset, DatasetOptions};
+use darts::nets::scale::{evaluate, Sampling, ScaleModel};
 use darts::nets::shared::Split;
 use darts::template::Category;
 

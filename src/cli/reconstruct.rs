@@ -5,12 +5,11 @@ use std::path::PathBuf;
 use darts::fit::{FitOptions, HandleMode};
 use darts::io::atomic::Transaction;
 use darts::nets::regress::{
-    reconstruct, reconstruct_options, stage_reconstruction, ReconstructInputs,
+    reconstruct, reconstruct_options, stage_reconstruction, PredictInputs, ReconstructInputs,
     RECONSTRUCT_ITERATIONS,
 };
 
 use super::ranges;
-use super::regress::load_inputs;
 
 /// When the fit of `darts reconstruct` (and `darts regress eval-reconstruct`) stops.
 #[derive(clap::Args, Clone, Debug)]
@@ -72,7 +71,7 @@ pub struct ReconstructArgs {
 
 /// Runs `darts reconstruct`.
 pub fn run(args: &ReconstructArgs) -> darts::Result<()> {
-    let l = load_inputs(
+    let l = PredictInputs::load(
         &args.weights,
         &args.image,
         &args.camera,

@@ -6,14 +6,13 @@
 
 use std::path::PathBuf;
 
-use darts::camera::Camera;
 use darts::nets::regress::dataset::{
     contact_sheet, generate, PoseSpec, RegressDataOptions, RegressDataset,
 };
 use darts::nets::regress::{
     category_index, category_of, evaluate, image_tensor, lines_picture, load_split, predict,
-    read_image, reconstruct_benchmark, train, LinesPanel, LossWeights, RegressConfig, RegressError,
-    RegressNet, RegressTemplates, RegressTrainOptions, LINE_SLOTS,
+    reconstruct_benchmark, train, ConfigOverrides, LinesPanel, LossWeights, PredictInputs,
+    RegressConfig, RegressNet, RegressTemplates, RegressTrainOptions, LINE_SLOTS,
 };
 use darts::nets::shared::Split;
 use darts::template::Category;
@@ -161,30 +160,17 @@ pub struct ConfigArgs {
 impl ConfigArgs {
     /// The configuration asked for, for images of `width` x `height`.
     fn config(&self, width: u32, height: u32) -> darts::Result<RegressConfig> {
-        let mut c = match self.config.as_str() {
-            "small" => RegressConfig::default(),
-            "seed" => RegressConfig::seed(),
-            path => {
-                let path = std::path::Path::new(path);
-                let text =
-                    std::fs::read_to_string(path).map_err(|e| darts::io::FileError::io(path, e))?;
-                serde_json::from_str(&text)
-                    .map_err(|e| darts::io::FileError::parse(path, e.line(), e.to_string()))?
-            }
+        let overrides = ConfigOverrides {
+            crbs: self.crbs.map(usize::from),
+            gres_blocks: self.gres_blocks.map(usize::from),
+            no_gcn_stm: self.no_gcn_stm,
         };
-        c.width = width as usize;
-        c.height = height as usize;
-        if let Some(n) = self.crbs {
-            c.crbs = n.into();
-        }
-        if let Some(n) = self.gres_blocks {
-            c.gres_blocks = n.into();
-        }
-        if self.no_gcn_stm {
-            c.gcn_stm = false;
-        }
-        c.check()?;
-        Ok(c)
+        Ok(RegressConfig::named(
+            &self.config,
+            width,
+            height,
+            &overrides,
+        )?)
     }
 }
 
@@ -201,37 +187,37 @@ pub struct TrainArgs {
     #[command(flatten)]
     pub net: ConfigArgs,
     /// Passes over the train split.
-    #[arg(long, default_value_t = 12, value_parser = ranges::parts)]
+    #[arg(long, default_value_t = RegressTrainOptions::shipped().epochs, value_parser = ranges::parts)]
     pub epochs: usize,
     /// Stop after this many steps in all (a step is one batch).
     #[arg(long, value_parser = ranges::samples)]
     pub max_steps: Option<usize>,
     /// Images per step.
-    #[arg(long, default_value_t = 8, value_parser = ranges::parts)]
+    #[arg(long, default_value_t = RegressTrainOptions::shipped().batch, value_parser = ranges::parts)]
     pub batch: usize,
     /// Adam's learning rate.
-    #[arg(long, default_value_t = 1e-3, value_parser = ranges::positive)]
+    #[arg(long, default_value_t = RegressTrainOptions::shipped().learning_rate, value_parser = ranges::positive)]
     pub lr: f64,
     /// Seed of the weights, the shuffles and the upsampling.
-    #[arg(long, default_value_t = 2024)]
+    #[arg(long, default_value_t = RegressTrainOptions::shipped().seed)]
     pub seed: u64,
     /// Epochs with the circularity loss on (w_circ, then 0).
-    #[arg(long, default_value_t = 2, value_parser = ranges::parts_or_none)]
+    #[arg(long, default_value_t = RegressTrainOptions::shipped().circularity_epochs, value_parser = ranges::parts_or_none)]
     pub circularity_epochs: usize,
     /// The circularity weight of those epochs.
-    #[arg(long, default_value_t = 1.0, value_parser = ranges::non_negative)]
+    #[arg(long, default_value_t = RegressTrainOptions::shipped().weights.w_circ, value_parser = ranges::non_negative)]
     pub w_circ: f64,
     /// Weight of the classifier's cross-entropy.
-    #[arg(long, default_value_t = LossWeights::default().w_class, value_parser = ranges::non_negative)]
+    #[arg(long, default_value_t = RegressTrainOptions::shipped().weights.w_class, value_parser = ranges::non_negative)]
     pub w_class: f64,
     /// Smallest random upsampling factor of the lines per step.
-    #[arg(long, default_value_t = 1, value_parser = ranges::upsampling)]
+    #[arg(long, default_value_t = RegressTrainOptions::shipped().upsample_min, value_parser = ranges::upsampling)]
     pub upsample_min: usize,
     /// Largest random upsampling factor of the lines per step.
-    #[arg(long, default_value_t = 2, value_parser = ranges::upsampling)]
+    #[arg(long, default_value_t = RegressTrainOptions::shipped().upsample_max, value_parser = ranges::upsampling)]
     pub upsample_max: usize,
     /// Steps between checkpoints (0: only at the end).
-    #[arg(long, default_value_t = 100, value_parser = ranges::parts_or_none)]
+    #[arg(long, default_value_t = RegressTrainOptions::shipped().checkpoint_every, value_parser = ranges::parts_or_none)]
     pub checkpoint_every: usize,
     /// Write every step's losses to this JSON file at the end.
     #[arg(long)]
@@ -279,7 +265,7 @@ fn run_train(args: &TrainArgs) -> darts::Result<()> {
         weights: LossWeights {
             w_circ: args.w_circ,
             w_class: args.w_class,
-            ..LossWeights::default()
+            ..RegressTrainOptions::shipped().weights
         },
         checkpoint_every: args.checkpoint_every,
     };
@@ -357,8 +343,8 @@ pub struct EvalArgs {
     #[arg(long, default_value = "data/regress/weights.safetensors", value_parser = super::bundled_path)]
     pub weights: PathBuf,
     /// The split evaluated.
-    #[arg(long, value_enum, default_value = "test")]
-    pub split: SplitArg,
+    #[arg(long, default_value = "test")]
+    pub split: Split,
     /// Upsampling factor of the template lines.
     #[arg(long, default_value_t = 1, value_parser = ranges::upsampling)]
     pub upsample: usize,
@@ -381,28 +367,10 @@ pub struct EvalArgs {
     pub root: PathBuf,
 }
 
-/// A dataset split on the command line.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum SplitArg {
-    /// The training split.
-    Train,
-    /// The held-out split.
-    Test,
-}
-
-impl From<SplitArg> for Split {
-    fn from(s: SplitArg) -> Self {
-        match s {
-            SplitArg::Train => Split::Train,
-            SplitArg::Test => Split::Test,
-        }
-    }
-}
-
 fn run_eval(args: &EvalArgs) -> darts::Result<()> {
     let net = RegressNet::load(&args.weights)?;
     let templates = RegressTemplates::load(&args.root)?;
-    let (data, samples) = load_samples(&args.data, args.split.into())?;
+    let (data, samples) = load_samples(&args.data, args.split)?;
     let start = std::time::Instant::now();
     let eval = evaluate(&net, &samples, &templates.lines, args.upsample, 8)?;
     let seconds = start.elapsed().as_secs_f64();
@@ -431,7 +399,7 @@ fn run_eval(args: &EvalArgs) -> darts::Result<()> {
         "{:<16} {:>6} {:>9.4} {:>9.4} {:>11.4} {:>11.4}",
         "all", eval.lines, eval.template, eval.stm, eval.prediction, eval.circularity
     );
-    let picks = data.indices(args.split.into());
+    let picks = data.indices(args.split);
     let loops: Vec<String> = eval
         .loops
         .iter()
@@ -525,42 +493,8 @@ pub struct PredictArgs {
     pub root: PathBuf,
 }
 
-/// The network, templates, image (with its alpha mask, if any) and camera of `predict` and
-/// `reconstruct`.
-pub(super) struct Loaded {
-    pub net: RegressNet,
-    pub templates: RegressTemplates,
-    pub image: image::RgbImage,
-    pub alpha: Option<darts::camera::Mask>,
-    pub camera: Camera,
-    pub category: Option<Category>,
-}
-
-pub(super) fn load_inputs(
-    weights: &std::path::Path,
-    image: &std::path::Path,
-    camera: &std::path::Path,
-    category: Option<&str>,
-    root: &std::path::Path,
-) -> darts::Result<Loaded> {
-    let category = category.map(str::parse::<Category>).transpose()?;
-    let camera = Camera::from_json_file(camera).map_err(RegressError::from)?;
-    let net = RegressNet::load(weights)?;
-    let (w, h) = (net.config.width as u32, net.config.height as u32);
-    let (image, alpha) = read_image(image, (w, h))?;
-    let templates = RegressTemplates::load(root)?;
-    Ok(Loaded {
-        net,
-        templates,
-        image,
-        alpha,
-        camera,
-        category,
-    })
-}
-
 fn run_predict(args: &PredictArgs) -> darts::Result<()> {
-    let l = load_inputs(
+    let l = PredictInputs::load(
         &args.weights,
         &args.image,
         &args.camera,

@@ -7,8 +7,13 @@ use std::path::PathBuf;
 
 use darts::anim::parse_frame_range;
 use darts::nets::scale::infer::{infer, write_inference, BodyFiles, PoseChoice, ScaleBody};
-use darts::nets::scale::{evaluate, train, untrained_model, Basis, Sampling, ScaleModel, StepLoss, TrainOptions};
 use darts::nets::scale::{build_dataset, DatasetOptions, ScaleDataset, UvLayout, UvRaster};
+use darts::nets::scale::{
+    evaluate, losses_csv, train, untrained_model, Basis, Sampling, ScaleModel,
+};
+use darts::nets::scale::{
+    StepLoss, TrainOptions, SHIPPED_BASIS, SHIPPED_INIT_SEED, SHIPPED_RESOLUTION,
+};
 use darts::template::Category;
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -40,7 +45,7 @@ pub struct InferArgs {
     #[arg(long, default_value = "data/motion/01_01.bvh", value_parser = super::bundled_path)]
     pub motion: PathBuf,
     /// Points per patch: grid:G (G x G), uniform:N or adaptive:N (N in total).
-    #[arg(long, default_value = "grid:4", value_parser = parse_sampling)]
+    #[arg(long, default_value = "grid:4")]
     pub sampling: Sampling,
     /// The body in the rig's rest pose (decimetres, Y up).
     #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
@@ -84,22 +89,6 @@ pub struct DataArgs {
     /// Output dataset (safetensors).
     #[arg(short, long)]
     pub output: PathBuf,
-}
-
-/// Parses `grid:G`, `uniform:N` or `adaptive:N`.
-///
-/// # Errors
-/// A message naming the text when it is not of that form.
-pub fn parse_sampling(s: &str) -> Result<Sampling, String> {
-    let bad = || format!("expected grid:G, uniform:N or adaptive:N with a whole number, got {s:?}");
-    let (kind, n) = s.split_once(':').ok_or_else(bad)?;
-    let n: usize = n.parse().map_err(|_| bad())?;
-    match kind {
-        "grid" => Ok(Sampling::Grid(n)),
-        "uniform" => Ok(Sampling::Uniform(n)),
-        "adaptive" => Ok(Sampling::Adaptive(n)),
-        _ => Err(bad()),
-    }
 }
 
 /// Runs a `darts scale` action.
@@ -185,49 +174,49 @@ pub struct TrainArgs {
     #[arg(short, long)]
     pub output: PathBuf,
     /// Optimizer steps in all.
-    #[arg(long, default_value_t = TrainOptions::default().steps)]
+    #[arg(long, default_value_t = TrainOptions::shipped().steps)]
     pub steps: usize,
     /// Frames per batch.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = TrainOptions::shipped().batch)]
     pub batch: usize,
     /// (p, q) points per patch in a step.
-    #[arg(long, default_value_t = TrainOptions::default().points_per_patch)]
+    #[arg(long, default_value_t = TrainOptions::shipped().points_per_patch)]
     pub points_per_patch: usize,
     /// Adam's learning rate.
-    #[arg(long, default_value_t = TrainOptions::default().learning_rate)]
+    #[arg(long, default_value_t = TrainOptions::shipped().learning_rate)]
     pub lr: f64,
     /// Seed of the batches and (p, q) draws.
-    #[arg(long, default_value_t = TrainOptions::default().seed)]
+    #[arg(long, default_value_t = TrainOptions::shipped().seed)]
     pub seed: u64,
     /// Seed of the initial weights.
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = SHIPPED_INIT_SEED)]
     pub init_seed: u64,
     /// UV map resolution (a power of two, 32..=512).
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, default_value_t = SHIPPED_RESOLUTION)]
     pub resolution: usize,
     /// Where a patch's points start: `surface` (each at the body point under its own (p, q) in
     /// the pixel's UV square) or `pixel` (all at the pixel's body point, as the official code).
-    #[arg(long, default_value = "surface", value_parser = parse_basis)]
+    #[arg(long, default_value_t = SHIPPED_BASIS)]
     pub basis: Basis,
     /// Steps of linear learning-rate warmup.
-    #[arg(long, default_value_t = 15)]
+    #[arg(long, default_value_t = TrainOptions::shipped().warmup_steps)]
     pub warmup: usize,
     /// The last step's learning rate as a fraction of --lr (a half cosine after the warmup; 1
     /// keeps it constant).
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = TrainOptions::shipped().final_learning_rate)]
     pub lr_end: f64,
     /// Weight of the residual length term `|T r|^2` (m²).
-    #[arg(long, default_value_t = TrainOptions::default().w_rgl)]
+    #[arg(long, default_value_t = TrainOptions::shipped().w_rgl)]
     pub w_rgl: f64,
     /// Weight of the residual's tangential part `|T (x, y, 0)|^2` (m²): restrains points from
     /// sliding along the surface, which the point-to-plane m2s does not.
-    #[arg(long, default_value_t = TrainOptions::default().w_tangent)]
+    #[arg(long, default_value_t = TrainOptions::shipped().w_tangent)]
     pub w_tangent: f64,
     /// Weight of the normal term once it is on.
-    #[arg(long, default_value_t = TrainOptions::default().w_normal)]
+    #[arg(long, default_value_t = TrainOptions::shipped().w_normal)]
     pub w_normal: f64,
     /// Fraction of the steps after which the normal and color terms are on (1: never).
-    #[arg(long, default_value_t = TrainOptions::default().late_terms_from)]
+    #[arg(long, default_value_t = TrainOptions::shipped().late_terms_from)]
     pub late_from: f64,
     /// Also write every step's loss and terms here (CSV: step, total, s2m, m2s, normal): the steps
     /// this run trains (a resumed run's from its checkpoint on; none, and the file is left alone,
@@ -255,7 +244,7 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
     /// The model's points: grid:G per patch, uniform:N or adaptive:N in all.
-    #[arg(long, default_value = "grid:4", value_parser = parse_sampling)]
+    #[arg(long, default_value = "grid:4")]
     pub sampling: Sampling,
     /// The body with its UV layout.
     #[arg(long, default_value = "data/makehuman/body_apose_uv.obj", value_parser = super::bundled_path)]
@@ -266,10 +255,6 @@ pub struct EvalArgs {
     /// Also write the table as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
-}
-
-fn parse_basis(s: &str) -> Result<Basis, String> {
-    Basis::from_name(s).map_err(|e| e.to_string())
 }
 
 fn layout(uv: &std::path::Path, body: &std::path::Path) -> darts::Result<UvLayout> {
@@ -293,7 +278,7 @@ fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
         w_normal: a.w_normal,
         late_terms_from: a.late_from,
         seed: a.seed,
-        ..TrainOptions::default()
+        ..TrainOptions::shipped()
     };
     let bar = ProgressBar::new(a.steps as u64);
     bar.set_style(
@@ -315,10 +300,7 @@ fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
     bar.finish();
     // A run already at its last step trains nothing: the curve of the run that did is kept.
     if let Some(p) = a.losses.as_ref().filter(|_| !losses.is_empty()) {
-        let mut text = String::from("step,total,s2m,m2s,normal\n");
-        for l in &losses {
-            text += &format!("{},{},{},{},{}\n", l.step, l.total, l.s2m, l.m2s, l.normal);
-        }
+        let text = losses_csv(&losses);
         darts::io::atomic::write_atomic(p, |w| std::io::Write::write_all(w, text.as_bytes()))?;
     }
     match (losses.first(), losses.last()) {

@@ -26,6 +26,9 @@ pub const MOTION_PATH: &str = "data/motion/01_01.bvh";
 pub const TPOSE_PATH: &str = "data/makehuman/t-pose.cmu_mb.json";
 /// The template library, relative to the repository root (its bundled data, found by [`resolve`]).
 pub const LIBRARY_PATH: &str = "data/templates";
+/// The body with its UV layout (SCALE's), relative to the repository root.
+pub const UV_LAYOUT_PATH: &str = "data/makehuman/body_apose_uv.obj";
+
 /// The environment variable naming a data folder (the repository's `data/` or a copy of it).
 pub const DATA_ENV: &str = "DARTS_DATA";
 

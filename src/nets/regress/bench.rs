@@ -10,19 +10,19 @@
 use std::path::Path;
 use std::time::Instant;
 
-use super::training_set::{image_tensor, RegressTemplates};
 use super::dataset::{Garments, RegressDataset};
 use super::model::RegressNet;
 use super::predict::predict;
 use super::reconstruct::{camera_in_library_frame, lines_in_library_frame};
+use super::training_set::{image_tensor, RegressTemplates};
 use crate::camera::Mask;
 use crate::fit::synthetic::surface_chamfer;
 use crate::fit::{fit, FitInputs, FitOptions, SilhouetteTerm};
+use crate::io::bundled::{BODY_PATH, LIBRARY_PATH};
 use crate::lines::FeatureLine;
 use crate::math::Vec3;
-use crate::nets::NetsError;
 use crate::nets::shared::Split;
-use crate::io::bundled::{BODY_PATH, LIBRARY_PATH};
+use crate::nets::NetsError;
 use crate::query::SurfaceQuery;
 use crate::template::{Category, Template};
 

@@ -170,7 +170,63 @@ impl Default for RegressConfig {
     }
 }
 
+/// Changes to a named configuration ([`RegressConfig::named`]): the Table 1 ablations.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ConfigOverrides {
+    /// Crease regression blocks (`N_y`) instead of the configuration's.
+    pub crbs: Option<usize>,
+    /// GResNet blocks per crease regression block (`N_x`) instead of the configuration's.
+    pub gres_blocks: Option<usize>,
+    /// Move the vertices by a graph convolution instead of the GCN-guided STM.
+    pub no_gcn_stm: bool,
+}
+
 impl RegressConfig {
+    /// The configuration `spec` names: `small` ([`RegressConfig::default`], the CPU size),
+    /// `seed` ([`RegressConfig::seed`], the paper's) or the path of a JSON file of one, for
+    /// images of `width` x `height` (a dataset's), with `overrides` applied, checked.
+    ///
+    /// # Errors
+    /// [`RegressError::Nets`] when the file cannot be read or parsed (naming it and the line);
+    /// [`RegressError::Config`] when a value is out of range.
+    pub fn named(
+        spec: &str,
+        width: u32,
+        height: u32,
+        overrides: &ConfigOverrides,
+    ) -> Result<Self, RegressError> {
+        let mut c = match spec {
+            "small" => Self::default(),
+            "seed" => Self::seed(),
+            path => {
+                let path = std::path::Path::new(path);
+                let file = |e: crate::io::FileError| RegressError::Nets(e.into());
+                let text = std::fs::read_to_string(path)
+                    .map_err(|e| file(crate::io::FileError::io(path, e)))?;
+                serde_json::from_str(&text)
+                    .map_err(|e| file(crate::io::FileError::parse(path, e.line(), e.to_string())))?
+            }
+        };
+        c.width = width as usize;
+        c.height = height as usize;
+        let ConfigOverrides {
+            crbs,
+            gres_blocks,
+            no_gcn_stm,
+        } = *overrides;
+        if let Some(n) = crbs {
+            c.crbs = n;
+        }
+        if let Some(n) = gres_blocks {
+            c.gres_blocks = n;
+        }
+        if no_gcn_stm {
+            c.gcn_stm = false;
+        }
+        c.check()?;
+        Ok(c)
+    }
+
     /// The paper's network: ResNet-50 on 224x224 images, graph convolutions of 192 (Pixel2Mesh's
     /// PyTorch width), `N_x = 6`, `N_y = 3`.
     pub fn seed() -> Self {

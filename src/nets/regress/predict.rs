@@ -7,16 +7,66 @@ use std::path::Path;
 use candle_core::{DType, Tensor};
 use image::RgbImage;
 
-use super::training_set::{category_of, RegressTemplates};
 use super::error::RegressError;
 use super::model::RegressNet;
 use super::pool::CameraBatch;
 use super::training_set::template_graph;
+use super::training_set::{category_of, RegressTemplates};
 use crate::camera::{Camera, Mask};
 use crate::lines::FeatureLine;
 use crate::math::Vec3;
 use crate::nets::NetsError;
 use crate::template::Category;
+
+/// What [`predict`] and [`crate::nets::regress::reconstruct`] take from files: the network, the
+/// templates, the image (with its alpha channel as a mask, if it has one) and its camera.
+pub struct PredictInputs {
+    /// The network.
+    pub net: RegressNet,
+    /// Every category's template lines.
+    pub templates: RegressTemplates,
+    /// The image, the network's size.
+    pub image: RgbImage,
+    /// The image's alpha channel as a mask, when it has one.
+    pub alpha: Option<Mask>,
+    /// The camera of the image.
+    pub camera: Camera,
+    /// The category asked for, if any (else the classifier's choice is used).
+    pub category: Option<Category>,
+}
+
+impl PredictInputs {
+    /// Reads the network `weights`, the `image` (which must be the network's size) and its
+    /// `camera`, the templates of the data folder `root` (holding `data/templates`), and parses
+    /// `category` when given.
+    ///
+    /// # Errors
+    /// [`RegressError::Nets`] for an unknown category name or weights that cannot be read;
+    /// [`RegressError::Camera`] for a camera file that cannot be read; the errors of
+    /// [`read_image`] and [`RegressTemplates::load`].
+    pub fn load(
+        weights: &Path,
+        image: &Path,
+        camera: &Path,
+        category: Option<&str>,
+        root: &Path,
+    ) -> crate::Result<Self> {
+        let category = category.map(str::parse::<Category>).transpose()?;
+        let camera = Camera::from_json_file(camera).map_err(RegressError::from)?;
+        let net = RegressNet::load(weights)?;
+        let (w, h) = (net.config.width as u32, net.config.height as u32);
+        let (image, alpha) = read_image(image, (w, h))?;
+        let templates = RegressTemplates::load(root)?;
+        Ok(Self {
+            net,
+            templates,
+            image,
+            alpha,
+            camera,
+            category,
+        })
+    }
+}
 
 /// What [`predict`] finds in one image.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]

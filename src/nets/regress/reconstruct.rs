@@ -13,17 +13,17 @@ use std::time::Instant;
 
 use image::RgbImage;
 
-use super::training_set::{image_tensor, RegressTemplates};
 use super::model::RegressNet;
 use super::picture::{panel_scale, scaled_camera};
 use super::predict::{predict, LinePrediction};
+use super::training_set::{image_tensor, RegressTemplates};
 use crate::camera::{Camera, Mask};
 use crate::fit::{fit, Fit, FitInputs, FitOptions, SilhouetteTerm};
 use crate::io::atomic::Transaction;
+use crate::io::bundled::{BODY_PATH, LIBRARY_PATH};
 use crate::lines::FeatureLine;
 use crate::math::Vec3;
 use crate::mesh::TriMesh;
-use crate::io::bundled::{BODY_PATH, LIBRARY_PATH};
 use crate::query::SurfaceQuery;
 use crate::render::{compose_panels, encode_png};
 use crate::render::{render_gbuffer, GBufferMesh, GBufferScene, PointLight};

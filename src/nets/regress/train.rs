@@ -64,6 +64,26 @@ impl Default for RegressTrainOptions {
 }
 
 impl RegressTrainOptions {
+    /// The recipe of the shipped weights (`data/regress/weights.safetensors`, and
+    /// `darts regress train`'s defaults), for the CPU: 12 epochs at a learning rate of 1e-3, the
+    /// circularity loss (weight 1) for the first 2, the lines upsampled 1 to 2 times.
+    /// [`RegressTrainOptions::default`] is the paper's schedule (30 epochs at 1e-4, circularity
+    /// for 5, upsampling 8 to 18), for a GPU's budget.
+    pub fn shipped() -> Self {
+        Self {
+            epochs: 12,
+            learning_rate: 1e-3,
+            circularity_epochs: 2,
+            upsample_min: 1,
+            upsample_max: 2,
+            weights: LossWeights {
+                w_circ: 1.0,
+                ..LossWeights::default()
+            },
+            ..Self::default()
+        }
+    }
+
     /// Checks every option.
     ///
     /// # Errors

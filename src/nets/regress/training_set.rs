@@ -9,18 +9,18 @@ use std::path::Path;
 use candle_core::{DType, Device, Tensor};
 use image::RgbImage;
 
+use super::dataset::{RegressDataset, Sample};
+use super::error::RegressError;
+use super::graph::TemplateLines;
+use super::model::RegressNet;
 use crate::anim::root_bone;
 use crate::camera::Camera;
 use crate::io::bundled::{BODY_PATH, LIBRARY_PATH, RIG_PATH, WEIGHTS_PATH};
 use crate::lines::FeatureLine;
 use crate::math::Vec3;
-use crate::nets::NetsError;
 use crate::nets::shared::Split;
+use crate::nets::NetsError;
 use crate::template::{Category, Template};
-use super::dataset::{RegressDataset, Sample};
-use super::error::RegressError;
-use super::graph::TemplateLines;
-use super::model::RegressNet;
 
 /// The line slots of the regressor, one image-guided STM each: the paper's 13 feature lines, in
 /// the order of the template library's `spec.json`.

@@ -7,8 +7,8 @@
 use super::metrics::{cloud_metrics, CloudMetrics};
 use super::predictor::{Sampling, ScaleModel};
 use crate::nets::scale::{sample_surface, ScaleDataset};
-use crate::nets::NetsError;
 use crate::nets::shared::Split;
+use crate::nets::NetsError;
 
 /// The measures of one garment's test frames.
 #[derive(Clone, Debug, serde::Serialize)]

@@ -16,18 +16,16 @@ use super::{PhaseTimes, Sampling, ScaleModel};
 use crate::anim::{
     load_rigged_body, motion_for, skin_positions, Bvh, Pose, Rig, SkinWeights, SkinningMethod,
 };
+use crate::anim::{normalized_pose, root_bone};
 use crate::io::atomic::Transaction;
+use crate::io::bundled::{BODY_PATH, RIG_PATH, UV_LAYOUT_PATH, WEIGHTS_PATH};
 use crate::io::ply::encode_oriented_ply;
 use crate::math::Vec3;
 use crate::mesh::TriMesh;
-use crate::anim::{normalized_pose, root_bone};
-use crate::nets::NetsError;
 use crate::nets::scale::{Patches, UvLayout};
-use crate::io::bundled::{BODY_PATH, RIG_PATH, WEIGHTS_PATH};
+use crate::nets::NetsError;
 use crate::render::encode_png;
 
-/// The body's UV layout, relative to the repository root.
-pub const UV_LAYOUT_PATH: &str = "data/makehuman/body_apose_uv.obj";
 /// Pixels per panel of the picture (square).
 pub const PICTURE_SIZE: u32 = 600;
 /// Splat diameter in the picture, pixels.

@@ -6,8 +6,8 @@
 //! nearest ground-truth point's normal.
 
 use crate::math::Vec3;
-use crate::nets::NetsError;
 use crate::nets::scale::OrientedPoints;
+use crate::nets::NetsError;
 
 /// The measures of one prediction against its ground truth.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]

@@ -7,10 +7,10 @@
 //! [`ScaleModel`] is a source (its [`PatchSource::patches`] samples a 4 x 4 grid per patch, as
 //! the official SCALE); [`SampledScale`] is the same model with another [`Sampling`].
 
-use crate::nets::scale::{Prediction, Sampling, ScaleModel};
-use crate::nets::scale::OrientedPoints;
 use crate::math::Vec3;
 use crate::mesh::{build, BuildOptions, MeshError, Polygons};
+use crate::nets::scale::OrientedPoints;
+use crate::nets::scale::{Prediction, Sampling, ScaleModel};
 
 /// Patches of a clothed body for one pose (see the module docs).
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -16,10 +16,13 @@ use candle_core::{Device, Tensor};
 use super::fast::decoder::{DecodedPoints, FastDecoder};
 use super::fast::unet::FastUnet;
 use super::model::ScaleNet;
-use crate::nets::shared::load_safetensors;
 use crate::math::Vec3;
 use crate::mesh::FaceId;
-use crate::nets::scale::{adaptive_counts, face_frames, patch_areas, patch_areas_within_labels, patch_samples, pixel_frames, FrameConvention, OrientedPoints, UvLayout, UvRaster};
+use crate::nets::scale::{
+    adaptive_counts, face_frames, patch_areas, patch_areas_within_labels, patch_samples,
+    pixel_frames, FrameConvention, OrientedPoints, UvLayout, UvRaster,
+};
+use crate::nets::shared::load_safetensors;
 use crate::nets::NetsError;
 
 /// Metadata keys of a model file besides the network's config.
@@ -82,6 +85,55 @@ pub enum Sampling {
     /// `total` points with counts proportional to each patch's area (S1.5), measured on a first
     /// 4 x 4 prediction.
     Adaptive(usize),
+}
+
+impl std::str::FromStr for Basis {
+    type Err = NetsError;
+
+    fn from_str(s: &str) -> Result<Self, NetsError> {
+        Self::from_name(s)
+    }
+}
+
+impl std::fmt::Display for Basis {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::fmt::Display for Sampling {
+    /// `grid:G`, `uniform:N` or `adaptive:N`, as [`Sampling::from_str`] reads it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Sampling::Grid(g) => write!(f, "grid:{g}"),
+            Sampling::Uniform(n) => write!(f, "uniform:{n}"),
+            Sampling::Adaptive(n) => write!(f, "adaptive:{n}"),
+        }
+    }
+}
+
+impl std::str::FromStr for Sampling {
+    type Err = NetsError;
+
+    /// Parses `grid:G`, `uniform:N` or `adaptive:N` (the command line's `--sampling`).
+    ///
+    /// # Errors
+    /// [`NetsError::Invalid`] naming the text when it is not of that form.
+    fn from_str(s: &str) -> Result<Self, NetsError> {
+        let bad = || {
+            NetsError::Invalid(format!(
+                "expected grid:G, uniform:N or adaptive:N with a whole number, got {s:?}"
+            ))
+        };
+        let (kind, n) = s.split_once(':').ok_or_else(bad)?;
+        let n: usize = n.parse().map_err(|_| bad())?;
+        match kind {
+            "grid" => Ok(Sampling::Grid(n)),
+            "uniform" => Ok(Sampling::Uniform(n)),
+            "adaptive" => Ok(Sampling::Adaptive(n)),
+            _ => Err(bad()),
+        }
+    }
 }
 
 /// Wall time of the phases of one prediction, seconds.

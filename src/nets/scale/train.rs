@@ -23,17 +23,17 @@ use std::path::Path;
 
 use candle_core::{DType, Device, Tensor, D};
 
-use crate::nets::shared::layers::normalize_last;
 use super::metrics::nearest;
 use super::model::{ScaleConfig, ScaleNet};
 use super::predictor::{Basis, ModelInputs, ScaleModel, BASIS_KEY};
 use crate::math::Vec3;
 use crate::mesh::FaceId;
+use crate::nets::scale::{face_frames, FrameConvention, ScaleDataset, UvRaster};
 use crate::nets::shared::adam::{check_common_options, Adam};
 use crate::nets::shared::checkpoint::{write_checkpoint, Checkpoint};
-use crate::nets::scale::{face_frames, FrameConvention, ScaleDataset, UvRaster};
-use crate::nets::NetsError;
+use crate::nets::shared::layers::normalize_last;
 use crate::nets::shared::Split;
+use crate::nets::NetsError;
 use crate::rng::SplitMix64;
 
 /// Options of [`train`].
@@ -101,6 +101,19 @@ impl Default for TrainOptions {
 }
 
 impl TrainOptions {
+    /// The recipe of the shipped models (`data/scale/*.safetensors`, and `darts scale train`'s
+    /// defaults): [`TrainOptions::default`] with batches of 2 frames, a 15-step linear warmup and
+    /// a half cosine down to 5% of the learning rate. Train it on an [`untrained_model`] of
+    /// [`SHIPPED_RESOLUTION`], [`SHIPPED_BASIS`] and [`SHIPPED_INIT_SEED`].
+    pub fn shipped() -> Self {
+        Self {
+            batch: 2,
+            warmup_steps: 15,
+            final_learning_rate: 0.05,
+            ..Self::default()
+        }
+    }
+
     /// Checks every option.
     ///
     /// # Errors
@@ -264,6 +277,23 @@ pub fn untrained_model(
     Ok(model)
 }
 
+/// The UV map resolution of the shipped models.
+pub const SHIPPED_RESOLUTION: usize = 32;
+/// The patch basis of the shipped models.
+pub const SHIPPED_BASIS: Basis = Basis::Surface;
+/// The seed of the shipped models' initial weights.
+pub const SHIPPED_INIT_SEED: u64 = 7;
+
+/// The losses of a run as CSV (header `step,total,s2m,m2s,normal`, a row a step), as
+/// `darts scale train --losses` writes them.
+pub fn losses_csv(losses: &[StepLoss]) -> String {
+    let mut text = String::from("step,total,s2m,m2s,normal\n");
+    for l in losses {
+        text += &format!("{},{},{},{},{}\n", l.step, l.total, l.s2m, l.m2s, l.normal);
+    }
+    text
+}
+
 /// Metadata key of a checkpoint's step.
 pub const STEP_KEY: &str = "darts.scale.step";
 /// Metadata key of a checkpoint's generator state.
@@ -301,11 +331,11 @@ pub fn train(
     let mut start = 0;
     if let Some(path) = checkpoint.filter(|p| p.is_file()) {
         let saved = Checkpoint::read(path)?;
-        model
-            .net
-            .params
-            .load(&saved.tensors, path)?;
-        let basis = saved.metadata.get(BASIS_KEY).map_or("pixel", String::as_str);
+        model.net.params.load(&saved.tensors, path)?;
+        let basis = saved
+            .metadata
+            .get(BASIS_KEY)
+            .map_or("pixel", String::as_str);
         if basis != model.basis.name() {
             return Err(NetsError::BadFile {
                 path: path.to_path_buf(),

@@ -4,8 +4,8 @@ use std::fmt;
 use std::path::Path;
 use std::str::FromStr;
 
-use crate::anim::{motion_for, Bvh, Pose, Rig};
 use crate::anim::normalized_pose;
+use crate::anim::{motion_for, Bvh, Pose, Rig};
 use crate::io::bundled::{MOTION_PATH, TPOSE_PATH};
 
 /// One entry of [`super::RegressDataOptions::poses`]; written and parsed as `a-pose`, `t-pose`

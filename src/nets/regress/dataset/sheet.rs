@@ -34,10 +34,7 @@ pub fn contact_sheet(data: &RegressDataset, indices: &[usize]) -> Result<RgbImag
             .poses
             .get(s.record.pose)
             .map_or("", String::as_str);
-        let split = match s.record.split {
-            crate::nets::shared::Split::Train => "train",
-            crate::nets::shared::Split::Test => "test",
-        };
+        let split = s.record.split.name();
         panels.push((format!("{k} {}", s.record.category.name()), shaded));
         panels.push((format!("{pose} {split}"), s.images.albedo));
         panels.push(("normals".to_string(), s.images.normals));

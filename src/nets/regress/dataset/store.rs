@@ -13,8 +13,8 @@ use super::views::ViewRecord;
 use super::RegressDataOptions;
 use crate::camera::Camera;
 use crate::lines::FeatureLine;
-use crate::nets::NetsError;
 use crate::nets::shared::Split;
+use crate::nets::NetsError;
 use crate::render::GBuffer;
 use crate::template::Category;
 
@@ -74,7 +74,7 @@ pub struct SampleRecord {
 pub struct Manifest {
     /// [`DATASET_FORMAT`].
     pub format: String,
-    /// The units of every position ([`crate::nets::DATASET_UNITS`]).
+    /// The units of every position ([`crate::nets::shared::DATASET_UNITS`]).
     pub units: String,
     /// The world frame, in words.
     pub frame: String,

@@ -31,17 +31,13 @@
 
 use rayon::prelude::*;
 
-use crate::nets::NetsError;
 use crate::math::Vec3;
 use crate::mesh::geometry::triangle_unit_normal;
 use crate::mesh::{FaceId, TriMesh};
+use crate::nets::shared::{GARMENT_COLOR, SKIN_COLOR};
+use crate::nets::NetsError;
 use crate::query::SurfaceQuery;
 use crate::rng::SplitMix64;
-
-/// The color of skin samples (RGB in `[0, 1]`).
-pub const SKIN_COLOR: [f32; 3] = [225.0 / 255.0, 222.0 / 255.0, 218.0 / 255.0];
-/// The color of garment samples (RGB in `[0, 1]`).
-pub const GARMENT_COLOR: [f32; 3] = [90.0 / 255.0, 140.0 / 255.0, 210.0 / 255.0];
 
 /// Points on a surface with their unit normals and colors (equal lengths).
 #[derive(Clone, Debug, Default, PartialEq)]

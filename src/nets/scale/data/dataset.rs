@@ -43,20 +43,18 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::nets::scale::{sample_clothed, CoverOptions, OrientedPoints};
-use crate::nets::NetsError;
 use crate::anim::{motion_for, normalized_pose, pose_frame, root_bone, Bvh, Dressed};
-use crate::io::bundled::{BODY_PATH, LIBRARY_PATH, MOTION_PATH, RIG_PATH, WEIGHTS_PATH};
-use crate::nets::shared::{block_split, Split};
 use crate::fit::variations::{line_variation, VariationOptions};
 use crate::fit::{fit, loosened_targets, FitInputs, FitOptions, DEMO_FITS};
+use crate::io::bundled::{BODY_PATH, LIBRARY_PATH, MOTION_PATH, RIG_PATH, WEIGHTS_PATH};
 use crate::math::Vec3;
 use crate::mesh::TriMesh;
+use crate::nets::scale::{sample_clothed, CoverOptions, OrientedPoints};
+use crate::nets::shared::{block_split, Split, DATASET_UNITS};
+use crate::nets::NetsError;
 use crate::query::SurfaceQuery;
 use crate::template::{Category, Template};
 
-/// The units of every position of a dataset.
-pub const DATASET_UNITS: &str = "decimetres";
 /// The seed of the line variation of the categories the demo does not fit.
 pub const GARMENT_SEED: u64 = 2021;
 /// How much wider the skirt's hem target is than the template's, for SCALE's skirt (the shipped

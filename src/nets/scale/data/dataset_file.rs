@@ -23,12 +23,13 @@ use std::str::FromStr;
 
 use safetensors::tensor::{Dtype, SafeTensors, View};
 
-use crate::nets::scale::{DatasetOptions, ScaleDataset, DATASET_UNITS};
-use crate::nets::shared::Split;
-use crate::nets::NetsError;
-use crate::nets::scale::OrientedPoints;
 use crate::io::FileError;
 use crate::math::Vec3;
+use crate::nets::scale::OrientedPoints;
+use crate::nets::scale::{DatasetOptions, ScaleDataset};
+use crate::nets::shared::Split;
+use crate::nets::shared::DATASET_UNITS;
+use crate::nets::NetsError;
 use crate::template::Category;
 
 /// The `format` metadata entry of a dataset file.

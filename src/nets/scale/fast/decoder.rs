@@ -8,10 +8,10 @@
 use candle_core::Tensor;
 use rayon::prelude::*;
 
-use super::softplus::softplus_in_place;
-use crate::nets::shared::layers::{Linear, Norm};
-use crate::nets::scale::model::{Decoder, Hidden};
 use super::packed_gemm::{matmul, PackedWeights, Start};
+use super::softplus::softplus_in_place;
+use crate::nets::scale::model::{Decoder, Hidden};
+use crate::nets::shared::layers::{Linear, Norm};
 use crate::nets::NetsError;
 
 /// Points decoded together by one thread (a multiple of the kernel's 6-row tile; three hidden

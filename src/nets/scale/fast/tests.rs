@@ -3,11 +3,11 @@
 //! evaluation mode (the shipped model, whose batch norms carry trained statistics).
 use std::path::Path;
 
-use candle_core::{Device, Tensor};
 use super::decoder::BLOCK_ROWS;
 use super::packed_gemm::{matmul, PackedWeights, Start};
 use crate::nets::scale::infer::{BodyFiles, ScaleBody};
 use crate::nets::scale::ScaleModel;
+use candle_core::{Device, Tensor};
 
 /// A seeded value in `[-1, 1)`.
 fn value(seed: u64, i: usize) -> f32 {

@@ -7,8 +7,8 @@
 
 use candle_core::{Device, Tensor};
 
-use crate::nets::scale::model::Unet;
 use super::packed_gemm::{matmul, PackedWeights, Start};
+use crate::nets::scale::model::Unet;
 use crate::nets::NetsError;
 
 /// A 4x4 convolution, stride 2, padding 1 (no bias): `w` packed as `[(ky, kx, c), o]`.

@@ -7,11 +7,11 @@
 
 use nalgebra::Matrix3;
 
-use crate::nets::scale::uv::posmap::check_body_positions;
-use crate::nets::NetsError;
-use crate::nets::scale::UvRaster;
 use crate::math::Vec3;
 use crate::mesh::FaceId;
+use crate::nets::scale::uv::posmap::check_body_positions;
+use crate::nets::scale::UvRaster;
+use crate::nets::NetsError;
 
 /// How the local frame of a patch is built from its face `(v1, v2, v3)`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

@@ -10,10 +10,10 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use crate::nets::NetsError;
 use crate::io::{read_mesh_file, MeshFile};
 use crate::mesh::topology::union_labels;
 use crate::mesh::{triangulate_polygon, FaceId, TriMesh, VertexId};
+use crate::nets::NetsError;
 
 /// Relative tolerance on the file's vertex positions: `|p_file - p_body| <= POSITION_TOLERANCE * d`
 /// with `d` the diagonal of the body's bounding box.

@@ -6,8 +6,8 @@
 //! contains (off the charts, between islands) the nearest point of the nearest triangle in UV, so
 //! every query has an answer on the body.
 
-use crate::nets::scale::UvLayout;
 use crate::mesh::FaceId;
+use crate::nets::scale::UvLayout;
 
 /// Buckets per side of the grid.
 const BUCKETS: usize = 128;

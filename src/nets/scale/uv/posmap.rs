@@ -12,11 +12,11 @@
 //! of the body with them. The network's per-patch coordinates ([`UvRaster::uv_coords`]) follow the
 //! official SCALE code instead: `(row, col) / (R - 1)`, row first.
 
-use crate::nets::scale::uv::locator::{barycentric, UvLocator};
-use crate::nets::NetsError;
-use crate::nets::scale::UvLayout;
 use crate::math::{first_non_finite, Vec3};
 use crate::mesh::{FaceId, VertexId};
+use crate::nets::scale::uv::locator::{barycentric, UvLocator};
+use crate::nets::scale::UvLayout;
+use crate::nets::NetsError;
 
 /// Smallest positional-map resolution (the UNet halves it five times).
 pub const MIN_RESOLUTION: usize = 32;

@@ -4,8 +4,8 @@
 //!
 //! Patch positions `(p, q)` are in `[0, 1]^2`; `p` is the major index of a grid.
 
-use crate::nets::NetsError;
 use crate::math::{first_non_finite, Vec3};
+use crate::nets::NetsError;
 
 /// The `g x g` regular grid of `[0, 1]^2` with its end points, `p` major: index `i * g + j` is
 /// `(i / (g - 1), j / (g - 1))`. `g = 1` gives the centre `(0.5, 0.5)`, `g = 0` nothing.

@@ -9,13 +9,17 @@ use std::sync::OnceLock;
 use std::time::Instant;
 
 use darts::anim::{motion_for, pose_frame, Bvh, Dressed, Rig};
+use darts::anim::{normalized_pose, root_bone};
+use darts::io::bundled::{BODY_PATH, LIBRARY_PATH, MOTION_PATH, RIG_PATH, WEIGHTS_PATH};
 use darts::math::Vec3;
 use darts::mesh::TriMesh;
+use darts::nets::scale::{
+    build_dataset, fitted_garment, sample_clothed, sample_surface, CoverOptions, DatasetOptions,
+    OrientedPoints, ScaleDataset,
+};
 use darts::nets::shared::{block_split, Split};
-use darts::nets::scale::{build_dataset, fitted_garment, sample_clothed, sample_surface, CoverOptions, DatasetOptions, OrientedPoints, ScaleDataset, GARMENT_COLOR, SKIN_COLOR};
-use darts::anim::{normalized_pose, root_bone};
+use darts::nets::shared::{GARMENT_COLOR, SKIN_COLOR};
 use darts::nets::NetsError;
-use darts::io::bundled::{BODY_PATH, LIBRARY_PATH, MOTION_PATH, RIG_PATH, WEIGHTS_PATH};
 use darts::query::SurfaceQuery;
 use darts::template::Category;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
@@ -508,7 +512,7 @@ fn hostile_dataset_files_give_typed_errors() {
 }
 
 /// The default dataset (a skirt over the whole clip): build time, file size, point fractions.
-/// Slow (minutes): `cargo test --release --test nets_dataset -- --ignored --nocapture`.
+/// Slow (minutes): `cargo test --release --test scale_dataset -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn the_default_dataset_builds() {

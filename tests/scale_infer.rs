@@ -115,9 +115,13 @@ fn the_surface_basis_starts_each_point_on_the_body_under_its_own_uv() {
             .map(|&pq| surface.raster.surface_point(k, pq))
             .collect();
         let faces: Vec<_> = places.iter().map(|p| p.0).collect();
-        let frames =
-            darts::nets::scale::face_frames(&surface.raster, &x, &faces, FrameConvention::UnitEdges)
-                .unwrap();
+        let frames = darts::nets::scale::face_frames(
+            &surface.raster,
+            &x,
+            &faces,
+            FrameConvention::UnitEdges,
+        )
+        .unwrap();
         let on_body: Vec<Vec3> = places
             .iter()
             .map(|&(face, bary)| {
@@ -158,8 +162,13 @@ fn the_surface_basis_starts_each_point_on_the_body_under_its_own_uv() {
             "the seeded residuals did move point {i}"
         );
         // Its normal is the body face's there: the frame's third axis.
-        let n = darts::nets::scale::face_frames(&surface.raster, &x, &[face], FrameConvention::UnitEdges)
-            .unwrap()[0]
+        let n = darts::nets::scale::face_frames(
+            &surface.raster,
+            &x,
+            &[face],
+            FrameConvention::UnitEdges,
+        )
+        .unwrap()[0]
             .column(2)
             .into_owned();
         assert!(

@@ -9,10 +9,15 @@ use std::sync::OnceLock;
 
 use common::{cli_args, darts_cli};
 
-use darts::nets::scale::{cloud_metrics, train, Basis, Sampling, ScaleConfig, ScaleModel, ScaleNet, TrainOptions};
-use darts::nets::scale::{build_dataset, sample_surface, DatasetOptions, FrameConvention, ScaleDataset, UvLayout, UvRaster};
-use darts::nets::NetsError;
+use darts::nets::scale::{
+    build_dataset, sample_surface, DatasetOptions, FrameConvention, ScaleDataset, UvLayout,
+    UvRaster,
+};
+use darts::nets::scale::{
+    cloud_metrics, train, Basis, Sampling, ScaleConfig, ScaleModel, ScaleNet, TrainOptions,
+};
 use darts::nets::shared::Split;
+use darts::nets::NetsError;
 use darts::template::Category;
 
 fn root() -> &'static Path {
