@@ -515,3 +515,45 @@ fn the_shipped_model_beats_the_template_on_garments_and_views_it_never_saw() {
         "the classifier is right on most images: {correct}/{n}"
     );
 }
+
+#[test]
+fn the_train_command_with_its_defaults_trains_what_the_library_recipe_trains() {
+    // `darts regress train` adds nothing but parsing: with its defaults (and the small set-up's
+    // steps, batch and checkpoints) it trains `RegressTrainOptions::shipped()` on the `small`
+    // configuration, so the library gives the same tensors.
+    use darts::nets::regress::dataset::RegressDataset;
+    use darts::nets::regress::{train, ConfigOverrides, RegressConfig, RegressTrainOptions};
+    use darts::nets::shared::{load_safetensors, Split};
+    let sm = small();
+    let data = RegressDataset::load(&sm.data).unwrap();
+    let samples = darts::nets::regress::load_split(&data, Split::Train, &|_, _| {}).unwrap();
+    let templates = RegressTemplates::load(&repo("")).unwrap();
+    let (w, h) = (data.manifest.width, data.manifest.height);
+    let config = RegressConfig::named("small", w, h, &ConfigOverrides::default()).unwrap();
+    let options = RegressTrainOptions {
+        max_steps: Some(4),
+        batch: 4,
+        checkpoint_every: 2,
+        ..RegressTrainOptions::shipped()
+    };
+    let mut net = RegressNet::new(config, options.seed).unwrap();
+    let lib = sm.work.join("library.safetensors");
+    train(
+        &mut net,
+        &samples,
+        &templates.lines,
+        &options,
+        Some(&lib),
+        &mut |_| {},
+    )
+    .unwrap();
+    let (a, meta_a) = load_safetensors(&sm.weights).unwrap();
+    let (b, meta_b) = load_safetensors(&lib).unwrap();
+    assert_eq!(meta_a, meta_b, "the files' headers");
+    assert_eq!(a.len(), b.len());
+    for (name, t) in &a {
+        let x: Vec<f32> = t.flatten_all().unwrap().to_vec1().unwrap();
+        let y: Vec<f32> = b[name].flatten_all().unwrap().to_vec1().unwrap();
+        assert_eq!(x, y, "tensor {name}");
+    }
+}

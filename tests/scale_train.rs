@@ -14,9 +14,10 @@ use darts::nets::scale::{
     UvRaster,
 };
 use darts::nets::scale::{
-    cloud_metrics, train, Basis, Sampling, ScaleConfig, ScaleModel, ScaleNet, TrainOptions,
+    cloud_metrics, train, untrained_model, Basis, Sampling, ScaleConfig, ScaleModel, ScaleNet,
+    TrainOptions, SHIPPED_BASIS, SHIPPED_INIT_SEED, SHIPPED_RESOLUTION,
 };
-use darts::nets::shared::Split;
+use darts::nets::shared::{load_safetensors, Split};
 use darts::nets::NetsError;
 use darts::template::Category;
 
@@ -392,5 +393,45 @@ fn the_tangential_term_weighs_the_residual_s_part_in_the_face_plane() {
             (tangent2 - 2.0 * tangent).abs() < 1e-3 * tangent2,
             "{basis:?}: linear in its weight ({tangent:e}, {tangent2:e})"
         );
+    }
+}
+
+#[test]
+fn the_train_command_with_its_defaults_trains_what_the_library_recipe_trains() {
+    // `darts scale train` adds nothing but parsing: its defaults are `TrainOptions::shipped()`
+    // on the shipped recipe's untrained model, so three steps of each give the same tensors.
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data.safetensors");
+    dataset().save(&data).unwrap();
+    let cli = dir.path().join("cli.safetensors");
+    let (ok, err) = darts_cli(cli_args![
+        "scale", "train", "--steps", "3", "--data", data, "-o", cli
+    ]);
+    assert!(ok, "{err}");
+
+    let body = darts::io::read_trimesh(&root().join("data/makehuman/body_apose.obj")).unwrap();
+    let layout =
+        UvLayout::from_obj(&root().join("data/makehuman/body_apose_uv.obj"), &body).unwrap();
+    let raster = UvRaster::new(&layout, SHIPPED_RESOLUTION).unwrap();
+    let mut model = untrained_model(raster, SHIPPED_BASIS, SHIPPED_INIT_SEED).unwrap();
+    let lib = dir.path().join("lib.safetensors");
+    let options = TrainOptions {
+        steps: 3,
+        ..TrainOptions::shipped()
+    };
+    let data = ScaleDataset::load(&data).unwrap();
+    train(&mut model, &data, &options, Some(&lib), None).unwrap();
+
+    let (a, meta_a) = load_safetensors(&cli).unwrap();
+    let (b, meta_b) = load_safetensors(&lib).unwrap();
+    assert_eq!(meta_a, meta_b, "the files' headers");
+    assert_eq!(
+        a.keys().collect::<std::collections::BTreeSet<_>>(),
+        b.keys().collect::<std::collections::BTreeSet<_>>()
+    );
+    for (name, t) in &a {
+        let x: Vec<f32> = t.flatten_all().unwrap().to_vec1().unwrap();
+        let y: Vec<f32> = b[name].flatten_all().unwrap().to_vec1().unwrap();
+        assert_eq!(x, y, "tensor {name}");
     }
 }

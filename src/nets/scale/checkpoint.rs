@@ -66,10 +66,7 @@ impl ScaleNet {
     /// # Errors
     /// [`NetsError::File`] when `path` cannot be written.
     pub fn save(&self, path: &Path, metadata: HashMap<String, String>) -> Result<(), NetsError> {
-        Ok(crate::nets::shared::checkpoint::write_model_file(
-            path,
-            &self.to_bytes(metadata)?,
-        )?)
+        crate::nets::shared::checkpoint::write_model_file(path, &self.to_bytes(metadata)?)
     }
 
     /// The bytes of the file [`save`](Self::save) writes.

@@ -171,6 +171,10 @@ impl Unet {
     ///
     /// The official blocks apply their LeakyReLU in place, so the skips concatenated on the way
     /// up are the *activated* outputs of the down blocks; this does the same.
+    ///
+    /// # Errors
+    /// [`NetsError::Tensor`] when `x` is not `[B, 3, R, R]` with `R` the network's input size or
+    /// a tensor operation fails.
     pub fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor, NetsError> {
         let d1 = self.down[0].forward(x)?;
         let a1 = leaky(&d1)?;
@@ -318,6 +322,10 @@ impl Decoder {
     /// The input layers are linear in the concatenated input, so their patch part is computed
     /// once per patch and their point part once per `(p, q)`, then broadcast: the same values as
     /// running the layer on every `(patch, point)` row.
+    ///
+    /// # Errors
+    /// [`NetsError::Tensor`] when `patch` or `pq` is not two-dimensional or does not match the
+    /// layers' widths, or another tensor operation fails.
     pub fn forward(
         &self,
         patch: &Tensor,

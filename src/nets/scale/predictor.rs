@@ -315,10 +315,7 @@ impl ScaleModel {
     /// # Errors
     /// [`NetsError::File`] when `path` cannot be written.
     pub fn save(&self, path: &Path, extra: HashMap<String, String>) -> Result<(), NetsError> {
-        Ok(crate::nets::shared::checkpoint::write_model_file(
-            path,
-            &self.to_bytes(extra)?,
-        )?)
+        crate::nets::shared::checkpoint::write_model_file(path, &self.to_bytes(extra)?)
     }
 
     /// The bytes of the file [`save`](Self::save) writes.
