@@ -11,9 +11,7 @@ use std::sync::OnceLock;
 use darts::anim::Pose;
 use darts::fit::{fit_files, FitFiles, FitOptions};
 use darts::math::Vec3;
-use darts::nets::scale::infer::{
-    infer, infer_positions, write_inference, BodyFiles, PoseChoice, ScaleBody,
-};
+use darts::nets::scale::infer::{infer, write_inference, BodyFiles, PoseChoice, ScaleBody};
 use darts::nets::scale::{Basis, Sampling, ScaleConfig, ScaleModel, ScaleNet};
 use darts::nets::scale::{FrameConvention, PatchSource, SampledScale, UvRaster};
 use darts::nets::NetsError;
@@ -326,13 +324,8 @@ fn bad_inputs_give_typed_errors() {
     let (m, path) = model();
     let mut positions = rest_positions();
     positions[5].y = f64::NAN;
-    let e = infer_positions(m, Vec3::zeros(), &positions, Sampling::Grid(4))
-        .err()
-        .unwrap();
-    assert!(
-        matches!(e, darts::Error::Nets(NetsError::NonFinitePosition { .. })),
-        "{e}"
-    );
+    let e = m.predict(&positions, Sampling::Grid(4)).err().unwrap();
+    assert!(matches!(e, NetsError::NonFinitePosition { .. }), "{e}");
 
     let motion = root().join("data/motion/01_01.bvh");
     let e = PoseChoice::parse(Some("100000"), &motion)

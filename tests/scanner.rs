@@ -4,9 +4,9 @@
 mod common;
 
 use darts::fit::scanner::{range_scan, ScanOptions};
-use darts::fit::synthetic::sample_surface;
 use darts::fit::FitError;
 use darts::math::Vec3;
+use darts::mesh::sample_surface;
 use darts::query::SurfaceQuery;
 
 #[test]
@@ -24,7 +24,11 @@ fn noiseless_samples_lie_on_the_surface_and_six_views_cover_the_body() {
     assert!(worst < 1e-9, "a noiseless sample is {worst} off the body");
     // Most of the body is seen: area samples of the body near the scan.
     let scan_query = SurfaceQuery::new(&scan).unwrap();
-    let samples = sample_surface(&body, 4000, 7);
+    let samples: Vec<_> = sample_surface(&body, 4000, 7)
+        .unwrap()
+        .into_iter()
+        .map(|s| s.point)
+        .collect();
     let near = scan_query
         .closest_points(&samples)
         .unwrap()

@@ -3,7 +3,7 @@
 //! chamfer distance used to score a fit against them.
 
 use crate::math::Vec3;
-use crate::mesh::geometry::face_areas;
+use crate::mesh::sample_surface;
 use crate::mesh::TriMesh;
 use crate::query::SurfaceQuery;
 use crate::rng::SplitMix64;
@@ -111,38 +111,14 @@ pub fn push_outside(
     Ok(moved)
 }
 
-/// Area-uniform random points on a mesh (seeded). O(F + n log F).
-pub fn sample_surface(mesh: &TriMesh, n: usize, seed: u64) -> Vec<Vec3> {
-    let areas = face_areas(mesh);
-    let mut cdf = Vec::with_capacity(areas.len());
-    let mut acc = 0.0;
-    for (_, a) in areas.iter() {
-        acc += a;
-        cdf.push(acc);
-    }
-    let mut rng = SplitMix64::new(seed);
-    (0..n)
-        .map(|_| {
-            let r = rng.unit() * acc;
-            let f = cdf.partition_point(|&c| c < r).min(cdf.len() - 1);
-            let [a, b, c] = mesh.face_points(crate::mesh::FaceId(f as u32));
-            let (mut u, mut v) = (rng.unit(), rng.unit());
-            if u + v > 1.0 {
-                u = 1.0 - u;
-                v = 1.0 - v;
-            }
-            a + (b - a) * u + (c - a) * v
-        })
-        .collect()
-}
-
 /// Symmetric surface chamfer distance: `1/2 (mean_{a in A} d(a, B) + mean_{b in B} d(b, A))` over
 /// `n` area-uniform samples of each surface, `d` the (unsquared) point-to-surface distance. Also
 /// returns the largest sampled distance (a Hausdorff estimate). In mesh units.
 ///
 /// # Errors
 ///
-/// [`FitError::Query`] with [`crate::query::QueryError::EmptyMesh`] when either mesh has no face.
+/// [`FitError::Query`] with [`crate::query::QueryError::EmptyMesh`] when either mesh has no face;
+/// [`FitError::Mesh`] with [`crate::mesh::MeshError::NoArea`] when either has no area.
 pub fn surface_chamfer(
     a: &TriMesh,
     b: &TriMesh,
@@ -151,8 +127,14 @@ pub fn surface_chamfer(
 ) -> Result<(f64, f64), FitError> {
     let qa = SurfaceQuery::new(a)?;
     let qb = SurfaceQuery::new(b)?;
-    let sa = sample_surface(a, n, seed);
-    let sb = sample_surface(b, n, seed ^ 0x9e37_79b9_7f4a_7c15);
+    let points = |m: &TriMesh, seed: u64| -> Result<Vec<Vec3>, FitError> {
+        Ok(sample_surface(m, n, seed)?
+            .into_iter()
+            .map(|s| s.point)
+            .collect())
+    };
+    let sa = points(a, seed)?;
+    let sb = points(b, seed ^ 0x9e37_79b9_7f4a_7c15)?;
     let da = qb.closest_points(&sa)?;
     let db = qa.closest_points(&sb)?;
     let mean = |d: &[crate::query::Closest]| {

@@ -134,6 +134,12 @@ pub enum MeshError {
         /// The vertex.
         vertex: VertexId,
     },
+    /// A surface to sample has no area (zero, or not finite).
+    #[error("cannot sample a surface of total area {total}")]
+    NoArea {
+        /// The total area.
+        total: f64,
+    },
     /// Per-vertex data whose length does not match the vertex count.
     #[error("{what} has {got} entries, the mesh has {expected} vertices")]
     LengthMismatch {
@@ -204,6 +210,7 @@ impl MeshError {
             MeshError::GeometryOverflow { .. } => "geometry_overflow",
             MeshError::GeometryUnderflow { .. } => "geometry_underflow",
             MeshError::UnreferencedVertex { .. } => "unreferenced_vertex",
+            MeshError::NoArea { .. } => "no_area",
             MeshError::LengthMismatch { .. } => "length_mismatch",
         }
     }

@@ -12,6 +12,7 @@ mod ids;
 mod laplacian;
 mod mass;
 mod polygons;
+mod sample;
 pub mod subdivide;
 pub mod submesh;
 mod surface_point;
@@ -31,6 +32,7 @@ pub use mass::vertex_masses;
 pub use mass::{mass_matrix, MassKind};
 pub use polygons::triangulate_polygon;
 pub use polygons::Polygons;
+pub use sample::{sample_surface, AreaSampler, SurfaceSample};
 pub use surface_point::SurfacePoint;
 
 use crate::math::Vec3;

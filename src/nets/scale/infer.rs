@@ -197,10 +197,7 @@ pub fn infer(
 
 /// Predicts the clothed body for normalized body positions `positions` and moves the result by
 /// `origin` (as [`infer`] after posing).
-///
-/// # Errors
-/// The errors of [`ScaleModel::predict`] (e.g. [`NetsError::NonFinitePosition`]).
-pub fn infer_positions(
+fn infer_positions(
     model: &ScaleModel,
     origin: Vec3,
     positions: &[Vec3],

@@ -32,8 +32,7 @@
 use rayon::prelude::*;
 
 use crate::math::Vec3;
-use crate::mesh::geometry::triangle_unit_normal;
-use crate::mesh::{FaceId, TriMesh};
+use crate::mesh::{AreaSampler, SurfaceSample, TriMesh};
 use crate::nets::shared::{GARMENT_COLOR, SKIN_COLOR};
 use crate::nets::NetsError;
 use crate::query::SurfaceQuery;
@@ -115,85 +114,22 @@ impl CoverOptions {
     }
 }
 
-/// A face drawn from one of several meshes with probability proportional to its area.
-struct AreaSampler<'a> {
-    meshes: Vec<&'a TriMesh>,
-    /// Cumulative area over the faces of all meshes, in mesh order then face order.
-    cumulative: Vec<f64>,
-    /// Index of the first face of each mesh in `cumulative`.
-    starts: Vec<usize>,
-}
-
-/// One drawn point: which mesh, its triangle's unit normal and the point.
-struct Draw {
-    mesh: usize,
-    point: Vec3,
-    normal: Vec3,
-}
-
-impl<'a> AreaSampler<'a> {
-    fn new(meshes: Vec<&'a TriMesh>) -> Result<Self, NetsError> {
-        let mut cumulative = Vec::new();
-        let mut starts = Vec::with_capacity(meshes.len());
-        let mut total = 0.0;
-        for mesh in &meshes {
-            starts.push(cumulative.len());
-            for f in mesh.connectivity.faces() {
-                total += 0.5 * crate::mesh::geometry::triangle_double_area(&mesh.face_points(f));
-                cumulative.push(total);
-            }
-        }
-        if !(total.is_finite() && total > 0.0) {
-            return Err(NetsError::Invalid(format!(
-                "cannot sample a surface of total area {total}"
-            )));
-        }
-        Ok(Self {
-            meshes,
-            cumulative,
-            starts,
-        })
-    }
-
-    fn draw(&self, rng: &mut SplitMix64) -> Draw {
-        // `new` guarantees a positive finite total, so the last entry exists.
-        let total = self.cumulative[self.cumulative.len() - 1];
-        let r = rng.unit() * total;
-        let k = self
-            .cumulative
-            .partition_point(|&c| c <= r)
-            .min(self.cumulative.len() - 1);
-        let mesh = self.starts.partition_point(|&s| s <= k) - 1;
-        let face = FaceId((k - self.starts[mesh]) as u32);
-        let corners = self.meshes[mesh].face_points(face);
-        let [a, b, c] = corners;
-        let (mut u, mut v) = (rng.unit(), rng.unit());
-        if u + v > 1.0 {
-            u = 1.0 - u;
-            v = 1.0 - v;
-        }
-        Draw {
-            mesh,
-            point: a + (b - a) * u + (c - a) * v,
-            normal: triangle_unit_normal(&corners),
-        }
-    }
-}
-
 /// `n` area-uniform samples of `mesh` with its triangles' unit normals, all [`SKIN_COLOR`] (the
 /// undressed-body baseline). Seeded: the same arguments give the same points. O(F + n log F).
 ///
 /// # Errors
 /// [`NetsError::Invalid`] when the mesh has no area to sample.
 pub fn sample_surface(mesh: &TriMesh, n: usize, seed: u64) -> Result<OrientedPoints, NetsError> {
-    let sampler = AreaSampler::new(vec![mesh])?;
-    let mut rng = SplitMix64::new(seed);
     let mut out = OrientedPoints::with_capacity(n);
-    for _ in 0..n {
-        let d = sampler.draw(&mut rng);
+    for d in crate::mesh::sample_surface(mesh, n, seed).map_err(no_area)? {
         out.push(d.point, d.normal, SKIN_COLOR);
     }
     Ok(out)
+}
+
+/// A mesh error of sampling as the plug-in's error (its message kept).
+fn no_area(e: crate::mesh::MeshError) -> NetsError {
+    NetsError::Invalid(e.to_string())
 }
 
 /// Whether body point `p` with outward unit normal `normal` is covered by the garment of
@@ -239,8 +175,8 @@ pub fn sample_clothed(
     cover.check()?;
     let query = SurfaceQuery::new(garment)?;
     // The garment alone must have area, or the loop below could never stop.
-    AreaSampler::new(vec![garment])?;
-    let sampler = AreaSampler::new(vec![garment, body])?;
+    AreaSampler::new(vec![garment]).map_err(no_area)?;
+    let sampler = AreaSampler::new(vec![garment, body]).map_err(no_area)?;
     let mut rng = SplitMix64::new(seed);
     let mut out = OrientedPoints::with_capacity(n);
     const MAX_BATCHES: usize = 64;
@@ -248,7 +184,7 @@ pub fn sample_clothed(
         if out.len() >= n {
             break;
         }
-        let batch: Vec<Draw> = (0..n.max(64)).map(|_| sampler.draw(&mut rng)).collect();
+        let batch: Vec<SurfaceSample> = (0..n.max(64)).map(|_| sampler.draw(&mut rng)).collect();
         let keep: Vec<bool> = batch
             .par_iter()
             .map(|d| match d.mesh {
