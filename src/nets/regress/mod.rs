@@ -62,7 +62,7 @@ pub use graph::{LineSpan, TemplateLines};
 pub use loss::{
     line_losses, regress_loss, LineLosses, LineTerm, LossTerms, LossWeights, WeightedTerm,
 };
-pub use model::{RegressNet, RegressOutput};
+pub use model::{RegressNet, RegressOutput, MAX_PARAMETERS};
 pub use picture::{lines_picture, LinesPanel};
 pub use pool::{pool_features, sample_bilinear, CameraBatch, MIN_DEPTH};
 pub use predict::{predict, read_image, LinePrediction, PredictInputs};

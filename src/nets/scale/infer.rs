@@ -1,5 +1,5 @@
 //! `darts scale infer`: the bundled body posed at a motion frame, a pose file or its rest pose,
-//! normalized as the training data is ([`crate::nets::normalized_pose`], root joint at the
+//! normalized as the training data is ([`crate::anim::normalized_pose`], root joint at the
 //! origin), run through a [`ScaleModel`], and written as an oriented PLY (with the patch
 //! triangles of grid sampling, so that `darts fit --scan` reads it as a surface) and a picture,
 //! both or neither.

@@ -30,7 +30,7 @@ pub trait PatchSource {
     /// units).
     ///
     /// # Errors
-    /// The source's errors: e.g. a [`super::NetsError`] for a position count other than the
+    /// The source's errors: e.g. a [`crate::nets::NetsError`] for a position count other than the
     /// body's, a non-finite position or a pose at which the body has degenerate faces.
     fn patches(&self, body_positions: &[Vec3]) -> crate::Result<Patches>;
 }

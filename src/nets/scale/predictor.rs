@@ -102,7 +102,7 @@ impl std::fmt::Display for Basis {
 }
 
 impl std::fmt::Display for Sampling {
-    /// `grid:G`, `uniform:N` or `adaptive:N`, as [`Sampling::from_str`] reads it.
+    /// `grid:G`, `uniform:N` or `adaptive:N`, as its `FromStr` reads it.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Sampling::Grid(g) => write!(f, "grid:{g}"),

@@ -255,7 +255,7 @@ fn index_tensor(idx: &[usize]) -> Result<Tensor, NetsError> {
     )?)
 }
 
-/// A model to train on the datasets of [`crate::nets::build_dataset`] (decimetres, the seed's unit
+/// A model to train on the datasets of [`crate::nets::scale::build_dataset`] (decimetres, the seed's unit
 /// frames): the default network sizes with PyTorch's initialization drawn from `init_seed`, on
 /// `raster`, with `basis`. With [`Basis::Surface`] the network starts by predicting the body
 /// itself, points and normals ([`ScaleNet::start_at_body`]), so training starts from the undressed

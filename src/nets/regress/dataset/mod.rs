@@ -9,8 +9,8 @@
 //! the fit's default clearance ([`crate::fit::synthetic::push_outside`]). Each warp is posed by
 //! linear blend skinning with the template's skin weights ([`crate::anim::pose_frame`], no
 //! collision correction) in every pose of [`RegressDataOptions::poses`]: the rig's rest pose (the
-//! A-pose), its T-pose ([`crate::nets::TPOSE_PATH`]) and frames of the bundled CMU clip, each
-//! normalized as SCALE's data is ([`crate::nets::normalized_pose`]).
+//! A-pose), its T-pose ([`crate::io::bundled::TPOSE_PATH`]) and frames of the bundled CMU clip, each
+//! normalized as SCALE's data is ([`crate::anim::normalized_pose`]).
 //!
 //! **World frame** (every position saved, cameras included): the body frame (decimetres, Y up, the
 //! body facing +Z, its left at +X) of the *root bone*: the root bone's global rotation and

@@ -216,7 +216,7 @@ impl ScaleDataset {
             .collect()
     }
 
-    /// The posed body of frame `k` as a mesh (for [`super::sample_surface`], the undressed-body
+    /// The posed body of frame `k` as a mesh (for [`crate::nets::scale::sample_surface`], the undressed-body
     /// baseline).
     ///
     /// # Errors

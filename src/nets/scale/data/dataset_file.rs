@@ -1,20 +1,5 @@
-//! A [`ScaleDataset`] as a safetensors file ([`ScaleDataset::save`], [`ScaleDataset::load`]).
-//!
-//! **Tensors** (`F` frames, `V` body vertices, `T` body triangles, `N` points per frame; little
-//! endian):
-//! - `frames` i64 `[F]`: source frame indices, strictly increasing; `split` i64 `[F]`: 0 train,
-//!   1 test.
-//! - `body_triangles` i64 `[T, 3]`: vertex indices `< V`; `rest_body` f32 `[V, 3]`; `bodies` f32
-//!   `[F, V, 3]`.
-//! - `truth_points`, `truth_normals`, `truth_colors`, `skinned_points`, `skinned_normals`,
-//!   `skinned_colors` f32 `[F, N, 3]`: normals unit (to 1e-4), colors in `[0, 1]`.
-//!
-//! **Metadata** (strings): `format` = [`DATASET_FORMAT`], `category` (kebab-case name), `units`
-//! (= [`DATASET_UNITS`]), `origin` (JSON `[x, y, z]`), `options` (JSON of [`DatasetOptions`]).
-//!
-//! Every value is checked on load (finite, in range, shapes consistent); safetensors' parser checks
-//! the header and that every tensor's bytes are in the file, so nothing is allocated beyond what
-//! the file holds.
+//! A [`ScaleDataset`] as a safetensors file ([`ScaleDataset::save`], [`ScaleDataset::load`]);
+//! the format is documented on [`DATASET_FORMAT`].
 
 use std::borrow::Cow;
 use std::collections::HashMap;
@@ -32,7 +17,23 @@ use crate::nets::shared::DATASET_UNITS;
 use crate::nets::NetsError;
 use crate::template::Category;
 
-/// The `format` metadata entry of a dataset file.
+/// The format name of a SCALE dataset file, in its metadata's `format`.
+///
+/// **Tensors** (`F` frames, `V` body vertices, `T` body triangles, `N` points per frame; little
+/// endian):
+/// - `frames` i64 `[F]`: source frame indices, strictly increasing; `split` i64 `[F]`: 0 train,
+///   1 test.
+/// - `body_triangles` i64 `[T, 3]`: vertex indices `< V`; `rest_body` f32 `[V, 3]`; `bodies` f32
+///   `[F, V, 3]`.
+/// - `truth_points`, `truth_normals`, `truth_colors`, `skinned_points`, `skinned_normals`,
+///   `skinned_colors` f32 `[F, N, 3]`: normals unit (to 1e-4), colors in `[0, 1]`.
+///
+/// **Metadata** (strings): `format` = [`DATASET_FORMAT`], `category` (kebab-case name), `units`
+/// (= [`DATASET_UNITS`]), `origin` (JSON `[x, y, z]`), `options` (JSON of [`DatasetOptions`]).
+///
+/// Every value is checked on load (finite, in range, shapes consistent); safetensors' parser checks
+/// the header and that every tensor's bytes are in the file, so nothing is allocated beyond what
+/// the file holds.
 pub const DATASET_FORMAT: &str = "darts-scale-dataset-1";
 
 /// A tensor whose bytes are made when the serializer asks for them.
@@ -82,7 +83,7 @@ fn i64s(values: Vec<i64>, shape: Vec<usize>) -> Lazy<'static> {
 const SETS: [&str; 2] = ["truth", "skinned"];
 
 impl ScaleDataset {
-    /// Writes the dataset to `path` (format in [`super::dataset_file`]'s docs), atomically.
+    /// Writes the dataset to `path` (format: [`DATASET_FORMAT`]), atomically.
     ///
     /// # Errors
     /// [`NetsError::Invalid`] when the per-frame lists do not have one entry per frame of equal

@@ -34,7 +34,7 @@ pub fn patch_areas(points: &[Vec3], grid: usize) -> Result<Vec<f64>, NetsError> 
 
 /// [`patch_areas`] counting only the grid triangles whose three corners carry the same label
 /// in `labels` (one per point): with points that start on the body under their own UV, a label is
-/// the chart of the face under the point ([`crate::nets::UvRaster::chart`]), and a triangle
+/// the chart of the face under the point ([`crate::nets::scale::UvRaster::chart`]), and a triangle
 /// whose corners sit on two charts spans a seam of the layout, joining distant places of the body,
 /// so its area is no area of the patch.
 ///
