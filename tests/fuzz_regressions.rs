@@ -489,6 +489,40 @@ fn pytorch_checkpoints_are_read_with_bounded_resources() {
     }
 }
 
+/// PyTorch checkpoints made by `make_hostile_pt.py` that multiplied their size in memory or
+/// their pickle's length in work: 400 entries naming one memoised tensor share it (one tensor,
+/// not 400 copies); 400 overlapping views of one storage and 300 zip entries aliasing one stored
+/// entry are refused once what they would make exceeds the file's size; a memoised tuple reduced
+/// 20,000 times costs a reduce each, not a copy of the tuple each.
+#[cfg(feature = "nets")]
+#[test]
+fn pytorch_checkpoints_cost_what_their_size_allows() {
+    use darts::nets::shared::read_state_dict;
+    use darts::nets::NetsError;
+    let shared = read_state_dict(&repro("pt_memo_shared_400.pt"), None).unwrap();
+    assert_eq!(shared.len(), 400);
+    let first = shared[0].1.id();
+    assert!(
+        shared.iter().all(|(_, t)| t.id() == first),
+        "the 400 entries do not share their one tensor"
+    );
+    for (name, want) in [
+        ("pt_overlapping_views_400.pt", "the tensors add up to"),
+        ("pt_aliased_entries_300.pt", "the storages read add up to"),
+    ] {
+        match read_state_dict(&repro(name), None) {
+            Err(e @ NetsError::BadFile { .. }) => {
+                let msg = e.to_string();
+                assert!(msg.contains(name) && msg.contains(want), "{name}: {msg}");
+            }
+            Err(e) => panic!("{name}: expected a bad-file error, got {e}"),
+            Ok(t) => panic!("{name}: read {} tensors", t.len()),
+        }
+    }
+    let reduced = read_state_dict(&repro("pt_reduce_memoised_tuple.pt"), None).unwrap();
+    assert!(reduced.is_empty());
+}
+
 /// A target line with one point at 1e308 used to fit with "line error 0.00 mm": a point beyond
 /// 100 template diagonals is refused, naming the file, the line and the point.
 #[test]

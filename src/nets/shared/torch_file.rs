@@ -24,7 +24,8 @@ use crate::nets::NetsError;
 /// [`NetsError::File`] when `path` cannot be read; [`NetsError::BadFile`] naming `path` when it is
 /// not such a checkpoint: not a zip archive, no `data.pkl`, a pickle that is malformed or uses what
 /// a state dict does not, no dict under `key`, a tensor that is not contiguous or lies beyond its
-/// storage, a storage entry that is missing, compressed or larger than the file.
+/// storage, a storage entry that is missing, compressed or larger than the file, storages or
+/// tensors that add up to more bytes than the file (aliased entries, overlapping views).
 pub fn read_state_dict(path: &Path, key: Option<&str>) -> Result<Vec<(String, Tensor)>, NetsError> {
     let bad = |message: String| NetsError::BadFile {
         path: path.to_path_buf(),
@@ -60,24 +61,49 @@ pub fn read_state_dict(path: &Path, key: Option<&str>) -> Result<Vec<(String, Te
             key.unwrap_or("the root")
         )));
     };
+    // A storage is read once however many tensors view it, and a tensor made once however many
+    // entries (through the memo) name it: the entries then share it. Neither the storages read
+    // nor the tensors made may add up to more bytes than the file holds (zip entries aliasing one
+    // stored entry, or overlapping views of one storage, would otherwise multiply it).
     let mut storages: HashMap<String, Vec<u8>> = HashMap::new();
+    let mut tensors: HashMap<Id, Tensor> = HashMap::new();
+    let (mut storage_bytes, mut tensor_bytes) = (0u64, 0u64);
     let mut out = Vec::new();
     for &(k, v) in entries {
         let (Node::Str(name), Node::Tensor(t)) = (&machine.nodes[k], &machine.nodes[v]) else {
             continue;
         };
+        if let Some(tensor) = tensors.get(&v) {
+            out.push((name.clone(), tensor.clone()));
+            continue;
+        }
         let Node::Storage(s) = &machine.nodes[t.storage] else {
             return Err(bad(format!("{pkl_name}: tensor `{name}` has no storage")));
         };
         if !storages.contains_key(&s.key) {
             let entry = format!("{prefix}data/{}", s.key);
             let bytes = read_entry(&mut zip, &entry, file_len).map_err(bad)?;
+            storage_bytes += bytes.len() as u64;
+            if storage_bytes > file_len {
+                return Err(bad(format!(
+                    "{entry}: the storages read add up to {storage_bytes} bytes, more than the \
+                     file's {file_len} (entries alias one another)"
+                )));
+            }
             storages.insert(s.key.clone(), bytes);
         }
         let bytes = &storages[&s.key];
         let tensor = t
             .tensor(s, bytes)
             .map_err(|e| bad(format!("tensor `{name}`: {e}")))?;
+        tensor_bytes += (tensor.elem_count() * tensor.dtype().size_in_bytes()) as u64;
+        if tensor_bytes > file_len {
+            return Err(bad(format!(
+                "tensor `{name}`: the tensors add up to {tensor_bytes} bytes, more than the file's \
+                 {file_len} (views overlap in their storages)"
+            )));
+        }
+        tensors.insert(v, tensor.clone());
         out.push((name.clone(), tensor));
     }
     Ok(out)
@@ -321,8 +347,8 @@ impl Machine {
             }
             b'.' => {} // STOP
             b'c' => {
-                let module = c.line()?;
-                let name = c.line()?;
+                let module = global_name(c.line()?)?;
+                let name = global_name(c.line()?)?;
                 self.push(Node::Global(module, name));
             }
             0x93 => {
@@ -330,7 +356,7 @@ impl Machine {
                 let (Node::Str(m), Node::Str(n)) = (&self.nodes[module], &self.nodes[name]) else {
                     return Err("STACK_GLOBAL of non-strings".into());
                 };
-                let g = Node::Global(m.clone(), n.clone());
+                let g = Node::Global(global_name(m.clone())?, global_name(n.clone())?);
                 self.push(g);
             }
             b'K' => {
@@ -552,15 +578,24 @@ impl Machine {
             Node::Global(m, n) => format!("{m}.{n}"),
             _ => String::new(),
         };
-        let items = match &self.nodes[args] {
-            Node::Tuple(items) => items.clone(),
-            _ => Vec::new(),
+        // Only the first arguments are read: a memoised tuple reduced again and again costs
+        // nothing per call (cloning it would make the pickle's cost quadratic).
+        let (count, head) = match &self.nodes[args] {
+            Node::Tuple(items) => {
+                let mut head = [0; 4];
+                for (h, &i) in head.iter_mut().zip(items) {
+                    *h = i;
+                }
+                (items.len(), head)
+            }
+            _ => (0, [0; 4]),
         };
         match name.as_str() {
             "torch._utils._rebuild_tensor_v2" | "torch._utils._rebuild_tensor" => {
-                let [storage, offset, size, stride, ..] = items.as_slice() else {
-                    return Err(format!("{name} with {} arguments", items.len()));
-                };
+                let [storage, offset, size, stride] = &head;
+                if count < 4 {
+                    return Err(format!("{name} with {count} arguments"));
+                }
                 if !matches!(self.nodes[*storage], Node::Storage(_)) {
                     return Err(format!("{name} without a storage"));
                 }
@@ -582,16 +617,31 @@ impl Machine {
                 self.push(Node::Tensor(view));
             }
             "torch._utils._rebuild_parameter" => {
-                let first = *items
-                    .first()
-                    .ok_or_else(|| format!("{name} without arguments"))?;
-                self.stack.push(first);
+                if count == 0 {
+                    return Err(format!("{name} without arguments"));
+                }
+                self.stack.push(head[0]);
             }
             "collections.OrderedDict" => self.push(Node::Dict(Vec::new())),
             _ => self.push(Node::Opaque),
         }
         Ok(())
     }
+}
+
+/// The longest module or class name a global may have (PyTorch's are under 60 bytes): a longer
+/// one is refused before it is copied, so a memoised name pushed again and again stays cheap.
+const MAX_GLOBAL_NAME: usize = 256;
+
+/// `name` when it is at most [`MAX_GLOBAL_NAME`] bytes.
+fn global_name(name: String) -> Result<String, String> {
+    if name.len() > MAX_GLOBAL_NAME {
+        return Err(format!(
+            "a global name of {} bytes (at most {MAX_GLOBAL_NAME})",
+            name.len()
+        ));
+    }
+    Ok(name)
 }
 
 /// `[k0, v0, k1, v1, ...]` as pairs.
