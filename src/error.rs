@@ -36,6 +36,9 @@ pub enum Error {
     /// A cloth simulation could not be set up or stepped (see [`crate::sim::SimError`]).
     #[error(transparent)]
     Sim(#[from] crate::sim::SimError),
+    /// A name is not one of an option's names (see [`crate::names::UnknownName`]).
+    #[error(transparent)]
+    Name(#[from] crate::names::UnknownName),
     /// A file could not be read, parsed or written (see [`crate::io::FileError`]).
     #[error(transparent)]
     File(#[from] crate::io::FileError),

@@ -15,7 +15,7 @@
 //!
 //! | layer | modules | what they hold |
 //! |---|---|---|
-//! | 0 | [`math`], [`rng`], [`interrupt`] | `Vec3` and finiteness checks; the one seeded generator; a caller's stop request |
+//! | 0 | [`math`], [`rng`], [`interrupt`], [`names`] | `Vec3` and finiteness checks; the one seeded generator; a caller's stop request; the name tables of option values |
 //! | 1 | [`linalg`] | faer CSC sparse matrices, Cholesky (analysis, factorization, solves), L-BFGS history |
 //! | 2 | [`mesh`] | typed ids, half-edge connectivity, validated construction, geometry, Laplacian, mass |
 //! | 3 | [`io`], [`query`], [`camera`], [`render`], [`lines`] | files; closest points and signed distance; cameras and masks; PNG pictures; feature lines and their losses |
@@ -181,6 +181,7 @@ pub mod linalg;
 pub mod lines;
 pub mod math;
 pub mod mesh;
+pub mod names;
 #[cfg(feature = "nets")]
 pub mod nets;
 pub mod query;

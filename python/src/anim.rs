@@ -120,9 +120,7 @@ impl PyDressed {
         substeps: usize,
         iterations: usize,
     ) -> PyResult<Frames<'py>> {
-        let material: MaterialName = material
-            .parse()
-            .map_err(pyo3::exceptions::PyValueError::new_err)?;
+        let material: MaterialName = crate::names::parse(material)?;
         let options = SimOptions {
             material: material.material(),
             substeps,

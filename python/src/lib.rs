@@ -11,6 +11,7 @@ mod arrays;
 mod errors;
 mod fit;
 mod mesh;
+mod names;
 mod signals;
 mod template;
 

@@ -36,7 +36,9 @@ mod system;
 
 pub use deform::{deform, ArapOptions, Deformation};
 pub use error::ArapError;
-pub use options::{Acceleration, PhaseTimes, SoftUpdate, SolveOptions, SolveReport, StopRule};
+pub use options::{
+    Acceleration, AccelerationKind, PhaseTimes, SoftUpdate, SolveOptions, SolveReport, StopRule,
+};
 pub use rotation::{fit_rotation, fit_rotation_warm, fit_rotations_warm, LANES};
 pub use solver::{rest_positions, Arap};
 
@@ -49,4 +51,11 @@ pub enum ArapEnergy {
     SpokesAndRims,
     /// The edges at the vertex (Sorkine & Alexa 2007; Eq. 6 of the DARTs paper).
     Spokes,
+}
+
+crate::names::named! {
+    ArapEnergy, "ARAP energy" {
+        SpokesAndRims = "spokes-and-rims": "libigl's default: all edges of the faces around each vertex",
+        Spokes = "spokes": "Sorkine & Alexa 2007: the edges at each vertex",
+    }
 }

@@ -34,10 +34,68 @@ pub enum Acceleration {
     },
 }
 
+/// Which [`Acceleration`], without its history: what a name (`"anderson"`) says.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum AccelerationKind {
+    /// [`Acceleration::None`].
+    #[default]
+    None,
+    /// [`Acceleration::Anderson`].
+    Anderson,
+    /// [`Acceleration::Lbfgs`].
+    Lbfgs,
+}
+
+crate::names::named! {
+    AccelerationKind, "acceleration" {
+        None = "none": "plain local/global iterations, as libigl's arap_solve",
+        Anderson = "anderson": "Anderson acceleration over a window of the last iterates",
+        Lbfgs = "lbfgs": "L-BFGS with the prefactored global matrix as initial inverse Hessian",
+    }
+}
+
+impl AccelerationKind {
+    /// The history of a caller who gives none: an Anderson window of 5 (Peng et al.'s choice),
+    /// an L-BFGS memory of 3 (see [`Acceleration::Lbfgs`]); 0 for none.
+    pub fn default_history(self) -> usize {
+        match self {
+            AccelerationKind::None => 0,
+            AccelerationKind::Anderson => 5,
+            AccelerationKind::Lbfgs => 3,
+        }
+    }
+
+    /// This acceleration with `history` as its Anderson window or L-BFGS memory (unused for
+    /// none); [`Acceleration::check`] tells whether it is in range.
+    pub fn with_history(self, history: usize) -> Acceleration {
+        match self {
+            AccelerationKind::None => Acceleration::None,
+            AccelerationKind::Anderson => Acceleration::Anderson { window: history },
+            AccelerationKind::Lbfgs => Acceleration::Lbfgs { memory: history },
+        }
+    }
+}
+
+impl From<AccelerationKind> for Acceleration {
+    /// The acceleration with its [`AccelerationKind::default_history`].
+    fn from(kind: AccelerationKind) -> Self {
+        kind.with_history(kind.default_history())
+    }
+}
+
 impl Acceleration {
     /// The largest Anderson window or L-BFGS memory accepted: each kept iterate costs two vectors
     /// of the mesh's size, and windows past a few dozen stop helping.
     pub const MAX_HISTORY: usize = 64;
+
+    /// Which acceleration this is (its name is the kind's).
+    pub fn kind(&self) -> AccelerationKind {
+        match self {
+            Acceleration::None => AccelerationKind::None,
+            Acceleration::Anderson { .. } => AccelerationKind::Anderson,
+            Acceleration::Lbfgs { .. } => AccelerationKind::Lbfgs,
+        }
+    }
 
     /// Checks the window or memory: at least 1 and at most [`Acceleration::MAX_HISTORY`].
     ///

@@ -39,7 +39,7 @@ pub use eval::{
     evaluate, ground_truth_warps, synthetic_case, EvalCase, EvalOptions, EvalRow, ModeRow,
 };
 pub use from_files::{fit_files, fit_targets_into, FitFiles};
-pub use options::{FitOptions, HandleMode, Solver};
+pub use options::{FitOptions, HandleMode, Solver, SolverKind};
 pub use picture::{eval_picture, fit_picture, fits_picture};
 pub use solve::best_rigid_motion;
 pub use solve::{fit, line_handles, Fit, FitInputs, FitReport};

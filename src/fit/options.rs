@@ -31,6 +31,36 @@ pub enum Solver {
     },
 }
 
+/// Which [`Solver`], without its history: what a name (`"local-global"`) says.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SolverKind {
+    /// [`Solver::LocalGlobal`].
+    #[default]
+    LocalGlobal,
+    /// [`Solver::Lbfgs`].
+    Lbfgs,
+}
+
+crate::names::named! {
+    SolverKind, "solver" {
+        LocalGlobal = "local-global": "Prefactored local/global with Anderson acceleration (fast)",
+        Lbfgs = "lbfgs": "L-BFGS on the energy and its exact gradient (differentiable path)",
+    }
+}
+
+impl SolverKind {
+    /// This solver with `history` (the command line's `--anderson`): local/global's Anderson
+    /// window, plain iterations for 0 ([`Solver::local_global`]); L-BFGS's memory, at least 1.
+    pub fn with_history(self, history: usize) -> Solver {
+        match self {
+            SolverKind::LocalGlobal => Solver::local_global(history),
+            SolverKind::Lbfgs => Solver::Lbfgs {
+                memory: history.max(1),
+            },
+        }
+    }
+}
+
 impl Solver {
     /// Local/global with Anderson acceleration over a window of `window` iterates, or plain
     /// iterations for 0 (the command line's `--anderson W`).
@@ -41,6 +71,27 @@ impl Solver {
             } else {
                 Acceleration::None
             },
+        }
+    }
+
+    /// Which solver this is (its name is the kind's).
+    pub fn kind(&self) -> SolverKind {
+        match self {
+            Solver::LocalGlobal { .. } => SolverKind::LocalGlobal,
+            Solver::Lbfgs { .. } => SolverKind::Lbfgs,
+        }
+    }
+
+    /// Its history: the window or memory of local/global's acceleration (0 without one), the
+    /// memory of L-BFGS.
+    pub fn history(&self) -> usize {
+        match *self {
+            Solver::LocalGlobal { acceleration } => match acceleration {
+                Acceleration::None => 0,
+                Acceleration::Anderson { window } => window,
+                Acceleration::Lbfgs { memory } => memory,
+            },
+            Solver::Lbfgs { memory } => memory,
         }
     }
 }

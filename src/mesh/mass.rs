@@ -18,6 +18,13 @@ pub enum MassKind {
     Voronoi,
 }
 
+crate::names::named! {
+    MassKind, "mass matrix type" {
+        Voronoi = "voronoi": "Mixed Voronoi (libigl's default)",
+        Barycentric = "barycentric": "A third of each triangle per corner",
+    }
+}
+
 /// Per-corner masses of one triangle with corner points `p` (on a power-of-two rescaling where the
 /// squares of its coordinates would overflow or underflow, so the masses are finite wherever the
 /// area is).

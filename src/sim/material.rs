@@ -7,8 +7,7 @@
 //! garments 60-400 g/m²; bending rigidity 1e-7 to 1e-4 N·m), chosen so that the garments drape
 //! visibly differently, not measured on a fabric.
 
-use std::fmt;
-use std::str::FromStr;
+use crate::names::Named;
 
 /// A cloth material (SI units).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -57,14 +56,10 @@ impl MaterialName {
     /// Every preset.
     pub const ALL: [MaterialName; 4] = [Self::Cotton, Self::Silk, Self::Denim, Self::Jersey];
 
-    /// The preset's name as the command line and Python spell it.
+    /// The preset's name as the command line and Python spell it: its name in
+    /// [`Named::TABLE`].
     pub fn name(self) -> &'static str {
-        match self {
-            Self::Cotton => "cotton",
-            Self::Silk => "silk",
-            Self::Denim => "denim",
-            Self::Jersey => "jersey",
-        }
+        Named::name(self)
     }
 
     /// The preset's parameters.
@@ -114,26 +109,12 @@ impl MaterialName {
     }
 }
 
-impl fmt::Display for MaterialName {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for MaterialName {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::ALL
-            .into_iter()
-            .find(|m| m.name() == s)
-            .ok_or_else(|| {
-                let names: Vec<&str> = Self::ALL.iter().map(|m| m.name()).collect();
-                format!(
-                    "unknown material {s:?} (expected one of {})",
-                    names.join(", ")
-                )
-            })
+crate::names::named! {
+    MaterialName, "material" {
+        Cotton = "cotton": "plain-woven cotton (shirting): 150 g/m², moderately stiff",
+        Silk = "silk": "light (60 g/m²) and limp",
+        Denim = "denim": "heavy (400 g/m²) and stiff",
+        Jersey = "jersey": "cotton knit: 200 g/m², limp, stretches further",
     }
 }
 

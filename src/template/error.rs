@@ -2,19 +2,15 @@
 
 use crate::io::FileError;
 use crate::mesh::MeshError;
+use crate::names::UnknownName;
 
 /// Why a template could not be built, loaded or used.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum TemplateError {
-    /// The category name is not one of the nine.
-    #[error("unknown garment category {name:?} (known: {known})")]
-    UnknownCategory {
-        /// The name given.
-        name: String,
-        /// The known names, comma-separated.
-        known: String,
-    },
+    /// The category name is not one of the nine (the error lists them).
+    #[error(transparent)]
+    UnknownCategory(#[from] UnknownName),
     /// A face of a surface that must be a quad mesh has another corner count.
     #[error("{what}: face {face} has {corners} corners; templates are cut from quad meshes")]
     NotQuads {

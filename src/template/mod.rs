@@ -27,10 +27,9 @@ pub mod quads;
 pub mod seams;
 pub mod spec;
 
-use std::fmt;
-use std::str::FromStr;
-
 use serde::{Deserialize, Serialize};
+
+use crate::names::Named;
 
 pub use builder::{build_library, load_body_lines, BodyLine, BodyLines, Library};
 pub use error::TemplateError;
@@ -75,37 +74,23 @@ impl Category {
         Category::Skirt,
     ];
 
-    /// The file and command-line name (kebab case, e.g. `long-sleeve-dress`).
+    /// The file and command-line name (kebab case, e.g. `long-sleeve-dress`): its name in
+    /// [`Named::TABLE`].
     pub fn name(self) -> &'static str {
-        match self {
-            Category::LongSleeveDress => "long-sleeve-dress",
-            Category::ShortSleeveDress => "short-sleeve-dress",
-            Category::NoSleeveDress => "no-sleeve-dress",
-            Category::LongSleeveUpper => "long-sleeve-upper",
-            Category::ShortSleeveUpper => "short-sleeve-upper",
-            Category::NoSleeveUpper => "no-sleeve-upper",
-            Category::LongPants => "long-pants",
-            Category::ShortPants => "short-pants",
-            Category::Skirt => "skirt",
-        }
+        Named::name(self)
     }
 }
 
-impl fmt::Display for Category {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Category {
-    type Err = TemplateError;
-    fn from_str(s: &str) -> Result<Self, TemplateError> {
-        Category::ALL
-            .into_iter()
-            .find(|c| c.name() == s)
-            .ok_or_else(|| TemplateError::UnknownCategory {
-                name: s.to_string(),
-                known: Category::ALL.map(Category::name).join(", "),
-            })
+crate::names::named! {
+    Category, "garment category", error = TemplateError {
+        LongSleeveDress = "long-sleeve-dress": "(a) neck, two wrist cuffs, hem",
+        ShortSleeveDress = "short-sleeve-dress": "(b) neck, two short-sleeve hems, hem",
+        NoSleeveDress = "no-sleeve-dress": "(c) neck, two armholes, hem",
+        LongSleeveUpper = "long-sleeve-upper": "(d) neck, two wrist cuffs, waist",
+        ShortSleeveUpper = "short-sleeve-upper": "(e) neck, two short-sleeve hems, waist",
+        NoSleeveUpper = "no-sleeve-upper": "(f) neck, two armholes, waist",
+        LongPants = "long-pants": "(g) waist, two ankles",
+        ShortPants = "short-pants": "(h) waist, two thigh hems",
+        Skirt = "skirt": "(i) waist, hem",
     }
 }
