@@ -1,6 +1,7 @@
 //! The one-shot front door: deform a mesh by handle targets, starting from its rest positions.
 
 use super::{rest_positions, Arap, ArapEnergy, ArapError, SolveOptions, SolveReport};
+use crate::interrupt::Interrupt;
 use crate::math::Vec3;
 use crate::mesh::{TriMesh, VertexId};
 
@@ -60,8 +61,52 @@ pub fn deform(
     targets: &[Vec3],
     options: &ArapOptions,
 ) -> Result<Deformation, ArapError> {
+    deform_from(mesh, handles, targets, rest_positions(mesh), options, None)
+}
+
+/// [`deform`] from the positions `start` (one per vertex) instead of the rest positions, asking
+/// `interrupt` once per iteration (libigl's `arap_solve` with an initial guess; Python's
+/// `darts.arap`).
+///
+/// ```
+/// use darts::arap::{deform, deform_from, rest_positions, ArapError, ArapOptions};
+/// use darts::interrupt::Interrupt;
+/// use darts::math::Vec3;
+/// use darts::mesh::{TriMesh, VertexId};
+/// let p = vec![Vec3::new(0., 0., 0.), Vec3::new(1., 0., 0.), Vec3::new(1., 1., 0.), Vec3::new(0., 1., 0.)];
+/// let mesh = TriMesh::from_triangles(p.clone(), &[[0, 1, 2], [0, 2, 3]])?;
+/// let (handles, targets) = ([VertexId(0), VertexId(1)], [p[0], Vec3::new(0., 1., 0.)]);
+/// let options = ArapOptions::default();
+/// // From the rest positions it is `deform`.
+/// let from_rest = deform_from(&mesh, &handles, &targets, rest_positions(&mesh), &options, None)?;
+/// let one_shot = deform(&mesh, &handles, &targets, &options)?;
+/// assert_eq!(from_rest.positions, one_shot.positions);
+/// assert_eq!(from_rest.report.energies, one_shot.report.energies);
+/// // From the result, it starts at the result's energy.
+/// let again = deform_from(&mesh, &handles, &targets, from_rest.positions.clone(), &options, None)?;
+/// assert_eq!(again.report.energies[0], from_rest.report.final_energy());
+/// // A caller's interrupt stops it.
+/// let stop = Some(Interrupt::new(|| true));
+/// let e = deform_from(&mesh, &handles, &targets, rest_positions(&mesh), &options, stop);
+/// assert!(matches!(e, Err(ArapError::Interrupted { .. })));
+/// # Ok::<(), darts::Error>(())
+/// ```
+///
+/// # Errors
+///
+/// As [`deform`]; [`ArapError::LengthMismatch`] when `start` has another length than the mesh's
+/// vertex count; [`ArapError::Interrupted`] when `interrupt` asks to stop.
+pub fn deform_from(
+    mesh: &TriMesh,
+    handles: &[VertexId],
+    targets: &[Vec3],
+    start: Vec<Vec3>,
+    options: &ArapOptions,
+    interrupt: Option<Interrupt>,
+) -> Result<Deformation, ArapError> {
     let mut arap = Arap::with_handles(mesh, options.energy, handles)?;
-    let mut positions = rest_positions(mesh);
+    arap.set_interrupt(interrupt);
+    let mut positions = start;
     let report = arap.solve(targets, &mut positions, &options.solve)?;
     Ok(Deformation { positions, report })
 }

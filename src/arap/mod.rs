@@ -34,7 +34,7 @@ mod solve;
 mod solver;
 mod system;
 
-pub use deform::{deform, ArapOptions, Deformation};
+pub use deform::{deform, deform_from, ArapOptions, Deformation};
 pub use error::ArapError;
 pub use options::{
     Acceleration, AccelerationKind, PhaseTimes, SoftUpdate, SolveOptions, SolveReport, StopRule,

@@ -5,6 +5,7 @@
 //!
 //! - The added energy terms with exact gradients ([`Terms`], [`SilhouetteTerm`], [`TermValues`]).
 //! - [`fit()`]: the fit and its two solvers (local/global + Anderson; L-BFGS), [`FitOptions`], [`FitReport`].
+//! - [`FitSettings`]: the options by the names of `darts fit` and Python's `darts.fit`.
 //! - [`collision`]: the penetration guarantee (lines inside the body, depths, projection).
 //! - [`convergence`]: the stopping rule's windowed decrease and the gradient norm.
 //! - [`lbfgs`]: the L-BFGS minimiser.
@@ -26,6 +27,7 @@ pub mod lbfgs;
 mod options;
 mod picture;
 pub mod scanner;
+mod settings;
 mod solve;
 pub mod synthetic;
 mod terms;
@@ -41,6 +43,7 @@ pub use eval::{
 pub use from_files::{fit_files, fit_targets_into, FitFiles};
 pub use options::{FitOptions, HandleMode, Solver, SolverKind};
 pub use picture::{eval_picture, fit_picture, fits_picture};
+pub use settings::FitSettings;
 pub use solve::best_rigid_motion;
 pub use solve::{fit, line_handles, Fit, FitInputs, FitReport};
 pub use terms::SilhouetteTerm;

@@ -34,6 +34,19 @@ pub fn data_roots() -> Vec<PathBuf> {
     roots
 }
 
+/// The data folder of an installation that ships its own copy at `installed` (the Python
+/// package's `data/`, in place of the one beside the executable): the first of `$DARTS_DATA`,
+/// `installed` and the source tree's `data/` that holds the bundled body ([`BODY_FILE`]);
+/// `installed` when none does (so the errors name it).
+pub fn data_dir(installed: &Path) -> PathBuf {
+    let env = std::env::var_os(DATA_ENV).map(PathBuf::from);
+    let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+    env.into_iter()
+        .chain([installed.to_path_buf(), source])
+        .find(|r| r.join(BODY_FILE).is_file())
+        .unwrap_or_else(|| installed.to_path_buf())
+}
+
 /// `path` itself when it exists or does not start with `data/`; otherwise the same file under the
 /// first data folder of [`data_roots`] that has it, or `path` unchanged when none has (so the error
 /// names the path the user gave).
@@ -69,6 +82,19 @@ mod tests {
             resolve(Path::new("data/no-such-file")),
             Path::new("data/no-such-file")
         );
+    }
+
+    #[test]
+    fn an_installed_copy_without_the_body_gives_way_to_one_with_it() {
+        let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+        let empty = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+        if std::env::var_os(DATA_ENV).is_none() {
+            assert_eq!(data_dir(&empty), source);
+            assert_eq!(data_dir(&source), source);
+        }
+        assert!(data_dir(Path::new("no/such/folder"))
+            .join(BODY_FILE)
+            .is_file());
     }
 
     #[test]
