@@ -11,15 +11,6 @@ use darts::io::{self, encode_handles, read_handles};
 use darts::math::Vec3;
 use darts::render::{encode_png, render_panels, Framing, Scene, View};
 
-/// Energy on the command line.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum EnergyArg {
-    /// libigl's default: all edges of the faces around each vertex.
-    SpokesAndRims,
-    /// Sorkine & Alexa 2007: the edges at each vertex.
-    Spokes,
-}
-
 /// Options of one deformation run (the `darts deform` command line).
 #[derive(clap::Args, Debug)]
 pub struct DeformArgs {
@@ -29,8 +20,8 @@ pub struct DeformArgs {
     #[arg(long)]
     pub handles: PathBuf,
     /// Energy.
-    #[arg(long, value_enum, default_value = "spokes-and-rims")]
-    pub energy: EnergyArg,
+    #[arg(long, default_value = "spokes-and-rims", value_parser = super::names::named::<ArapEnergy>())]
+    pub energy: ArapEnergy,
     /// Maximum iterations.
     #[arg(long, default_value_t = 100, value_parser = ranges::iterations)]
     pub iters: usize,
@@ -78,10 +69,7 @@ fn deform_into(
     handles: &[darts::mesh::VertexId],
     targets: &[Vec3],
 ) -> darts::Result<()> {
-    let energy = match a.energy {
-        EnergyArg::SpokesAndRims => ArapEnergy::SpokesAndRims,
-        EnergyArg::Spokes => ArapEnergy::Spokes,
-    };
+    let energy = a.energy;
     let mut arap = Arap::new(mesh, energy, handles, &[])?;
     println!(
         "{}: {} vertices, {} handles, {energy:?}; set-up {:.3} s",
@@ -156,12 +144,12 @@ pub fn demo(tx: &mut Transaction, root: &Path, dir: &Path) -> darts::Result<()> 
         &body,
         &dir.join("body_L.mtx"),
         Some(&dir.join("body_M.mtx")),
-        super::laplacian::MassArg::Voronoi,
+        darts::mesh::MassKind::Voronoi,
     )?;
     let cactus = DeformArgs {
         mesh: root.join("data/cgal_arap/cactus.off"),
         handles: root.join("data/cgal_arap/cactus.sel"),
-        energy: EnergyArg::SpokesAndRims,
+        energy: ArapEnergy::SpokesAndRims,
         iters: 200,
         tol: 1e-6,
         anderson: Some(5),
@@ -196,7 +184,7 @@ pub fn demo(tx: &mut Transaction, root: &Path, dir: &Path) -> darts::Result<()> 
     let body_args = DeformArgs {
         mesh: body,
         handles: handles_path,
-        energy: EnergyArg::SpokesAndRims,
+        energy: ArapEnergy::SpokesAndRims,
         iters: 300,
         tol: 1e-7,
         anderson: None,

@@ -9,7 +9,7 @@ use super::ranges;
 use darts::fit::scanner::ScanOptions;
 use darts::fit::{
     demo_fits, eval_picture, evaluate, fit_files, EvalOptions, Fit, FitFiles, FitOptions,
-    HandleMode, Solver,
+    FitSettings, SolverKind,
 };
 use darts::io::atomic::Transaction;
 use darts::io::FileError;
@@ -28,14 +28,6 @@ pub struct StopArgs {
     /// `FitOptions::window` iterations (0: run all iterations).
     #[arg(long, default_value_t = FitOptions::default().tolerance, value_parser = ranges::non_negative)]
     pub tol: f64,
-}
-
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum SolverArg {
-    /// Prefactored local/global with Anderson acceleration (fast).
-    LocalGlobal,
-    /// L-BFGS on the energy and its exact gradient (differentiable path).
-    Lbfgs,
 }
 
 /// `darts fit` options.
@@ -71,8 +63,8 @@ pub struct FitArgs {
     #[arg(long, default_value = "data/templates", value_parser = super::bundled_path)]
     pub library: PathBuf,
     /// Solver.
-    #[arg(long, value_enum, default_value = "local-global")]
-    pub solver: SolverArg,
+    #[arg(long, default_value = "local-global", value_parser = super::names::named::<SolverKind>())]
+    pub solver: SolverKind,
     #[command(flatten)]
     pub stop: StopArgs,
     /// Anderson window for local/global (0: off); L-BFGS history for lbfgs.
@@ -109,27 +101,21 @@ pub struct FitArgs {
 
 impl FitArgs {
     fn options(&self) -> FitOptions {
-        FitOptions {
-            handles: self
-                .handle_weight
-                .map_or(HandleMode::Hard, HandleMode::Soft),
+        FitSettings {
+            iters: self.stop.iters,
+            tol: self.stop.tol,
+            solver: self.solver,
+            anderson: self.anderson,
+            handle_weight: self.handle_weight,
             fit_weight: self.fit_weight,
             scan_weight: self.scan_weight,
-            stretch: stretch_unless(self.rigid),
+            rigid: self.rigid,
             penetration_weight: self.penetration_weight,
             clearance: self.clearance,
             fit_radius: self.fit_radius,
             silhouette_weight: self.silhouette_weight,
-            solver: match self.solver {
-                SolverArg::LocalGlobal => Solver::local_global(self.anderson),
-                SolverArg::Lbfgs => Solver::Lbfgs {
-                    memory: self.anderson.max(1),
-                },
-            },
-            max_iterations: self.stop.iters,
-            tolerance: self.stop.tol,
-            ..FitOptions::default()
         }
+        .options()
     }
 }
 
@@ -277,20 +263,23 @@ impl EvalArgs {
     fn options(&self) -> EvalOptions {
         EvalOptions {
             samples: self.samples,
-            fit: FitOptions {
+            fit: FitSettings {
+                iters: self.stop.iters,
+                tol: self.stop.tol,
                 fit_weight: self.fit_weight,
                 scan_weight: self.scan_weight,
-                max_iterations: self.stop.iters,
-                tolerance: self.stop.tol,
                 fit_radius: self.fit_radius,
-                stretch: stretch_unless(self.rigid),
+                rigid: self.rigid,
+                // The benchmark's L-BFGS keeps 10 pairs.
                 solver: if self.lbfgs {
-                    Solver::Lbfgs { memory: 10 }
+                    SolverKind::Lbfgs
                 } else {
-                    Solver::local_global(self.anderson)
+                    SolverKind::LocalGlobal
                 },
-                ..FitOptions::default()
-            },
+                anderson: if self.lbfgs { 10 } else { self.anderson },
+                ..FitSettings::default()
+            }
+            .options(),
             rbf: !self.no_rbf,
             scan: ScanOptions {
                 views: self.scan_views,
@@ -380,13 +369,4 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
         png.display()
     );
     Ok(())
-}
-
-/// `--rigid`: no per-cell stretch; else the default stretch bounds.
-fn stretch_unless(rigid: bool) -> Option<(f64, f64)> {
-    if rigid {
-        None
-    } else {
-        FitOptions::default().stretch
-    }
 }

@@ -6,17 +6,8 @@ use darts::io::atomic::{check_outputs, Transaction};
 use darts::io::{self, mtx::encode_matrix_market, ply};
 use darts::mesh::{cotan_laplacian, mass_matrix, MassKind};
 
-/// Mass matrix kind on the command line.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum MassArg {
-    /// Mixed Voronoi (libigl's default).
-    Voronoi,
-    /// A third of each triangle per corner.
-    Barycentric,
-}
-
 /// Writes L to `output` and, with `mass`, M to `mass`: both files or neither.
-pub fn run(mesh: &Path, output: &Path, mass: Option<&Path>, kind: MassArg) -> darts::Result<()> {
+pub fn run(mesh: &Path, output: &Path, mass: Option<&Path>, kind: MassKind) -> darts::Result<()> {
     let mut outputs = vec![("-o/--output", output)];
     outputs.extend(mass.map(|p| ("--mass", p)));
     check_outputs(&outputs)?;
@@ -32,14 +23,10 @@ pub fn stage(
     mesh: &Path,
     output: &Path,
     mass: Option<&Path>,
-    kind: MassArg,
+    kind: MassKind,
 ) -> darts::Result<()> {
     let m = io::read_trimesh(mesh)?;
     let l = cotan_laplacian(&m);
-    let kind = match kind {
-        MassArg::Voronoi => MassKind::Voronoi,
-        MassArg::Barycentric => MassKind::Barycentric,
-    };
     let mass_matrix = mass.map(|_| mass_matrix(&m, kind));
     tx.write(output, |w| encode_matrix_market(w, &l))?;
     if let (Some(path), Some(mm)) = (mass, &mass_matrix) {

@@ -5,6 +5,7 @@ mod deform;
 mod fit;
 mod info;
 mod laplacian;
+mod names;
 mod ranges;
 #[cfg(feature = "nets")]
 mod reconstruct;
@@ -48,8 +49,8 @@ enum Command {
         #[arg(long)]
         mass: Option<PathBuf>,
         /// Mass matrix kind.
-        #[arg(long, value_enum, default_value = "voronoi")]
-        mass_kind: laplacian::MassArg,
+        #[arg(long, default_value = "voronoi", value_parser = names::named::<darts::mesh::MassKind>())]
+        mass_kind: darts::mesh::MassKind,
     },
     /// Deform a mesh with ARAP so handle vertices reach their targets.
     Deform(deform::DeformArgs),
