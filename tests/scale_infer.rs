@@ -213,7 +213,7 @@ fn the_surface_basis_starts_each_point_on_the_body_under_its_own_uv() {
     spread.sort_by(f64::total_cmp);
     let median = spread[spread.len() / 2];
     assert!((0.1..1.0).contains(&median), "median diagonal {median} dm");
-    assert!(Basis::from_name("corner").is_err());
+    assert!("corner".parse::<Basis>().is_err());
 }
 
 #[test]

@@ -343,7 +343,7 @@ pub struct EvalArgs {
     #[arg(long, default_value = "data/regress/weights.safetensors", value_parser = super::bundled_path)]
     pub weights: PathBuf,
     /// The split evaluated.
-    #[arg(long, default_value = "test")]
+    #[arg(long, default_value = "test", value_parser = super::names::named::<Split>())]
     pub split: Split,
     /// Upsampling factor of the template lines.
     #[arg(long, default_value_t = 1, value_parser = ranges::upsampling)]

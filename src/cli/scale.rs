@@ -196,7 +196,7 @@ pub struct TrainArgs {
     pub resolution: usize,
     /// Where a patch's points start: `surface` (each at the body point under its own (p, q) in
     /// the pixel's UV square) or `pixel` (all at the pixel's body point, as the official code).
-    #[arg(long, default_value_t = SHIPPED_BASIS)]
+    #[arg(long, default_value_t = SHIPPED_BASIS, value_parser = super::names::named::<Basis>())]
     pub basis: Basis,
     /// Steps of linear learning-rate warmup.
     #[arg(long, default_value_t = TrainOptions::shipped().warmup_steps)]

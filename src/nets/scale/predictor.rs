@@ -18,6 +18,7 @@ use super::fast::unet::FastUnet;
 use super::model::ScaleNet;
 use crate::math::Vec3;
 use crate::mesh::FaceId;
+use crate::names::Named;
 use crate::nets::scale::{
     adaptive_counts, face_frames, patch_areas, patch_areas_within_labels, patch_samples,
     pixel_frames, FrameConvention, OrientedPoints, UvLayout, UvRaster,
@@ -51,27 +52,10 @@ pub enum Basis {
     Surface,
 }
 
-impl Basis {
-    /// The name in model files and on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Basis::Pixel => "pixel",
-            Basis::Surface => "surface",
-        }
-    }
-
-    /// The basis named `name` ([`Basis::name`]).
-    ///
-    /// # Errors
-    /// [`NetsError::Invalid`] for another name.
-    pub fn from_name(name: &str) -> Result<Self, NetsError> {
-        match name {
-            "pixel" => Ok(Basis::Pixel),
-            "surface" => Ok(Basis::Surface),
-            other => Err(NetsError::Invalid(format!(
-                "unknown basis `{other}` (pixel or surface)"
-            ))),
-        }
+crate::names::named! {
+    Basis, "patch basis" {
+        Pixel = "pixel": "every point of a patch at its pixel's body point (the paper, official checkpoints)",
+        Surface = "surface": "each point at the body point under its own (p, q) (the shipped models)",
     }
 }
 
@@ -85,20 +69,6 @@ pub enum Sampling {
     /// `total` points with counts proportional to each patch's area (S1.5), measured on a first
     /// 4 x 4 prediction.
     Adaptive(usize),
-}
-
-impl std::str::FromStr for Basis {
-    type Err = NetsError;
-
-    fn from_str(s: &str) -> Result<Self, NetsError> {
-        Self::from_name(s)
-    }
-}
-
-impl std::fmt::Display for Basis {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
 }
 
 impl std::fmt::Display for Sampling {
@@ -301,7 +271,7 @@ impl ScaleModel {
             .map_err(|_| bad(format!("bad `{UNITS_KEY}`")))?;
         let basis = match meta.get(BASIS_KEY) {
             None => Basis::Pixel,
-            Some(name) => Basis::from_name(name).map_err(|e| bad(e.to_string()))?,
+            Some(name) => name.parse::<Basis>().map_err(|e| bad(e.to_string()))?,
         };
         let net = ScaleNet::from_tensors(tensors, None, path)?;
         let raster = UvRaster::new(layout, resolution)?;

@@ -28,6 +28,7 @@ use super::model::{ScaleConfig, ScaleNet};
 use super::predictor::{Basis, ModelInputs, ScaleModel, BASIS_KEY};
 use crate::math::Vec3;
 use crate::mesh::FaceId;
+use crate::names::Named;
 use crate::nets::scale::{face_frames, FrameConvention, ScaleDataset, UvRaster};
 use crate::nets::shared::adam::{check_common_options, Adam};
 use crate::nets::shared::checkpoint::{write_checkpoint, Checkpoint};

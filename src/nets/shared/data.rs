@@ -36,38 +36,9 @@ pub fn block_split(n: usize, blocks: usize, test_every: usize) -> Vec<Split> {
         .collect()
 }
 
-impl Split {
-    /// Both splits, training first.
-    pub const ALL: [Split; 2] = [Split::Train, Split::Test];
-
-    /// The name in dataset files and on the command line: `train` or `test`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Split::Train => "train",
-            Split::Test => "test",
-        }
-    }
-}
-
-impl std::fmt::Display for Split {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for Split {
-    type Err = crate::nets::NetsError;
-
-    /// `train` or `test`.
-    ///
-    /// # Errors
-    /// [`crate::nets::NetsError::Invalid`] for another name.
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Split::ALL
-            .into_iter()
-            .find(|split| split.name() == s)
-            .ok_or_else(|| {
-                crate::nets::NetsError::Invalid(format!("unknown split {s:?} (train or test)"))
-            })
+crate::names::named! {
+    Split, "dataset split" {
+        Train = "train": "the training split",
+        Test = "test": "the held-out split",
     }
 }

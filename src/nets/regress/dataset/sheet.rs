@@ -4,6 +4,7 @@ use image::RgbImage;
 
 use super::store::RegressDataset;
 use crate::math::Vec3;
+use crate::names::Named;
 use crate::nets::NetsError;
 use crate::render::{compose_panels, overlay_projected_lines};
 
