@@ -12,7 +12,6 @@ use darts::anim::{
 };
 use darts::fit::FitOptions;
 use darts::template::{Category, Template};
-use indicatif::{ProgressBar, ProgressStyle};
 
 /// `darts animate` options.
 #[derive(clap::Args, Debug, Clone)]
@@ -92,13 +91,8 @@ pub fn run(args: &AnimateArgs) -> darts::Result<Option<Animation>> {
         max_iterations: args.correct_iters,
         ..FitOptions::default()
     };
-    let bar = ProgressBar::new(motion.poses.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{prefix:>20} [{bar:30}] {pos}/{len} frames  {msg}")
-            .expect("the progress template is valid")
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(d.garment.category.name());
+    let bar = super::progress::bar(motion.poses.len(), super::progress::FRAMES)
+        .with_prefix(d.garment.category.name());
     let tick = |r: &FrameReport| {
         bar.set_message(format!("max depth {:.3} dm", r.before.max));
         bar.inc(1);

@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
+use super::args::{StopArgs, StopDefaults};
 use super::ranges;
 use darts::fit::scanner::ScanOptions;
 use darts::fit::{
@@ -15,21 +16,9 @@ use darts::io::atomic::Transaction;
 use darts::io::FileError;
 use darts::render::encode_png;
 use darts::template::Category;
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 
 /// The solver on the command line.
-/// When a fit stops (`darts fit` and `darts eval-fit`).
-#[derive(clap::Args, Clone, Debug)]
-pub struct StopArgs {
-    /// Iteration cap (per fit).
-    #[arg(long, default_value_t = FitOptions::default().max_iterations, value_parser = ranges::iterations)]
-    pub iters: usize,
-    /// Stop when the energy decreased by less than this, relatively, over the last
-    /// `FitOptions::window` iterations (0: run all iterations).
-    #[arg(long, default_value_t = FitOptions::default().tolerance, value_parser = ranges::non_negative)]
-    pub tol: f64,
-}
-
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum SolverArg {
     /// Prefactored local/global with Anderson acceleration (fast).
@@ -74,7 +63,7 @@ pub struct FitArgs {
     #[arg(long, value_enum, default_value = "local-global")]
     pub solver: SolverArg,
     #[command(flatten)]
-    pub stop: StopArgs,
+    pub stop: StopArgs<FitStop>,
     /// Anderson window for local/global (0: off); L-BFGS history for lbfgs.
     #[arg(long, default_value_t = 5, value_parser = ranges::history_or_off)]
     pub anderson: usize,
@@ -126,22 +115,27 @@ impl FitArgs {
                     memory: self.anderson.max(1),
                 },
             },
-            max_iterations: self.stop.iters,
-            tolerance: self.stop.tol,
-            ..FitOptions::default()
+            ..self.stop.options()
         }
     }
 }
 
+/// When the fits of `darts fit` and `darts eval-fit` stop: by default as [`FitOptions::default`].
+#[derive(Clone, Debug)]
+pub struct FitStop;
+
+impl StopDefaults for FitStop {
+    fn options() -> FitOptions {
+        FitOptions::default()
+    }
+    const ITERS_HELP: &'static str = "Iteration cap (per fit)";
+    const TOL_HELP: &'static str = "Stop when the energy decreased by less than this, relatively, \
+        over the last `FitOptions::window` iterations (0: run all iterations)";
+}
+
 /// A progress bar over `len` fit evaluations, `E = energy` as message.
 fn fit_bar(len: usize) -> ProgressBar {
-    let bar = ProgressBar::new(len as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{prefix:>20} [{bar:30}] {pos}/{len} evaluations  E = {msg}")
-            .expect("the progress template is valid")
-            .progress_chars("=> "),
-    );
-    bar
+    super::progress::bar(len, super::progress::EVALUATIONS)
 }
 
 /// Shows iteration `k` with energy `e` on `bar`.
@@ -236,7 +230,7 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = FitOptions::default().fit_radius, value_parser = ranges::non_negative)]
     pub fit_radius: f64,
     #[command(flatten)]
-    pub stop: StopArgs,
+    pub stop: StopArgs<FitStop>,
     /// Anderson window (0: plain local/global).
     #[arg(long, default_value_t = 5, value_parser = ranges::history_or_off)]
     pub anderson: usize,
@@ -280,8 +274,6 @@ impl EvalArgs {
             fit: FitOptions {
                 fit_weight: self.fit_weight,
                 scan_weight: self.scan_weight,
-                max_iterations: self.stop.iters,
-                tolerance: self.stop.tol,
                 fit_radius: self.fit_radius,
                 stretch: stretch_unless(self.rigid),
                 solver: if self.lbfgs {
@@ -289,7 +281,7 @@ impl EvalArgs {
                 } else {
                     Solver::local_global(self.anderson)
                 },
-                ..FitOptions::default()
+                ..self.stop.options()
             },
             rbf: !self.no_rbf,
             scan: ScanOptions {
@@ -311,7 +303,8 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
     // eval.json, eval.png and the meshes appear together at the end, or none does.
     let mut tx = Transaction::new();
     tx.create_dir_all(&args.output)?;
-    let bar = ProgressBar::new(Category::ALL.len() as u64);
+    let bar = super::progress::bar(Category::ALL.len(), super::progress::CATEGORIES)
+        .with_prefix("eval-fit");
     let progress = |k: usize, category: Category| {
         bar.set_position(k as u64);
         bar.set_message(category.name());

@@ -1,10 +1,12 @@
 //! Sub-commands of the `darts` tool.
 
 mod animate;
+mod args;
 mod deform;
 mod fit;
 mod info;
 mod laplacian;
+mod progress;
 mod ranges;
 #[cfg(feature = "nets")]
 mod reconstruct;

@@ -6,33 +6,28 @@ use darts::fit::{FitOptions, HandleMode};
 use darts::io::atomic::Transaction;
 use darts::nets::regress::{
     reconstruct, reconstruct_options, stage_reconstruction, ReconstructInputs,
-    RECONSTRUCT_ITERATIONS,
 };
 
+use super::args::{RootArg, StopArgs, StopDefaults};
 use super::ranges;
 use super::regress::load_inputs;
 
-/// When the fit of `darts reconstruct` (and `darts regress eval-reconstruct`) stops.
-#[derive(clap::Args, Clone, Debug)]
-pub struct ReconstructStopArgs {
-    /// Iteration cap of the fit.
-    #[arg(long, default_value_t = RECONSTRUCT_ITERATIONS, value_parser = ranges::iterations)]
-    pub iters: usize,
-    /// Stop when the energy decreased by less than this, relatively, over the fit's window.
-    #[arg(long, default_value_t = FitOptions::default().tolerance, value_parser = ranges::non_negative)]
-    pub tol: f64,
+/// When the fit of `darts reconstruct` (and `darts regress eval-reconstruct`) stops: by default
+/// as [`reconstruct_options`] ([`darts::nets::regress::RECONSTRUCT_ITERATIONS`] iterations).
+#[derive(Clone, Debug)]
+pub struct ReconstructStop;
+
+impl StopDefaults for ReconstructStop {
+    fn options() -> FitOptions {
+        reconstruct_options()
+    }
+    const ITERS_HELP: &'static str = "Iteration cap of the fit";
+    const TOL_HELP: &'static str =
+        "Stop when the energy decreased by less than this, relatively, over the fit's window";
 }
 
-impl ReconstructStopArgs {
-    /// The fit options: [`reconstruct_options`] with this cap and tolerance.
-    pub fn options(&self) -> FitOptions {
-        FitOptions {
-            max_iterations: self.iters,
-            tolerance: self.tol,
-            ..reconstruct_options()
-        }
-    }
-}
+/// The stop arguments of `darts reconstruct` and `darts regress eval-reconstruct`.
+pub type ReconstructStopArgs = StopArgs<ReconstructStop>;
 
 /// `darts reconstruct` options.
 #[derive(clap::Args, Debug, Clone)]
@@ -64,10 +59,8 @@ pub struct ReconstructArgs {
     /// `reconstruct.png`.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// The folder holding data/ (templates, body, rig); by default the working folder, else the
-    /// one of the installation or the source tree (whichever data/ has the bundled body).
-    #[arg(long, default_value = ".", value_parser = super::root_path)]
-    pub root: PathBuf,
+    #[command(flatten)]
+    pub root: RootArg,
 }
 
 /// Runs `darts reconstruct`.

@@ -17,8 +17,9 @@ use darts::nets::regress::{
 };
 use darts::nets::Split;
 use darts::template::Category;
-use indicatif::{ProgressBar, ProgressStyle};
 
+use super::args::RootArg;
+use super::progress;
 use super::ranges;
 
 /// `darts regress` sub-commands.
@@ -72,10 +73,8 @@ pub struct DataArgs {
     /// Samples on the contact sheet.
     #[arg(long, default_value_t = 6, value_parser = ranges::parts)]
     pub sheet: usize,
-    /// The folder holding data/ (body, rig, weights, clip, templates); by default the working
-    /// folder when its data/ has the body, else the installation's or the source tree's.
-    #[arg(long, default_value = ".", value_parser = super::root_path)]
-    pub root: PathBuf,
+    #[command(flatten)]
+    pub root: RootArg,
 }
 
 /// Runs a `darts regress` action.
@@ -102,14 +101,7 @@ fn run_data(args: &DataArgs) -> darts::Result<()> {
         ..RegressDataOptions::default()
     };
     options.check()?;
-    let bar = ProgressBar::new(options.count as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "regress data [{bar:30}] {pos}/{len} samples ({per_sec}, eta {eta})",
-        )
-        .map_err(|e| darts::nets::NetsError::Invalid(e.to_string()))?
-        .progress_chars("=> "),
-    );
+    let bar = progress::bar(options.count, progress::REGRESS_DATA);
     let start = std::time::Instant::now();
     let tick = |done: usize, _total: usize| bar.set_position(done as u64);
     let manifest = generate(&args.root, &options, &args.output, Some(&tick));
@@ -236,21 +228,8 @@ pub struct TrainArgs {
     /// Write every step's losses to this JSON file at the end.
     #[arg(long)]
     pub log: Option<PathBuf>,
-    /// The folder holding data/ (templates, rig); by default the working folder, else the one
-    /// of the installation or the source tree (whichever data/ has the bundled body).
-    #[arg(long, default_value = ".", value_parser = super::root_path)]
-    pub root: PathBuf,
-}
-
-/// A progress bar of `len` items with `template`.
-fn bar(len: usize, template: &str) -> darts::Result<ProgressBar> {
-    let bar = ProgressBar::new(len as u64);
-    bar.set_style(
-        ProgressStyle::with_template(template)
-            .map_err(|e| darts::nets::NetsError::Invalid(e.to_string()))?
-            .progress_chars("=> "),
-    );
-    Ok(bar)
+    #[command(flatten)]
+    pub root: RootArg,
 }
 
 /// The samples of `split` of the dataset `dir`, with a progress bar.
@@ -260,7 +239,7 @@ fn load_samples(
 ) -> darts::Result<(RegressDataset, Vec<darts::nets::regress::TrainSample>)> {
     let data = RegressDataset::load(dir)?;
     let n = data.indices(split).len();
-    let b = bar(n, "reading samples [{bar:30}] {pos}/{len}")?;
+    let b = progress::bar(n, progress::READING_SAMPLES);
     let samples = load_split(&data, split, &|done, _| b.set_position(done as u64));
     b.finish_and_clear();
     Ok((data, samples?))
@@ -292,10 +271,7 @@ fn run_train(args: &TrainArgs) -> darts::Result<()> {
     let total = args.max_steps.map_or(per_epoch * options.epochs, |m| {
         m.min(per_epoch * options.epochs)
     });
-    let b = bar(
-        total,
-        "regress train [{bar:30}] step {pos}/{len} ({per_sec}, eta {eta}) {msg}",
-    )?;
+    let b = progress::bar(total, progress::REGRESS_TRAIN);
     let start = std::time::Instant::now();
     let mut images = 0usize;
     let mut first_step = None;
@@ -375,10 +351,8 @@ pub struct EvalArgs {
     /// Draw these dataset samples into --png instead (comma-separated indices).
     #[arg(long, value_delimiter = ',')]
     pub samples: Vec<usize>,
-    /// The folder holding data/ (templates, rig); by default the working folder, else the one
-    /// of the installation or the source tree (whichever data/ has the bundled body).
-    #[arg(long, default_value = ".", value_parser = super::root_path)]
-    pub root: PathBuf,
+    #[command(flatten)]
+    pub root: RootArg,
 }
 
 /// A dataset split on the command line.
@@ -519,10 +493,8 @@ pub struct PredictArgs {
     /// Output lines JSON (the form `darts fit --lines` reads), dataset frame.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// The folder holding data/ (templates, rig); by default the working folder, else the one
-    /// of the installation or the source tree (whichever data/ has the bundled body).
-    #[arg(long, default_value = ".", value_parser = super::root_path)]
-    pub root: PathBuf,
+    #[command(flatten)]
+    pub root: RootArg,
 }
 
 /// The network, templates, image (with its alpha mask, if any) and camera of `predict` and
@@ -610,10 +582,8 @@ pub struct EvalReconstructArgs {
     /// Write the rows as JSON here too.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// The folder holding data/ (templates, body, rig); by default the working folder, else the
-    /// one of the installation or the source tree (whichever data/ has the bundled body).
-    #[arg(long, default_value = ".", value_parser = super::root_path)]
-    pub root: PathBuf,
+    #[command(flatten)]
+    pub root: RootArg,
 }
 
 fn run_eval_reconstruct(args: &EvalReconstructArgs) -> darts::Result<()> {
@@ -625,10 +595,7 @@ fn run_eval_reconstruct(args: &EvalReconstructArgs) -> darts::Result<()> {
             .map_or(darts::fit::HandleMode::Hard, darts::fit::HandleMode::Soft),
         ..args.stop.options()
     };
-    let b = bar(
-        0,
-        "eval-reconstruct [{bar:30}] {pos}/{len} samples (eta {eta})",
-    )?;
+    let b = progress::bar(0, progress::EVAL_RECONSTRUCT);
     let rows = reconstruct_benchmark(
         &net,
         &data,

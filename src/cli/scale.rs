@@ -12,7 +12,9 @@ use darts::nets::scale::{
 };
 use darts::nets::{build_dataset, DatasetOptions, ScaleDataset, UvLayout, UvRaster};
 use darts::template::Category;
-use indicatif::{ProgressBar, ProgressStyle};
+
+use super::args::RootArg;
+use super::progress;
 
 /// `darts scale` sub-commands (one variant per action; add more here).
 #[derive(clap::Subcommand, Debug)]
@@ -79,10 +81,8 @@ pub struct DataArgs {
     /// Source frames `A..B` (half-open); default: the whole clip.
     #[arg(long, value_parser = parse_frame_range)]
     pub frames: Option<Range<usize>>,
-    /// The folder holding data/ (body, rig, weights, clip, templates); by default the working
-    /// folder when its data/ has the body, else the installation's or the source tree's.
-    #[arg(long, default_value = ".", value_parser = super::root_path)]
-    pub root: PathBuf,
+    #[command(flatten)]
+    pub root: RootArg,
     /// Output dataset (safetensors).
     #[arg(short, long)]
     pub output: PathBuf,
@@ -154,13 +154,8 @@ fn run_data(args: &DataArgs) -> darts::Result<()> {
         frames: args.frames.clone().unwrap_or(defaults.frames.clone()),
         ..defaults
     };
-    let bar = ProgressBar::new(options.frame_indices().len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{prefix:>20} [{bar:30}] {pos}/{len} frames  {msg}")
-            .expect("the progress template is valid")
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(category.name());
+    let bar =
+        progress::bar(options.frame_indices().len(), progress::FRAMES).with_prefix(category.name());
     let tick = |done: usize, _total: usize| bar.set_position(done as u64);
     let data = build_dataset(&args.root, &options, Some(&tick));
     bar.finish_and_clear();
@@ -297,15 +292,8 @@ fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
         seed: a.seed,
         ..TrainOptions::default()
     };
-    let bar = ProgressBar::new(a.steps as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{prefix} [{bar:30}] {pos}/{len} steps {msg} ({elapsed}, eta {eta})",
-        )
-        .map_err(|e| darts::nets::NetsError::Invalid(e.to_string()))?
-        .progress_chars("=> "),
-    );
-    bar.set_prefix(format!("train {}", data.category.name()));
+    let bar = progress::bar(a.steps, progress::SCALE_TRAIN)
+        .with_prefix(format!("train {}", data.category.name()));
     let tick = |l: &StepLoss| {
         bar.set_position(l.step as u64);
         bar.set_message(format!(

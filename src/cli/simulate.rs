@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use super::ranges;
 use darts::anim::{simulate_file, SimReport, Simulated};
 use darts::sim::{FrameStats, MaterialName, SimOptions};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 
 /// The simulator's options on the command line (SI units).
 #[derive(clap::Args, Debug, Clone)]
@@ -52,14 +52,7 @@ pub struct SimulateArgs {
 
 /// A progress bar over `frames` frames showing each frame's worst stretch and depth.
 pub fn progress_bar(frames: usize, prefix: &str) -> ProgressBar {
-    let bar = ProgressBar::new(frames as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{prefix:>20} [{bar:30}] {pos}/{len} frames  {msg}")
-            .expect("the progress template is valid")
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(prefix.to_string());
-    bar
+    super::progress::bar(frames, super::progress::FRAMES).with_prefix(prefix.to_string())
 }
 
 /// The bar's message for a simulated frame.
