@@ -377,6 +377,7 @@ fn non_finite_points_are_refused() {
 }
 
 #[test]
+#[ignore = "reason: prints a timing, asserts nothing; run with --ignored"]
 fn throughput_on_body() {
     let mesh = body();
     let t = Instant::now();

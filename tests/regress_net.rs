@@ -401,6 +401,7 @@ fn sorted_of(net: &RegressNet) -> std::collections::BTreeMap<String, Tensor> {
 }
 
 #[test]
+#[ignore = "reason: prints a timing, asserts nothing; run with --ignored"]
 fn forward_time_of_one_128_image_with_the_small_backbone() {
     let config = RegressConfig::default();
     let net = RegressNet::new(config.clone(), 7).unwrap();

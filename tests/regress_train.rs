@@ -453,7 +453,7 @@ fn bad_samples_give_typed_errors() {
 /// size of the short-sleeve upper's lines (42, 20, 20 and 46 points). Run with
 /// `cargo test --release --test regress_train -- --ignored --nocapture`.
 #[test]
-#[ignore = "a measurement, not a check"]
+#[ignore = "reason: prints a timing, asserts nothing; run with --ignored"]
 fn throughput_of_the_default_network() {
     let config = RegressConfig::default();
     let side = config.height;
