@@ -5,8 +5,9 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use darts::anim::{animate, animate_from, motion_for, parse_frame_range, pose_frame};
-use darts::anim::{pose_frame_warm, AnimError, Bvh, CorrectionStart, Dressed, Motion, Pose};
+use darts::anim::{animate, animate_frames, animate_from, motion_for, parse_frame_range};
+use darts::anim::{pose_frame, pose_frame_warm, AnimError, AnimateOptions, Bvh, CorrectionStart};
+use darts::anim::{Dressed, Motion, Pose};
 use darts::fit::{fit, FitError, FitInputs, FitOptions};
 use darts::math::Vec3;
 use darts::template::collar::{add_collar, CollarOptions};
@@ -202,6 +203,95 @@ fn five_frame_animation_writes_a_loadable_glb_and_the_reports() {
     assert_eq!(sim["collision_body"]["rest"], "body_rest.obj");
     assert_eq!(sim["seams"].as_array().unwrap().len(), 6);
     assert!(sim["springs"][0]["rest_length"].as_f64().unwrap() > 0.0);
+}
+
+/// The vertices of an OBJ file as written (every `v` line, in order).
+fn obj_vertices(path: &Path) -> Vec<Vec3> {
+    darts::io::read_mesh_file(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .positions
+}
+
+#[test]
+fn the_frames_in_memory_are_the_frames_darts_animate_writes() {
+    let out = tempfile::tempdir().unwrap();
+    let clip_path = data("motion/01_01.bvh");
+    let path = |p: &str| data(p).display().to_string();
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_darts"))
+        .args([
+            "animate",
+            "--category",
+            "long-sleeve-upper",
+            "--frames",
+            "100..112",
+        ])
+        .args(["--fps", "40", "--correct", "--warm", "--correct-iters", "5"])
+        .args([
+            "--library",
+            &path("templates"),
+            "--motion",
+            &path("motion/01_01.bvh"),
+        ])
+        .args(["--body", &path("makehuman/body_apose.obj")])
+        .args(["--rig", &path("makehuman/rig.cmu_mb.json")])
+        .args(["--weights", &path("makehuman/weights.cmu_mb.json"), "-o"])
+        .arg(out.path())
+        .status()
+        .expect("darts runs");
+    assert!(status.success(), "darts animate failed: {status}");
+
+    let d = dressed();
+    let clip = Bvh::from_file(&clip_path).unwrap();
+    let motion = motion_for(&clip, &clip_path, &d.rig, Some(100..112), Some(40.0)).unwrap();
+    let options = AnimateOptions::corrected(5, CorrectionStart::Warm);
+    let frames = animate_frames(d, &motion, &options, None, None).unwrap();
+    assert_eq!(frames.len(), 4, "12 frames at 120 fps are 4 at 40 fps");
+    for (k, f) in frames.iter().enumerate() {
+        assert_eq!(f.report.frame, k);
+        let file = |name: &str| out.path().join(format!("frames/{name}_{k:04}.obj"));
+        assert_eq!(
+            obj_vertices(&file("garment")),
+            f.garment,
+            "garment frame {k}"
+        );
+        assert_eq!(obj_vertices(&file("body")), f.body, "body frame {k}");
+    }
+    let written: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.path().join("penetration.json")).unwrap(),
+    )
+    .unwrap();
+    let reports: Vec<_> = frames.iter().map(|f| &f.report).collect();
+    assert_eq!(written["frames"], serde_json::to_value(&reports).unwrap());
+    assert!(frames[1..].iter().all(|f| f.report.jitter > Some(0.0)));
+}
+
+#[test]
+fn an_interrupt_stops_the_animation_between_frames() {
+    let d = dressed();
+    let motion = Motion {
+        frame_time: 0.5,
+        poses: vec![Pose::rest(d.rig.len()); 3],
+    };
+    let stop = darts::interrupt::Interrupt::new(|| true);
+    let err = animate_frames(d, &motion, &AnimateOptions::default(), Some(&stop), None)
+        .expect_err("interrupted");
+    assert!(
+        matches!(
+            err,
+            darts::Error::Anim(AnimError::Interrupted { frames: 0 })
+        ),
+        "{err:?}"
+    );
+    let empty = Motion {
+        frame_time: 0.5,
+        poses: Vec::new(),
+    };
+    let err =
+        animate_frames(d, &empty, &AnimateOptions::default(), None, None).expect_err("no frames");
+    assert!(
+        matches!(err, darts::Error::Anim(AnimError::InvalidOption(_))),
+        "{err:?}"
+    );
 }
 
 #[test]

@@ -675,7 +675,9 @@ class Animation:
     bodies: np.ndarray
     #: (T, ng, 3) posed garment positions per frame.
     garments: np.ndarray
-    #: Per frame: ``frame``, ``time`` (s), penetration ``before`` (and ``after`` the correction).
+    #: Per frame (``penetration.json``'s ``frames``): ``frame`` (0 at the first frame), ``time`` (s
+    #: from the first frame), penetration ``before`` (and ``after`` the correction, its
+    #: ``iterations``, ``kept_skinned`` and ``jitter``).
     reports: List[Dict[str, Any]]
 
 
@@ -710,14 +712,23 @@ def _clip(motion: Optional[PathLike], frames: Optional[Tuple[int, Optional[int]]
     return os.fspath(m), int(start), stop
 
 
+#: The iteration cap of each frame's correction in :func:`animate` by default (that of
+#: ``darts animate --correct-iters``).
+CORRECTION_ITERATIONS = int(_darts.CORRECTION_ITERATIONS)
+
+
 def animate(
     garment: Union[Template, str],
     motion: Optional[PathLike] = None,
     frames: Optional[Tuple[int, Optional[int]]] = None,
     correct: bool = False,
+    warm: bool = False,
+    correct_iters: int = CORRECTION_ITERATIONS,
+    fps: Optional[float] = None,
 ) -> Animation:
     """Poses the bundled body and ``garment`` (skinned through its body map) at the frames of a
-    BVH clip, retargeted to the body's rig.
+    BVH clip, retargeted to the body's rig: the frames ``darts animate`` writes, in memory (the
+    same library function makes both).
 
     Parameters
     ----------
@@ -726,16 +737,29 @@ def animate(
     motion : path, optional
         A BVH clip (the bundled CMU clip 01_01 by default).
     frames : (start, stop), optional
-        Frames ``start..stop`` of the clip (all by default).
+        Frames ``start..stop`` of the clip (all by default; ``darts animate --frames``).
     correct : bool
-        Run the penetration correction on each frame (slower).
+        Run the penetration correction on each frame (slower; ``--correct``).
+    warm : bool
+        Start each frame's correction from the previous frame's (``--warm``; needs ``correct``).
+    correct_iters : int
+        Iteration cap of each correction (``--correct-iters``, default 40).
+    fps : float, optional
+        Output frame rate (the clip's by default; ``--fps``).
 
     Returns
     -------
     Animation
+        Frame ``k`` of the result is output frame ``k`` of ``darts animate``: its report's
+        ``frame`` is ``k`` (0 at the range's first frame ``start``, as ``frames/garment_NNNN.obj``
+        and ``penetration.json`` number it, not the clip's frame ``start + k``) and its ``time``
+        is ``k`` frame times from ``start``; with ``correct`` it also has ``jitter``, the mean
+        change of the correction since frame ``k - 1`` (0 at frame 0).
     """
     m, start, stop = _clip(motion, frames)
-    bodies, garments, reports = _dressed(garment).animate(m, start, stop, bool(correct))
+    bodies, garments, reports = _dressed(garment).animate(
+        m, start, stop, bool(correct), bool(warm), int(correct_iters), None if fps is None else float(fps)
+    )
     return Animation(bodies, garments, json.loads(reports))
 
 
@@ -823,6 +847,7 @@ __all__ = [
     "AnimError",
     "ArapError",
     "CATEGORIES",
+    "CORRECTION_ITERATIONS",
     "CameraError",
     "DartsError",
     "FIT_OPTIONS",

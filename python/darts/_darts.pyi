@@ -7,6 +7,7 @@ import numpy.typing as npt
 
 __version__: str
 FIT_OPTIONS: List[str]
+CORRECTION_ITERATIONS: int
 
 CscParts = Tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64], int]
 
@@ -85,7 +86,14 @@ class Surface:
 class Dressed:
     def __init__(self, garment: Template, body: str, rig: str, weights: str) -> None: ...
     def animate(
-        self, motion: str, start: int, stop: Optional[int], correct: bool
+        self,
+        motion: str,
+        start: int,
+        stop: Optional[int],
+        correct: bool,
+        warm: bool,
+        correct_iters: int,
+        fps: Optional[float],
     ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], str]: ...
     def simulate(
         self,

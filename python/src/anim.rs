@@ -2,8 +2,10 @@
 
 use std::path::PathBuf;
 
-use darts::anim::{motion_for, pose_frame, Bvh, Dressed, Motion, SimReport, SimulationInputs};
-use darts::fit::FitOptions;
+use darts::anim::{
+    animate_frames, motion_for, AnimateOptions, Bvh, CorrectionStart, Dressed, Motion, SimReport,
+    SimulationInputs,
+};
 use darts::sim::{MaterialName, SimOptions};
 use numpy::ndarray::Array3;
 use numpy::PyArray3;
@@ -65,10 +67,13 @@ impl PyDressed {
         Ok(Self { dressed })
     }
 
-    /// Poses body and garment at frames `start..stop` of a BVH clip (linear blend skinning; the
-    /// correction pass when `correct`); returns `(bodies (T, nb, 3), garments (T, ng, 3), reports
-    /// JSON)`.
-    #[pyo3(signature = (motion, start, stop, correct))]
+    /// Poses body and garment at frames `start..stop` of a BVH clip at `fps` (the clip's when
+    /// `None`) as `darts animate` does ([`animate_frames`]): linear blend skinning and, when
+    /// `correct`, the correction pass capped at `correct_iters` iterations, started from the
+    /// previous frame's correction when `warm`. Returns `(bodies (T, nb, 3), garments (T, ng, 3),
+    /// reports JSON)`, report `k` numbered `k` (0 at `start`) at `k * frame_time` seconds.
+    #[pyo3(signature = (motion, start, stop, correct, warm, correct_iters, fps))]
+    #[allow(clippy::too_many_arguments)]
     fn animate<'py>(
         &self,
         py: Python<'py>,
@@ -76,30 +81,38 @@ impl PyDressed {
         start: usize,
         stop: Option<usize>,
         correct: bool,
+        warm: bool,
+        correct_iters: usize,
+        fps: Option<f64>,
     ) -> PyResult<Frames<'py>> {
+        if warm && !correct {
+            return Err(pyo3::exceptions::PyValueError::new_err(
+                "warm=True needs correct=True (it warm-starts the correction)",
+            ));
+        }
+        let start_from = if warm {
+            CorrectionStart::Warm
+        } else {
+            CorrectionStart::Cold
+        };
+        let options = if correct {
+            AnimateOptions::corrected(correct_iters, start_from)
+        } else {
+            AnimateOptions::default()
+        };
         let signals = crate::signals::Signals::new();
         let interrupt = signals.interrupt();
         let d = &self.dressed;
         let result = py.detach(|| -> darts::Result<_> {
-            let m = clip_motion(d, &motion, start, stop, None)?;
-            let options = FitOptions::default();
-            let (mut bodies, mut garments, mut reports) = (Vec::new(), Vec::new(), Vec::new());
-            for (k, pose) in m.poses.iter().enumerate() {
-                if interrupt.requested() {
-                    return Err(darts::fit::FitError::Interrupted.into());
-                }
-                let mut f = pose_frame(d, pose, correct.then_some(&options))?;
-                f.report.frame = start + k;
-                f.report.time = (start + k) as f64 * m.frame_time;
-                bodies.push(f.body.positions.as_slice().to_vec());
-                garments.push(f.garment);
-                reports.push(f.report);
-            }
+            let m = clip_motion(d, &motion, start, stop, fps)?;
+            let frames = animate_frames(d, &m, &options, Some(&interrupt), None)?;
+            let reports: Vec<_> = frames.iter().map(|f| &f.report).collect();
             let reports = serde_json::to_string(&reports)
                 .map_err(|e| darts::anim::AnimError::InvalidOption(format!("the reports: {e}")))?;
+            let (bodies, garments) = frames.into_iter().map(|f| (f.body, f.garment)).unzip();
             Ok((bodies, garments, reports))
         });
-        let (bodies, garments, reports) = signals.finish(result.py_err(py))?;
+        let (bodies, garments, reports): (Vec<_>, Vec<_>, _) = signals.finish(result.py_err(py))?;
         Ok((stack(py, &bodies), stack(py, &garments), reports))
     }
 

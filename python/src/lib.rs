@@ -30,6 +30,7 @@ fn _darts(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<template::PyTemplate>()?;
     m.add_class::<template::PySurface>()?;
     m.add_class::<anim::PyDressed>()?;
+    m.add("CORRECTION_ITERATIONS", darts::anim::CORRECTION_ITERATIONS)?;
     m.add("FIT_OPTIONS", fit::OPTION_NAMES.to_vec())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

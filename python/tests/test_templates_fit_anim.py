@@ -103,3 +103,31 @@ def test_ctrl_c_stops_a_long_fit_and_threads_run_meanwhile():
     finally:
         timer.cancel()
     assert during > 1000, during  # the fit ran without the GIL
+
+
+def _obj_vertices(path):
+    return np.array([[float(x) for x in line.split()[1:4]] for line in path.read_text().splitlines() if line.startswith("v ")])
+
+
+def test_animation_frames_are_those_darts_animate_writes(tmp_path, repo):
+    import subprocess
+
+    cli = repo / "target" / "release" / "darts"
+    if not cli.exists():
+        pytest.skip("needs the command-line tool (cargo build --release)")
+    clip = darts.data_dir() / "motion" / "01_01.bvh"
+    out = tmp_path / "anim"
+    subprocess.run(
+        [cli, "animate", "--category", "skirt", "--motion", clip, "--frames", "60..66", "--correct", "--warm", "--correct-iters", "5", "-o", out],
+        check=True,
+        capture_output=True,
+    )
+    a = darts.animate("skirt", frames=(60, 66), correct=True, warm=True, correct_iters=5)
+    written = json.loads((out / "penetration.json").read_text())["frames"]
+    assert [r["frame"] for r in a.reports] == list(range(6))  # output frames, as the files number them
+    assert a.reports == written
+    for k in range(6):
+        assert np.array_equal(a.garments[k], _obj_vertices(out / "frames" / f"garment_{k:04}.obj")), k
+        assert np.array_equal(a.bodies[k], _obj_vertices(out / "frames" / f"body_{k:04}.obj")), k
+    with pytest.raises(ValueError, match="warm"):
+        darts.animate("skirt", frames=(0, 2), warm=True)

@@ -18,6 +18,10 @@
 //! **Units and frame.** Body frame throughout: decimetres, Y up, the character looking towards +Z;
 //! times in seconds. The glTF is in metres (the glTF unit).
 //!
+//! **In memory.** [`animate_frames`] runs the frame loop of [`animate`] and returns the frames
+//! (posed body, posed and corrected garment, report) instead of writing them: the frames
+//! [`animate`] writes are those frames, and the Python bindings' `animate` returns them.
+//!
 //! **Output folder** of [`animate`] (all files written atomically):
 //! - `frames/body_NNNN.obj`, `frames/garment_NNNN.obj`: output frame `NNNN` (0-based, 4 digits)
 //!   at `NNNN * frame_time` seconds; garment frames keep the template's polygons and vertex ids
@@ -45,11 +49,13 @@ use super::penetration::FrameReport;
 use super::simulation::Simulation;
 use super::{glb_bytes, retarget, AnimError, Bvh, GlbScene, Motion, RetargetOptions, Rig};
 use crate::fit::FitOptions;
+use crate::interrupt::Interrupt;
 use crate::io::atomic::Transaction;
 use crate::io::obj::encode_obj_polygons;
 use crate::io::trimesh_fill;
 use crate::io::FileError;
 use crate::math::Vec3;
+use crate::mesh::Polygons;
 use crate::render::{encode_png, render_panels, Framing, Scene, View};
 use crate::template::stage_json;
 
@@ -123,6 +129,45 @@ pub enum CorrectionStart {
     Cold,
 }
 
+/// The iteration cap of each frame's correction pass by default (`darts animate
+/// --correct-iters`, the Python bindings' `animate`).
+pub const CORRECTION_ITERATIONS: usize = 40;
+
+/// What [`animate_frames`] does at every frame besides skinning.
+#[derive(Clone, Debug, Default)]
+pub struct AnimateOptions {
+    /// The correction pass's options (see the module docs); `None`: skinning only.
+    pub correct: Option<FitOptions>,
+    /// Where each frame's correction starts (unused without a correction).
+    pub start: CorrectionStart,
+}
+
+impl AnimateOptions {
+    /// The correction of `darts animate --correct`: the default fit options with
+    /// `max_iterations` iterations (e.g. [`CORRECTION_ITERATIONS`]), started as `start` says.
+    pub fn corrected(max_iterations: usize, start: CorrectionStart) -> Self {
+        Self {
+            correct: Some(FitOptions {
+                max_iterations,
+                ..FitOptions::default()
+            }),
+            start,
+        }
+    }
+}
+
+/// One output frame of an animation, in memory.
+#[derive(Clone, Debug)]
+pub struct AnimFrame {
+    /// The posed body's vertices (the rest body's triangles).
+    pub body: Vec<Vec3>,
+    /// The posed garment's vertices (corrected with a correction; the template's polygons).
+    pub garment: Vec<Vec3>,
+    /// Its report: `frame` is the output frame `k` (0 at the motion's first pose), `time` is
+    /// `k * frame_time`, `jitter` the mean change of the correction since frame `k - 1`.
+    pub report: FrameReport,
+}
+
 /// `penetration.json`.
 #[derive(Serialize)]
 struct PenetrationFile<'a> {
@@ -144,6 +189,82 @@ pub struct Animation {
     pub correction_start: Option<CorrectionStart>,
 }
 
+/// Poses `d` at every pose of `motion` as `options` say (the frames of [`animate`], in memory):
+/// linear blend skinning, and with a correction the pass of the module docs, started cold or warm,
+/// each frame's report with its jitter. `interrupt` is asked before each frame; `progress`, when
+/// given, is called after each frame with its report.
+///
+/// # Errors
+/// An [`AnimError::InvalidOption`] when the motion has no frames, an [`AnimError::Interrupted`]
+/// when `interrupt` asks to stop; the errors of [`pose_frame_warm`].
+pub fn animate_frames(
+    d: &Dressed,
+    motion: &Motion,
+    options: &AnimateOptions,
+    interrupt: Option<&Interrupt>,
+    progress: Option<&dyn Fn(&FrameReport)>,
+) -> crate::Result<Vec<AnimFrame>> {
+    let mut frames = Vec::with_capacity(motion.poses.len());
+    visit_frames(d, motion, options, interrupt, |frame| {
+        if let Some(p) = progress {
+            p(&frame.report);
+        }
+        frames.push(frame);
+        Ok(())
+    })?;
+    Ok(frames)
+}
+
+/// The frame loop of [`animate_frames`], each frame handed to `visit` as it is made (so that
+/// [`animate_from`] writes a frame and drops it).
+///
+/// # Errors
+/// As [`animate_frames`]; the errors of `visit`.
+fn visit_frames(
+    d: &Dressed,
+    motion: &Motion,
+    options: &AnimateOptions,
+    interrupt: Option<&Interrupt>,
+    mut visit: impl FnMut(AnimFrame) -> crate::Result<()>,
+) -> crate::Result<()> {
+    if motion.poses.is_empty() {
+        return Err(AnimError::InvalidOption("the motion has no frames".into()).into());
+    }
+    let correct = options.correct.as_ref();
+    let mut last_correction: Option<Vec<Vec3>> = None;
+    let mut warm: Option<Vec<Vec3>> = None;
+    for (k, pose) in motion.poses.iter().enumerate() {
+        if interrupt.is_some_and(Interrupt::requested) {
+            return Err(AnimError::Interrupted { frames: k }.into());
+        }
+        let mut frame = pose_frame_warm(d, pose, correct, warm.as_deref())?;
+        if options.start == CorrectionStart::Warm {
+            warm = frame.rest_correction.take();
+        }
+        frame.report.frame = k;
+        frame.report.time = k as f64 * motion.frame_time;
+        if correct.is_some() {
+            let correction: Vec<Vec3> = frame
+                .garment
+                .iter()
+                .zip(&frame.skinned)
+                .map(|(x, s)| x - s)
+                .collect();
+            frame.report.jitter = Some(match &last_correction {
+                Some(prev) => mean_change(prev, &correction),
+                None => 0.0,
+            });
+            last_correction = Some(correction);
+        }
+        visit(AnimFrame {
+            body: frame.body.positions.into_inner(),
+            garment: frame.garment,
+            report: frame.report,
+        })?;
+    }
+    Ok(())
+}
+
 /// Poses `d` at every pose of `motion` (with the correction pass when `correct` is given, started
 /// from the skinned garment: [`CorrectionStart::Cold`]) and writes every output file of the module docs into
 /// `out`. `progress`, when given, is called after each frame with its report.
@@ -160,7 +281,8 @@ pub fn animate(
     animate_from(d, motion, correct, CorrectionStart::Cold, out, progress)
 }
 
-/// As [`animate`], each frame's correction started as `start` says.
+/// As [`animate`], each frame's correction started as `start` says: writes the frames of
+/// [`animate_frames`].
 ///
 /// # Errors
 /// An [`AnimError::InvalidOption`] when the motion has no frames; a [`FileError`] when a file
@@ -184,51 +306,40 @@ pub fn animate_from(
     tx.create_dir_all(&frames_dir)?;
     stage_rest_shapes(&mut tx, d, out)?;
     let polygons = &d.garment.polygons;
+    let body_polygons = Polygons::from_triangles(&d.body.triangle_indices());
 
     let mut shown = vec![0, n / 2, n - 1];
     shown.dedup();
     let mut pictures: Vec<(String, Scene)> = Vec::new();
     let mut reports = Vec::with_capacity(n);
     let clock = Instant::now();
-    let mut last_correction: Option<Vec<Vec3>> = None;
-    let mut warm: Option<Vec<Vec3>> = None;
-    for (k, pose) in motion.poses.iter().enumerate() {
-        let mut frame = pose_frame_warm(d, pose, correct, warm.as_deref())?;
-        if start == CorrectionStart::Warm {
-            warm = frame.rest_correction.take();
-        }
-        frame.report.frame = k;
-        frame.report.time = k as f64 * motion.frame_time;
-        if correct.is_some() {
-            let correction: Vec<Vec3> = frame
-                .garment
-                .iter()
-                .zip(&frame.skinned)
-                .map(|(x, s)| x - s)
-                .collect();
-            frame.report.jitter = Some(match &last_correction {
-                Some(prev) => mean_change(prev, &correction),
-                None => 0.0,
-            });
-            last_correction = Some(correction);
-        }
-        let body_path = frames_dir.join(format!("body_{k:04}.obj"));
-        tx.write(&body_path, trimesh_fill(&body_path, &frame.body)?)?;
+    let options = AnimateOptions {
+        correct: correct.cloned(),
+        start,
+    };
+    visit_frames(d, motion, &options, None, |frame| {
+        let k = frame.report.frame;
+        tx.write(&frames_dir.join(format!("body_{k:04}.obj")), |w| {
+            encode_obj_polygons(w, &frame.body, &body_polygons)
+        })?;
         tx.write(&frames_dir.join(format!("garment_{k:04}.obj")), |w| {
             encode_obj_polygons(w, &frame.garment, polygons)
         })?;
         if shown.contains(&k) {
-            let garment = d.garment.mesh.with_positions(frame.garment.clone())?;
             let mut scene = Scene::new();
-            scene.add_mesh(&frame.body, [225, 222, 218]);
-            scene.add_mesh(&garment, [90, 140, 210]);
+            scene.add_mesh(&d.body.with_positions(frame.body)?, [225, 222, 218]);
+            scene.add_mesh(
+                &d.garment.mesh.with_positions(frame.garment)?,
+                [90, 140, 210],
+            );
             pictures.push((format!("frame {k} ({:.2} s)", frame.report.time), scene));
         }
         if let Some(p) = progress {
             p(&frame.report);
         }
         reports.push(frame.report);
-    }
+        Ok(())
+    })?;
     let seconds = clock.elapsed().as_secs_f64();
     let correction_start = correct.map(|_| start);
 

@@ -148,6 +148,12 @@ pub enum AnimError {
     /// An option out of its range.
     #[error("invalid option: {0}")]
     InvalidOption(String),
+    /// The caller's interrupt stopped an animation ([`crate::anim::animate_frames`]).
+    #[error("interrupted after {frames} frames")]
+    Interrupted {
+        /// Frames done before the stop.
+        frames: usize,
+    },
     /// A computation produced a NaN or infinite value (degenerate input).
     #[error("non-finite result: {0}")]
     NonFinite(String),

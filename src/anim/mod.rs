@@ -1,7 +1,8 @@
 //! Character animation: MakeHuman/MPFB rigs, skin weights, poses, linear blend and dual-quaternion
 //! skinning, BVH motion capture, retargeting onto a rig, skin-weight transfer to garments and
 //! glTF 2.0 binary export; garments dressed on a rigged body ([`Dressed`]), posed per frame with an
-//! optional collision correction ([`pose_frame`]) and animated into files ([`animate`]).
+//! optional collision correction ([`pose_frame`]) and animated in memory ([`animate_frames`]) or
+//! into files ([`animate`]).
 //!
 //! ## Conventions
 //! - Everything is in the **body frame**: decimetres, Y up, the character looking towards +Z, its
@@ -41,8 +42,8 @@ mod skinning;
 mod transfer;
 mod weights;
 
-pub use animation::{animate, animate_from, motion_for, parse_frame_range};
-pub use animation::{Animation, CorrectionStart};
+pub use animation::{animate, animate_frames, animate_from, motion_for, parse_frame_range};
+pub use animation::{AnimFrame, AnimateOptions, Animation, CorrectionStart, CORRECTION_ITERATIONS};
 pub use bvh::{Bvh, BvhJoint, Channel};
 pub use dressed::{load_rigged_body, pose_frame, pose_frame_warm, skin_frame, Dressed, PosedFrame};
 pub use error::{AnimError, BvhError, BvhErrorKind};

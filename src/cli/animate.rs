@@ -7,10 +7,9 @@ use std::str::FromStr;
 
 use super::ranges;
 use darts::anim::{
-    animate_from, animate_simulated, motion_for, parse_frame_range, Animation, Bvh,
-    CorrectionStart, Dressed, FrameReport, Penetration,
+    animate_from, animate_simulated, motion_for, parse_frame_range, AnimateOptions, Animation, Bvh,
+    CorrectionStart, Dressed, FrameReport, Penetration, CORRECTION_ITERATIONS,
 };
-use darts::fit::FitOptions;
 use darts::template::{Category, Template};
 
 /// `darts animate` options.
@@ -48,7 +47,7 @@ pub struct AnimateArgs {
     #[command(flatten)]
     pub sim: super::simulate::SimArgs,
     /// Iteration cap of each correction pass.
-    #[arg(long, default_value_t = 40, value_parser = ranges::iterations)]
+    #[arg(long, default_value_t = CORRECTION_ITERATIONS, value_parser = ranges::iterations)]
     pub correct_iters: usize,
     /// The body in the rig's rest pose (decimetres, Y up).
     #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
@@ -87,10 +86,6 @@ pub fn run(args: &AnimateArgs) -> darts::Result<Option<Animation>> {
         super::simulate::print_summary(category.name(), &result.report, &args.output);
         return Ok(None);
     }
-    let options = FitOptions {
-        max_iterations: args.correct_iters,
-        ..FitOptions::default()
-    };
     let bar = super::progress::bar(motion.poses.len(), super::progress::FRAMES)
         .with_prefix(d.garment.category.name());
     let tick = |r: &FrameReport| {
@@ -102,10 +97,15 @@ pub fn run(args: &AnimateArgs) -> darts::Result<Option<Animation>> {
     } else {
         CorrectionStart::Cold
     };
+    let options = if args.correct {
+        AnimateOptions::corrected(args.correct_iters, start)
+    } else {
+        AnimateOptions::default()
+    };
     let result = animate_from(
         &d,
         &motion,
-        args.correct.then_some(&options),
+        options.correct.as_ref(),
         start,
         &args.output,
         Some(&tick),
