@@ -307,7 +307,8 @@ impl Rig {
         let mut depth = vec![usize::MAX; bones.len()];
         for start in 0..bones.len() {
             let mut chain = vec![start];
-            while let Some(p) = parent_of[*chain.last().expect("chain starts non-empty")] {
+            let mut last = start;
+            while let Some(p) = parent_of[last] {
                 if depth[p] != usize::MAX {
                     break;
                 }
@@ -318,6 +319,7 @@ impl Rig {
                     )));
                 }
                 chain.push(p);
+                last = p;
             }
             for &b in chain.iter().rev() {
                 depth[b] = parent_of[b].map_or(0, |p| depth[p] + 1);

@@ -405,24 +405,24 @@ pub fn line_handles(
                 category: template.category.name().to_string(),
                 known: template.line_names().join(", "),
             })?;
-        if line.vertices.is_none() {
+        let Some(ids) = line.vertices.as_ref() else {
             return Err(FitError::Template(crate::template::TemplateError::Invalid(
                 format!("template line {:?} has no vertex ids", line.name),
             )));
-        }
-        pairs.push((line, target));
+        };
+        pairs.push((line, ids, target));
     }
     let mut motion = (nalgebra::Matrix3::identity(), Vec3::zeros());
     let mut out: Vec<(usize, Vec3)> = Vec::new();
     let extent = pairs
         .iter()
-        .flat_map(|(_, t)| t.points.iter())
+        .flat_map(|(_, _, t)| t.points.iter())
         .map(|p| p.norm())
         .fold(0.0, f64::max)
         .max(1e-300);
     for _round in 0..30 {
         let previous = std::mem::take(&mut out);
-        for (line, target) in &pairs {
+        for (line, ids, target) in &pairs {
             let moved = FeatureLine {
                 points: line
                     .points
@@ -432,7 +432,6 @@ pub fn line_handles(
                 ..(*line).clone()
             };
             let t = line_targets(&moved, target)?;
-            let ids = line.vertices.as_ref().expect("checked above");
             out.extend(ids.iter().map(|v| v.idx()).zip(t));
         }
         let rest: Vec<Vec3> = out

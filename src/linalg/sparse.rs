@@ -34,6 +34,10 @@ pub fn diagonal(values: &[f64]) -> SparseMatrix {
 /// Copies to a `nalgebra_sparse::CscMatrix`.
 ///
 /// Available with the `nalgebra-sparse` feature (on by default).
+///
+/// # Panics
+/// Never: a [`SparseMatrix`] is a valid CSC structure with sorted row indices, which
+/// nalgebra-sparse accepts as it is.
 #[cfg(feature = "nalgebra-sparse")]
 pub fn to_nalgebra(m: &SparseMatrix) -> nalgebra_sparse::CscMatrix<f64> {
     let (sym, val) = m.parts();
