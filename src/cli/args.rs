@@ -50,27 +50,31 @@ impl<D: StopDefaults> StopArgs<D> {
 impl<D: StopDefaults> clap::Args for StopArgs<D> {
     fn augment_args(cmd: clap::Command) -> clap::Command {
         let defaults = D::options();
-        cmd.arg(
-            clap::Arg::new("iters")
-                .long("iters")
-                .value_name("ITERS")
-                .value_parser(ranges::iterations)
-                .default_value(defaults.max_iterations.to_string())
-                .help(D::ITERS_HELP),
-        )
-        .arg(
-            clap::Arg::new("tol")
-                .long("tol")
-                .value_name("TOL")
-                .value_parser(ranges::non_negative)
-                .default_value(defaults.tolerance.to_string())
-                .help(D::TOL_HELP),
-        )
+        let iters = defaults.max_iterations.to_string();
+        cmd.arg(option("iters", "ITERS", D::ITERS_HELP, iters).value_parser(ranges::iterations))
+            .arg(
+                option("tol", "TOL", D::TOL_HELP, defaults.tolerance.to_string())
+                    .value_parser(ranges::non_negative),
+            )
     }
 
     fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
         Self::augment_args(cmd)
     }
+}
+
+/// The option `--<id> <VALUE_NAME>` with `help` and `default` (what the derive makes of a field).
+fn option(
+    id: &'static str,
+    value_name: &'static str,
+    help: &'static str,
+    default: String,
+) -> clap::Arg {
+    clap::Arg::new(id)
+        .long(id)
+        .value_name(value_name)
+        .default_value(default)
+        .help(help)
 }
 
 impl<D> clap::FromArgMatches for StopArgs<D> {
