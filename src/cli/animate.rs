@@ -7,12 +7,10 @@ use std::str::FromStr;
 
 use super::ranges;
 use darts::anim::{
-    animate_from, animate_simulated, motion_for, parse_frame_range, Animation, Bvh,
-    CorrectionStart, Dressed, FrameReport, Penetration,
+    animate_from, animate_simulated, motion_for, parse_frame_range, AnimateOptions, Animation, Bvh,
+    CorrectionStart, Dressed, FrameReport, Penetration, CORRECTION_ITERATIONS,
 };
-use darts::fit::FitOptions;
 use darts::template::{Category, Template};
-use indicatif::{ProgressBar, ProgressStyle};
 
 /// `darts animate` options.
 #[derive(clap::Args, Debug, Clone)]
@@ -49,7 +47,7 @@ pub struct AnimateArgs {
     #[command(flatten)]
     pub sim: super::simulate::SimArgs,
     /// Iteration cap of each correction pass.
-    #[arg(long, default_value_t = 40, value_parser = ranges::iterations)]
+    #[arg(long, default_value_t = CORRECTION_ITERATIONS, value_parser = ranges::iterations)]
     pub correct_iters: usize,
     /// The body in the rig's rest pose (decimetres, Y up).
     #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
@@ -88,17 +86,8 @@ pub fn run(args: &AnimateArgs) -> darts::Result<Option<Animation>> {
         super::simulate::print_summary(category.name(), &result.report, &args.output);
         return Ok(None);
     }
-    let options = FitOptions {
-        max_iterations: args.correct_iters,
-        ..FitOptions::default()
-    };
-    let bar = ProgressBar::new(motion.poses.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{prefix:>20} [{bar:30}] {pos}/{len} frames  {msg}")
-            .expect("the progress template is valid")
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(d.garment.category.name());
+    let bar = super::progress::bar(motion.poses.len(), super::progress::FRAMES)
+        .with_prefix(d.garment.category.name());
     let tick = |r: &FrameReport| {
         bar.set_message(format!("max depth {:.3} dm", r.before.max));
         bar.inc(1);
@@ -108,10 +97,15 @@ pub fn run(args: &AnimateArgs) -> darts::Result<Option<Animation>> {
     } else {
         CorrectionStart::Cold
     };
+    let options = if args.correct {
+        AnimateOptions::corrected(args.correct_iters, start)
+    } else {
+        AnimateOptions::default()
+    };
     let result = animate_from(
         &d,
         &motion,
-        args.correct.then_some(&options),
+        options.correct.as_ref(),
         start,
         &args.output,
         Some(&tick),

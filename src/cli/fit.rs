@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
+use super::args::{StopArgs, StopDefaults};
 use super::ranges;
 use darts::fit::scanner::ScanOptions;
 use darts::fit::{
@@ -15,20 +16,7 @@ use darts::io::atomic::Transaction;
 use darts::io::FileError;
 use darts::render::encode_png;
 use darts::template::Category;
-use indicatif::{ProgressBar, ProgressStyle};
-
-/// The solver on the command line.
-/// When a fit stops (`darts fit` and `darts eval-fit`).
-#[derive(clap::Args, Clone, Debug)]
-pub struct StopArgs {
-    /// Iteration cap (per fit).
-    #[arg(long, default_value_t = FitOptions::default().max_iterations, value_parser = ranges::iterations)]
-    pub iters: usize,
-    /// Stop when the energy decreased by less than this, relatively, over the last
-    /// `FitOptions::window` iterations (0: run all iterations).
-    #[arg(long, default_value_t = FitOptions::default().tolerance, value_parser = ranges::non_negative)]
-    pub tol: f64,
-}
+use indicatif::ProgressBar;
 
 /// `darts fit` options.
 #[derive(clap::Args, Debug, Clone)]
@@ -66,7 +54,7 @@ pub struct FitArgs {
     #[arg(long, default_value = "local-global", value_parser = super::names::named::<SolverKind>())]
     pub solver: SolverKind,
     #[command(flatten)]
-    pub stop: StopArgs,
+    pub stop: StopArgs<FitStop>,
     /// Anderson window for local/global (0: off); L-BFGS history for lbfgs.
     #[arg(long, default_value_t = 5, value_parser = ranges::history_or_off)]
     pub anderson: usize,
@@ -119,15 +107,22 @@ impl FitArgs {
     }
 }
 
+/// When the fits of `darts fit` and `darts eval-fit` stop: by default as [`FitOptions::default`].
+#[derive(Clone, Debug)]
+pub struct FitStop;
+
+impl StopDefaults for FitStop {
+    fn options() -> FitOptions {
+        FitOptions::default()
+    }
+    const ITERS_HELP: &'static str = "Iteration cap (per fit)";
+    const TOL_HELP: &'static str = "Stop when the energy decreased by less than this, relatively, \
+        over the last `FitOptions::window` iterations (0: run all iterations)";
+}
+
 /// A progress bar over `len` fit evaluations, `E = energy` as message.
 fn fit_bar(len: usize) -> ProgressBar {
-    let bar = ProgressBar::new(len as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{prefix:>20} [{bar:30}] {pos}/{len} evaluations  E = {msg}")
-            .expect("the progress template is valid")
-            .progress_chars("=> "),
-    );
-    bar
+    super::progress::bar(len, super::progress::EVALUATIONS)
 }
 
 /// Shows iteration `k` with energy `e` on `bar`.
@@ -222,7 +217,7 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = FitOptions::default().fit_radius, value_parser = ranges::non_negative)]
     pub fit_radius: f64,
     #[command(flatten)]
-    pub stop: StopArgs,
+    pub stop: StopArgs<FitStop>,
     /// Anderson window (0: plain local/global).
     #[arg(long, default_value_t = 5, value_parser = ranges::history_or_off)]
     pub anderson: usize,
@@ -300,7 +295,8 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
     // eval.json, eval.png and the meshes appear together at the end, or none does.
     let mut tx = Transaction::new();
     tx.create_dir_all(&args.output)?;
-    let bar = ProgressBar::new(Category::ALL.len() as u64);
+    let bar = super::progress::bar(Category::ALL.len(), super::progress::CATEGORIES)
+        .with_prefix("eval-fit");
     let progress = |k: usize, category: Category| {
         bar.set_position(k as u64);
         bar.set_message(category.name());

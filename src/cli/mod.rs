@@ -1,11 +1,13 @@
 //! Sub-commands of the `darts` tool.
 
 mod animate;
+mod args;
 mod deform;
 mod fit;
 mod info;
 mod laplacian;
 mod names;
+mod progress;
 mod ranges;
 #[cfg(feature = "nets")]
 mod reconstruct;
