@@ -173,6 +173,7 @@
 pub mod anim;
 pub mod arap;
 pub mod camera;
+pub mod demo;
 pub mod error;
 pub mod fit;
 pub mod interrupt;

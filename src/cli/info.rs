@@ -10,16 +10,27 @@ use darts::io::MeshReport;
 /// Prints the report; an error (non-zero exit) when the mesh has problems, after printing them.
 pub fn run(path: &Path, as_json: bool) -> darts::Result<()> {
     let mesh_report = MeshReport::of_file(path)?;
-    let problems = mesh_report.problems.len();
-    let report = serde_json::to_value(mesh_report).unwrap_or_default();
     if as_json {
+        let problems = mesh_report.problems.len();
+        let report = serde_json::to_value(mesh_report).unwrap_or_default();
         println!(
             "{}",
             serde_json::to_string_pretty(&report).unwrap_or_default()
         );
-    } else {
-        print_text(&report);
+        return refuse_problems(path, problems);
     }
+    print_report(&mesh_report)
+}
+
+/// Prints `mesh_report` as text; an error when it lists problems.
+pub fn print_report(mesh_report: &MeshReport) -> darts::Result<()> {
+    let report = serde_json::to_value(mesh_report).unwrap_or_default();
+    print_text(&report);
+    refuse_problems(Path::new(&mesh_report.file), mesh_report.problems.len())
+}
+
+/// An error naming the mesh `path` when its report lists `problems` (> 0).
+fn refuse_problems(path: &Path, problems: usize) -> darts::Result<()> {
     if problems > 0 {
         return Err(darts::io::FileError::Invalid {
             path: path.to_path_buf(),

@@ -2,9 +2,10 @@
 
 use std::path::Path;
 
+use darts::demo::stage_laplacian;
 use darts::io::atomic::{check_outputs, Transaction};
-use darts::io::{self, mtx::encode_matrix_market, ply};
-use darts::mesh::{cotan_laplacian, mass_matrix, MassKind};
+use darts::io::{self, ply};
+use darts::mesh::MassKind;
 
 /// Writes L to `output` and, with `mass`, M to `mass`: both files or neither.
 pub fn run(mesh: &Path, output: &Path, mass: Option<&Path>, kind: MassKind) -> darts::Result<()> {
@@ -17,8 +18,8 @@ pub fn run(mesh: &Path, output: &Path, mass: Option<&Path>, kind: MassKind) -> d
     Ok(())
 }
 
-/// Stages in `tx` what [`run`] writes, and prints it.
-pub fn stage(
+/// Stages in `tx` what [`run`] writes ([`darts::demo::stage_laplacian`]), and prints it.
+fn stage(
     tx: &mut Transaction,
     mesh: &Path,
     output: &Path,
@@ -26,18 +27,13 @@ pub fn stage(
     kind: MassKind,
 ) -> darts::Result<()> {
     let m = io::read_trimesh(mesh)?;
-    let l = cotan_laplacian(&m);
-    let mass_matrix = mass.map(|_| mass_matrix(&m, kind));
-    tx.write(output, |w| encode_matrix_market(w, &l))?;
-    if let (Some(path), Some(mm)) = (mass, &mass_matrix) {
-        tx.write(path, |w| encode_matrix_market(w, mm))?;
-    }
+    let staged = stage_laplacian(tx, &m, output, mass.map(|p| (p, kind)))?;
     println!(
         "wrote {} ({}x{}, {} entries)",
         output.display(),
-        l.nrows(),
-        l.ncols(),
-        l.compute_nnz()
+        staged.size,
+        staged.size,
+        staged.entries
     );
     if let Some(path) = mass {
         println!("wrote {} ({kind:?} mass matrix)", path.display());
