@@ -50,31 +50,21 @@ __version__ = _darts.__version__
 
 PathLike = Union[str, os.PathLike]
 
-#: The nine garment categories, by their file names.
-CATEGORIES = (
-    "long-sleeve-upper",
-    "short-sleeve-upper",
-    "no-sleeve-upper",
-    "long-pants",
-    "short-pants",
-    "skirt",
-    "long-sleeve-dress",
-    "short-sleeve-dress",
-    "no-sleeve-dress",
-)
+#: The nine garment categories, by their file names, in the paper's order (the library's table).
+CATEGORIES = tuple(_darts.categories())
 
 
 def data_dir() -> Path:
     """The folder of the bundled data (templates, body, rig, motion clip).
 
-    ``$DARTS_DATA`` when set, else the copy installed with the package.
+    ``$DARTS_DATA`` when it holds the bundled body, else the copy installed with the package
+    (the library's lookup, as the command-line tool's).
 
     Returns
     -------
     pathlib.Path
     """
-    env = os.environ.get("DARTS_DATA")
-    return Path(env) if env else Path(__file__).resolve().parent / "data"
+    return Path(_darts.data_dir(os.fspath(Path(__file__).resolve().parent / "data")))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -121,7 +111,7 @@ def _member_name(x: Any, names: Dict[int, str], unsupported: Dict[int, str], wha
     """darts' name for a member of one of libigl's enums (or its value, or a name string)."""
     v = _enum_value(x)
     if isinstance(v, str):
-        return v.lower().replace("-", "_")
+        return v.lower()
     if v in unsupported:
         raise ValueError(unsupported[v])
     if v not in names:
@@ -150,13 +140,13 @@ def _mass_name(kind: Any) -> str:
     )
 
 
-def _acceleration(acceleration: Any) -> Tuple[str, int]:
-    """``None``, ``"anderson"``, ``"lbfgs"`` or ``(name, history)``."""
+def _acceleration(acceleration: Any) -> Tuple[str, Optional[int]]:
+    """``None``, ``"anderson"``, ``"lbfgs"`` or ``(name, history)``; a name alone has the
+    library's default history (Anderson 5, L-BFGS 3)."""
     if acceleration is None:
-        return "none", 1
+        return "none", None
     if isinstance(acceleration, str):
-        name = acceleration.lower()
-        return name, {"anderson": 5, "lbfgs": 3}.get(name, 1)
+        return acceleration.lower(), None
     try:
         name, history = acceleration
     except (TypeError, ValueError):
@@ -166,6 +156,13 @@ def _acceleration(acceleration: Any) -> Tuple[str, int]:
     if not isinstance(history, (int, np.integer)) or isinstance(history, bool):
         raise ValueError(f"acceleration history {history!r} must be an integer")
     return str(name).lower(), int(history)
+
+
+def _solve_options(max_iter: Any, tol: Any, acceleration: Any) -> Tuple[int, float, str, Optional[int]]:
+    """The options of a solve as the native module takes them (``max_iter`` checked)."""
+    if not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
+        raise ValueError(f"max_iter {max_iter!r} must be an integer >= 0")
+    return (int(max_iter), float(tol)) + _acceleration(acceleration)
 
 
 def _csc(parts: Tuple[np.ndarray, np.ndarray, np.ndarray, int]) -> scipy.sparse.csc_matrix:
@@ -361,10 +358,7 @@ class ARAP:
         KeyboardInterrupt
             Ctrl-C during the solve.
         """
-        if not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
-            raise ValueError(f"max_iter {max_iter!r} must be an integer >= 0")
-        name, history = _acceleration(acceleration)
-        U, self.report = self._solver.solve(bc, initial_guess, int(max_iter), float(tol), name, history)
+        U, self.report = self._solver.solve(bc, initial_guess, _solve_options(max_iter, tol, acceleration))
         return U
 
     def set_soft_targets(self, targets: np.ndarray) -> None:
@@ -414,7 +408,9 @@ def arap(
     -------
     U : (n, 3) float64 array
     """
-    return ARAP(V, F, 3, b, energy).solve(bc, initial_guess, max_iter, tol, acceleration)
+    options = _solve_options(max_iter, tol, acceleration)
+    U, _ = _darts.arap(V, F, b, bc, _energy_name(energy), initial_guess, options)
+    return U
 
 
 class ARAPData:
@@ -752,8 +748,8 @@ class Simulation:
     report: Dict[str, Any]
 
 
-#: The cloth material presets of :func:`simulate`.
-MATERIALS = ("cotton", "silk", "denim", "jersey")
+#: The cloth material presets of :func:`simulate` (the library's table).
+MATERIALS = tuple(_darts.materials())
 
 
 def simulate(

@@ -1,5 +1,6 @@
 """Type stubs of the native module (the public API is `darts`, which wraps it)."""
 
+from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -8,6 +9,8 @@ import numpy.typing as npt
 __version__: str
 FIT_OPTIONS: List[str]
 
+#: ``(max_iter, tol, acceleration name, history)``; a history of None is the acceleration's default.
+SolveArgs = Tuple[int, float, str, Optional[int]]
 CscParts = Tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64], int]
 
 def read_triangle_mesh(filename: str) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]: ...
@@ -15,6 +18,22 @@ def write_triangle_mesh(filename: str, v: npt.ArrayLike, f: npt.ArrayLike) -> No
 def cotmatrix(v: npt.ArrayLike, f: npt.ArrayLike) -> CscParts: ...
 def massmatrix(v: npt.ArrayLike, f: npt.ArrayLike, kind: str) -> CscParts: ...
 def rust_seconds(op: str, v: npt.ArrayLike, f: npt.ArrayLike, repeats: int) -> float: ...
+def categories() -> List[str]: ...
+def materials() -> List[str]: ...
+def energies() -> List[str]: ...
+def mass_kinds() -> List[str]: ...
+def accelerations() -> List[str]: ...
+def solvers() -> List[str]: ...
+def data_dir(installed: str) -> Path: ...
+def arap(
+    v: npt.ArrayLike,
+    f: npt.ArrayLike,
+    b: npt.ArrayLike,
+    bc: npt.ArrayLike,
+    energy_name: str,
+    initial_guess: Optional[npt.ArrayLike],
+    solve: SolveArgs,
+) -> Tuple[npt.NDArray[np.float64], Dict[str, Any]]: ...
 def fit(
     template: Template,
     targets: Dict[str, npt.ArrayLike],
@@ -43,10 +62,7 @@ class Arap:
         self,
         bc: npt.ArrayLike,
         initial_guess: Optional[npt.ArrayLike],
-        max_iter: int,
-        tol: float,
-        acceleration_name: str,
-        history: int,
+        solve: SolveArgs,
     ) -> Tuple[npt.NDArray[np.float64], Dict[str, Any]]: ...
     def set_soft_targets(self, targets: npt.ArrayLike) -> None: ...
     def set_soft_weights(self, weights: npt.ArrayLike) -> None: ...

@@ -1,7 +1,9 @@
 //! The prefactored ARAP solver as a Python class: set up once (factorization without the GIL),
 //! solve many times, each solve interruptible with Ctrl-C.
 
-use darts::arap::{Acceleration, Arap, ArapEnergy, SolveOptions, SolveReport};
+use darts::arap::{
+    deform_from, Acceleration, AccelerationKind, Arap, ArapOptions, SolveOptions, SolveReport,
+};
 use darts::math::Vec3;
 use darts::mesh::VertexId;
 use numpy::{PyArray1, PyArray2};
@@ -12,33 +14,103 @@ use pyo3::types::PyDict;
 use crate::arrays::{ids_to_numpy, points, points_to_numpy, values, vertex_ids};
 use crate::errors::IntoPy;
 use crate::mesh::trimesh;
+use crate::names::parse;
 use crate::signals::Signals;
 
-/// An energy by name: "spokes" or "spokes_and_rims".
-pub fn energy(name: &str) -> PyResult<ArapEnergy> {
-    match name {
-        "spokes" => Ok(ArapEnergy::Spokes),
-        "spokes_and_rims" => Ok(ArapEnergy::SpokesAndRims),
-        other => Err(PyValueError::new_err(format!(
-            "ARAP energy {other:?}: darts has \"spokes_and_rims\" (libigl's default for triangle meshes) and \"spokes\""
-        ))),
+/// An acceleration by name ("none", "anderson", "lbfgs") with its history length (the kind's
+/// default when `None`).
+fn acceleration(name: &str, history: Option<usize>) -> PyResult<Acceleration> {
+    let kind: AccelerationKind = parse(name)?;
+    let a = kind.with_history(history.unwrap_or(kind.default_history()));
+    a.check().map_err(PyValueError::new_err)?;
+    Ok(a)
+}
+
+/// The options of a solve as the Python layer passes them: `(max_iter, tol, acceleration name,
+/// history)`, the history `None` for the acceleration's default.
+#[derive(FromPyObject)]
+pub struct SolveArgs(usize, f64, String, Option<usize>);
+
+impl SolveArgs {
+    /// The options, checked.
+    fn options(&self) -> PyResult<SolveOptions> {
+        let SolveArgs(max_iterations, tol, ref name, history) = *self;
+        if !(tol.is_finite() && tol >= 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "tol {tol} must be finite and >= 0"
+            )));
+        }
+        Ok(SolveOptions {
+            max_iterations,
+            tolerance: tol,
+            acceleration: acceleration(name, history)?,
+        })
     }
 }
 
-/// An acceleration by name ("none", "anderson", "lbfgs") with its history length.
-pub fn acceleration(name: &str, history: usize) -> PyResult<Acceleration> {
-    let a = match name {
-        "none" => Acceleration::None,
-        "anderson" => Acceleration::Anderson { window: history },
-        "lbfgs" => Acceleration::Lbfgs { memory: history },
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "acceleration {other:?}: use None, \"anderson\" or \"lbfgs\""
-            )))
+/// The checked inputs of a solve: one target per handle (`n_handles`), the start (`rest` when
+/// `initial_guess` is None), the options.
+fn solve_inputs(
+    bc: &Bound<'_, PyAny>,
+    n_handles: usize,
+    initial_guess: Option<&Bound<'_, PyAny>>,
+    rest: &[Vec3],
+    args: &SolveArgs,
+) -> PyResult<(Vec<Vec3>, Vec<Vec3>, SolveOptions)> {
+    let targets = points("bc", bc)?;
+    if targets.len() != n_handles {
+        return Err(PyValueError::new_err(format!(
+            "bc has {} rows for {n_handles} handles",
+            targets.len()
+        )));
+    }
+    let start = match initial_guess {
+        Some(u) => {
+            let x = points("initial_guess", u)?;
+            if x.len() != rest.len() {
+                return Err(PyValueError::new_err(format!(
+                    "initial_guess has {} rows for {} vertices",
+                    x.len(),
+                    rest.len()
+                )));
+            }
+            x
         }
+        None => rest.to_vec(),
     };
-    a.check().map_err(PyValueError::new_err)?;
-    Ok(a)
+    Ok((targets, start, args.options()?))
+}
+
+/// ARAP in one call ([`deform_from`]): sets up with handles `b`, solves from `initial_guess`
+/// (the rest positions when None) with handle `k` at `bc[k]`; returns `(U, report)`.
+#[pyfunction]
+#[pyo3(signature = (v, f, b, bc, energy_name, initial_guess, solve))]
+#[allow(clippy::too_many_arguments)] // libigl's arap arguments, each distinct
+pub fn arap<'py>(
+    py: Python<'py>,
+    v: &Bound<'py, PyAny>,
+    f: &Bound<'py, PyAny>,
+    b: &Bound<'py, PyAny>,
+    bc: &Bound<'py, PyAny>,
+    energy_name: &str,
+    initial_guess: Option<&Bound<'py, PyAny>>,
+    solve: SolveArgs,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyDict>)> {
+    let energy = parse(energy_name)?;
+    let mesh = trimesh(py, v, f)?;
+    let handles = vertex_ids("b", b, mesh.n_vertices())?;
+    let rest = mesh.positions.as_slice();
+    let (targets, start, solve) = solve_inputs(bc, handles.len(), initial_guess, rest, &solve)?;
+    let options = ArapOptions { energy, solve };
+    let signals = Signals::new();
+    let interrupt = signals.interrupt();
+    let result =
+        py.detach(|| deform_from(&mesh, &handles, &targets, start, &options, Some(interrupt)));
+    let d = signals.finish(result.py_err(py))?;
+    Ok((
+        points_to_numpy(py, d.positions),
+        report_dict(py, &d.report)?,
+    ))
 }
 
 /// A solve's report as a dict: iterations, converged, energies (one per iteration, the start
@@ -81,7 +153,7 @@ impl PyArap {
         soft: Option<&Bound<'_, PyAny>>,
         soft_weights: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let kind = energy(energy_name)?;
+        let kind = parse(energy_name)?;
         let mesh = trimesh(py, v, f)?;
         let n = mesh.n_vertices();
         let handles = vertex_ids("b", b, n)?;
@@ -106,50 +178,17 @@ impl PyArap {
 
     /// Deforms from `initial_guess` (the rest positions when None) with handle `k` at `bc[k]`;
     /// returns `(U, report)`.
-    #[pyo3(signature = (bc, initial_guess, max_iter, tol, acceleration_name, history))]
-    #[allow(clippy::too_many_arguments)] // the solve's options, each distinct
+    #[pyo3(signature = (bc, initial_guess, solve))]
     fn solve<'py>(
         &mut self,
         py: Python<'py>,
         bc: &Bound<'py, PyAny>,
         initial_guess: Option<&Bound<'py, PyAny>>,
-        max_iter: usize,
-        tol: f64,
-        acceleration_name: &str,
-        history: usize,
+        solve: SolveArgs,
     ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyDict>)> {
-        let targets = points("bc", bc)?;
-        let nb = self.arap.handles().len();
-        if targets.len() != nb {
-            return Err(PyValueError::new_err(format!(
-                "bc has {} rows for {nb} handles",
-                targets.len()
-            )));
-        }
-        let mut x = match initial_guess {
-            Some(u) => {
-                let x = points("initial_guess", u)?;
-                if x.len() != self.rest.len() {
-                    return Err(PyValueError::new_err(format!(
-                        "initial_guess has {} rows for {} vertices",
-                        x.len(),
-                        self.rest.len()
-                    )));
-                }
-                x
-            }
-            None => self.rest.clone(),
-        };
-        if !(tol.is_finite() && tol >= 0.0) {
-            return Err(PyValueError::new_err(format!(
-                "tol {tol} must be finite and >= 0"
-            )));
-        }
-        let options = SolveOptions {
-            max_iterations: max_iter,
-            tolerance: tol,
-            acceleration: acceleration(acceleration_name, history)?,
-        };
+        let n_handles = self.arap.handles().len();
+        let (targets, mut x, options) =
+            solve_inputs(bc, n_handles, initial_guess, &self.rest, &solve)?;
         let signals = Signals::new();
         self.arap.set_interrupt(Some(signals.interrupt()));
         let arap = &mut self.arap;

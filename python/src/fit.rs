@@ -4,33 +4,21 @@
 use std::path::{Path, PathBuf};
 
 use darts::fit::files::{check_prior_frame, MAX_PRIOR_GAP, MAX_SCAN_GAP};
-use darts::fit::{fit as fit_template, FitInputs, FitOptions, HandleMode, SilhouetteTerm, Solver};
+use darts::fit::{fit as fit_template, FitInputs, FitOptions, FitSettings, SilhouetteTerm};
 use darts::lines::FeatureLine;
 use darts::mesh::geometry::bounding_box;
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
-use crate::arap::energy;
 use crate::arrays::points;
 use crate::errors::IntoPy;
+use crate::names::parse;
 use crate::signals::Signals;
 use crate::template::{PySurface, PyTemplate};
 
-/// The option names `fit` accepts (those of `darts fit`, with underscores, and a few more).
-pub const OPTION_NAMES: [&str; 20] = [
-    "iters",
-    "tol",
-    "solver",
-    "anderson",
-    "handle_weight",
-    "fit_weight",
-    "scan_weight",
-    "rigid",
-    "penetration_weight",
-    "clearance",
-    "fit_radius",
-    "silhouette_weight",
+/// The options `fit` accepts besides those of `darts fit` ([`FitSettings::NAMES`]).
+const MORE_OPTIONS: [&str; 8] = [
     "energy",
     "stretch",
     "scan_radius",
@@ -41,37 +29,32 @@ pub const OPTION_NAMES: [&str; 20] = [
     "requery",
 ];
 
-/// [`FitOptions`] from keyword options (CLI names; unknown names are a `TypeError`).
+/// The option names `fit` accepts: those of `darts fit`, with underscores, then a few more.
+pub fn option_names() -> Vec<&'static str> {
+    FitSettings::NAMES.into_iter().chain(MORE_OPTIONS).collect()
+}
+
+/// [`FitOptions`] from keyword options (CLI names, built as the command line builds them:
+/// [`FitSettings::apply`]; unknown names are a `TypeError`).
 pub fn fit_options(options: Option<&Bound<'_, PyDict>>) -> PyResult<FitOptions> {
+    let mut s = FitSettings::default();
     let mut o = FitOptions::default();
-    let Some(options) = options else {
-        return Ok(o);
-    };
-    let mut solver = "local-global".to_string();
-    let mut anderson = 5usize;
-    for (key, value) in options.iter() {
+    for (key, value) in options.into_iter().flat_map(|d| d.iter()) {
         let key: String = key.extract()?;
         match key.as_str() {
-            "iters" => o.max_iterations = value.extract()?,
-            "tol" => o.tolerance = value.extract()?,
-            "solver" => solver = value.extract()?,
-            "anderson" => anderson = value.extract()?,
-            "handle_weight" => {
-                let w: Option<f64> = value.extract()?;
-                o.handles = w.map_or(HandleMode::Hard, HandleMode::Soft);
-            }
-            "fit_weight" => o.fit_weight = value.extract()?,
-            "scan_weight" => o.scan_weight = value.extract()?,
-            "rigid" => {
-                if value.extract::<bool>()? {
-                    o.stretch = None;
-                }
-            }
-            "penetration_weight" => o.penetration_weight = value.extract()?,
-            "clearance" => o.clearance = value.extract()?,
-            "fit_radius" => o.fit_radius = value.extract()?,
-            "silhouette_weight" => o.silhouette_weight = value.extract()?,
-            "energy" => o.energy = energy(&value.extract::<String>()?)?,
+            "iters" => s.iters = value.extract()?,
+            "tol" => s.tol = value.extract()?,
+            "solver" => s.solver = parse(&value.extract::<String>()?)?,
+            "anderson" => s.anderson = value.extract()?,
+            "handle_weight" => s.handle_weight = value.extract()?,
+            "fit_weight" => s.fit_weight = value.extract()?,
+            "scan_weight" => s.scan_weight = value.extract()?,
+            "rigid" => s.rigid = value.extract()?,
+            "penetration_weight" => s.penetration_weight = value.extract()?,
+            "clearance" => s.clearance = value.extract()?,
+            "fit_radius" => s.fit_radius = value.extract()?,
+            "silhouette_weight" => s.silhouette_weight = value.extract()?,
+            "energy" => o.energy = parse(&value.extract::<String>()?)?,
             "stretch" => o.stretch = value.extract()?,
             "scan_radius" => o.scan_radius = value.extract()?,
             "scan_normal_cosine" => o.scan_normal_cosine = value.extract()?,
@@ -82,23 +65,12 @@ pub fn fit_options(options: Option<&Bound<'_, PyDict>>) -> PyResult<FitOptions> 
             other => {
                 return Err(PyTypeError::new_err(format!(
                     "fit() got an unknown option {other:?}; the options are {}",
-                    OPTION_NAMES.join(", ")
+                    option_names().join(", ")
                 )))
             }
         }
     }
-    o.solver = match solver.as_str() {
-        "local-global" | "local_global" => Solver::local_global(anderson),
-        "lbfgs" => Solver::Lbfgs {
-            memory: anderson.max(1),
-        },
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "solver {other:?}: use \"local-global\" or \"lbfgs\""
-            )))
-        }
-    };
-    Ok(o)
+    Ok(s.apply(o))
 }
 
 /// Target lines from a dict `{name: (k, 3) array}` or a list of `(name, points)` pairs.

@@ -27,11 +27,19 @@ fn _darts(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit::fit, m)?)?;
     m.add_function(wrap_pyfunction!(fit::read_target_lines, m)?)?;
     m.add_function(wrap_pyfunction!(fit::synthetic_case, m)?)?;
+    m.add_function(wrap_pyfunction!(arap::arap, m)?)?;
+    m.add_function(wrap_pyfunction!(names::categories, m)?)?;
+    m.add_function(wrap_pyfunction!(names::materials, m)?)?;
+    m.add_function(wrap_pyfunction!(names::energies, m)?)?;
+    m.add_function(wrap_pyfunction!(names::mass_kinds, m)?)?;
+    m.add_function(wrap_pyfunction!(names::accelerations, m)?)?;
+    m.add_function(wrap_pyfunction!(names::solvers, m)?)?;
+    m.add_function(wrap_pyfunction!(names::data_dir, m)?)?;
     m.add_class::<arap::PyArap>()?;
     m.add_class::<template::PyTemplate>()?;
     m.add_class::<template::PySurface>()?;
     m.add_class::<anim::PyDressed>()?;
-    m.add("FIT_OPTIONS", fit::OPTION_NAMES.to_vec())?;
+    m.add("FIT_OPTIONS", fit::option_names())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -118,15 +118,7 @@ pub fn massmatrix<'py>(
     f: &Bound<'py, PyAny>,
     kind: &str,
 ) -> PyResult<CscParts<'py>> {
-    let kind = match kind {
-        "voronoi" => MassKind::Voronoi,
-        "barycentric" => MassKind::Barycentric,
-        other => {
-            return Err(PyValueError::new_err(format!(
-            "mass matrix type {other:?}: darts has \"voronoi\" (the default) and \"barycentric\""
-        )))
-        }
-    };
+    let kind: MassKind = crate::names::parse(kind)?;
     let mesh = trimesh(py, v, f)?;
     let m = py.detach(|| mass_matrix(&mesh, kind));
     csc_parts(py, m)

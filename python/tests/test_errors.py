@@ -61,7 +61,7 @@ def test_bad_handles_and_targets(cactus):
         a.solve(np.array([[0.0, 0, 0], [0, 0, np.inf]]))
     with pytest.raises(ValueError, match="max_iter"):
         a.solve(V[:2], max_iter=-1)
-    with pytest.raises(ValueError, match='acceleration "newton": use None'""):
+    with pytest.raises(ValueError, match=r'unknown acceleration "newton" \(expected one of none, anderson, lbfgs\)'):
         a.solve(V[:2], acceleration="newton")
     with pytest.raises(ValueError, match="Anderson window 0 is out of range"):
         a.solve(V[:2], acceleration=("anderson", 0))
