@@ -166,55 +166,57 @@ pub fn arap_demo(tx: &mut Transaction, root: &Path, dir: &Path) -> crate::Result
     let body = io::read_trimesh(&body_path)?;
     let (l_path, m_path) = (dir.join("body_L.mtx"), dir.join("body_M.mtx"));
     let laplacian = stage_laplacian(tx, &body, &l_path, Some((&m_path, MassKind::Voronoi)))?;
-    let mut deformations = Vec::new();
-
     let cactus_path = root.join("data/cgal_arap/cactus.off");
     let cactus = io::read_mesh(&cactus_path, crate::mesh::BuildOptions::default())?.mesh;
-    let (handles, targets) = read_handles(
+    let cactus_handles = read_handles(
         &root.join("data/cgal_arap/cactus.sel"),
         cactus.positions.as_slice(),
     )?;
-    let options = SolveOptions {
-        max_iterations: 200,
-        tolerance: 1e-6,
-        acceleration: Acceleration::Anderson { window: 5 },
-    };
-    let (out, png) = (dir.join("cactus_deformed.obj"), dir.join("cactus.png"));
-    let d = stage_deformation(
-        tx,
-        &cactus,
-        &handles,
-        &targets,
-        ArapEnergy::SpokesAndRims,
-        &options,
-        &out,
-        Some(&png),
-    )?;
-    deformations.push((cactus_path, out, png, d));
-
     let moved = raised_hands(&body);
     tx.write_bytes(
         &dir.join("body_handles.txt"),
         encode_handles("index x y z: feet fixed, hands raised (decimetres)", &moved).as_bytes(),
     )?;
-    let (handles, targets): (Vec<_>, Vec<_>) = moved.into_iter().unzip();
-    let options = SolveOptions {
-        max_iterations: 300,
-        tolerance: 1e-7,
-        acceleration: Acceleration::Lbfgs { memory: 3 },
-    };
-    let (out, png) = (dir.join("body_deformed.obj"), dir.join("body.png"));
-    let d = stage_deformation(
-        tx,
-        &body,
-        &handles,
-        &targets,
-        ArapEnergy::SpokesAndRims,
-        &options,
-        &out,
-        Some(&png),
-    )?;
-    deformations.push((body_path, out, png, d));
+    let body_handles: (Vec<_>, Vec<_>) = moved.into_iter().unzip();
+    let runs = [
+        (
+            cactus_path,
+            &cactus,
+            cactus_handles,
+            "cactus",
+            Acceleration::Anderson { window: 5 },
+            (200, 1e-6),
+        ),
+        (
+            body_path,
+            &body,
+            body_handles,
+            "body",
+            Acceleration::Lbfgs { memory: 3 },
+            (300, 1e-7),
+        ),
+    ];
+    let mut deformations = Vec::new();
+    for (input, mesh, (handles, targets), name, acceleration, (max_iterations, tolerance)) in runs {
+        let options = SolveOptions {
+            max_iterations,
+            tolerance,
+            acceleration,
+        };
+        let out = dir.join(format!("{name}_deformed.obj"));
+        let png = dir.join(format!("{name}.png"));
+        let d = stage_deformation(
+            tx,
+            mesh,
+            &handles,
+            &targets,
+            ArapEnergy::SpokesAndRims,
+            &options,
+            &out,
+            Some(&png),
+        )?;
+        deformations.push((input, out, png, d));
+    }
     Ok(ArapDemo {
         body: body_report,
         laplacian: (l_path, m_path, laplacian),
