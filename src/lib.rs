@@ -170,6 +170,9 @@
 //! # Ok(()) }
 //! ```
 
+// Every public function returning a `Result` says when it fails, and every one that can panic when.
+#![warn(clippy::missing_errors_doc, clippy::missing_panics_doc)]
+
 pub mod anim;
 pub mod arap;
 pub mod camera;
