@@ -13,7 +13,7 @@ use darts::io::{self, read_handles};
 /// Options of one deformation run (the `darts deform` command line).
 #[derive(clap::Args, Debug)]
 pub struct DeformArgs {
-    /// OBJ or OFF file.
+    /// Mesh file: OBJ, OFF or PLY (ASCII or binary).
     pub mesh: PathBuf,
     /// Handle file: lines `index x y z` (0-based), or a Botsch-Sorkine `.sel` with its `.def`.
     #[arg(long)]

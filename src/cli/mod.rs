@@ -34,7 +34,7 @@ pub struct Cli {
 enum Command {
     /// Print counts, boundary loops, components, genus, bounds and every validation problem of a mesh.
     Info {
-        /// OBJ or OFF file.
+        /// Mesh file: OBJ, OFF or PLY (ASCII or binary).
         mesh: PathBuf,
         /// Print JSON instead of text.
         #[arg(long)]
@@ -42,7 +42,7 @@ enum Command {
     },
     /// Write the cotangent Laplacian (libigl convention) and optionally the mass matrix as Matrix Market.
     Laplacian {
-        /// OBJ or OFF file.
+        /// Mesh file: OBJ, OFF or PLY (ASCII or binary).
         mesh: PathBuf,
         /// Output .mtx file for L.
         #[arg(short, long)]
@@ -95,7 +95,7 @@ enum Command {
     Reconstruct(reconstruct::ReconstructArgs),
     /// Triangulate a mesh (darts' rule) and write it as OBJ, OFF or PLY.
     Convert {
-        /// OBJ or OFF file.
+        /// Mesh file: OBJ, OFF or PLY (ASCII or binary).
         input: PathBuf,
         /// Output file; the format follows the extension.
         output: PathBuf,
