@@ -17,13 +17,13 @@ use darts::template::{Category, Template};
 pub struct AnimateArgs {
     /// Folder holding `<category>.obj/.json`: the template library or a `darts fit` output
     /// (`--garment` is an older name).
-    #[arg(long, alias = "garment", default_value = "data/templates", value_parser = super::bundled_path)]
+    #[arg(long, alias = "garment", default_value = "data/templates", value_parser = super::InputPath)]
     pub library: PathBuf,
     /// Garment category (e.g. long-sleeve-upper, long-pants, skirt).
     #[arg(long)]
     pub category: String,
     /// The BVH clip.
-    #[arg(long)]
+    #[arg(long, default_value = darts::io::bundled::MOTION_PATH, value_parser = super::InputPath)]
     pub motion: PathBuf,
     /// Source frames `A..B` (half-open BVH frame indices); default: the whole clip.
     #[arg(long, value_parser = parse_frame_range)]
@@ -50,13 +50,13 @@ pub struct AnimateArgs {
     #[arg(long, default_value_t = CORRECTION_ITERATIONS, value_parser = ranges::iterations)]
     pub correct_iters: usize,
     /// The body in the rig's rest pose (decimetres, Y up).
-    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::InputPath)]
     pub body: PathBuf,
     /// The rig (MPFB JSON).
-    #[arg(long, default_value = "data/makehuman/rig.cmu_mb.json", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/makehuman/rig.cmu_mb.json", value_parser = super::InputPath)]
     pub rig: PathBuf,
     /// The body's skin weights for the rig (MPFB/Anny JSON).
-    #[arg(long, default_value = "data/makehuman/weights.cmu_mb.json", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/makehuman/weights.cmu_mb.json", value_parser = super::InputPath)]
     pub weights: PathBuf,
     /// Output folder.
     #[arg(short, long)]

@@ -14,9 +14,10 @@ use darts::io::{self, read_handles};
 #[derive(clap::Args, Debug)]
 pub struct DeformArgs {
     /// OBJ or OFF file.
+    #[arg(value_parser = super::InputPath)]
     pub mesh: PathBuf,
     /// Handle file: lines `index x y z` (0-based), or a Botsch-Sorkine `.sel` with its `.def`.
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub handles: PathBuf,
     /// Energy.
     #[arg(long, default_value = "spokes-and-rims", value_parser = super::names::named::<ArapEnergy>())]

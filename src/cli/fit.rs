@@ -25,13 +25,13 @@ pub struct FitArgs {
     #[arg(long)]
     pub category: String,
     /// Target lines (JSON: {"lines": [{"name", "points", "closed"}]}).
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub lines: PathBuf,
     /// Shape prior (body or registered scan), OBJ/OFF/PLY: the bundled A-pose body by default.
     #[arg(
         long,
         default_value = "data/makehuman/body_apose.obj",
-        value_parser = super::bundled_path,
+        value_parser = super::InputPath,
         conflicts_with = "no_prior"
     )]
     pub prior: PathBuf,
@@ -39,16 +39,16 @@ pub struct FitArgs {
     #[arg(long)]
     pub no_prior: bool,
     /// A registered scan to fit onto (any surface); the prior then only keeps the garment out.
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub scan: Option<PathBuf>,
     /// Silhouette mask (PNG); needs --camera.
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub mask: Option<PathBuf>,
     /// Camera of the mask (JSON).
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub camera: Option<PathBuf>,
     /// Template library folder.
-    #[arg(long, default_value = "data/templates", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/templates", value_parser = super::InputPath)]
     pub library: PathBuf,
     /// Solver.
     #[arg(long, default_value = "local-global", value_parser = super::names::named::<SolverKind>())]
@@ -199,10 +199,10 @@ pub fn demo(tx: &mut Transaction, root: &Path, dir: &Path) -> darts::Result<Path
 #[derive(clap::Args, Debug)]
 pub struct EvalArgs {
     /// Template library folder.
-    #[arg(long, default_value = "data/templates", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/templates", value_parser = super::InputPath)]
     pub library: PathBuf,
     /// The body prior.
-    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::InputPath)]
     pub prior: PathBuf,
     /// Surface samples per mesh for the chamfer distance.
     #[arg(long, default_value_t = 20000, value_parser = ranges::samples)]

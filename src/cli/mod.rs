@@ -35,6 +35,7 @@ enum Command {
     /// Print counts, boundary loops, components, genus, bounds and every validation problem of a mesh.
     Info {
         /// OBJ or OFF file.
+        #[arg(value_parser = InputPath)]
         mesh: PathBuf,
         /// Print JSON instead of text.
         #[arg(long)]
@@ -43,6 +44,7 @@ enum Command {
     /// Write the cotangent Laplacian (libigl convention) and optionally the mass matrix as Matrix Market.
     Laplacian {
         /// OBJ or OFF file.
+        #[arg(value_parser = InputPath)]
         mesh: PathBuf,
         /// Output .mtx file for L.
         #[arg(short, long)]
@@ -96,6 +98,7 @@ enum Command {
     /// Triangulate a mesh (darts' rule) and write it as OBJ, OFF or PLY.
     Convert {
         /// OBJ or OFF file.
+        #[arg(value_parser = InputPath)]
         input: PathBuf,
         /// Output file; the format follows the extension.
         output: PathBuf,
@@ -166,8 +169,38 @@ fn root_path(s: &str) -> Result<PathBuf, std::convert::Infallible> {
         .unwrap_or(given))
 }
 
-/// Parses a path option whose default lies under `data/`: found from any working folder
-/// ([`darts::io::bundled::resolve`]: `$DARTS_DATA`, beside the executable, the source tree).
-fn bundled_path(s: &str) -> Result<PathBuf, std::convert::Infallible> {
-    Ok(darts::io::bundled::resolve(std::path::Path::new(s)))
+/// The parser of every input path option: the file from the working folder, or for a path under
+/// `data/` from the bundled data folders ([`darts::io::bundled::locate`]: `$DARTS_DATA`, beside
+/// the executable, the source tree); refused, naming the option and every place looked, when
+/// found nowhere.
+#[derive(Clone, Copy, Debug)]
+struct InputPath;
+
+impl clap::builder::TypedValueParser for InputPath {
+    type Value = PathBuf;
+
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> Result<PathBuf, clap::Error> {
+        let option = arg.map_or_else(|| "input".to_string(), option_name);
+        darts::io::bundled::locate(&option, std::path::Path::new(value)).map_err(|e| {
+            clap::Error::raw(clap::error::ErrorKind::ValueValidation, format!("{e}\n"))
+                .with_cmd(cmd)
+        })
+    }
+}
+
+/// How an error names `arg`: `--long`, or `<VALUE>` for a positional argument.
+fn option_name(arg: &clap::Arg) -> String {
+    if let Some(long) = arg.get_long() {
+        return format!("--{long}");
+    }
+    let value = arg
+        .get_value_names()
+        .and_then(|names| names.first())
+        .map_or_else(|| arg.get_id().as_str().to_uppercase(), ToString::to_string);
+    format!("<{value}>")
 }

@@ -33,15 +33,16 @@ pub type ReconstructStopArgs = StopArgs<ReconstructStop>;
 pub struct ReconstructArgs {
     /// The garment image (PNG, RGB or RGBA, the network's size, black background); an alpha
     /// channel is the garment's mask unless --mask is given.
+    #[arg(value_parser = super::InputPath)]
     pub image: PathBuf,
     /// Its camera (JSON, the dataset's frame: the body's root at the origin, facing +Z).
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub camera: PathBuf,
     /// The garment's mask (PNG of the image's size, white on the garment) for the silhouette term.
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub mask: Option<PathBuf>,
     /// Regressor weights.
-    #[arg(long, default_value = "data/regress/weights.safetensors", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/regress/weights.safetensors", value_parser = super::InputPath)]
     pub weights: PathBuf,
     /// Use this category's template instead of the classifier's choice.
     #[arg(long)]

@@ -170,7 +170,7 @@ impl ConfigArgs {
 #[derive(clap::Args, Debug, Clone)]
 pub struct TrainArgs {
     /// Dataset folder (`darts regress data`); its train split is used.
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub data: PathBuf,
     /// Weights file (safetensors) written at every checkpoint and at the end, with `NAME.adam`
     /// beside it; an existing one of the same configuration and seed is resumed.
@@ -313,10 +313,10 @@ fn run_train(args: &TrainArgs) -> darts::Result<()> {
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvalArgs {
     /// Dataset folder (`darts regress data`).
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub data: PathBuf,
     /// Weights file (`darts regress train`).
-    #[arg(long, default_value = "data/regress/weights.safetensors", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/regress/weights.safetensors", value_parser = super::InputPath)]
     pub weights: PathBuf,
     /// The split evaluated.
     #[arg(long, default_value = "test", value_parser = super::names::named::<Split>())]
@@ -447,13 +447,13 @@ fn run_eval(args: &EvalArgs) -> darts::Result<()> {
 #[derive(clap::Args, Debug, Clone)]
 pub struct PredictArgs {
     /// The garment image (PNG, RGB or RGBA, the network's size, black background).
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub image: PathBuf,
     /// Its camera (JSON, dataset frame).
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub camera: PathBuf,
     /// Weights file.
-    #[arg(long, default_value = "data/regress/weights.safetensors", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/regress/weights.safetensors", value_parser = super::InputPath)]
     pub weights: PathBuf,
     /// Use this category's template instead of the classifier's choice.
     #[arg(long)]
@@ -500,10 +500,10 @@ fn run_predict(args: &PredictArgs) -> darts::Result<()> {
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvalReconstructArgs {
     /// Dataset folder (`darts regress data`, with the A-pose among its poses).
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub data: PathBuf,
     /// Weights file.
-    #[arg(long, default_value = "data/regress/weights.safetensors", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/regress/weights.safetensors", value_parser = super::InputPath)]
     pub weights: PathBuf,
     /// A-pose test samples per category.
     #[arg(long, default_value_t = 3, value_parser = ranges::parts)]
@@ -601,7 +601,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 #[derive(clap::Args, Debug, Clone)]
 pub struct ExportArgs {
     /// Dataset folder.
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub data: PathBuf,
     /// The sample's index.
     #[arg(long)]

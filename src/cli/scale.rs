@@ -37,29 +37,33 @@ pub enum ScaleAction {
 /// `darts scale infer` options.
 #[derive(clap::Args, Debug, Clone)]
 pub struct InferArgs {
-    /// The model file (a darts SCALE safetensors).
-    #[arg(long)]
-    pub weights: PathBuf,
+    /// The model file (a darts SCALE safetensors); default: the shipped model of --garment.
+    #[arg(long, value_parser = super::InputPath)]
+    pub weights: Option<PathBuf>,
+    /// The garment whose shipped model (`data/scale/<garment>.safetensors`) is used without
+    /// --weights; the skirt's is shipped.
+    #[arg(long, default_value = "skirt", conflicts_with = "weights")]
+    pub garment: String,
     /// A frame of --motion (0-based) or a pose JSON; default: the rest pose.
     #[arg(long)]
     pub pose: Option<String>,
     /// The BVH clip of a frame --pose.
-    #[arg(long, default_value = "data/motion/01_01.bvh", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/motion/01_01.bvh", value_parser = super::InputPath)]
     pub motion: PathBuf,
     /// Points per patch: grid:G (G x G), uniform:N or adaptive:N (N in total).
     #[arg(long, default_value = "grid:4")]
     pub sampling: Sampling,
     /// The body in the rig's rest pose (decimetres, Y up).
-    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::InputPath)]
     pub body: PathBuf,
     /// The rig (MPFB JSON).
-    #[arg(long, default_value = "data/makehuman/rig.cmu_mb.json", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/makehuman/rig.cmu_mb.json", value_parser = super::InputPath)]
     pub rig: PathBuf,
     /// The body's skin weights for the rig (MPFB/Anny JSON).
-    #[arg(long, default_value = "data/makehuman/weights.cmu_mb.json", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/makehuman/weights.cmu_mb.json", value_parser = super::InputPath)]
     pub weights_file: PathBuf,
     /// The body with its UV layout.
-    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj", value_parser = super::InputPath)]
     pub uv: PathBuf,
     /// Output PLY.
     #[arg(short, long)]
@@ -109,7 +113,17 @@ fn run_infer(args: &InferArgs) -> darts::Result<()> {
         uv: args.uv.clone(),
     })?;
     let pose = PoseChoice::parse(args.pose.as_deref(), &args.motion).pose(&body.rig)?;
-    let model = ScaleModel::load(&args.weights, &body.layout)?;
+    let weights = match &args.weights {
+        Some(w) => w.clone(),
+        None => {
+            let category: Category = args.garment.parse()?;
+            darts::io::bundled::locate(
+                &format!("--garment {category} (its shipped model)"),
+                &darts::io::bundled::scale_model(category),
+            )?
+        }
+    };
+    let model = ScaleModel::load(&weights, &body.layout)?;
     let result = infer(&model, &body, &pose, args.sampling)?;
     write_inference(&result, &args.output, args.png.as_deref())?;
     let t = result.times;
@@ -163,7 +177,7 @@ fn run_data(args: &DataArgs) -> darts::Result<()> {
 #[derive(clap::Args, Debug, Clone)]
 pub struct TrainArgs {
     /// The training data (`darts scale data`).
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub data: PathBuf,
     /// The model file to write (also the checkpoint: an existing one of the same run resumes).
     #[arg(short, long)]
@@ -219,10 +233,10 @@ pub struct TrainArgs {
     #[arg(long)]
     pub losses: Option<PathBuf>,
     /// The body with its UV layout.
-    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj", value_parser = super::InputPath)]
     pub uv: PathBuf,
     /// The body in the rig's rest pose.
-    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::InputPath)]
     pub body: PathBuf,
 }
 
@@ -230,10 +244,10 @@ pub struct TrainArgs {
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvalArgs {
     /// The dataset whose test frames are measured.
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub data: PathBuf,
     /// The model file.
-    #[arg(long)]
+    #[arg(long, value_parser = super::InputPath)]
     pub weights: PathBuf,
     /// At most this many test frames (spread evenly; 0 = all).
     #[arg(long, default_value_t = 0)]
@@ -242,10 +256,10 @@ pub struct EvalArgs {
     #[arg(long, default_value = "grid:4")]
     pub sampling: Sampling,
     /// The body with its UV layout.
-    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/makehuman/body_apose_uv.obj", value_parser = super::InputPath)]
     pub uv: PathBuf,
     /// The body in the rig's rest pose.
-    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
+    #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::InputPath)]
     pub body: PathBuf,
     /// Also write the table as JSON here.
     #[arg(long)]

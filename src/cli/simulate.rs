@@ -42,6 +42,7 @@ impl SimArgs {
 #[derive(clap::Args, Debug, Clone)]
 pub struct SimulateArgs {
     /// A `simulation.json` (from `darts animate`): its garment, body frames, pins and springs.
+    #[arg(value_parser = super::InputPath)]
     pub setup: PathBuf,
     #[command(flatten)]
     pub sim: SimArgs,

@@ -14,7 +14,7 @@ pub enum TemplatesAction {
     /// Generate the 13 body lines and the nine templates from the spec (byte-identical on rerun).
     Build {
         /// The declarative spec.
-        #[arg(long, default_value = "data/templates/spec.json", value_parser = super::bundled_path)]
+        #[arg(long, default_value = "data/templates/spec.json", value_parser = super::InputPath)]
         spec: PathBuf,
         /// Output folder.
         #[arg(short, long, default_value = "data/templates")]
@@ -23,10 +23,10 @@ pub enum TemplatesAction {
     /// Render all templates with their feature lines (black) and seams (red) into one PNG.
     Render {
         /// Template library folder (`--dir` is an older name).
-        #[arg(long, alias = "dir", default_value = "data/templates", value_parser = super::bundled_path)]
+        #[arg(long, alias = "dir", default_value = "data/templates", value_parser = super::InputPath)]
         library: PathBuf,
         /// The body drawn underneath.
-        #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::bundled_path)]
+        #[arg(long, default_value = "data/makehuman/body_apose.obj", value_parser = super::InputPath)]
         body: PathBuf,
         /// Output PNG.
         #[arg(short, long, default_value = "docs/templates.png")]
@@ -35,7 +35,7 @@ pub enum TemplatesAction {
     /// Grow a collar strip from a template's neck line (the old neck becomes the seam `collar`).
     AddCollar {
         /// Template library folder, or a folder written by `darts fit` (`--dir` is an older name).
-        #[arg(long, alias = "dir", default_value = "data/templates", value_parser = super::bundled_path)]
+        #[arg(long, alias = "dir", default_value = "data/templates", value_parser = super::InputPath)]
         library: PathBuf,
         /// Garment category (one with a neck line, e.g. long-sleeve-upper).
         #[arg(long)]
@@ -56,7 +56,7 @@ pub enum TemplatesAction {
     /// Print each template's vertex count and its lines' lengths.
     List {
         /// Template library folder (`--dir` is an older name).
-        #[arg(long, alias = "dir", default_value = "data/templates", value_parser = super::bundled_path)]
+        #[arg(long, alias = "dir", default_value = "data/templates", value_parser = super::InputPath)]
         library: PathBuf,
     },
 }

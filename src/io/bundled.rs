@@ -11,6 +11,8 @@
 
 use std::path::{Component, Path, PathBuf};
 
+use super::FileError;
+
 /// The bundled body, relative to a data folder (the file that says a folder is one).
 pub const BODY_FILE: &str = "makehuman/body_apose.obj";
 
@@ -29,24 +31,41 @@ pub const LIBRARY_PATH: &str = "data/templates";
 /// The body with its UV layout (SCALE's), relative to the repository root.
 pub const UV_LAYOUT_PATH: &str = "data/makehuman/body_apose_uv.obj";
 
+/// The shipped SCALE model of `category`, relative to the repository root (its bundled data,
+/// found by [`locate`]); only the skirt's is shipped.
+pub fn scale_model(category: crate::template::Category) -> PathBuf {
+    Path::new("data/scale").join(format!("{}.safetensors", category.name()))
+}
+
 /// The environment variable naming a data folder (the repository's `data/` or a copy of it).
 pub const DATA_ENV: &str = "DARTS_DATA";
 
-/// The data folders searched, in order (see the module docs); only those that exist.
-pub fn data_roots() -> Vec<PathBuf> {
+/// Every candidate data folder, in order (see the module docs), each with how an error names it;
+/// whether or not it exists.
+fn candidate_roots() -> Vec<(String, PathBuf)> {
     let mut roots = Vec::new();
     if let Some(dir) = std::env::var_os(DATA_ENV) {
-        roots.push(PathBuf::from(dir));
+        let dir = PathBuf::from(dir);
+        roots.push((format!("${DATA_ENV}={}", dir.display()), dir));
     }
     if let Some(dir) = std::env::current_exe()
         .ok()
         .and_then(|exe| exe.parent().map(|p| p.join("data")))
     {
-        roots.push(dir);
+        roots.push((dir.display().to_string(), dir));
     }
-    roots.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("data"));
-    roots.retain(|r| r.is_dir());
+    let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+    roots.push((source.display().to_string(), source));
     roots
+}
+
+/// The data folders searched, in order (see the module docs); only those that exist.
+pub fn data_roots() -> Vec<PathBuf> {
+    candidate_roots()
+        .into_iter()
+        .map(|(_, r)| r)
+        .filter(|r| r.is_dir())
+        .collect()
 }
 
 /// The data folder of an installation that ships its own copy at `installed` (the Python
@@ -62,23 +81,63 @@ pub fn data_dir(installed: &Path) -> PathBuf {
         .unwrap_or_else(|| installed.to_path_buf())
 }
 
-/// `path` itself when it exists or does not start with `data/`; otherwise the same file under the
-/// first data folder of [`data_roots`] that has it, or `path` unchanged when none has (so the error
-/// names the path the user gave).
-pub fn resolve(path: &Path) -> PathBuf {
-    if path.exists() {
-        return path.to_path_buf();
+/// The folders an input path is looked for in, each with how it is named in an error: the
+/// working folder (`./`), then for a path under `data/` the candidate data folders of
+/// [`data_roots`] (all of them, including those that do not exist, so an error names them).
+fn places(path: &Path) -> Vec<(String, Option<PathBuf>)> {
+    if path.is_absolute() {
+        return vec![(
+            path.parent()
+                .map_or_else(String::new, |p| p.display().to_string()),
+            None,
+        )];
     }
+    let mut out = vec![("./".to_string(), None)];
     let mut parts = path.components();
     if parts.next() != Some(Component::Normal("data".as_ref())) {
-        return path.to_path_buf();
+        return out;
     }
     let rest = parts.as_path();
-    data_roots()
-        .into_iter()
-        .map(|root| root.join(rest))
+    out.extend(
+        candidate_roots()
+            .into_iter()
+            .map(|(name, root)| (name, Some(root.join(rest)))),
+    );
+    out
+}
+
+/// Finds the input `path` given as `option` (e.g. `--motion`, or `<MESH>` for a positional
+/// argument): `path` itself when it exists from the working folder; otherwise, for a relative path
+/// under `data/`, the same file under the first data folder that has it (`$DARTS_DATA`, `data/`
+/// beside the executable, the source tree's `data/`).
+///
+/// # Errors
+///
+/// [`FileError::NotFound`] naming `option`, `path` and every place looked when none has it.
+pub fn locate(option: &str, path: &Path) -> Result<PathBuf, FileError> {
+    if path.exists() {
+        return Ok(path.to_path_buf());
+    }
+    let places = places(path);
+    if let Some(found) = places
+        .iter()
+        .filter_map(|(_, p)| p.as_ref())
         .find(|p| p.exists())
-        .unwrap_or_else(|| path.to_path_buf())
+    {
+        return Ok(found.clone());
+    }
+    Err(FileError::NotFound {
+        option: option.to_string(),
+        path: path.to_path_buf(),
+        places: places.into_iter().map(|(name, _)| name).collect(),
+    })
+}
+
+/// `path` itself when it exists or does not start with `data/`; otherwise the same file under the
+/// first data folder of [`data_roots`] that has it, or `path` unchanged when none has (so the error
+/// names the path the user gave). [`locate`] is the same lookup with an error naming the places.
+pub fn resolve(path: &Path) -> PathBuf {
+    locate("", path).unwrap_or_else(|_| path.to_path_buf())
 }
 
 #[cfg(test)]
@@ -113,7 +172,47 @@ mod tests {
     }
 
     #[test]
+    fn a_missing_input_names_the_option_and_every_place_looked() {
+        let e = locate("--motion", Path::new("data/motion/no-such.bvh")).unwrap_err();
+        let FileError::NotFound {
+            option,
+            path,
+            places,
+        } = &e
+        else {
+            panic!("{e:?}")
+        };
+        assert_eq!(option, "--motion");
+        assert_eq!(path, Path::new("data/motion/no-such.bvh"));
+        let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+        let exe = std::env::current_exe().unwrap();
+        let beside = exe.parent().unwrap().join("data");
+        assert_eq!(places.first().map(String::as_str), Some("./"));
+        assert!(places.contains(&source.display().to_string()), "{places:?}");
+        assert!(places.contains(&beside.display().to_string()), "{places:?}");
+        if let Some(env) = std::env::var_os(DATA_ENV) {
+            let named = format!("${DATA_ENV}={}", PathBuf::from(env).display());
+            assert!(places.contains(&named), "{places:?}");
+        }
+        let text = e.to_string();
+        assert!(
+            text.starts_with("--motion data/motion/no-such.bvh: not found in ./, "),
+            "{text}"
+        );
+        for p in places {
+            assert!(text.contains(p.as_str()), "{text}");
+        }
+        // Outside data/ only the working folder is looked in.
+        let e = locate("<MESH>", Path::new("no/such.obj")).unwrap_err();
+        assert_eq!(e.to_string(), "<MESH> no/such.obj: not found in ./");
+    }
+
+    #[test]
     fn bundled_paths_are_found_in_the_source_tree() {
+        assert_eq!(
+            locate("--library", Path::new("data/templates/skirt.obj")).ok(),
+            Some(resolve(Path::new("data/templates/skirt.obj")))
+        );
         let p = resolve(Path::new("data/templates/skirt.obj"));
         assert!(p.is_file(), "{}", p.display());
     }

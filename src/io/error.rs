@@ -55,6 +55,17 @@ pub enum FileError {
         /// What names it again.
         second: String,
     },
+    /// An input file given on the command line is neither where it was named nor, for a path
+    /// under `data/`, in any bundled data folder ([`crate::io::bundled::locate`]).
+    #[error("{option} {}: not found in {}", path.display(), places.join(", "))]
+    NotFound {
+        /// The option that named it (`--motion`, or `<MESH>` for a positional argument).
+        option: String,
+        /// The path as given.
+        path: PathBuf,
+        /// Every place looked, in order (`./`, `$DARTS_DATA=...`, the folders' paths).
+        places: Vec<String>,
+    },
     /// The extension names no format darts reads or writes.
     #[error("{path}: unknown mesh format (use .obj, .off or .ply)")]
     UnknownFormat {
