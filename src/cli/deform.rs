@@ -28,12 +28,19 @@ pub struct DeformArgs {
     /// Relative energy change to stop at; 0 runs exactly --iters iterations (libigl's max_iter).
     #[arg(long, default_value_t = 1e-8, value_parser = ranges::non_negative)]
     pub tol: f64,
-    /// Anderson acceleration window (e.g. 5); plain iterations when neither this nor --lbfgs.
+    /// Anderson acceleration window (e.g. 5), in place of the default L-BFGS.
     #[arg(long, conflicts_with = "lbfgs", value_parser = ranges::history)]
     pub anderson: Option<usize>,
-    /// L-BFGS acceleration keeping this many pairs (e.g. 3): the fastest on slow modes (twists).
-    #[arg(long, value_parser = ranges::history)]
-    pub lbfgs: Option<usize>,
+    /// L-BFGS acceleration keeping this many pairs (the default): the fastest on slow modes
+    /// (twists).
+    #[arg(long, default_value_t = 3, value_parser = ranges::history)]
+    pub lbfgs: usize,
+    /// Plain local-global iterations, unaccelerated (libigl's).
+    #[arg(long, conflicts_with_all = ["anderson", "lbfgs"])]
+    pub plain: bool,
+    /// Also print every iteration's energy (by default one line per deformation).
+    #[arg(short, long)]
+    pub verbose: bool,
     /// Output mesh (OBJ, OFF or PLY), same vertex order and count as the input.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -52,10 +59,10 @@ pub fn run(a: &DeformArgs) -> darts::Result<()> {
     let options = SolveOptions {
         max_iterations: a.iters,
         tolerance: a.tol,
-        acceleration: match (a.anderson, a.lbfgs) {
-            (Some(window), _) => Acceleration::Anderson { window },
-            (None, Some(memory)) => Acceleration::Lbfgs { memory },
-            (None, None) => Acceleration::None,
+        acceleration: match (a.plain, a.anderson) {
+            (true, _) => Acceleration::None,
+            (false, Some(window)) => Acceleration::Anderson { window },
+            (false, None) => Acceleration::Lbfgs { memory: a.lbfgs },
         },
     };
     // The mesh and the picture appear together or not at all.
@@ -70,7 +77,7 @@ pub fn run(a: &DeformArgs) -> darts::Result<()> {
         &a.output,
         a.png.as_deref(),
     )?;
-    print_deformation(&a.mesh, &d);
+    print_deformation(&a.mesh, &d, a.verbose);
     tx.commit()?;
     println!("wrote {}", a.output.display());
     if let Some(png) = &a.png {
@@ -79,34 +86,34 @@ pub fn run(a: &DeformArgs) -> darts::Result<()> {
     Ok(())
 }
 
-/// Prints what a deformation of `mesh` did: its size, set-up, every iteration's energy and the
-/// solve's summary.
-fn print_deformation(mesh: &Path, d: &Deformation) {
+/// Prints what a deformation of `mesh` did in one line: its size, the solve's summary and
+/// timings; with `verbose`, every iteration's energy before it.
+fn print_deformation(mesh: &Path, d: &Deformation, verbose: bool) {
+    let report = &d.report;
+    if verbose {
+        for (k, e) in report.energies.iter().enumerate() {
+            println!("  iteration {k:4}  energy {e:.12e}");
+        }
+    }
     println!(
-        "{}: {} vertices, {} handles, {:?}; set-up {:.3} s",
+        "{}: {} vertices, {} handles, {:?}: {} iterations, converged: {}, rejected accelerated steps: {}; set-up {:.3} s, local {:.3} s, global {:.3} s, acceleration {:.3} s",
         mesh.display(),
         d.vertices,
         d.handles,
         d.energy,
-        d.setup_seconds
-    );
-    let report = &d.report;
-    for (k, e) in report.energies.iter().enumerate() {
-        println!("  iteration {k:4}  energy {e:.12e}");
-    }
-    println!(
-        "{} iterations, converged: {}, rejected accelerated steps: {}; local {:.3} s, global {:.3} s, acceleration {:.3} s",
         report.iterations,
         report.converged,
         report.rejections,
+        d.setup_seconds,
         report.times.local.as_secs_f64(),
         report.times.global.as_secs_f64(),
         report.times.acceleration.as_secs_f64()
     );
 }
 
-/// `darts demo`'s ARAP half ([`darts::demo::arap_demo`]) staged into `dir`, printed.
-pub fn demo(tx: &mut Transaction, root: &Path, dir: &Path) -> darts::Result<()> {
+/// `darts demo`'s ARAP half ([`darts::demo::arap_demo`]) staged into `dir`, printed (each
+/// iteration's energy too with `verbose`).
+pub fn demo(tx: &mut Transaction, root: &Path, dir: &Path, verbose: bool) -> darts::Result<()> {
     let demo = arap_demo(tx, root, dir)?;
     super::info::print_report(&demo.body)?;
     let (l, m, staged) = &demo.laplacian;
@@ -119,7 +126,7 @@ pub fn demo(tx: &mut Transaction, root: &Path, dir: &Path) -> darts::Result<()> 
     );
     println!("wrote {} (Voronoi mass matrix)", m.display());
     for (mesh, _, _, d) in &demo.deformations {
-        print_deformation(mesh, d);
+        print_deformation(mesh, d, verbose);
     }
     Ok(())
 }

@@ -67,6 +67,9 @@ enum Command {
         /// Output folder.
         #[arg(short, long, default_value = "out/demo")]
         output: PathBuf,
+        /// Also print every ARAP iteration's energy (by default one line per deformation).
+        #[arg(short, long)]
+        verbose: bool,
     },
     /// Animate a garment with a BVH clip: skinned OBJ frames, a glTF, a simulation set-up, and an
     /// optional per-frame ARAP pass that pushes the garment out of the body.
@@ -121,12 +124,15 @@ pub fn run(cli: Cli) -> darts::Result<()> {
         Command::Deform(args) => deform::run(&args),
         Command::Fit(args) => fit::run(&args).map(|_| ()),
         Command::EvalFit(args) => fit::eval(&args),
-        Command::Demo { output } => {
-            let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        Command::Demo { output, verbose } => {
+            // The folder whose data/ has the bundled body ($DARTS_DATA, the working folder, the
+            // installation's, the source tree's), as --root finds it.
+            let Ok(root) = root_path(".");
+            let root = root.as_path();
             // Every output of the demo appears at the end, all together, or none does.
             let mut tx = darts::io::atomic::Transaction::new();
             let overview = fit::demo(&mut tx, root, &output)?;
-            deform::demo(&mut tx, root, &output.join("arap"))?;
+            deform::demo(&mut tx, root, &output.join("arap"), verbose)?;
             tx.commit()?;
             println!(
                 "demo: fitted garments in {} (overview {})",
