@@ -18,11 +18,17 @@ use darts::render::encode_png;
 use darts::template::Category;
 use indicatif::ProgressBar;
 
+/// Parses `--category`: a garment category's name, refused while the command line is read (so
+/// an unknown name is said before any input path is looked up).
+fn category_name(s: &str) -> Result<String, <Category as FromStr>::Err> {
+    Category::from_str(s).map(|_| s.to_string())
+}
+
 /// `darts fit` options.
 #[derive(clap::Args, Debug, Clone)]
 pub struct FitArgs {
     /// Garment category (e.g. skirt, long-pants, short-sleeve-upper).
-    #[arg(long)]
+    #[arg(long, value_parser = category_name)]
     pub category: String,
     /// Target lines (JSON: {"lines": [{"name", "points", "closed"}]}).
     #[arg(long, value_parser = super::InputPath)]
