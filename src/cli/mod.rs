@@ -35,6 +35,7 @@ enum Command {
     /// Print counts, boundary loops, components, genus, bounds and every validation problem of a mesh.
     Info {
         /// Mesh file: OBJ, OFF or PLY (ASCII or binary).
+        #[arg(value_parser = InputPath)]
         mesh: PathBuf,
         /// Print JSON instead of text.
         #[arg(long)]
@@ -43,6 +44,7 @@ enum Command {
     /// Write the cotangent Laplacian (libigl convention) and optionally the mass matrix as Matrix Market.
     Laplacian {
         /// Mesh file: OBJ, OFF or PLY (ASCII or binary).
+        #[arg(value_parser = InputPath)]
         mesh: PathBuf,
         /// Output .mtx file for L.
         #[arg(short, long)]
@@ -65,6 +67,9 @@ enum Command {
         /// Output folder.
         #[arg(short, long, default_value = "out/demo")]
         output: PathBuf,
+        /// Also print every ARAP iteration's energy (by default one line per deformation).
+        #[arg(short, long)]
+        verbose: bool,
     },
     /// Animate a garment with a BVH clip: skinned OBJ frames, a glTF, a simulation set-up, and an
     /// optional per-frame ARAP pass that pushes the garment out of the body.
@@ -96,6 +101,7 @@ enum Command {
     /// Triangulate a mesh (darts' rule) and write it as OBJ, OFF or PLY.
     Convert {
         /// Mesh file: OBJ, OFF or PLY (ASCII or binary).
+        #[arg(value_parser = InputPath)]
         input: PathBuf,
         /// Output file; the format follows the extension.
         output: PathBuf,
@@ -118,12 +124,15 @@ pub fn run(cli: Cli) -> darts::Result<()> {
         Command::Deform(args) => deform::run(&args),
         Command::Fit(args) => fit::run(&args).map(|_| ()),
         Command::EvalFit(args) => fit::eval(&args),
-        Command::Demo { output } => {
-            let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        Command::Demo { output, verbose } => {
+            // The folder whose data/ has the bundled body ($DARTS_DATA, the working folder, the
+            // installation's, the source tree's), as --root finds it.
+            let Ok(root) = root_path(".");
+            let root = root.as_path();
             // Every output of the demo appears at the end, all together, or none does.
             let mut tx = darts::io::atomic::Transaction::new();
             let overview = fit::demo(&mut tx, root, &output)?;
-            deform::demo(&mut tx, root, &output.join("arap"))?;
+            deform::demo(&mut tx, root, &output.join("arap"), verbose)?;
             tx.commit()?;
             println!(
                 "demo: fitted garments in {} (overview {})",
@@ -166,8 +175,38 @@ fn root_path(s: &str) -> Result<PathBuf, std::convert::Infallible> {
         .unwrap_or(given))
 }
 
-/// Parses a path option whose default lies under `data/`: found from any working folder
-/// ([`darts::io::bundled::resolve`]: `$DARTS_DATA`, beside the executable, the source tree).
-fn bundled_path(s: &str) -> Result<PathBuf, std::convert::Infallible> {
-    Ok(darts::io::bundled::resolve(std::path::Path::new(s)))
+/// The parser of every input path option: the file from the working folder, or for a path under
+/// `data/` from the bundled data folders ([`darts::io::bundled::locate`]: `$DARTS_DATA`, beside
+/// the executable, the source tree); refused, naming the option and every place looked, when
+/// found nowhere.
+#[derive(Clone, Copy, Debug)]
+struct InputPath;
+
+impl clap::builder::TypedValueParser for InputPath {
+    type Value = PathBuf;
+
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> Result<PathBuf, clap::Error> {
+        let option = arg.map_or_else(|| "input".to_string(), option_name);
+        darts::io::bundled::locate(&option, std::path::Path::new(value)).map_err(|e| {
+            clap::Error::raw(clap::error::ErrorKind::ValueValidation, format!("{e}\n"))
+                .with_cmd(cmd)
+        })
+    }
+}
+
+/// How an error names `arg`: `--long`, or `<VALUE>` for a positional argument.
+fn option_name(arg: &clap::Arg) -> String {
+    if let Some(long) = arg.get_long() {
+        return format!("--{long}");
+    }
+    let value = arg
+        .get_value_names()
+        .and_then(|names| names.first())
+        .map_or_else(|| arg.get_id().as_str().to_uppercase(), ToString::to_string);
+    format!("<{value}>")
 }
