@@ -119,7 +119,7 @@ fn run_infer(args: &InferArgs) -> darts::Result<()> {
             let category: Category = args.garment.parse()?;
             darts::io::bundled::locate(
                 &format!("--garment {category} (its shipped model)"),
-                &darts::io::bundled::scale_model(category),
+                &darts::io::bundled::scale_model(category.name()),
             )?
         }
     };

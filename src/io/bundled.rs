@@ -31,10 +31,10 @@ pub const LIBRARY_PATH: &str = "data/templates";
 /// The body with its UV layout (SCALE's), relative to the repository root.
 pub const UV_LAYOUT_PATH: &str = "data/makehuman/body_apose_uv.obj";
 
-/// The shipped SCALE model of `category`, relative to the repository root (its bundled data,
-/// found by [`locate`]); only the skirt's is shipped.
-pub fn scale_model(category: crate::template::Category) -> PathBuf {
-    Path::new("data/scale").join(format!("{}.safetensors", category.name()))
+/// The shipped SCALE model of the garment category named `category` (e.g. `skirt`), relative to
+/// the repository root (its bundled data, found by [`locate`]); only the skirt's is shipped.
+pub fn scale_model(category: &str) -> PathBuf {
+    Path::new("data/scale").join(format!("{category}.safetensors"))
 }
 
 /// The environment variable naming a data folder (the repository's `data/` or a copy of it).
