@@ -595,3 +595,36 @@ fn point_cache_counts_are_bounded_by_the_file() {
         }
     }
 }
+
+/// Target lines in millimetres (the bundled lines times 100, `make_target_lines_mm.py`) used to fit
+/// with exit 0, "converged" and line error 0.00 mm into a giant funnel: they are refused as
+/// millimetres, with both bounding boxes, and nothing is written.
+#[test]
+fn target_lines_in_millimetres_are_refused_as_millimetres() {
+    use darts::fit::{fit_files, FitError, FitFiles, FitOptions};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = tempfile::tempdir().unwrap();
+    let files = FitFiles::new(
+        darts::template::Category::LongSleeveDress,
+        root.join("data/templates"),
+        repro("target_lines_mm.json"),
+        root.join("data/makehuman/body_apose.obj"),
+        out.path().join("fit"),
+    );
+    match fit_files(&files, &FitOptions::default(), None) {
+        Err(darts::Error::Fit(e @ FitError::TargetUnits { .. })) => {
+            let msg = e.to_string();
+            assert!(
+                msg.contains("millimetres (the template is in decimetres)?"),
+                "{msg}"
+            );
+            assert!(msg.contains("bounding box is ["), "{msg}");
+        }
+        Err(e) => panic!("expected a units error, got {e}"),
+        Ok(_) => panic!("the fit took lines in millimetres"),
+    }
+    assert!(
+        !out.path().join("fit").exists(),
+        "the failed fit wrote output"
+    );
+}

@@ -57,6 +57,38 @@ pub enum FitError {
         /// The limit, in diagonals.
         limit: f64,
     },
+    /// The target lines' size differs from the template lines' by more than
+    /// [`super::files::MAX_TARGET_SCALE`]: targets in other units.
+    #[error(
+        "the target lines are {ratio:.3} times the size of the template's lines (beyond a factor \
+         {limit}): {units} {bounds}"
+    )]
+    TargetUnits {
+        /// The target lines' bounding-box diagonal over the template lines'.
+        ratio: f64,
+        /// The factor allowed either way.
+        limit: f64,
+        /// The likely units of the targets (e.g. `"millimetres (the template is in decimetres)?"`).
+        units: &'static str,
+        /// Both bounding boxes.
+        bounds: Box<TargetBounds>,
+    },
+    /// The target lines' centre lies more than [`super::files::MAX_TARGET_OFFSET`] template
+    /// diagonals from the template lines': targets in another frame.
+    #[error(
+        "the target lines' centre is {offset:.4} from the template lines', {diagonals:.2} template \
+         diagonals (beyond {limit}): another origin or up axis? {bounds}"
+    )]
+    TargetFrame {
+        /// The distance between the centres of the two bounding boxes.
+        offset: f64,
+        /// It in template bounding-box diagonals.
+        diagonals: f64,
+        /// The limit, in diagonals.
+        limit: f64,
+        /// Both bounding boxes.
+        bounds: Box<TargetBounds>,
+    },
     /// [`super::FitInputs::initial`] does not hold one position per template vertex.
     #[error("the fit's initial positions number {got}, the template has {expected} vertices")]
     InitialLength {
@@ -98,4 +130,29 @@ pub enum FitError {
     /// A file could not be read or written.
     #[error(transparent)]
     File(#[from] crate::io::FileError),
+}
+
+/// The bounding boxes of [`FitError::TargetUnits`] and [`FitError::TargetFrame`], in the
+/// template's units (decimetres for the bundled templates).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TargetBounds {
+    /// The target lines' bounding box.
+    pub target_min: [f64; 3],
+    /// The target lines' bounding box.
+    pub target_max: [f64; 3],
+    /// The bounding box of the template's lines of the same names.
+    pub template_min: [f64; 3],
+    /// The bounding box of the template's lines of the same names.
+    pub template_max: [f64; 3],
+}
+
+impl std::fmt::Display for TargetBounds {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "The target lines' bounding box is {:.4?}..{:.4?}, the template lines' {:.4?}..{:.4?} \
+             (template units, dm).",
+            self.target_min, self.target_max, self.template_min, self.template_max
+        )
+    }
 }

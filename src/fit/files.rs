@@ -7,14 +7,15 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::{FitError, FitReport};
+use super::{FitError, FitReport, TargetBounds};
 use crate::io::atomic::Transaction;
 use crate::io::FileError;
 use crate::lines::FeatureLine;
+use crate::math::Vec3;
 use crate::mesh::geometry::{bounding_box, Aabb};
 use crate::mesh::TriMesh;
 use crate::query::SurfaceQuery;
-use crate::template::{stage_json, write_json};
+use crate::template::{stage_json, write_json, Template};
 
 /// The target-line file.
 #[derive(Serialize, Deserialize)]
@@ -38,7 +39,7 @@ pub fn read_target_lines(path: &Path) -> Result<Vec<FeatureLine>, FitError> {
 }
 
 /// How far a target point may lie from the template's bounding box, in box diagonals, before it
-/// is refused as an outlier ([`check_target_scale`]).
+/// is refused as an outlier ([`check_target_distance`]).
 pub const MAX_TARGET_DISTANCE: f64 = 100.0;
 
 /// Checks that every point of `targets` lies within [`MAX_TARGET_DISTANCE`] bounding-box
@@ -68,6 +69,143 @@ pub fn check_target_distance(targets: &[FeatureLine], template: &Aabb) -> Result
                 });
             }
         }
+    }
+    Ok(())
+}
+
+/// How much larger or smaller the target lines' bounding box (its diagonal) may be than the
+/// bounding box of the template's lines of the same names before the targets are refused as being
+/// in other units ([`check_target_frame`]). Legit targets lie within 0.98 and 1.40 times their
+/// template lines' size (measured: `darts demo`, whose widened skirt hem is the largest;
+/// `darts eval-fit` seeds 1 to 3; `darts reconstruct` of the bundled image as every category; the
+/// fits of `tests/fit.rs` and `tests/fit_guarantees.rs`); other units are 10 (centimetres), 100
+/// (millimetres) or 0.1 (metres) times it. 3 is about the geometric middle of 1 and 10.
+pub const MAX_TARGET_SCALE: f64 = 3.0;
+
+/// How far the centre of the target lines' bounding box may lie from the centre of the template's
+/// lines of the same names, in template bounding-box diagonals, before the targets are refused as
+/// being in another frame ([`check_target_frame`]): a fit follows a rigid motion of its targets,
+/// but lines several template sizes away are in another origin or up axis.
+pub const MAX_TARGET_OFFSET: f64 = 3.0;
+
+/// The units [`likely_units`] names when the ratio is near no usual unit.
+const OTHER_UNITS: &str = "other units?";
+
+/// The likely units of target lines `ratio` times the size of a template in decimetres.
+fn likely_units(ratio: f64) -> &'static str {
+    match ratio {
+        r if (30.0..=300.0).contains(&r) => "millimetres (the template is in decimetres)?",
+        r if (3.0..30.0).contains(&r) => "centimetres (the template is in decimetres)?",
+        r if (0.03..=0.3).contains(&r) => "metres (the template is in decimetres)?",
+        _ => OTHER_UNITS,
+    }
+}
+
+/// The bounding box of `points` without the 2% most extreme coordinates each way on each axis, so
+/// a single stray point (which [`check_target_distance`] names) does not set it; `None` when empty.
+fn robust_box(points: &[Vec3]) -> Option<Aabb> {
+    let n = points.len();
+    if n == 0 {
+        return None;
+    }
+    let k = n / 50;
+    let (mut min, mut max) = (Vec3::zeros(), Vec3::zeros());
+    for axis in 0..3 {
+        let mut c: Vec<f64> = points.iter().map(|p| p[axis]).collect();
+        c.sort_by(f64::total_cmp);
+        min[axis] = c[k];
+        max[axis] = c[n - 1 - k];
+    }
+    Some(Aabb { min, max })
+}
+
+/// The checks of target lines against `template` that [`super::fit`] runs, in their order:
+/// [`check_target_frame`] when it names likely units (millimetres, centimetres, metres), else
+/// [`check_target_distance`] (a stray point), then [`check_target_frame`].
+///
+/// # Errors
+///
+/// [`FitError::TargetUnits`], [`FitError::TargetOutlier`] or [`FitError::TargetFrame`].
+pub fn check_targets(targets: &[FeatureLine], template: &Template) -> Result<(), FitError> {
+    let frame = check_target_frame(targets, template);
+    if let Err(FitError::TargetUnits { units, .. }) = &frame {
+        if *units != OTHER_UNITS {
+            return frame;
+        }
+    }
+    check_target_distance(targets, &bounding_box(&template.mesh))?;
+    frame
+}
+
+/// Checks that `targets` are in `template`'s units and frame: the bounding box of their points
+/// (but the 2% most extreme coordinates each way) has a diagonal within a factor
+/// [`MAX_TARGET_SCALE`] of that of the template's lines of the same names (the whole template's
+/// when those are degenerate), and its centre lies within [`MAX_TARGET_OFFSET`] template
+/// diagonals of theirs. Targets in millimetres would otherwise fit with "line error 0.00 mm" into
+/// a giant funnel, targets in metres collapse the garment. Malformed lines and lines naming no
+/// line of the template are left to [`super::line_handles`]. [`super::fit`] runs it through
+/// [`check_targets`].
+///
+/// # Errors
+///
+/// [`FitError::TargetUnits`] when the sizes differ by more than the factor,
+/// [`FitError::TargetFrame`] when the centres are too far apart; both give both bounding boxes.
+pub fn check_target_frame(targets: &[FeatureLine], template: &Template) -> Result<(), FitError> {
+    let finite = |points: &[Vec3]| -> Vec<Vec3> {
+        points
+            .iter()
+            .filter(|p| p.iter().all(|c| c.is_finite()))
+            .copied()
+            .collect()
+    };
+    let (mut target_points, mut template_points) = (Vec::new(), Vec::new());
+    // Malformed lines (too few points, non-finite) are the line validation's to name.
+    for line in targets.iter().filter(|l| l.validate().is_ok()) {
+        if let Some(own) = template.line(&line.name) {
+            target_points.extend(finite(&line.points));
+            template_points.extend(finite(&own.points));
+        }
+    }
+    let (Some(target), Some(lines)) = (robust_box(&target_points), robust_box(&template_points))
+    else {
+        return Ok(());
+    };
+    let whole = bounding_box(&template.mesh);
+    let reference = if lines.diagonal() > 1e-9 * whole.diagonal() {
+        lines
+    } else {
+        whole
+    };
+    let (dt, dr) = (target.diagonal(), reference.diagonal());
+    if dr <= 0.0 {
+        return Ok(());
+    }
+    let ratio = dt / dr;
+    let bounds = || {
+        Box::new(TargetBounds {
+            target_min: target.min.into(),
+            target_max: target.max.into(),
+            template_min: reference.min.into(),
+            template_max: reference.max.into(),
+        })
+    };
+    if !(1.0 / MAX_TARGET_SCALE..=MAX_TARGET_SCALE).contains(&ratio) {
+        return Err(FitError::TargetUnits {
+            ratio,
+            limit: MAX_TARGET_SCALE,
+            bounds: bounds(),
+            units: likely_units(ratio),
+        });
+    }
+    let offset = (target.center() - reference.center()).norm();
+    let diagonals = offset / whole.diagonal().max(f64::MIN_POSITIVE);
+    if diagonals > MAX_TARGET_OFFSET {
+        return Err(FitError::TargetFrame {
+            offset,
+            diagonals,
+            limit: MAX_TARGET_OFFSET,
+            bounds: bounds(),
+        });
     }
     Ok(())
 }

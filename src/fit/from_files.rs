@@ -5,10 +5,10 @@
 use std::path::PathBuf;
 
 use super::files::{
-    check_prior_frame, check_target_scale, read_target_lines, MAX_PRIOR_GAP, MAX_SCAN_GAP,
+    check_prior_frame, check_targets, read_target_lines, MAX_PRIOR_GAP, MAX_SCAN_GAP,
 };
 use super::picture::fit_picture;
-use super::{fit, Fit, FitInputs, FitOptions, SilhouetteTerm};
+use super::{fit, Fit, FitError, FitInputs, FitOptions, SilhouetteTerm};
 use crate::io::atomic::Transaction;
 use crate::io::FileError;
 use crate::lines::FeatureLine;
@@ -100,7 +100,17 @@ pub fn fit_targets_into(
         options.silhouette_weight,
     )?;
     let template = Template::load(&files.library, files.category)?;
-    check_target_scale(&files.lines, targets, &bounding_box(&template.mesh))?;
+    // The checks of `fit`, a stray point named with the file.
+    if let Err(e) = check_targets(targets, &template) {
+        return Err(match e {
+            FitError::TargetOutlier { .. } => FileError::Invalid {
+                path: files.lines.clone(),
+                message: e.to_string(),
+            }
+            .into(),
+            e => e.into(),
+        });
+    }
     let prior_mesh = files
         .prior
         .as_deref()

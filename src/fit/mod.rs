@@ -36,7 +36,7 @@ pub mod variations;
 pub use demo::{
     demo_fits, demo_targets, lift_out_of, loosened_targets, DemoFit, DEMO_FITS, DEMO_HEM_WIDENING,
 };
-pub use error::FitError;
+pub use error::{FitError, TargetBounds};
 pub use eval::{
     evaluate, ground_truth_warps, synthetic_case, EvalCase, EvalOptions, EvalRow, ModeRow,
 };

@@ -119,7 +119,9 @@ pub struct Fit {
 /// error); [`FitError::Arap`] when the ARAP system cannot be set up or solved;
 /// [`FitError::Query`] when a distance query fails; [`FitError::Diverged`] when the energy
 /// becomes non-finite; [`FitError::TargetOutlier`] for a target point beyond
-/// [`super::files::MAX_TARGET_DISTANCE`] template diagonals; [`FitError::Interrupted`] when the
+/// [`super::files::MAX_TARGET_DISTANCE`] template diagonals; [`FitError::TargetUnits`] and
+/// [`FitError::TargetFrame`] for targets in other units or another frame
+/// ([`super::files::check_target_frame`]); [`FitError::Interrupted`] when the
 /// interrupt asks to stop; [`FitError::InitialLength`] and [`FitError::InitialNotFinite`] for
 /// [`FitInputs::initial`] positions of the wrong count or with a non-finite coordinate.
 pub fn fit(
@@ -133,10 +135,7 @@ pub fn fit(
     if let Some(initial) = inputs.initial {
         check_initial(initial, n)?;
     }
-    super::files::check_target_distance(
-        inputs.targets,
-        &crate::mesh::geometry::bounding_box(mesh),
-    )?;
+    super::files::check_targets(inputs.targets, template)?;
     let handles = line_handles(template, inputs.targets)?;
     let masses = vertex_masses(mesh, MassKind::Voronoi);
     let mean = masses.as_slice().iter().sum::<f64>() / n as f64;
