@@ -147,8 +147,13 @@ pub fn fit(
             },
             &options,
         )?;
-        let report = serde_json::to_string(&fitted.report)
+        // The report as `report.json`, with the console summary of `darts fit` as "summary".
+        let mut report = serde_json::to_value(&fitted.report)
             .map_err(|e| darts::fit::FitError::Diverged(format!("the report: {e}")))?;
+        if let Some(map) = report.as_object_mut() {
+            map.insert("summary".into(), fitted.report.summary().into());
+        }
+        let report = report.to_string();
         Ok((fitted.template, report))
     });
     let (template, report) = signals.finish(result.py_err(py))?;

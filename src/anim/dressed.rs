@@ -169,7 +169,7 @@ pub fn pose_frame_warm(
     let query = SurfaceQuery::new(&body)?;
     let skinned_depths = depths(&query, &skinned)?;
     let before = Penetration::from_depths(&skinned_depths);
-    let (mut after, mut iterations, mut kept_skinned) = (None, None, 0);
+    let (mut after, mut iterations, mut kept_skinned, mut fit_report) = (None, None, 0, None);
     let mut rest_correction = None;
     if let Some(options) = correct {
         let rotations = blended_rotations(&d.garment_weights, &transforms)?;
@@ -221,6 +221,7 @@ pub fn pose_frame_warm(
         }
         after = Some(Penetration::from_depths(&corrected));
         iterations = Some(result.report.iterations);
+        fit_report = Some(result.report);
         rest_correction = Some(
             garment
                 .iter()
@@ -243,6 +244,7 @@ pub fn pose_frame_warm(
             iterations,
             kept_skinned,
             jitter: None,
+            fit: fit_report,
         },
     })
 }

@@ -68,4 +68,8 @@ pub struct FrameReport {
     /// vertices of `|(x_k - s_k) - (x_{k-1} - s_{k-1})|` (dm), with `x` corrected and `s` skinned
     /// positions; 0 at the first frame, `None` without a correction.
     pub jitter: Option<f64>,
+    /// The correction's fit report (its console summary is its `Display`); `None` without a
+    /// correction. Not serialized.
+    #[serde(skip)]
+    pub fit: Option<crate::fit::FitReport>,
 }

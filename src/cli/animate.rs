@@ -192,5 +192,8 @@ fn print_table(a: &Animation) {
             100.0 * mean_jitter,
             100.0 * jitter
         );
+        if let Some(fit) = &worst_after.fit {
+            println!("correction of frame {} (worst*): {fit}", worst_after.frame);
+        }
     }
 }

@@ -175,6 +175,7 @@ fn print_fit(category: Category, result: &Fit, output: &Path, with_prior: bool) 
         100.0 * r.line_error_max,
         1000.0 * (r.setup_seconds + r.solve_seconds)
     );
+    println!("{r}");
     println!("  wrote {}", output.display());
 }
 

@@ -108,5 +108,6 @@ pub fn run(args: &ReconstructArgs) -> darts::Result<()> {
         if mask.is_some() { ", silhouette on" } else { ", no mask: silhouette off" },
         args.output.display()
     );
+    println!("{}", r.fit.report);
     Ok(())
 }

@@ -103,6 +103,69 @@ pub struct FitReport {
     pub solve_seconds: f64,
 }
 
+impl FitReport {
+    /// The console summary of the fit ([`FitReport`]'s `Display`, printed by `darts fit`,
+    /// `darts reconstruct` and `darts demo`): converged or stopped at the iteration cap, the
+    /// iterations, the target lines inside the body by name with their depth, the vertices inside
+    /// the body and the deepest of them. Lengths in mm (the fit works in decimetres, the body's
+    /// frame); without a body prior nothing is inside.
+    pub fn summary(&self) -> String {
+        self.to_string()
+    }
+}
+
+impl std::fmt::Display for FitReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let guarantee = if self.guarantee_rounds > 0 {
+            format!(
+                " (+ {} iterations in {} rounds of the penetration guarantee)",
+                self.guarantee_iterations, self.guarantee_rounds
+            )
+        } else {
+            String::new()
+        };
+        if self.converged {
+            writeln!(
+                f,
+                "fit converged after {} iterations{guarantee}",
+                self.iterations
+            )?;
+        } else {
+            writeln!(
+                f,
+                "fit NOT converged: stopped at its iteration cap after {} iterations{guarantee}",
+                self.iterations
+            )?;
+        }
+        if self.lines_inside_prior.is_empty() {
+            writeln!(f, "  target lines inside the body: none")?;
+        } else {
+            let lines: Vec<String> = self
+                .lines_inside_prior
+                .iter()
+                .map(|(name, depth)| format!("{name} {:.2} mm deep", 100.0 * depth))
+                .collect();
+            writeln!(
+                f,
+                "  target lines inside the body: {} (the garment follows them in)",
+                lines.join(", ")
+            )?;
+        }
+        let others = if self.lines_inside_prior.is_empty() {
+            ""
+        } else {
+            " off those lines"
+        };
+        write!(
+            f,
+            "  vertices inside the body: {}, deepest{others} {:.2} mm (lengths in mm; the fit works \
+             in decimetres)",
+            self.vertices_inside_prior,
+            100.0 * self.max_depth
+        )
+    }
+}
+
 /// The fitted template and its report.
 pub struct Fit {
     /// The deformed template (same connectivity, lines, seams, springs, body map).
