@@ -118,8 +118,10 @@ impl std::fmt::Display for FitReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let guarantee = if self.guarantee_rounds > 0 {
             format!(
-                " (+ {} iterations in {} rounds of the penetration guarantee)",
-                self.guarantee_iterations, self.guarantee_rounds
+                " (+ {} iterations in {} round{} of the penetration guarantee)",
+                self.guarantee_iterations,
+                self.guarantee_rounds,
+                if self.guarantee_rounds == 1 { "" } else { "s" }
             )
         } else {
             String::new()
