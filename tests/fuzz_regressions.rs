@@ -595,3 +595,175 @@ fn point_cache_counts_are_bounded_by_the_file() {
         }
     }
 }
+
+/// Runs the `darts` binary with `args` in `dir`; returns its exit code and stderr.
+fn darts_in(dir: &Path, args: &[&str]) -> (Option<i32>, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_darts"))
+        .args(args)
+        .current_dir(dir)
+        .env("NO_COLOR", "1")
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Asserts that `darts args` failed with exit code 1 or 2 (an error, not a panic or an abort)
+/// and that its stderr holds every one of `want`.
+fn refused(dir: &Path, args: &[&str], want: &[&str]) -> String {
+    let (code, err) = darts_in(dir, args);
+    assert!(
+        matches!(code, Some(1) | Some(2)),
+        "{args:?}: exit {code:?}, expected a refusal: {err}"
+    );
+    for w in want {
+        assert!(err.contains(w), "{args:?}: {w:?} not in {err:?}");
+    }
+    err
+}
+
+/// An output naming one of the command's inputs used to overwrite it (`scale eval --json` the
+/// model, `scale train --losses` its own model file, `regress train --log` the weights): every
+/// command now refuses it before any work, naming both options, and the input is left as it was.
+#[cfg(feature = "nets")]
+#[test]
+fn outputs_that_overwrite_inputs_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::copy(
+        root.join("data/scale/skirt.safetensors"),
+        d.join("w.safetensors"),
+    )
+    .unwrap();
+    let before = std::fs::read(d.join("w.safetensors")).unwrap();
+    let cases: [(&[&str], &[&str]); 6] = [
+        (
+            &[
+                "scale",
+                "eval",
+                "--data",
+                "d.safetensors",
+                "--weights",
+                "w.safetensors",
+                "--json",
+                "w.safetensors",
+            ],
+            &["w.safetensors", "--weights", "--json"],
+        ),
+        // Through `./`: the same file after canonicalization.
+        (
+            &[
+                "scale",
+                "eval",
+                "--data",
+                "d.safetensors",
+                "--weights",
+                "w.safetensors",
+                "--json",
+                "./w.safetensors",
+            ],
+            &["--weights", "--json"],
+        ),
+        (
+            &[
+                "scale",
+                "train",
+                "--data",
+                "d.safetensors",
+                "-o",
+                "w.safetensors",
+                "--losses",
+                "w.safetensors",
+            ],
+            &["-o/--output", "--losses"],
+        ),
+        (
+            &[
+                "regress",
+                "train",
+                "--data",
+                ".",
+                "--weights",
+                "w.safetensors",
+                "--log",
+                "w.safetensors",
+            ],
+            &["--weights", "--log"],
+        ),
+        (
+            &[
+                "regress",
+                "predict",
+                "--image",
+                "w.safetensors",
+                "--camera",
+                "c.json",
+                "-o",
+                "w.safetensors",
+            ],
+            &["--image", "-o/--output"],
+        ),
+        (
+            &[
+                "scale",
+                "infer",
+                "--weights",
+                "w.safetensors",
+                "-o",
+                "w.safetensors",
+            ],
+            &["--weights", "-o/--output"],
+        ),
+    ];
+    for (args, want) in cases {
+        refused(d, args, want);
+        assert_eq!(
+            std::fs::read(d.join("w.safetensors")).unwrap(),
+            before,
+            "{args:?}"
+        );
+    }
+    // An output that does not exist yet, named through `..`, against an input named plainly.
+    std::fs::create_dir(d.join("sub")).unwrap();
+    std::fs::write(d.join("sub/lines.json"), "[]").unwrap();
+    refused(
+        &d.join("sub"),
+        &["convert", "../sub/a.obj", "a.obj"],
+        &["INPUT", "OUTPUT"],
+    );
+}
+
+/// `regress data -o DIR` replaced any folder holding a file named `manifest.json` (and every
+/// other file in it): now only a folder whose manifest has darts' dataset format.
+#[cfg(feature = "nets")]
+#[test]
+fn a_folder_with_a_foreign_manifest_is_not_replaced() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("mine");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("manifest.json"), r#"{"format": "something else"}"#).unwrap();
+    std::fs::write(out.join("thesis.tex"), "keep me").unwrap();
+    let o = out.to_str().unwrap();
+    refused(
+        dir.path(),
+        &["regress", "data", "-o", o, "--count", "2", "--size", "64"],
+        &[o, "not a folder this command may replace"],
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("thesis.tex")).unwrap(),
+        "keep me"
+    );
+    assert!(!darts::nets::regress::dataset::is_dataset_folder(&out));
+    std::fs::write(
+        out.join("manifest.json"),
+        format!(
+            r#"{{"format": "{}"}}"#,
+            darts::nets::regress::dataset::DATASET_FORMAT
+        ),
+    )
+    .unwrap();
+    assert!(darts::nets::regress::dataset::is_dataset_folder(&out));
+}

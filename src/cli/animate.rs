@@ -65,6 +65,16 @@ pub struct AnimateArgs {
 
 /// Runs `darts animate` (see the module docs) and prints a penetration table.
 pub fn run(args: &AnimateArgs) -> darts::Result<Option<Animation>> {
+    darts::io::atomic::check_files(
+        &[("-o/--output", args.output.as_path())],
+        &[
+            ("--library", args.library.as_path()),
+            ("--motion", args.motion.as_path()),
+            ("--body", args.body.as_path()),
+            ("--rig", args.rig.as_path()),
+            ("--weights", args.weights.as_path()),
+        ],
+    )?;
     let category = Category::from_str(&args.category)?;
     let garment = Template::load(&args.library, category)?;
     let d = Dressed::load(&args.body, &args.rig, &args.weights, garment)?;

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use super::ranges;
 use darts::arap::{Acceleration, ArapEnergy, SolveOptions};
 use darts::demo::{arap_demo, stage_deformation, Deformation};
-use darts::io::atomic::{check_outputs, Transaction};
+use darts::io::atomic::{check_files, check_outputs, Transaction};
 use darts::io::{self, read_handles};
 
 /// Options of one deformation run (the `darts deform` command line).
@@ -44,6 +44,13 @@ pub struct DeformArgs {
 pub fn run(a: &DeformArgs) -> darts::Result<()> {
     let mut outputs = vec![("-o/--output", a.output.as_path())];
     outputs.extend(a.png.as_deref().map(|p| ("--png", p)));
+    check_files(
+        &outputs,
+        &[
+            ("--mesh", a.mesh.as_path()),
+            ("--handles", a.handles.as_path()),
+        ],
+    )?;
     check_outputs(&outputs)?;
     let built = io::read_mesh(&a.mesh, darts::mesh::BuildOptions::default())?;
     let mesh = built.mesh;

@@ -133,6 +133,15 @@ fn tick(bar: &ProgressBar, k: usize, e: f64) {
 
 /// Runs `darts fit`; returns the fit.
 pub fn run(args: &FitArgs) -> darts::Result<Fit> {
+    let mut inputs = vec![
+        ("--lines", args.lines.as_path()),
+        ("--library", args.library.as_path()),
+    ];
+    inputs.extend((!args.no_prior).then_some(("--prior", args.prior.as_path())));
+    inputs.extend(args.scan.as_deref().map(|p| ("--scan", p)));
+    inputs.extend(args.mask.as_deref().map(|p| ("--mask", p)));
+    inputs.extend(args.camera.as_deref().map(|p| ("--camera", p)));
+    darts::io::atomic::check_files(&[("-o/--output", args.output.as_path())], &inputs)?;
     let category = Category::from_str(&args.category)?;
     let files = FitFiles {
         category,

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use darts::demo::stage_laplacian;
-use darts::io::atomic::{check_outputs, Transaction};
+use darts::io::atomic::{check_files, Transaction};
 use darts::io::{self, ply};
 use darts::mesh::MassKind;
 
@@ -11,7 +11,8 @@ use darts::mesh::MassKind;
 pub fn run(mesh: &Path, output: &Path, mass: Option<&Path>, kind: MassKind) -> darts::Result<()> {
     let mut outputs = vec![("-o/--output", output)];
     outputs.extend(mass.map(|p| ("--mass", p)));
-    check_outputs(&outputs)?;
+    check_files(&outputs, &[("MESH", mesh)])?;
+    darts::io::atomic::check_outputs(&outputs)?;
     let mut tx = Transaction::new();
     stage(&mut tx, mesh, output, mass, kind)?;
     tx.commit()?;
@@ -42,7 +43,8 @@ fn stage(
 }
 
 pub fn convert(input: &Path, output: &Path, ascii: bool) -> darts::Result<()> {
-    check_outputs(&[("OUTPUT", output)])?;
+    check_files(&[("OUTPUT", output)], &[("INPUT", input)])?;
+    darts::io::atomic::check_outputs(&[("OUTPUT", output)])?;
     let m = io::read_trimesh(input)?;
     if ascii && io::Format::of(output)? == io::Format::Ply {
         ply::write_ply(

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use darts::fit::{FitOptions, HandleMode};
-use darts::io::atomic::Transaction;
+use darts::io::atomic::{check_files, Transaction};
 use darts::nets::regress::{
     reconstruct, reconstruct_options, stage_reconstruction, PredictInputs, ReconstructInputs,
 };
@@ -64,6 +64,13 @@ pub struct ReconstructArgs {
 
 /// Runs `darts reconstruct`.
 pub fn run(args: &ReconstructArgs) -> darts::Result<()> {
+    let mut inputs = vec![
+        ("--image", args.image.as_path()),
+        ("--camera", args.camera.as_path()),
+        ("--weights", args.weights.as_path()),
+    ];
+    inputs.extend(args.mask.as_deref().map(|p| ("--mask", p)));
+    check_files(&[("-o/--output", args.output.as_path())], &inputs)?;
     let l = PredictInputs::load(
         &args.weights,
         &args.image,

@@ -17,6 +17,8 @@ use darts::nets::regress::{
 use darts::nets::shared::Split;
 use darts::template::Category;
 
+use darts::io::atomic::check_files;
+
 use super::args::RootArg;
 use super::progress;
 use super::ranges;
@@ -232,6 +234,13 @@ fn load_samples(
 }
 
 fn run_train(args: &TrainArgs) -> darts::Result<()> {
+    // --weights is read too (the checkpoint a run resumes from): it is an output here.
+    let mut outputs = vec![("--weights", args.weights.as_path())];
+    outputs.extend(args.log.as_deref().map(|p| ("--log", p)));
+    let config = std::path::Path::new(&args.net.config);
+    let mut inputs = vec![("--data", args.data.as_path())];
+    inputs.extend(config.is_file().then_some(("--config", config)));
+    check_files(&outputs, &inputs)?;
     let options = RegressTrainOptions {
         epochs: args.epochs,
         max_steps: args.max_steps,
@@ -342,6 +351,16 @@ pub struct EvalArgs {
 }
 
 fn run_eval(args: &EvalArgs) -> darts::Result<()> {
+    let mut outputs = Vec::new();
+    outputs.extend(args.output.as_deref().map(|p| ("-o/--output", p)));
+    outputs.extend(args.png.as_deref().map(|p| ("--png", p)));
+    check_files(
+        &outputs,
+        &[
+            ("--data", args.data.as_path()),
+            ("--weights", args.weights.as_path()),
+        ],
+    )?;
     let net = RegressNet::load(&args.weights)?;
     let templates = RegressTemplates::load(&args.root)?;
     let (data, samples) = load_samples(&args.data, args.split)?;
@@ -466,6 +485,14 @@ pub struct PredictArgs {
 }
 
 fn run_predict(args: &PredictArgs) -> darts::Result<()> {
+    check_files(
+        &[("-o/--output", args.output.as_path())],
+        &[
+            ("--image", args.image.as_path()),
+            ("--camera", args.camera.as_path()),
+            ("--weights", args.weights.as_path()),
+        ],
+    )?;
     let l = PredictInputs::load(
         &args.weights,
         &args.image,
@@ -521,6 +548,19 @@ pub struct EvalReconstructArgs {
 }
 
 fn run_eval_reconstruct(args: &EvalReconstructArgs) -> darts::Result<()> {
+    let outputs: Vec<(&str, &std::path::Path)> = args
+        .output
+        .as_deref()
+        .map(|p| ("-o/--output", p))
+        .into_iter()
+        .collect();
+    check_files(
+        &outputs,
+        &[
+            ("--data", args.data.as_path()),
+            ("--weights", args.weights.as_path()),
+        ],
+    )?;
     let net = RegressNet::load(&args.weights)?;
     let data = RegressDataset::load(&args.data)?;
     let options = darts::fit::FitOptions {
@@ -612,6 +652,10 @@ pub struct ExportArgs {
 }
 
 fn run_export(args: &ExportArgs) -> darts::Result<()> {
+    check_files(
+        &[("-o/--output", args.output.as_path())],
+        &[("--data", args.data.as_path())],
+    )?;
     let data = RegressDataset::load(&args.data)?;
     let mut tx = darts::io::atomic::Transaction::new();
     data.stage_export(args.sample, &mut tx, &args.output)?;

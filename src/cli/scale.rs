@@ -6,6 +6,7 @@ use std::ops::Range;
 use std::path::PathBuf;
 
 use darts::anim::parse_frame_range;
+use darts::io::atomic::check_files;
 use darts::nets::scale::infer::{infer, write_inference, BodyFiles, PoseChoice, ScaleBody};
 use darts::nets::scale::{build_dataset, DatasetOptions, ScaleDataset, UvLayout, UvRaster};
 use darts::nets::scale::{
@@ -102,6 +103,19 @@ pub fn run(action: &ScaleAction) -> darts::Result<()> {
 }
 
 fn run_infer(args: &InferArgs) -> darts::Result<()> {
+    let mut outputs = vec![("-o/--output", args.output.as_path())];
+    outputs.extend(args.png.as_deref().map(|p| ("--png", p)));
+    let pose = args.pose.as_deref().map(std::path::Path::new);
+    let mut inputs = vec![
+        ("--weights", args.weights.as_path()),
+        ("--motion", args.motion.as_path()),
+        ("--body", args.body.as_path()),
+        ("--rig", args.rig.as_path()),
+        ("--weights-file", args.weights_file.as_path()),
+        ("--uv", args.uv.as_path()),
+    ];
+    inputs.extend(pose.filter(|p| p.is_file()).map(|p| ("--pose", p)));
+    check_files(&outputs, &inputs)?;
     let body = ScaleBody::load(&BodyFiles {
         body: args.body.clone(),
         rig: args.rig.clone(),
@@ -132,6 +146,7 @@ fn run_infer(args: &InferArgs) -> darts::Result<()> {
 }
 
 fn run_data(args: &DataArgs) -> darts::Result<()> {
+    check_files(&[("-o/--output", args.output.as_path())], &[])?;
     let category: Category = args.garment.parse()?;
     let defaults = DatasetOptions::default();
     let options = DatasetOptions {
@@ -258,6 +273,17 @@ fn layout(uv: &std::path::Path, body: &std::path::Path) -> darts::Result<UvLayou
 }
 
 fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
+    // -o/--output is read too (the checkpoint a run resumes from): it is an output here.
+    let mut outputs = vec![("-o/--output", a.output.as_path())];
+    outputs.extend(a.losses.as_deref().map(|p| ("--losses", p)));
+    check_files(
+        &outputs,
+        &[
+            ("--data", a.data.as_path()),
+            ("--uv", a.uv.as_path()),
+            ("--body", a.body.as_path()),
+        ],
+    )?;
     let data = ScaleDataset::load(&a.data)?;
     let raster = UvRaster::new(&layout(&a.uv, &a.body)?, a.resolution)?;
     let mut model = untrained_model(raster, a.basis, a.init_seed)?;
@@ -312,6 +338,21 @@ fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
 }
 
 fn eval_cmd(a: &EvalArgs) -> darts::Result<()> {
+    let outputs: Vec<(&str, &std::path::Path)> = a
+        .json
+        .as_deref()
+        .map(|p| ("--json", p))
+        .into_iter()
+        .collect();
+    check_files(
+        &outputs,
+        &[
+            ("--data", a.data.as_path()),
+            ("--weights", a.weights.as_path()),
+            ("--uv", a.uv.as_path()),
+            ("--body", a.body.as_path()),
+        ],
+    )?;
     let data = ScaleDataset::load(&a.data)?;
     let model = ScaleModel::load(&a.weights, &layout(&a.uv, &a.body)?)?;
     let table = evaluate(&model, &data, a.frames, a.sampling, 1)?;

@@ -83,6 +83,10 @@ pub fn print_summary(name: &str, r: &SimReport, out: &std::path::Path) {
 
 /// Runs `darts simulate`.
 pub fn run(args: &SimulateArgs) -> darts::Result<Simulated> {
+    darts::io::atomic::check_files(
+        &[("-o/--output", args.output.as_path())],
+        &[("SETUP", args.setup.as_path())],
+    )?;
     let options = args.sim.options();
     let bar = progress_bar(0, "simulate");
     let progress = |_: usize, s: &FrameStats| tick(&bar, s);

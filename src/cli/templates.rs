@@ -83,6 +83,10 @@ pub fn run(action: &TemplatesAction) -> darts::Result<()> {
             body,
             output,
         } => {
+            darts::io::atomic::check_files(
+                &[("-o/--output", output.as_path())],
+                &[("--library", library.as_path()), ("--body", body.as_path())],
+            )?;
             let templates = Template::load_all(library)?;
             let body = darts::io::read_trimesh(body)?;
             let img = render_library(&templates, Some(&body), 3, 360);

@@ -189,6 +189,28 @@ impl Drop for Transaction {
     }
 }
 
+/// Checks before any work that [`write_atomic_dir`] may write the folder `path`: it does not exist,
+/// is an empty folder, or is a folder that `may_replace(path)` says may be replaced.
+///
+/// # Errors
+///
+/// [`FileError::Io`] (already exists) naming `path` otherwise.
+pub fn check_replaceable_dir(
+    path: &Path,
+    may_replace: impl Fn(&Path) -> bool,
+) -> Result<(), FileError> {
+    let occupied = path.exists()
+        && !(path.is_dir() && std::fs::read_dir(path).is_ok_and(|mut d| d.next().is_none()));
+    if occupied && !(path.is_dir() && may_replace(path)) {
+        let e = std::io::Error::new(
+            std::io::ErrorKind::AlreadyExists,
+            "exists and is not a folder this command may replace",
+        );
+        return Err(FileError::io(path, e));
+    }
+    Ok(())
+}
+
 /// Writes a whole folder atomically: `fill` writes into a fresh temporary folder beside `path`
 /// (named like the temporary files, `.NAME.tmp-PID-N`), and only when it returns `Ok` is that
 /// folder renamed to `path`, so readers see the complete new folder or none. An existing `path`
@@ -207,15 +229,7 @@ pub fn write_atomic_dir<E: From<FileError>>(
     may_replace: impl Fn(&Path) -> bool,
     fill: impl FnOnce(&Path) -> Result<(), E>,
 ) -> Result<(), E> {
-    let occupied = path.exists()
-        && !(path.is_dir() && std::fs::read_dir(path).is_ok_and(|mut d| d.next().is_none()));
-    if occupied && !(path.is_dir() && may_replace(path)) {
-        let e = std::io::Error::new(
-            std::io::ErrorKind::AlreadyExists,
-            "exists and is not a folder this command may replace",
-        );
-        return Err(FileError::io(path, e).into());
-    }
+    check_replaceable_dir(path, may_replace)?;
     remove_stale_temporaries(path);
     let tmp = temporary_path(path);
     std::fs::create_dir(&tmp).map_err(|e| FileError::io(path, e))?;
@@ -263,6 +277,32 @@ pub fn check_outputs(outputs: &[(&str, &Path)]) -> Result<(), FileError> {
                     format!("the folder {} does not exist", dir.display()),
                 ),
             ));
+        }
+    }
+    Ok(())
+}
+
+/// Checks the outputs of one command against each other and against its inputs before any work,
+/// so that no output overwrites another or a file the command reads (the same file also through
+/// `.`, `..` or a symbolic link; an output that does not exist yet is compared by its canonical
+/// folder and its file name). Unlike [`check_outputs`], the folders of the outputs need not exist
+/// (a command may create them).
+///
+/// # Errors
+///
+/// [`FileError::SameOutput`] naming both options for two outputs that are one file, or for an
+/// output that is one of the inputs.
+pub fn check_files(outputs: &[(&str, &Path)], inputs: &[(&str, &Path)]) -> Result<(), FileError> {
+    check_distinct(outputs)?;
+    let ids: Vec<PathBuf> = inputs.iter().map(|(_, p)| file_identity(p)).collect();
+    for (what, path) in outputs {
+        let id = file_identity(path);
+        if let Some(j) = ids.iter().position(|other| *other == id) {
+            return Err(FileError::SameOutput {
+                path: path.to_path_buf(),
+                first: format!("{} (an input)", inputs[j].0),
+                second: format!("{what} (an output)"),
+            });
         }
     }
     Ok(())

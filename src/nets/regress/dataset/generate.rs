@@ -8,13 +8,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 
 use super::garments::{Garments, PosedGarment};
+use super::store::{is_dataset_folder, DATASET_FORMAT, MANIFEST_NAME};
 use super::store::{sample_dir, Manifest, SampleRecord, CAMERA_FILE, IMAGE_FILES, LINES_FILE};
-use super::store::{DATASET_FORMAT, MANIFEST_NAME};
 use super::views::View;
 use super::RegressDataOptions;
 use crate::camera::CameraFile;
 use crate::fit::files::TargetLines;
-use crate::io::atomic::write_atomic_dir;
+use crate::io::atomic::{check_replaceable_dir, write_atomic_dir};
 use crate::io::FileError;
 use crate::mesh::TriMesh;
 use crate::nets::shared::{DATASET_UNITS, SKIN_COLOR};
@@ -163,6 +163,7 @@ pub fn generate(
     progress: Option<&(dyn Fn(usize, usize) + Sync)>,
 ) -> crate::Result<Manifest> {
     options.check()?;
+    check_replaceable_dir(output, is_dataset_folder)?;
     let mut garments = Garments::build(root, options)?;
     let n_poses = garments.poses.len();
     if n_poses == 0 {
@@ -224,7 +225,6 @@ pub fn generate(
         write_file(&dir.join(MANIFEST_NAME), &json_bytes(&manifest, true)?)?;
         Ok(())
     };
-    let is_dataset = |p: &Path| p.join(MANIFEST_NAME).is_file();
-    write_atomic_dir(output, is_dataset, fill)?;
+    write_atomic_dir(output, is_dataset_folder, fill)?;
     Ok(manifest)
 }

@@ -40,8 +40,8 @@
 //!
 //! # The folder ([`DATASET_FORMAT`])
 //! Written atomically as a whole ([`crate::io::atomic::write_atomic_dir`]: the complete folder
-//! appears or none does; an existing folder is replaced only when it holds a `manifest.json` or is
-//! empty):
+//! appears or none does; an existing folder is replaced only when it is empty or its
+//! `manifest.json` is one darts wrote, [`is_dataset_folder`]: its `format` is [`DATASET_FORMAT`]):
 //! - `manifest.json` ([`Manifest`]): `format`, `units`, `frame`, `options` (the
 //!   [`RegressDataOptions`]), `width`, `height`, `lines` (each category's line names, in template
 //!   order), `warps` (one [`WarpRecord`] per category and warp: split, seed, factors), `poses` (the
@@ -76,10 +76,10 @@ pub use garments::{warped_garment, Garments, PosedGarment, WARP_FACTOR_RANGE};
 pub use generate::{generate, plan_sample, render_sample, PlannedSample};
 pub use poses::PoseSpec;
 pub use sheet::contact_sheet;
+pub use store::{is_dataset_folder, DATASET_FORMAT, MANIFEST_NAME, MAX_SAMPLES, MAX_SIDE};
 pub use store::{
     parse_manifest, ExportedSample, Manifest, RegressDataset, Sample, SampleRecord, WarpRecord,
 };
-pub use store::{DATASET_FORMAT, MANIFEST_NAME, MAX_SAMPLES, MAX_SIDE};
 pub use views::{View, ViewRecord};
 
 /// What [`generate`] makes.

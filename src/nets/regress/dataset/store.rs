@@ -99,6 +99,28 @@ pub(super) fn sample_dir(k: usize) -> PathBuf {
     Path::new("samples").join(format!("{k:06}"))
 }
 
+/// Whether the folder `dir` holds a dataset darts wrote: a `manifest.json` whose `format` entry is
+/// [`DATASET_FORMAT`] (read up to the manifest's largest size; any other file named
+/// `manifest.json` does not make a folder one `darts regress data` may replace).
+pub fn is_dataset_folder(dir: &Path) -> bool {
+    #[derive(Deserialize)]
+    struct Format {
+        format: String,
+    }
+    let path = dir.join(MANIFEST_NAME);
+    let Ok(file) = std::fs::File::open(&path) else {
+        return false;
+    };
+    if file
+        .metadata()
+        .map_or(true, |m| !m.is_file() || m.len() > MAX_MANIFEST_BYTES)
+    {
+        return false;
+    }
+    let reader = std::io::BufReader::new(file);
+    serde_json::from_reader::<_, Format>(reader).is_ok_and(|f| f.format == DATASET_FORMAT)
+}
+
 fn bad(path: &Path, item: impl Into<String>, why: impl Into<String>) -> NetsError {
     NetsError::DatasetFile {
         path: path.to_path_buf(),
