@@ -767,3 +767,241 @@ fn a_folder_with_a_foreign_manifest_is_not_replaced() {
     .unwrap();
     assert!(darts::nets::regress::dataset::is_dataset_folder(&out));
 }
+
+/// A 180-byte PNG (`make_hostile_png.py`) whose header declares 23000 x 23000 pixels: `fit
+/// --mask` and `reconstruct --mask` decoded it (5 GB) before comparing its size with the
+/// camera's; the header is now read first (both sizes named; without a camera, a stated maximum).
+#[test]
+fn a_mask_declaring_a_huge_size_is_refused_before_decoding() {
+    use darts::camera::{Camera, Mask};
+    let name = "mask_23000x23000.png";
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let camera = Camera::from_json_file(&root.join("data/regress/camera.json")).unwrap();
+    let e = Mask::from_png_for_camera(&repro(name), &camera).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("23000x23000") && msg.contains("64x64"),
+        "{msg}"
+    );
+    // Without a camera, a stated maximum side.
+    let msg = Mask::from_png(&repro(name)).unwrap_err().to_string();
+    assert!(
+        msg.contains(name) && msg.contains("more than 16384"),
+        "{msg}"
+    );
+    #[cfg(feature = "nets")]
+    {
+        let dir = tempfile::tempdir().unwrap();
+        let png = repro(name);
+        let data = root.join("data/regress");
+        let (image, cam, out) = (
+            data.join("image.png"),
+            data.join("camera.json"),
+            dir.path().join("r"),
+        );
+        refused(
+            dir.path(),
+            &[
+                "reconstruct",
+                image.to_str().unwrap(),
+                "--camera",
+                cam.to_str().unwrap(),
+                "--mask",
+                png.to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+            ],
+            &["23000x23000", "64x64"],
+        );
+        assert!(!out.exists());
+    }
+}
+
+/// Count-like options that aborted on a huge allocation or panicked ("capacity overflow") are
+/// refused by clap, naming the option (exit code 2).
+#[cfg(feature = "nets")]
+#[test]
+fn huge_counts_on_the_command_line_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let weights = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/scale/skirt.safetensors");
+    let w = weights.to_str().unwrap();
+    for sampling in [
+        "grid:100000",
+        "adaptive:99999999999",
+        "uniform:18446744073709551615",
+        "uniform:99999999999999999999999",
+        "grid:0",
+    ] {
+        let (code, err) = darts_in(
+            d,
+            &[
+                "scale",
+                "infer",
+                "--weights",
+                w,
+                "--sampling",
+                sampling,
+                "-o",
+                "p.ply",
+            ],
+        );
+        assert_eq!(code, Some(2), "{sampling}: {err}");
+        assert!(
+            err.contains("--sampling") && err.contains("out of range"),
+            "{sampling}: {err}"
+        );
+    }
+    for (option, value) in [
+        ("--points", "99999999999"),
+        ("--frames", "0..99999999999999"),
+    ] {
+        let (code, err) = darts_in(d, &["scale", "data", option, value, "-o", "d.safetensors"]);
+        assert_eq!(code, Some(2), "{option}: {err}");
+        assert!(
+            err.contains(option) && err.contains("out of range"),
+            "{option}: {err}"
+        );
+    }
+    assert!(darts::nets::scale::Sampling::Grid(4)
+        .to_string()
+        .parse::<darts::nets::scale::Sampling>()
+        .is_ok());
+}
+
+/// A regressor configuration with every size at its allowed maximum took 2 GB before the
+/// parameter budget refused it: its parameter count is now estimated (a lower bound) and checked
+/// before anything is built.
+#[cfg(feature = "nets")]
+#[test]
+fn a_regressor_configuration_too_big_is_refused_before_building() {
+    use darts::nets::regress::{ConfigOverrides, RegressConfig, MAX_PARAMETERS};
+    let mut c = RegressConfig {
+        stm_channels: 1024,
+        stm_hidden: 4096,
+        hidden: 4096,
+        gres_blocks: 32,
+        crbs: 16,
+        slots: 64,
+        categories: 1024,
+        ..RegressConfig::default()
+    };
+    c.backbone.widths = vec![1024; 5];
+    c.backbone.depths = vec![16; 5];
+    c.backbone.stem = 1024;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("huge.json");
+    std::fs::write(&path, serde_json::to_string(&c).unwrap()).unwrap();
+    let start = std::time::Instant::now();
+    let e = RegressConfig::named(path.to_str().unwrap(), 64, 64, &ConfigOverrides::default())
+        .unwrap_err();
+    assert!(start.elapsed().as_secs_f64() < 1.0);
+    let msg = e.to_string();
+    assert!(
+        msg.contains("parameters") && msg.contains(&MAX_PARAMETERS.to_string()),
+        "{msg}"
+    );
+    // The shipped sizes are well within the estimate's bound.
+    for c in [RegressConfig::default(), RegressConfig::seed()] {
+        assert!(c.parameter_estimate() < MAX_PARAMETERS as u128);
+        c.check().unwrap();
+    }
+}
+
+/// A 299 MB target-line file (10 million points on one line) ran at 3.2 GB: a line of more than
+/// `MAX_TARGET_LINE_POINTS` is resampled to that many as it is read (here 300,000 points).
+#[test]
+fn a_target_line_of_many_points_is_resampled_as_it_is_read() {
+    use darts::fit::files::{read_target_lines, MAX_TARGET_LINE_POINTS};
+    let n = 300_000;
+    let points: Vec<[f64; 3]> = (0..n)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / n as f64;
+            [a.cos(), 1.0, a.sin()]
+        })
+        .collect();
+    let text = serde_json::json!({"lines": [
+        {"name": "hem", "points": points, "closed": true},
+        {"name": "waist", "points": [[1.0, 2.0, 0.0], [0.0, 2.0, 1.0], [-1.0, 2.0, 0.0]], "closed": true}
+    ]});
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("lines.json");
+    std::fs::write(&path, text.to_string()).unwrap();
+    let lines = read_target_lines(&path).unwrap();
+    assert_eq!(lines[0].n_points(), MAX_TARGET_LINE_POINTS);
+    assert!((lines[0].arc_length() - std::f64::consts::TAU).abs() < 1e-3);
+    assert!(lines[0]
+        .points
+        .iter()
+        .all(|p| (p.norm_squared() - 2.0).abs() < 1e-6));
+    assert_eq!(lines[1].n_points(), 3, "a short line is kept as it is");
+}
+
+/// Writes the shipped regressor weights with every tensor scaled to a largest magnitude of 3e38
+/// (finite, but the forward pass overflows) into `dir`.
+#[cfg(feature = "nets")]
+fn hostile_regress_weights(dir: &Path) -> PathBuf {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/regress/weights.safetensors");
+    let bytes = std::fs::read(src).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    let mut data = bytes[8 + n..].to_vec();
+    for (name, t) in header.as_object().unwrap() {
+        if name == "__metadata__" {
+            continue;
+        }
+        let o = t["data_offsets"].as_array().unwrap();
+        let (a, b) = (
+            o[0].as_u64().unwrap() as usize,
+            o[1].as_u64().unwrap() as usize,
+        );
+        let chunk = &mut data[a..b];
+        let max = chunk
+            .chunks(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()).abs())
+            .fold(0f32, f32::max);
+        if max == 0.0 {
+            continue;
+        }
+        for c in chunk.chunks_mut(4) {
+            let v = f32::from_le_bytes(c[..].try_into().unwrap());
+            let scaled = ((v as f64) / (max as f64) * 3e38) as f32;
+            c.copy_from_slice(&scaled.to_le_bytes());
+        }
+    }
+    let path = dir.join("huge_weights.safetensors");
+    let mut out = bytes[..8 + n].to_vec();
+    out.extend_from_slice(&data);
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+/// Finite but huge weights (±3e38) made `regress predict` write `null` coordinates (exit 0):
+/// the model's output is checked finite before anything is written, the error naming the
+/// weights file.
+#[cfg(feature = "nets")]
+#[test]
+fn a_model_whose_output_is_not_finite_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let weights = hostile_regress_weights(d);
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/regress");
+    let (image, camera) = (data.join("image.png"), data.join("camera.json"));
+    refused(
+        d,
+        &[
+            "regress",
+            "predict",
+            "--image",
+            image.to_str().unwrap(),
+            "--camera",
+            camera.to_str().unwrap(),
+            "--weights",
+            weights.to_str().unwrap(),
+            "-o",
+            "lines.json",
+        ],
+        &["huge_weights.safetensors", "not finite"],
+    );
+    assert!(!d.join("lines.json").exists());
+}

@@ -63,8 +63,18 @@ impl Mask {
     /// # Errors
     ///
     /// [`CameraError::Io`] when the file cannot be read, [`CameraError::Png`] when it is not a
-    /// decodable PNG, [`CameraError::ZeroSize`] for an image without pixels.
+    /// decodable PNG or its header declares a side beyond [`Mask::MAX_SIDE`] (checked before
+    /// decoding), [`CameraError::ZeroSize`] for an image without pixels.
     pub fn from_png(path: &Path) -> Result<Self, CameraError> {
+        Self::from_png_sized(path, None)
+    }
+
+    /// The largest side of a mask read from a PNG, pixels.
+    pub const MAX_SIDE: u32 = 16384;
+
+    /// [`Self::from_png`], the header's size compared with `expected` (when given) before the
+    /// pixels are decoded.
+    fn from_png_sized(path: &Path, expected: Option<(u32, u32)>) -> Result<Self, CameraError> {
         let png_error = |message: String| CameraError::Png {
             path: path.to_path_buf(),
             message,
@@ -73,6 +83,27 @@ impl Mask {
             path: path.to_path_buf(),
             source,
         })?;
+        let (w, h) =
+            image::ImageReader::with_format(std::io::Cursor::new(&bytes), image::ImageFormat::Png)
+                .into_dimensions()
+                .map_err(|e| png_error(e.to_string()))?;
+        match expected {
+            Some((camera_width, camera_height)) if (w, h) != (camera_width, camera_height) => {
+                return Err(CameraError::MaskSize {
+                    mask_width: w,
+                    mask_height: h,
+                    camera_width,
+                    camera_height,
+                })
+            }
+            _ if w > Self::MAX_SIDE || h > Self::MAX_SIDE => {
+                return Err(png_error(format!(
+                    "the mask is {w}x{h} pixels, more than {} on a side",
+                    Self::MAX_SIDE
+                )))
+            }
+            _ => {}
+        }
         let image = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png)
             .map_err(|e| png_error(e.to_string()))?;
         let has_alpha = image.color().has_alpha();
@@ -89,10 +120,10 @@ impl Mask {
     ///
     /// # Errors
     ///
-    /// Those of [`Self::from_png`], and [`CameraError::MaskSize`] when the image size differs from
-    /// the camera's.
+    /// Those of [`Self::from_png`], and [`CameraError::MaskSize`] when the size its header
+    /// declares differs from the camera's (checked before decoding).
     pub fn from_png_for_camera(path: &Path, camera: &Camera) -> Result<Self, CameraError> {
-        let mask = Self::from_png(path)?;
+        let mask = Self::from_png_sized(path, Some((camera.width(), camera.height())))?;
         mask.check_camera(camera)?;
         Ok(mask)
     }

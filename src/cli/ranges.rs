@@ -86,6 +86,24 @@ pub fn image_side(s: &str) -> Result<u32, String> {
     integer_in(s, 8, side as usize).map(|v| v as u32)
 }
 
+/// Points per frame of a SCALE dataset: `1..=`[`darts::nets::scale::DatasetOptions::MAX_POINTS`].
+#[cfg(feature = "nets")]
+pub fn scale_points(s: &str) -> Result<usize, String> {
+    integer_in(s, 1, darts::nets::scale::DatasetOptions::MAX_POINTS)
+}
+
+/// Source frames `A..B` of a SCALE dataset ([`darts::anim::parse_frame_range`]), `B` at most
+/// [`darts::nets::scale::DatasetOptions::MAX_FRAMES`].
+#[cfg(feature = "nets")]
+pub fn scale_frames(s: &str) -> Result<std::ops::Range<usize>, String> {
+    let r = darts::anim::parse_frame_range(s)?;
+    let max = darts::nets::scale::DatasetOptions::MAX_FRAMES;
+    if r.end > max {
+        return Err(format!("out of range: frames end at most at {max}"));
+    }
+    Ok(r)
+}
+
 /// A weight, tolerance, distance or noise level: finite and `>= 0`.
 pub fn non_negative(s: &str) -> Result<f64, String> {
     number(s, "finite and >= 0", |v| v >= 0.0)

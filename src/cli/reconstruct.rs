@@ -65,7 +65,7 @@ pub struct ReconstructArgs {
 /// Runs `darts reconstruct`.
 pub fn run(args: &ReconstructArgs) -> darts::Result<()> {
     let mut inputs = vec![
-        ("--image", args.image.as_path()),
+        ("IMAGE", args.image.as_path()),
         ("--camera", args.camera.as_path()),
         ("--weights", args.weights.as_path()),
     ];

@@ -5,7 +5,6 @@
 use std::ops::Range;
 use std::path::PathBuf;
 
-use darts::anim::parse_frame_range;
 use darts::io::atomic::check_files;
 use darts::nets::scale::infer::{infer, write_inference, BodyFiles, PoseChoice, ScaleBody};
 use darts::nets::scale::{build_dataset, DatasetOptions, ScaleDataset, UvLayout, UvRaster};
@@ -77,13 +76,14 @@ pub struct DataArgs {
     #[arg(long, default_value = "skirt")]
     pub garment: String,
     /// Every stride-th frame is used.
-    #[arg(long, default_value_t = DatasetOptions::default().stride)]
+    #[arg(long, default_value_t = DatasetOptions::default().stride, value_parser = super::ranges::parts)]
     pub stride: usize,
-    /// Points per frame.
-    #[arg(long, default_value_t = DatasetOptions::default().points)]
+    /// Points per frame (at most `DatasetOptions::MAX_POINTS`, 1,048,576).
+    #[arg(long, default_value_t = DatasetOptions::default().points, value_parser = super::ranges::scale_points)]
     pub points: usize,
-    /// Source frames `A..B` (half-open); default: the whole clip.
-    #[arg(long, value_parser = parse_frame_range)]
+    /// Source frames `A..B` (half-open, B at most `DatasetOptions::MAX_FRAMES`, 1,000,000);
+    /// default: the whole clip.
+    #[arg(long, value_parser = super::ranges::scale_frames)]
     pub frames: Option<Range<usize>>,
     #[command(flatten)]
     pub root: RootArg,
@@ -125,6 +125,16 @@ fn run_infer(args: &InferArgs) -> darts::Result<()> {
     let pose = PoseChoice::parse(args.pose.as_deref(), &args.motion).pose(&body.rig)?;
     let model = ScaleModel::load(&args.weights, &body.layout)?;
     let result = infer(&model, &body, &pose, args.sampling)?;
+    let points = &result.patches.points;
+    darts::nets::check_finite_output(
+        &args.weights,
+        "points and normals",
+        points
+            .points
+            .iter()
+            .chain(&points.normals)
+            .flat_map(|q| [q.x, q.y, q.z]),
+    )?;
     write_inference(&result, &args.output, args.png.as_deref())?;
     let t = result.times;
     let dropped = match result.dropped_triangles {
@@ -156,6 +166,7 @@ fn run_data(args: &DataArgs) -> darts::Result<()> {
         frames: args.frames.clone().unwrap_or(defaults.frames.clone()),
         ..defaults
     };
+    options.check()?;
     let bar =
         progress::bar(options.frame_indices().len(), progress::FRAMES).with_prefix(category.name());
     let tick = |done: usize, _total: usize| bar.set_position(done as u64);

@@ -34,7 +34,25 @@ pub fn read_target_lines(path: &Path) -> Result<Vec<FeatureLine>, FitError> {
     let text = std::fs::read_to_string(path).map_err(|e| FileError::io(path, e))?;
     let file: TargetLines =
         serde_json::from_str(&text).map_err(|e| FileError::parse(path, e.line(), e.to_string()))?;
-    Ok(file.lines)
+    drop(text);
+    Ok(file.lines.into_iter().map(cap_target_line).collect())
+}
+
+/// The most points a target line keeps as it is read ([`read_target_lines`]): a longer one is
+/// resampled to this many, evenly along its arc length (a template line has far fewer vertices,
+/// so the fit loses nothing), and memory stays a small multiple of the file.
+pub const MAX_TARGET_LINE_POINTS: usize = 4096;
+
+/// `line` resampled to [`MAX_TARGET_LINE_POINTS`] when it has more; as it is otherwise, and when
+/// it cannot be resampled (a non-finite point, no length: the validation names those).
+fn cap_target_line(line: FeatureLine) -> FeatureLine {
+    if line.n_points() <= MAX_TARGET_LINE_POINTS {
+        return line;
+    }
+    match line.resample(MAX_TARGET_LINE_POINTS) {
+        Ok(l) => l,
+        Err(_) => line,
+    }
 }
 
 /// How far a target point may lie from the template's bounding box, in box diagonals, before it

@@ -112,6 +112,28 @@ pub enum NetsError {
     },
 }
 
+/// [`NetsError::BadFile`] naming the model file `weights` when `values` (a model's output) holds
+/// a value that is not finite (finite but huge weights overflow to infinities and NaNs): nothing
+/// is written then. `what` names the output.
+///
+/// # Errors
+/// [`NetsError::BadFile`] as above.
+pub fn check_finite_output(
+    weights: &std::path::Path,
+    what: &str,
+    values: impl IntoIterator<Item = f64>,
+) -> Result<(), NetsError> {
+    match values.into_iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(k) => Err(NetsError::BadFile {
+            path: weights.to_path_buf(),
+            message: format!(
+                "the model's {what} are not finite (value {k} is not): its weights are unusable"
+            ),
+        }),
+    }
+}
+
 impl From<candle_core::Error> for NetsError {
     fn from(e: candle_core::Error) -> Self {
         Self::Tensor(e.to_string())

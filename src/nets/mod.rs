@@ -15,4 +15,4 @@ pub mod regress;
 pub mod scale;
 pub mod shared;
 
-pub use error::NetsError;
+pub use error::{check_finite_output, NetsError};

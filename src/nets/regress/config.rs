@@ -285,6 +285,51 @@ impl RegressConfig {
                 self.height, self.width
             ));
         }
+        let estimate = self.parameter_estimate();
+        let max = super::model::MAX_PARAMETERS;
+        if estimate > max as u128 {
+            return bad(format!(
+                "the network would hold at least {estimate} parameters, more than {max}"
+            ));
+        }
         Ok(())
+    }
+
+    /// A lower bound of the network's parameter count: the weights of its convolutions, linears
+    /// and graph convolutions without biases or norms, computed before anything is built so that
+    /// [`check`](Self::check) refuses a configuration beyond
+    /// [`MAX_PARAMETERS`](super::MAX_PARAMETERS) without allocating it.
+    pub fn parameter_estimate(&self) -> u128 {
+        let n = |v: usize| v as u128;
+        let b = &self.backbone;
+        let k = n(b.stem_kernel);
+        let mut total = n(self.channels) * n(b.stem) * k * k;
+        let mut c_in = n(b.stem);
+        let e = n(b.block.expansion());
+        for (&w, &d) in b.widths.iter().zip(&b.depths) {
+            let (w, out) = (n(w), n(w) * e);
+            for _ in 0..d {
+                total += match b.block {
+                    BlockKind::Basic => 9 * c_in * w + 9 * w * w,
+                    BlockKind::Bottleneck => c_in * w + 9 * w * w + w * out,
+                };
+                c_in = out;
+            }
+        }
+        let deepest = c_in;
+        total += deepest * n(self.categories);
+        let (sc, sh) = (n(self.stm_channels), n(self.stm_hidden));
+        let (mh, mw) = self.last_map();
+        let flat = sc * n(mh.div_ceil(4)) * n(mw.div_ceil(4));
+        total += n(self.slots) * (9 * deepest * sc + 9 * sc * sc + flat * sh + 3 * sh);
+        let (pooled, hidden) = (n(self.pooled_width()), n(self.hidden));
+        for j in 0..self.crbs {
+            let input = if j == 0 { pooled } else { pooled + hidden };
+            total += input * hidden + n(self.gres_blocks) * 2 * hidden * hidden;
+            if self.gcn_stm {
+                total += n(self.slots) * (hidden * sh + sh * sh + 3 * sh);
+            }
+        }
+        total
     }
 }

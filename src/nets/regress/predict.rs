@@ -184,6 +184,21 @@ pub fn read_image(
         .with_guessed_format()
         .map_err(|e| bad("image", e.to_string()))?;
     reader.limits(limits);
+    // The header's size, before the pixels are decoded.
+    let header = image::ImageReader::open(path)
+        .and_then(image::ImageReader::with_guessed_format)
+        .map_err(|e| bad("image", e.to_string()))?
+        .into_dimensions()
+        .map_err(|e| bad("image", e.to_string()))?;
+    if header != expected {
+        return Err(bad(
+            "image size",
+            format!(
+                "{} x {}, the network takes {} x {}",
+                header.0, header.1, expected.0, expected.1
+            ),
+        ));
+    }
     let img = reader.decode().map_err(|e| bad("image", e.to_string()))?;
     if (img.width(), img.height()) != expected {
         return Err(bad(

@@ -82,13 +82,23 @@ impl std::fmt::Display for Sampling {
     }
 }
 
+impl Sampling {
+    /// The largest grid side `G` of `grid:G` (64 x 64 = 4,096 points per patch).
+    pub const MAX_GRID_SIDE: usize = 64;
+    /// The most points a prediction makes in all (`uniform:N` and `adaptive:N` take at most this
+    /// `N`; a grid over a model's patches may not exceed it either).
+    pub const MAX_POINTS: usize = 10_000_000;
+}
+
 impl std::str::FromStr for Sampling {
     type Err = NetsError;
 
-    /// Parses `grid:G`, `uniform:N` or `adaptive:N` (the command line's `--sampling`).
+    /// Parses `grid:G`, `uniform:N` or `adaptive:N` (the command line's `--sampling`), `G` in
+    /// `1..=`[`Sampling::MAX_GRID_SIDE`] and `N` in `1..=`[`Sampling::MAX_POINTS`].
     ///
     /// # Errors
-    /// [`NetsError::Invalid`] naming the text when it is not of that form.
+    /// [`NetsError::Invalid`] naming the text when it is not of that form or its number is out
+    /// of range.
     fn from_str(s: &str) -> Result<Self, NetsError> {
         let bad = || {
             NetsError::Invalid(format!(
@@ -96,13 +106,25 @@ impl std::str::FromStr for Sampling {
             ))
         };
         let (kind, n) = s.split_once(':').ok_or_else(bad)?;
-        let n: usize = n.parse().map_err(|_| bad())?;
-        match kind {
-            "grid" => Ok(Sampling::Grid(n)),
-            "uniform" => Ok(Sampling::Uniform(n)),
-            "adaptive" => Ok(Sampling::Adaptive(n)),
-            _ => Err(bad()),
-        }
+        let n: u128 = n.trim().parse().map_err(|_| bad())?;
+        let max = match kind {
+            "grid" => Self::MAX_GRID_SIDE,
+            "uniform" | "adaptive" => Self::MAX_POINTS,
+            _ => return Err(bad()),
+        };
+        let n = match usize::try_from(n) {
+            Ok(n) if (1..=max).contains(&n) => n,
+            _ => {
+                return Err(NetsError::Invalid(format!(
+                    "{s:?}: out of range: {kind}:N takes N from 1 to {max}"
+                )))
+            }
+        };
+        Ok(match kind {
+            "grid" => Sampling::Grid(n),
+            "uniform" => Sampling::Uniform(n),
+            _ => Sampling::Adaptive(n),
+        })
     }
 }
 
@@ -363,6 +385,16 @@ impl ScaleModel {
             .index_select(&x.pixels, 1)?
             .t()?;
         let patch = Tensor::cat(&[&per_pixel, &x.uv], 1)?.contiguous()?;
+        let total_points = match sampling {
+            Sampling::Grid(g) => g.checked_mul(g).and_then(|n| n.checked_mul(k)),
+            Sampling::Uniform(n) | Sampling::Adaptive(n) => Some(n),
+        };
+        if total_points.is_none_or(|n| n > Sampling::MAX_POINTS) {
+            return Err(NetsError::Invalid(format!(
+                "sampling {sampling} over {k} patches makes more than {} points",
+                Sampling::MAX_POINTS
+            )));
+        }
         let counts: Vec<usize> = match sampling {
             Sampling::Grid(g) if g >= 1 => vec![g * g; k],
             Sampling::Uniform(total) | Sampling::Adaptive(total) if total >= 1 && k > 0 => {

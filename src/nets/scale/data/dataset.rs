@@ -108,7 +108,32 @@ impl DatasetOptions {
         self.frames.clone().step_by(self.stride.max(1)).collect()
     }
 
-    fn check(&self) -> Result<(), NetsError> {
+    /// The most points per frame ([`DatasetOptions::points`]).
+    pub const MAX_POINTS: usize = 1 << 20;
+    /// The largest end of [`DatasetOptions::frames`] (a clip of more frames is not read).
+    pub const MAX_FRAMES: usize = 1_000_000;
+
+    /// Checks the options: every count at least 1, the points at most [`Self::MAX_POINTS`], the
+    /// frames a non-empty range ending at most at [`Self::MAX_FRAMES`].
+    ///
+    /// # Errors
+    /// [`NetsError::Invalid`] naming the option out of range.
+    pub fn check(&self) -> Result<(), NetsError> {
+        if self.points > Self::MAX_POINTS {
+            return Err(NetsError::Invalid(format!(
+                "dataset option points = {} is more than {}",
+                self.points,
+                Self::MAX_POINTS
+            )));
+        }
+        if self.frames.end > Self::MAX_FRAMES {
+            return Err(NetsError::Invalid(format!(
+                "dataset frames {}..{} end beyond frame {}",
+                self.frames.start,
+                self.frames.end,
+                Self::MAX_FRAMES
+            )));
+        }
         for (name, v) in [
             ("stride", self.stride),
             ("points", self.points),
