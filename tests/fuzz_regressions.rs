@@ -1005,3 +1005,51 @@ fn a_model_whose_output_is_not_finite_writes_nothing() {
     );
     assert!(!d.join("lines.json").exists());
 }
+
+/// `model` (a safetensors file) with the metadata entry `key` set to `value`, written to `out`.
+#[cfg(feature = "nets")]
+fn with_metadata(model: &Path, key: &str, value: &str, out: &Path) {
+    let bytes = std::fs::read(model).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let mut header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    header["__metadata__"][key] = serde_json::Value::String(value.to_string());
+    let mut text = serde_json::to_string(&header).unwrap();
+    while text.len() % 8 != 0 {
+        text.push(' ');
+    }
+    let mut file = (text.len() as u64).to_le_bytes().to_vec();
+    file.extend_from_slice(text.as_bytes());
+    file.extend_from_slice(&bytes[8 + n..]);
+    std::fs::write(out, file).unwrap();
+}
+
+/// A SCALE model whose metadata holds a NaN metres-per-unit, or a resolution of 0 or 2^20, was
+/// accepted (or refused without naming the entry): the error now names the file, the key and the
+/// value.
+#[cfg(feature = "nets")]
+#[test]
+fn scale_model_metadata_out_of_range_is_named() {
+    use darts::nets::scale::{ScaleModel, UvLayout, RESOLUTION_KEY, UNITS_KEY};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let body = darts::io::read_trimesh(&root.join("data/makehuman/body_apose.obj")).unwrap();
+    let layout = UvLayout::from_obj(&root.join("data/makehuman/body_apose_uv.obj"), &body).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let model = root.join("data/scale/skirt.safetensors");
+    for (key, value) in [
+        (UNITS_KEY, "NaN"),
+        (UNITS_KEY, "-1"),
+        (RESOLUTION_KEY, "0"),
+        (RESOLUTION_KEY, "1048576"),
+    ] {
+        let path = dir.path().join("bad_metadata.safetensors");
+        with_metadata(&model, key, value, &path);
+        let msg = match ScaleModel::load(&path, &layout) {
+            Ok(_) => panic!("{key} = {value} was accepted"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            msg.contains("bad_metadata.safetensors") && msg.contains(key) && msg.contains(value),
+            "{key} = {value}: {msg}"
+        );
+    }
+}

@@ -82,6 +82,14 @@ impl std::fmt::Display for Sampling {
     }
 }
 
+/// `text` cut to its first 60 characters with `...` (a metadata value named in an error).
+fn cut(text: &str) -> String {
+    match text.char_indices().nth(60) {
+        Some((i, _)) => format!("{}...", &text[..i]),
+        None => text.to_string(),
+    }
+}
+
 impl Sampling {
     /// The largest grid side `G` of `grid:G` (64 x 64 = 4,096 points per patch).
     pub const MAX_GRID_SIDE: usize = 64;
@@ -280,17 +288,37 @@ impl ScaleModel {
                 ))
             })
         };
-        let resolution: usize = get(RESOLUTION_KEY)?
-            .parse()
-            .map_err(|_| bad(format!("bad `{RESOLUTION_KEY}`")))?;
+        let text = get(RESOLUTION_KEY)?;
+        let (lo, hi) = (
+            crate::nets::scale::uv::posmap::MIN_RESOLUTION,
+            crate::nets::scale::uv::posmap::MAX_RESOLUTION,
+        );
+        let resolution = text
+            .parse::<usize>()
+            .ok()
+            .filter(|r| r.is_power_of_two() && (lo..=hi).contains(r))
+            .ok_or_else(|| {
+                bad(format!(
+                    "metadata `{RESOLUTION_KEY}` = {:?} is not a power of two in {lo}..={hi}",
+                    cut(text)
+                ))
+            })?;
         let convention = match get(CONVENTION_KEY)?.as_str() {
             "official" => FrameConvention::Official,
             "unit-edges" => FrameConvention::UnitEdges,
             other => return Err(bad(format!("unknown frame convention `{other}`"))),
         };
-        let mpu: f64 = get(UNITS_KEY)?
-            .parse()
-            .map_err(|_| bad(format!("bad `{UNITS_KEY}`")))?;
+        let text = get(UNITS_KEY)?;
+        let mpu = text
+            .parse::<f64>()
+            .ok()
+            .filter(|m| m.is_finite() && *m > 0.0)
+            .ok_or_else(|| {
+                bad(format!(
+                    "metadata `{UNITS_KEY}` = {:?} is not a finite number > 0 (metres per unit)",
+                    cut(text)
+                ))
+            })?;
         let basis = match meta.get(BASIS_KEY) {
             None => Basis::Pixel,
             Some(name) => name.parse::<Basis>().map_err(|e| bad(e.to_string()))?,
