@@ -942,10 +942,7 @@ fn a_target_line_of_many_points_is_resampled_as_it_is_read() {
 #[cfg(feature = "nets")]
 fn hostile_regress_weights(dir: &Path) -> PathBuf {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/regress/weights.safetensors");
-    let bytes = std::fs::read(src).unwrap();
-    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
-    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
-    let mut data = bytes[8 + n..].to_vec();
+    let (header, mut data) = safetensors_parts(&src);
     for (name, t) in header.as_object().unwrap() {
         if name == "__metadata__" {
             continue;
@@ -970,10 +967,30 @@ fn hostile_regress_weights(dir: &Path) -> PathBuf {
         }
     }
     let path = dir.join("huge_weights.safetensors");
-    let mut out = bytes[..8 + n].to_vec();
-    out.extend_from_slice(&data);
-    std::fs::write(&path, out).unwrap();
+    write_safetensors(&path, &header, &data);
     path
+}
+
+/// The header (JSON) and the data bytes of the safetensors file `path`.
+#[cfg(feature = "nets")]
+fn safetensors_parts(path: &Path) -> (serde_json::Value, Vec<u8>) {
+    let bytes = std::fs::read(path).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    (header, bytes[8 + n..].to_vec())
+}
+
+/// Writes a safetensors file of `header` (padded to 8 bytes) and `data` to `path`.
+#[cfg(feature = "nets")]
+fn write_safetensors(path: &Path, header: &serde_json::Value, data: &[u8]) {
+    let mut text = serde_json::to_string(header).unwrap();
+    while text.len() % 8 != 0 {
+        text.push(' ');
+    }
+    let mut file = (text.len() as u64).to_le_bytes().to_vec();
+    file.extend_from_slice(text.as_bytes());
+    file.extend_from_slice(data);
+    std::fs::write(path, file).unwrap();
 }
 
 /// Finite but huge weights (±3e38) made `regress predict` write `null` coordinates (exit 0):
@@ -1009,18 +1026,9 @@ fn a_model_whose_output_is_not_finite_writes_nothing() {
 /// `model` (a safetensors file) with the metadata entry `key` set to `value`, written to `out`.
 #[cfg(feature = "nets")]
 fn with_metadata(model: &Path, key: &str, value: &str, out: &Path) {
-    let bytes = std::fs::read(model).unwrap();
-    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
-    let mut header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    let (mut header, data) = safetensors_parts(model);
     header["__metadata__"][key] = serde_json::Value::String(value.to_string());
-    let mut text = serde_json::to_string(&header).unwrap();
-    while text.len() % 8 != 0 {
-        text.push(' ');
-    }
-    let mut file = (text.len() as u64).to_le_bytes().to_vec();
-    file.extend_from_slice(text.as_bytes());
-    file.extend_from_slice(&bytes[8 + n..]);
-    std::fs::write(out, file).unwrap();
+    write_safetensors(out, &header, &data);
 }
 
 /// A SCALE model whose metadata holds a NaN metres-per-unit, or a resolution of 0 or 2^20, was
