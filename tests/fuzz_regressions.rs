@@ -1061,3 +1061,28 @@ fn scale_model_metadata_out_of_range_is_named() {
         );
     }
 }
+
+/// Camera files whose values were refused without naming the file (or accepted with an image of
+/// 4 billion pixels a side): the error names the file and the field.
+#[test]
+fn bad_camera_files_are_named() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("data/regress/camera.json")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    for (from, to, want) in [
+        ("\"width\": 64", "\"width\": 4000000000", "width"),
+        ("\"fx\": 87.91927742254792", "\"fx\": -1", "fx"),
+        ("\"width\": 64", "\"width\": 0", "width"),
+    ] {
+        assert!(text.contains(from), "{from}");
+        let path = dir.path().join("bad_camera.json");
+        std::fs::write(&path, text.replace(from, to)).unwrap();
+        let msg = darts::camera::Camera::from_json_file(&path)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("bad_camera.json") && msg.contains(want),
+            "{to}: {msg}"
+        );
+    }
+}

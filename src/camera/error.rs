@@ -6,6 +6,25 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum CameraError {
+    /// A camera file whose values are unusable ([`crate::camera::Camera::from_json_file`]): the
+    /// file, then what is wrong with its values.
+    #[error("{path}: {source}")]
+    InFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        source: Box<CameraError>,
+    },
+    /// An image side beyond the largest a camera file may declare.
+    #[error("camera field {field} = {value} is more than {max} pixels")]
+    TooLarge {
+        /// The field (`width` or `height`).
+        field: &'static str,
+        /// Its value.
+        value: u32,
+        /// The largest accepted.
+        max: u32,
+    },
     /// A file could not be read.
     #[error("{path}: {source}")]
     Io {

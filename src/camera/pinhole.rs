@@ -177,15 +177,37 @@ impl Camera {
     ///
     /// # Errors
     ///
-    /// [`CameraError::Io`] when the file cannot be read, and the errors of
-    /// [`Camera::from_json_str`].
+    /// [`CameraError::Io`] when the file cannot be read, [`CameraError::Json`] when it is not
+    /// JSON of the form [`CameraFile`], and [`CameraError::InFile`] naming the file around the
+    /// errors of [`Camera::from_json_str`] for invalid values and [`CameraError::TooLarge`] for an
+    /// image side beyond [`Camera::MAX_FILE_SIDE`].
     pub fn from_json_file(path: &Path) -> Result<Self, CameraError> {
         let text = std::fs::read_to_string(path).map_err(|source| CameraError::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::from_json_str(&text, path)
+        let in_file = |e: CameraError| match e {
+            e @ (CameraError::Json { .. } | CameraError::Io { .. }) => e,
+            e => CameraError::InFile {
+                path: path.to_path_buf(),
+                source: Box::new(e),
+            },
+        };
+        let camera = Self::from_json_str(&text, path).map_err(in_file)?;
+        for (field, value) in [("width", camera.width()), ("height", camera.height())] {
+            if value > Self::MAX_FILE_SIDE {
+                return Err(in_file(CameraError::TooLarge {
+                    field,
+                    value,
+                    max: Self::MAX_FILE_SIDE,
+                }));
+            }
+        }
+        Ok(camera)
     }
+
+    /// The largest image side a camera file may declare, pixels (as [`crate::camera::Mask::MAX_SIDE`]).
+    pub const MAX_FILE_SIDE: u32 = 16384;
 
     /// Parses and validates a camera from JSON text; `path` only labels parse errors.
     ///
