@@ -1086,3 +1086,25 @@ fn bad_camera_files_are_named() {
         );
     }
 }
+
+/// A target line named by 50 MB of text was echoed whole to the terminal: a name beyond
+/// `MAX_LINE_NAME` bytes is refused, the file named and the name cut to 60 characters (here 1 MB).
+#[test]
+fn a_huge_line_name_is_refused_and_cut() {
+    use darts::fit::files::{read_target_lines, MAX_LINE_NAME};
+    let name = "x".repeat(1 << 20);
+    let text = serde_json::json!({"lines": [
+        {"name": name, "points": [[1.0, 2.0, 0.0], [0.0, 2.0, 1.0], [-1.0, 2.0, 0.0]], "closed": true}
+    ]});
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("long_name.json");
+    std::fs::write(&path, text.to_string()).unwrap();
+    let msg = read_target_lines(&path).unwrap_err().to_string();
+    assert!(msg.len() < 400, "{} bytes", msg.len());
+    assert!(
+        msg.contains("long_name.json")
+            && msg.contains(&format!("\"{}...\"", "x".repeat(60)))
+            && msg.contains(&MAX_LINE_NAME.to_string()),
+        "{msg}"
+    );
+}

@@ -28,15 +28,39 @@ pub struct TargetLines {
 ///
 /// # Errors
 ///
-/// [`FitError::File`] with [`FileError::Io`] when the file cannot be read, and with
-/// [`FileError::Parse`] when it is not a target-line file or a line fails validation.
+/// [`FitError::File`] with [`FileError::Io`] when the file cannot be read, with
+/// [`FileError::Parse`] when it is not a target-line file or a line fails validation, and with
+/// [`FileError::Invalid`] for a line name longer than [`MAX_LINE_NAME`].
 pub fn read_target_lines(path: &Path) -> Result<Vec<FeatureLine>, FitError> {
     let text = std::fs::read_to_string(path).map_err(|e| FileError::io(path, e))?;
     let file: TargetLines =
         serde_json::from_str(&text).map_err(|e| FileError::parse(path, e.line(), e.to_string()))?;
     drop(text);
+    if let Some((k, line)) = file
+        .lines
+        .iter()
+        .enumerate()
+        .find(|(_, l)| l.name.len() > MAX_LINE_NAME)
+    {
+        let cut = match line.name.char_indices().nth(60) {
+            Some((i, _)) => format!("{}...", &line.name[..i]),
+            None => line.name.clone(),
+        };
+        return Err(FileError::Invalid {
+            path: path.to_path_buf(),
+            message: format!(
+                "line {k} is named {cut:?} ({} bytes), more than {MAX_LINE_NAME}",
+                line.name.len()
+            ),
+        }
+        .into());
+    }
     Ok(file.lines.into_iter().map(cap_target_line).collect())
 }
+
+/// The longest line name a target-line file may hold, bytes (a longer one is refused, shown cut
+/// to 60 characters).
+pub const MAX_LINE_NAME: usize = 256;
 
 /// The most points a target line keeps as it is read ([`read_target_lines`]): a longer one is
 /// resampled to this many, evenly along its arc length (a template line has far fewer vertices,
