@@ -628,3 +628,516 @@ fn target_lines_in_millimetres_are_refused_as_millimetres() {
         "the failed fit wrote output"
     );
 }
+
+/// Runs the `darts` binary with `args` in `dir`; returns its exit code and stderr.
+fn darts_in(dir: &Path, args: &[&str]) -> (Option<i32>, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_darts"))
+        .args(args)
+        .current_dir(dir)
+        .env("NO_COLOR", "1")
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Asserts that `darts args` failed with exit code 1 or 2 (an error, not a panic or an abort)
+/// and that its stderr holds every one of `want`.
+fn refused(dir: &Path, args: &[&str], want: &[&str]) -> String {
+    let (code, err) = darts_in(dir, args);
+    assert!(
+        matches!(code, Some(1) | Some(2)),
+        "{args:?}: exit {code:?}, expected a refusal: {err}"
+    );
+    for w in want {
+        assert!(err.contains(w), "{args:?}: {w:?} not in {err:?}");
+    }
+    err
+}
+
+/// An output naming one of the command's inputs used to overwrite it (`scale eval --json` the
+/// model, `scale train --losses` its own model file, `regress train --log` the weights): every
+/// command now refuses it before any work, naming both options, and the input is left as it was.
+#[cfg(feature = "nets")]
+#[test]
+fn outputs_that_overwrite_inputs_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::copy(
+        root.join("data/scale/skirt.safetensors"),
+        d.join("w.safetensors"),
+    )
+    .unwrap();
+    let before = std::fs::read(d.join("w.safetensors")).unwrap();
+    let cases: [(&[&str], &[&str]); 6] = [
+        (
+            &[
+                "scale",
+                "eval",
+                "--data",
+                "d.safetensors",
+                "--weights",
+                "w.safetensors",
+                "--json",
+                "w.safetensors",
+            ],
+            &["w.safetensors", "--weights", "--json"],
+        ),
+        // Through `./`: the same file after canonicalization.
+        (
+            &[
+                "scale",
+                "eval",
+                "--data",
+                "d.safetensors",
+                "--weights",
+                "w.safetensors",
+                "--json",
+                "./w.safetensors",
+            ],
+            &["--weights", "--json"],
+        ),
+        (
+            &[
+                "scale",
+                "train",
+                "--data",
+                "d.safetensors",
+                "-o",
+                "w.safetensors",
+                "--losses",
+                "w.safetensors",
+            ],
+            &["-o/--output", "--losses"],
+        ),
+        (
+            &[
+                "regress",
+                "train",
+                "--data",
+                ".",
+                "--weights",
+                "w.safetensors",
+                "--log",
+                "w.safetensors",
+            ],
+            &["--weights", "--log"],
+        ),
+        (
+            &[
+                "regress",
+                "predict",
+                "--image",
+                "w.safetensors",
+                "--camera",
+                "c.json",
+                "-o",
+                "w.safetensors",
+            ],
+            &["--image", "-o/--output"],
+        ),
+        (
+            &[
+                "scale",
+                "infer",
+                "--weights",
+                "w.safetensors",
+                "-o",
+                "w.safetensors",
+            ],
+            &["--weights", "-o/--output"],
+        ),
+    ];
+    for (args, want) in cases {
+        refused(d, args, want);
+        assert_eq!(
+            std::fs::read(d.join("w.safetensors")).unwrap(),
+            before,
+            "{args:?}"
+        );
+    }
+    // An output that does not exist yet, named through `..`, against an input named plainly.
+    std::fs::create_dir(d.join("sub")).unwrap();
+    std::fs::write(d.join("sub/lines.json"), "[]").unwrap();
+    refused(
+        &d.join("sub"),
+        &["convert", "../sub/a.obj", "a.obj"],
+        &["INPUT", "OUTPUT"],
+    );
+}
+
+/// `regress data -o DIR` replaced any folder holding a file named `manifest.json` (and every
+/// other file in it): now only a folder whose manifest has darts' dataset format.
+#[cfg(feature = "nets")]
+#[test]
+fn a_folder_with_a_foreign_manifest_is_not_replaced() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("mine");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("manifest.json"), r#"{"format": "something else"}"#).unwrap();
+    std::fs::write(out.join("thesis.tex"), "keep me").unwrap();
+    let o = out.to_str().unwrap();
+    refused(
+        dir.path(),
+        &["regress", "data", "-o", o, "--count", "2", "--size", "64"],
+        &[o, "not a folder this command may replace"],
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("thesis.tex")).unwrap(),
+        "keep me"
+    );
+    assert!(!darts::nets::regress::dataset::is_dataset_folder(&out));
+    std::fs::write(
+        out.join("manifest.json"),
+        format!(
+            r#"{{"format": "{}"}}"#,
+            darts::nets::regress::dataset::DATASET_FORMAT
+        ),
+    )
+    .unwrap();
+    assert!(darts::nets::regress::dataset::is_dataset_folder(&out));
+}
+
+/// A 180-byte PNG (`make_hostile_png.py`) whose header declares 23000 x 23000 pixels: `fit
+/// --mask` and `reconstruct --mask` decoded it (5 GB) before comparing its size with the
+/// camera's; the header is now read first (both sizes named; without a camera, a stated maximum).
+#[test]
+fn a_mask_declaring_a_huge_size_is_refused_before_decoding() {
+    use darts::camera::{Camera, Mask};
+    let name = "mask_23000x23000.png";
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let camera = Camera::from_json_file(&root.join("data/regress/camera.json")).unwrap();
+    let e = Mask::from_png_for_camera(&repro(name), &camera).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("23000x23000") && msg.contains("64x64"),
+        "{msg}"
+    );
+    // Without a camera, a stated maximum side.
+    let msg = Mask::from_png(&repro(name)).unwrap_err().to_string();
+    assert!(
+        msg.contains(name) && msg.contains("more than 16384"),
+        "{msg}"
+    );
+    #[cfg(feature = "nets")]
+    {
+        let dir = tempfile::tempdir().unwrap();
+        let png = repro(name);
+        let data = root.join("data/regress");
+        let (image, cam, out) = (
+            data.join("image.png"),
+            data.join("camera.json"),
+            dir.path().join("r"),
+        );
+        refused(
+            dir.path(),
+            &[
+                "reconstruct",
+                image.to_str().unwrap(),
+                "--camera",
+                cam.to_str().unwrap(),
+                "--mask",
+                png.to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+            ],
+            &["23000x23000", "64x64"],
+        );
+        assert!(!out.exists());
+    }
+}
+
+/// Count-like options that aborted on a huge allocation or panicked ("capacity overflow") are
+/// refused by clap, naming the option (exit code 2).
+#[cfg(feature = "nets")]
+#[test]
+fn huge_counts_on_the_command_line_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let weights = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/scale/skirt.safetensors");
+    let w = weights.to_str().unwrap();
+    for sampling in [
+        "grid:100000",
+        "adaptive:99999999999",
+        "uniform:18446744073709551615",
+        "uniform:99999999999999999999999",
+        "grid:0",
+    ] {
+        let (code, err) = darts_in(
+            d,
+            &[
+                "scale",
+                "infer",
+                "--weights",
+                w,
+                "--sampling",
+                sampling,
+                "-o",
+                "p.ply",
+            ],
+        );
+        assert_eq!(code, Some(2), "{sampling}: {err}");
+        assert!(
+            err.contains("--sampling") && err.contains("out of range"),
+            "{sampling}: {err}"
+        );
+    }
+    for (option, value) in [
+        ("--points", "99999999999"),
+        ("--frames", "0..99999999999999"),
+    ] {
+        let (code, err) = darts_in(d, &["scale", "data", option, value, "-o", "d.safetensors"]);
+        assert_eq!(code, Some(2), "{option}: {err}");
+        assert!(
+            err.contains(option) && err.contains("out of range"),
+            "{option}: {err}"
+        );
+    }
+    assert!(darts::nets::scale::Sampling::Grid(4)
+        .to_string()
+        .parse::<darts::nets::scale::Sampling>()
+        .is_ok());
+}
+
+/// A regressor configuration with every size at its allowed maximum took 2 GB before the
+/// parameter budget refused it: its parameter count is now estimated (a lower bound) and checked
+/// before anything is built.
+#[cfg(feature = "nets")]
+#[test]
+fn a_regressor_configuration_too_big_is_refused_before_building() {
+    use darts::nets::regress::{ConfigOverrides, RegressConfig, MAX_PARAMETERS};
+    let mut c = RegressConfig {
+        stm_channels: 1024,
+        stm_hidden: 4096,
+        hidden: 4096,
+        gres_blocks: 32,
+        crbs: 16,
+        slots: 64,
+        categories: 1024,
+        ..RegressConfig::default()
+    };
+    c.backbone.widths = vec![1024; 5];
+    c.backbone.depths = vec![16; 5];
+    c.backbone.stem = 1024;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("huge.json");
+    std::fs::write(&path, serde_json::to_string(&c).unwrap()).unwrap();
+    let start = std::time::Instant::now();
+    let e = RegressConfig::named(path.to_str().unwrap(), 64, 64, &ConfigOverrides::default())
+        .unwrap_err();
+    assert!(start.elapsed().as_secs_f64() < 1.0);
+    let msg = e.to_string();
+    assert!(
+        msg.contains("parameters") && msg.contains(&MAX_PARAMETERS.to_string()),
+        "{msg}"
+    );
+    // The shipped sizes are well within the estimate's bound.
+    for c in [RegressConfig::default(), RegressConfig::seed()] {
+        assert!(c.parameter_estimate() < MAX_PARAMETERS as u128);
+        c.check().unwrap();
+    }
+}
+
+/// A 299 MB target-line file (10 million points on one line) ran at 3.2 GB: a line of more than
+/// `MAX_TARGET_LINE_POINTS` is resampled to that many as it is read (here 300,000 points).
+#[test]
+fn a_target_line_of_many_points_is_resampled_as_it_is_read() {
+    use darts::fit::files::{read_target_lines, MAX_TARGET_LINE_POINTS};
+    let n = 300_000;
+    let points: Vec<[f64; 3]> = (0..n)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / n as f64;
+            [a.cos(), 1.0, a.sin()]
+        })
+        .collect();
+    let text = serde_json::json!({"lines": [
+        {"name": "hem", "points": points, "closed": true},
+        {"name": "waist", "points": [[1.0, 2.0, 0.0], [0.0, 2.0, 1.0], [-1.0, 2.0, 0.0]], "closed": true}
+    ]});
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("lines.json");
+    std::fs::write(&path, text.to_string()).unwrap();
+    let lines = read_target_lines(&path).unwrap();
+    assert_eq!(lines[0].n_points(), MAX_TARGET_LINE_POINTS);
+    assert!((lines[0].arc_length() - std::f64::consts::TAU).abs() < 1e-3);
+    assert!(lines[0]
+        .points
+        .iter()
+        .all(|p| (p.norm_squared() - 2.0).abs() < 1e-6));
+    assert_eq!(lines[1].n_points(), 3, "a short line is kept as it is");
+}
+
+/// Writes the shipped regressor weights with every tensor scaled to a largest magnitude of 3e38
+/// (finite, but the forward pass overflows) into `dir`.
+#[cfg(feature = "nets")]
+fn hostile_regress_weights(dir: &Path) -> PathBuf {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/regress/weights.safetensors");
+    let (header, mut data) = safetensors_parts(&src);
+    for (name, t) in header.as_object().unwrap() {
+        if name == "__metadata__" {
+            continue;
+        }
+        let o = t["data_offsets"].as_array().unwrap();
+        let (a, b) = (
+            o[0].as_u64().unwrap() as usize,
+            o[1].as_u64().unwrap() as usize,
+        );
+        let chunk = &mut data[a..b];
+        let max = chunk
+            .chunks(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()).abs())
+            .fold(0f32, f32::max);
+        if max == 0.0 {
+            continue;
+        }
+        for c in chunk.chunks_mut(4) {
+            let v = f32::from_le_bytes(c[..].try_into().unwrap());
+            let scaled = ((v as f64) / (max as f64) * 3e38) as f32;
+            c.copy_from_slice(&scaled.to_le_bytes());
+        }
+    }
+    let path = dir.join("huge_weights.safetensors");
+    write_safetensors(&path, &header, &data);
+    path
+}
+
+/// The header (JSON) and the data bytes of the safetensors file `path`.
+#[cfg(feature = "nets")]
+fn safetensors_parts(path: &Path) -> (serde_json::Value, Vec<u8>) {
+    let bytes = std::fs::read(path).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    (header, bytes[8 + n..].to_vec())
+}
+
+/// Writes a safetensors file of `header` (padded to 8 bytes) and `data` to `path`.
+#[cfg(feature = "nets")]
+fn write_safetensors(path: &Path, header: &serde_json::Value, data: &[u8]) {
+    let mut text = serde_json::to_string(header).unwrap();
+    while text.len() % 8 != 0 {
+        text.push(' ');
+    }
+    let mut file = (text.len() as u64).to_le_bytes().to_vec();
+    file.extend_from_slice(text.as_bytes());
+    file.extend_from_slice(data);
+    std::fs::write(path, file).unwrap();
+}
+
+/// Finite but huge weights (±3e38) made `regress predict` write `null` coordinates (exit 0):
+/// the model's output is checked finite before anything is written, the error naming the
+/// weights file.
+#[cfg(feature = "nets")]
+#[test]
+fn a_model_whose_output_is_not_finite_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let weights = hostile_regress_weights(d);
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/regress");
+    let (image, camera) = (data.join("image.png"), data.join("camera.json"));
+    refused(
+        d,
+        &[
+            "regress",
+            "predict",
+            "--image",
+            image.to_str().unwrap(),
+            "--camera",
+            camera.to_str().unwrap(),
+            "--weights",
+            weights.to_str().unwrap(),
+            "-o",
+            "lines.json",
+        ],
+        &["huge_weights.safetensors", "not finite"],
+    );
+    assert!(!d.join("lines.json").exists());
+}
+
+/// `model` (a safetensors file) with the metadata entry `key` set to `value`, written to `out`.
+#[cfg(feature = "nets")]
+fn with_metadata(model: &Path, key: &str, value: &str, out: &Path) {
+    let (mut header, data) = safetensors_parts(model);
+    header["__metadata__"][key] = serde_json::Value::String(value.to_string());
+    write_safetensors(out, &header, &data);
+}
+
+/// A SCALE model whose metadata holds a NaN metres-per-unit, or a resolution of 0 or 2^20, was
+/// accepted (or refused without naming the entry): the error now names the file, the key and the
+/// value.
+#[cfg(feature = "nets")]
+#[test]
+fn scale_model_metadata_out_of_range_is_named() {
+    use darts::nets::scale::{ScaleModel, UvLayout, RESOLUTION_KEY, UNITS_KEY};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let body = darts::io::read_trimesh(&root.join("data/makehuman/body_apose.obj")).unwrap();
+    let layout = UvLayout::from_obj(&root.join("data/makehuman/body_apose_uv.obj"), &body).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let model = root.join("data/scale/skirt.safetensors");
+    for (key, value) in [
+        (UNITS_KEY, "NaN"),
+        (UNITS_KEY, "-1"),
+        (RESOLUTION_KEY, "0"),
+        (RESOLUTION_KEY, "1048576"),
+    ] {
+        let path = dir.path().join("bad_metadata.safetensors");
+        with_metadata(&model, key, value, &path);
+        let msg = match ScaleModel::load(&path, &layout) {
+            Ok(_) => panic!("{key} = {value} was accepted"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            msg.contains("bad_metadata.safetensors") && msg.contains(key) && msg.contains(value),
+            "{key} = {value}: {msg}"
+        );
+    }
+}
+
+/// Camera files whose values were refused without naming the file (or accepted with an image of
+/// 4 billion pixels a side): the error names the file and the field.
+#[test]
+fn bad_camera_files_are_named() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("data/regress/camera.json")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    for (from, to, want) in [
+        ("\"width\": 64", "\"width\": 4000000000", "width"),
+        ("\"fx\": 87.91927742254792", "\"fx\": -1", "fx"),
+        ("\"width\": 64", "\"width\": 0", "width"),
+    ] {
+        assert!(text.contains(from), "{from}");
+        let path = dir.path().join("bad_camera.json");
+        std::fs::write(&path, text.replace(from, to)).unwrap();
+        let msg = darts::camera::Camera::from_json_file(&path)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("bad_camera.json") && msg.contains(want),
+            "{to}: {msg}"
+        );
+    }
+}
+
+/// A target line named by 50 MB of text was echoed whole to the terminal: a name beyond
+/// `MAX_LINE_NAME` bytes is refused, the file named and the name cut to 60 characters (here 1 MB).
+#[test]
+fn a_huge_line_name_is_refused_and_cut() {
+    use darts::fit::files::{read_target_lines, MAX_LINE_NAME};
+    let name = "x".repeat(1 << 20);
+    let text = serde_json::json!({"lines": [
+        {"name": name, "points": [[1.0, 2.0, 0.0], [0.0, 2.0, 1.0], [-1.0, 2.0, 0.0]], "closed": true}
+    ]});
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("long_name.json");
+    std::fs::write(&path, text.to_string()).unwrap();
+    let msg = read_target_lines(&path).unwrap_err().to_string();
+    assert!(msg.len() < 400, "{} bytes", msg.len());
+    assert!(
+        msg.contains("long_name.json")
+            && msg.contains(&format!("\"{}...\"", "x".repeat(60)))
+            && msg.contains(&MAX_LINE_NAME.to_string()),
+        "{msg}"
+    );
+}

@@ -5,7 +5,7 @@
 use std::ops::Range;
 use std::path::PathBuf;
 
-use darts::anim::parse_frame_range;
+use darts::io::atomic::check_files;
 use darts::nets::scale::infer::{infer, write_inference, BodyFiles, PoseChoice, ScaleBody};
 use darts::nets::scale::{build_dataset, DatasetOptions, ScaleDataset, UvLayout, UvRaster};
 use darts::nets::scale::{
@@ -80,13 +80,14 @@ pub struct DataArgs {
     #[arg(long, default_value = "skirt")]
     pub garment: String,
     /// Every stride-th frame is used.
-    #[arg(long, default_value_t = DatasetOptions::default().stride)]
+    #[arg(long, default_value_t = DatasetOptions::default().stride, value_parser = super::ranges::parts)]
     pub stride: usize,
-    /// Points per frame.
-    #[arg(long, default_value_t = DatasetOptions::default().points)]
+    /// Points per frame (at most `DatasetOptions::MAX_POINTS`, 1,048,576).
+    #[arg(long, default_value_t = DatasetOptions::default().points, value_parser = super::ranges::scale_points)]
     pub points: usize,
-    /// Source frames `A..B` (half-open); default: the whole clip.
-    #[arg(long, value_parser = parse_frame_range)]
+    /// Source frames `A..B` (half-open, B at most `DatasetOptions::MAX_FRAMES`, 1,000,000);
+    /// default: the whole clip.
+    #[arg(long, value_parser = super::ranges::scale_frames)]
     pub frames: Option<Range<usize>>,
     #[command(flatten)]
     pub root: RootArg,
@@ -106,13 +107,6 @@ pub fn run(action: &ScaleAction) -> darts::Result<()> {
 }
 
 fn run_infer(args: &InferArgs) -> darts::Result<()> {
-    let body = ScaleBody::load(&BodyFiles {
-        body: args.body.clone(),
-        rig: args.rig.clone(),
-        weights: args.weights_file.clone(),
-        uv: args.uv.clone(),
-    })?;
-    let pose = PoseChoice::parse(args.pose.as_deref(), &args.motion).pose(&body.rig)?;
     let weights = match &args.weights {
         Some(w) => w.clone(),
         None => {
@@ -123,8 +117,38 @@ fn run_infer(args: &InferArgs) -> darts::Result<()> {
             )?
         }
     };
+    let mut outputs = vec![("-o/--output", args.output.as_path())];
+    outputs.extend(args.png.as_deref().map(|p| ("--png", p)));
+    let pose = args.pose.as_deref().map(std::path::Path::new);
+    let mut inputs = vec![
+        ("--motion", args.motion.as_path()),
+        ("--body", args.body.as_path()),
+        ("--rig", args.rig.as_path()),
+        ("--weights-file", args.weights_file.as_path()),
+        ("--uv", args.uv.as_path()),
+    ];
+    inputs.extend(pose.filter(|p| p.is_file()).map(|p| ("--pose", p)));
+    inputs.push(("--weights", weights.as_path()));
+    check_files(&outputs, &inputs)?;
+    let body = ScaleBody::load(&BodyFiles {
+        body: args.body.clone(),
+        rig: args.rig.clone(),
+        weights: args.weights_file.clone(),
+        uv: args.uv.clone(),
+    })?;
+    let pose = PoseChoice::parse(args.pose.as_deref(), &args.motion).pose(&body.rig)?;
     let model = ScaleModel::load(&weights, &body.layout)?;
     let result = infer(&model, &body, &pose, args.sampling)?;
+    let points = &result.patches.points;
+    darts::nets::check_finite_output(
+        &weights,
+        "points and normals",
+        points
+            .points
+            .iter()
+            .chain(&points.normals)
+            .flat_map(|q| [q.x, q.y, q.z]),
+    )?;
     write_inference(&result, &args.output, args.png.as_deref())?;
     let t = result.times;
     let dropped = match result.dropped_triangles {
@@ -146,6 +170,7 @@ fn run_infer(args: &InferArgs) -> darts::Result<()> {
 }
 
 fn run_data(args: &DataArgs) -> darts::Result<()> {
+    check_files(&[("-o/--output", args.output.as_path())], &[])?;
     let category: Category = args.garment.parse()?;
     let defaults = DatasetOptions::default();
     let options = DatasetOptions {
@@ -155,6 +180,7 @@ fn run_data(args: &DataArgs) -> darts::Result<()> {
         frames: args.frames.clone().unwrap_or(defaults.frames.clone()),
         ..defaults
     };
+    options.check()?;
     let bar =
         progress::bar(options.frame_indices().len(), progress::FRAMES).with_prefix(category.name());
     let tick = |done: usize, _total: usize| bar.set_position(done as u64);
@@ -272,6 +298,17 @@ fn layout(uv: &std::path::Path, body: &std::path::Path) -> darts::Result<UvLayou
 }
 
 fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
+    // -o/--output is read too (the checkpoint a run resumes from): it is an output here.
+    let mut outputs = vec![("-o/--output", a.output.as_path())];
+    outputs.extend(a.losses.as_deref().map(|p| ("--losses", p)));
+    check_files(
+        &outputs,
+        &[
+            ("--data", a.data.as_path()),
+            ("--uv", a.uv.as_path()),
+            ("--body", a.body.as_path()),
+        ],
+    )?;
     let data = ScaleDataset::load(&a.data)?;
     let raster = UvRaster::new(&layout(&a.uv, &a.body)?, a.resolution)?;
     let mut model = untrained_model(raster, a.basis, a.init_seed)?;
@@ -326,6 +363,21 @@ fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
 }
 
 fn eval_cmd(a: &EvalArgs) -> darts::Result<()> {
+    let outputs: Vec<(&str, &std::path::Path)> = a
+        .json
+        .as_deref()
+        .map(|p| ("--json", p))
+        .into_iter()
+        .collect();
+    check_files(
+        &outputs,
+        &[
+            ("--data", a.data.as_path()),
+            ("--weights", a.weights.as_path()),
+            ("--uv", a.uv.as_path()),
+            ("--body", a.body.as_path()),
+        ],
+    )?;
     let data = ScaleDataset::load(&a.data)?;
     let model = ScaleModel::load(&a.weights, &layout(&a.uv, &a.body)?)?;
     let table = evaluate(&model, &data, a.frames, a.sampling, 1)?;
