@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 use std::process::{Command, Output};
 
-use common::{load, repo};
+use common::{load, output_text, repo};
 use darts::template::{Category, Template};
 
 /// Runs `darts args...` in `dir` (with `DARTS_DATA` unset).
@@ -34,25 +34,21 @@ fn fit_skirt_in(dir: &Path, out: &str, extra: &[&str]) -> Output {
     darts_in(dir, &args)
 }
 
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
 #[test]
 fn the_bundled_library_and_body_are_found_from_any_folder() {
     let dir = folder_with_lines();
     let list = darts_in(dir.path(), &["templates", "list"]);
-    assert!(list.status.success(), "{}", text(&list));
+    assert!(list.status.success(), "{}", output_text(&list));
     for c in Category::ALL {
-        assert!(text(&list).contains(c.name()), "{}", text(&list));
+        assert!(
+            output_text(&list).contains(c.name()),
+            "{}",
+            output_text(&list)
+        );
     }
     let fit = fit_skirt_in(dir.path(), "out", &[]);
-    assert!(fit.status.success(), "{}", text(&fit));
-    assert!(text(&fit).contains("vertices inside the prior"));
+    assert!(fit.status.success(), "{}", output_text(&fit));
+    assert!(output_text(&fit).contains("vertices inside the prior"));
     for f in ["skirt.obj", "skirt.json", "report.json", "fit.png"] {
         assert!(dir.path().join("out").join(f).is_file(), "{f}");
     }
@@ -78,7 +74,7 @@ fn scale_data_finds_the_bundled_body_and_clip_from_any_folder() {
             "frames.safetensors",
         ],
     );
-    assert!(data.status.success(), "{}", text(&data));
+    assert!(data.status.success(), "{}", output_text(&data));
     assert!(dir.path().join("frames.safetensors").is_file());
 }
 
@@ -100,7 +96,7 @@ fn reconstruct_finds_the_bundled_templates_and_model_from_any_folder() {
             "out",
         ],
     );
-    assert!(run.status.success(), "{}", text(&run));
+    assert!(run.status.success(), "{}", output_text(&run));
     assert!(dir.path().join("out/reconstruct.png").is_file());
 }
 
@@ -117,13 +113,13 @@ fn a_data_folder_named_by_the_environment_is_used_first() {
     };
     // The folder has no templates/, so the lookup goes on to the source tree.
     let out = list();
-    assert!(out.status.success(), "{}", text(&out));
+    assert!(out.status.success(), "{}", output_text(&out));
     std::fs::create_dir_all(dir.path().join("templates")).unwrap();
     let out = list();
     assert!(
         !out.status.success(),
         "an empty library there wins: {}",
-        text(&out)
+        output_text(&out)
     );
 }
 
@@ -131,11 +127,11 @@ fn a_data_folder_named_by_the_environment_is_used_first() {
 fn fitting_without_a_body_is_asked_for_and_said() {
     let dir = folder_with_lines();
     let fit = fit_skirt_in(dir.path(), "out", &["--no-prior"]);
-    assert!(fit.status.success(), "{}", text(&fit));
+    assert!(fit.status.success(), "{}", output_text(&fit));
     assert!(
-        text(&fit).contains("no prior (--no-prior)"),
+        output_text(&fit).contains("no prior (--no-prior)"),
         "{}",
-        text(&fit)
+        output_text(&fit)
     );
     let both = fit_skirt_in(dir.path(), "o2", &["--no-prior", "--prior", "x.obj"]);
     assert!(!both.status.success());
@@ -159,7 +155,7 @@ fn a_prior_in_other_units_or_axes_is_refused_with_both_boxes() {
         ("zup.obj", "other units, another up axis or origin?"),
     ] {
         let fit = fit_skirt_in(dir.path(), "out", &["--prior", name]);
-        let t = text(&fit);
+        let t = output_text(&fit);
         assert!(!fit.status.success(), "{name}: {t}");
         assert!(
             t.contains(&format!("{name}: ")) && t.contains(why),
@@ -186,7 +182,7 @@ fn every_command_taking_a_template_folder_calls_it_library_and_accepts_the_old_n
     ] {
         let mut args = cmd.to_vec();
         args.push("--help");
-        let help = text(&darts_in(dir.path(), &args));
+        let help = output_text(&darts_in(dir.path(), &args));
         assert!(help.contains("--library <LIBRARY>"), "{cmd:?}: {help}");
     }
     // The bundled library from an empty folder, by default, by the new name and by the old one.
@@ -199,7 +195,7 @@ fn every_command_taking_a_template_folder_calls_it_library_and_accepts_the_old_n
         let mut args = vec!["templates", "list"];
         args.extend_from_slice(extra);
         let o = darts_in(dir.path(), &args);
-        assert!(o.status.success(), "{args:?}: {}", text(&o));
-        assert!(text(&o).contains("long-sleeve-dress"), "{args:?}");
+        assert!(o.status.success(), "{args:?}: {}", output_text(&o));
+        assert!(output_text(&o).contains("long-sleeve-dress"), "{args:?}");
     }
 }

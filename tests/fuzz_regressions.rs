@@ -672,6 +672,10 @@ fn outputs_that_overwrite_inputs_are_refused() {
     )
     .unwrap();
     let before = std::fs::read(d.join("w.safetensors")).unwrap();
+    // The other inputs exist (input paths are checked while the command line is read); the
+    // refusal comes before any of them is read.
+    std::fs::write(d.join("d.safetensors"), b"").unwrap();
+    std::fs::write(d.join("c.json"), b"{}").unwrap();
     let cases: [(&[&str], &[&str]); 6] = [
         (
             &[
@@ -759,9 +763,10 @@ fn outputs_that_overwrite_inputs_are_refused() {
             "{args:?}"
         );
     }
-    // An output that does not exist yet, named through `..`, against an input named plainly.
+    // An input named through `..` and an output named plainly that are one file.
     std::fs::create_dir(d.join("sub")).unwrap();
     std::fs::write(d.join("sub/lines.json"), "[]").unwrap();
+    std::fs::write(d.join("sub/a.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
     refused(
         &d.join("sub"),
         &["convert", "../sub/a.obj", "a.obj"],

@@ -7,6 +7,10 @@
 
 #![cfg(feature = "nets")]
 
+mod common;
+
+use common::output_text;
+
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -101,14 +105,6 @@ fn darts_in(dir: &Path, args: &[&str], data: &Path) -> Output {
         .expect("the binary runs")
 }
 
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
 #[test]
 fn every_readme_command_runs_from_an_empty_folder() {
     let lines = readme_commands();
@@ -130,7 +126,7 @@ fn every_readme_command_runs_from_an_empty_folder() {
         let line = shortened(line);
         let words: Vec<&str> = line.split_whitespace().skip(1).collect();
         let out = darts_in(dir.path(), &words, &data);
-        let t = text(&out);
+        let t = output_text(&out);
         assert!(out.status.success(), "{line}: {t}");
         assert!(!t.contains("No such file"), "{line}: {t}");
         ran += 1;
@@ -153,7 +149,7 @@ fn a_missing_input_names_its_option_and_every_place_looked() {
         "-o",
         "out",
     ]);
-    let t = text(&out);
+    let t = output_text(&out);
     assert!(!out.status.success(), "{t}");
     let env = format!("$DARTS_DATA={}", elsewhere.display());
     assert!(
@@ -166,10 +162,10 @@ fn a_missing_input_names_its_option_and_every_place_looked() {
     assert!(!dir.path().join("out").exists());
     // A positional argument is named by its value name; a path outside data/ is only looked for
     // in the working folder.
-    let t = text(&run(&["info", "mesh.obj"]));
+    let t = output_text(&run(&["info", "mesh.obj"]));
     assert!(t.contains("<MESH> mesh.obj: not found in ./"), "{t}");
     // The shipped model of a garment that has none.
-    let t = text(&run(&[
+    let t = output_text(&run(&[
         "scale",
         "infer",
         "--garment",

@@ -157,3 +157,13 @@ pub fn differing_share(a: &Path, b: &Path) -> f64 {
         .count();
     differ as f64 / (a.width() * a.height()) as f64
 }
+
+/// A command's stdout then stderr, as text.
+#[allow(dead_code)]
+pub fn output_text(o: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
