@@ -447,7 +447,12 @@ fn a_weights_file_whose_configuration_outgrows_its_tensors_is_refused_before_all
         crbs: 16,
         ..RegressConfig::default()
     };
-    huge.check().expect("every size is within its own range");
+    // Every size is within its own range, but the whole is refused from its parameter estimate,
+    // before anything is allocated.
+    match huge.check() {
+        Err(RegressError::Config(m)) => assert!(m.contains("parameters, more than"), "{m}"),
+        other => panic!("expected a refusal of the parameter count, got {other:?}"),
+    }
     let mut tensors = std::collections::BTreeMap::new();
     tensors.insert(
         "classifier.bias".to_string(),
@@ -462,11 +467,10 @@ fn a_weights_file_whose_configuration_outgrows_its_tensors_is_refused_before_all
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("huge.safetensors");
     std::fs::write(&path, bytes).unwrap();
-    // Refused at the first tensor the file lacks, before the network is allocated.
+    // Refused before the network is allocated: its configuration is checked first.
     match RegressNet::load(&path) {
-        Err(RegressError::Nets(NetsError::MissingKey { path: p, key })) => {
-            assert_eq!(p, path);
-            assert_eq!(key, "backbone.conv1.weight");
+        Err(e @ RegressError::Config(_)) => {
+            assert!(e.to_string().contains("parameters, more than"), "{e}");
         }
         Err(e) => panic!("another error: {e}"),
         Ok(_) => panic!("a 68-billion-parameter network was built"),

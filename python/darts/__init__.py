@@ -560,14 +560,14 @@ class FitResult:
     #: The fitted template (same connectivity, lines, seams and body map).
     template: Template
     #: The fit's report (energies, iterations, convergence, line errors, penetration, timings),
-    #: as ``report.json`` of ``darts fit``, and ``"summary"``: its console summary (:attr:`summary`).
+    #: as ``report.json`` of ``darts fit``, and ``"console_summary"``: its console summary (:attr:`summary`).
     report: Dict[str, Any]
 
     @property
     def summary(self) -> str:
         """The console summary of ``darts fit``: converged or not, iterations, the target lines
         inside the body with their depth and the vertices inside it (mm)."""
-        return str(self.report.get("summary", ""))
+        return str(self.report.get("console_summary", ""))
 
     @property
     def V(self) -> np.ndarray:

@@ -147,11 +147,11 @@ pub fn fit(
             },
             &options,
         )?;
-        // The report as `report.json`, with the console summary of `darts fit` as "summary".
+        // The report as `report.json`, with the console summary of `darts fit` as "console_summary".
         let mut report = serde_json::to_value(&fitted.report)
             .map_err(|e| darts::fit::FitError::Diverged(format!("the report: {e}")))?;
         if let Some(map) = report.as_object_mut() {
-            map.insert("summary".into(), fitted.report.summary().into());
+            map.insert("console_summary".into(), fitted.report.summary().into());
         }
         let report = report.to_string();
         Ok((fitted.template, report))
