@@ -68,6 +68,15 @@ fn same_name(a: &str, b: &str) -> bool {
 /// The longest given name an [`UnknownName`] repeats, in characters (a longer one is cut).
 const GIVEN_CHARS: usize = 60;
 
+/// `given` as a message repeats it: cut to its first 60 characters, then `...`, when longer (a
+/// name read from a file or typed may be megabytes long).
+pub fn shortened(given: &str) -> String {
+    match given.char_indices().nth(GIVEN_CHARS) {
+        Some((cut, _)) => format!("{}...", &given[..cut]),
+        None => given.to_string(),
+    }
+}
+
 /// A name that is not one of an enum's names.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]
@@ -88,13 +97,9 @@ impl UnknownName {
         given: &str,
         expected: impl IntoIterator<Item = &'a str>,
     ) -> Self {
-        let given = match given.char_indices().nth(GIVEN_CHARS) {
-            Some((cut, _)) => format!("{}...", &given[..cut]),
-            None => given.to_string(),
-        };
         Self {
             what,
-            given,
+            given: shortened(given),
             expected: expected.into_iter().collect::<Vec<_>>().join(", "),
         }
     }

@@ -58,7 +58,7 @@ enum Command {
     },
     /// Deform a mesh with ARAP so handle vertices reach their targets.
     Deform(deform::DeformArgs),
-    /// Fit a garment template to target feature lines and a prior (the CRDL layer).
+    /// Fit a garment template to target feature lines and a prior.
     Fit(fit::FitArgs),
     /// Synthetic benchmark: fit every template to warped ground truth and report chamfer distances.
     EvalFit(fit::EvalArgs),
@@ -159,20 +159,20 @@ pub fn run(cli: Cli) -> darts::Result<()> {
 }
 
 /// Parses a `--root` option (a folder holding `data/`): the folder given when its `data/` has the
-/// bundled body; for the default `.` without one, the parent of the first data folder named
-/// `data` that has it ([`darts::io::bundled::data_roots`]: the installation's, the source
-/// tree's); otherwise the folder given, whose missing files the errors then name.
+/// bundled body; for the default `.` without one, [`darts::io::bundled::repository_root`] (the
+/// installation's, the source tree's); otherwise the folder given, whose missing files the errors
+/// then name.
 fn root_path(s: &str) -> Result<PathBuf, std::convert::Infallible> {
     let given = PathBuf::from(s);
-    let body = std::path::Path::new(darts::io::bundled::BODY_FILE);
-    if s != "." || given.join("data").join(body).exists() {
+    if s != "."
+        || given
+            .join("data")
+            .join(darts::io::bundled::BODY_FILE)
+            .exists()
+    {
         return Ok(given);
     }
-    Ok(darts::io::bundled::data_roots()
-        .into_iter()
-        .filter(|r| r.join(body).exists() && r.file_name() == Some("data".as_ref()))
-        .find_map(|r| r.parent().map(std::path::Path::to_path_buf))
-        .unwrap_or(given))
+    Ok(darts::io::bundled::repository_root().unwrap_or(given))
 }
 
 /// The parser of every input path option: the file from the working folder, or for a path under

@@ -43,10 +43,7 @@ pub fn read_target_lines(path: &Path) -> Result<Vec<FeatureLine>, FitError> {
         .enumerate()
         .find(|(_, l)| l.name.len() > MAX_LINE_NAME)
     {
-        let cut = match line.name.char_indices().nth(60) {
-            Some((i, _)) => format!("{}...", &line.name[..i]),
-            None => line.name.clone(),
-        };
+        let cut = crate::names::shortened(&line.name);
         return Err(FileError::Invalid {
             path: path.to_path_buf(),
             message: format!(

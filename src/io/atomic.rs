@@ -255,15 +255,14 @@ pub fn write_atomic_dir<E: From<FileError>>(
     result
 }
 
-/// Checks the outputs of one command before any work: no two of them (named by `what`, e.g. the
-/// option) are the same file, and the folder of each exists.
+/// Checks before any work that the folder of each output of a command exists (for the commands
+/// that write into an existing folder only; [`check_files`] checks the outputs against each other
+/// and the inputs).
 ///
 /// # Errors
 ///
-/// [`FileError::SameOutput`] for two outputs that are one file (also through `.`, `..` or a
-/// symbolic link); [`FileError::Io`] (not found) naming an output whose folder does not exist.
-pub fn check_outputs(outputs: &[(&str, &Path)]) -> Result<(), FileError> {
-    check_distinct(outputs)?;
+/// [`FileError::Io`] (not found) naming an output whose folder does not exist.
+pub fn check_output_folders(outputs: &[(&str, &Path)]) -> Result<(), FileError> {
     for (_, path) in outputs {
         let dir = match path.parent() {
             Some(d) if !d.as_os_str().is_empty() => d,
@@ -285,8 +284,8 @@ pub fn check_outputs(outputs: &[(&str, &Path)]) -> Result<(), FileError> {
 /// Checks the outputs of one command against each other and against its inputs before any work,
 /// so that no output overwrites another or a file the command reads (the same file also through
 /// `.`, `..` or a symbolic link; an output that does not exist yet is compared by its canonical
-/// folder and its file name). Unlike [`check_outputs`], the folders of the outputs need not exist
-/// (a command may create them).
+/// folder and its file name). The folders of the outputs need not exist (a command may create
+/// them; [`check_output_folders`] checks that they do).
 ///
 /// # Errors
 ///

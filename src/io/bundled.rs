@@ -16,17 +16,17 @@ use super::FileError;
 /// The bundled body, relative to a data folder (the file that says a folder is one).
 pub const BODY_FILE: &str = "makehuman/body_apose.obj";
 
-/// The rest body, relative to the repository root (its bundled data, found by [`resolve`]).
+/// The rest body, relative to the repository root (its bundled data, found by [`locate`]).
 pub const BODY_PATH: &str = "data/makehuman/body_apose.obj";
-/// The rig, relative to the repository root (its bundled data, found by [`resolve`]).
+/// The rig, relative to the repository root (its bundled data, found by [`locate`]).
 pub const RIG_PATH: &str = "data/makehuman/rig.cmu_mb.json";
-/// The body's skin weights, relative to the repository root (its bundled data, found by [`resolve`]).
+/// The body's skin weights, relative to the repository root (its bundled data, found by [`locate`]).
 pub const WEIGHTS_PATH: &str = "data/makehuman/weights.cmu_mb.json";
-/// The motion clip, relative to the repository root (its bundled data, found by [`resolve`]).
+/// The motion clip, relative to the repository root (its bundled data, found by [`locate`]).
 pub const MOTION_PATH: &str = "data/motion/01_01.bvh";
-/// The rig's T-pose, relative to the repository root (its bundled data, found by [`resolve`]).
+/// The rig's T-pose, relative to the repository root (its bundled data, found by [`locate`]).
 pub const TPOSE_PATH: &str = "data/makehuman/t-pose.cmu_mb.json";
-/// The template library, relative to the repository root (its bundled data, found by [`resolve`]).
+/// The template library, relative to the repository root (its bundled data, found by [`locate`]).
 pub const LIBRARY_PATH: &str = "data/templates";
 /// The body with its UV layout (SCALE's), relative to the repository root.
 pub const UV_LAYOUT_PATH: &str = "data/makehuman/body_apose_uv.obj";
@@ -43,20 +43,24 @@ pub const DATA_ENV: &str = "DARTS_DATA";
 /// Every candidate data folder, in order (see the module docs), each with how an error names it;
 /// whether or not it exists.
 fn candidate_roots() -> Vec<(String, PathBuf)> {
-    let mut roots = Vec::new();
-    if let Some(dir) = std::env::var_os(DATA_ENV) {
-        let dir = PathBuf::from(dir);
-        roots.push((format!("${DATA_ENV}={}", dir.display()), dir));
-    }
-    if let Some(dir) = std::env::current_exe()
+    let beside = std::env::current_exe()
         .ok()
-        .and_then(|exe| exe.parent().map(|p| p.join("data")))
-    {
-        roots.push((dir.display().to_string(), dir));
-    }
+        .and_then(|exe| exe.parent().map(|p| p.join("data")));
+    roots_with(beside)
+}
+
+/// `$DARTS_DATA`, then `beside` (an installation's own copy), then the source tree's `data/`,
+/// each with how an error names it.
+fn roots_with(beside: Option<PathBuf>) -> Vec<(String, PathBuf)> {
+    let env = std::env::var_os(DATA_ENV).map(|dir| {
+        let dir = PathBuf::from(dir);
+        (format!("${DATA_ENV}={}", dir.display()), dir)
+    });
     let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
-    roots.push((source.display().to_string(), source));
-    roots
+    env.into_iter()
+        .chain(beside.map(|dir| (dir.display().to_string(), dir)))
+        .chain([(source.display().to_string(), source)])
+        .collect()
 }
 
 /// The data folders searched, in order (see the module docs); only those that exist.
@@ -68,15 +72,24 @@ pub fn data_roots() -> Vec<PathBuf> {
         .collect()
 }
 
+/// The folder holding the first data folder of [`data_roots`] that is named `data` and has the
+/// bundled body ([`BODY_FILE`]): a repository root (`--root`'s default when the working folder
+/// has none); `None` when no such folder exists.
+pub fn repository_root() -> Option<PathBuf> {
+    data_roots()
+        .into_iter()
+        .filter(|r| r.join(BODY_FILE).is_file() && r.file_name() == Some("data".as_ref()))
+        .find_map(|r| r.parent().map(Path::to_path_buf))
+}
+
 /// The data folder of an installation that ships its own copy at `installed` (the Python
 /// package's `data/`, in place of the one beside the executable): the first of `$DARTS_DATA`,
 /// `installed` and the source tree's `data/` that holds the bundled body ([`BODY_FILE`]);
 /// `installed` when none does (so the errors name it).
 pub fn data_dir(installed: &Path) -> PathBuf {
-    let env = std::env::var_os(DATA_ENV).map(PathBuf::from);
-    let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
-    env.into_iter()
-        .chain([installed.to_path_buf(), source])
+    roots_with(Some(installed.to_path_buf()))
+        .into_iter()
+        .map(|(_, r)| r)
         .find(|r| r.join(BODY_FILE).is_file())
         .unwrap_or_else(|| installed.to_path_buf())
 }
@@ -133,29 +146,16 @@ pub fn locate(option: &str, path: &Path) -> Result<PathBuf, FileError> {
     })
 }
 
-/// `path` itself when it exists or does not start with `data/`; otherwise the same file under the
-/// first data folder of [`data_roots`] that has it, or `path` unchanged when none has (so the error
-/// names the path the user gave). [`locate`] is the same lookup with an error naming the places.
-pub fn resolve(path: &Path) -> PathBuf {
-    locate("", path).unwrap_or_else(|_| path.to_path_buf())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn existing_and_foreign_paths_are_kept() {
+    fn existing_paths_are_kept_and_missing_ones_refused() {
         let here = Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.toml");
-        assert_eq!(resolve(&here), here);
-        assert_eq!(
-            resolve(Path::new("no/such/file")),
-            Path::new("no/such/file")
-        );
-        assert_eq!(
-            resolve(Path::new("data/no-such-file")),
-            Path::new("data/no-such-file")
-        );
+        assert_eq!(locate("<FILE>", &here).unwrap(), here);
+        assert!(locate("<FILE>", Path::new("no/such/file")).is_err());
+        assert!(locate("<FILE>", Path::new("data/no-such-file")).is_err());
     }
 
     #[test]
@@ -209,11 +209,8 @@ mod tests {
 
     #[test]
     fn bundled_paths_are_found_in_the_source_tree() {
-        assert_eq!(
-            locate("--library", Path::new("data/templates/skirt.obj")).ok(),
-            Some(resolve(Path::new("data/templates/skirt.obj")))
-        );
-        let p = resolve(Path::new("data/templates/skirt.obj"));
+        let p = locate("--library", Path::new("data/templates/skirt.obj")).unwrap();
         assert!(p.is_file(), "{}", p.display());
+        assert!(repository_root().is_some_and(|r| r.join("data").join(BODY_FILE).is_file()));
     }
 }
