@@ -2,7 +2,8 @@
 //! solve many times, each solve interruptible with Ctrl-C.
 
 use darts::arap::{
-    deform_from, Acceleration, AccelerationKind, Arap, ArapOptions, SolveOptions, SolveReport,
+    deform_from, Acceleration, AccelerationKind, AdjointOptions, Arap, ArapOptions, SolveOptions,
+    SolveReport,
 };
 use darts::math::Vec3;
 use darts::mesh::VertexId;
@@ -196,6 +197,41 @@ impl PyArap {
         self.arap.set_interrupt(None);
         let report = signals.finish(result.py_err(py))?;
         Ok((points_to_numpy(py, x), report_dict(py, &report)?))
+    }
+
+    /// The gradient of a loss with respect to this problem's inputs at the solution `x` of a solve
+    /// with handle targets `bc` (and the current soft targets and weights), given `d_x = dL/dx`:
+    /// `{"bc": (k, 3), "soft_targets": (s, 3), "soft_weights": (s,), "iterations", "residual",
+    /// "stationarity"}` (`Arap::adjoint`).
+    #[pyo3(signature = (x, bc, d_x, tolerance, max_iterations))]
+    fn adjoint<'py>(
+        &mut self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        bc: &Bound<'py, PyAny>,
+        d_x: &Bound<'py, PyAny>,
+        tolerance: f64,
+        max_iterations: usize,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let x = points("x", x)?;
+        let bc = points("bc", bc)?;
+        let d_x = points("d_x", d_x)?;
+        let options = AdjointOptions {
+            tolerance,
+            max_iterations,
+        };
+        let arap = &mut self.arap;
+        let g = py
+            .detach(|| arap.adjoint(&x, &bc, &d_x, &options))
+            .py_err(py)?;
+        let d = PyDict::new(py);
+        d.set_item("bc", points_to_numpy(py, g.handle_targets))?;
+        d.set_item("soft_targets", points_to_numpy(py, g.soft_targets))?;
+        d.set_item("soft_weights", PyArray1::from_vec(py, g.soft_weights))?;
+        d.set_item("iterations", g.iterations)?;
+        d.set_item("residual", g.residual)?;
+        d.set_item("stationarity", g.stationarity)?;
+        Ok(d)
     }
 
     /// Moves the soft targets (one row per soft vertex); nothing is refactored.

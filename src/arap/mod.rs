@@ -19,6 +19,8 @@
 //! [`deform`] does a one-shot solve from the rest positions; [`Arap`] keeps the factorization
 //! for repeated solves with moved handles.
 
+mod adjoint;
+pub use adjoint::{AdjointOptions, ArapGradients};
 mod anderson;
 pub(crate) use anderson::Anderson;
 mod cells;

@@ -63,22 +63,22 @@ pub struct Arap {
     /// ids, and `solve` maps positions in and out.
     mesh: TriMesh,
     /// `order[k]`: caller's id of internal vertex `k`; `rank` is the inverse.
-    order: Vec<u32>,
+    pub(super) order: Vec<u32>,
     rank: Vec<u32>,
     pub(super) cells: Cells,
     /// Handles as the caller gave them, and in internal ids; soft targets in internal ids.
     handles: Vec<VertexId>,
-    internal_handles: Vec<VertexId>,
-    soft: Vec<(VertexId, f64)>,
+    pub(super) internal_handles: Vec<VertexId>,
+    pub(super) soft: Vec<(VertexId, f64)>,
     /// Positions in internal order during a solve.
     work: Vec<Vec3>,
     pub(super) system: System,
-    soft_targets: Vec<Vec3>,
+    pub(super) soft_targets: Vec<Vec3>,
     // Scratch.
     rotations: Vec<Matrix3<f64>>,
     pub(super) b: Vec<Vec3>,
     /// As-similar-as-possible: the allowed range of per-cell scales (None: rigid, scale 1).
-    scale_range: Option<(f64, f64)>,
+    pub(super) scale_range: Option<(f64, f64)>,
     /// Per-cell scales (all 1 unless `scale_range` is set).
     scales: Vec<f64>,
     /// Size of the terms the last energy was summed from (`kappa (D(x) + D(p))`): the energy is
@@ -758,7 +758,11 @@ fn ordered_sum<A: Send, B: Send, const K: usize>(
     })
 }
 
-fn check_points(what: &'static str, points: &[Vec3], expected: usize) -> Result<(), ArapError> {
+pub(super) fn check_points(
+    what: &'static str,
+    points: &[Vec3],
+    expected: usize,
+) -> Result<(), ArapError> {
     if points.len() != expected {
         return Err(ArapError::LengthMismatch {
             what,
