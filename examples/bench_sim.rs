@@ -2,12 +2,13 @@
 //! frames and the body over a stretch of the bundled clip, midpoint-subdivided 0, 1 and 2 times
 //! ([`darts::mesh::subdivide::upsample`]: original vertices keep their ids, so the pins and springs
 //! are the template's; every frame of the driver is subdivided by the same rule), simulated with the
-//! default options. Prints one row per level: vertices, triangles, the median and largest ms per
+//! default options (or those given). Prints one row per level: vertices, triangles, the median and largest ms per
 //! frame, the median iterations per frame, the longest edge over its rest length and the most
 //! vertices inside the body.
 //!
 //! ```sh
-//! cargo run --release --example bench_sim -- [--category skirt] [--frames 1..61] [--levels 0,1,2]
+//! cargo run --release --example bench_sim -- [--category skirt] [--frames 1..61] [--levels 0,1,2] \
+//!     [--substeps 4] [--iterations 30] [--tolerance 1e-4] [--window 5 (0: plain)]
 //! ```
 
 use std::path::Path;
@@ -18,9 +19,18 @@ use darts::mesh::Polygons;
 use darts::sim::SimOptions;
 use darts::template::{Category, Template};
 
+/// `v` parsed as the value of option `a`, or exit 2 naming both.
+fn number<T: std::str::FromStr>(a: &str, v: &str) -> T {
+    v.parse().unwrap_or_else(|_| {
+        eprintln!("{a}: not a number: {v:?}");
+        std::process::exit(2)
+    })
+}
+
 fn main() -> darts::Result<()> {
     let mut args = std::env::args().skip(1);
     let (mut category, mut frames, mut levels) = ("skirt".to_string(), 1..61, vec![0, 1, 2]);
+    let mut options = SimOptions::default();
     while let Some(a) = args.next() {
         let v = args.next().unwrap_or_default();
         match a.as_str() {
@@ -29,6 +39,10 @@ fn main() -> darts::Result<()> {
                 frames = parse_frame_range(&v).map_err(darts::anim::AnimError::InvalidOption)?
             }
             "--levels" => levels = v.split(',').filter_map(|s| s.parse().ok()).collect(),
+            "--substeps" => options.substeps = number(&a, &v),
+            "--iterations" => options.max_iterations = number(&a, &v),
+            "--tolerance" => options.tolerance = number(&a, &v),
+            "--window" => options.anderson_window = Some(number(&a, &v)).filter(|&w| w > 0),
             other => {
                 eprintln!("unknown option {other}");
                 std::process::exit(2);
@@ -73,7 +87,7 @@ fn main() -> darts::Result<()> {
             body: base.body.clone(),
             name: base.name.clone(),
         };
-        let out = inputs.simulate(&SimOptions::default(), None, None)?;
+        let out = inputs.simulate(&options, None, None)?;
         let mut ms: Vec<f64> = out
             .iter()
             .skip(1)

@@ -34,6 +34,7 @@ mod winding;
 pub use closest::Closest;
 pub use error::QueryError;
 pub use ray::RayHit;
+pub(crate) use signed::across_faces;
 pub use signed::{SignMethod, Signed};
 
 use parry3d_f64::shape::TriMesh as ParryTriMesh;
@@ -72,27 +73,44 @@ impl SurfaceQuery {
         if mesh.n_faces() == 0 {
             return Err(QueryError::EmptyMesh);
         }
-        let vertices = mesh
-            .positions
-            .as_slice()
-            .iter()
-            .map(|p| to_parry(*p))
-            .collect();
-        let corners = mesh.triangle_indices();
+        Self::from_parts(
+            mesh.positions.as_slice(),
+            mesh.triangle_indices(),
+            signed::across_faces(mesh),
+        )
+    }
+
+    /// The query of the triangles `corners` (indices into `positions`, counter-clockwise seen from
+    /// outside) with `across` the face across each edge in the corner-pair order `(0, 1), (1, 2),
+    /// (0, 2)` (`None` on a boundary): a part of a mesh, whose pseudonormals are those of the part
+    /// (exact at a vertex all of whose faces are in it, and at an edge whose two faces are). Every
+    /// vertex must be a corner of some triangle.
+    ///
+    /// # Errors
+    ///
+    /// [`QueryError::EmptyMesh`] when there is no triangle.
+    pub(crate) fn from_parts(
+        positions: &[Vec3],
+        corners: Vec<[u32; 3]>,
+        across: Vec<[Option<u32>; 3]>,
+    ) -> Result<Self, QueryError> {
+        if corners.is_empty() {
+            return Err(QueryError::EmptyMesh);
+        }
+        let vertices = positions.iter().map(|p| to_parry(*p)).collect();
         // With no flags, parry's only failure is an empty index list, excluded above.
         let bvh =
             ParryTriMesh::new(vertices, corners.clone()).map_err(|_| QueryError::EmptyMesh)?;
-        let triangles = mesh
-            .connectivity
-            .faces()
-            .map(|f| mesh.face_points(f))
+        let triangles = corners
+            .iter()
+            .map(|c| c.map(|v| positions[v as usize]))
             .collect();
         Ok(Self {
             bvh,
             triangles,
+            pseudonormals: signed::Pseudonormals::from_parts(positions, corners.clone(), across),
             corners,
-            pseudonormals: signed::Pseudonormals::new(mesh),
-            on_surface: 1e-12 * geometry::bounding_box(mesh).diagonal(),
+            on_surface: 1e-12 * diagonal(positions),
         })
     }
 
@@ -115,19 +133,21 @@ impl SurfaceQuery {
                 got_faces: mesh.n_faces(),
             });
         }
-        let vertices: Vec<parry3d_f64::math::Vector> = mesh
-            .positions
-            .as_slice()
-            .iter()
-            .map(|p| to_parry(*p))
-            .collect();
+        self.refit_points(mesh.positions.as_slice());
+        Ok(())
+    }
+
+    /// [`SurfaceQuery::refit`] to new positions of the vertices it was made of (as many as
+    /// before; checked by the caller).
+    pub(crate) fn refit_points(&mut self, positions: &[Vec3]) {
+        let vertices: Vec<parry3d_f64::math::Vector> =
+            positions.iter().map(|p| to_parry(*p)).collect();
         self.bvh.set_vertices(&vertices);
         for (t, c) in self.triangles.iter_mut().zip(&self.corners) {
-            *t = c.map(|v| mesh.positions.as_slice()[v as usize]);
+            *t = c.map(|v| positions[v as usize]);
         }
-        self.pseudonormals.recompute(mesh);
-        self.on_surface = 1e-12 * geometry::bounding_box(mesh).diagonal();
-        Ok(())
+        self.pseudonormals.recompute(positions);
+        self.on_surface = 1e-12 * diagonal(positions);
     }
 
     /// Number of triangles.
@@ -141,6 +161,11 @@ impl SurfaceQuery {
         let [a, b, c] = *self.triangles.get(f.idx())?;
         (b - a).cross(&(c - a)).try_normalize(1e-300)
     }
+}
+
+/// The diagonal of the bounding box of `points` (0 for none).
+fn diagonal(points: &[Vec3]) -> f64 {
+    geometry::Aabb::of_points(points).map_or(0.0, |b| b.diagonal())
 }
 
 /// Fails with [`QueryError::NonFinitePoint`] naming the first point of `points` with a NaN or

@@ -51,45 +51,52 @@ pub(super) struct Pseudonormals {
     corners: Vec<[u32; 3]>,
 }
 
-impl Pseudonormals {
-    /// Computes all pseudonormals. O(V + F).
-    pub(super) fn new(mesh: &TriMesh) -> Self {
-        let c = &mesh.connectivity;
-        // For each face, the face across each of its edges (parry's corner-pair order).
-        let across: Vec<[Option<u32>; 3]> = c
-            .faces()
-            .map(|f| {
-                let v = c.face_vertices(f);
-                let halfedges = c.face_halfedges(f);
-                [(0, 1), (1, 2), (0, 2)].map(|(i, j)| {
-                    let h = halfedges
-                        .into_iter()
-                        .find(|&h| {
-                            let ends = (c.tail(h), c.head(h));
-                            ends == (v[i], v[j]) || ends == (v[j], v[i])
-                        })
-                        .expect("the three half-edges of a face run along its three corner pairs");
-                    c.face(h.twin()).map(|g| g.0)
-                })
+/// For each face of `mesh`, the face across each of its edges in parry's corner-pair order
+/// `(0, 1), (1, 2), (0, 2)` (`None` on a boundary). O(F).
+pub(crate) fn across_faces(mesh: &TriMesh) -> Vec<[Option<u32>; 3]> {
+    let c = &mesh.connectivity;
+    c.faces()
+        .map(|f| {
+            let v = c.face_vertices(f);
+            let halfedges = c.face_halfedges(f);
+            [(0, 1), (1, 2), (0, 2)].map(|(i, j)| {
+                let h = halfedges
+                    .into_iter()
+                    .find(|&h| {
+                        let ends = (c.tail(h), c.head(h));
+                        ends == (v[i], v[j]) || ends == (v[j], v[i])
+                    })
+                    .expect("the three half-edges of a face run along its three corner pairs");
+                c.face(h.twin()).map(|g| g.0)
             })
-            .collect();
-        let n = mesh.n_faces();
-        let corners = mesh.triangle_indices();
+        })
+        .collect()
+}
+
+impl Pseudonormals {
+    /// The pseudonormals of the triangles `corners` on `positions`, `across` giving the face
+    /// across each edge in parry's order (`None` on a boundary). O(V + F).
+    pub(super) fn from_parts(
+        positions: &[Vec3],
+        corners: Vec<[u32; 3]>,
+        across: Vec<[Option<u32>; 3]>,
+    ) -> Self {
+        let n = corners.len();
         let mut this = Self {
             corners,
             face: vec![Vec3::zeros(); n],
             edge: vec![[Vec3::zeros(); 3]; n],
-            vertex: vec![Vec3::zeros(); mesh.n_vertices()],
+            vertex: vec![Vec3::zeros(); positions.len()],
             across,
         };
-        this.recompute(mesh);
+        this.recompute(positions);
         this
     }
 
-    /// Recomputes every pseudonormal for `mesh`'s positions (the connectivity they were made
-    /// for). O(V + F).
-    pub(super) fn recompute(&mut self, mesh: &TriMesh) {
-        let p = mesh.positions.as_slice();
+    /// Recomputes every pseudonormal for new `positions` of the vertices they were made for.
+    /// O(V + F).
+    pub(super) fn recompute(&mut self, positions: &[Vec3]) {
+        let p = positions;
         let corners = &self.corners;
         // Per face in parallel (each writes its own slot): the unit normal (a face posed flat
         // keeps its last one rather than becoming NaN) and the corner angles.

@@ -426,7 +426,7 @@ impl Cloth {
                     None
                 }
             };
-            let pair = body.as_ref().map(|b| (&b.mesh, &b.query));
+            let pair = collision.map(|c| c.0).zip(body.as_mut());
             let (iterations, energy, rose) = self.advance(pair)?;
             stats.iterations += iterations;
             stats.energy = energy;
@@ -435,8 +435,8 @@ impl Cloth {
             if let Some(sc) = &mut self.self_contact {
                 stats.self_contacts += sc.separate(&mut self.x, &mut self.v, &self.slot, self.h);
             }
-            if let Some(b) = body.take() {
-                let (inside, depth) = self.finish_contacts(&b.query, &b.prev, &b.mesh)?;
+            if let (Some((c, _, _)), Some(mut b)) = (collision, body.take()) {
+                let (inside, depth) = self.finish_contacts(c, &mut b)?;
                 stats.inside = inside;
                 stats.max_depth = depth;
                 stats.pushed += self.pushed.0;

@@ -73,6 +73,10 @@ pub(crate) fn project_strain(f: [Vec3; 2], lo: f64, hi: f64) -> ([Vec3; 2], f64)
     let rad = (0.25 * (a - d) * (a - d) + b * b).sqrt();
     let l1 = mean + rad;
     let l2 = (mean - rad).max(0.0);
+    // Most triangles are within their limits: decided on the squares, without the roots.
+    if l1 <= hi * hi && l2 >= lo * lo {
+        return (f, 0.0);
+    }
     let (s1, s2) = (l1.sqrt(), l2.sqrt());
     if s1 <= hi && s2 >= lo {
         return (f, 0.0);
@@ -80,8 +84,10 @@ pub(crate) fn project_strain(f: [Vec3; 2], lo: f64, hi: f64) -> ([Vec3; 2], f64)
     // The eigenvector of `F^T F` for `l1`, from the better conditioned of its two forms.
     // (Within round-off of isotropic, any orthonormal pair of vectors is an eigenbasis.)
     let (p, q) = if a >= d { (l1 - d, b) } else { (b, l1 - a) };
-    let norm = p.hypot(q);
-    let v1 = if rad <= 1e-14 * mean || norm.is_nan() || norm <= 0.0 {
+    // `p` and `q` are squared singular values' scale: no overflow before the root for any
+    // deformation gradient a finite cloth can have.
+    let norm = (p * p + q * q).sqrt();
+    let v1 = if rad <= 1e-14 * mean || !norm.is_finite() || norm <= 0.0 {
         if a >= d {
             [1.0, 0.0]
         } else {
@@ -91,6 +97,24 @@ pub(crate) fn project_strain(f: [Vec3; 2], lo: f64, hi: f64) -> ([Vec3; 2], f64)
         [p / norm, q / norm]
     };
     let v2 = [-v1[1], v1[0]];
+    let t1 = s1.clamp(lo, hi);
+    let t2 = s2.clamp(lo, hi);
+    let dist2 = (s1 - t1) * (s1 - t1) + (s2 - t2) * (s2 - t2);
+    if s1 > DEGENERATE && s2 > DEGENERATE * s1.max(1.0) {
+        // `T = U T_Σ V^T = F V Σ^-1 T_Σ V^T = F M` with `M = V diag(t / s) V^T`
+        // `= r2 I + (r1 - r2) v1 v1^T`: no left singular vectors needed.
+        let (r1, r2) = (t1 / s1, t2 / s2);
+        let k = r1 - r2;
+        let m = [
+            [r2 + k * v1[0] * v1[0], k * v1[0] * v1[1]],
+            [k * v1[0] * v1[1], r2 + k * v1[1] * v1[1]],
+        ];
+        let t = [
+            f[0] * m[0][0] + f[1] * m[1][0],
+            f[0] * m[0][1] + f[1] * m[1][1],
+        ];
+        return (t, dist2);
+    }
     let fv = |v: [f64; 2]| f[0] * v[0] + f[1] * v[1];
     let u1 = if s1 > DEGENERATE {
         fv(v1) / s1
@@ -106,13 +130,10 @@ pub(crate) fn project_strain(f: [Vec3; 2], lo: f64, hi: f64) -> ([Vec3; 2], f64)
         c.try_normalize(1e-300)
             .unwrap_or_else(|| any_orthogonal(u1))
     };
-    let t1 = s1.clamp(lo, hi);
-    let t2 = s2.clamp(lo, hi);
     let t = [
         u1 * (t1 * v1[0]) + u2 * (t2 * v2[0]),
         u1 * (t1 * v1[1]) + u2 * (t2 * v2[1]),
     ];
-    let dist2 = (s1 - t1) * (s1 - t1) + (s2 - t2) * (s2 - t2);
     (t, dist2)
 }
 
@@ -266,6 +287,37 @@ mod tests {
         assert!((d2 - (0.4f64.powi(2) + 0.4f64.powi(2))).abs() < 1e-12);
         let inside = [Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.05, 1.0, 0.0)];
         assert_eq!(project_strain(inside, 0.9, 1.1).1, 0.0);
+    }
+
+    #[test]
+    fn strain_projection_is_the_nearest_gradient_within_the_limits() {
+        // Against an SVD of [f0 f1] (3 x 2): T = U clamp(Σ) V^T, for random gradients.
+        let mut rng = crate::rng::SplitMix64::new(3);
+        for _ in 0..2000 {
+            let f = [
+                Vec3::new(
+                    rng.range(-2.0, 2.0),
+                    rng.range(-2.0, 2.0),
+                    rng.range(-2.0, 2.0),
+                ),
+                Vec3::new(
+                    rng.range(-2.0, 2.0),
+                    rng.range(-2.0, 2.0),
+                    rng.range(-2.0, 2.0),
+                ),
+            ];
+            let m = nalgebra::Matrix3x2::from_columns(&[f[0], f[1]]);
+            let svd = m.svd(true, true);
+            let (u, vt) = (svd.u.expect("u"), svd.v_t.expect("v"));
+            let clamped = svd.singular_values.map(|s| s.clamp(0.85, 1.06));
+            let t = u * nalgebra::Matrix2::from_diagonal(&clamped) * vt;
+            let (p, d2) = project_strain(f, 0.85, 1.06);
+            let scale = 1.0 + m.norm();
+            assert!((p[0] - t.column(0)).norm() < 1e-10 * scale, "{f:?}");
+            assert!((p[1] - t.column(1)).norm() < 1e-10 * scale, "{f:?}");
+            let want = (svd.singular_values - clamped).norm_squared();
+            assert!((d2 - want).abs() < 1e-10 * scale * scale);
+        }
     }
 
     #[test]

@@ -38,6 +38,7 @@ mod clip;
 mod cloth;
 mod elements;
 mod error;
+mod grid;
 mod material;
 mod options;
 mod self_contact;

@@ -1,12 +1,11 @@
 //! Self-collision of the garment's vertices: after each substep, two vertices closer than the
 //! cloth's thickness that are not near each other on the rest garment are pushed apart to the
-//! thickness (a spatial hash finds the pairs). This keeps layers of one garment (a sleeve against
+//! thickness (a grid of sorted cells finds the pairs). This keeps layers of one garment (a sleeve against
 //! the torso, the two sides of a skirt between the legs) from meeting vertex to vertex; it does not
 //! test edges against edges or vertices against triangle interiors, so a layer can still slip
 //! through another between vertices when they are farther apart than the thickness.
 
-use std::collections::HashMap;
-
+use super::grid::CellGrid;
 use super::system::Slot;
 use crate::math::Vec3;
 
@@ -33,41 +32,19 @@ impl SelfContact {
     /// Pinned vertices do not move. Returns the pairs moved.
     pub fn separate(&self, x: &mut [Vec3], v: &mut [Vec3], slot: &[Slot], h: f64) -> usize {
         let r = self.thickness;
-        let cell = |p: &Vec3| -> (i64, i64, i64) {
-            (
-                (p.x / r).floor() as i64,
-                (p.y / r).floor() as i64,
-                (p.z / r).floor() as i64,
-            )
-        };
-        let mut grid: HashMap<(i64, i64, i64), Vec<u32>> = HashMap::new();
-        for (i, p) in x.iter().enumerate() {
-            grid.entry(cell(p)).or_default().push(i as u32);
-        }
+        let grid = CellGrid::new(x, r);
         let neighbour2 = (NEIGHBOUR_THICKNESSES * r).powi(2);
         let mut pairs = Vec::new();
         for (i, p) in x.iter().enumerate() {
-            let (cx, cy, cz) = cell(p);
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    for dz in -1..=1 {
-                        let Some(list) = grid.get(&(cx + dx, cy + dy, cz + dz)) else {
-                            continue;
-                        };
-                        for &j in list {
-                            let j = j as usize;
-                            if j <= i {
-                                continue;
-                            }
-                            if (x[j] - p).norm_squared() < r * r
-                                && (self.rest[j] - self.rest[i]).norm_squared() > neighbour2
-                            {
-                                pairs.push((i, j));
-                            }
-                        }
-                    }
+            grid.any_near(p, |j| {
+                if j > i
+                    && (x[j] - p).norm_squared() < r * r
+                    && (self.rest[j] - self.rest[i]).norm_squared() > neighbour2
+                {
+                    pairs.push((i, j));
                 }
-            }
+                false
+            });
         }
         pairs.sort_unstable();
         let mut moved = 0;

@@ -2,14 +2,22 @@
 //! the predicted positions (a vertex that crossed the surface during the substep pushed back on
 //! the side it came from), the push onto the clearance surface after the solve, the tracks of the
 //! tunnelling check, and Coulomb friction.
+//!
+//! The substeps query only the body's region near the cloth ([`CollisionBody::region`]), chosen
+//! for the cloth's positions then and chosen again as soon as a query could reach past it (the
+//! cloth or the body moved too far since), so every answer is the whole body's.
 
 use super::Cloth;
 use crate::math::Vec3;
 use crate::mesh::{FaceId, SurfacePoint, TriMesh};
 use crate::query::{Signed, SurfaceQuery};
-use crate::sim::body::CollisionBody;
+use crate::sim::body::{CollisionBody, Region};
 use crate::sim::system::Slot;
 use crate::sim::SimError;
+
+/// The region's reach beyond what the queries ask for, metres: how far the cloth and the body may
+/// move before it is chosen again.
+const REGION_SLACK: f64 = 0.05;
 
 /// Vertices nearer the body than this many clearances plus [`TRACK_EXTRA`] keep a tracked body
 /// point for the tunnelling check.
@@ -35,11 +43,14 @@ pub(super) struct Track {
     distance: f64,
 }
 
-/// The posed collision body of a substep, the one before it, and its query.
+/// The posed collision body of a substep and the one before it (every vertex, metres), and the
+/// region queried.
 pub(super) struct BodyState {
-    pub(super) mesh: TriMesh,
-    pub(super) prev: TriMesh,
-    pub(super) query: SurfaceQuery,
+    pub(super) now: Vec<Vec3>,
+    pub(super) before: Vec<Vec3>,
+    region: Region,
+    /// The body's accumulated travel when the region was chosen.
+    travel_at: f64,
     /// Faces of the collision body it was made for.
     faces: usize,
 }
@@ -80,8 +91,8 @@ impl Cloth {
     }
 
     /// The collision body at substep `k` of the frame from `from` to `to` (all body vertices, body
-    /// units), with the body of the substep before: the last substep's body, refitted to the new
-    /// pose (one tree built per cloth, not per substep), or built when there is none yet.
+    /// units), with the body of the substep before, and its region near the cloth: the last
+    /// substep's region refitted to the new pose, or one chosen afresh when there is none yet.
     pub(super) fn moved_body(
         &mut self,
         collision: &CollisionBody,
@@ -92,39 +103,54 @@ impl Cloth {
         let substeps = self.opt.substeps as f64;
         let mpu = self.opt.metres_per_unit;
         let (a, b) = (collision.check(from)?, collision.check(to)?);
-        let at = |alpha: f64| -> Vec<Vec3> {
-            a.iter()
-                .zip(b)
-                .map(|(p, q)| (p + (q - p) * alpha) * mpu)
-                .collect()
+        let at = |alpha: f64, out: &mut Vec<Vec3>| {
+            out.clear();
+            out.extend(a.iter().zip(b).map(|(p, q)| (p + (q - p) * alpha) * mpu));
         };
-        let positions = at((k + 1) as f64 / substeps);
         match self.body.take() {
             Some(mut state) if state.faces == collision.n_faces() => {
-                std::mem::swap(&mut state.prev, &mut state.mesh);
-                let moved = positions
+                std::mem::swap(&mut state.before, &mut state.now);
+                at((k + 1) as f64 / substeps, &mut state.now);
+                let moved = state
+                    .now
                     .iter()
-                    .zip(state.prev.positions.as_slice())
+                    .zip(&state.before)
                     .map(|(p, q)| (p - q).norm())
                     .fold(0.0, f64::max);
                 self.body_travel += moved;
-                state.mesh.positions = crate::mesh::VertexData::new(positions);
-                state.query.refit(&state.mesh)?;
+                state.region.refit(&state.now);
                 Ok(state)
             }
             _ => {
                 // A new body: every vertex is queried afresh.
                 self.q_dist.iter_mut().for_each(|d| *d = 0.0);
-                let (mesh, query) = collision.posed(positions)?;
-                let (prev, _) = collision.posed(at(k as f64 / substeps))?;
+                let (mut now, mut before) = (Vec::new(), Vec::new());
+                at((k + 1) as f64 / substeps, &mut now);
+                at(k as f64 / substeps, &mut before);
+                let region = collision.region(&now, &self.x, self.region_reach())?;
                 Ok(BodyState {
-                    mesh,
-                    prev,
-                    query,
+                    now,
+                    before,
+                    region,
+                    travel_at: self.body_travel,
                     faces: collision.n_faces(),
                 })
             }
         }
+    }
+
+    /// How far around the cloth a region reaches: the farthest any query asks, plus the slack.
+    fn region_reach(&self) -> f64 {
+        let clearance = self.opt.clearance;
+        (TRACK_CLEARANCES * clearance + TRACK_EXTRA).max(3.0 * clearance) + REGION_SLACK
+    }
+
+    /// The distance below which the region's answers for vertex `i` are the whole body's: every
+    /// body point outside the region is farther from it (the region's reach, less how far the
+    /// vertex and the body moved since it was chosen).
+    fn covered(&self, body: &BodyState, i: usize) -> f64 {
+        let r = &body.region;
+        r.reach - (self.x[i] - r.anchor[i]).norm() - (self.body_travel - body.travel_at)
     }
 
     /// The point at the clearance outside the body above `sd`'s closest point.
@@ -139,11 +165,14 @@ impl Cloth {
     }
 
     /// The signed distance to the body of every vertex that can be within `reach(i)` of it (the
-    /// others, farther by the bound kept in `q_dist`, are `None`), hinted by the tracks; records
-    /// the queried vertices' bounds.
+    /// others, farther by the bound kept in `q_dist`, are `None`, as are those the answer shows to
+    /// be farther than the region covers), hinted by the tracks; records the queried vertices'
+    /// bounds. The region is chosen again first when it might not cover a vertex's reach. Closest
+    /// points are on body faces.
     fn query_near(
         &mut self,
-        query: &SurfaceQuery,
+        collision: &CollisionBody,
+        body: &mut BodyState,
         reach: impl Fn(&Self, usize) -> f64,
     ) -> Result<Vec<Option<Signed>>, SimError> {
         let n = self.x.len();
@@ -155,14 +184,30 @@ impl Cloth {
                 bound <= reach(self, i)
             })
             .collect();
+        if near.iter().any(|&i| reach(self, i) > self.covered(body, i)) {
+            body.region = collision.region(&body.now, &self.x, self.region_reach())?;
+            body.travel_at = self.body_travel;
+        }
+        let mut out = vec![None; n];
+        let Some(query) = body.region.query() else {
+            for &i in &near {
+                self.note_far(i, self.covered(body, i));
+            }
+            return Ok(out);
+        };
         let points: Vec<Vec3> = near.iter().map(|&i| self.x[i]).collect();
         let hints: Vec<Option<FaceId>> = near
             .iter()
-            .map(|&i| self.track[i].map(|t| t.point.face))
+            .map(|&i| self.track[i].and_then(|t| body.region.region_face(t.point.face)))
             .collect();
         let signed = query.signed_distances_hinted(&points, &hints)?;
-        let mut out = vec![None; n];
-        for (&i, sd) in near.iter().zip(signed) {
+        for (&i, mut sd) in near.iter().zip(signed) {
+            let covered = self.covered(body, i);
+            if sd.closest.distance > covered {
+                self.note_far(i, covered);
+                continue;
+            }
+            sd.closest.point.face = body.region.body_face(sd.closest.point.face);
             self.q_pos[i] = self.x[i];
             self.q_dist[i] = sd.signed_distance.abs();
             self.q_travel[i] = self.body_travel;
@@ -171,22 +216,31 @@ impl Cloth {
         Ok(out)
     }
 
+    /// Records that vertex `i` is at least `distance` from the body now.
+    fn note_far(&mut self, i: usize, distance: f64) {
+        self.q_pos[i] = self.x[i];
+        self.q_dist[i] = distance.max(0.0);
+        self.q_travel[i] = self.body_travel;
+    }
+
     /// Chooses this substep's contact half-spaces from the predicted positions and sets their
     /// weights in the global matrix.
     pub(super) fn find_contacts(
         &mut self,
-        body: Option<(&TriMesh, &SurfaceQuery)>,
+        body: Option<(&CollisionBody, &mut BodyState)>,
     ) -> Result<(), SimError> {
         let mut weights = vec![0.0; self.free.len()];
         self.planes.iter_mut().for_each(|p| *p = None);
         self.w_contact.iter_mut().for_each(|w| *w = 0.0);
-        let Some((mesh, query)) = body else {
+        let Some((collision, state)) = body else {
             return self.system.set_contacts(&weights);
         };
         let clearance = self.opt.clearance;
         let h2 = self.h * self.h;
         // The margin below plus what the bound may be off by.
-        let signed = self.query_near(query, |c, i| 3.0 * clearance + (c.x[i] - c.x_n[i]).norm())?;
+        let signed = self.query_near(collision, state, |c, i| {
+            3.0 * clearance + (c.x[i] - c.x_n[i]).norm()
+        })?;
         for (i, sd) in signed.iter().enumerate() {
             let (Slot::Free(k), Some(sd)) = (self.slot[i], sd) else {
                 continue;
@@ -199,8 +253,8 @@ impl Cloth {
             // the body's motion, so a fast limb does not drag it through.
             if let Some(t) = self.track[i] {
                 if t.distance >= 0.0 && sd.signed_distance < 0.0 {
-                    let c = t.point.position(mesh);
-                    if let Some(nrm) = query.face_normal(t.point.face) {
+                    let c = collision.point(&state.now, &t.point);
+                    if let Some(nrm) = collision.face_normal(&state.now, t.point.face) {
                         if nrm.dot(&(self.x[i] - c)) < clearance {
                             plane = Some(Plane { c, n: nrm });
                         }
@@ -234,12 +288,13 @@ impl Cloth {
     /// (metres); the free vertices pushed, and how deep they were, are kept in `pushed`.
     pub(super) fn finish_contacts(
         &mut self,
-        query: &SurfaceQuery,
-        prev_body: &TriMesh,
-        mesh: &TriMesh,
+        collision: &CollisionBody,
+        state: &mut BodyState,
     ) -> Result<(usize, f64), SimError> {
         let clearance = self.opt.clearance;
-        let signed = self.query_near(query, |_, _| TRACK_CLEARANCES * clearance + TRACK_EXTRA)?;
+        let signed = self.query_near(collision, state, |_, _| {
+            TRACK_CLEARANCES * clearance + TRACK_EXTRA
+        })?;
         let mu = self.opt.material.friction;
         let h = self.h;
         let (mut inside, mut depth) = (0, 0.0f64);
@@ -273,7 +328,9 @@ impl Cloth {
             if let (true, Some(pl)) = (free, self.planes[i]) {
                 if pl.n.dot(&(self.x[i] - pl.c)) <= clearance * 1.5 {
                     let at = sd.closest.point;
-                    let vb = (at.position(mesh) - at.position(prev_body)) / h;
+                    let vb = (collision.point(&state.now, &at)
+                        - collision.point(&state.before, &at))
+                        / h;
                     let rel = self.v[i] - vb;
                     let vn = pl.n.dot(&rel);
                     let vt = rel - pl.n * vn;
@@ -295,11 +352,15 @@ impl Cloth {
             if moved.is_empty() {
                 break;
             }
+            let Some(query) = state.region.query() else {
+                break;
+            };
             let points: Vec<Vec3> = moved.iter().map(|&i| self.x[i]).collect();
             let again = query.signed_distances(&points)?;
             let mut still = Vec::new();
             for (&i, sd) in moved.iter().zip(&again) {
-                if sd.signed_distance >= 0.0 {
+                // Farther than the region covers: outside the whole body too.
+                if sd.signed_distance >= 0.0 || sd.closest.distance > self.covered(state, i) {
                     continue;
                 }
                 if pass == PUSH_PASSES {

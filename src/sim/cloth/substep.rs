@@ -3,12 +3,12 @@
 
 use rayon::prelude::*;
 
+use super::body_contact::BodyState;
 use super::Cloth;
 use crate::arap::Anderson;
 use crate::linalg::symmetric_lower_mul_points;
 use crate::math::Vec3;
-use crate::mesh::TriMesh;
-use crate::query::SurfaceQuery;
+use crate::sim::body::CollisionBody;
 use crate::sim::elements::project_strain;
 use crate::sim::SimError;
 
@@ -20,7 +20,7 @@ impl Cloth {
     /// iterations, the final energy and whether the energy ever rose.
     pub(super) fn advance(
         &mut self,
-        body: Option<(&TriMesh, &SurfaceQuery)>,
+        body: Option<(&CollisionBody, &mut BodyState)>,
     ) -> Result<(usize, f64, bool), SimError> {
         let h = self.h;
         let g = self.opt.gravity;
