@@ -61,6 +61,8 @@ pub struct Cholesky {
 /// pattern given by its lower triangle (CSC, rows sorted within each column, no duplicates):
 /// `fwd[p]` is the unknown eliminated at position `p`. AMD breaks ties by position, so the
 /// numbering of the unknowns influences the fill. O(nnz) memory; roughly O(nnz) time on meshes.
+/// The order of a pattern met recently is remembered (`linalg::ordering_cache`): the second call
+/// with it orders nothing.
 ///
 /// # Errors
 ///
@@ -71,6 +73,13 @@ pub fn amd_order(lower: SymbolicSparseColMatRef<'_, usize>) -> Result<Vec<usize>
     if lower.ncols() != n {
         return Err(CholeskyError::Pattern);
     }
+    let order = super::ordering_cache::order_of(lower, || compute_amd(lower))?;
+    Ok(order.as_ref().clone())
+}
+
+/// AMD itself (see [`amd_order`], which remembers its results).
+fn compute_amd(lower: SymbolicSparseColMatRef<'_, usize>) -> Result<Vec<usize>, CholeskyError> {
+    let n = lower.nrows();
     let nnz = lower.compute_nnz();
     let mut fwd = vec![0usize; n];
     let mut inv = vec![0usize; n];
@@ -99,7 +108,8 @@ pub struct CholeskyAnalysis {
 
 impl CholeskyAnalysis {
     /// Analyses the pattern of the lower triangle of an SPD matrix (sorted CSC), for solves with up
-    /// to `rhs_cols` right-hand sides at once.
+    /// to `rhs_cols` right-hand sides at once, in [`amd_order`]'s order (remembered for a pattern
+    /// met recently).
     ///
     /// # Errors
     ///
@@ -111,14 +121,8 @@ impl CholeskyAnalysis {
         lower: SymbolicSparseColMatRef<'_, usize>,
         rhs_cols: usize,
     ) -> Result<Self, CholeskyError> {
-        let symbolic = factorize_symbolic_cholesky(
-            lower,
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
-        )
-        .map_err(|e| CholeskyError::Symbolic(format!("{e:?}")))?;
-        Self::planned(symbolic, lower, rhs_cols)
+        let fwd = amd_order(lower)?;
+        Self::with_order(lower, &fwd, rhs_cols)
     }
 
     /// [`CholeskyAnalysis::new`] with a given elimination order: `fwd[p]` is the unknown

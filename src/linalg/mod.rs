@@ -4,6 +4,7 @@ pub mod cholesky;
 mod diagonal_update;
 mod error;
 pub(crate) mod lbfgs;
+pub mod ordering_cache;
 mod point_solve;
 mod sparse;
 mod supernodal_llt;
