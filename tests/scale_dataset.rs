@@ -14,8 +14,8 @@ use darts::io::bundled::{BODY_PATH, LIBRARY_PATH, MOTION_PATH, RIG_PATH, WEIGHTS
 use darts::math::Vec3;
 use darts::mesh::TriMesh;
 use darts::nets::scale::{
-    build_dataset, fitted_garment, sample_clothed, sample_surface, CoverOptions, DatasetOptions,
-    OrientedPoints, ScaleDataset,
+    build_dataset, fitted_garment, sample_clothed, sample_surface, simulation_stride, CoverOptions,
+    DatasetOptions, OrientedPoints, ScaleDataset, Truth,
 };
 use darts::nets::shared::{block_split, Split};
 use darts::nets::shared::{GARMENT_COLOR, SKIN_COLOR};
@@ -553,4 +553,94 @@ fn a_category_the_demo_does_not_fit_builds_too() {
         check_oriented(p, 1024);
         assert!(p.count_colored(GARMENT_COLOR) > 100 && p.count_colored(SKIN_COLOR) > 100);
     }
+}
+
+/// The garment-colored points of a frame's samples.
+fn garment_points(p: &OrientedPoints) -> Vec<Vec3> {
+    p.points
+        .iter()
+        .zip(&p.colors)
+        .filter(|(_, c)| **c == GARMENT_COLOR)
+        .map(|(x, _)| x.cast::<f64>())
+        .collect()
+}
+
+#[test]
+fn a_simulated_truth_moves_with_the_body_stays_outside_it_and_is_not_skinning() {
+    let options = DatasetOptions {
+        frames: 1..61,
+        stride: 12,
+        points: 2048,
+        blocks: 5,
+        truth: Truth::Simulated,
+        ..DatasetOptions::default()
+    };
+    assert_eq!(
+        simulation_stride(12, 1.0 / 120.0),
+        4,
+        "30 fps for a 120 fps clip"
+    );
+    let d = build_dataset(root(), &options, None).expect("the simulated dataset builds");
+    assert_eq!(d.frames, vec![1, 13, 25, 37, 49]);
+    assert_eq!(d.options.truth, Truth::Simulated);
+    let mut moved = 0.0;
+    for k in 0..d.len() {
+        let body = d.body_mesh(k).expect("the body is a mesh");
+        let q = SurfaceQuery::new(&body).expect("queryable");
+        let truth = garment_points(&d.truth[k]);
+        let skinned = garment_points(&d.skinned[k]);
+        assert!(truth.len() > 200 && skinned.len() > 200);
+        // In the normalized frame, with the body: every simulated point is near the body (a
+        // frame left in the world frame would be off by the root's motion, a metre or more) and
+        // outside it (1 mm allowed: the samples lie on the triangles between the vertices).
+        let signed: Vec<f64> = truth
+            .iter()
+            .map(|p| q.signed_distance(*p).expect("finite").signed_distance)
+            .collect();
+        let far = signed.iter().cloned().fold(0.0, f64::max);
+        let deepest = signed.iter().cloned().fold(0.0, f64::min);
+        let inside = signed.iter().filter(|&&s| s < -0.01).count();
+        eprintln!(
+            "frame {}: {} garment points, farthest {far:.3} dm, deepest {deepest:.4} dm, {inside} deeper than 1 mm",
+            d.frames[k],
+            truth.len()
+        );
+        assert!(
+            far < 2.5,
+            "frame {}: a point {far} dm from the body",
+            d.frames[k]
+        );
+        // The pinned waist follows skinning, which sinks it a few millimetres into the body.
+        assert!(
+            deepest > -0.1,
+            "frame {}: a point {deepest} dm inside",
+            d.frames[k]
+        );
+        assert!(
+            inside * 100 <= truth.len(),
+            "frame {}: {inside} points inside",
+            d.frames[k]
+        );
+        // Not the skinned garment: its points' mean distance to the skinned ones.
+        let mean = truth
+            .iter()
+            .map(|p| {
+                skinned
+                    .iter()
+                    .map(|s| (p - s).norm())
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .sum::<f64>()
+            / truth.len() as f64;
+        moved += mean / d.len() as f64;
+    }
+    assert!(
+        moved > 0.02,
+        "the simulated garment is skinning ({moved} dm apart on average)"
+    );
+    // The options, truth included, go through the file.
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let path = dir.path().join("sim.safetensors");
+    d.save(&path).expect("saves");
+    assert_eq!(ScaleDataset::load(&path).expect("loads").options, d.options);
 }

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use darts::io::atomic::check_files;
 use darts::nets::scale::infer::{infer, write_inference, BodyFiles, PoseChoice, ScaleBody};
-use darts::nets::scale::{build_dataset, DatasetOptions, ScaleDataset, UvLayout, UvRaster};
+use darts::nets::scale::{build_dataset, DatasetOptions, ScaleDataset, Truth, UvLayout, UvRaster};
 use darts::nets::scale::{
     evaluate, losses_csv, train, untrained_model, Basis, Sampling, ScaleModel,
 };
@@ -86,9 +86,14 @@ pub struct DataArgs {
     #[arg(long, default_value_t = DatasetOptions::default().points, value_parser = super::ranges::scale_points)]
     pub points: usize,
     /// Source frames `A..B` (half-open, B at most `DatasetOptions::MAX_FRAMES`, 1,000,000);
-    /// default: the whole clip.
+    /// default: the whole clip (from frame 1 with --simulate: the bundled clip's frame 0 is a
+    /// calibration pose far from the rest).
     #[arg(long, value_parser = super::ranges::scale_frames)]
     pub frames: Option<Range<usize>>,
+    /// Take the truth from the cloth simulator over the clip (default material and options)
+    /// instead of the skinned garment pushed out of the body.
+    #[arg(long)]
+    pub simulate: bool,
     #[command(flatten)]
     pub root: RootArg,
     /// Output dataset (safetensors).
@@ -173,17 +178,26 @@ fn run_data(args: &DataArgs) -> darts::Result<()> {
     check_files(&[("-o/--output", args.output.as_path())], &[])?;
     let category: Category = args.garment.parse()?;
     let defaults = DatasetOptions::default();
+    let (truth, first) = if args.simulate {
+        (Truth::Simulated, 1)
+    } else {
+        (Truth::Corrected, defaults.frames.start)
+    };
     let options = DatasetOptions {
         category,
         stride: args.stride,
         points: args.points,
-        frames: args.frames.clone().unwrap_or(defaults.frames.clone()),
+        frames: args.frames.clone().unwrap_or(first..defaults.frames.end),
+        truth,
         ..defaults
     };
     options.check()?;
     let bar =
         progress::bar(options.frame_indices().len(), progress::FRAMES).with_prefix(category.name());
-    let tick = |done: usize, _total: usize| bar.set_position(done as u64);
+    let tick = |done: usize, total: usize| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    };
     let data = build_dataset(&args.root, &options, Some(&tick));
     bar.finish_and_clear();
     let data = data?;

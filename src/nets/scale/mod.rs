@@ -37,7 +37,9 @@ mod uv;
 
 pub use checkpoint::CONFIG_KEY;
 pub use data::clothed::{is_covered, sample_clothed, sample_surface, CoverOptions, OrientedPoints};
-pub use data::dataset::{build_dataset, fitted_garment, DatasetOptions, ScaleDataset};
+pub use data::dataset::{
+    build_dataset, fitted_garment, simulation_stride, DatasetOptions, ScaleDataset, Truth,
+};
 pub use data::dataset::{GARMENT_SEED, SKIRT_HEM_WIDENING};
 pub use data::dataset_file::DATASET_FORMAT;
 pub use eval::{evaluate, EvalTable};

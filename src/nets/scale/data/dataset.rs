@@ -27,6 +27,15 @@
 //! line's default) for the *truth*. Each is sampled by [`sample_clothed`] with the same per-frame
 //! seed (so candidates coincide) into [`DatasetOptions::points`] points.
 //!
+//! **Simulated truth** ([`Truth::Simulated`]): the cloth simulator runs over the source frames from
+//! `frames.start` to the last frame used, every [`simulation_stride`]-th (so that it steps at 24
+//! frames a second or faster and passes through every frame used), in the clip's world frame (the
+//! body moves and turns as captured, gravity along -Y), the skinned garment driving the pins. A
+//! simulated frame is taken into the normalized frame by the inverse of the root bone's skinning
+//! transform, which is exactly how the normalized pose differs from the captured one (every bone's
+//! skinning transform is the root's times the normalized one's), so body and garment stay
+//! together. The skinned baseline is unchanged.
+//!
 //! **Split by blocks** ([`block_split`]): the `F` frames are cut into `blocks` contiguous blocks
 //! (frame `k` in block `floor(k blocks / F)`); block `b` (0-based) is test when `(b + 1)` is a
 //! multiple of `test_every`. The defaults (10 blocks, every 3rd) make blocks 2, 5, 8 test: 30% of
@@ -43,7 +52,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::anim::{motion_for, normalized_pose, pose_frame, root_bone, Bvh, Dressed};
+use crate::anim::{
+    motion_for, normalized_pose, pose_frame, root_bone, Bvh, Dressed, Motion, SimulationInputs,
+};
 use crate::fit::variations::{line_variation, VariationOptions};
 use crate::fit::{fit, loosened_targets, FitInputs, FitOptions, DEMO_FITS};
 use crate::io::bundled::{BODY_PATH, LIBRARY_PATH, MOTION_PATH, RIG_PATH, WEIGHTS_PATH};
@@ -53,6 +64,7 @@ use crate::nets::scale::{sample_clothed, CoverOptions, OrientedPoints};
 use crate::nets::shared::{block_split, Split, DATASET_UNITS};
 use crate::nets::NetsError;
 use crate::query::SurfaceQuery;
+use crate::sim::SimOptions;
 use crate::template::{Category, Template};
 
 /// The seed of the line variation of the categories the demo does not fit.
@@ -60,6 +72,21 @@ pub const GARMENT_SEED: u64 = 2021;
 /// How much wider the skirt's hem target is than the template's, for SCALE's skirt (the shipped
 /// model's data).
 pub const SKIRT_HEM_WIDENING: f64 = 1.3;
+
+/// Where a dataset's truth, the clothed body the model learns, comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[non_exhaustive]
+pub enum Truth {
+    /// The skinned garment with the correction of `darts animate --correct` (an ARAP pass out of
+    /// the body).
+    #[default]
+    Corrected,
+    /// The cloth simulator ([`crate::sim`], default [`SimOptions`]) over the clip in the body's
+    /// world frame, the skinned garment driving its pins, each frame then taken into the
+    /// normalized frame of the module docs.
+    Simulated,
+}
 
 /// What [`build_dataset`] makes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -82,6 +109,9 @@ pub struct DatasetOptions {
     pub cover: CoverOptions,
     /// The seed of the samples (each frame's seed is derived from it and the frame index).
     pub seed: u64,
+    /// Where the truth comes from (a dataset file without the field: [`Truth::Corrected`]).
+    #[serde(default)]
+    pub truth: Truth,
 }
 
 impl Default for DatasetOptions {
@@ -98,6 +128,7 @@ impl Default for DatasetOptions {
             correct_iterations: 40,
             cover: CoverOptions::default(),
             seed: 2021,
+            truth: Truth::Corrected,
         }
     }
 }
@@ -323,6 +354,18 @@ pub fn build_dataset(
     let shift = |positions: &[Vec3]| -> Vec<Vec3> {
         positions.iter().map(|p| to_f32_grid(p - origin)).collect()
     };
+    let simulated = match options.truth {
+        Truth::Corrected => None,
+        Truth::Simulated => Some(simulated_frames(
+            &d,
+            &motion,
+            options.frames.start,
+            &frames,
+            options.stride,
+            progress,
+        )?),
+    };
+    let n_sim = simulated.as_ref().map_or(0, |s| s.steps);
     let done = AtomicUsize::new(0);
     let data: Vec<FrameData> = frames
         .par_iter()
@@ -343,10 +386,18 @@ pub fn build_dataset(
                 Ok((body, points_to_f32_grid(points)))
             };
             let (body, skinned) = sample(None)?;
-            let (_, truth) = sample(Some(&correct))?;
+            let truth = match &simulated {
+                None => sample(Some(&correct))?.1,
+                Some(sim) => {
+                    let garment = d.garment.mesh.with_positions(shift(&sim.garment(frame)))?;
+                    let points =
+                        sample_clothed(&body, &garment, options.points, seed, &options.cover)?;
+                    points_to_f32_grid(points)
+                }
+            };
             let k = done.fetch_add(1, Ordering::Relaxed) + 1;
             if let Some(p) = progress {
-                p(k, frames.len());
+                p(n_sim + k, n_sim + frames.len());
             }
             Ok(FrameData {
                 body: body.positions.as_slice().to_vec(),
@@ -375,5 +426,91 @@ pub fn build_dataset(
         bodies,
         truth,
         skinned,
+    })
+}
+
+/// The simulation stride for frames `stride` source frames apart, `frame_time` seconds per source
+/// frame: the largest divisor of `stride` that steps at least 24 times a second (1 for a clip
+/// slower than that).
+pub fn simulation_stride(stride: usize, frame_time: f64) -> usize {
+    (1..=stride.max(1))
+        .rev()
+        .find(|k| stride % k == 0 && *k as f64 * frame_time <= 1.0 / 24.0 + 1e-12)
+        .unwrap_or(1)
+}
+
+/// The simulated garment of every dataset frame, in the normalized frame (before the shift).
+struct SimulatedFrames {
+    /// The first dataset frame, and the source frames between two dataset frames.
+    start: usize,
+    stride: usize,
+    /// The simulated garment of each dataset frame, in the normalized frame.
+    garments: Vec<Vec<Vec3>>,
+    /// Simulation frames (for the progress count).
+    steps: usize,
+}
+
+impl SimulatedFrames {
+    /// The garment at source frame `frame` (one of the dataset's).
+    fn garment(&self, frame: usize) -> Vec<Vec3> {
+        self.garments[(frame - self.start) / self.stride].clone()
+    }
+}
+
+/// Simulates the garment of `d` over `motion` (the poses of source frames `first..`, at the clip's
+/// rate) through the dataset frames `frames`, and takes each into the normalized frame.
+fn simulated_frames(
+    d: &Dressed,
+    motion: &Motion,
+    first: usize,
+    frames: &[usize],
+    stride: usize,
+    progress: Option<&(dyn Fn(usize, usize) + Sync)>,
+) -> crate::Result<SimulatedFrames> {
+    let (Some(&start), Some(&last)) = (frames.first(), frames.last()) else {
+        return Err(NetsError::Invalid("the dataset has no frames".into()).into());
+    };
+    let k = simulation_stride(stride, motion.frame_time);
+    let pose = |frame: usize| {
+        motion
+            .poses
+            .get(frame - first)
+            .ok_or_else(|| NetsError::Invalid(format!("no pose for frame {frame}")))
+    };
+    let sim_frames: Vec<usize> = (start..=last).step_by(k).collect();
+    let poses = sim_frames
+        .iter()
+        .map(|&f| pose(f).cloned())
+        .collect::<Result<Vec<_>, _>>()?;
+    let sim_motion = Motion {
+        frame_time: motion.frame_time * k as f64,
+        poses,
+    };
+    let inputs = SimulationInputs::of_dressed(d, &sim_motion)?;
+    let total = sim_frames.len() + frames.len();
+    let report = |f: usize, _: &crate::sim::FrameStats| {
+        if let Some(p) = progress {
+            p(f + 1, total);
+        }
+    };
+    let simulated = inputs.simulate(&SimOptions::default(), None, Some(&report))?;
+    let root_b = root_bone(&d.rig)
+        .ok_or_else(|| NetsError::Invalid(format!("{} has no root bone", RIG_PATH)))?;
+    let garments = frames
+        .iter()
+        .map(|&f| -> crate::Result<Vec<Vec3>> {
+            let root = pose(f)?.skinning_transforms(&d.rig)?[root_b];
+            let world = &simulated[(f - start) / k].positions;
+            Ok(world
+                .iter()
+                .map(|p| root.inverse_transform_point(&(*p).into()).coords)
+                .collect())
+        })
+        .collect::<crate::Result<_>>()?;
+    Ok(SimulatedFrames {
+        start,
+        stride,
+        garments,
+        steps: sim_frames.len(),
     })
 }
