@@ -1143,13 +1143,14 @@ fn a_failed_command_leaves_none_of_its_outputs() {
     let d = dir.path();
     let (l, m) = (d.join("L.mtx"), d.join("M.mtx"));
     let missing = d.join("bad/dir/M.mtx");
-    // A missing folder is refused before any work.
+    // A missing folder is made for the output, and removed again when the command fails: here
+    // L.mtx is a folder, so its rename fails after M.mtx was staged in bad/dir.
+    std::fs::create_dir(&l).unwrap();
+    std::fs::write(l.join("keep"), b"").unwrap();
     let (ok, err) = darts_cli(cli_args!["laplacian", mesh, "-o", l, "--mass", missing]);
-    assert!(
-        !ok && err.contains("the folder") && err.contains("does not exist"),
-        "{err}"
-    );
-    assert!(listing(d).is_empty(), "{:?}", listing(d));
+    assert!(!ok && err.contains("L.mtx"), "{err}");
+    assert_eq!(listing(d), ["L.mtx"]);
+    std::fs::remove_dir_all(&l).unwrap();
     // A folder where M.mtx should go: the write fails after L was staged; L does not appear.
     std::fs::create_dir(&m).unwrap();
     let (ok, err) = darts_cli(cli_args!["laplacian", mesh, "-o", l, "--mass", m]);
@@ -1162,9 +1163,11 @@ fn a_failed_command_leaves_none_of_its_outputs() {
     let (ok, err) = deform_with_png(&mesh, &sel, &obj, &png);
     assert!(!ok && err.contains("x.png"), "{err}");
     assert_eq!(listing(d), ["M.mtx", "x.png"]);
-    let (ok, err) = deform_with_png(&mesh, &sel, &obj, &d.join("bad/x.png"));
-    assert!(!ok && err.contains("does not exist"), "{err}");
-    assert_eq!(listing(d), ["M.mtx", "x.png"]);
+    // A PNG whose folder is a file is refused before any work.
+    std::fs::write(d.join("file"), b"").unwrap();
+    let (ok, err) = deform_with_png(&mesh, &sel, &obj, &d.join("file/x.png"));
+    assert!(!ok && err.contains("is a file, not a folder"), "{err}");
+    assert_eq!(listing(d), ["M.mtx", "file", "x.png"]);
 }
 
 #[test]

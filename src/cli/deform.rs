@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use super::ranges;
 use darts::arap::{Acceleration, ArapEnergy, SolveOptions};
 use darts::demo::{arap_demo, stage_deformation, Deformation};
-use darts::io::atomic::{check_files, check_output_folders, Transaction};
+use darts::io::atomic::{check_files, Transaction};
 use darts::io::{self, read_handles};
 
 /// Options of one deformation run (the `darts deform` command line).
@@ -59,7 +59,6 @@ pub fn run(a: &DeformArgs) -> darts::Result<()> {
             ("--handles", a.handles.as_path()),
         ],
     )?;
-    check_output_folders(&outputs)?;
     let built = io::read_mesh(&a.mesh, darts::mesh::BuildOptions::default())?;
     let mesh = built.mesh;
     let (handles, targets) = read_handles(&a.handles, mesh.positions.as_slice())?;

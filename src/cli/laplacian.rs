@@ -12,7 +12,6 @@ pub fn run(mesh: &Path, output: &Path, mass: Option<&Path>, kind: MassKind) -> d
     let mut outputs = vec![("-o/--output", output)];
     outputs.extend(mass.map(|p| ("--mass", p)));
     check_files(&outputs, &[("MESH", mesh)])?;
-    darts::io::atomic::check_output_folders(&outputs)?;
     let mut tx = Transaction::new();
     stage(&mut tx, mesh, output, mass, kind)?;
     tx.commit()?;
@@ -44,7 +43,6 @@ fn stage(
 
 pub fn convert(input: &Path, output: &Path, ascii: bool) -> darts::Result<()> {
     check_files(&[("OUTPUT", output)], &[("INPUT", input)])?;
-    darts::io::atomic::check_output_folders(&[("OUTPUT", output)])?;
     let m = io::read_trimesh(input)?;
     if ascii && io::Format::of(output)? == io::Format::Ply {
         ply::write_ply(

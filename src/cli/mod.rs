@@ -129,6 +129,7 @@ pub fn run(cli: Cli) -> darts::Result<()> {
             // installation's, the source tree's), as --root finds it.
             let Ok(root) = root_path(".");
             let root = root.as_path();
+            darts::io::atomic::check_files(&[("-o/--output", output.as_path())], &[])?;
             // Every output of the demo appears at the end, all together, or none does.
             let mut tx = darts::io::atomic::Transaction::new();
             let overview = fit::demo(&mut tx, root, &output)?;

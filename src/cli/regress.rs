@@ -102,6 +102,7 @@ fn run_data(args: &DataArgs) -> darts::Result<()> {
         ..RegressDataOptions::default()
     };
     options.check()?;
+    check_files(&[("-o/--output", args.output.as_path())], &[])?;
     let bar = progress::bar(options.count, progress::REGRESS_DATA);
     let start = std::time::Instant::now();
     let tick = |done: usize, _total: usize| bar.set_position(done as u64);

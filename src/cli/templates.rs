@@ -65,6 +65,10 @@ pub enum TemplatesAction {
 pub fn run(action: &TemplatesAction) -> darts::Result<()> {
     match action {
         TemplatesAction::Build { spec, output } => {
+            darts::io::atomic::check_files(
+                &[("-o/--output", output.as_path())],
+                &[("--spec", spec.as_path())],
+            )?;
             let spec = Spec::from_file(spec)?;
             let library = build_library(&spec)?;
             library.save(output)?;
@@ -93,9 +97,6 @@ pub fn run(action: &TemplatesAction) -> darts::Result<()> {
             let bytes =
                 darts::render::encode_png(&img).map_err(|e| darts::io::FileError::io(output, e))?;
             let mut tx = darts::io::atomic::Transaction::new();
-            if let Some(parent) = output.parent() {
-                tx.create_dir_all(parent)?;
-            }
             tx.write_bytes(output, &bytes)?;
             tx.commit()?;
             println!("wrote {}", output.display());
@@ -109,6 +110,10 @@ pub fn run(action: &TemplatesAction) -> darts::Result<()> {
             flare,
             output,
         } => {
+            darts::io::atomic::check_files(
+                &[("-o/--output", output.as_path())],
+                &[("--library", library.as_path())],
+            )?;
             let template = Template::load(library, Category::from_str(category)?)?;
             let options = CollarOptions {
                 height: *height,

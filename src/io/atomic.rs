@@ -101,14 +101,16 @@ impl Transaction {
         Ok(())
     }
 
-    /// Stages `path` with the bytes that `fill` writes into a buffered writer. The folder of
-    /// `path` must exist (or be made by [`create_dir_all`](Self::create_dir_all)).
+    /// Stages `path` with the bytes that `fill` writes into a buffered writer. A missing folder of
+    /// `path` is created with its missing parents ([`create_dir_all`](Self::create_dir_all):
+    /// removed again unless committed).
     ///
     /// # Errors
     ///
     /// [`FileError::SameOutput`] when `path` is a file this transaction already staged;
-    /// [`FileError::Io`] naming `path` when its temporary cannot be created, written (including
-    /// any error `fill` returns) or flushed. The transaction stays usable (to be dropped).
+    /// [`FileError::NotAFolder`] when its folder is a file; [`FileError::Io`] naming `path` when
+    /// its temporary cannot be created, written (including any error `fill` returns) or flushed.
+    /// The transaction stays usable (to be dropped).
     pub fn write<F>(&mut self, path: &Path, fill: F) -> Result<(), FileError>
     where
         F: FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
@@ -122,11 +124,15 @@ impl Transaction {
                 second: format!("output {}", k + 1),
             });
         }
-        remove_stale_temporaries(path);
         let dir = match path.parent() {
             Some(d) if !d.as_os_str().is_empty() => d,
             _ => Path::new("."),
         };
+        if !dir.is_dir() {
+            check_folder_path("output", path, dir)?;
+            self.create_dir_all(dir)?;
+        }
+        remove_stale_temporaries(path);
         let dir = std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf());
         if let std::collections::hash_map::Entry::Vacant(e) = self.staging.entry(dir) {
             let guard = cleanup::register(e.key(), cleanup::Kind::Staging);
@@ -213,7 +219,8 @@ pub fn check_replaceable_dir(
 
 /// Writes a whole folder atomically: `fill` writes into a fresh temporary folder beside `path`
 /// (named like the temporary files, `.NAME.tmp-PID-N`), and only when it returns `Ok` is that
-/// folder renamed to `path`, so readers see the complete new folder or none. An existing `path`
+/// folder renamed to `path`, so readers see the complete new folder or none (its missing parents
+/// are created, and removed again on failure). An existing `path`
 /// is replaced only when it is a folder and `may_replace(path)` says so (an empty folder always
 /// may be); the old folder is moved aside, then removed once the new one is in place. A
 /// temporary folder left by a dead process (SIGKILL, a crash, SIGINT during the fill) is removed
@@ -230,6 +237,12 @@ pub fn write_atomic_dir<E: From<FileError>>(
     fill: impl FnOnce(&Path) -> Result<(), E>,
 ) -> Result<(), E> {
     check_replaceable_dir(path, may_replace)?;
+    // The missing parents, removed again when the folder does not appear.
+    let mut parents = Transaction::new();
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        check_folder_path("output", path, dir)?;
+        parents.create_dir_all(dir)?;
+    }
     remove_stale_temporaries(path);
     let tmp = temporary_path(path);
     std::fs::create_dir(&tmp).map_err(|e| FileError::io(path, e))?;
@@ -251,32 +264,85 @@ pub fn write_atomic_dir<E: From<FileError>>(
     });
     if result.is_err() {
         let _ = std::fs::remove_dir_all(&tmp);
+        return result;
     }
+    parents.commit()?;
     result
 }
 
-/// Checks before any work that the folder of each output of a command exists (for the commands
-/// that write into an existing folder only; [`check_files`] checks the outputs against each other
-/// and the inputs).
+/// The one output-folder rule of every command: a missing folder of an output is created (with
+/// its missing parents, by the write: [`Transaction::write`], [`write_atomic`],
+/// [`write_atomic_dir`]), and a path whose folder is a file is refused before any work.
+/// [`check_files`] applies it to every output; this is the check alone, for each output file's
+/// folder.
 ///
 /// # Errors
 ///
-/// [`FileError::Io`] (not found) naming an output whose folder does not exist.
+/// [`FileError::NotAFolder`] naming the option, the output and the file in the way.
 pub fn check_output_folders(outputs: &[(&str, &Path)]) -> Result<(), FileError> {
-    for (_, path) in outputs {
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d,
-            _ => Path::new("."),
-        };
-        if !dir.is_dir() {
-            return Err(FileError::io(
-                path,
-                std::io::Error::new(
-                    std::io::ErrorKind::NotFound,
-                    format!("the folder {} does not exist", dir.display()),
-                ),
-            ));
+    for (what, path) in outputs {
+        if let Some(dir) = path.parent() {
+            check_folder_path(what, path, dir)?;
         }
+    }
+    Ok(())
+}
+
+/// Checks that the folder `dir`, which the output of `option` is or lies in, is a folder or can be
+/// made one: the nearest of it and its parents that exists is a folder.
+fn check_folder_path(option: &str, output: &Path, dir: &Path) -> Result<(), FileError> {
+    let mut d = Some(dir);
+    while let Some(p) = d.filter(|p| !p.as_os_str().is_empty()) {
+        if p.is_dir() {
+            return Ok(());
+        }
+        if p.exists() {
+            return Err(FileError::NotAFolder {
+                option: option.to_string(),
+                path: output.to_path_buf(),
+                file: p.to_path_buf(),
+            });
+        }
+        d = p.parent();
+    }
+    Ok(())
+}
+
+/// The names a command's run writes into an output folder (`-o DIR`) that, found there, say the
+/// folder holds another run's outputs (another fit's `report.json`, say).
+pub const RUN_OUTPUTS: &[&str] = &["report.json"];
+
+/// Checks before any work the output folder `dir` of a command that writes a folder of outputs
+/// with fixed names (`darts fit -o DIR`, `darts reconstruct -o DIR`): `dir` is missing (it is
+/// then created, with its parents), an empty folder, or a folder holding none of `names` (the
+/// files this run writes) nor of [`RUN_OUTPUTS`]; with `force`, a folder holding them may be
+/// written over.
+///
+/// # Errors
+///
+/// [`FileError::NotAFolder`] when `dir` or a parent is a file; [`FileError::OtherRun`] naming
+/// `dir`, the file found and `--force` when it holds another run's outputs and `force` is false.
+pub fn check_run_folder<S: AsRef<str>>(
+    option: &str,
+    dir: &Path,
+    names: &[S],
+    force: bool,
+) -> Result<(), FileError> {
+    check_folder_path(option, dir, dir)?;
+    if force || !dir.is_dir() {
+        return Ok(());
+    }
+    let found = names
+        .iter()
+        .map(AsRef::as_ref)
+        .chain(RUN_OUTPUTS.iter().copied())
+        .find(|name| dir.join(name).is_file());
+    if let Some(name) = found {
+        return Err(FileError::OtherRun {
+            option: option.to_string(),
+            path: dir.to_path_buf(),
+            file: name.to_string(),
+        });
     }
     Ok(())
 }
@@ -284,14 +350,16 @@ pub fn check_output_folders(outputs: &[(&str, &Path)]) -> Result<(), FileError> 
 /// Checks the outputs of one command against each other and against its inputs before any work,
 /// so that no output overwrites another or a file the command reads (the same file also through
 /// `.`, `..` or a symbolic link; an output that does not exist yet is compared by its canonical
-/// folder and its file name). The folders of the outputs need not exist (a command may create
-/// them; [`check_output_folders`] checks that they do).
+/// folder and its file name). The folders of the outputs need not exist (the write creates them),
+/// but none may be a file ([`check_output_folders`]).
 ///
 /// # Errors
 ///
 /// [`FileError::SameOutput`] naming both options for two outputs that are one file, or for an
-/// output that is one of the inputs.
+/// output that is one of the inputs; [`FileError::NotAFolder`] for an output whose folder is a
+/// file.
 pub fn check_files(outputs: &[(&str, &Path)], inputs: &[(&str, &Path)]) -> Result<(), FileError> {
+    check_output_folders(outputs)?;
     check_distinct(outputs)?;
     let ids: Vec<PathBuf> = inputs.iter().map(|(_, p)| file_identity(p)).collect();
     for (what, path) in outputs {

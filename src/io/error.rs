@@ -66,6 +66,29 @@ pub enum FileError {
         /// Every place looked, in order (`./`, `$DARTS_DATA=...`, the folders' paths).
         places: Vec<String>,
     },
+    /// An output's folder (or one of its parents) is a file.
+    #[error("{option} {}: {} is a file, not a folder", path.display(), file.display())]
+    NotAFolder {
+        /// The option that named the output (`-o/--output`).
+        option: String,
+        /// The output as given.
+        path: PathBuf,
+        /// The file where a folder should be.
+        file: PathBuf,
+    },
+    /// An output folder holds another run's outputs, which this run would overwrite.
+    #[error(
+        "{option} {}: the folder holds another run's outputs ({file}); give another folder, or --force to write over them",
+        path.display()
+    )]
+    OtherRun {
+        /// The option that named the folder (`-o/--output`).
+        option: String,
+        /// The folder.
+        path: PathBuf,
+        /// The file of another run found in it.
+        file: String,
+    },
     /// The extension names no format darts reads or writes.
     #[error("{path}: unknown mesh format (use .obj, .off or .ply)")]
     UnknownFormat {
