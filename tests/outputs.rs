@@ -214,3 +214,180 @@ fn an_interrupted_animation_leaves_no_file_and_no_folder() {
     );
     assert!(listing(dir.path()).is_empty(), "{:?}", listing(dir.path()));
 }
+
+/// The cactus, and the skirt's own lines written as `targets.json` into `dir`.
+fn cactus_and_lines(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let skirt =
+        darts::template::Template::load(&repo("data/templates"), darts::template::Category::Skirt)
+            .unwrap();
+    let lines = dir.join("targets.json");
+    darts::fit::files::write_target_lines(&lines, &skirt.lines).unwrap();
+    (repo("data/cgal_arap/cactus.off"), lines)
+}
+
+/// `darts fit --category skirt --lines LINES --iters 2 -o OUT EXTRA...`.
+fn fit_skirt(lines: &Path, out: &Path, extra: &[&str]) -> (bool, String) {
+    let mut a: Vec<&std::ffi::OsStr> = args![
+        "fit",
+        "--category",
+        "skirt",
+        "--lines",
+        lines,
+        "--iters",
+        "2",
+        "-o",
+        out
+    ]
+    .to_vec();
+    a.extend(extra.iter().map(std::ffi::OsStr::new));
+    darts_cli(&a)
+}
+
+/// One rule in every command: an output's missing folder is created, with its missing parents.
+#[test]
+fn every_command_creates_the_missing_folder_of_its_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (cactus, lines) = cactus_and_lines(d);
+    let new = d.join("new/er");
+    let (ok, err) = darts_cli(args![
+        "laplacian",
+        cactus,
+        "-o",
+        new.join("l/L.mtx"),
+        "--mass",
+        new.join("m/M.mtx")
+    ]);
+    assert!(ok, "laplacian: {err}");
+    assert!(new.join("l/L.mtx").is_file() && new.join("m/M.mtx").is_file());
+    let (ok, err) = darts_cli(args![
+        "deform",
+        cactus,
+        "--handles",
+        repo("data/cgal_arap/cactus.sel"),
+        "--iters",
+        "2",
+        "-o",
+        new.join("d/out.obj"),
+        "--png",
+        new.join("p/out.png")
+    ]);
+    assert!(ok, "deform: {err}");
+    assert!(new.join("d/out.obj").is_file() && new.join("p/out.png").is_file());
+    let (ok, err) = darts_cli(args!["convert", cactus, new.join("c/cactus.ply")]);
+    assert!(ok, "convert: {err}");
+    assert!(new.join("c/cactus.ply").is_file());
+    let (ok, err) = fit_skirt(&lines, &new.join("f/fit"), &[]);
+    assert!(ok, "fit: {err}");
+    assert!(new.join("f/fit/report.json").is_file());
+}
+
+/// An output whose folder (or a parent of it) is a file is refused before any work, naming the
+/// option, the output and the file in the way.
+#[test]
+fn an_output_folder_that_is_a_file_is_refused_naming_the_option() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (cactus, lines) = cactus_and_lines(d);
+    let file = d.join("file");
+    std::fs::write(&file, b"not a folder").unwrap();
+    let said = |err: &str, option: &str, output: &Path| {
+        let want = format!(
+            "{option} {}: {} is a file, not a folder",
+            output.display(),
+            file.display()
+        );
+        assert!(err.contains(&want), "{want:?} not in {err:?}");
+    };
+    let m = file.join("M.mtx");
+    let (ok, err) = darts_cli(args![
+        "laplacian",
+        cactus,
+        "-o",
+        d.join("L.mtx"),
+        "--mass",
+        m
+    ]);
+    assert!(!ok);
+    said(&err, "--mass", &m);
+    let png = file.join("sub/x.png");
+    let (ok, err) = darts_cli(args![
+        "deform",
+        cactus,
+        "--handles",
+        repo("data/cgal_arap/cactus.sel"),
+        "-o",
+        d.join("out.obj"),
+        "--png",
+        png
+    ]);
+    assert!(!ok);
+    said(&err, "--png", &png);
+    let ply = file.join("c.ply");
+    let (ok, err) = darts_cli(args!["convert", cactus, ply]);
+    assert!(!ok);
+    said(&err, "OUTPUT", &ply);
+    // A folder output that is itself a file, or lies in one.
+    for out in [file.clone(), file.join("fit")] {
+        let (ok, err) = fit_skirt(&lines, &out, &[]);
+        assert!(!ok);
+        said(&err, "-o/--output", &out);
+    }
+    assert_eq!(listing(d), ["file", "targets.json"]);
+    assert_eq!(std::fs::read(&file).unwrap(), b"not a folder");
+}
+
+/// A fit into a folder holding another run's outputs is refused unless --force is given; the
+/// message names the folder, the file found and --force.
+#[test]
+fn a_fit_over_another_fit_needs_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (_, lines) = cactus_and_lines(d);
+    let out = d.join("fit");
+    // A new folder and an empty one are written as before.
+    let (ok, err) = fit_skirt(&lines, &out, &[]);
+    assert!(ok, "{err}");
+    let empty = d.join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let (ok, err) = fit_skirt(&lines, &empty, &[]);
+    assert!(ok, "{err}");
+    let report = std::fs::read(out.join("report.json")).unwrap();
+    let before = listing(&out);
+    let (ok, err) = fit_skirt(&lines, &out, &["--handle-weight", "5"]);
+    assert!(!ok, "a second fit into {} was written", out.display());
+    assert!(
+        err.contains(&format!(
+            "-o/--output {}: the folder holds another run's outputs (skirt.obj)",
+            out.display()
+        )) && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(listing(&out), before);
+    assert_eq!(std::fs::read(out.join("report.json")).unwrap(), report);
+    // Another run's report alone (a reconstruction, say) is another run too.
+    let other = d.join("other");
+    std::fs::create_dir(&other).unwrap();
+    std::fs::write(other.join("report.json"), b"{}").unwrap();
+    let (ok, err) = fit_skirt(&lines, &other, &[]);
+    assert!(!ok && err.contains("(report.json)"), "{err}");
+    // With --force the fit is written over the old one.
+    // darts reconstruct refuses a fit's folder the same way.
+    let (ok, err) = darts_cli(args![
+        "reconstruct",
+        "data/regress/image.png",
+        "--camera",
+        "data/regress/camera.json",
+        "-o",
+        out
+    ]);
+    assert!(
+        !ok && err.contains("holds another run's outputs (report.json)") && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(listing(&out), before);
+    // With --force the fit is written over the old one.
+    let (ok, err) = fit_skirt(&lines, &out, &["--handle-weight", "5", "--force"]);
+    assert!(ok, "{err}");
+    assert_ne!(std::fs::read(out.join("report.json")).unwrap(), report);
+}

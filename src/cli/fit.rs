@@ -88,9 +88,12 @@ pub struct FitArgs {
     /// Weight of the silhouette term.
     #[arg(long, default_value_t = FitOptions::default().silhouette_weight, value_parser = ranges::non_negative)]
     pub silhouette_weight: f64,
-    /// Output folder.
+    /// Output folder (created when missing): `<category>.obj/.json`, `report.json`, `fit.png`.
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Write into an output folder that holds another run's outputs (its files are replaced).
+    #[arg(long)]
+    pub force: bool,
 }
 
 impl FitArgs {
@@ -149,6 +152,12 @@ pub fn run(args: &FitArgs) -> darts::Result<Fit> {
     inputs.extend(args.camera.as_deref().map(|p| ("--camera", p)));
     darts::io::atomic::check_files(&[("-o/--output", args.output.as_path())], &inputs)?;
     let category = Category::from_str(&args.category)?;
+    darts::io::atomic::check_run_folder(
+        "-o/--output",
+        &args.output,
+        &darts::fit::fit_output_names(category),
+        args.force,
+    )?;
     let files = FitFiles {
         category,
         library: args.library.clone(),
@@ -307,6 +316,13 @@ impl EvalArgs {
 /// Runs the synthetic benchmark ([`evaluate`]), prints the table and writes `eval.json`,
 /// `eval.png` and, with `--save-meshes`, the meshes.
 pub fn eval(args: &EvalArgs) -> darts::Result<()> {
+    darts::io::atomic::check_files(
+        &[("-o/--output", args.output.as_path())],
+        &[
+            ("--library", args.library.as_path()),
+            ("--prior", args.prior.as_path()),
+        ],
+    )?;
     let body = darts::io::read_trimesh(&args.prior)?;
     // eval.json, eval.png and the meshes appear together at the end, or none does.
     let mut tx = Transaction::new();

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use darts::fit::{FitOptions, HandleMode};
-use darts::io::atomic::{check_files, Transaction};
+use darts::io::atomic::{check_files, check_run_folder, Transaction};
 use darts::nets::regress::{
     reconstruct, reconstruct_options, stage_reconstruction, PredictInputs, ReconstructInputs,
 };
@@ -59,6 +59,9 @@ pub struct ReconstructArgs {
     /// `reconstruct.png`.
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Write into an output folder that holds another run's outputs (its files are replaced).
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub root: RootArg,
 }
@@ -72,6 +75,12 @@ pub fn run(args: &ReconstructArgs) -> darts::Result<()> {
     ];
     inputs.extend(args.mask.as_deref().map(|p| ("--mask", p)));
     check_files(&[("-o/--output", args.output.as_path())], &inputs)?;
+    check_run_folder(
+        "-o/--output",
+        &args.output,
+        darts::nets::regress::RECONSTRUCT_OUTPUTS,
+        args.force,
+    )?;
     let l = PredictInputs::load(
         &args.weights,
         &args.image,

@@ -61,6 +61,18 @@ impl FitFiles {
     }
 }
 
+/// The names of the files [`fit_files`] writes into its output folder for `category`:
+/// `<category>.obj`, `<category>.json`, `report.json`, `fit.png`.
+pub fn fit_output_names(category: crate::template::Category) -> [String; 4] {
+    let stem = category.name();
+    [
+        format!("{stem}.obj"),
+        format!("{stem}.json"),
+        "report.json".to_string(),
+        "fit.png".to_string(),
+    ]
+}
+
 /// Reads the inputs named by `files`, fits (the silhouette term with
 /// `options.silhouette_weight`), writes the outputs (all of them or none) and returns the fit.
 /// `progress` is passed to the fit ([`FitInputs::progress`]).

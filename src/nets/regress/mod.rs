@@ -69,6 +69,7 @@ pub use predict::{predict, read_image, LinePrediction, PredictInputs};
 pub use reconstruct::{
     camera_in_library_frame, lines_in_library_frame, reconstruct, reconstruct_options,
     stage_reconstruction, ReconstructInputs, Reconstruction, RECONSTRUCT_ITERATIONS,
+    RECONSTRUCT_OUTPUTS,
 };
 pub use stm::{GcnStm, ImageStm};
 pub use train::{train, RegressTrainOptions, StepLoss, SEED_KEY, STEP_KEY};

@@ -170,6 +170,15 @@ pub fn reconstruct(
     })
 }
 
+/// The fixed names [`stage_reconstruction`] writes (besides the template's
+/// `<category>.obj/.json`).
+pub const RECONSTRUCT_OUTPUTS: &[&str] = &[
+    "lines.json",
+    "camera.json",
+    "report.json",
+    "reconstruct.png",
+];
+
 /// Stages the outputs of `r` into `dir`: the fitted template (`<category>.obj/.json`), the
 /// predicted lines (`lines.json`, library frame, the form `darts fit --lines` reads), the camera
 /// in the library frame (`camera.json`), `report.json` (category, probabilities, timings, the
