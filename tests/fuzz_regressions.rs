@@ -523,6 +523,44 @@ fn pytorch_checkpoints_cost_what_their_size_allows() {
     assert!(reduced.is_empty());
 }
 
+/// An official SCALE checkpoint or its latent file cut short (the first 200,000 of 475,986 bytes
+/// of `tests/fixtures/scale/official.pt`, the first 1,500 of 2,721 of `official_latent.pt`), given
+/// to `darts scale infer --weights .. --latent ..`: refused naming the cut file, nothing written.
+#[cfg(feature = "nets")]
+#[test]
+fn a_truncated_official_checkpoint_is_refused_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/scale");
+    let (pt, latent) = (
+        fixtures.join("official.pt"),
+        fixtures.join("official_latent.pt"),
+    );
+    let (cut_pt, cut_latent) = (
+        repro("pt_official_truncated.pt"),
+        repro("pt_latent_truncated.pt"),
+    );
+    for (weights, code, named) in [
+        (&cut_pt, &latent, "pt_official_truncated.pt"),
+        (&pt, &cut_latent, "pt_latent_truncated.pt"),
+    ] {
+        refused(
+            dir.path(),
+            &[
+                "scale",
+                "infer",
+                "--weights",
+                weights.to_str().unwrap(),
+                "--latent",
+                code.to_str().unwrap(),
+                "-o",
+                "p.ply",
+            ],
+            &[named, "not a PyTorch checkpoint"],
+        );
+        assert!(!dir.path().join("p.ply").exists());
+    }
+}
+
 /// A target line with one point at 1e308 used to fit with "line error 0.00 mm": a point beyond
 /// 100 template diagonals is refused, naming the file, the line and the point.
 #[test]

@@ -456,3 +456,134 @@ fn the_command_line_writes_both_files_or_fails_cleanly() {
         assert!(!dir.join("bad.ply").exists());
     }
 }
+
+/// The official-format fixtures of `tests/oracle/scale_oracle.py`: a checkpoint (`model_state`,
+/// conditional batch norm) and its latent-code file.
+fn official() -> (PathBuf, PathBuf) {
+    let d = root().join("tests/fixtures/scale");
+    (d.join("official.pt"), d.join("official_latent.pt"))
+}
+
+/// `darts scale infer --weights official.pt --latent latent.pt` predicts what the library's
+/// official loader predicts (the rest pose, grid:4); `darts scale eval` measures the same model;
+/// without `--latent` the checkpoint is refused, saying so.
+#[test]
+fn an_official_checkpoint_with_its_latent_file_runs_from_the_command_line() {
+    let (pt, latent) = official();
+    let dir = temp_dir("official");
+    let ply = dir.join("official.ply");
+    let run = |args: &[&std::ffi::OsStr]| {
+        Command::new(env!("CARGO_BIN_EXE_darts"))
+            .current_dir(root())
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let out = run(&[
+        "scale".as_ref(),
+        "infer".as_ref(),
+        "--weights".as_ref(),
+        pt.as_os_str(),
+        "--latent".as_ref(),
+        latent.as_os_str(),
+        "-o".as_ref(),
+        ply.as_os_str(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let model = ScaleModel::load_official(&pt, &latent, &body().layout).unwrap();
+    assert_eq!(model.convention, FrameConvention::Official);
+    let expected = infer(
+        &model,
+        body(),
+        &Pose::rest(body().rig.len()),
+        Sampling::Grid(4),
+    )
+    .unwrap();
+    let written = darts::io::read_mesh_file(&ply).unwrap();
+    let want = &expected.patches.points.points;
+    assert_eq!(written.positions.len(), want.len());
+    let worst = written
+        .positions
+        .iter()
+        .zip(want)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-5, "the written points differ by {worst}");
+    // Without the latent code (zero), the folded batch norm is another: the points differ.
+    let zero = ScaleModel::new(
+        ScaleNet::load(&pt, None).unwrap(),
+        UvRaster::new(&body().layout, 32).unwrap(),
+        FrameConvention::Official,
+        0.1,
+    )
+    .unwrap();
+    let z = infer(
+        &zero,
+        body(),
+        &Pose::rest(body().rig.len()),
+        Sampling::Grid(4),
+    )
+    .unwrap();
+    assert!(
+        z.patches.points.points != *want,
+        "the latent file is not used"
+    );
+
+    // scale eval on a two-frame dataset.
+    let data = dir.join("d.safetensors");
+    let out = run(&[
+        "scale".as_ref(),
+        "data".as_ref(),
+        "--frames".as_ref(),
+        "0..24".as_ref(),
+        "--points".as_ref(),
+        "512".as_ref(),
+        "-o".as_ref(),
+        data.as_os_str(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json = dir.join("eval.json");
+    let out = run(&[
+        "scale".as_ref(),
+        "eval".as_ref(),
+        "--data".as_ref(),
+        data.as_os_str(),
+        "--weights".as_ref(),
+        pt.as_os_str(),
+        "--latent".as_ref(),
+        latent.as_os_str(),
+        "--json".as_ref(),
+        json.as_os_str(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(json.is_file());
+
+    // A PyTorch checkpoint without its latent file.
+    let out = run(&[
+        "scale".as_ref(),
+        "infer".as_ref(),
+        "--weights".as_ref(),
+        pt.as_os_str(),
+        "-o".as_ref(),
+        dir.join("no.ply").as_os_str(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("official.pt: a PyTorch checkpoint") && err.contains("--latent"),
+        "{err}"
+    );
+    assert!(!dir.join("no.ply").exists());
+}

@@ -37,9 +37,14 @@ pub enum ScaleAction {
 /// `darts scale infer` options.
 #[derive(clap::Args, Debug, Clone)]
 pub struct InferArgs {
-    /// The model file (a darts SCALE safetensors); default: the shipped model of --garment.
+    /// The model file (a darts SCALE safetensors, or with --latent an official SCALE checkpoint,
+    /// `.pt` or safetensors); default: the shipped model of --garment.
     #[arg(long, value_parser = super::InputPath)]
     pub weights: Option<PathBuf>,
+    /// The latent-code file of an official SCALE checkpoint given as --weights (`.pt`,
+    /// `latent_codes`).
+    #[arg(long, requires = "weights", value_parser = super::InputPath)]
+    pub latent: Option<PathBuf>,
     /// The garment whose shipped model (`data/scale/<garment>.safetensors`) is used without
     /// --weights; the skirt's is shipped.
     #[arg(long, default_value = "skirt", conflicts_with = "weights")]
@@ -129,6 +134,7 @@ fn run_infer(args: &InferArgs) -> darts::Result<()> {
     ];
     inputs.extend(pose.filter(|p| p.is_file()).map(|p| ("--pose", p)));
     inputs.push(("--weights", weights.as_path()));
+    inputs.extend(args.latent.as_deref().map(|p| ("--latent", p)));
     check_files(&outputs, &inputs)?;
     let body = ScaleBody::load(&BodyFiles {
         body: args.body.clone(),
@@ -137,7 +143,7 @@ fn run_infer(args: &InferArgs) -> darts::Result<()> {
         uv: args.uv.clone(),
     })?;
     let pose = PoseChoice::parse(args.pose.as_deref(), &args.motion).pose(&body.rig)?;
-    let model = ScaleModel::load(&weights, &body.layout)?;
+    let model = ScaleModel::load_weights(&weights, args.latent.as_deref(), &body.layout)?;
     let result = infer(&model, &body, &pose, args.sampling)?;
     let points = &result.patches.points;
     darts::nets::check_finite_output(
@@ -272,9 +278,12 @@ pub struct EvalArgs {
     /// The dataset whose test frames are measured.
     #[arg(long, value_parser = super::InputPath)]
     pub data: PathBuf,
-    /// The model file.
+    /// The model file (a darts SCALE safetensors, or with --latent an official SCALE checkpoint).
     #[arg(long, value_parser = super::InputPath)]
     pub weights: PathBuf,
+    /// The latent-code file of an official SCALE checkpoint given as --weights.
+    #[arg(long, value_parser = super::InputPath)]
+    pub latent: Option<PathBuf>,
     /// At most this many test frames (spread evenly; 0 = all).
     #[arg(long, default_value_t = 0)]
     pub frames: usize,
@@ -369,17 +378,17 @@ fn eval_cmd(a: &EvalArgs) -> darts::Result<()> {
         .map(|p| ("--json", p))
         .into_iter()
         .collect();
-    check_files(
-        &outputs,
-        &[
-            ("--data", a.data.as_path()),
-            ("--weights", a.weights.as_path()),
-            ("--uv", a.uv.as_path()),
-            ("--body", a.body.as_path()),
-        ],
-    )?;
+    let mut inputs = vec![
+        ("--data", a.data.as_path()),
+        ("--weights", a.weights.as_path()),
+        ("--uv", a.uv.as_path()),
+        ("--body", a.body.as_path()),
+    ];
+    inputs.extend(a.latent.as_deref().map(|p| ("--latent", p)));
+    check_files(&outputs, &inputs)?;
     let data = ScaleDataset::load(&a.data)?;
-    let model = ScaleModel::load(&a.weights, &layout(&a.uv, &a.body)?)?;
+    let model =
+        ScaleModel::load_weights(&a.weights, a.latent.as_deref(), &layout(&a.uv, &a.body)?)?;
     let table = evaluate(&model, &data, a.frames, a.sampling, 1)?;
     print!("{}", table.markdown());
     println!("({} test frames: {:?})", table.frames.len(), table.frames);

@@ -48,6 +48,7 @@ pub use patches::{PatchSource, Patches, SampledScale};
 pub use picture::points_picture;
 pub use predictor::{convention_name, Basis, ModelInputs, PhaseTimes, Prediction, Sampling};
 pub use predictor::{ScaleModel, BASIS_KEY, CONVENTION_KEY, RESOLUTION_KEY, UNITS_KEY};
+pub use predictor::{OFFICIAL_METERS_PER_UNIT, OFFICIAL_RESOLUTION};
 pub use train::{losses_csv, train, untrained_model, StepLoss, TrainOptions, RNG_KEY, STEP_KEY};
 pub use train::{SHIPPED_BASIS, SHIPPED_INIT_SEED, SHIPPED_RESOLUTION};
 pub use uv::frames::{face_frames, pixel_frames, FrameConvention};

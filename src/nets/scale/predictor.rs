@@ -28,6 +28,14 @@ use crate::nets::NetsError;
 
 /// Metadata keys of a model file besides the network's config.
 pub const RESOLUTION_KEY: &str = "darts.scale.resolution";
+/// The UV map resolution of the official SCALE models (32 x 32: 798 valid pixels on SMPL's
+/// layout).
+pub const OFFICIAL_RESOLUTION: usize = 32;
+
+/// Metres per body unit with which official checkpoints are run: darts' bodies are in
+/// decimetres, the official network works in metres.
+pub const OFFICIAL_METERS_PER_UNIT: f64 = 0.1;
+
 /// Frame convention key (`unit-edges` or `official`).
 pub const CONVENTION_KEY: &str = "darts.scale.frames";
 /// Metres per body unit key.
@@ -274,13 +282,22 @@ impl ScaleModel {
     ///
     /// # Errors
     /// The errors of [`ScaleNet::load`] and [`UvRaster::new`]; [`NetsError::BadFile`] when the
-    /// metadata lacks an entry or holds a bad one.
+    /// metadata lacks an entry or holds a bad one, or for a PyTorch file (`.pt`: an official
+    /// checkpoint, see [`load_official`](Self::load_official)).
     pub fn load(path: &Path, layout: &UvLayout) -> Result<Self, NetsError> {
-        let (tensors, meta) = load_safetensors(path)?;
         let bad = |m: String| NetsError::BadFile {
             path: path.to_path_buf(),
             message: m,
         };
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+        if ["pt", "pth", "tar", "ckpt"].contains(&ext.to_ascii_lowercase().as_str()) {
+            return Err(bad(
+                "a PyTorch checkpoint, not a darts SCALE model file: an official SCALE checkpoint \
+                 loads with its latent file (--latent, ScaleModel::load_official)"
+                    .into(),
+            ));
+        }
+        let (tensors, meta) = load_safetensors(path)?;
         let get = |k: &str| {
             meta.get(k).ok_or_else(|| {
                 bad(format!(
@@ -328,6 +345,45 @@ impl ScaleModel {
         let mut model = Self::new(net, raster, convention, mpu)?;
         model.basis = basis;
         Ok(model)
+    }
+
+    /// Loads an official SCALE checkpoint (`.pt` with `model_state`, or the same state as
+    /// safetensors: [`ScaleNet::load`]) with its latent-code file `latent`, for the body UV layout
+    /// `layout`: at the official UV resolution ([`OFFICIAL_RESOLUTION`]), in the official frame
+    /// convention, every patch's points at its pixel ([`Basis::Pixel`]), the body's decimetres
+    /// given to the network in metres ([`OFFICIAL_METERS_PER_UNIT`]).
+    ///
+    /// # Errors
+    /// The errors of [`ScaleNet::load`] (naming the checkpoint or the latent file) and of
+    /// [`UvRaster::new`].
+    pub fn load_official(path: &Path, latent: &Path, layout: &UvLayout) -> Result<Self, NetsError> {
+        let net = ScaleNet::load(path, Some(latent))?;
+        let raster = UvRaster::new(layout, OFFICIAL_RESOLUTION)?;
+        let mut model = Self::new(
+            net,
+            raster,
+            FrameConvention::Official,
+            OFFICIAL_METERS_PER_UNIT,
+        )?;
+        model.basis = Basis::Pixel;
+        Ok(model)
+    }
+
+    /// The model of the command-line pair `--weights path [--latent latent]`: with `latent`, an
+    /// official checkpoint ([`load_official`](Self::load_official)); without, a darts model file
+    /// ([`load`](Self::load)).
+    ///
+    /// # Errors
+    /// As [`load_official`](Self::load_official) or [`load`](Self::load).
+    pub fn load_weights(
+        path: &Path,
+        latent: Option<&Path>,
+        layout: &UvLayout,
+    ) -> Result<Self, NetsError> {
+        match latent {
+            Some(latent) => Self::load_official(path, latent, layout),
+            None => Self::load(path, layout),
+        }
     }
 
     /// Saves the network with the raster's resolution, the convention, the units and `extra`.
