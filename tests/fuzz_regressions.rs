@@ -1069,9 +1069,9 @@ fn write_safetensors(path: &Path, header: &serde_json::Value, data: &[u8]) {
     std::fs::write(path, file).unwrap();
 }
 
-/// Finite but huge weights (±3e38) made `regress predict` write `null` coordinates (exit 0):
-/// the model's output is checked finite before anything is written, the error naming the
-/// weights file.
+/// Finite but huge weights (±3e38) made `regress predict` write `null` coordinates (exit 0) and
+/// `reconstruct` fail without naming the weights: the model's output is checked finite before
+/// anything is fitted or written, the error naming the weights file.
 #[cfg(feature = "nets")]
 #[test]
 fn a_model_whose_output_is_not_finite_writes_nothing() {
@@ -1097,6 +1097,22 @@ fn a_model_whose_output_is_not_finite_writes_nothing() {
         &["huge_weights.safetensors", "not finite"],
     );
     assert!(!d.join("lines.json").exists());
+    // darts reconstruct checks the predicted lines before fitting them, naming the weights.
+    refused(
+        d,
+        &[
+            "reconstruct",
+            image.to_str().unwrap(),
+            "--camera",
+            camera.to_str().unwrap(),
+            "--weights",
+            weights.to_str().unwrap(),
+            "-o",
+            "out",
+        ],
+        &["huge_weights.safetensors: the model's predicted line points are not finite"],
+    );
+    assert!(!d.join("out").exists());
 }
 
 /// `model` (a safetensors file) with the metadata entry `key` set to `value`, written to `out`.

@@ -107,6 +107,7 @@ pub fn run(args: &ReconstructArgs) -> darts::Result<()> {
         mask: mask.as_ref(),
         camera: &l.camera,
         category: l.category,
+        weights: &args.weights,
     };
     let r = reconstruct(&l.net, &l.templates, &args.root, &inputs, &options, None)?;
     let mut tx = Transaction::new();

@@ -510,13 +510,7 @@ fn run_predict(args: &PredictArgs) -> darts::Result<()> {
         l.category,
     )?;
     let ms = 1000.0 * start.elapsed().as_secs_f64();
-    darts::nets::check_finite_output(
-        &args.weights,
-        "predicted line points",
-        p.lines
-            .iter()
-            .flat_map(|l| l.points.iter().flat_map(|q| [q.x, q.y, q.z])),
-    )?;
+    darts::nets::regress::check_finite_lines(&args.weights, &p.lines)?;
     darts::fit::files::write_target_lines(&args.output, &p.lines)?;
     let prob = p.probabilities[category_index(p.classified)];
     println!(
@@ -580,6 +574,7 @@ fn run_eval_reconstruct(args: &EvalReconstructArgs) -> darts::Result<()> {
     let b = progress::bar(0, progress::EVAL_RECONSTRUCT);
     let rows = reconstruct_benchmark(
         &net,
+        &args.weights,
         &data,
         &args.root,
         &options,

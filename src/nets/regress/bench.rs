@@ -55,15 +55,17 @@ pub struct ReconstructRow {
     pub fit_seconds: f64,
 }
 
-/// Runs the benchmark on up to `per_category` A-pose test samples of each category of `data`
+/// Runs the benchmark of the network `net` read from `weights` on up to `per_category` A-pose
+/// test samples of each category of `data`
 /// (the first ones in index order), fitting with `options`; `progress(done, total)` after each.
 ///
 /// # Errors
 /// [`NetsError::Invalid`] when the dataset has no A-pose test sample; the errors of reading the
 /// samples, rebuilding the ground-truth garments ([`Garments::build`] from the dataset's
-/// options), [`predict`] and the fits.
+/// options), [`predict`] (its lines checked finite, naming `weights`) and the fits.
 pub fn reconstruct_benchmark(
     net: &RegressNet,
+    weights: &Path,
     data: &RegressDataset,
     root: &Path,
     options: &FitOptions,
@@ -159,6 +161,7 @@ pub fn reconstruct_benchmark(
             Some(category),
         )?;
         let predict_seconds = start.elapsed().as_secs_f64();
+        super::reconstruct::check_finite_lines(weights, &p.lines)?;
         let predicted = lines_in_library_frame(&p.lines, origin);
         let truth_lines = lines_in_library_frame(&sample.lines, origin);
         let (predicted_mm, fit_seconds) = run(&predicted)?;

@@ -67,9 +67,9 @@ pub use picture::{lines_picture, LinesPanel};
 pub use pool::{pool_features, sample_bilinear, CameraBatch, MIN_DEPTH};
 pub use predict::{predict, read_image, LinePrediction, PredictInputs};
 pub use reconstruct::{
-    camera_in_library_frame, lines_in_library_frame, reconstruct, reconstruct_options,
-    stage_reconstruction, ReconstructInputs, Reconstruction, RECONSTRUCT_ITERATIONS,
-    RECONSTRUCT_OUTPUTS,
+    camera_in_library_frame, check_finite_lines, lines_in_library_frame, reconstruct,
+    reconstruct_options, stage_reconstruction, ReconstructInputs, Reconstruction,
+    RECONSTRUCT_ITERATIONS, RECONSTRUCT_OUTPUTS,
 };
 pub use stm::{GcnStm, ImageStm};
 pub use train::{train, RegressTrainOptions, StepLoss, SEED_KEY, STEP_KEY};

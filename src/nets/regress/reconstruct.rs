@@ -55,6 +55,8 @@ pub struct ReconstructInputs<'a> {
     pub camera: &'a Camera,
     /// The category to use instead of the classifier's choice.
     pub category: Option<Category>,
+    /// The file the network was read from, named when its output is unusable.
+    pub weights: &'a Path,
 }
 
 /// What [`reconstruct`] makes.
@@ -86,6 +88,25 @@ struct ReconstructReport<'a> {
     fit: &'a crate::fit::FitReport,
 }
 
+/// [`crate::nets::check_finite_output`] of the points of the lines the network read from
+/// `weights` predicted, before they are fitted or written.
+///
+/// # Errors
+/// [`NetsError::BadFile`](crate::nets::NetsError::BadFile) naming `weights` for a point that is
+/// not finite.
+pub fn check_finite_lines(
+    weights: &Path,
+    lines: &[FeatureLine],
+) -> Result<(), crate::nets::NetsError> {
+    crate::nets::check_finite_output(
+        weights,
+        "predicted line points",
+        lines
+            .iter()
+            .flat_map(|l| l.points.iter().flat_map(|q| [q.x, q.y, q.z])),
+    )
+}
+
 /// `camera` (dataset frame) as a camera of the library frame, where points are `origin` further.
 ///
 /// # Errors
@@ -114,7 +135,8 @@ pub fn lines_in_library_frame(lines: &[FeatureLine], origin: Vec3) -> Vec<Featur
 /// silhouette term on when a mask is given.
 ///
 /// # Errors
-/// The errors of [`predict`] (image or camera of another size than the network's), of loading
+/// The errors of [`predict`] (image or camera of another size than the network's), of
+/// [`check_finite_lines`] (lines that are not finite, naming `inputs.weights`), of loading
 /// the template and the body, of [`crate::fit::fit`] and [`SilhouetteTerm::new`] (a mask of
 /// another size, or without garment or background).
 pub fn reconstruct(
@@ -134,6 +156,7 @@ pub fn reconstruct(
         inputs.category,
     )?;
     let predict_seconds = start.elapsed().as_secs_f64();
+    check_finite_lines(inputs.weights, &prediction.lines)?;
     let origin = templates.origin;
     let lines = lines_in_library_frame(&prediction.lines, origin);
     let camera = camera_in_library_frame(inputs.camera, origin)?;
