@@ -433,3 +433,172 @@ fn bilinear_sampling_and_gradient() {
     let (value, du, dv) = line.bilinear(0.3, 0.5).unwrap();
     assert_eq!((value, du, dv), (1.5, 0.0, -1.0));
 }
+
+/// `data/regress/camera.json` with `from` replaced by `to`, written as `bad_camera.json` in `dir`.
+fn edited_camera(dir: &Path, from: &str, to: &str) -> std::path::PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("data/regress/camera.json")).unwrap();
+    assert!(text.contains(from), "{from}");
+    let path = dir.join("bad_camera.json");
+    std::fs::write(&path, text.replace(from, to)).unwrap();
+    path
+}
+
+/// Finite but absurd camera values (a focal length of 1e-30 or 1e30 pixels, a principal point
+/// far off the image, a translation of 1e30, a rotation off by 1e-5 or a reflection) are refused
+/// as the file is read, naming the file and the field.
+#[test]
+fn absurd_camera_values_are_refused_naming_the_file_and_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let fx = "\"fx\": 87.91927742254792";
+    let fy = "\"fy\": 87.91927742254792";
+    for (from, to, field) in [
+        (fx, "\"fx\": 1e-30", "camera field fx = 1e-30 is outside"),
+        (fx, "\"fx\": 1e30", "camera field fx = 1e30 is outside"),
+        (fy, "\"fy\": 0.5", "camera field fy = 5e-1 is outside"),
+        (
+            "\"cx\": 31.5",
+            "\"cx\": 1e9",
+            "camera field cx = 1e9 is outside",
+        ),
+        (
+            "\"cy\": 31.5",
+            "\"cy\": -100",
+            "camera field cy = -1e2 is outside",
+        ),
+        (
+            "20.886187212285456",
+            "1e30",
+            "camera field world_to_camera[2][3] = 1e30 is outside",
+        ),
+        // A rotation entry off by 1e-5: not orthonormal within 1e-6.
+        (
+            "0.965685985086635",
+            "0.965695985086635",
+            "rotation part is not a rotation",
+        ),
+        // A reflection: the first row negated.
+        (
+            "0.965685985086635,\n      -0.0,\n      0.25971249143477",
+            "-0.965685985086635,\n      0.0,\n      -0.25971249143477",
+            "det R = -1",
+        ),
+    ] {
+        let path = edited_camera(dir.path(), from, to);
+        let msg = match Camera::from_json_file(&path) {
+            Ok(_) => panic!("{to} was accepted"),
+            Err(e @ CameraError::InFile { .. }) => e.to_string(),
+            Err(e) => panic!("{to}: expected an error naming the file, got {e:?}"),
+        };
+        assert!(
+            msg.starts_with(&format!("{}: ", path.display())) && msg.contains(field),
+            "{to}: {field:?} not in {msg:?}"
+        );
+    }
+    // The bundled camera itself passes.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    Camera::from_json_file(&root.join("data/regress/camera.json")).unwrap();
+}
+
+/// A camera inside the body, or one facing away from the garment, is refused when the fit uses
+/// it (naming the camera file and the field), not reported as a diverged fit.
+#[test]
+fn a_camera_inside_the_body_or_facing_away_is_refused_by_the_fit() {
+    use darts::fit::{fit_files, FitFiles, FitOptions};
+    use darts::template::{Category, Template};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let skirt = Template::load(&root.join("data/templates"), Category::Skirt).unwrap();
+    let lines = d.join("lines.json");
+    darts::fit::files::write_target_lines(&lines, &skirt.lines).unwrap();
+    let body_path = root.join("data/makehuman/body_apose.obj");
+    let body = darts::io::read_trimesh(&body_path).unwrap();
+    // A point inside the body: the centre of the skirt's waist line, in the body's belly.
+    let waist = &skirt.lines[0].points;
+    let inside = waist.iter().sum::<Vec3>() / waist.len() as f64;
+    let query = darts::query::SurfaceQuery::new(&body).unwrap();
+    assert!(query.winding_number(inside).unwrap() > 0.5, "{inside:?}");
+    // A white square on black: a mask the silhouette term accepts.
+    let (w, h) = (64u32, 64u32);
+    let png = d.join("mask.png");
+    image::GrayImage::from_fn(w, h, |i, j| {
+        image::Luma([if (16..48).contains(&i) && (16..48).contains(&j) {
+            255
+        } else {
+            0
+        }])
+    })
+    .save(&png)
+    .unwrap();
+    let target = Vec3::new(0.0, inside.y, 0.0);
+    for (eye, look, want) in [
+        (inside, inside + Vec3::z(), "is inside the prior body"),
+        (
+            Vec3::new(0.0, inside.y, 60.0),
+            Vec3::new(0.0, inside.y, 120.0),
+            "is behind the camera",
+        ),
+    ] {
+        let camera = Camera::look_at(eye, look, Vec3::y(), 80.0, 80.0, w, h).unwrap();
+        let path = d.join("camera.json");
+        std::fs::write(&path, serde_json::to_string(&camera).unwrap()).unwrap();
+        let files = FitFiles {
+            category: Category::Skirt,
+            library: root.join("data/templates"),
+            lines: lines.clone(),
+            prior: Some(body_path.clone()),
+            scan: None,
+            mask: Some(png.clone()),
+            camera: Some(path.clone()),
+            output: d.join("out"),
+        };
+        let options = FitOptions {
+            silhouette_weight: 1.0,
+            max_iterations: 3,
+            ..FitOptions::default()
+        };
+        let msg = match fit_files(&files, &options, None) {
+            Ok(_) => panic!("the camera at {eye:?} looking at {look:?} was used"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            msg.starts_with(&format!(
+                "{}: camera field world_to_camera: ",
+                path.display()
+            )) && msg.contains(want),
+            "{want:?} not in {msg:?}"
+        );
+        assert!(!d.join("out").exists());
+    }
+    // The same mask seen from in front of the skirt fits.
+    let camera = Camera::look_at(
+        Vec3::new(0.0, inside.y, 60.0),
+        target,
+        Vec3::y(),
+        80.0,
+        80.0,
+        w,
+        h,
+    )
+    .unwrap();
+    let path = d.join("camera.json");
+    std::fs::write(&path, serde_json::to_string(&camera).unwrap()).unwrap();
+    let files = FitFiles {
+        category: Category::Skirt,
+        library: root.join("data/templates"),
+        lines,
+        prior: Some(body_path),
+        scan: None,
+        mask: Some(png),
+        camera: Some(path),
+        output: d.join("out"),
+    };
+    let options = FitOptions {
+        silhouette_weight: 1.0,
+        max_iterations: 3,
+        ..FitOptions::default()
+    };
+    fit_files(&files, &options, None).unwrap();
+    assert!(d.join("out/report.json").is_file());
+}

@@ -1155,7 +1155,8 @@ fn scale_model_metadata_out_of_range_is_named() {
 }
 
 /// Camera files whose values were refused without naming the file (or accepted with an image of
-/// 4 billion pixels a side): the error names the file and the field.
+/// 4 billion pixels a side, or a focal length or translation of 1e30): the error names the file
+/// and the field.
 #[test]
 fn bad_camera_files_are_named() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -1165,6 +1166,10 @@ fn bad_camera_files_are_named() {
         ("\"width\": 64", "\"width\": 4000000000", "width"),
         ("\"fx\": 87.91927742254792", "\"fx\": -1", "fx"),
         ("\"width\": 64", "\"width\": 0", "width"),
+        // Finite but absurd: accepted, then the fit diverged ("fit diverged", no camera named).
+        ("\"fx\": 87.91927742254792", "\"fx\": 1e-30", "fx = 1e-30"),
+        ("\"fy\": 87.91927742254792", "\"fy\": 1e30", "fy = 1e30"),
+        ("20.886187212285456", "1e30", "world_to_camera[2][3] = 1e30"),
     ] {
         assert!(text.contains(from), "{from}");
         let path = dir.path().join("bad_camera.json");

@@ -15,6 +15,30 @@ pub enum CameraError {
         /// What is wrong.
         source: Box<CameraError>,
     },
+    /// A camera file's value that is finite but outside the range a usable camera has
+    /// ([`crate::camera::Camera::check_ranges`]).
+    #[error("camera field {field} = {value:e} is outside {min:e}..={max:e} ({why})")]
+    OutOfRange {
+        /// The field, e.g. `fx` or `world_to_camera[2][3]`.
+        field: String,
+        /// Its value.
+        value: f64,
+        /// The smallest accepted.
+        min: f64,
+        /// The largest accepted.
+        max: f64,
+        /// What the range stands for.
+        why: &'static str,
+    },
+    /// A camera placed where it cannot see what it is used with (inside the body, the garment
+    /// behind it).
+    #[error("camera field {field}: {why}")]
+    Placement {
+        /// The field (`world_to_camera`).
+        field: &'static str,
+        /// What is wrong, with the values.
+        why: String,
+    },
     /// An image side beyond the largest a camera file may declare.
     #[error("camera field {field} = {value} is more than {max} pixels")]
     TooLarge {

@@ -179,8 +179,9 @@ impl Camera {
     ///
     /// [`CameraError::Io`] when the file cannot be read, [`CameraError::Json`] when it is not
     /// JSON of the form [`CameraFile`], and [`CameraError::InFile`] naming the file around the
-    /// errors of [`Camera::from_json_str`] for invalid values and [`CameraError::TooLarge`] for an
-    /// image side beyond [`Camera::MAX_FILE_SIDE`].
+    /// errors of [`Camera::from_json_str`] for invalid values, [`CameraError::TooLarge`] for an
+    /// image side beyond [`Camera::MAX_FILE_SIDE`] and [`CameraError::OutOfRange`] for a finite
+    /// value outside its range ([`Camera::check_ranges`]).
     pub fn from_json_file(path: &Path) -> Result<Self, CameraError> {
         let text = std::fs::read_to_string(path).map_err(|source| CameraError::Io {
             path: path.to_path_buf(),
@@ -203,7 +204,97 @@ impl Camera {
                 }));
             }
         }
+        camera.check_ranges().map_err(in_file)?;
         Ok(camera)
+    }
+
+    /// Focal lengths a camera file may hold, as multiples of the image's larger side: fields of
+    /// view from about 176 degrees down to about 0.006 degrees.
+    pub const FOCAL_PER_SIDE: (f64, f64) = (1e-2, 1e4);
+
+    /// The largest translation entry a camera file may hold (world units: the scene is metres or
+    /// decimetres, this is a thousand kilometres and more).
+    pub const MAX_TRANSLATION: f64 = 1e6;
+
+    /// Checks that the camera's finite values are in the ranges of a usable camera, as
+    /// [`Camera::from_json_file`] does: `fx`, `fy` within [`Camera::FOCAL_PER_SIDE`] of the
+    /// larger image side, the principal point within one image size of the image, every
+    /// translation entry within [`Camera::MAX_TRANSLATION`]. (The rotation is orthonormal
+    /// within 1e-6 by construction.)
+    ///
+    /// # Errors
+    ///
+    /// [`CameraError::OutOfRange`] naming the first field outside its range.
+    pub fn check_ranges(&self) -> Result<(), CameraError> {
+        let k = &self.intrinsics;
+        let side = f64::from(k.width.max(k.height));
+        let (lo, hi) = Self::FOCAL_PER_SIDE;
+        let (w, h) = (f64::from(k.width), f64::from(k.height));
+        let t = self.translation;
+        let m = Self::MAX_TRANSLATION;
+        let checks: [(String, f64, f64, f64, &'static str); 7] = [
+            (
+                "fx".into(),
+                k.fx,
+                lo * side,
+                hi * side,
+                "focal length, pixels: 0.01 to 10,000 times the image's larger side",
+            ),
+            (
+                "fy".into(),
+                k.fy,
+                lo * side,
+                hi * side,
+                "focal length, pixels: 0.01 to 10,000 times the image's larger side",
+            ),
+            (
+                "cx".into(),
+                k.cx,
+                -w,
+                2.0 * w,
+                "principal point, pixels: within one image width of the image",
+            ),
+            (
+                "cy".into(),
+                k.cy,
+                -h,
+                2.0 * h,
+                "principal point, pixels: within one image height of the image",
+            ),
+            (
+                "world_to_camera[0][3]".into(),
+                t.x,
+                -m,
+                m,
+                "translation, world units",
+            ),
+            (
+                "world_to_camera[1][3]".into(),
+                t.y,
+                -m,
+                m,
+                "translation, world units",
+            ),
+            (
+                "world_to_camera[2][3]".into(),
+                t.z,
+                -m,
+                m,
+                "translation, world units",
+            ),
+        ];
+        for (field, value, min, max, why) in checks {
+            if !(min..=max).contains(&value) {
+                return Err(CameraError::OutOfRange {
+                    field,
+                    value,
+                    min,
+                    max,
+                    why,
+                });
+            }
+        }
+        Ok(())
     }
 
     /// The largest image side a camera file may declare, pixels (as [`crate::camera::Mask::MAX_SIDE`]).

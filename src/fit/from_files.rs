@@ -9,10 +9,12 @@ use super::files::{
 };
 use super::picture::fit_picture;
 use super::{fit, Fit, FitError, FitInputs, FitOptions, SilhouetteTerm};
+use crate::camera::{Camera, CameraError};
 use crate::io::atomic::Transaction;
 use crate::io::FileError;
 use crate::lines::FeatureLine;
 use crate::mesh::geometry::bounding_box;
+use crate::mesh::TriMesh;
 use crate::query::SurfaceQuery;
 use crate::render::encode_png;
 use crate::template::{stage_json, Category, Template};
@@ -59,6 +61,52 @@ impl FitFiles {
             output,
         }
     }
+}
+
+/// Checks that the camera read from `path` can see the fit: its centre is outside the `prior`
+/// body (winding number below 1/2) and the `template`'s bounding-box centre is in front of it.
+/// A camera inside the body or facing away made the silhouette term pull the garment apart ("fit
+/// diverged") instead of naming the camera.
+///
+/// # Errors
+/// [`FitError::Camera`] with [`CameraError::InFile`] naming `path` around
+/// [`CameraError::Placement`] (field `world_to_camera`, the positions); [`FitError::Query`] for
+/// a camera centre that is not finite.
+pub fn check_camera_placement(
+    path: &std::path::Path,
+    camera: &Camera,
+    prior: Option<&SurfaceQuery>,
+    template: &TriMesh,
+) -> Result<(), FitError> {
+    let placement = |why: String| {
+        FitError::Camera(CameraError::InFile {
+            path: path.to_path_buf(),
+            source: Box::new(CameraError::Placement {
+                field: "world_to_camera",
+                why,
+            }),
+        })
+    };
+    let c = camera.center();
+    if let Some(q) = prior {
+        let w = q.winding_number(c)?;
+        if w > 0.5 {
+            return Err(placement(format!(
+                "the camera centre ({:.3}, {:.3}, {:.3}) is inside the prior body (winding number {w:.2})",
+                c.x, c.y, c.z
+            )));
+        }
+    }
+    let b = bounding_box(template);
+    let m = (b.min + b.max) / 2.0;
+    let depth = camera.to_camera(m).z;
+    if depth <= 0.0 {
+        return Err(placement(format!(
+            "the template's centre ({:.3}, {:.3}, {:.3}) is behind the camera (depth {depth:.3}); the camera at ({:.3}, {:.3}, {:.3}) faces away",
+            m.x, m.y, m.z, c.x, c.y, c.z
+        )));
+    }
+    Ok(())
 }
 
 /// The names of the files [`fit_files`] writes into its output folder for `category`:
@@ -131,6 +179,9 @@ pub fn fit_targets_into(
     let query = prior_mesh.as_ref().map(SurfaceQuery::new).transpose()?;
     for ((path, mesh), q) in files.prior.iter().zip(&prior_mesh).zip(&query) {
         check_prior_frame(path, q, &bounding_box(mesh), &template.mesh, MAX_PRIOR_GAP)?;
+    }
+    if let (Some(s), Some(path)) = (&silhouette, &files.camera) {
+        check_camera_placement(path, &s.camera, query.as_ref(), &template.mesh)?;
     }
     let scan_mesh = files
         .scan

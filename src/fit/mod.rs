@@ -40,7 +40,9 @@ pub use error::{FitError, TargetBounds};
 pub use eval::{
     evaluate, ground_truth_warps, synthetic_case, EvalCase, EvalOptions, EvalRow, ModeRow,
 };
-pub use from_files::{fit_files, fit_output_names, fit_targets_into, FitFiles};
+pub use from_files::{
+    check_camera_placement, fit_files, fit_output_names, fit_targets_into, FitFiles,
+};
 pub use options::{FitOptions, HandleMode, Solver, SolverKind};
 pub use picture::{eval_picture, fit_picture, fits_picture};
 pub use settings::FitSettings;
