@@ -1320,3 +1320,68 @@ fn info_exits_non_zero_on_a_mesh_with_problems_and_reports_them_either_way() {
         );
     }
 }
+
+/// Every error about a target-line file's content names the file: a line of one point, a line
+/// the template lacks, a line given twice, a syntax error (with its line number).
+#[test]
+fn target_line_errors_name_the_file() {
+    use darts::fit::{fit_files, FitFiles, FitOptions};
+    use darts::template::{Category, Template};
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let skirt = Template::load(&repo("data/templates"), Category::Skirt).unwrap();
+    let line = |name: &str, points: &[darts::math::Vec3]| {
+        serde_json::json!({
+            "name": name,
+            "points": points.iter().map(|p| [p.x, p.y, p.z]).collect::<Vec<_>>(),
+            "closed": true,
+        })
+    };
+    let (waist, hem) = (&skirt.lines[0], &skirt.lines[1]);
+    let cases = [
+        (
+            "one_point.json",
+            serde_json::json!({"lines": [line(&waist.name, &waist.points), line(&hem.name, &hem.points[..1])]}).to_string(),
+            format!("{}: 1 points, at least 3 needed", hem.name),
+        ),
+        (
+            "unknown.json",
+            serde_json::json!({"lines": [line("collar", &waist.points)]}).to_string(),
+            "target line \"collar\" is not a feature line of the skirt template".to_string(),
+        ),
+        (
+            "twice.json",
+            serde_json::json!({"lines": [line(&waist.name, &waist.points), line(&waist.name, &waist.points)]}).to_string(),
+            format!("target line {:?} is given twice", waist.name),
+        ),
+        (
+            "syntax.json",
+            "{\"lines\": [\n  {\"name\": \"waist\",\n   \"points\": [[0, 1, 2],,]}]}".to_string(),
+            ":3: ".to_string(),
+        ),
+    ];
+    for (name, text, want) in cases {
+        let path = d.join(name);
+        std::fs::write(&path, text).unwrap();
+        let files = FitFiles::new(
+            Category::Skirt,
+            repo("data/templates"),
+            path.clone(),
+            repo("data/makehuman/body_apose.obj"),
+            d.join("out"),
+        );
+        let options = FitOptions {
+            max_iterations: 2,
+            ..FitOptions::default()
+        };
+        let msg = match fit_files(&files, &options, None) {
+            Ok(_) => panic!("{name} was fitted"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            msg.starts_with(&path.display().to_string()) && msg.contains(&want),
+            "{name}: {want:?} not in {msg:?}"
+        );
+        assert!(!d.join("out").exists());
+    }
+}

@@ -580,9 +580,14 @@ fn a_target_point_far_beyond_the_template_is_refused() {
         )
     };
     match fit_files(&files, &FitOptions::default(), None) {
-        Err(darts::Error::File(e @ FileError::Invalid { .. })) => {
+        Err(darts::Error::Fit(
+            ref e @ darts::fit::FitError::InFile {
+                source: ref outlier,
+                ..
+            },
+        )) if matches!(**outlier, darts::fit::FitError::TargetOutlier { .. }) => {
             let msg = e.to_string();
-            assert!(msg.contains(name), "{msg}");
+            assert!(msg.starts_with(&repro(name).display().to_string()), "{msg}");
             assert!(
                 msg.contains("target line \"hem\" point 3 at (1e308, 0e0, 0e0)")
                     && msg.contains("beyond 100 times its bounding-box diagonal"),
@@ -650,8 +655,13 @@ fn target_lines_in_millimetres_are_refused_as_millimetres() {
         out.path().join("fit"),
     );
     match fit_files(&files, &FitOptions::default(), None) {
-        Err(darts::Error::Fit(e @ FitError::TargetUnits { .. })) => {
+        Err(darts::Error::Fit(
+            ref e @ FitError::InFile {
+                source: ref units, ..
+            },
+        )) if matches!(**units, FitError::TargetUnits { .. }) => {
             let msg = e.to_string();
+            assert!(msg.contains("target_lines_mm.json: "), "{msg}");
             assert!(
                 msg.contains("millimetres (the template is in decimetres)?"),
                 "{msg}"

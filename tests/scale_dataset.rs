@@ -554,3 +554,50 @@ fn a_category_the_demo_does_not_fit_builds_too() {
         assert!(p.count_colored(GARMENT_COLOR) > 100 && p.count_colored(SKIN_COLOR) > 100);
     }
 }
+
+/// A dataset of another body (the tetrahedron of [`tiny_dataset`]) given to `darts scale eval`
+/// and `darts scale train` is refused naming the dataset file and its tensor, not with a vertex
+/// count of no file.
+#[test]
+fn a_dataset_of_another_body_is_refused_naming_the_file() {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let path = dir.path().join("tetra_body.safetensors");
+    tiny_dataset().save(&path).expect("the tiny dataset saves");
+    let data = path.to_str().unwrap();
+    let model = root().join("data/scale/skirt.safetensors");
+    for args in [
+        vec![
+            "scale",
+            "eval",
+            "--data",
+            data,
+            "--weights",
+            model.to_str().unwrap(),
+        ],
+        vec![
+            "scale",
+            "train",
+            "--data",
+            data,
+            "--steps",
+            "1",
+            "-o",
+            "m.safetensors",
+        ],
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_darts"))
+            .args(&args)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        assert!(
+            err.contains(&format!(
+                "{data}: rest_body: the dataset's body has 4 vertices"
+            )),
+            "{args:?}: {err}"
+        );
+    }
+    assert!(!dir.path().join("m.safetensors").exists());
+}

@@ -318,8 +318,9 @@ fn train_cmd(a: &TrainArgs) -> darts::Result<()> {
             ("--body", a.body.as_path()),
         ],
     )?;
-    let data = ScaleDataset::load(&a.data)?;
-    let raster = UvRaster::new(&layout(&a.uv, &a.body)?, a.resolution)?;
+    let layout = layout(&a.uv, &a.body)?;
+    let data = ScaleDataset::load_for(&a.data, &layout)?;
+    let raster = UvRaster::new(&layout, a.resolution)?;
     let mut model = untrained_model(raster, a.basis, a.init_seed)?;
     let options = TrainOptions {
         steps: a.steps,
@@ -386,9 +387,9 @@ fn eval_cmd(a: &EvalArgs) -> darts::Result<()> {
     ];
     inputs.extend(a.latent.as_deref().map(|p| ("--latent", p)));
     check_files(&outputs, &inputs)?;
-    let data = ScaleDataset::load(&a.data)?;
-    let model =
-        ScaleModel::load_weights(&a.weights, a.latent.as_deref(), &layout(&a.uv, &a.body)?)?;
+    let layout = layout(&a.uv, &a.body)?;
+    let data = ScaleDataset::load_for(&a.data, &layout)?;
+    let model = ScaleModel::load_weights(&a.weights, a.latent.as_deref(), &layout)?;
     let table = evaluate(&model, &data, a.frames, a.sampling, 1)?;
     print!("{}", table.markdown());
     println!("({} test frames: {:?})", table.frames.len(), table.frames);

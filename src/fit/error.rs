@@ -130,6 +130,36 @@ pub enum FitError {
     /// A file could not be read or written.
     #[error(transparent)]
     File(#[from] crate::io::FileError),
+    /// What is wrong with the content of a file (a target line of a target-line file), the file
+    /// named ([`FitError::in_file`]).
+    #[error("{}: {source}", path.display())]
+    InFile {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong with its content.
+        source: Box<FitError>,
+    },
+}
+
+impl FitError {
+    /// `self` naming the target-line file `path` when it is about the target lines' content (an
+    /// unknown or repeated line name, no line, a malformed line, an outlier, other units or
+    /// another frame); any other error as it is.
+    pub fn in_file(self, path: &std::path::Path) -> Self {
+        match self {
+            e @ (Self::UnknownLine { .. }
+            | Self::DuplicateLine(_)
+            | Self::NoTargets
+            | Self::Lines(_)
+            | Self::TargetOutlier { .. }
+            | Self::TargetUnits { .. }
+            | Self::TargetFrame { .. }) => Self::InFile {
+                path: path.to_path_buf(),
+                source: Box::new(e),
+            },
+            e => e,
+        }
+    }
 }
 
 /// The bounding boxes of [`FitError::TargetUnits`] and [`FitError::TargetFrame`], in the

@@ -160,17 +160,8 @@ pub fn fit_targets_into(
         options.silhouette_weight,
     )?;
     let template = Template::load(&files.library, files.category)?;
-    // The checks of `fit`, a stray point named with the file.
-    if let Err(e) = check_targets(targets, &template) {
-        return Err(match e {
-            FitError::TargetOutlier { .. } => FileError::Invalid {
-                path: files.lines.clone(),
-                message: e.to_string(),
-            }
-            .into(),
-            e => e.into(),
-        });
-    }
+    // The checks of `fit`, their errors naming the file.
+    check_targets(targets, &template).map_err(|e| e.in_file(&files.lines))?;
     let prior_mesh = files
         .prior
         .as_deref()
@@ -204,7 +195,8 @@ pub fn fit_targets_into(
             initial: None,
         },
         options,
-    )?;
+    )
+    .map_err(|e| e.in_file(&files.lines))?;
     let out = &files.output;
     result.template.stage(tx, out)?;
     stage_json(tx, &out.join("report.json"), &result.report)?;

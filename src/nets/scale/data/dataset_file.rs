@@ -214,6 +214,29 @@ impl ScaleDataset {
         let bytes = std::fs::read(path).map_err(|e| FileError::io(path, e))?;
         Ok(Reader::new(path, &bytes)?.dataset()?)
     }
+
+    /// [`ScaleDataset::load`], then checks that the dataset's bodies are the body of the UV
+    /// layout `layout` (one position per layout vertex), so that a dataset of another body is
+    /// refused naming its file rather than failing later without it.
+    ///
+    /// # Errors
+    /// As [`ScaleDataset::load`]; [`NetsError::DatasetFile`] naming the file and `rest_body`
+    /// when the vertex counts differ.
+    pub fn load_for(path: &Path, layout: &crate::nets::scale::UvLayout) -> crate::Result<Self> {
+        let data = Self::load(path)?;
+        let (got, want) = (data.rest_body.len(), layout.n_vertices());
+        if got != want {
+            return Err(dataset_error(
+                path,
+                "rest_body",
+                format!(
+                    "the dataset's body has {got} vertices, the UV layout's body {want}: a dataset of another body"
+                ),
+            )
+            .into());
+        }
+        Ok(data)
+    }
 }
 
 fn dataset_error(path: &Path, item: &str, why: impl Into<String>) -> NetsError {
