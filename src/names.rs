@@ -77,6 +77,70 @@ pub fn shortened(given: &str) -> String {
     }
 }
 
+/// The longest run without white space that [`shortened_in`] keeps, in characters.
+const RUN_CHARS: usize = 120;
+
+/// The longest message [`shortened_in`] gives, in bytes (a last guard).
+const MESSAGE_BYTES: usize = 4096;
+
+/// `message` (an error's text that may repeat names or values read from a file: a tensor name, a
+/// JSON key, a string value) with every long part cut: a quoted part (`"..."` or `` `...` ``)
+/// longer than 60 characters cut as [`shortened`] cuts a name, a run of over 120 characters
+/// without white space cut to 120 and `...`, and the whole to at most 4096 bytes; a short message
+/// as it is. Linear in the message's length.
+pub fn shortened_in(message: &str) -> String {
+    if message.len() <= GIVEN_CHARS {
+        return message.to_string();
+    }
+    let mut out = String::with_capacity(message.len().min(MESSAGE_BYTES));
+    // The open quote, and how many characters of the quoted part were kept.
+    let mut quote: Option<(char, usize)> = None;
+    let mut escaped = false;
+    let mut run = 0usize;
+    for c in message.chars() {
+        if out.len() > MESSAGE_BYTES {
+            out.push_str(&format!("... ({} bytes in all)", message.len()));
+            return out;
+        }
+        run = if c.is_whitespace() { 0 } else { run + 1 };
+        match quote {
+            Some((q, kept)) => {
+                let closes = !escaped && c == q;
+                escaped = !escaped && c == '\\' && q == '"';
+                if closes {
+                    if kept > GIVEN_CHARS {
+                        out.push_str("...");
+                    }
+                    out.push(c);
+                    quote = None;
+                    // The quoted part is cut already: what follows starts a new run.
+                    run = 0;
+                } else {
+                    if kept < GIVEN_CHARS && run <= RUN_CHARS {
+                        out.push(c);
+                    }
+                    quote = Some((q, kept + 1));
+                }
+            }
+            None => {
+                if c == '"' || c == '`' {
+                    quote = Some((c, 0));
+                    escaped = false;
+                }
+                if run <= RUN_CHARS {
+                    out.push(c);
+                } else if run == RUN_CHARS + 1 {
+                    out.push_str("...");
+                }
+            }
+        }
+    }
+    if quote.is_some_and(|(_, kept)| kept > GIVEN_CHARS) {
+        out.push_str("...");
+    }
+    out
+}
+
 /// A name that is not one of an enum's names.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]
@@ -170,6 +234,40 @@ mod tests {
         assert!(same_name("local-global", "local-global"));
         assert!(!same_name("spokes", "spoke"));
         assert!(!same_name("spokes", "Spokes"));
+    }
+
+    #[test]
+    fn long_parts_of_a_message_are_cut() {
+        let short =
+            "tensor `a.b` has shape [1, 2], the network expects [2, 1] (a message of some length)";
+        assert_eq!(shortened_in(short), short);
+        let name = "n".repeat(100_000);
+        let cut = format!("{}...", "n".repeat(60));
+        assert_eq!(
+            shortened_in(&format!("tensor `{name}` is not part of the network")),
+            format!("tensor `{cut}` is not part of the network")
+        );
+        assert_eq!(
+            shortened_in(&format!("unknown field \"{name}\", expected one of a, b")),
+            format!("unknown field \"{cut}\", expected one of a, b")
+        );
+        // An escaped quote does not end the quoted part.
+        let escaped = format!("name \"\\\"{name}\" here");
+        assert!(
+            shortened_in(&escaped).ends_with("...\" here"),
+            "{}",
+            shortened_in(&escaped)
+        );
+        // A long run without white space, and a long message of short words.
+        let m = shortened_in(&format!("entry {name} is short"));
+        assert_eq!(m, format!("entry {}... is short", "n".repeat(120)));
+        let words = "ab ".repeat(100_000);
+        let m = shortened_in(&words);
+        assert!(
+            m.len() < 4200 && m.ends_with("(300000 bytes in all)"),
+            "{}",
+            m.len()
+        );
     }
 
     #[test]

@@ -1215,3 +1215,43 @@ fn a_huge_line_name_is_refused_and_cut() {
         "{msg}"
     );
 }
+
+/// A 100 kB name in a target-line file (a line of one point: the error names the line) and in a
+/// safetensors tensor name (a tensor the network lacks) was echoed whole: both errors now name the
+/// file and repeat the name cut to 60 characters.
+#[test]
+fn names_of_100_kb_are_cut_in_errors() {
+    let name = "target_lines_name_100kB.json";
+    let msg = darts::fit::files::read_target_lines(&repro(name))
+        .unwrap_err()
+        .to_string();
+    assert!(msg.len() < 500, "{} bytes: {}", msg.len(), &msg[..500]);
+    assert!(
+        msg.contains(name) && msg.contains("1 points, at least 3 needed"),
+        "{msg}"
+    );
+    #[cfg(feature = "nets")]
+    {
+        let fixture =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/scale/darts.safetensors");
+        let (mut header, mut data) = safetensors_parts(&fixture);
+        let long = "t".repeat(100_000);
+        let at = data.len() as u64;
+        data.extend_from_slice(&1f32.to_le_bytes());
+        header[long.as_str()] =
+            serde_json::json!({"dtype": "F32", "shape": [1], "data_offsets": [at, at + 4]});
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("tensor_name_100kB.safetensors");
+        write_safetensors(&path, &header, &data);
+        let msg = match darts::nets::scale::ScaleNet::load(&path, None) {
+            Ok(_) => panic!("a tensor the network lacks was loaded"),
+            Err(e) => e.to_string(),
+        };
+        assert!(msg.len() < 500, "{} bytes", msg.len());
+        assert!(
+            msg.contains("tensor_name_100kB.safetensors")
+                && msg.contains(&format!("`{}...`", "t".repeat(60))),
+            "{msg}"
+        );
+    }
+}

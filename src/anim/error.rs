@@ -7,14 +7,14 @@ use std::path::PathBuf;
 #[non_exhaustive]
 pub enum BvhErrorKind {
     /// A `ROOT` or `JOINT` block has no `CHANNELS` line before its first child or closing brace.
-    #[error("joint {joint} has no CHANNELS line")]
+    #[error("joint {} has no CHANNELS line", crate::names::shortened(joint))]
     MissingChannels {
         /// The joint.
         joint: String,
     },
     /// A channel name other than `Xposition`, `Yposition`, `Zposition`, `Xrotation`, `Yrotation`,
     /// `Zrotation`.
-    #[error("unknown channel {name:?}")]
+    #[error("unknown channel {:?}", crate::names::shortened(name))]
     UnknownChannel {
         /// The name found.
         name: String,
@@ -39,13 +39,13 @@ pub enum BvhErrorKind {
     #[error("unbalanced braces")]
     UnbalancedBraces,
     /// A number that is NaN or infinite (or overflows to infinity).
-    #[error("non-finite number {text:?}")]
+    #[error("non-finite number {:?}", crate::names::shortened(text))]
     NonFinite {
         /// The text of the number.
         text: String,
     },
     /// Any other departure from the format (missing keyword, bad number, ...).
-    #[error("{0}")]
+    #[error("{}", crate::names::shortened_in(.0))]
     Syntax(String),
 }
 
@@ -66,7 +66,7 @@ pub struct BvhError {
 #[non_exhaustive]
 pub enum AnimError {
     /// A rig, weights or pose JSON file could not be read or parsed.
-    #[error("{path}: {message}")]
+    #[error("{path}: {}", crate::names::shortened_in(message))]
     Json {
         /// The file.
         path: PathBuf,
@@ -74,10 +74,14 @@ pub enum AnimError {
         message: String,
     },
     /// A rig whose bones do not form a forest: a parent that is not a bone, a cycle, or no root.
-    #[error("rig: {0}")]
+    #[error("rig: {}", crate::names::shortened_in(.0))]
     BadRig(String),
     /// A joint placement strategy other than `VERTEX`, `MEAN` and `CUBE`.
-    #[error("bone {bone}: unknown joint placement strategy {strategy:?}")]
+    #[error(
+        "bone {}: unknown joint placement strategy {:?}",
+        crate::names::shortened(bone),
+        crate::names::shortened(strategy)
+    )]
     UnknownStrategy {
         /// The bone.
         bone: String,
@@ -85,13 +89,13 @@ pub enum AnimError {
         strategy: String,
     },
     /// A bone whose head and tail coincide (its rest frame is undefined).
-    #[error("bone {bone} has zero length")]
+    #[error("bone {} has zero length", crate::names::shortened(bone))]
     ZeroLengthBone {
         /// The bone.
         bone: String,
     },
     /// A bone name (in weights, a pose or a mapping) that the rig does not have.
-    #[error("{context}: unknown bone {bone:?}")]
+    #[error("{context}: unknown bone {:?}", crate::names::shortened(bone))]
     UnknownBone {
         /// Where the name came from.
         context: String,
@@ -138,7 +142,10 @@ pub enum AnimError {
     #[error(transparent)]
     Bvh(#[from] BvhError),
     /// A BVH joint that maps to no bone of the rig.
-    #[error("BVH joint {joint} (line {line}) maps to no bone of the rig")]
+    #[error(
+        "BVH joint {} (line {line}) maps to no bone of the rig",
+        crate::names::shortened(joint)
+    )]
     UnmappedJoint {
         /// The joint.
         joint: String,

@@ -59,7 +59,7 @@ pub enum CameraError {
     },
     /// A camera file is not JSON of the expected shape (message from serde_json, with line and
     /// column).
-    #[error("{path}: {message}")]
+    #[error("{path}: {}", crate::names::shortened_in(message))]
     Json {
         /// The file (empty for in-memory text).
         path: PathBuf,
@@ -122,7 +122,7 @@ pub enum CameraError {
         reason: &'static str,
     },
     /// A PNG could not be decoded.
-    #[error("{path}: {message}")]
+    #[error("{path}: {}", crate::names::shortened_in(message))]
     Png {
         /// The file.
         path: PathBuf,

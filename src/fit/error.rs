@@ -5,7 +5,10 @@
 #[non_exhaustive]
 pub enum FitError {
     /// A target line names no feature line of the template.
-    #[error("target line {name:?} is not a feature line of the {category} template (its lines: {known})")]
+    #[error(
+        "target line {:?} is not a feature line of the {category} template (its lines: {known})",
+        crate::names::shortened(name)
+    )]
     UnknownLine {
         /// The target's name.
         name: String,
@@ -15,7 +18,7 @@ pub enum FitError {
         known: String,
     },
     /// Two target lines share a name.
-    #[error("target line {0:?} is given twice")]
+    #[error("target line {:?} is given twice", crate::names::shortened(.0))]
     DuplicateLine(String),
     /// No target line was given.
     #[error("no target lines: a fit needs at least one feature line to drive it")]
@@ -35,9 +38,10 @@ pub enum FitError {
     },
     /// A target point far beyond the template's scale (a stray value, other units).
     #[error(
-        "target line {line:?} point {point} at ({x:e}, {y:e}, {z:e}) is {distance:e} from the \
+        "target line {:?} point {point} at ({x:e}, {y:e}, {z:e}) is {distance:e} from the \
          template, beyond {limit} times its bounding-box diagonal ({diagonal:e}): an outlier, or \
-         other units?"
+         other units?",
+        crate::names::shortened(line)
     )]
     TargetOutlier {
         /// The line's name.

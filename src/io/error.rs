@@ -17,7 +17,7 @@ pub enum FileError {
         source: std::io::Error,
     },
     /// The text does not follow the format.
-    #[error("{path}:{line}: {message}")]
+    #[error("{path}:{line}: {}", crate::names::shortened_in(message))]
     Parse {
         /// The file.
         path: PathBuf,
@@ -38,7 +38,7 @@ pub enum FileError {
     },
     /// The file parsed, but a value in it is unusable (e.g. a point far beyond the scale of what
     /// it goes with).
-    #[error("{path}: {message}")]
+    #[error("{path}: {}", crate::names::shortened_in(message))]
     Invalid {
         /// The file.
         path: PathBuf,

@@ -11,7 +11,10 @@ use crate::math::{first_non_finite, Vec3};
 pub enum LinesError {
     /// Fewer points than the operation needs (2 for an open line, 3 for a loop, or the `n` asked of
     /// a resampling).
-    #[error("{name}: {got} points, at least {min} needed")]
+    #[error(
+        "{}: {got} points, at least {min} needed",
+        crate::names::shortened(name)
+    )]
     TooFewPoints {
         /// The line or role.
         name: String,
@@ -21,7 +24,10 @@ pub enum LinesError {
         min: usize,
     },
     /// A point with a NaN or infinite coordinate.
-    #[error("{name}: point {point} has non-finite coordinate {value} on axis {axis}")]
+    #[error(
+        "{}: point {point} has non-finite coordinate {value} on axis {axis}",
+        crate::names::shortened(name)
+    )]
     NonFinite {
         /// The line or role.
         name: String,
@@ -33,7 +39,10 @@ pub enum LinesError {
         value: f64,
     },
     /// Two lists that must have the same length do not.
-    #[error("{name}: {what} has {got} entries, expected {expected}")]
+    #[error(
+        "{}: {what} has {got} entries, expected {expected}",
+        crate::names::shortened(name)
+    )]
     LengthMismatch {
         /// The line or role.
         name: String,
@@ -45,14 +54,14 @@ pub enum LinesError {
         expected: usize,
     },
     /// A point set with no point, where at least one is needed (chamfer distance).
-    #[error("{name}: the point set is empty")]
+    #[error("{}: the point set is empty", crate::names::shortened(name))]
     EmptySet {
         /// The role of the set.
         name: String,
     },
     /// The geometry is degenerate for the operation: zero arc length, all points coinciding, no
     /// well-defined best-fit plane, or a point on the loop's axis through the centroid.
-    #[error("{name}: degenerate geometry: {reason}")]
+    #[error("{}: degenerate geometry: {reason}", crate::names::shortened(name))]
     Degenerate {
         /// The line or role.
         name: String,
@@ -60,7 +69,7 @@ pub enum LinesError {
         reason: String,
     },
     /// A template and a target that are not both open or both closed.
-    #[error("template {template} is {}, target {target} is {}", closed_word(*.template_closed), closed_word(!*.template_closed))]
+    #[error("template {} is {}, target {} is {}", crate::names::shortened(template), closed_word(*.template_closed), crate::names::shortened(target), closed_word(!*.template_closed))]
     ClosureMismatch {
         /// The template line's name.
         template: String,
@@ -70,13 +79,19 @@ pub enum LinesError {
         template_closed: bool,
     },
     /// An operation defined for loops only (the circularity loss) was given an open line.
-    #[error("{name}: an open line, but a closed loop is needed")]
+    #[error(
+        "{}: an open line, but a closed loop is needed",
+        crate::names::shortened(name)
+    )]
     NotClosed {
         /// The line's name.
         name: String,
     },
     /// The k-d tree could not be built (more points than its `u32` item ids can index).
-    #[error("{name}: nearest-neighbour index: {message}")]
+    #[error(
+        "{}: nearest-neighbour index: {message}",
+        crate::names::shortened(name)
+    )]
     NeighbourIndex {
         /// The role of the set.
         name: String,

@@ -5,7 +5,10 @@
 #[non_exhaustive]
 pub enum NetsError {
     /// An input does not have the shape the network expects.
-    #[error("{what}: expected shape {expected:?}, got {got:?}")]
+    #[error(
+        "{}: expected shape {expected:?}, got {got:?}",
+        crate::names::shortened(what)
+    )]
     Shape {
         /// Which input.
         what: String,
@@ -15,13 +18,13 @@ pub enum NetsError {
         got: Vec<usize>,
     },
     /// An option or input value is out of its range (names it and says why).
-    #[error("{0}")]
+    #[error("{}", crate::names::shortened_in(.0))]
     Invalid(String),
     /// A tensor operation failed (candle's message).
     #[error("tensor operation: {0}")]
     Tensor(String),
     /// A checkpoint lacks a tensor the network needs.
-    #[error("{path}: checkpoint has no tensor `{key}`")]
+    #[error("{path}: checkpoint has no tensor `{}`", crate::names::shortened(key))]
     MissingKey {
         /// The checkpoint.
         path: std::path::PathBuf,
@@ -29,7 +32,10 @@ pub enum NetsError {
         key: String,
     },
     /// A checkpoint tensor has another shape than the network's.
-    #[error("{path}: tensor `{key}` has shape {got:?}, the network expects {expected:?}")]
+    #[error(
+        "{path}: tensor `{}` has shape {got:?}, the network expects {expected:?}",
+        crate::names::shortened(key)
+    )]
     KeyShape {
         /// The checkpoint.
         path: std::path::PathBuf,
@@ -41,7 +47,7 @@ pub enum NetsError {
         got: Vec<usize>,
     },
     /// A checkpoint or data file could not be read or parsed.
-    #[error("{path}: {message}")]
+    #[error("{path}: {}", crate::names::shortened_in(message))]
     BadFile {
         /// The file.
         path: std::path::PathBuf,
@@ -101,7 +107,7 @@ pub enum NetsError {
     Query(#[from] crate::query::QueryError),
     /// A dataset file is not a valid dataset: names the file, the tensor or metadata entry, and
     /// why.
-    #[error("{}: {item}: {why}", path.display())]
+    #[error("{}: {}: {}", path.display(), crate::names::shortened(item), crate::names::shortened_in(why))]
     DatasetFile {
         /// The file.
         path: std::path::PathBuf,

@@ -22,7 +22,7 @@ pub enum TemplateError {
         corners: usize,
     },
     /// The spec names a joint, line, part or template that it does not define.
-    #[error("spec: {kind} {name:?} is not defined")]
+    #[error("spec: {kind} {:?} is not defined", crate::names::shortened(name))]
     Undefined {
         /// What kind of thing (joint, line, part, ...).
         kind: &'static str,
@@ -30,7 +30,10 @@ pub enum TemplateError {
         name: String,
     },
     /// No closed edge loop of the surface runs around the line's axis near its point.
-    #[error("line {line:?}: no closed edge loop around the axis near the landmark ({detail})")]
+    #[error(
+        "line {:?}: no closed edge loop around the axis near the landmark ({detail})",
+        crate::names::shortened(line)
+    )]
     NoLoop {
         /// The line name.
         line: String,
@@ -38,7 +41,11 @@ pub enum TemplateError {
         detail: String,
     },
     /// The cut region is not bounded by exactly the requested lines.
-    #[error("template {template}: {detail}")]
+    #[error(
+        "template {}: {}",
+        crate::names::shortened(template),
+        crate::names::shortened_in(detail)
+    )]
     BadRegion {
         /// The category.
         template: String,
@@ -46,7 +53,7 @@ pub enum TemplateError {
         detail: String,
     },
     /// A stored template is inconsistent (lines not on the boundary, ids out of range, ...).
-    #[error("{path}: {detail}")]
+    #[error("{path}: {}", crate::names::shortened_in(detail))]
     Inconsistent {
         /// The file.
         path: String,
@@ -54,7 +61,7 @@ pub enum TemplateError {
         detail: String,
     },
     /// Any other invalid input, described.
-    #[error("{0}")]
+    #[error("{}", crate::names::shortened_in(.0))]
     Invalid(String),
     /// The template mesh failed validation.
     #[error(transparent)]

@@ -29,7 +29,7 @@ pub enum RegressError {
         cameras: usize,
     },
     /// A camera that does not fit its image (its size differs from the image's).
-    #[error("camera {index}: {why}")]
+    #[error("camera {index}: {}", crate::names::shortened_in(why))]
     Camera {
         /// The camera's position in the batch.
         index: usize,
@@ -41,7 +41,7 @@ pub enum RegressError {
     CameraFile(#[from] crate::camera::CameraError),
     /// The template lines are unusable: no line, a line slot out of range or repeated, too few
     /// points, a non-finite coordinate.
-    #[error("template lines: {0}")]
+    #[error("template lines: {}", crate::names::shortened_in(.0))]
     Lines(String),
     /// A weights file for another configuration than the one asked for.
     #[error(
@@ -58,7 +58,7 @@ pub enum RegressError {
     },
     /// A weights file that is not a regressor's (no configuration in its header), or whose
     /// configuration cannot be read.
-    #[error("{}: not feature-line regressor weights: {why}", path.display())]
+    #[error("{}: not feature-line regressor weights: {}", path.display(), crate::names::shortened_in(why))]
     NotRegressWeights {
         /// The file.
         path: PathBuf,
@@ -66,7 +66,7 @@ pub enum RegressError {
         why: String,
     },
     /// A configuration value out of its range (names it).
-    #[error("configuration: {0}")]
+    #[error("configuration: {}", crate::names::shortened_in(.0))]
     Config(String),
     /// A training or evaluation loss that cannot be computed (a line loss rejecting its line,
     /// targets that do not fit the batch); names the term.
@@ -85,7 +85,7 @@ pub enum RegressError {
     },
     /// A sample that cannot be used: an image of another shape or with a non-finite or
     /// out-of-range value, ground-truth lines that do not match its template's.
-    #[error("sample {sample}: {why}")]
+    #[error("sample {sample}: {}", crate::names::shortened_in(why))]
     Sample {
         /// The sample's position.
         sample: usize,
