@@ -391,3 +391,39 @@ fn a_fit_over_another_fit_needs_force() {
     assert!(ok, "{err}");
     assert_ne!(std::fs::read(out.join("report.json")).unwrap(), report);
 }
+
+/// `darts animate` into a folder holding another animation's outputs (whose stale frames a
+/// shorter run would leave beside its own) is refused unless --force is given.
+#[test]
+fn an_animation_over_another_needs_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("anim");
+    let animate = |extra: &[&str]| {
+        let mut a: Vec<&std::ffi::OsStr> = args![
+            "animate",
+            "--category",
+            "skirt",
+            "--frames",
+            "0..2",
+            "-o",
+            out
+        ]
+        .to_vec();
+        a.extend(extra.iter().map(std::ffi::OsStr::new));
+        darts_cli(&a)
+    };
+    let (ok, err) = animate(&[]);
+    assert!(ok, "{err}");
+    let before = listing(&out);
+    let (ok, err) = animate(&[]);
+    assert!(
+        !ok && err.contains(&format!(
+            "-o/--output {}: the folder holds another run's outputs (frames.png)",
+            out.display()
+        )) && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(listing(&out), before);
+    let (ok, err) = animate(&["--force"]);
+    assert!(ok, "{err}");
+}

@@ -265,6 +265,20 @@ fn visit_frames(
     Ok(())
 }
 
+/// The fixed names `darts animate` and `darts simulate` write into their output folder (besides
+/// `frames/` and `report.json`): found there, they are another run's outputs
+/// ([`crate::io::atomic::check_run_folder`]).
+pub const ANIMATION_OUTPUTS: &[&str] = &[
+    "frames.png",
+    "garment.glb",
+    "garment_skinned.glb",
+    "garment.pc2",
+    "simulation.json",
+    "penetration.json",
+    "garment_rest.obj",
+    "body_rest.obj",
+];
+
 /// Poses `d` at every pose of `motion` (with the correction pass when `correct` is given, started
 /// from the skinned garment: [`CorrectionStart::Cold`]) and writes every output file of the module docs into
 /// `out`. `progress`, when given, is called after each frame with its report.

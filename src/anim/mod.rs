@@ -42,6 +42,7 @@ mod skinning;
 mod transfer;
 mod weights;
 
+pub use animation::ANIMATION_OUTPUTS;
 pub use animation::{animate, animate_frames, animate_from, motion_for, parse_frame_range};
 pub use animation::{AnimFrame, AnimateOptions, Animation, CorrectionStart, CORRECTION_ITERATIONS};
 pub use bvh::{Bvh, BvhJoint, Channel};

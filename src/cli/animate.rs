@@ -61,6 +61,9 @@ pub struct AnimateArgs {
     /// Output folder.
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Write into an output folder that holds another run's outputs (its files are replaced).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs `darts animate` (see the module docs) and prints a penetration table.
@@ -74,6 +77,12 @@ pub fn run(args: &AnimateArgs) -> darts::Result<Option<Animation>> {
             ("--rig", args.rig.as_path()),
             ("--weights", args.weights.as_path()),
         ],
+    )?;
+    darts::io::atomic::check_run_folder(
+        "-o/--output",
+        &args.output,
+        darts::anim::ANIMATION_OUTPUTS,
+        args.force,
     )?;
     let category = Category::from_str(&args.category)?;
     let garment = Template::load(&args.library, category)?;

@@ -277,6 +277,9 @@ pub struct EvalArgs {
     /// Output folder (table and pictures).
     #[arg(short, long, default_value = "out/eval-fit")]
     pub output: PathBuf,
+    /// Write into an output folder that holds another run's outputs (its files are replaced).
+    #[arg(long)]
+    pub force: bool,
 }
 
 impl EvalArgs {
@@ -322,6 +325,12 @@ pub fn eval(args: &EvalArgs) -> darts::Result<()> {
             ("--library", args.library.as_path()),
             ("--prior", args.prior.as_path()),
         ],
+    )?;
+    darts::io::atomic::check_run_folder(
+        "-o/--output",
+        &args.output,
+        &["eval.json", "eval.png"],
+        args.force,
     )?;
     let body = darts::io::read_trimesh(&args.prior)?;
     // eval.json, eval.png and the meshes appear together at the end, or none does.

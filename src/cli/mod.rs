@@ -70,6 +70,9 @@ enum Command {
         /// Also print every ARAP iteration's energy (by default one line per deformation).
         #[arg(short, long)]
         verbose: bool,
+        /// Write into an output folder that holds another run's outputs (its files are replaced).
+        #[arg(long)]
+        force: bool,
     },
     /// Animate a garment with a BVH clip: skinned OBJ frames, a glTF, a simulation set-up, and an
     /// optional per-frame ARAP pass that pushes the garment out of the body.
@@ -124,12 +127,17 @@ pub fn run(cli: Cli) -> darts::Result<()> {
         Command::Deform(args) => deform::run(&args),
         Command::Fit(args) => fit::run(&args).map(|_| ()),
         Command::EvalFit(args) => fit::eval(&args),
-        Command::Demo { output, verbose } => {
+        Command::Demo {
+            output,
+            verbose,
+            force,
+        } => {
             // The folder whose data/ has the bundled body ($DARTS_DATA, the working folder, the
             // installation's, the source tree's), as --root finds it.
             let Ok(root) = root_path(".");
             let root = root.as_path();
             darts::io::atomic::check_files(&[("-o/--output", output.as_path())], &[])?;
+            darts::io::atomic::check_run_folder("-o/--output", &output, &["fits.png"], force)?;
             // Every output of the demo appears at the end, all together, or none does.
             let mut tx = darts::io::atomic::Transaction::new();
             let overview = fit::demo(&mut tx, root, &output)?;

@@ -17,7 +17,7 @@ use darts::nets::regress::{
 use darts::nets::shared::Split;
 use darts::template::Category;
 
-use darts::io::atomic::check_files;
+use darts::io::atomic::{check_files, check_run_folder};
 
 use super::args::RootArg;
 use super::progress;
@@ -652,12 +652,21 @@ pub struct ExportArgs {
     /// Output folder.
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Write into an output folder that holds another run's outputs (its files are replaced).
+    #[arg(long)]
+    pub force: bool,
 }
 
 fn run_export(args: &ExportArgs) -> darts::Result<()> {
     check_files(
         &[("-o/--output", args.output.as_path())],
         &[("--data", args.data.as_path())],
+    )?;
+    check_run_folder(
+        "-o/--output",
+        &args.output,
+        &["image.png", "camera.json", "lines.json", "sample.json"],
+        args.force,
     )?;
     let data = RegressDataset::load(&args.data)?;
     let mut tx = darts::io::atomic::Transaction::new();

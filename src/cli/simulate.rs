@@ -49,6 +49,9 @@ pub struct SimulateArgs {
     /// Output folder (not the set-up's own).
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Write into an output folder that holds another run's outputs (its files are replaced).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// A progress bar over `frames` frames showing each frame's worst stretch and depth.
@@ -87,6 +90,12 @@ pub fn run(args: &SimulateArgs) -> darts::Result<Simulated> {
     darts::io::atomic::check_files(
         &[("-o/--output", args.output.as_path())],
         &[("SETUP", args.setup.as_path())],
+    )?;
+    darts::io::atomic::check_run_folder(
+        "-o/--output",
+        &args.output,
+        darts::anim::ANIMATION_OUTPUTS,
+        args.force,
     )?;
     let options = args.sim.options();
     let bar = progress_bar(0, "simulate");
