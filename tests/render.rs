@@ -395,9 +395,22 @@ fn png_round_trips_atomically() {
         .map(|e| e.unwrap().file_name())
         .collect();
     assert_eq!(names, vec![std::ffi::OsString::from("cube.png")]);
-    // A missing directory is an error naming the file, and leaves nothing behind.
-    let err = save_png(&dir.path().join("no/such/dir.png"), &img).unwrap_err();
-    assert!(err.to_string().contains("dir.png"), "{err}");
+    // A missing folder is created (every write's folder rule); a folder that is a file is an
+    // error naming the file, and leaves nothing behind.
+    save_png(&dir.path().join("new/folder/dir.png"), &img).unwrap();
+    assert!(dir.path().join("new/folder/dir.png").is_file());
+    std::fs::write(dir.path().join("file"), b"").unwrap();
+    let err = save_png(&dir.path().join("file/dir.png"), &img).unwrap_err();
+    assert!(
+        err.to_string().contains("dir.png") && err.to_string().contains("is a file, not a folder"),
+        "{err}"
+    );
+    let mut names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["cube.png", "file", "new"]);
 }
 
 #[test]
