@@ -1255,3 +1255,40 @@ fn names_of_100_kb_are_cut_in_errors() {
         );
     }
 }
+
+/// A camera at the body's root (inside the body) given to `darts reconstruct` made the fit pull
+/// the garment apart: it is refused when the fit would use it, naming the camera file.
+#[cfg(feature = "nets")]
+#[test]
+fn a_reconstruct_camera_inside_the_body_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let camera = darts::camera::Camera::look_at(
+        darts::math::Vec3::zeros(),
+        darts::math::Vec3::z(),
+        darts::math::Vec3::y(),
+        87.9,
+        87.9,
+        64,
+        64,
+    )
+    .unwrap();
+    let path = dir.path().join("camera_inside.json");
+    std::fs::write(&path, serde_json::to_string(&camera).unwrap()).unwrap();
+    let image = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/regress/image.png");
+    refused(
+        dir.path(),
+        &[
+            "reconstruct",
+            image.to_str().unwrap(),
+            "--camera",
+            path.to_str().unwrap(),
+            "-o",
+            "out",
+        ],
+        &[
+            "camera_inside.json: camera field world_to_camera: the camera centre",
+            "is inside the prior body",
+        ],
+    );
+    assert!(!dir.path().join("out").exists());
+}

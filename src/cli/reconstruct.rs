@@ -108,6 +108,7 @@ pub fn run(args: &ReconstructArgs) -> darts::Result<()> {
         camera: &l.camera,
         category: l.category,
         weights: &args.weights,
+        camera_file: &args.camera,
     };
     let r = reconstruct(&l.net, &l.templates, &args.root, &inputs, &options, None)?;
     let mut tx = Transaction::new();

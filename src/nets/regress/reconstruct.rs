@@ -57,6 +57,9 @@ pub struct ReconstructInputs<'a> {
     pub category: Option<Category>,
     /// The file the network was read from, named when its output is unusable.
     pub weights: &'a Path,
+    /// The file the camera was read from, named when the camera cannot see the fit
+    /// ([`crate::fit::check_camera_placement`]).
+    pub camera_file: &'a Path,
 }
 
 /// What [`reconstruct`] makes.
@@ -136,7 +139,9 @@ pub fn lines_in_library_frame(lines: &[FeatureLine], origin: Vec3) -> Vec<Featur
 ///
 /// # Errors
 /// The errors of [`predict`] (image or camera of another size than the network's), of
-/// [`check_finite_lines`] (lines that are not finite, naming `inputs.weights`), of loading
+/// [`check_finite_lines`] (lines that are not finite, naming `inputs.weights`), of
+/// [`crate::fit::check_camera_placement`] (a camera inside the body or facing away, naming
+/// `inputs.camera_file`), of loading
 /// the template and the body, of [`crate::fit::fit`] and [`SilhouetteTerm::new`] (a mask of
 /// another size, or without garment or background).
 pub fn reconstruct(
@@ -167,6 +172,7 @@ pub fn reconstruct(
     let template = Template::load(&root.join(LIBRARY_PATH), prediction.category)?;
     let body = crate::io::read_trimesh(&root.join(BODY_PATH))?;
     let query = SurfaceQuery::new(&body)?;
+    crate::fit::check_camera_placement(inputs.camera_file, &camera, Some(&query), &template.mesh)?;
     let start = Instant::now();
     let fitted = fit(
         &template,
