@@ -523,6 +523,44 @@ fn pytorch_checkpoints_cost_what_their_size_allows() {
     assert!(reduced.is_empty());
 }
 
+/// An official SCALE checkpoint or its latent file cut short (the first 200,000 of 475,986 bytes
+/// of `tests/fixtures/scale/official.pt`, the first 1,500 of 2,721 of `official_latent.pt`), given
+/// to `darts scale infer --weights .. --latent ..`: refused naming the cut file, nothing written.
+#[cfg(feature = "nets")]
+#[test]
+fn a_truncated_official_checkpoint_is_refused_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/scale");
+    let (pt, latent) = (
+        fixtures.join("official.pt"),
+        fixtures.join("official_latent.pt"),
+    );
+    let (cut_pt, cut_latent) = (
+        repro("pt_official_truncated.pt"),
+        repro("pt_latent_truncated.pt"),
+    );
+    for (weights, code, named) in [
+        (&cut_pt, &latent, "pt_official_truncated.pt"),
+        (&pt, &cut_latent, "pt_latent_truncated.pt"),
+    ] {
+        refused(
+            dir.path(),
+            &[
+                "scale",
+                "infer",
+                "--weights",
+                weights.to_str().unwrap(),
+                "--latent",
+                code.to_str().unwrap(),
+                "-o",
+                "p.ply",
+            ],
+            &[named, "not a PyTorch checkpoint"],
+        );
+        assert!(!dir.path().join("p.ply").exists());
+    }
+}
+
 /// A target line with one point at 1e308 used to fit with "line error 0.00 mm": a point beyond
 /// 100 template diagonals is refused, naming the file, the line and the point.
 #[test]
@@ -542,9 +580,14 @@ fn a_target_point_far_beyond_the_template_is_refused() {
         )
     };
     match fit_files(&files, &FitOptions::default(), None) {
-        Err(darts::Error::File(e @ FileError::Invalid { .. })) => {
+        Err(darts::Error::Fit(
+            ref e @ darts::fit::FitError::InFile {
+                source: ref outlier,
+                ..
+            },
+        )) if matches!(**outlier, darts::fit::FitError::TargetOutlier { .. }) => {
             let msg = e.to_string();
-            assert!(msg.contains(name), "{msg}");
+            assert!(msg.starts_with(&repro(name).display().to_string()), "{msg}");
             assert!(
                 msg.contains("target line \"hem\" point 3 at (1e308, 0e0, 0e0)")
                     && msg.contains("beyond 100 times its bounding-box diagonal"),
@@ -612,8 +655,13 @@ fn target_lines_in_millimetres_are_refused_as_millimetres() {
         out.path().join("fit"),
     );
     match fit_files(&files, &FitOptions::default(), None) {
-        Err(darts::Error::Fit(e @ FitError::TargetUnits { .. })) => {
+        Err(darts::Error::Fit(
+            ref e @ FitError::InFile {
+                source: ref units, ..
+            },
+        )) if matches!(**units, FitError::TargetUnits { .. }) => {
             let msg = e.to_string();
+            assert!(msg.contains("target_lines_mm.json: "), "{msg}");
             assert!(
                 msg.contains("millimetres (the template is in decimetres)?"),
                 "{msg}"
@@ -1031,9 +1079,9 @@ fn write_safetensors(path: &Path, header: &serde_json::Value, data: &[u8]) {
     std::fs::write(path, file).unwrap();
 }
 
-/// Finite but huge weights (±3e38) made `regress predict` write `null` coordinates (exit 0):
-/// the model's output is checked finite before anything is written, the error naming the
-/// weights file.
+/// Finite but huge weights (±3e38) made `regress predict` write `null` coordinates (exit 0) and
+/// `reconstruct` fail without naming the weights: the model's output is checked finite before
+/// anything is fitted or written, the error naming the weights file.
 #[cfg(feature = "nets")]
 #[test]
 fn a_model_whose_output_is_not_finite_writes_nothing() {
@@ -1059,6 +1107,22 @@ fn a_model_whose_output_is_not_finite_writes_nothing() {
         &["huge_weights.safetensors", "not finite"],
     );
     assert!(!d.join("lines.json").exists());
+    // darts reconstruct checks the predicted lines before fitting them, naming the weights.
+    refused(
+        d,
+        &[
+            "reconstruct",
+            image.to_str().unwrap(),
+            "--camera",
+            camera.to_str().unwrap(),
+            "--weights",
+            weights.to_str().unwrap(),
+            "-o",
+            "out",
+        ],
+        &["huge_weights.safetensors: the model's predicted line points are not finite"],
+    );
+    assert!(!d.join("out").exists());
 }
 
 /// `model` (a safetensors file) with the metadata entry `key` set to `value`, written to `out`.
@@ -1101,7 +1165,8 @@ fn scale_model_metadata_out_of_range_is_named() {
 }
 
 /// Camera files whose values were refused without naming the file (or accepted with an image of
-/// 4 billion pixels a side): the error names the file and the field.
+/// 4 billion pixels a side, or a focal length or translation of 1e30): the error names the file
+/// and the field.
 #[test]
 fn bad_camera_files_are_named() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -1111,6 +1176,10 @@ fn bad_camera_files_are_named() {
         ("\"width\": 64", "\"width\": 4000000000", "width"),
         ("\"fx\": 87.91927742254792", "\"fx\": -1", "fx"),
         ("\"width\": 64", "\"width\": 0", "width"),
+        // Finite but absurd: accepted, then the fit diverged ("fit diverged", no camera named).
+        ("\"fx\": 87.91927742254792", "\"fx\": 1e-30", "fx = 1e-30"),
+        ("\"fy\": 87.91927742254792", "\"fy\": 1e30", "fy = 1e30"),
+        ("20.886187212285456", "1e30", "world_to_camera[2][3] = 1e30"),
     ] {
         assert!(text.contains(from), "{from}");
         let path = dir.path().join("bad_camera.json");
@@ -1145,4 +1214,81 @@ fn a_huge_line_name_is_refused_and_cut() {
             && msg.contains(&MAX_LINE_NAME.to_string()),
         "{msg}"
     );
+}
+
+/// A 100 kB name in a target-line file (a line of one point: the error names the line) and in a
+/// safetensors tensor name (a tensor the network lacks) was echoed whole: both errors now name the
+/// file and repeat the name cut to 60 characters.
+#[test]
+fn names_of_100_kb_are_cut_in_errors() {
+    let name = "target_lines_name_100kB.json";
+    let msg = darts::fit::files::read_target_lines(&repro(name))
+        .unwrap_err()
+        .to_string();
+    assert!(msg.len() < 500, "{} bytes: {}", msg.len(), &msg[..500]);
+    assert!(
+        msg.contains(name) && msg.contains("1 points, at least 3 needed"),
+        "{msg}"
+    );
+    #[cfg(feature = "nets")]
+    {
+        let fixture =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/scale/darts.safetensors");
+        let (mut header, mut data) = safetensors_parts(&fixture);
+        let long = "t".repeat(100_000);
+        let at = data.len() as u64;
+        data.extend_from_slice(&1f32.to_le_bytes());
+        header[long.as_str()] =
+            serde_json::json!({"dtype": "F32", "shape": [1], "data_offsets": [at, at + 4]});
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("tensor_name_100kB.safetensors");
+        write_safetensors(&path, &header, &data);
+        let msg = match darts::nets::scale::ScaleNet::load(&path, None) {
+            Ok(_) => panic!("a tensor the network lacks was loaded"),
+            Err(e) => e.to_string(),
+        };
+        assert!(msg.len() < 500, "{} bytes", msg.len());
+        assert!(
+            msg.contains("tensor_name_100kB.safetensors")
+                && msg.contains(&format!("`{}...`", "t".repeat(60))),
+            "{msg}"
+        );
+    }
+}
+
+/// A camera at the body's root (inside the body) given to `darts reconstruct` made the fit pull
+/// the garment apart: it is refused when the fit would use it, naming the camera file.
+#[cfg(feature = "nets")]
+#[test]
+fn a_reconstruct_camera_inside_the_body_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let camera = darts::camera::Camera::look_at(
+        darts::math::Vec3::zeros(),
+        darts::math::Vec3::z(),
+        darts::math::Vec3::y(),
+        87.9,
+        87.9,
+        64,
+        64,
+    )
+    .unwrap();
+    let path = dir.path().join("camera_inside.json");
+    std::fs::write(&path, serde_json::to_string(&camera).unwrap()).unwrap();
+    let image = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/regress/image.png");
+    refused(
+        dir.path(),
+        &[
+            "reconstruct",
+            image.to_str().unwrap(),
+            "--camera",
+            path.to_str().unwrap(),
+            "-o",
+            "out",
+        ],
+        &[
+            "camera_inside.json: camera field world_to_camera: the camera centre",
+            "is inside the prior body",
+        ],
+    );
+    assert!(!dir.path().join("out").exists());
 }

@@ -15,6 +15,30 @@ pub enum CameraError {
         /// What is wrong.
         source: Box<CameraError>,
     },
+    /// A camera file's value that is finite but outside the range a usable camera has
+    /// ([`crate::camera::Camera::check_ranges`]).
+    #[error("camera field {field} = {value:e} is outside {min:e}..={max:e} ({why})")]
+    OutOfRange {
+        /// The field, e.g. `fx` or `world_to_camera[2][3]`.
+        field: String,
+        /// Its value.
+        value: f64,
+        /// The smallest accepted.
+        min: f64,
+        /// The largest accepted.
+        max: f64,
+        /// What the range stands for.
+        why: &'static str,
+    },
+    /// A camera placed where it cannot see what it is used with (inside the body, the garment
+    /// behind it).
+    #[error("camera field {field}: {why}")]
+    Placement {
+        /// The field (`world_to_camera`).
+        field: &'static str,
+        /// What is wrong, with the values.
+        why: String,
+    },
     /// An image side beyond the largest a camera file may declare.
     #[error("camera field {field} = {value} is more than {max} pixels")]
     TooLarge {
@@ -35,7 +59,7 @@ pub enum CameraError {
     },
     /// A camera file is not JSON of the expected shape (message from serde_json, with line and
     /// column).
-    #[error("{path}: {message}")]
+    #[error("{path}: {}", crate::names::shortened_in(message))]
     Json {
         /// The file (empty for in-memory text).
         path: PathBuf,
@@ -98,7 +122,7 @@ pub enum CameraError {
         reason: &'static str,
     },
     /// A PNG could not be decoded.
-    #[error("{path}: {message}")]
+    #[error("{path}: {}", crate::names::shortened_in(message))]
     Png {
         /// The file.
         path: PathBuf,

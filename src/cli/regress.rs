@@ -17,7 +17,7 @@ use darts::nets::regress::{
 use darts::nets::shared::Split;
 use darts::template::Category;
 
-use darts::io::atomic::check_files;
+use darts::io::atomic::{check_files, check_run_folder};
 
 use super::args::RootArg;
 use super::progress;
@@ -102,6 +102,7 @@ fn run_data(args: &DataArgs) -> darts::Result<()> {
         ..RegressDataOptions::default()
     };
     options.check()?;
+    check_files(&[("-o/--output", args.output.as_path())], &[])?;
     let bar = progress::bar(options.count, progress::REGRESS_DATA);
     let start = std::time::Instant::now();
     let tick = |done: usize, _total: usize| bar.set_position(done as u64);
@@ -509,13 +510,7 @@ fn run_predict(args: &PredictArgs) -> darts::Result<()> {
         l.category,
     )?;
     let ms = 1000.0 * start.elapsed().as_secs_f64();
-    darts::nets::check_finite_output(
-        &args.weights,
-        "predicted line points",
-        p.lines
-            .iter()
-            .flat_map(|l| l.points.iter().flat_map(|q| [q.x, q.y, q.z])),
-    )?;
+    darts::nets::regress::check_finite_lines(&args.weights, &p.lines)?;
     darts::fit::files::write_target_lines(&args.output, &p.lines)?;
     let prob = p.probabilities[category_index(p.classified)];
     println!(
@@ -579,6 +574,7 @@ fn run_eval_reconstruct(args: &EvalReconstructArgs) -> darts::Result<()> {
     let b = progress::bar(0, progress::EVAL_RECONSTRUCT);
     let rows = reconstruct_benchmark(
         &net,
+        &args.weights,
         &data,
         &args.root,
         &options,
@@ -656,12 +652,21 @@ pub struct ExportArgs {
     /// Output folder.
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Write into an output folder that holds another run's outputs (its files are replaced).
+    #[arg(long)]
+    pub force: bool,
 }
 
 fn run_export(args: &ExportArgs) -> darts::Result<()> {
     check_files(
         &[("-o/--output", args.output.as_path())],
         &[("--data", args.data.as_path())],
+    )?;
+    check_run_folder(
+        "-o/--output",
+        &args.output,
+        &["image.png", "camera.json", "lines.json", "sample.json"],
+        args.force,
     )?;
     let data = RegressDataset::load(&args.data)?;
     let mut tx = darts::io::atomic::Transaction::new();

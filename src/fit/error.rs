@@ -5,7 +5,10 @@
 #[non_exhaustive]
 pub enum FitError {
     /// A target line names no feature line of the template.
-    #[error("target line {name:?} is not a feature line of the {category} template (its lines: {known})")]
+    #[error(
+        "target line {:?} is not a feature line of the {category} template (its lines: {known})",
+        crate::names::shortened(name)
+    )]
     UnknownLine {
         /// The target's name.
         name: String,
@@ -15,7 +18,7 @@ pub enum FitError {
         known: String,
     },
     /// Two target lines share a name.
-    #[error("target line {0:?} is given twice")]
+    #[error("target line {:?} is given twice", crate::names::shortened(.0))]
     DuplicateLine(String),
     /// No target line was given.
     #[error("no target lines: a fit needs at least one feature line to drive it")]
@@ -35,9 +38,10 @@ pub enum FitError {
     },
     /// A target point far beyond the template's scale (a stray value, other units).
     #[error(
-        "target line {line:?} point {point} at ({x:e}, {y:e}, {z:e}) is {distance:e} from the \
+        "target line {:?} point {point} at ({x:e}, {y:e}, {z:e}) is {distance:e} from the \
          template, beyond {limit} times its bounding-box diagonal ({diagonal:e}): an outlier, or \
-         other units?"
+         other units?",
+        crate::names::shortened(line)
     )]
     TargetOutlier {
         /// The line's name.
@@ -130,6 +134,36 @@ pub enum FitError {
     /// A file could not be read or written.
     #[error(transparent)]
     File(#[from] crate::io::FileError),
+    /// What is wrong with the content of a file (a target line of a target-line file), the file
+    /// named ([`FitError::in_file`]).
+    #[error("{}: {source}", path.display())]
+    InFile {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong with its content.
+        source: Box<FitError>,
+    },
+}
+
+impl FitError {
+    /// `self` naming the target-line file `path` when it is about the target lines' content (an
+    /// unknown or repeated line name, no line, a malformed line, an outlier, other units or
+    /// another frame); any other error as it is.
+    pub fn in_file(self, path: &std::path::Path) -> Self {
+        match self {
+            e @ (Self::UnknownLine { .. }
+            | Self::DuplicateLine(_)
+            | Self::NoTargets
+            | Self::Lines(_)
+            | Self::TargetOutlier { .. }
+            | Self::TargetUnits { .. }
+            | Self::TargetFrame { .. }) => Self::InFile {
+                path: path.to_path_buf(),
+                source: Box::new(e),
+            },
+            e => e,
+        }
+    }
 }
 
 /// The bounding boxes of [`FitError::TargetUnits`] and [`FitError::TargetFrame`], in the
