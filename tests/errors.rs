@@ -245,7 +245,8 @@ fn index_out_of_range_obj() {
                     face: FaceId(1),
                     corner: 2,
                     index: 8,
-                    vertex_count: 4
+                    vertex_count: 4,
+                    one_based: true,
                 },
                 ..
             }
@@ -266,7 +267,8 @@ fn index_out_of_range_off() {
                     face: FaceId(0),
                     corner: 1,
                     index: 7,
-                    vertex_count: 3
+                    vertex_count: 3,
+                    one_based: false,
                 },
                 ..
             }
@@ -578,7 +580,8 @@ fn obj_relative_index_before_start() {
                     face: FaceId(0),
                     corner: 0,
                     index: -2,
-                    vertex_count: 3
+                    vertex_count: 3,
+                    one_based: true,
                 },
                 ..
             }
@@ -599,7 +602,8 @@ fn obj_index_beyond_u32() {
                     face: FaceId(0),
                     corner: 2,
                     index: 4_294_967_296,
-                    vertex_count: 3
+                    vertex_count: 3,
+                    one_based: true,
                 },
                 ..
             }
@@ -757,7 +761,8 @@ fn diagnose_lists_every_problem_of_the_face_stage() {
                     face: FaceId(1),
                     corner: 2,
                     index: 7,
-                    vertex_count: 4
+                    vertex_count: 4,
+                    one_based: false,
                 },
                 MeshError::RepeatedVertex {
                     face: FaceId(2),
@@ -945,7 +950,8 @@ fn build_from_arrays_with_an_index_out_of_range() {
             face: FaceId(0),
             corner: 2,
             index: 3,
-            vertex_count: 3
+            vertex_count: 3,
+            one_based: false,
         }
     );
     assert_eq!(
@@ -953,6 +959,33 @@ fn build_from_arrays_with_an_index_out_of_range() {
         "face f0 corner 2 refers to vertex index 3, but there are only 3 vertices"
     );
     assert_eq!(e.face(), Some(FaceId(0)));
+}
+
+#[test]
+fn an_obj_index_out_of_range_is_reported_as_the_file_counts() {
+    // OBJ counts vertices from 1: the message gives the index the file wrote.
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let path = dir.path().join("bad.obj");
+    std::fs::write(&path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 5\n").expect("written");
+    let e = darts::io::read_trimesh(&path).expect_err("index 5 of 3 vertices");
+    let text = e.to_string();
+    assert!(
+        text.ends_with(
+            "bad.obj:4: face f0 corner 2 refers to vertex 5 (counting from 1, as the file does), \
+             but there are only 3 vertices"
+        ),
+        "{text}"
+    );
+    std::fs::write(&path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -5\n").expect("written");
+    let text = darts::io::read_trimesh(&path).expect_err("-5").to_string();
+    assert!(text.contains("a vertex 2 before the first"), "{text}");
+    // OFF counts from 0, and so does its message.
+    let off = dir.path().join("bad.off");
+    std::fs::write(&off, "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n").expect("written");
+    let text = darts::io::read_trimesh(&off)
+        .expect_err("index 3")
+        .to_string();
+    assert!(text.contains("refers to vertex index 3, but"), "{text}");
 }
 
 #[test]

@@ -25,6 +25,10 @@ const SKIPPED: &[(&str, &str)] = &[
         "darts scale eval --data skirt.safetensors ",
         "reads the dataset of the skipped `scale data`",
     ),
+    (
+        "darts scale eval --data skirt_sim.safetensors ",
+        "reads the dataset of the skipped `scale data --simulate`",
+    ),
 ];
 
 /// Frames an animation line keeps of its `--frames A..B` (the whole clip takes minutes).

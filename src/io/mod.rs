@@ -52,6 +52,8 @@ pub struct MeshFile {
     pub vertex_line: Vec<u32>,
     /// 1-based line of each face.
     pub face_line: Vec<u32>,
+    /// Whether the file counts vertices from 1 (OBJ), so that messages give its indices.
+    pub one_based: bool,
 }
 
 impl MeshFile {
@@ -66,7 +68,10 @@ impl MeshFile {
     }
 
     /// Wraps a mesh error with the file line of the face or vertex it names.
-    pub fn locate(&self, path: &Path, source: MeshError) -> FileError {
+    pub fn locate(&self, path: &Path, mut source: MeshError) -> FileError {
+        if let MeshError::IndexOutOfRange { one_based, .. } = &mut source {
+            *one_based = self.one_based;
+        }
         let line = source
             .face()
             .and_then(|f| self.face_line.get(f.idx()))

@@ -82,6 +82,7 @@ fn checked(
                 corner,
                 index,
                 vertex_count: count,
+                one_based: true,
             },
         })
 }
@@ -94,7 +95,10 @@ fn checked(
 /// an index to a vertex not yet defined; [`FileError::Mesh`] ([`MeshError::IndexOutOfRange`]) for
 /// an index that no 32-bit id can hold.
 pub fn parse_obj(path: &Path, bytes: &[u8]) -> Result<MeshFile, FileError> {
-    let mut out = MeshFile::default();
+    let mut out = MeshFile {
+        one_based: true,
+        ..MeshFile::default()
+    };
     let mut corners: Vec<u32> = Vec::with_capacity(8);
     let mut uv_corners: Vec<u32> = Vec::with_capacity(8);
     let mut group = 0u32;

@@ -213,7 +213,8 @@ fn run(
                         face: face_id,
                         corner,
                         index: i64::from(index),
-                        vertex_count: n
+                        vertex_count: n,
+                        one_based: false,
                     }
                 );
             } else if face[..corner].contains(&index) {

@@ -35,7 +35,7 @@ pub enum MeshError {
         corners: usize,
     },
     /// A face refers to a vertex that does not exist.
-    #[error("face {face} corner {corner} refers to vertex index {index}, but there are only {vertex_count} vertices")]
+    #[error("face {face} corner {corner} refers to {}, but there are only {vertex_count} vertices", vertex_index_text(*.index, *.one_based))]
     IndexOutOfRange {
         /// The face.
         face: FaceId,
@@ -45,6 +45,8 @@ pub enum MeshError {
         index: i64,
         /// Number of vertices.
         vertex_count: usize,
+        /// Whether the message counts vertices from 1, as the file it came from does (OBJ).
+        one_based: bool,
     },
     /// A face uses the same vertex at two corners.
     #[error("face {face} repeats vertex {vertex}")]
@@ -213,5 +215,17 @@ impl MeshError {
             MeshError::NoArea { .. } => "no_area",
             MeshError::LengthMismatch { .. } => "length_mismatch",
         }
+    }
+}
+
+/// A vertex index as a message shows it: 0-based, or as a file that counts from 1 writes it.
+fn vertex_index_text(index: i64, one_based: bool) -> String {
+    match (one_based, index) {
+        (false, i) => format!("vertex index {i}"),
+        (true, i) if i >= 0 => format!("vertex {} (counting from 1, as the file does)", i + 1),
+        (true, i) => format!(
+            "a vertex {} before the first (a relative index reaching too far back)",
+            -i
+        ),
     }
 }

@@ -34,6 +34,7 @@ pub fn extract_faces(mesh: &TriMesh, faces: &[FaceId]) -> Result<SubMesh, MeshEr
                 corner: 0,
                 index: i64::from(f.0),
                 vertex_count: c.n_faces(),
+                one_based: false,
             });
         }
         if !std::mem::replace(&mut taken[f.idx()], true) {
