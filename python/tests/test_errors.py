@@ -100,9 +100,15 @@ def test_file_errors_name_file_and_line(tmp_path, repo):
         assert str(e.value) in out.stderr
     with pytest.raises(darts.FileError, match="No such file"):
         darts.read_triangle_mesh(tmp_path / "missing.off")
-    with pytest.raises(darts.FileError):
-        darts.write_triangle_mesh(tmp_path / "no" / "dir" / "x.obj", *darts.read_triangle_mesh(darts.data_dir() / "cgal_arap" / "cactus.off"))
-    assert not (tmp_path / "no").exists()
+    # Writes create missing folders (the one folder rule of every command); a folder that is a
+    # file is refused, naming it, and nothing is written.
+    cactus = darts.read_triangle_mesh(darts.data_dir() / "cgal_arap" / "cactus.off")
+    darts.write_triangle_mesh(tmp_path / "no" / "dir" / "x.obj", *cactus)
+    assert (tmp_path / "no" / "dir" / "x.obj").is_file()
+    (tmp_path / "file").write_text("")
+    with pytest.raises(darts.FileError, match="is a file, not a folder"):
+        darts.write_triangle_mesh(tmp_path / "file" / "x.obj", *cactus)
+    assert (tmp_path / "file").read_text() == ""
 
 
 def test_template_and_fit_errors():
