@@ -20,12 +20,21 @@ use darts::mesh::subdivide::upsample;
 use darts::mesh::VertexId;
 use darts::rng::SplitMix64;
 
-/// `v` parsed as the value of option `a`, or exit 2 naming both.
-fn number<T: std::str::FromStr>(a: &str, v: &str) -> T {
-    v.parse().unwrap_or_else(|_| {
-        eprintln!("{a}: not a number: {v:?}");
-        std::process::exit(2)
-    })
+/// The benchmark's options.
+#[derive(clap::Parser, Debug)]
+struct Args {
+    /// Midpoint-subdivision levels of the body.
+    #[arg(long, default_value_t = 1)]
+    levels: usize,
+    /// Runs of each side (the median is printed).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
+    repeats: u32,
+    /// The forward solve's relative energy change at which it stops.
+    #[arg(long, default_value_t = 1e-10)]
+    tolerance: f64,
+    /// The adjoint's relative residual.
+    #[arg(long, default_value_t = 1e-10)]
+    adjoint_tolerance: f64,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -34,21 +43,12 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() -> darts::Result<()> {
-    let (mut levels, mut repeats, mut tolerance, mut adjoint_tolerance) = (1, 3, 1e-10, 1e-10);
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let v = args.next().unwrap_or_default();
-        match a.as_str() {
-            "--levels" => levels = number(&a, &v),
-            "--repeats" => repeats = number::<usize>(&a, &v).max(1),
-            "--tolerance" => tolerance = number(&a, &v),
-            "--adjoint-tolerance" => adjoint_tolerance = number(&a, &v),
-            other => {
-                eprintln!("unknown option {other}");
-                std::process::exit(2);
-            }
-        }
-    }
+    let Args {
+        levels,
+        repeats,
+        tolerance,
+        adjoint_tolerance,
+    } = <Args as clap::Parser>::parse();
     let body =
         read_trimesh(&Path::new(env!("CARGO_MANIFEST_DIR")).join("data/makehuman/body_tpose.obj"))?;
     let mesh = upsample(&body, levels)?;

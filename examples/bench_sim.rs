@@ -19,36 +19,45 @@ use darts::mesh::Polygons;
 use darts::sim::SimOptions;
 use darts::template::{Category, Template};
 
-/// `v` parsed as the value of option `a`, or exit 2 naming both.
-fn number<T: std::str::FromStr>(a: &str, v: &str) -> T {
-    v.parse().unwrap_or_else(|_| {
-        eprintln!("{a}: not a number: {v:?}");
-        std::process::exit(2)
-    })
+/// The benchmark's options.
+#[derive(clap::Parser, Debug)]
+struct Args {
+    /// Garment category.
+    #[arg(long, default_value = "skirt")]
+    category: String,
+    /// Source frames of the bundled clip, `A..B`.
+    #[arg(long, default_value = "1..61", value_parser = parse_frame_range)]
+    frames: std::ops::Range<usize>,
+    /// Midpoint-subdivision levels, comma separated.
+    #[arg(long, default_value = "0,1,2", value_delimiter = ',')]
+    levels: Vec<usize>,
+    /// Substeps per frame (default: the simulator's).
+    #[arg(long)]
+    substeps: Option<usize>,
+    /// Local/global iterations per substep at most (default: the simulator's).
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Relative energy decrease that ends a substep (default: the simulator's).
+    #[arg(long)]
+    tolerance: Option<f64>,
+    /// Anderson window, 0 for plain iterations (default: the simulator's).
+    #[arg(long)]
+    window: Option<usize>,
 }
 
 fn main() -> darts::Result<()> {
-    let mut args = std::env::args().skip(1);
-    let (mut category, mut frames, mut levels) = ("skirt".to_string(), 1..61, vec![0, 1, 2]);
-    let mut options = SimOptions::default();
-    while let Some(a) = args.next() {
-        let v = args.next().unwrap_or_default();
-        match a.as_str() {
-            "--category" => category = v,
-            "--frames" => {
-                frames = parse_frame_range(&v).map_err(darts::anim::AnimError::InvalidOption)?
-            }
-            "--levels" => levels = v.split(',').filter_map(|s| s.parse().ok()).collect(),
-            "--substeps" => options.substeps = number(&a, &v),
-            "--iterations" => options.max_iterations = number(&a, &v),
-            "--tolerance" => options.tolerance = number(&a, &v),
-            "--window" => options.anderson_window = Some(number(&a, &v)).filter(|&w| w > 0),
-            other => {
-                eprintln!("unknown option {other}");
-                std::process::exit(2);
-            }
-        }
-    }
+    let args = <Args as clap::Parser>::parse();
+    let defaults = SimOptions::default();
+    let options = SimOptions {
+        substeps: args.substeps.unwrap_or(defaults.substeps),
+        max_iterations: args.iterations.unwrap_or(defaults.max_iterations),
+        tolerance: args.tolerance.unwrap_or(defaults.tolerance),
+        anderson_window: args
+            .window
+            .map_or(defaults.anderson_window, |w| Some(w).filter(|&w| w > 0)),
+        ..defaults
+    };
+    let (category, frames, levels) = (args.category, args.frames, args.levels);
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
     let category: Category = category.parse()?;
     let garment = Template::load(&root.join("templates"), category)?;

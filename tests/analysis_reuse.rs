@@ -2,6 +2,8 @@
 //! is remembered by pattern (`darts::linalg::ordering_cache`), counted by
 //! `orderings_computed`. One test in this binary, so no other test's solves move the count.
 
+mod common;
+
 use darts::arap::{Arap, ArapEnergy};
 use darts::linalg::ordering_cache::orderings_computed;
 use darts::mesh::{TriMesh, VertexId};
@@ -18,15 +20,7 @@ fn grid(n: u32) -> TriMesh {
             ));
         }
     }
-    let mut t = Vec::new();
-    for j in 0..n - 1 {
-        for i in 0..n - 1 {
-            let a = j * n + i;
-            t.push([a, a + 1, a + n + 1]);
-            t.push([a, a + n + 1, a + n]);
-        }
-    }
-    TriMesh::from_triangles(p, &t).expect("a grid is a valid mesh")
+    TriMesh::from_triangles(p, &common::grid_triangles(n)).expect("a grid is a valid mesh")
 }
 
 #[test]

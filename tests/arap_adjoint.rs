@@ -3,6 +3,8 @@
 //! differences' step, in double precision, for both energies, with hard handles and with soft
 //! targets and weights.
 
+mod common;
+
 use darts::arap::{rest_positions, Acceleration, AdjointOptions, Arap, ArapEnergy, SolveOptions};
 use darts::math::Vec3;
 use darts::mesh::{TriMesh, VertexId};
@@ -20,15 +22,7 @@ fn bumpy_grid(n: u32, seed: u64) -> TriMesh {
             p.push(Vec3::new(x, y, z));
         }
     }
-    let mut t = Vec::new();
-    for j in 0..n - 1 {
-        for i in 0..n - 1 {
-            let a = j * n + i;
-            t.push([a, a + 1, a + n + 1]);
-            t.push([a, a + n + 1, a + n]);
-        }
-    }
-    TriMesh::from_triangles(p, &t).expect("a grid is a valid mesh")
+    TriMesh::from_triangles(p, &common::grid_triangles(n)).expect("a grid is a valid mesh")
 }
 
 /// Solves to the floor of double precision: L-BFGS, no early stop, from `start`.
@@ -68,6 +62,22 @@ fn relative_error(a: &[f64], b: &[f64]) -> f64 {
 
 const STEP: f64 = 1e-4;
 
+/// `(f(step) - f(-step)) / (2 step)`.
+fn central_difference(step: f64, mut f: impl FnMut(f64) -> f64) -> f64 {
+    let plus = f(step);
+    (plus - f(-step)) / (2.0 * step)
+}
+
+/// The adjoint's gradient `adj` within 1e-6 (relative, Euclidean) of the differences `fd`.
+fn assert_close(adj: &[f64], fd: &[f64], what: &str) {
+    let err = relative_error(adj, fd);
+    eprintln!("{what}: relative error {err:.3e}");
+    assert!(
+        err < 1e-6,
+        "{what}: adjoint vs finite differences {err:.3e}"
+    );
+}
+
 /// The handle side of a grid bent upward: the first row held, the last row lifted and turned.
 fn bent_handles(mesh: &TriMesh, n: u32) -> (Vec<VertexId>, Vec<Vec3>) {
     let p = rest_positions(mesh);
@@ -100,26 +110,18 @@ fn check_hard_handles(energy: ArapEnergy) {
         grads.stationarity
     );
     assert!(grads.residual <= 1e-12);
-    let mut fd = Vec::new();
-    let mut adj = Vec::new();
+    let (mut fd, mut adj) = (Vec::new(), Vec::new());
     for k in 0..targets.len() {
         for axis in 0..3 {
-            let mut plus = targets.clone();
-            plus[k][axis] += STEP;
-            let mut minus = targets.clone();
-            minus[k][axis] -= STEP;
-            let lp = loss(&c, &solve(&mut arap, &plus, &x));
-            let lm = loss(&c, &solve(&mut arap, &minus, &x));
-            fd.push((lp - lm) / (2.0 * STEP));
+            fd.push(central_difference(STEP, |d| {
+                let mut moved = targets.clone();
+                moved[k][axis] += d;
+                loss(&c, &solve(&mut arap, &moved, &x))
+            }));
             adj.push(grads.handle_targets[k][axis]);
         }
     }
-    let err = relative_error(&adj, &fd);
-    eprintln!("{energy:?} error {err:.3e}");
-    assert!(
-        err < 1e-6,
-        "{energy:?}: adjoint vs finite differences {err:.3e}"
-    );
+    assert_close(&adj, &fd, &format!("{energy:?}: handle targets"));
 }
 
 #[test]
@@ -164,46 +166,29 @@ fn check_soft(energy: ArapEnergy) {
     let (mut fd, mut adj) = (Vec::new(), Vec::new());
     for k in 0..soft.len() {
         for axis in 0..3 {
-            let mut plus = soft_targets.clone();
-            plus[k][axis] += STEP;
-            arap.set_soft_targets(&plus).expect("targets");
-            let lp = loss(&c, &solve(&mut arap, &hard, &x));
-            let mut minus = soft_targets.clone();
-            minus[k][axis] -= STEP;
-            arap.set_soft_targets(&minus).expect("targets");
-            let lm = loss(&c, &solve(&mut arap, &hard, &x));
-            fd.push((lp - lm) / (2.0 * STEP));
+            fd.push(central_difference(STEP, |d| {
+                let mut moved = soft_targets.clone();
+                moved[k][axis] += d;
+                arap.set_soft_targets(&moved).expect("targets");
+                loss(&c, &solve(&mut arap, &hard, &x))
+            }));
             adj.push(grads.soft_targets[k][axis]);
         }
     }
     arap.set_soft_targets(&soft_targets).expect("targets");
-    let err = relative_error(&adj, &fd);
-    eprintln!("{energy:?} error {err:.3e}");
-    assert!(
-        err < 1e-6,
-        "{energy:?}: soft targets, adjoint vs differences {err:.3e}"
-    );
+    assert_close(&adj, &fd, &format!("{energy:?}: soft targets"));
     let weights: Vec<f64> = soft.iter().map(|s| s.1).collect();
     let (mut fd, mut adj) = (Vec::new(), Vec::new());
     for k in 0..soft.len() {
-        let step = STEP * weights[k];
-        let mut plus = weights.clone();
-        plus[k] += step;
-        arap.set_soft_weights(&plus).expect("weights");
-        let lp = loss(&c, &solve(&mut arap, &hard, &x));
-        let mut minus = weights.clone();
-        minus[k] -= step;
-        arap.set_soft_weights(&minus).expect("weights");
-        let lm = loss(&c, &solve(&mut arap, &hard, &x));
-        fd.push((lp - lm) / (2.0 * step));
+        fd.push(central_difference(STEP * weights[k], |d| {
+            let mut moved = weights.clone();
+            moved[k] += d;
+            arap.set_soft_weights(&moved).expect("weights");
+            loss(&c, &solve(&mut arap, &hard, &x))
+        }));
         adj.push(grads.soft_weights[k]);
     }
-    let err = relative_error(&adj, &fd);
-    eprintln!("{energy:?} error {err:.3e}");
-    assert!(
-        err < 1e-6,
-        "{energy:?}: soft weights, adjoint vs differences {err:.3e}"
-    );
+    assert_close(&adj, &fd, &format!("{energy:?}: soft weights"));
 }
 
 #[test]

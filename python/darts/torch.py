@@ -34,14 +34,24 @@ __all__ = ["arap"]
 STATIONARITY_WARNING = 1e-8
 
 
-def _numpy(t: Any, name: str) -> np.ndarray:
+def _numpy(t: Any) -> np.ndarray:
+    """A float64 C-contiguous copy of a tensor or array (an expanded gradient, of a sum say, has
+    zero strides, and the native side takes rows)."""
     if isinstance(t, torch.Tensor):
-        # An expanded gradient (of a sum, say) has zero strides: the native side takes rows.
-        return np.ascontiguousarray(t.detach().to("cpu", torch.float64).numpy())
-    a = np.asarray(t, dtype=np.float64)
-    if a.dtype != np.float64:
-        raise ValueError(f"{name} must be a float array")
-    return a
+        t = t.detach().to("cpu", torch.float64).numpy()
+    return np.ascontiguousarray(t, dtype=np.float64)
+
+
+def _indices(t: Any) -> np.ndarray:
+    """Vertex or face indices of a tensor or array, as int64."""
+    if isinstance(t, torch.Tensor):
+        t = t.detach().cpu().numpy()
+    return np.asarray(t, dtype=np.int64)
+
+
+def _tensor(t: Any) -> torch.Tensor:
+    """``t`` itself when a tensor (so gradients reach it), else a float64 tensor of it."""
+    return t if isinstance(t, torch.Tensor) else torch.as_tensor(np.asarray(t, dtype=np.float64))
 
 
 class _ArapFunction(torch.autograd.Function):
@@ -58,21 +68,17 @@ class _ArapFunction(torch.autograd.Function):
         options: Tuple[Any, ...],
         adjoint: Tuple[float, int],
     ) -> torch.Tensor:
-        bc_np = _numpy(bc, "bc")
+        bc_np = _numpy(bc)
+        ctx.soft = None
         if soft_targets.numel() > 0:
-            solver.set_soft_targets(_numpy(soft_targets, "soft_targets"))
-            solver.set_soft_weights(_numpy(soft_weights, "soft_weights"))
-        U, report = solver.solve(bc_np, start, options)
+            ctx.soft = (_numpy(soft_targets), _numpy(soft_weights))
+            solver.set_soft_targets(ctx.soft[0])
+            solver.set_soft_weights(ctx.soft[1])
+        U, _ = solver.solve(bc_np, start, options)
         ctx.solver = solver
         ctx.U = U
         ctx.bc = bc_np
         ctx.adjoint = adjoint
-        ctx.soft = (
-            (_numpy(soft_targets, "soft_targets"), _numpy(soft_weights, "soft_weights"))
-            if soft_targets.numel() > 0
-            else None
-        )
-        ctx.report = report
         return torch.as_tensor(U, dtype=bc.dtype, device=bc.device)
 
     @staticmethod
@@ -83,7 +89,7 @@ class _ArapFunction(torch.autograd.Function):
             solver.set_soft_targets(ctx.soft[0])
             solver.set_soft_weights(ctx.soft[1])
         tolerance, max_iterations = ctx.adjoint
-        g = solver.adjoint(ctx.U, ctx.bc, _numpy(grad_U, "grad"), tolerance, max_iterations)
+        g = solver.adjoint(ctx.U, ctx.bc, _numpy(grad_U), tolerance, max_iterations)
         if g["stationarity"] > STATIONARITY_WARNING:
             warnings.warn(
                 f"darts.torch.arap: the forward solve is not converged (relative stationarity "
@@ -139,30 +145,19 @@ def arap(
     """
     if isinstance(V, torch.Tensor) and V.requires_grad:
         raise ValueError("V requires grad, but darts.torch.arap does not differentiate the rest mesh")
-    if not isinstance(bc, torch.Tensor):
-        bc = torch.as_tensor(np.asarray(bc, dtype=np.float64))
-    V_np = _numpy(V, "V")
-    F_np = np.asarray(F.detach().cpu().numpy() if isinstance(F, torch.Tensor) else F, dtype=np.int64)
-    b_np = np.asarray(b.detach().cpu().numpy() if isinstance(b, torch.Tensor) else b, dtype=np.int64)
+    bc = _tensor(bc)
+    V_np = _numpy(V)
     has_soft = soft is not None and len(soft) > 0
     if has_soft and soft_targets is None:
         raise ValueError("soft vertices need soft_targets")
-    soft_np = (
-        np.asarray(soft.detach().cpu().numpy() if isinstance(soft, torch.Tensor) else soft, dtype=np.int64)
-        if has_soft
-        else None
-    )
     if solver is None:
-        solver = _darts.Arap(V_np, F_np, b_np, _energy_name(energy), soft_np, None)
-    empty = bc.new_zeros((0, 3))
+        soft_np = _indices(soft) if has_soft else None
+        solver = _darts.Arap(V_np, _indices(F), _indices(b), _energy_name(energy), soft_np, None)
     if has_soft:
-        st = soft_targets if isinstance(soft_targets, torch.Tensor) else torch.as_tensor(np.asarray(soft_targets, dtype=np.float64))
-        if soft_weights is None:
-            sw = st.new_ones((st.shape[0],))
-        else:
-            sw = soft_weights if isinstance(soft_weights, torch.Tensor) else torch.as_tensor(np.asarray(soft_weights, dtype=np.float64))
+        st = _tensor(soft_targets)
+        sw = st.new_ones((st.shape[0],)) if soft_weights is None else _tensor(soft_weights)
     else:
-        st, sw = empty, bc.new_zeros((0,))
-    start = V_np if initial_guess is None else _numpy(initial_guess, "initial_guess")
+        st, sw = bc.new_zeros((0, 3)), bc.new_zeros((0,))
+    start = V_np if initial_guess is None else _numpy(initial_guess)
     options = _solve_options(max_iter, tol, acceleration)
     return _ArapFunction.apply(bc, st, sw, solver, start, options, (float(adjoint_tol), int(adjoint_max_iter)))

@@ -24,8 +24,8 @@ use rayon::prelude::*;
 
 use super::cells::Cells;
 use super::rotation::fit_rotation;
-use super::system::FREE_NONE;
 use super::{Arap, ArapError};
+use crate::linalg::lbfgs::Summation;
 use crate::math::Vec3;
 
 /// How [`Arap::adjoint`] solves its linear system.
@@ -183,7 +183,7 @@ impl Arap {
         let cells = &self.cells;
         let lin = Linearization::at(cells, &x)?;
         let kappa = cells.kappa();
-        let (free, free_of) = (&self.system.free, &self.system.free_of);
+        let free = &self.system.free;
         let factor = &mut self.system.factor;
         let soft: Vec<(usize, f64)> = self.soft.iter().map(|&(v, w)| (v.idx(), w)).collect();
         let targets = &self.soft_targets;
@@ -219,22 +219,31 @@ impl Arap {
             f_norm.sqrt()
         };
         // Conjugate gradients on the free block, preconditioned by the factor of
-        // (-L_ff) + W / kappa (so z = factor^{-1} r / kappa).
+        // (-L_ff) + W / kappa (so z = factor^{-1} r / kappa). Vectors on the free vertices; `full`
+        // carries one onto every vertex (its handle rows stay zero), `h_full` its product.
         let nf = free.len();
         let gf: Vec<Vec3> = free.iter().map(|&v| g[v as usize]).collect();
         let g_norm = norm(&gf);
         let mut lambda = vec![Vec3::zeros(); nf];
         let mut full = vec![Vec3::zeros(); n];
         let mut h_full = vec![Vec3::zeros(); n];
+        let scatter = |from: &[Vec3], full: &mut [Vec3]| {
+            for (&v, p) in free.iter().zip(from) {
+                full[v as usize] = *p;
+            }
+        };
         let (mut iterations, mut residual) = (0, 0.0);
         if g_norm > 0.0 {
             let mut r = gf.clone();
-            let mut precondition = |r: &[Vec3]| -> Vec<Vec3> {
-                let mut z: Vec<Vec3> = r.iter().map(|v| v / kappa).collect();
-                factor.solve_points(&mut z);
-                z
+            let mut z = vec![Vec3::zeros(); nf];
+            let mut ap = vec![Vec3::zeros(); nf];
+            let mut precondition = |r: &[Vec3], z: &mut [Vec3]| {
+                for (z, r) in z.iter_mut().zip(r) {
+                    *z = r / kappa;
+                }
+                factor.solve_points(z);
             };
-            let mut z = precondition(&r);
+            precondition(&r, &mut z);
             let mut p = z.clone();
             let mut rz = dot(&r, &z);
             residual = 1.0;
@@ -247,12 +256,11 @@ impl Arap {
                     )));
                 }
                 iterations += 1;
-                full.iter_mut().for_each(|f| *f = Vec3::zeros());
-                for (k, &v) in free.iter().enumerate() {
-                    full[v as usize] = p[k];
-                }
+                scatter(&p, &mut full);
                 hessian(&full, &mut d_rot, &mut h_full);
-                let ap: Vec<Vec3> = free.iter().map(|&v| h_full[v as usize]).collect();
+                for (a, &v) in ap.iter_mut().zip(free) {
+                    *a = h_full[v as usize];
+                }
                 let curvature = dot(&p, &ap);
                 if curvature.is_nan() || curvature <= 0.0 {
                     return Err(ArapError::InvalidOption(format!(
@@ -270,7 +278,7 @@ impl Arap {
                 if residual <= options.tolerance {
                     break;
                 }
-                z = precondition(&r);
+                precondition(&r, &mut z);
                 let rz_new = dot(&r, &z);
                 let beta = rz_new / rz;
                 rz = rz_new;
@@ -280,10 +288,7 @@ impl Arap {
             }
         }
         // λ on every vertex (zero on handles), and H λ for the handles' rows.
-        full.iter_mut().for_each(|f| *f = Vec3::zeros());
-        for (k, &v) in free.iter().enumerate() {
-            full[v as usize] = lambda[k];
-        }
+        scatter(&lambda, &mut full);
         hessian(&full, &mut d_rot, &mut h_full);
         let handle_targets_grad = self
             .internal_handles
@@ -296,7 +301,6 @@ impl Arap {
             .zip(targets)
             .map(|(&(v, _), t)| -full[v].dot(&(x[v] - t)))
             .collect();
-        debug_assert_eq!(free_of.iter().filter(|&&k| k != FREE_NONE).count(), nf);
         Ok(ArapGradients {
             handle_targets: handle_targets_grad,
             soft_targets,
@@ -309,7 +313,7 @@ impl Arap {
 }
 
 fn dot(a: &[Vec3], b: &[Vec3]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x.dot(y)).sum()
+    Summation::Chunked.dot(a, b)
 }
 
 fn norm(a: &[Vec3]) -> f64 {

@@ -4,7 +4,7 @@
 use super::grid::CellGrid;
 use super::SimError;
 use crate::math::Vec3;
-use crate::mesh::{SurfacePoint, TriMesh};
+use crate::mesh::{FaceId, SurfacePoint, TriMesh};
 use crate::query::{across_faces, SurfaceQuery};
 
 /// Marks a body face outside the region.
@@ -92,7 +92,7 @@ impl CollisionBody {
 
     /// The unit normal of body face `f` when the body's vertices are at `pose` (`None` when the
     /// face has no area there).
-    pub(crate) fn face_normal(&self, pose: &[Vec3], f: crate::mesh::FaceId) -> Option<Vec3> {
+    pub(crate) fn face_normal(&self, pose: &[Vec3], f: FaceId) -> Option<Vec3> {
         let [a, b, c] = self.corners.get(f.idx())?.map(|v| pose[v as usize]);
         (b - a).cross(&(c - a)).try_normalize(1e-300)
     }
@@ -184,7 +184,7 @@ impl CollisionBody {
             query,
             reach,
             anchor: near.to_vec(),
-            scratch: positions,
+            positions,
         })
     }
 }
@@ -205,17 +205,17 @@ pub(crate) struct Region {
     /// The cloth's positions it was chosen for, metres.
     pub anchor: Vec<Vec3>,
     /// Region vertex positions of the last refit.
-    scratch: Vec<Vec3>,
+    positions: Vec<Vec3>,
 }
 
 impl Region {
     /// Moves the region to `pose` (every body vertex, metres).
     pub fn refit(&mut self, pose: &[Vec3]) {
-        for (s, &v) in self.scratch.iter_mut().zip(&self.vertices) {
-            *s = pose[v as usize];
+        for (p, &v) in self.positions.iter_mut().zip(&self.vertices) {
+            *p = pose[v as usize];
         }
         if let Some(q) = &mut self.query {
-            q.refit_points(&self.scratch);
+            q.refit_points(&self.positions);
         }
     }
 
@@ -225,14 +225,14 @@ impl Region {
     }
 
     /// The body face of region face `f`.
-    pub fn body_face(&self, f: crate::mesh::FaceId) -> crate::mesh::FaceId {
-        crate::mesh::FaceId(self.faces[f.idx()])
+    pub fn body_face(&self, f: FaceId) -> FaceId {
+        FaceId(self.faces[f.idx()])
     }
 
     /// The region face of body face `f`, if it is in the region.
-    pub fn region_face(&self, f: crate::mesh::FaceId) -> Option<crate::mesh::FaceId> {
+    pub fn region_face(&self, f: FaceId) -> Option<FaceId> {
         let r = *self.face_of.get(f.idx())?;
-        (r != OUTSIDE).then_some(crate::mesh::FaceId(r))
+        (r != OUTSIDE).then_some(FaceId(r))
     }
 }
 

@@ -167,3 +167,17 @@ pub fn output_text(o: &std::process::Output) -> String {
         String::from_utf8_lossy(&o.stderr)
     )
 }
+
+/// The triangles of an `n x n` grid of vertices numbered row by row (vertex `j n + i` at column
+/// `i`, row `j`), two per square, counter-clockwise seen from +Z when rows go along +Y.
+pub fn grid_triangles(n: u32) -> Vec<[u32; 3]> {
+    let mut t = Vec::new();
+    for j in 0..n - 1 {
+        for i in 0..n - 1 {
+            let a = j * n + i;
+            t.push([a, a + 1, a + n + 1]);
+            t.push([a, a + n + 1, a + n]);
+        }
+    }
+    t
+}

@@ -208,15 +208,14 @@ impl Cloth {
                 continue;
             }
             sd.closest.point.face = body.region.body_face(sd.closest.point.face);
-            self.q_pos[i] = self.x[i];
-            self.q_dist[i] = sd.signed_distance.abs();
-            self.q_travel[i] = self.body_travel;
+            self.note_far(i, sd.closest.distance);
             out[i] = Some(sd);
         }
         Ok(out)
     }
 
-    /// Records that vertex `i` is at least `distance` from the body now.
+    /// Records that vertex `i` is at least `distance` from the body now (the bound `q_dist`
+    /// starts from).
     fn note_far(&mut self, i: usize, distance: f64) {
         self.q_pos[i] = self.x[i];
         self.q_dist[i] = distance.max(0.0);

@@ -21,8 +21,8 @@
 //! every frame. Positions are then shifted by `-origin`, `origin` the root bone's rest head, so the
 //! root joint sits at the origin of every frame (rest body included).
 //!
-//! **Per frame** the normalized pose is applied by [`pose_frame`] twice: without correction (the
-//! *skinned* garment, the baseline) and with the correction of `darts animate --correct` (default
+//! **Per frame** the normalized pose is applied by [`skin_frame`] (the *skinned* garment, the
+//! baseline, and the body) and by [`pose_frame`] with the correction of `darts animate --correct` (default
 //! [`FitOptions`] with `max_iterations` = [`DatasetOptions::correct_iterations`], 40 as the command
 //! line's default) for the *truth*. Each is sampled by [`sample_clothed`] with the same per-frame
 //! seed (so candidates coincide) into [`DatasetOptions::points`] points.
@@ -53,7 +53,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::anim::{
-    motion_for, normalized_pose, pose_frame, root_bone, Bvh, Dressed, Motion, SimulationInputs,
+    motion_for, normalized_pose, pose_frame, root_bone, skin_frame, Bvh, Dressed, Motion,
+    SimulationInputs,
 };
 use crate::fit::variations::{line_variation, VariationOptions};
 use crate::fit::{fit, loosened_targets, FitInputs, FitOptions, DEMO_FITS};
@@ -376,24 +377,19 @@ pub fn build_dataset(
                 .ok_or_else(|| NetsError::Invalid(format!("no pose for frame {frame}")))?;
             let pose = normalized_pose(pose, &d.rig);
             let seed = frame_seed(options.seed, frame);
-            let sample = |correction: Option<&FitOptions>| -> crate::Result<_> {
-                let posed = pose_frame(&d, &pose, correction)?;
-                let body = posed
-                    .body
-                    .with_positions(shift(posed.body.positions.as_slice()))?;
-                let garment = d.garment.mesh.with_positions(shift(&posed.garment))?;
-                let points = sample_clothed(&body, &garment, options.points, seed, &options.cover)?;
-                Ok((body, points_to_f32_grid(points)))
+            // The clothed surface of the shifted body in a garment (body units, unshifted).
+            let clothed = |body: &TriMesh, garment: &[Vec3]| -> crate::Result<_> {
+                let garment = d.garment.mesh.with_positions(shift(garment))?;
+                let points = sample_clothed(body, &garment, options.points, seed, &options.cover)?;
+                Ok(points_to_f32_grid(points))
             };
-            let (body, skinned) = sample(None)?;
+            // Skinning alone (no body query) for the body and the baseline.
+            let (body_positions, skinned_garment) = skin_frame(&d, &pose)?;
+            let body = d.body.with_positions(shift(&body_positions))?;
+            let skinned = clothed(&body, &skinned_garment)?;
             let truth = match &simulated {
-                None => sample(Some(&correct))?.1,
-                Some(sim) => {
-                    let garment = d.garment.mesh.with_positions(shift(&sim.garment(frame)))?;
-                    let points =
-                        sample_clothed(&body, &garment, options.points, seed, &options.cover)?;
-                    points_to_f32_grid(points)
-                }
+                None => clothed(&body, &pose_frame(&d, &pose, Some(&correct))?.garment)?,
+                Some(sim) => clothed(&body, sim.garment(frame))?,
             };
             let k = done.fetch_add(1, Ordering::Relaxed) + 1;
             if let Some(p) = progress {
@@ -452,8 +448,8 @@ struct SimulatedFrames {
 
 impl SimulatedFrames {
     /// The garment at source frame `frame` (one of the dataset's).
-    fn garment(&self, frame: usize) -> Vec<Vec3> {
-        self.garments[(frame - self.start) / self.stride].clone()
+    fn garment(&self, frame: usize) -> &[Vec3] {
+        &self.garments[(frame - self.start) / self.stride]
     }
 }
 
